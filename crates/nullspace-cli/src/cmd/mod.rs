@@ -1,0 +1,9 @@
+//! One module per subcommand: its arguments (clap) and its `run`.
+
+pub mod evaluate;
+pub mod learn;
+pub mod learn_constraint;
+pub mod learn_policy;
+pub mod predict;
+pub mod reproduce;
+pub mod simulate;

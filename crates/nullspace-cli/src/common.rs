@@ -1,0 +1,54 @@
+#![allow(dead_code)]
+//! Helpers shared by the subcommands: progress bars, timing, JSON output.
+
+use indicatif::{ProgressBar, ProgressStyle};
+use nullspace::{Error, Result};
+use std::path::Path;
+use std::time::Instant;
+
+/// A progress bar on stderr for `len` units of work (hidden when stderr is not a terminal).
+pub fn progress(len: u64, what: &str) -> ProgressBar {
+    let pb = ProgressBar::new(len);
+    pb.set_style(
+        ProgressStyle::with_template("{prefix:>12} [{bar:30}] {pos}/{len} {msg} ({elapsed}, eta {eta})")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    pb.set_prefix(what.to_string());
+    pb
+}
+
+/// A spinner on stderr for work of unknown length.
+pub fn spinner(what: &str) -> ProgressBar {
+    let pb = ProgressBar::new_spinner();
+    pb.set_style(ProgressStyle::with_template("{prefix:>12} {spinner} {msg} ({elapsed})").expect("valid template"));
+    pb.set_prefix(what.to_string());
+    pb.enable_steady_tick(std::time::Duration::from_millis(120));
+    pb
+}
+
+/// Runs `f` and returns its value with the wall-clock seconds it took.
+pub fn timed<T>(f: impl FnOnce() -> T) -> (T, f64) {
+    let t = Instant::now();
+    let v = f();
+    (v, t.elapsed().as_secs_f64())
+}
+
+/// Serialises `value` as pretty JSON to `path`, atomically.
+pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
+    let s = serde_json::to_string_pretty(value).map_err(|e| Error::io(path, e))?;
+    nullspace::data::atomic::write_string_atomic(path, &(s + "\n"))
+}
+
+/// Formats a number for tables: fixed for ordinary magnitudes, scientific otherwise.
+pub fn fmt_num(v: f64) -> String {
+    if v == 0.0 {
+        "0".into()
+    } else if !v.is_finite() {
+        format!("{v}")
+    } else if (1e-3..1e4).contains(&v.abs()) {
+        format!("{v:.4}")
+    } else {
+        format!("{v:.3e}")
+    }
+}

@@ -1,0 +1,64 @@
+//! `nullspace`: learn constrained null-space policies from demonstrations, reproduce the thesis'
+//! experiments, and run the learnt models on new data. A thin binary over the `nullspace` library.
+
+mod cmd;
+mod common;
+
+use clap::{Parser, Subcommand};
+
+/// Learn how a redundant robot behaves from demonstrations recorded under constraints.
+///
+/// A demonstrated action is u = A(x)⁺b(x) + N(x)π(x). nullspace learns the constraint (Λ̃, hence the
+/// null-space projection Ñ) and the unconstrained policy π̃ from data, so that a behaviour shown
+/// under a few constraints can be reproduced under a new one (Constraint Consistent Learning and
+/// Constrained Policy Learning, Bosga 2016).
+///
+/// Typical session:
+///   nullspace simulate table-3.2 --out wipe.npz
+///   nullspace learn-constraint wipe.npz --out constraint.json
+///   nullspace learn-policy wipe.npz --method lwcp --constraint-model constraint.json --out policy.json
+///   nullspace evaluate policy.json wipe.npz
+///   nullspace reproduce all
+///
+/// Errors on user input print one line on stderr and exit with code 2; no partial output files.
+#[derive(Parser)]
+#[command(name = "nullspace", version, about, long_about, verbatim_doc_comment)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate the data of one of the thesis' experiments and write a Dataset .npz.
+    Simulate(cmd::simulate::Args),
+    /// Learn the constraint (Λ̃, hence Ñ) of every constraint group of a dataset.
+    LearnConstraint(cmd::learn_constraint::Args),
+    /// Learn the unconstrained policy π̃ with LWCC, LWCP or DPL.
+    LearnPolicy(cmd::learn_policy::Args),
+    /// Predict π̃(x) (and, for a model bundle, Ñ(x) per group) for new states.
+    Predict(cmd::predict::Args),
+    /// Evaluate a learnt policy on a dataset: NUPE, NCPE, NCCE.
+    Evaluate(cmd::evaluate::Args),
+    /// Learn constraints and policy from recorded demonstrations into one model bundle.
+    Learn(cmd::learn::Args),
+    /// Reproduce one of the thesis' experiments (or all) and print it beside the thesis' numbers.
+    Reproduce(cmd::reproduce::Args),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Simulate(a) => cmd::simulate::run(a),
+        Command::LearnConstraint(a) => cmd::learn_constraint::run(a),
+        Command::LearnPolicy(a) => cmd::learn_policy::run(a),
+        Command::Predict(a) => cmd::predict::run(a),
+        Command::Evaluate(a) => cmd::evaluate::run(a),
+        Command::Learn(a) => cmd::learn::run(a),
+        Command::Reproduce(a) => cmd::reproduce::run(a),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e}");
+        std::process::exit(2);
+    }
+}

@@ -1,0 +1,1 @@
+//! Learning the constraint Λ̃ (SPEC §3): closed-form estimator and the baseline.

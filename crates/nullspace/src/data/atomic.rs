@@ -1,0 +1,53 @@
+//! Atomic file output: a file appears complete or not at all (temporary file, then rename).
+
+use crate::error::{Error, Result};
+use std::io::Write;
+use std::path::Path;
+
+/// Writes `path` by calling `fill` on a temporary file in the same directory and renaming it into
+/// place only when `fill` succeeded; on any error nothing is left behind.
+pub fn write_atomic(path: &Path, fill: impl FnOnce(&mut std::io::BufWriter<&mut std::fs::File>) -> Result<()>) -> Result<()> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    if path.is_dir() {
+        return Err(Error::io(path, "is a directory"));
+    }
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".nullspace-")
+        .suffix(".tmp")
+        .tempfile_in(&dir)
+        .map_err(|e| Error::io(path, format!("cannot create output file: {e}")))?;
+    {
+        let file = tmp.as_file_mut();
+        let mut w = std::io::BufWriter::new(file);
+        fill(&mut w)?;
+        w.flush().map_err(|e| Error::io(path, e))?;
+    }
+    tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
+    Ok(())
+}
+
+/// Writes a string to `path` atomically.
+pub fn write_string_atomic(path: &Path, s: &str) -> Result<()> {
+    write_atomic(path, |w| w.write_all(s.as_bytes()).map_err(|e| Error::io(path, e)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn failed_fill_leaves_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("out.txt");
+        let r = write_atomic(&p, |_| Err(Error::Invalid("boom".into())));
+        assert!(r.is_err());
+        assert!(!p.exists());
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+        write_string_atomic(&p, "ok").unwrap();
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), "ok");
+        assert!(write_string_atomic(&dir.path().join("missing/x.txt"), "x").is_err());
+    }
+}

@@ -1,0 +1,170 @@
+//! The Dataset file as `.npz` (SPEC / README "Dataset file"): `X` (N×P), `U` (N×Q), optional
+//! `U_full`, `Pi` (N×Q), `N` (N×Q×Q), `Phi_A` (N×T×Q) as float64, and int64 labels
+//! `constraint`, `pose`, `trajectory`, `step` (N).
+
+use super::atomic::write_atomic;
+use super::dataset::{Dataset, Labels};
+use crate::error::{Error, Result};
+use ndarray::{ArrayD, IxDyn};
+use ndarray_npy::{NpzReader, NpzWriter};
+use std::path::Path;
+
+fn f64_array(shape: &[usize], v: &[f64]) -> ArrayD<f64> {
+    ArrayD::from_shape_vec(IxDyn(shape), v.to_vec()).expect("shape checked by Dataset::validate")
+}
+
+/// Writes `d` to `path` as `.npz` (atomically).
+pub fn write_npz(d: &Dataset, path: &Path) -> Result<()> {
+    d.validate()?;
+    let n = d.len();
+    write_atomic(path, |w| {
+        let mut z = NpzWriter::new(w);
+        let e = |e: ndarray_npy::WriteNpzError| Error::io(path, e);
+        z.add_array("X", &f64_array(&[n, d.p], &d.x)).map_err(e)?;
+        z.add_array("U", &f64_array(&[n, d.q], &d.u)).map_err(e)?;
+        if let Some(v) = &d.u_full {
+            z.add_array("U_full", &f64_array(&[n, d.q], v)).map_err(e)?;
+        }
+        if let Some(v) = &d.pi {
+            z.add_array("Pi", &f64_array(&[n, d.q], v)).map_err(e)?;
+        }
+        if let Some(v) = &d.n {
+            z.add_array("N", &f64_array(&[n, d.q, d.q], v)).map_err(e)?;
+        }
+        if let Some((t, v)) = &d.phi_a {
+            z.add_array("Phi_A", &f64_array(&[n, *t, d.q], v)).map_err(e)?;
+        }
+        for (name, l) in [
+            ("constraint", &d.labels.constraint),
+            ("pose", &d.labels.pose),
+            ("trajectory", &d.labels.trajectory),
+            ("step", &d.labels.step),
+        ] {
+            z.add_array(name, &ndarray::Array1::from(l.clone())).map_err(e)?;
+        }
+        z.finish().map_err(e)?;
+        Ok(())
+    })
+}
+
+/// Reads a float array by name as f64 (float32 is widened), with its shape; `None` if absent.
+fn read_float(z: &mut NpzReader<std::fs::File>, names: &[String], name: &str, path: &Path) -> Result<Option<(Vec<usize>, Vec<f64>)>> {
+    if !names.iter().any(|n| n == name) {
+        return Ok(None);
+    }
+    let a: std::result::Result<ArrayD<f64>, _> = z.by_name(name);
+    let a = match a {
+        Ok(a) => a,
+        Err(_) => {
+            let b: ArrayD<f32> = z
+                .by_name(name)
+                .map_err(|e| Error::parse(path, None, format!("array '{name}' is not float64 or float32: {e}")))?;
+            b.mapv(f64::from)
+        }
+    };
+    let shape = a.shape().to_vec();
+    let v: Vec<f64> = a.as_standard_layout().iter().copied().collect();
+    Ok(Some((shape, v)))
+}
+
+fn read_labels(z: &mut NpzReader<std::fs::File>, names: &[String], name: &str, n: usize, path: &Path) -> Result<Option<Vec<i64>>> {
+    if !names.iter().any(|x| x == name) {
+        return Ok(None);
+    }
+    let a: std::result::Result<ArrayD<i64>, _> = z.by_name(name);
+    let v: Vec<i64> = match a {
+        Ok(a) => a.iter().copied().collect(),
+        Err(_) => {
+            let b: ArrayD<i32> = z
+                .by_name(name)
+                .map_err(|e| Error::parse(path, None, format!("label '{name}' is not int64 or int32: {e}")))?;
+            b.iter().map(|&x| x as i64).collect()
+        }
+    };
+    if v.len() != n {
+        return Err(Error::parse(path, None, format!("label '{name}' has {} entries but X has {n} rows", v.len())));
+    }
+    Ok(Some(v))
+}
+
+/// Reads a Dataset `.npz`; only `X` and `U` are required.
+pub fn read_npz(path: &Path) -> Result<Dataset> {
+    let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut z = NpzReader::new(f).map_err(|e| Error::parse(path, None, format!("not an .npz file: {e}")))?;
+    let names = z.names().map_err(|e| Error::parse(path, None, e))?;
+    let known = ["X", "U", "U_full", "Pi", "N", "Phi_A", "constraint", "pose", "trajectory", "step"];
+    if let Some(u) = names.iter().find(|n| !known.contains(&n.as_str())) {
+        return Err(Error::parse(path, None, format!("unknown array '{u}' (expected some of {})", known.join(", "))));
+    }
+    let (xs, x) = read_float(&mut z, &names, "X", path)?.ok_or_else(|| Error::parse(path, None, "missing required array 'X'"))?;
+    let (us, u) = read_float(&mut z, &names, "U", path)?.ok_or_else(|| Error::parse(path, None, "missing required array 'U'"))?;
+    if xs.len() != 2 || us.len() != 2 {
+        return Err(Error::parse(path, None, format!("X and U must be 2-D, got shapes {xs:?} and {us:?}")));
+    }
+    let (n, p, q) = (xs[0], xs[1], us[1]);
+    if us[0] != n {
+        return Err(Error::parse(path, None, format!("X has {n} rows but U has {}", us[0])));
+    }
+    if n == 0 {
+        return Err(Error::parse(path, None, "the file holds no samples"));
+    }
+    let mut expect = |name: &str, want: &[usize]| -> Result<Option<Vec<f64>>> {
+        match read_float(&mut z, &names, name, path)? {
+            None => Ok(None),
+            Some((s, v)) if s == want => Ok(Some(v)),
+            Some((s, _)) => Err(Error::parse(path, None, format!("array '{name}' has shape {s:?}, expected {want:?}"))),
+        }
+    };
+    let u_full = expect("U_full", &[n, q])?;
+    let pi = expect("Pi", &[n, q])?;
+    let nn = expect("N", &[n, q, q])?;
+    let phi_a = match read_float(&mut z, &names, "Phi_A", path)? {
+        None => None,
+        Some((s, v)) if s.len() == 3 && s[0] == n && s[2] == q && s[1] > 0 => Some((s[1], v)),
+        Some((s, _)) => return Err(Error::parse(path, None, format!("array 'Phi_A' has shape {s:?}, expected [{n}, T, {q}]"))),
+    };
+    let mut labels = Labels::single_group(n);
+    if let Some(v) = read_labels(&mut z, &names, "constraint", n, path)? {
+        labels.constraint = v;
+    }
+    if let Some(v) = read_labels(&mut z, &names, "pose", n, path)? {
+        labels.pose = v;
+    }
+    if let Some(v) = read_labels(&mut z, &names, "trajectory", n, path)? {
+        labels.trajectory = v;
+    }
+    if let Some(v) = read_labels(&mut z, &names, "step", n, path)? {
+        labels.step = v;
+    }
+    let d = Dataset { p, q, x, u, u_full, pi, n: nn, phi_a, labels };
+    d.validate().map_err(|e| Error::parse(path, None, e))?;
+    Ok(d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip_is_exact() {
+        let mut d = Dataset::from_states_actions(2, 2, vec![0.1, 1., 2., 3.], vec![1., 0., 0., 1.]).unwrap();
+        d.pi = Some(vec![1., 2., 3., 4.]);
+        d.n = Some(vec![1., 0., 0., 1., 0.5, 0.5, 0.5, 0.5]);
+        d.phi_a = Some((1, vec![0., 1., 1., 0.]));
+        d.labels.constraint = vec![4, 7];
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("d.npz");
+        write_npz(&d, &p).unwrap();
+        let r = read_npz(&p).unwrap();
+        assert_eq!(r, d);
+    }
+
+    #[test]
+    fn garbage_is_an_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("bad.npz");
+        std::fs::write(&p, b"not a zip").unwrap();
+        assert!(read_npz(&p).is_err());
+        assert!(read_npz(&dir.path().join("missing.npz")).is_err());
+    }
+}

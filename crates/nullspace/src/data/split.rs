@@ -1,0 +1,1 @@
+//! The no-overlap train/test split of thesis Fig. 3.7.

@@ -1,0 +1,50 @@
+//! Errors as values: every failure on user input is reported with a message a user can act on.
+
+use std::fmt;
+
+/// The one error type of the library; each variant carries a human-readable message.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Error {
+    /// Arrays whose shapes do not agree, e.g. "U has 6 columns but the robot has 7 joints".
+    Shape(String),
+    /// NaN or infinite values where finite numbers are required.
+    NonFinite(String),
+    /// An argument, option or name that is not valid (unknown recipe, S ≥ T, zero steps, …).
+    Invalid(String),
+    /// Too few samples (or only zero actions) for what was asked.
+    InsufficientData(String),
+    /// A file could not be read or written.
+    Io { path: String, message: String },
+    /// A file was read but its content is malformed; `row` is 1-based where known.
+    Parse { path: String, row: Option<usize>, message: String },
+}
+
+/// Result with the library's [`Error`].
+pub type Result<T> = std::result::Result<T, Error>;
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Error::Shape(m) => write!(f, "shape mismatch: {m}"),
+            Error::NonFinite(m) => write!(f, "non-finite value: {m}"),
+            Error::Invalid(m) => write!(f, "invalid input: {m}"),
+            Error::InsufficientData(m) => write!(f, "not enough data: {m}"),
+            Error::Io { path, message } => write!(f, "{path}: {message}"),
+            Error::Parse { path, row: Some(r), message } => write!(f, "{path}: row {r}: {message}"),
+            Error::Parse { path, row: None, message } => write!(f, "{path}: {message}"),
+        }
+    }
+}
+
+impl std::error::Error for Error {}
+
+impl Error {
+    /// An I/O error on `path`.
+    pub fn io(path: impl AsRef<std::path::Path>, e: impl fmt::Display) -> Self {
+        Error::Io { path: path.as_ref().display().to_string(), message: e.to_string() }
+    }
+    /// A parse error in `path` at 1-based `row` (if known).
+    pub fn parse(path: impl AsRef<std::path::Path>, row: Option<usize>, e: impl fmt::Display) -> Self {
+        Error::Parse { path: path.as_ref().display().to_string(), row, message: e.to_string() }
+    }
+}

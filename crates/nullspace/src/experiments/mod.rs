@@ -1,0 +1,36 @@
+//! The thesis' experiments (§3.5) as data: recipes plus runners that return results.
+//!
+//! Summary statistics are shared here so every experiment reports mean ± std the same way.
+
+use serde::{Deserialize, Serialize};
+
+/// Mean and (population) standard deviation over trials.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MeanStd {
+    /// Mean over trials.
+    pub mean: f64,
+    /// Standard deviation over trials (population, divides by the number of trials).
+    pub std: f64,
+}
+
+impl MeanStd {
+    /// Summary of `v`; NaN for an empty slice.
+    pub fn of(v: &[f64]) -> Self {
+        if v.is_empty() {
+            return MeanStd { mean: f64::NAN, std: f64::NAN };
+        }
+        let n = v.len() as f64;
+        let mean = v.iter().sum::<f64>() / n;
+        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+        MeanStd { mean, std: var.sqrt() }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn mean_std() {
+        let m = super::MeanStd::of(&[1.0, 3.0]);
+        assert_eq!((m.mean, m.std), (2.0, 1.0));
+    }
+}

@@ -1,0 +1,22 @@
+//! nullspace: learning constrained null-space policies from demonstrations.
+//!
+//! A demonstrated action decomposes as `u = A(x)⁺b(x) + N(x)π(x)` (thesis eq. 2.2). From data
+//! alone this library learns the constraint `Λ̃` (hence the projection `Ñ`, [`constraint`]) and the
+//! unconstrained policy `π̃` ([`policy`]), with the simulator ([`robot`], [`sim`]) and experiments
+//! ([`experiments`]) of the thesis "Learning Constrained Null Space Policies" (Bosga, 2016).
+//!
+//! Data flow: robot → sim → [`data::Dataset`] → constraint → policy → [`metrics`] → report.
+
+pub mod constraint;
+pub mod data;
+pub mod error;
+pub mod experiments;
+pub mod linalg;
+pub mod metrics;
+pub mod policy;
+pub mod recording;
+pub mod robot;
+pub mod sim;
+
+pub use data::Dataset;
+pub use error::{Error, Result};

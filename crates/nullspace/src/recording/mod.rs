@@ -1,0 +1,1 @@
+//! Recorded demonstrations: ROS-bag CSV, velocity estimation, glitch detection, model bundles.

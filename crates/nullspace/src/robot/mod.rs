@@ -1,0 +1,1 @@
+//! Serial-arm kinematics from a DH table: forward kinematics and Jacobians (SPEC §2.1).

@@ -1,0 +1,1 @@
+//! The simulator of constrained motion: policies, constraints, rollout, data recipes (SPEC §2).
