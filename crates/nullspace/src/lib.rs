@@ -15,6 +15,7 @@ pub mod linalg;
 pub mod metrics;
 pub mod policy;
 pub mod recording;
+pub mod rng;
 pub mod robot;
 pub mod sim;
 

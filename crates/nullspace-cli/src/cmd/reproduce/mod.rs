@@ -1,0 +1,41 @@
+//! `nullspace reproduce`: the thesis' experiments (SPEC §5), printed beside the thesis' numbers.
+
+mod fig36;
+mod policy;
+
+use nullspace::{Error, Result};
+use std::path::PathBuf;
+
+/// Arguments of `reproduce`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Experiment: fig-3.6, fig-3.8, table-3.1, table-3.2, table-3.3, or all.
+    pub experiment: String,
+    /// Number of trials (default: the thesis' number for the experiment).
+    #[arg(long)]
+    pub trials: Option<usize>,
+    /// Also write the results as JSON to this file.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Master seed; every trial derives its own stream from it.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+/// Runs the named experiment(s).
+pub fn run(args: Args) -> Result<()> {
+    match args.experiment.as_str() {
+        "fig-3.6" => fig36::run(&args),
+        "fig-3.8" | "table-3.1" | "table-3.2" | "table-3.3" => policy::run(&args, &args.experiment),
+        "all" => {
+            fig36::run(&args)?;
+            for e in ["fig-3.8", "table-3.1", "table-3.2", "table-3.3"] {
+                policy::run(&args, e)?;
+            }
+            Ok(())
+        }
+        other => Err(Error::Invalid(format!(
+            "unknown experiment '{other}' (expected fig-3.6, fig-3.8, table-3.1, table-3.2, table-3.3 or all)"
+        ))),
+    }
+}
