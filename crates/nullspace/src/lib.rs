@@ -7,6 +7,7 @@
 //!
 //! Data flow: robot → sim → [`data::Dataset`] → constraint → policy → [`metrics`] → report.
 
+pub mod cluster;
 pub mod constraint;
 pub mod data;
 pub mod error;
