@@ -1,3 +1,156 @@
-//! Learning the constraint Λ̃ (SPEC §3): closed-form estimator and the baseline.
+//! Learning the constraint `Λ̃` (SPEC §3), one estimate per constraint group, and the projection
+//! `Ñ(x)` it implies.
+//!
+//! - [`ClosedForm`]: the thesis' estimator (§3.3.1) solved exactly: the rows of `Λ̃` are the
+//!   eigenvectors of `D = Σ_n Φ_A u_n u_nᵀ Φ_Aᵀ` with the `S` smallest eigenvalues (Ky Fan).
+//! - [`ForcedAction`]: the same on full actions with a task-space part linear in known features.
+//! - [`state_dependent`]: RBF features `φ(x) ⊗ I_Q` for a state-dependent constraint without a
+//!   known Jacobian, normalised over the data.
+//! - [`baseline`]: the literature's hyperspherical-angle estimator, for comparison.
+//!
+//! Every estimator is configured, then fitted, and returns a [`ConstraintModel`].
 
 pub mod baseline;
+pub mod closed_form;
+pub mod dimension;
+pub mod features;
+pub mod forced;
+pub mod model;
+pub mod scatter;
+pub mod state_dependent;
+
+pub use closed_form::ClosedForm;
+pub use dimension::{DimensionChoice, DimensionRule};
+pub use features::{FeatureMap, PhiKind, PhiSource, RbfFeatures};
+pub use forced::ForcedAction;
+pub use model::{ConstraintGroup, ConstraintModel, Method, Normalisation};
+pub use state_dependent::RbfOptions;
+
+use crate::data::Dataset;
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+
+/// Options shared by every constraint estimator.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ConstraintOptions {
+    /// Where `Φ_A` comes from.
+    pub phi: PhiSource,
+    /// The constraint dimension `S`; `None` chooses it from the spectrum with `rule`.
+    pub dim: Option<usize>,
+    /// Rule for the automatic choice of `S`.
+    pub rule: DimensionRule,
+    /// Settings of the RBF variant (used when `phi` is RBF).
+    pub rbf: RbfOptions,
+    /// Fit only these groups (labels); `None` fits every group of the data.
+    pub groups: Option<Vec<i64>>,
+}
+
+impl Default for ConstraintOptions {
+    /// `Φ_A` from the data, `S` chosen from the spectrum, every group.
+    fn default() -> Self {
+        ConstraintOptions { phi: PhiSource::Data, dim: None, rule: DimensionRule::default(), rbf: RbfOptions::default(), groups: None }
+    }
+}
+
+impl ConstraintOptions {
+    /// Options with `Φ_A` from `phi` and everything else default.
+    pub fn with_phi(phi: PhiSource) -> Self {
+        ConstraintOptions { phi, ..Default::default() }
+    }
+
+    /// Sets the constraint dimension `S` (`None`: choose from the spectrum).
+    pub fn dim(mut self, dim: Option<usize>) -> Self {
+        self.dim = dim;
+        self
+    }
+}
+
+/// The groups to fit: `(label, sample indices)` in ascending label order; a requested label with
+/// no samples is an error naming it.
+pub fn select_groups(data: &Dataset, wanted: Option<&[i64]>) -> Result<Vec<(i64, Vec<usize>)>> {
+    if data.is_empty() {
+        return Err(Error::InsufficientData("the data hold no samples, so there is no constraint group to fit".into()));
+    }
+    let all = data.groups();
+    match wanted {
+        None => Ok(all.into_iter().collect()),
+        Some(w) => {
+            let mut w = w.to_vec();
+            w.sort_unstable();
+            w.dedup();
+            w.into_iter()
+                .map(|g| match all.get(&g) {
+                    Some(idx) => Ok((g, idx.clone())),
+                    None => Err(Error::InsufficientData(format!("group {g} has no samples in the data"))),
+                })
+                .collect()
+        }
+    }
+}
+
+/// Checks one group's inputs before fitting: samples present, finite and not all zero actions,
+/// at least `T` samples, `Φ_A` matching `U`, and `1 ≤ S < T`. Every message names the group.
+pub(crate) fn check_group(data: &Dataset, label: i64, idx: &[usize], phi: &PhiSource, t: usize, dim: Option<usize>) -> Result<()> {
+    if idx.is_empty() {
+        return Err(Error::InsufficientData(format!("group {label} has no samples")));
+    }
+    let q = data.q;
+    if data.u.len() != data.len() * q {
+        return Err(Error::Shape(format!("group {label}: U holds {} values, not {} samples × Q = {q}", data.u.len(), data.len())));
+    }
+    let mut any_nonzero = false;
+    for &i in idx {
+        let u = data.u(i);
+        if let Some(k) = u.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NonFinite(format!("group {label}: U of sample {i} holds {} in column {k}", u[k])));
+        }
+        any_nonzero |= u.iter().any(|&v| v != 0.0);
+        if matches!(phi, PhiSource::Rbf(_)) {
+            if let Some(k) = data.x(i).iter().position(|v| !v.is_finite()) {
+                return Err(Error::NonFinite(format!("group {label}: X of sample {i} holds {} in column {k}", data.x(i)[k])));
+            }
+        }
+    }
+    if !any_nonzero {
+        return Err(Error::InsufficientData(format!("group {label}: every action U is zero, so the data show nothing of the constraint")));
+    }
+    if *phi == PhiSource::Data {
+        match &data.phi_a {
+            None => return Err(Error::Invalid(format!("group {label}: Phi_A is to come from the data but the data hold no Phi_A"))),
+            Some((tt, v)) if v.len() != data.len() * tt * q => {
+                return Err(Error::Shape(format!(
+                    "group {label}: Phi_A holds {} values but U has {} samples of Q = {q}, so {tt}×{q} matrices need {}",
+                    v.len(),
+                    data.len(),
+                    data.len() * tt * q
+                )))
+            }
+            Some(_) => {}
+        }
+        for &i in idx {
+            if let Some(m) = data.phi_a(i) {
+                if m.iter().any(|v| !v.is_finite()) {
+                    return Err(Error::NonFinite(format!("group {label}: Phi_A of sample {i} holds NaN or infinite values")));
+                }
+            }
+        }
+    }
+    if t < 2 {
+        return Err(Error::Invalid(format!("group {label}: Phi_A has T = {t} row; a constraint needs T ≥ 2 (S ≥ 1 and S < T)")));
+    }
+    if let Some(s) = dim {
+        if s == 0 {
+            return Err(Error::Invalid(format!("group {label}: the constraint dimension S must be at least 1")));
+        }
+        if s >= t {
+            return Err(Error::Invalid(format!("group {label}: S = {s} must be smaller than the {t} rows T of Phi_A")));
+        }
+    }
+    if idx.len() < t {
+        return Err(Error::InsufficientData(format!(
+            "group {label} has {} samples but Phi_A has T = {t} rows: at least T samples are needed",
+            idx.len()
+        )));
+    }
+    Ok(())
+}

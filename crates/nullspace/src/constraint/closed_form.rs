@@ -1,0 +1,87 @@
+//! The closed-form constraint estimator (SPEC §3.1; the thesis' §3.3.1 solved exactly).
+//!
+//! The thesis minimises `E(Λ) = ½ tr(Λ D Λᵀ)` (eq. 3.16) subject to `ΛΛᵀ = I` (eq. 3.17) by an
+//! interior-point method. By the Ky Fan theorem the global minimum is attained by the eigenvectors
+//! of `D` with the `S` smallest eigenvalues, so no iteration is needed.
+
+use super::features::{FeatureMap, PhiSource};
+use super::model::{ConstraintGroup, ConstraintModel, Method, Normalisation};
+use super::scatter::{ascending_eigen, scatter};
+use super::{check_group, select_groups, state_dependent, ConstraintOptions};
+use crate::data::Dataset;
+use crate::error::Result;
+use nalgebra::DMatrix;
+use rayon::prelude::*;
+
+/// The closed-form estimator; `ClosedForm::new(options).fit(&data)` returns the model.
+#[derive(Debug, Clone, Default)]
+pub struct ClosedForm {
+    /// Its options.
+    pub options: ConstraintOptions,
+}
+
+/// `Λ̃` from a scatter matrix: the `dim` (given, or chosen by `rule`) eigenvectors of the smallest
+/// eigenvalues, as rows; returns `(Λ̃, ascending eigenvalues, dim)`.
+pub fn smallest_rows(d: &DMatrix<f64>, dim: Option<usize>, rule: &super::DimensionRule) -> (Vec<Vec<f64>>, Vec<f64>, usize) {
+    let (values, vectors) = ascending_eigen(d);
+    let s = dim.unwrap_or_else(|| rule.choose(&values).dim);
+    let rows = (0..s).map(|k| vectors.column(k).iter().copied().collect()).collect();
+    (rows, values, s)
+}
+
+impl ClosedForm {
+    /// An estimator with these options.
+    pub fn new(options: ConstraintOptions) -> Self {
+        ClosedForm { options }
+    }
+
+    /// Fits every selected group (in parallel; the result does not depend on the thread count).
+    pub fn fit(&self, data: &Dataset) -> Result<ConstraintModel> {
+        let groups = select_groups(data, self.options.groups.as_deref())?;
+        let fitted: Vec<ConstraintGroup> =
+            groups.par_iter().map(|(label, idx)| self.fit_group(data, *label, idx)).collect::<Result<_>>()?;
+        ConstraintModel::new(data.p, data.q, fitted)
+    }
+
+    /// Fits one group: the samples `idx` of `data`, labelled `label`.
+    pub fn fit_group(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
+        let o = &self.options;
+        let map = match &o.phi {
+            PhiSource::Rbf(features) => return state_dependent::fit_group(data, label, idx, features, o),
+            PhiSource::Data => FeatureMap::Data { t: data.phi_rows().unwrap_or(0) },
+            PhiSource::Identity => FeatureMap::Identity,
+        };
+        let t = map.rows(data.q);
+        check_group(data, label, idx, &o.phi, t, o.dim)?;
+        data.validate()?;
+        let d = group_scatter(data, idx, &map) / idx.len() as f64;
+        let (lambda, eigenvalues, dim) = smallest_rows(&d, o.dim, &o.rule);
+        Ok(ConstraintGroup {
+            constraint: label,
+            dim,
+            lambda,
+            eigenvalues,
+            phi: map.kind(),
+            t,
+            samples: idx.len(),
+            method: Method::ClosedForm,
+            dim_auto: o.dim.is_none(),
+            normalisation: Normalisation::Orthonormal,
+            rbf: None,
+            ridge: None,
+            dim_spectrum: None,
+        })
+    }
+}
+
+/// `D = Σ_n Φ_A(x_n) u_n u_nᵀ Φ_A(x_n)ᵀ` over the samples `idx` (thesis eq. 3.16).
+pub fn group_scatter(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>) -> DMatrix<f64> {
+    let (q, t) = (data.q, map.rows(data.q));
+    let tq = t * q;
+    let given = data.phi_a.as_ref().map(|(_, v)| v.as_slice());
+    scatter(idx.len(), t, |j, out| {
+        let i = idx[j];
+        let phi = given.map(|v| &v[i * tq..(i + 1) * tq]);
+        map.apply(data.x(i), phi, data.u(i), out);
+    })
+}

@@ -1,0 +1,206 @@
+//! The known constraint features `Φ_A(x)` of `A(x) = Λ Φ_A(x)` (thesis eq. 3.12, SPEC §3.1): where
+//! they come from (the user's choice, [`PhiSource`]) and how one group evaluates them ([`FeatureMap`]).
+
+use crate::cluster::Rbf;
+use crate::error::{Error, Result};
+use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+/// What `Φ_A` a fitted group expects, as written in the model file (`"phi"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PhiKind {
+    /// A per-sample `T×Q` matrix supplied with the data (`Phi_A` in the Dataset file).
+    Data,
+    /// The identity `I_Q`: a state-independent constraint in joint (action) space.
+    Identity,
+    /// Normalised Gaussian RBF features `φ(x) ⊗ I_Q` (`T = K·Q`) on the group's own centres.
+    Rbf,
+}
+
+impl fmt::Display for PhiKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            PhiKind::Data => "data",
+            PhiKind::Identity => "identity",
+            PhiKind::Rbf => "rbf",
+        })
+    }
+}
+
+/// How the RBF variant chooses its number of features `K` and its ridge.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum RbfFeatures {
+    /// `K` features with the default ridge.
+    Fixed(usize),
+    /// `K` and the ridge chosen by held-out NPOE over a small grid (`rbf:auto`).
+    Auto,
+}
+
+/// The user's choice of `Φ_A` (`--phi`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum PhiSource {
+    /// The per-sample matrices in the data (`Phi_A`).
+    Data,
+    /// The identity.
+    Identity,
+    /// RBF features `φ(x) ⊗ I_Q` on k-means centres of the group's states.
+    Rbf(RbfFeatures),
+}
+
+impl FromStr for PhiSource {
+    type Err = Error;
+    /// Parses `data`, `identity`, `rbf:K` or `rbf:auto`.
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "data" => Ok(PhiSource::Data),
+            "identity" => Ok(PhiSource::Identity),
+            "rbf:auto" | "rbf" => Ok(PhiSource::Rbf(RbfFeatures::Auto)),
+            _ => {
+                if let Some(k) = s.strip_prefix("rbf:") {
+                    match k.parse::<usize>() {
+                        Ok(k) if k >= 1 => Ok(PhiSource::Rbf(RbfFeatures::Fixed(k))),
+                        _ => Err(Error::Invalid(format!("'--phi {s}': K in rbf:K must be a positive integer (or 'auto')"))),
+                    }
+                } else {
+                    Err(Error::Invalid(format!(
+                        "unknown Phi_A source '{s}' (expected data, jacobian, axes, identity, rbf:K or rbf:auto)"
+                    )))
+                }
+            }
+        }
+    }
+}
+
+/// `Φ_A` as one fitted group evaluates it.
+#[derive(Debug, Clone, Copy)]
+pub enum FeatureMap<'a> {
+    /// Per-sample matrices with `t` rows, supplied by the caller.
+    Data {
+        /// Rows `T` of every matrix.
+        t: usize,
+    },
+    /// `I_Q`.
+    Identity,
+    /// `φ(x) ⊗ I_Q`, block `k` of the `K·Q` rows being `φ_k(x) I_Q`.
+    Rbf(&'a Rbf),
+}
+
+impl FeatureMap<'_> {
+    /// The kind written in the model file.
+    pub fn kind(&self) -> PhiKind {
+        match self {
+            FeatureMap::Data { .. } => PhiKind::Data,
+            FeatureMap::Identity => PhiKind::Identity,
+            FeatureMap::Rbf(_) => PhiKind::Rbf,
+        }
+    }
+
+    /// Rows `T` of `Φ_A` for actions of dimension `q`.
+    pub fn rows(&self, q: usize) -> usize {
+        match self {
+            FeatureMap::Data { t } => *t,
+            FeatureMap::Identity => q,
+            FeatureMap::Rbf(r) => r.len() * q,
+        }
+    }
+
+    /// Checks that the map can be evaluated on states of dimension `p` (and, for `Data`, that the
+    /// supplied matrices have `t` rows).
+    pub fn check_state_dim(&self, p: usize) -> Result<()> {
+        match self {
+            FeatureMap::Rbf(r) if r.p != p => {
+                Err(Error::Shape(format!("the RBF features are on {}-dimensional states but the data have P = {p}", r.p)))
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// `v = Φ_A(x) u` written into `out` (length `rows(q)`); `given` is the row-major `T×Q`
+    /// matrix for `Data`.
+    pub fn apply(&self, x: &[f64], given: Option<&[f64]>, u: &[f64], out: &mut [f64]) {
+        let q = u.len();
+        match self {
+            FeatureMap::Data { t } => {
+                let m = given.unwrap_or(&[]);
+                for (r, o) in out.iter_mut().enumerate().take(*t) {
+                    let row = &m[r * q..(r + 1) * q];
+                    *o = row.iter().zip(u).map(|(a, b)| a * b).sum();
+                }
+            }
+            FeatureMap::Identity => out.copy_from_slice(u),
+            FeatureMap::Rbf(rbf) => {
+                let phi = rbf.features(x);
+                for (k, &f) in phi.iter().enumerate() {
+                    for (o, &ui) in out[k * q..(k + 1) * q].iter_mut().zip(u) {
+                        *o = f * ui;
+                    }
+                }
+            }
+        }
+    }
+
+    /// `Φ_A(x)` (`T×Q`); `given` is required for `Data` and must then be `T×Q`.
+    pub fn matrix(&self, x: &[f64], q: usize, given: Option<&DMatrix<f64>>) -> Result<DMatrix<f64>> {
+        match self {
+            FeatureMap::Data { t } => {
+                let m = given.ok_or_else(|| {
+                    Error::Invalid("this constraint expects Phi_A with every sample (\"phi\": \"data\") but none was given".into())
+                })?;
+                if m.shape() != (*t, q) {
+                    return Err(Error::Shape(format!(
+                        "Phi_A is {}×{} but the constraint expects {t}×{q}",
+                        m.nrows(),
+                        m.ncols()
+                    )));
+                }
+                Ok(m.clone())
+            }
+            FeatureMap::Identity => Ok(DMatrix::identity(q, q)),
+            FeatureMap::Rbf(rbf) => {
+                let phi = rbf.features(x);
+                let mut m = DMatrix::zeros(phi.len() * q, q);
+                for (k, &f) in phi.iter().enumerate() {
+                    for i in 0..q {
+                        m[(k * q + i, i)] = f;
+                    }
+                }
+                Ok(m)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn apply_equals_matrix_times_u() {
+        let rbf = Rbf::new(2, vec![0.0, 0.0, 1.0, 0.5, -1.0, 0.2], 0.3).unwrap();
+        let x = [0.3, -0.1];
+        let u = [0.5, -2.0, 1.5];
+        let given = DMatrix::from_row_slice(2, 3, &[1.0, 2.0, 3.0, -1.0, 0.0, 4.0]);
+        let given_rm: Vec<f64> = given.transpose().iter().copied().collect();
+        for map in [FeatureMap::Data { t: 2 }, FeatureMap::Identity, FeatureMap::Rbf(&rbf)] {
+            let m = map.matrix(&x, 3, Some(&given)).unwrap();
+            assert_eq!(m.nrows(), map.rows(3));
+            let want = &m * nalgebra::DVector::from_column_slice(&u);
+            let mut got = vec![0.0; map.rows(3)];
+            map.apply(&x, Some(&given_rm), &u, &mut got);
+            assert!((nalgebra::DVector::from_vec(got) - want).norm() < 1e-14);
+        }
+        assert!(FeatureMap::Data { t: 3 }.matrix(&x, 3, Some(&given)).is_err());
+        assert!(FeatureMap::Data { t: 2 }.matrix(&x, 3, None).is_err());
+    }
+
+    #[test]
+    fn parses_sources() {
+        assert_eq!("rbf:12".parse::<PhiSource>().unwrap(), PhiSource::Rbf(RbfFeatures::Fixed(12)));
+        assert_eq!("rbf:auto".parse::<PhiSource>().unwrap(), PhiSource::Rbf(RbfFeatures::Auto));
+        assert!("rbf:0".parse::<PhiSource>().is_err());
+        assert!("bogus".parse::<PhiSource>().is_err());
+    }
+}

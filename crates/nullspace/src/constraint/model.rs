@@ -1,0 +1,254 @@
+//! The fitted constraint model: one estimate `Λ̃` per constraint group, and the projection
+//! `Ñ(x) = I − (Λ̃Φ_A(x))⁺(Λ̃Φ_A(x))` (SPEC §3.1) it answers for any state. Saved as JSON
+//! (format in docs/constraint.md).
+
+use super::features::{FeatureMap, PhiKind};
+use crate::cluster::Rbf;
+use crate::data::Dataset;
+use crate::error::{Error, Result};
+use crate::linalg::null_space_projection;
+use nalgebra::DMatrix;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The tag written as `"format"` so that other JSON files are recognised as such.
+pub const FORMAT: &str = "nullspace-constraint-model";
+/// Version of the model file layout.
+pub const VERSION: u32 = 1;
+
+/// Which estimator produced a group.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// The exact closed form (SPEC §3.1).
+    ClosedForm,
+    /// The closed form on forced actions `u_full` with task features (SPEC §3.1, forced action).
+    ForcedAction,
+    /// The literature's hyperspherical-angle estimator (SPEC §3.2).
+    Baseline,
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Method::ClosedForm => "closed-form",
+            Method::ForcedAction => "forced-action",
+            Method::Baseline => "baseline",
+        })
+    }
+}
+
+/// How the rows of `lambda` are normalised.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Normalisation {
+    /// `Λ̃Λ̃ᵀ = I` (thesis eq. 3.13).
+    Orthonormal,
+    /// `Λ̃ M Λ̃ᵀ = I` with `M = mean_n Φ_A(x_n)Φ_A(x_n)ᵀ`: every row has mean `‖a_k(x_n)‖² = 1` over
+    /// the data (RBF features; see [`super::state_dependent`]).
+    Data,
+}
+
+/// One constraint group's estimate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ConstraintGroup {
+    /// The group's `constraint` label.
+    pub constraint: i64,
+    /// Constraint dimension `S`.
+    pub dim: usize,
+    /// `Λ̃`, `S×T`, row by row.
+    pub lambda: Vec<Vec<f64>>,
+    /// Spectrum the estimate was read from, ascending (`T` values: `D`'s eigenvalues divided by
+    /// the number of samples, or the generalised ones for RBF features).
+    pub eigenvalues: Vec<f64>,
+    /// The `Φ_A` the group expects.
+    pub phi: PhiKind,
+    /// Rows `T` of `Φ_A`.
+    pub t: usize,
+    /// Samples the group was fitted on.
+    pub samples: usize,
+    /// Estimator that produced the group.
+    pub method: Method,
+    /// True when `S` was chosen from the spectrum, false when given.
+    pub dim_auto: bool,
+    /// Row normalisation of `lambda`.
+    pub normalisation: Normalisation,
+    /// RBF feature map (centres, width) when `phi` is `rbf`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rbf: Option<Rbf>,
+    /// Ridge used with RBF features (relative to the mean eigenvalue of `D`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ridge: Option<f64>,
+    /// Spectrum the dimension was chosen from when it differs from `eigenvalues` (RBF features:
+    /// the mean normalised local action spectrum, `Q` values, ascending).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dim_spectrum: Option<Vec<f64>>,
+}
+
+impl ConstraintGroup {
+    /// The feature map this group evaluates `Φ_A` with.
+    pub fn feature_map(&self) -> FeatureMap<'_> {
+        match (&self.phi, &self.rbf) {
+            (PhiKind::Data, _) => FeatureMap::Data { t: self.t },
+            (PhiKind::Identity, _) => FeatureMap::Identity,
+            // `validate` guarantees the centres are present for `rbf`.
+            (PhiKind::Rbf, Some(r)) => FeatureMap::Rbf(r),
+            (PhiKind::Rbf, None) => FeatureMap::Identity,
+        }
+    }
+
+    /// `Λ̃` as an `S×T` matrix.
+    pub fn lambda_matrix(&self) -> DMatrix<f64> {
+        DMatrix::from_fn(self.dim, self.t, |r, c| self.lambda[r][c])
+    }
+
+    /// `Ñ` for `Φ_A(x)` already evaluated (`T×Q`): `I − (Λ̃Φ_A)⁺(Λ̃Φ_A)`.
+    fn projection_from(lambda: &DMatrix<f64>, phi: &DMatrix<f64>) -> DMatrix<f64> {
+        null_space_projection(&(lambda * phi))
+    }
+
+    fn validate(&self, p: usize, q: usize) -> Result<()> {
+        let g = self.constraint;
+        if self.dim == 0 || self.dim >= self.t {
+            return Err(Error::Invalid(format!("group {g}: dim {} must be in 1..{} (T = {})", self.dim, self.t, self.t)));
+        }
+        if self.lambda.len() != self.dim || self.lambda.iter().any(|r| r.len() != self.t) {
+            return Err(Error::Shape(format!("group {g}: lambda must be {}×{} (dim × T)", self.dim, self.t)));
+        }
+        if self.lambda.iter().flatten().any(|v| !v.is_finite()) {
+            return Err(Error::NonFinite(format!("group {g}: lambda holds NaN or infinite values")));
+        }
+        let want_t = match self.phi {
+            PhiKind::Data => self.t,
+            PhiKind::Identity => q,
+            PhiKind::Rbf => {
+                let r = self.rbf.as_ref().ok_or_else(|| Error::Invalid(format!("group {g}: phi is rbf but no \"rbf\" centres are given")))?;
+                Rbf::new(r.p, r.centres.clone(), r.var).map_err(|e| Error::Invalid(format!("group {g}: {e}")))?;
+                if r.p != p {
+                    return Err(Error::Shape(format!("group {g}: RBF centres have dimension {} but the model's states have P = {p}", r.p)));
+                }
+                r.len() * q
+            }
+        };
+        if want_t != self.t {
+            return Err(Error::Shape(format!("group {g}: phi {} needs T = {want_t} but the group has T = {}", self.phi, self.t)));
+        }
+        Ok(())
+    }
+}
+
+/// A fitted constraint model: state and action dimensions and one estimate per group.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ConstraintModel {
+    /// Always [`FORMAT`].
+    pub format: String,
+    /// File layout version, [`VERSION`].
+    pub version: u32,
+    /// State dimension `P`.
+    pub p: usize,
+    /// Action dimension `Q`.
+    pub q: usize,
+    /// The groups, in ascending label order.
+    pub groups: Vec<ConstraintGroup>,
+}
+
+impl ConstraintModel {
+    /// A model from fitted groups (checked as a loaded file would be).
+    pub fn new(p: usize, q: usize, groups: Vec<ConstraintGroup>) -> Result<Self> {
+        let m = ConstraintModel { format: FORMAT.into(), version: VERSION, p, q, groups };
+        m.validate()?;
+        Ok(m)
+    }
+
+    /// Checks every group's shapes against `P`, `Q` and its `Φ_A`.
+    pub fn validate(&self) -> Result<()> {
+        if self.format != FORMAT {
+            return Err(Error::Invalid(format!("not a constraint model (format is '{}', expected '{FORMAT}')", self.format)));
+        }
+        if self.version != VERSION {
+            return Err(Error::Invalid(format!("constraint model version {} is not supported (expected {VERSION})", self.version)));
+        }
+        if self.p == 0 || self.q == 0 {
+            return Err(Error::Shape("a constraint model needs positive P and Q".into()));
+        }
+        let mut seen = std::collections::BTreeSet::new();
+        for g in &self.groups {
+            if !seen.insert(g.constraint) {
+                return Err(Error::Invalid(format!("group {} appears twice in the model", g.constraint)));
+            }
+            g.validate(self.p, self.q)?;
+        }
+        Ok(())
+    }
+
+    /// The group with label `constraint`.
+    pub fn group(&self, constraint: i64) -> Result<&ConstraintGroup> {
+        self.groups.iter().find(|g| g.constraint == constraint).ok_or_else(|| {
+            let have: Vec<String> = self.groups.iter().map(|g| g.constraint.to_string()).collect();
+            Error::Invalid(format!("the constraint model has no group {constraint} (it has {})", have.join(", ")))
+        })
+    }
+
+    /// Writes the model as JSON, atomically.
+    pub fn save(&self, path: &Path) -> Result<()> {
+        self.validate()?;
+        let s = serde_json::to_string_pretty(self).map_err(|e| Error::io(path, e))?;
+        crate::data::atomic::write_string_atomic(path, &(s + "\n"))
+    }
+
+    /// Reads and checks a model written by [`ConstraintModel::save`].
+    pub fn load(path: &Path) -> Result<ConstraintModel> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let m: ConstraintModel = serde_json::from_str(&text).map_err(|e| Error::parse(path, Some(e.line()), e))?;
+        m.validate().map_err(|e| Error::parse(path, None, e))?;
+        Ok(m)
+    }
+
+    /// `Ñ(x)` (`Q×Q`) for one state `x` (length `P`) of group `group`; `phi_a` is required (`T×Q`)
+    /// when the group's `phi` is `data`.
+    pub fn projection(&self, group: i64, x: &[f64], phi_a: Option<&DMatrix<f64>>) -> Result<DMatrix<f64>> {
+        let g = self.group(group)?;
+        if x.len() != self.p {
+            return Err(Error::Shape(format!("group {group}: state has {} entries but the model expects P = {}", x.len(), self.p)));
+        }
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NonFinite(format!("group {group}: state entry {i} is {}", x[i])));
+        }
+        let phi = g.feature_map().matrix(x, self.q, phi_a).map_err(|e| Error::Invalid(format!("group {group}: {e}")))?;
+        Ok(ConstraintGroup::projection_from(&g.lambda_matrix(), &phi))
+    }
+
+    /// `Ñ_n` for every sample of `data`, each by its `constraint` label (thesis eq. 3.11's `Ñ_n`).
+    pub fn projections(&self, data: &Dataset) -> Result<Vec<DMatrix<f64>>> {
+        data.validate()?;
+        if data.p != self.p || data.q != self.q {
+            return Err(Error::Shape(format!(
+                "the data have P = {}, Q = {} but the constraint model was fitted on P = {}, Q = {}",
+                data.p, data.q, self.p, self.q
+            )));
+        }
+        // Resolve every label once: an unknown group is an error before any work is done.
+        let mut lambdas = std::collections::BTreeMap::new();
+        for (label, _) in data.groups() {
+            let g = self.group(label)?;
+            if g.phi == PhiKind::Data && data.phi_rows() != Some(g.t) {
+                return Err(Error::Shape(format!(
+                    "group {label} expects Phi_A with {} rows per sample but the data hold {}",
+                    g.t,
+                    data.phi_rows().map_or("none".to_string(), |t| t.to_string())
+                )));
+            }
+            lambdas.insert(label, (g, g.lambda_matrix()));
+        }
+        (0..data.len())
+            .into_par_iter()
+            .map(|i| {
+                let (g, lambda) = &lambdas[&data.labels.constraint[i]];
+                let given = if g.phi == PhiKind::Data { data.phi_a(i) } else { None };
+                let phi = g.feature_map().matrix(data.x(i), self.q, given.as_ref())?;
+                Ok(ConstraintGroup::projection_from(lambda, &phi))
+            })
+            .collect()
+    }
+}

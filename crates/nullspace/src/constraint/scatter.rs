@@ -1,0 +1,90 @@
+//! The scatter matrix `D = Σ_n v_n v_nᵀ` of the constraint objective (thesis eq. 3.16), accumulated
+//! as rank-1 updates in fixed-size chunks: chunks run in parallel, their partial sums are added in
+//! chunk order, so the result is the same bit for bit whatever the thread count.
+
+use nalgebra::DMatrix;
+use rayon::prelude::*;
+
+/// Samples per chunk. Fixed (not derived from the thread count) so that the summation order,
+/// hence every rounding, depends on the data alone.
+const CHUNK: usize = 2048;
+
+/// `Σ_n v_n v_nᵀ` (`t×t`) over `n` samples, where `fill(i, v)` writes `v_i` (length `t`) into `v`.
+///
+/// Each chunk gathers its vectors as the columns of a `t×chunk` matrix `V` and adds `V Vᵀ`
+/// (one matrix product instead of `chunk` rank-1 updates); the chunk sums are reduced serially.
+pub fn scatter(n: usize, t: usize, fill: impl Fn(usize, &mut [f64]) + Sync) -> DMatrix<f64> {
+    let chunks: Vec<DMatrix<f64>> = (0..n.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let start = c * CHUNK;
+            let end = (start + CHUNK).min(n);
+            let mut v = DMatrix::<f64>::zeros(t, end - start);
+            for (j, i) in (start..end).enumerate() {
+                fill(i, v.column_mut(j).as_mut_slice());
+            }
+            let mut d = DMatrix::<f64>::zeros(t, t);
+            // d = V Vᵀ; gemm with β = 0 avoids a temporary.
+            d.gemm(1.0, &v, &v.transpose(), 0.0);
+            d
+        })
+        .collect();
+    let mut d = DMatrix::<f64>::zeros(t, t);
+    for c in &chunks {
+        d += c;
+    }
+    // Exactly symmetric, whatever the product's rounding.
+    let dt = d.transpose();
+    (d + dt) * 0.5
+}
+
+/// Eigen-decomposition of a symmetric matrix with eigenvalues in ascending order; the columns of
+/// the returned matrix are the matching unit eigenvectors.
+pub fn ascending_eigen(d: &DMatrix<f64>) -> (Vec<f64>, DMatrix<f64>) {
+    let e = d.clone().symmetric_eigen();
+    let mut order: Vec<usize> = (0..e.eigenvalues.len()).collect();
+    order.sort_by(|&a, &b| e.eigenvalues[a].total_cmp(&e.eigenvalues[b]));
+    let values = order.iter().map(|&k| e.eigenvalues[k]).collect();
+    let mut vectors = DMatrix::zeros(d.nrows(), order.len());
+    for (j, &k) in order.iter().enumerate() {
+        vectors.set_column(j, &e.eigenvectors.column(k));
+    }
+    (values, vectors)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn matches_naive_rank_one_sum_and_is_thread_independent() {
+        let n = 5000; // spans several chunks, the last one partial
+        let t = 4;
+        let vec_of = |i: usize, v: &mut [f64]| {
+            for (k, x) in v.iter_mut().enumerate() {
+                *x = ((i * 7 + k * 13) % 17) as f64 - 8.0 + 0.1 * k as f64;
+            }
+        };
+        let d = scatter(n, t, vec_of);
+        let mut naive = DMatrix::<f64>::zeros(t, t);
+        let mut v = vec![0.0; t];
+        for i in 0..n {
+            vec_of(i, &mut v);
+            let vv = nalgebra::DVector::from_column_slice(&v);
+            naive += &vv * vv.transpose();
+        }
+        assert!((&d - &naive).norm() <= 1e-12 * naive.norm());
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let serial = pool.install(|| scatter(n, t, vec_of));
+        assert_eq!(d, serial);
+    }
+
+    #[test]
+    fn eigen_is_sorted_and_reconstructs() {
+        let d = DMatrix::from_row_slice(3, 3, &[4.0, 1.0, 0.0, 1.0, 3.0, 0.5, 0.0, 0.5, 1.0]);
+        let (vals, vecs) = ascending_eigen(&d);
+        assert!(vals.windows(2).all(|w| w[0] <= w[1]));
+        let recon = &vecs * DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vals.clone())) * vecs.transpose();
+        assert!((recon - d).norm() < 1e-12);
+    }
+}

@@ -1,0 +1,241 @@
+//! A state-dependent constraint with no known Jacobian (SPEC §3.1): `Φ_A(x) = φ(x) ⊗ I_Q`, with
+//! `φ` normalised Gaussian RBFs on k-means centres, so that `A(x) = Σ_k φ_k(x) Λ_k` blends one
+//! `S×Q` constraint per centre.
+//!
+//! With many features the plain normalisation `ΛΛᵀ = I` admits near-null solutions
+//! `a(x) = n(x) f(x)` whose scale `f` vanishes on part of the data, so that `a(x)ᵀu ≈ 0` there for
+//! the wrong reason. Normalising over the data instead — every row has `mean_n ‖a_k(x_n)‖² = 1`,
+//! i.e. `Λ M Λᵀ = I` with `M = mean_n Φ_A(x_n) Φ_A(x_n)ᵀ = G ⊗ I_Q`, `G = mean_n φ(x_n)φ(x_n)ᵀ` —
+//! turns the problem into the generalised symmetric eigenproblem `D̄ λ = μ M λ`, solved exactly by
+//! a Cholesky factor of `M`. A ridge on `D̄` (relative to its mean eigenvalue) penalises large,
+//! oscillating coefficients. `rbf:auto` picks the number of features and the ridge by NPOE on a
+//! held-out fifth of the group.
+//!
+//! `S` is read from the mean normalised *local* action spectrum (the `Q×Q` diagonal blocks of `D`,
+//! one per centre): inside one receptive field the constraint is nearly constant, so the local
+//! actions span `Q − S` directions. The global spectrum of `D` cannot be used here because the
+//! near-null family above gives it about `K·S` small eigenvalues.
+
+use super::features::{FeatureMap, PhiSource, RbfFeatures};
+use super::model::{ConstraintGroup, Method, Normalisation};
+use super::scatter::{ascending_eigen, scatter};
+use super::{check_group, closed_form::group_scatter, ConstraintOptions};
+use crate::cluster::Rbf;
+use crate::data::Dataset;
+use crate::error::{Error, Result};
+use crate::linalg::null_space_projection;
+use nalgebra::DMatrix;
+use rand::seq::SliceRandom;
+use serde::{Deserialize, Serialize};
+
+/// Hyper-parameters of the RBF variant.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RbfOptions {
+    /// Numbers of features tried by `rbf:auto`.
+    pub k_grid: Vec<usize>,
+    /// Ridges tried by `rbf:auto` (relative to the mean eigenvalue of `D̄`).
+    pub ridge_grid: Vec<f64>,
+    /// Ridge used with `rbf:K`.
+    pub ridge: f64,
+    /// Fraction of each group held out to score the `rbf:auto` candidates.
+    pub holdout: f64,
+    /// Each centre must keep at least this many samples per action dimension on average
+    /// (larger `K` are skipped).
+    pub min_samples_per_feature: usize,
+    /// Seed of k-means and of the held-out split.
+    pub seed: u64,
+}
+
+impl Default for RbfOptions {
+    fn default() -> Self {
+        RbfOptions {
+            k_grid: vec![5, 10, 20, 40],
+            ridge_grid: vec![1e-8, 1e-6, 1e-4, 1e-2],
+            ridge: 1e-6,
+            holdout: 0.2,
+            min_samples_per_feature: 4,
+            seed: 0,
+        }
+    }
+}
+
+/// States of the samples `idx`, `n×P` row-major.
+fn states(data: &Dataset, idx: &[usize]) -> Vec<f64> {
+    idx.iter().flat_map(|&i| data.x(i).iter().copied()).collect()
+}
+
+/// The mean normalised local action spectrum: the `Q×Q` diagonal blocks of `D` (block `k` is
+/// `Σ_n φ_k(x_n)² u_n u_nᵀ`), each divided by its trace, averaged with the traces as weights.
+fn local_spectrum(d: &DMatrix<f64>, q: usize) -> Vec<f64> {
+    let k = d.nrows() / q;
+    let mut mean = vec![0.0; q];
+    let mut total = 0.0;
+    for c in 0..k {
+        let block = d.view((c * q, c * q), (q, q)).clone_owned();
+        let tr = block.trace();
+        if tr <= 0.0 {
+            continue;
+        }
+        let (values, _) = ascending_eigen(&(block / tr));
+        for (m, v) in mean.iter_mut().zip(values) {
+            *m += tr * v.max(0.0);
+        }
+        total += tr;
+    }
+    mean.iter().map(|m| m / total.max(f64::MIN_POSITIVE)).collect()
+}
+
+/// A fit of the generalised problem on given features: `(Λ̃ rows, generalised eigenvalues)`.
+struct Solution {
+    lambda: DMatrix<f64>,
+    eigenvalues: Vec<f64>,
+}
+
+/// Solves `(D̄ + ρ s I) λ = μ M λ` for the `dim` smallest `μ`, `s = tr(D̄)/T`, rows `Λ M Λᵀ = I`.
+fn solve(data: &Dataset, idx: &[usize], rbf: &Rbf, d: &DMatrix<f64>, ridge: f64, dim: usize, label: i64) -> Result<Solution> {
+    let q = data.q;
+    let k = rbf.len();
+    let t = k * q;
+    let n = idx.len() as f64;
+    let g = scatter(idx.len(), k, |j, out| out.copy_from_slice(rbf.features(data.x(idx[j])).as_slice())) / n;
+    let jitter = 1e-12 * g.trace() / k as f64;
+    let mut m = DMatrix::zeros(t, t);
+    for a in 0..k {
+        for b in 0..k {
+            let v = g[(a, b)] + if a == b { jitter } else { 0.0 };
+            for i in 0..q {
+                m[(a * q + i, b * q + i)] = v;
+            }
+        }
+    }
+    let chol = m.cholesky().ok_or_else(|| {
+        Error::InsufficientData(format!("group {label}: the RBF features are linearly dependent on the data (fewer distinct states than features?)"))
+    })?;
+    let l = chol.l();
+    let dbar = d / n;
+    let s = dbar.trace() / t as f64;
+    let dr = &dbar + DMatrix::identity(t, t) * (ridge * s);
+    // C = L⁻¹ D_ρ L⁻ᵀ, symmetric.
+    let y = l.solve_lower_triangular(&dr).ok_or_else(|| Error::Invalid(format!("group {label}: singular RBF metric")))?;
+    let c = l.solve_lower_triangular(&y.transpose()).ok_or_else(|| Error::Invalid(format!("group {label}: singular RBF metric")))?;
+    let c = (&c + c.transpose()) * 0.5;
+    let (eigenvalues, w) = ascending_eigen(&c);
+    let lt = l.transpose();
+    let lambda_cols = lt
+        .solve_upper_triangular(&w.columns(0, dim).clone_owned())
+        .ok_or_else(|| Error::Invalid(format!("group {label}: singular RBF metric")))?;
+    Ok(Solution { lambda: lambda_cols.transpose(), eigenvalues })
+}
+
+/// NPOE of a candidate on the samples `idx`, normalised by the variance of their actions (only
+/// the ranking of candidates matters).
+fn holdout_npoe(data: &Dataset, idx: &[usize], rbf: &Rbf, lambda: &DMatrix<f64>) -> f64 {
+    let map = FeatureMap::Rbf(rbf);
+    let q = data.q;
+    let mut err = 0.0;
+    for &i in idx {
+        let phi = map.matrix(data.x(i), q, None).unwrap_or_else(|_| DMatrix::zeros(map.rows(q), q));
+        let n = null_space_projection(&(lambda * phi));
+        let u = data.u_view(i);
+        err += (u - &n * u).norm_squared();
+    }
+    let u: Vec<f64> = idx.iter().flat_map(|&i| data.u(i).iter().copied()).collect();
+    let var = crate::metrics::policy_variance(&u, q);
+    err / (idx.len() as f64 * var.max(f64::MIN_POSITIVE))
+}
+
+/// The largest number of features the group supports.
+fn k_cap(n: usize, q: usize, o: &super::RbfOptions) -> usize {
+    (n / (q * o.min_samples_per_feature).max(1)).max(1)
+}
+
+/// Fits one group with RBF features (fixed `K`, or `K` and ridge by held-out NPOE).
+pub(crate) fn fit_group(data: &Dataset, label: i64, idx: &[usize], features: &RbfFeatures, o: &ConstraintOptions) -> Result<ConstraintGroup> {
+    let (p, q) = (data.p, data.q);
+    let ro = &o.rbf;
+    let cap = k_cap(idx.len(), q, ro);
+    let candidates: Vec<usize> = match features {
+        RbfFeatures::Fixed(k) => vec![*k],
+        RbfFeatures::Auto => {
+            let mut c: Vec<usize> = ro.k_grid.iter().copied().filter(|&k| k >= 1 && k <= cap).collect();
+            if c.is_empty() {
+                c.push(ro.k_grid.iter().copied().min().unwrap_or(1).clamp(1, cap));
+            }
+            c
+        }
+    };
+    // Checks with the largest candidate T (the fixed K, or the grid's largest) before any work.
+    let t_max = candidates.iter().max().copied().unwrap_or(1) * q;
+    check_group(data, label, idx, &PhiSource::Rbf(features.clone()), t_max, o.dim.map(|s| s.min(q)))?;
+    data.validate()?;
+    if let Some(s) = o.dim {
+        if s >= q {
+            return Err(Error::Invalid(format!("group {label}: S = {s} must be smaller than Q = {q} (the constraint acts on {q}-dimensional actions)")));
+        }
+    }
+    let xs = states(data, idx);
+    let seed = ro.seed ^ (label as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    // S from the local spectrum on the finest candidate features.
+    let k_dim = *candidates.iter().max().unwrap_or(&1);
+    let rbf_dim = Rbf::fit(&xs, p, k_dim, seed).map_err(|e| Error::Invalid(format!("group {label}: {e}")))?;
+    let d_dim = group_scatter(data, idx, &FeatureMap::Rbf(&rbf_dim));
+    let spectrum = local_spectrum(&d_dim, q);
+    let dim = match o.dim {
+        Some(s) => s,
+        None => o.rule.choose(&spectrum).dim,
+    };
+
+    let (k, ridge) = match features {
+        RbfFeatures::Fixed(k) => (*k, ro.ridge),
+        RbfFeatures::Auto => {
+            let mut order = idx.to_vec();
+            order.shuffle(&mut crate::rng::stream(seed, &[0x686f_6c64]));
+            let n_val = ((idx.len() as f64 * ro.holdout).round() as usize).clamp(1, idx.len().saturating_sub(1).max(1));
+            let (val, train) = order.split_at(n_val);
+            let mut train = train.to_vec();
+            train.sort_unstable();
+            let mut best: Option<(f64, usize, f64)> = None;
+            for &k in &candidates {
+                if train.len() < k * q {
+                    continue;
+                }
+                let xt = states(data, &train);
+                let Ok(rbf) = Rbf::fit(&xt, p, k, seed) else { continue };
+                let d = group_scatter(data, &train, &FeatureMap::Rbf(&rbf));
+                for &ridge in &ro.ridge_grid {
+                    let Ok(sol) = solve(data, &train, &rbf, &d, ridge, dim, label) else { continue };
+                    let score = holdout_npoe(data, val, &rbf, &sol.lambda);
+                    if score.is_finite() && best.is_none_or(|b| score < b.0) {
+                        best = Some((score, k, ridge));
+                    }
+                }
+            }
+            let (_, k, ridge) = best.ok_or_else(|| {
+                Error::InsufficientData(format!("group {label}: no RBF feature count could be fitted on {} samples", idx.len()))
+            })?;
+            (k, ridge)
+        }
+    };
+    let rbf = Rbf::fit(&xs, p, k, seed).map_err(|e| Error::Invalid(format!("group {label}: {e}")))?;
+    let t = rbf.len() * q;
+    if idx.len() < t {
+        return Err(Error::InsufficientData(format!("group {label} has {} samples but {} RBF features give T = {t}", idx.len(), rbf.len())));
+    }
+    let d = group_scatter(data, idx, &FeatureMap::Rbf(&rbf));
+    let sol = solve(data, idx, &rbf, &d, ridge, dim, label)?;
+    Ok(ConstraintGroup {
+        constraint: label,
+        dim,
+        lambda: sol.lambda.row_iter().map(|r| r.iter().copied().collect()).collect(),
+        eigenvalues: sol.eigenvalues,
+        phi: super::PhiKind::Rbf,
+        t,
+        samples: idx.len(),
+        method: Method::ClosedForm,
+        dim_auto: o.dim.is_none(),
+        normalisation: Normalisation::Data,
+        rbf: Some(rbf),
+        ridge: Some(ridge),
+        dim_spectrum: Some(spectrum),
+    })
+}
