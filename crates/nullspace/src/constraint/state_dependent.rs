@@ -11,8 +11,8 @@
 //! oscillating coefficients. `rbf:auto` picks the number of features and the ridge by NPOE on a
 //! held-out fifth of the group.
 //!
-//! `S` is read from the mean normalised *local* action spectrum (the `Q×Q` diagonal blocks of `D`,
-//! one per centre): inside one receptive field the constraint is nearly constant, so the local
+//! `S` is read from the mean normalised *local* action spectrum (the action scatter of small
+//! clusters of states): inside one cluster the constraint is nearly constant, so the local
 //! actions span `Q − S` directions. The global spectrum of `D` cannot be used here because the
 //! near-null family above gives it about `K·S` small eigenvalues.
 
@@ -42,6 +42,8 @@ pub struct RbfOptions {
     /// Each centre must keep at least this many samples per action dimension on average
     /// (larger `K` are skipped).
     pub min_samples_per_feature: usize,
+    /// Samples per action dimension in each cluster of the local spectrum that chooses `S`.
+    pub samples_per_cluster: usize,
     /// Seed of k-means and of the held-out split.
     pub seed: u64,
 }
@@ -54,6 +56,7 @@ impl Default for RbfOptions {
             ridge: 1e-6,
             holdout: 0.2,
             min_samples_per_feature: 4,
+            samples_per_cluster: 10,
             seed: 0,
         }
     }
@@ -64,14 +67,26 @@ fn states(data: &Dataset, idx: &[usize]) -> Vec<f64> {
     idx.iter().flat_map(|&i| data.x(i).iter().copied()).collect()
 }
 
-/// The mean normalised local action spectrum: the `Q×Q` diagonal blocks of `D` (block `k` is
-/// `Σ_n φ_k(x_n)² u_n u_nᵀ`), each divided by its trace, averaged with the traces as weights.
-fn local_spectrum(d: &DMatrix<f64>, q: usize) -> Vec<f64> {
-    let k = d.nrows() / q;
+/// The mean normalised local action spectrum (`Q` values, ascending, summing to one): the
+/// samples are split into small k-means clusters of states (about `samples_per_cluster` each);
+/// each cluster's action scatter `Σ u uᵀ` is divided by its trace, and the spectra are averaged
+/// with the traces as weights. Small clusters keep the constraint's variation inside one cluster
+/// (its curvature) well below the jump at `S`.
+fn local_spectrum(data: &Dataset, idx: &[usize], samples_per_cluster: usize, seed: u64) -> Result<Vec<f64>> {
+    let (p, q) = (data.p, data.q);
+    let k = (idx.len() / samples_per_cluster.max(1)).clamp(1, 100);
+    let xs = states(data, idx);
+    let centres = crate::cluster::KMeans::new(k).seed(seed).max_iterations(10).fit(&xs, p)?;
+    let k = centres.len() / p;
+    let mut blocks = vec![DMatrix::<f64>::zeros(q, q); k];
+    for &i in idx {
+        let (c, _) = crate::cluster::kmeans::nearest(&centres, p, data.x(i));
+        let u = data.u_view(i);
+        blocks[c] += u * u.transpose();
+    }
     let mut mean = vec![0.0; q];
     let mut total = 0.0;
-    for c in 0..k {
-        let block = d.view((c * q, c * q), (q, q)).clone_owned();
+    for block in blocks {
         let tr = block.trace();
         if tr <= 0.0 {
             continue;
@@ -82,7 +97,7 @@ fn local_spectrum(d: &DMatrix<f64>, q: usize) -> Vec<f64> {
         }
         total += tr;
     }
-    mean.iter().map(|m| m / total.max(f64::MIN_POSITIVE)).collect()
+    Ok(mean.iter().map(|m| m / total.max(f64::MIN_POSITIVE)).collect())
 }
 
 /// A fit of the generalised problem on given features: `(Λ̃ rows, generalised eigenvalues)`.
@@ -175,11 +190,7 @@ pub(crate) fn fit_group(data: &Dataset, label: i64, idx: &[usize], features: &Rb
     }
     let xs = states(data, idx);
     let seed = ro.seed ^ (label as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    // S from the local spectrum on the finest candidate features.
-    let k_dim = *candidates.iter().max().unwrap_or(&1);
-    let rbf_dim = Rbf::fit(&xs, p, k_dim, seed).map_err(|e| Error::Invalid(format!("group {label}: {e}")))?;
-    let d_dim = group_scatter(data, idx, &FeatureMap::Rbf(&rbf_dim));
-    let spectrum = local_spectrum(&d_dim, q);
+    let spectrum = local_spectrum(data, idx, ro.samples_per_cluster * q, seed).map_err(|e| Error::Invalid(format!("group {label}: {e}")))?;
     let dim = match o.dim {
         Some(s) => s,
         None => o.rule.choose(&spectrum).dim,

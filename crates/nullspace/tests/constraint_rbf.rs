@@ -1,0 +1,97 @@
+//! RBF features for a state-dependent constraint without a Jacobian (SPEC §3.1): points moving on
+//! a curved surface in 3-D, velocities tangent to it. The true projection is known in closed form
+//! (`N(x) = I − n(x) n(x)ᵀ`), so held-out NPOE and NPPE are checked against it.
+
+use nalgebra::{DMatrix, Vector3};
+use nullspace::constraint::{ClosedForm, ConstraintOptions, PhiSource, RbfFeatures};
+use nullspace::data::Dataset;
+use nullspace::metrics::projection::projection_errors;
+use rand::Rng;
+use rand_distr::StandardNormal;
+
+/// Surface normal of the sphere cap (radius 1, polar angle ≤ 60°) or the paraboloid `z = x² + y²`.
+#[derive(Clone, Copy)]
+enum Surface {
+    SphereCap,
+    Paraboloid,
+}
+
+impl Surface {
+    fn point(&self, a: f64, b: f64) -> Vector3<f64> {
+        match self {
+            // a ∈ [0,1] → polar angle up to 60°, b → azimuth
+            Surface::SphereCap => {
+                let th = (a.sqrt()) * 60f64.to_radians();
+                Vector3::new(th.sin() * b.cos(), th.sin() * b.sin(), th.cos())
+            }
+            Surface::Paraboloid => {
+                let r = a.sqrt() * 0.8;
+                let (x, y) = (r * b.cos(), r * b.sin());
+                Vector3::new(x, y, x * x + y * y)
+            }
+        }
+    }
+    fn normal(&self, p: &Vector3<f64>) -> Vector3<f64> {
+        match self {
+            Surface::SphereCap => p.normalize(),
+            Surface::Paraboloid => Vector3::new(-2.0 * p.x, -2.0 * p.y, 1.0).normalize(),
+        }
+    }
+}
+
+/// `n` samples on `surface`: `x` a surface point, `π` a random smooth-plus-random field,
+/// `u = N π` (+ observation noise of level `nu`).
+fn surface_data(surface: Surface, n: usize, nu: f64, seed: u64) -> Dataset {
+    let mut rng = nullspace::rng::stream(seed, &[]);
+    let (mut x, mut u, mut pi, mut nn) = (vec![], vec![], vec![], vec![]);
+    for _ in 0..n {
+        let p = surface.point(rng.random::<f64>(), rng.random::<f64>() * std::f64::consts::TAU);
+        let normal = surface.normal(&p);
+        let n_true = DMatrix::<f64>::identity(3, 3) - DMatrix::from_column_slice(3, 1, normal.as_slice()) * DMatrix::from_row_slice(1, 3, normal.as_slice());
+        let pol = DMatrix::from_fn(3, 1, |i, _| (2.0 * p[(i + 1) % 3]).sin() + 0.5 * rng.sample::<f64, _>(StandardNormal));
+        let clean = &n_true * &pol;
+        let e = DMatrix::from_fn(3, 1, |_, _| rng.sample::<f64, _>(StandardNormal)) * (nu * clean.norm() / 3f64.sqrt());
+        x.extend(p.iter());
+        u.extend((clean + e).iter());
+        pi.extend(pol.iter());
+        nn.extend(n_true.transpose().iter());
+    }
+    let mut d = Dataset::from_states_actions(3, 3, x, u).unwrap();
+    d.pi = Some(pi);
+    d.n = Some(nn);
+    d
+}
+
+fn held_out_errors(surface: Surface, nu: f64, phi: PhiSource) -> (f64, f64, usize) {
+    let train = surface_data(surface, 2000, nu, 1);
+    let test = surface_data(surface, 1000, nu, 2);
+    let model = ClosedForm::new(ConstraintOptions::with_phi(phi)).fit(&train).unwrap();
+    let g = &model.groups[0];
+    let e = projection_errors(&test, &model.projections(&test).unwrap()).unwrap();
+    eprintln!("{:?} nu={nu}: K={} ridge={:?} S={} spectrum {:?}: NPOE {:.3e} NPPE {:.3e}", phi_name(&g.phi), g.rbf.as_ref().unwrap().len(), g.ridge, g.dim, g.dim_spectrum, e.npoe, e.nppe.unwrap());
+    (e.npoe, e.nppe.unwrap(), g.dim)
+}
+
+fn phi_name(p: &nullspace::constraint::PhiKind) -> String {
+    p.to_string()
+}
+
+#[test]
+fn rbf_auto_learns_a_sphere_cap_and_a_paraboloid() {
+    for surface in [Surface::SphereCap, Surface::Paraboloid] {
+        let (npoe, _, s) = held_out_errors(surface, 0.0, PhiSource::Rbf(RbfFeatures::Auto));
+        assert_eq!(s, 1, "one constraint: the surface normal");
+        assert!(npoe < 1e-3, "noise-free held-out NPOE {npoe}");
+        let (npoe, _, s) = held_out_errors(surface, 0.05, PhiSource::Rbf(RbfFeatures::Auto));
+        assert_eq!(s, 1);
+        assert!(npoe < 1e-2, "5% observation noise: held-out NPOE {npoe}");
+    }
+}
+
+#[test]
+fn a_single_feature_cannot_follow_the_curvature() {
+    // K = 1 is the state-independent estimate: a plane cannot fit a sphere cap, which shows the
+    // held-out check above has teeth.
+    let (npoe, _, _) = held_out_errors(Surface::SphereCap, 0.0, PhiSource::Rbf(RbfFeatures::Fixed(1)));
+    assert!(npoe > 1e-2, "state-independent NPOE {npoe}");
+}
