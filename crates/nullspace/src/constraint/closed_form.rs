@@ -38,22 +38,38 @@ impl ClosedForm {
     /// Fits every selected group (in parallel; the result does not depend on the thread count).
     pub fn fit(&self, data: &Dataset) -> Result<ConstraintModel> {
         let groups = select_groups(data, self.options.groups.as_deref())?;
+        // Check every group in label order first, so the error names the first bad group
+        // whatever the scheduling.
+        for (label, idx) in &groups {
+            self.check(data, *label, idx)?;
+        }
+        data.validate()?;
         let fitted: Vec<ConstraintGroup> =
             groups.par_iter().map(|(label, idx)| self.fit_group(data, *label, idx)).collect::<Result<_>>()?;
         ConstraintModel::new(data.p, data.q, fitted)
     }
 
+    /// Checks one group's inputs (see [`super::check_group`]).
+    pub fn check(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<()> {
+        let o = &self.options;
+        match &o.phi {
+            PhiSource::Rbf(features) => state_dependent::check(data, label, idx, features, o),
+            PhiSource::Data => check_group(data, label, idx, &o.phi, data.phi_rows().unwrap_or(0), o.dim),
+            PhiSource::Identity => check_group(data, label, idx, &o.phi, data.q, o.dim),
+        }
+    }
+
     /// Fits one group: the samples `idx` of `data`, labelled `label`.
     pub fn fit_group(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
         let o = &self.options;
+        self.check(data, label, idx)?;
+        data.validate()?;
         let map = match &o.phi {
             PhiSource::Rbf(features) => return state_dependent::fit_group(data, label, idx, features, o),
             PhiSource::Data => FeatureMap::Data { t: data.phi_rows().unwrap_or(0) },
             PhiSource::Identity => FeatureMap::Identity,
         };
         let t = map.rows(data.q);
-        check_group(data, label, idx, &o.phi, t, o.dim)?;
-        data.validate()?;
         let d = group_scatter(data, idx, &map) / idx.len() as f64;
         let (lambda, eigenvalues, dim) = smallest_rows(&d, o.dim, &o.rule);
         Ok(ConstraintGroup {

@@ -164,30 +164,40 @@ fn k_cap(n: usize, q: usize, o: &super::RbfOptions) -> usize {
     (n / (q * o.min_samples_per_feature).max(1)).max(1)
 }
 
-/// Fits one group with RBF features (fixed `K`, or `K` and ridge by held-out NPOE).
-pub(crate) fn fit_group(data: &Dataset, label: i64, idx: &[usize], features: &RbfFeatures, o: &ConstraintOptions) -> Result<ConstraintGroup> {
-    let (p, q) = (data.p, data.q);
-    let ro = &o.rbf;
-    let cap = k_cap(idx.len(), q, ro);
-    let candidates: Vec<usize> = match features {
+/// The numbers of features to try: the fixed `K`, or the grid's values the group supports.
+fn candidates(n: usize, q: usize, features: &RbfFeatures, ro: &RbfOptions) -> Vec<usize> {
+    match features {
         RbfFeatures::Fixed(k) => vec![*k],
         RbfFeatures::Auto => {
+            let cap = k_cap(n, q, ro);
             let mut c: Vec<usize> = ro.k_grid.iter().copied().filter(|&k| k >= 1 && k <= cap).collect();
             if c.is_empty() {
                 c.push(ro.k_grid.iter().copied().min().unwrap_or(1).clamp(1, cap));
             }
             c
         }
-    };
-    // Checks with the largest candidate T (the fixed K, or the grid's largest) before any work.
-    let t_max = candidates.iter().max().copied().unwrap_or(1) * q;
+    }
+}
+
+/// Checks one group's inputs for the RBF variant, with the largest candidate `T`.
+pub(crate) fn check(data: &Dataset, label: i64, idx: &[usize], features: &RbfFeatures, o: &ConstraintOptions) -> Result<()> {
+    let q = data.q;
+    let t_max = candidates(idx.len(), q, features, &o.rbf).into_iter().max().unwrap_or(1) * q;
     check_group(data, label, idx, &PhiSource::Rbf(features.clone()), t_max, o.dim.map(|s| s.min(q)))?;
-    data.validate()?;
     if let Some(s) = o.dim {
         if s >= q {
             return Err(Error::Invalid(format!("group {label}: S = {s} must be smaller than Q = {q} (the constraint acts on {q}-dimensional actions)")));
         }
     }
+    Ok(())
+}
+
+/// Fits one group with RBF features (fixed `K`, or `K` and ridge by held-out NPOE); the inputs
+/// have passed [`check`].
+pub(crate) fn fit_group(data: &Dataset, label: i64, idx: &[usize], features: &RbfFeatures, o: &ConstraintOptions) -> Result<ConstraintGroup> {
+    let (p, q) = (data.p, data.q);
+    let ro = &o.rbf;
+    let candidates = candidates(idx.len(), q, features, ro);
     let xs = states(data, idx);
     let seed = ro.seed ^ (label as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
     let spectrum = local_spectrum(data, idx, ro.samples_per_cluster * q, seed).map_err(|e| Error::Invalid(format!("group {label}: {e}")))?;
