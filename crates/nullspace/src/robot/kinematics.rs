@@ -1,0 +1,140 @@
+//! Forward kinematics, the geometric Jacobian and the frame-axes Jacobian (SPEC §2.1), computed
+//! in one pass over the chain.
+
+use super::Robot;
+use crate::linalg::skew;
+use nalgebra::{DMatrix, Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// End-effector pose in the base frame: the columns of `rotation` are the tool axes
+/// `x_T, y_T, z_T`, `translation` is the tool position `t`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Pose {
+    /// Orientation `R` (base ← tool).
+    pub rotation: Matrix3<f64>,
+    /// Position `t` (m).
+    pub translation: Vector3<f64>,
+}
+
+impl Pose {
+    /// Tool `x` axis `x_T` (first column of `R`).
+    pub fn x_axis(&self) -> Vector3<f64> {
+        self.rotation.column(0).into_owned()
+    }
+    /// Tool `y` axis `y_T` (second column of `R`).
+    pub fn y_axis(&self) -> Vector3<f64> {
+        self.rotation.column(1).into_owned()
+    }
+    /// Tool `z` axis `z_T` (third column of `R`).
+    pub fn z_axis(&self) -> Vector3<f64> {
+        self.rotation.column(2).into_owned()
+    }
+}
+
+/// Every joint's axis and origin for one configuration, and the end-effector pose: all the
+/// Jacobians need, from one pass over the chain.
+#[derive(Debug, Clone)]
+pub struct Frames {
+    /// End-effector pose.
+    pub pose: Pose,
+    /// Rotation axis of joint `i` in the base frame (`z` of frame `i−1`).
+    pub axes: Vec<Vector3<f64>>,
+    /// A point on the axis of joint `i` (origin of frame `i−1`).
+    pub origins: Vec<Vector3<f64>>,
+}
+
+/// One standard DH link transform `Rz(θ) · Tz(d) · Tx(a) · Rx(α)` as (rotation, translation).
+fn link(theta: f64, d: f64, a: f64, alpha: f64) -> (Matrix3<f64>, Vector3<f64>) {
+    let (st, ct) = theta.sin_cos();
+    let (sa, ca) = alpha.sin_cos();
+    let r = Matrix3::new(ct, -st * ca, st * sa, st, ct * ca, -ct * sa, 0.0, sa, ca);
+    (r, Vector3::new(a * ct, a * st, d))
+}
+
+impl Robot {
+    /// Joint axes, origins and end-effector pose at `q`. Panics if `q.len() != dof()` (a
+    /// programming error; user input goes through [`Robot::check_q`] first).
+    pub fn frames(&self, q: &[f64]) -> Frames {
+        assert_eq!(q.len(), self.dof(), "joint vector length does not match robot '{}'", self.name);
+        let mut r = Matrix3::identity();
+        let mut t = Vector3::zeros();
+        let mut axes = Vec::with_capacity(q.len());
+        let mut origins = Vec::with_capacity(q.len());
+        for (j, &qi) in self.joints.iter().zip(q) {
+            axes.push(r.column(2).into_owned());
+            origins.push(t);
+            let (ri, ti) = link(qi + j.theta_offset, j.d, j.a, j.alpha);
+            t += r * ti;
+            r *= ri;
+        }
+        Frames { pose: Pose { rotation: r, translation: t }, axes, origins }
+    }
+
+    /// Forward kinematics: the end-effector pose at `q` (SPEC §2.1).
+    pub fn fk(&self, q: &[f64]) -> Pose {
+        self.frames(q).pose
+    }
+
+    /// Geometric Jacobian `J(q)` (6×Q): rows `[J_p; J_ω]`, linear then angular velocity, base frame.
+    pub fn jacobian(&self, q: &[f64]) -> DMatrix<f64> {
+        self.frames(q).jacobian()
+    }
+
+    /// Frame-axes Jacobian `J_axes(q)` (9×Q), the Jacobian of `(t, x_T, y_T)` (SPEC §2.1).
+    pub fn axes_jacobian(&self, q: &[f64]) -> DMatrix<f64> {
+        let f = self.frames(q);
+        f.axes_jacobian(&f.jacobian())
+    }
+}
+
+impl Frames {
+    /// Geometric Jacobian (6×Q): column `i` is `[z_i × (t − o_i); z_i]` for a revolute joint.
+    pub fn jacobian(&self) -> DMatrix<f64> {
+        let n = self.axes.len();
+        let t = self.pose.translation;
+        let mut j = DMatrix::zeros(6, n);
+        for (i, (z, o)) in self.axes.iter().zip(&self.origins).enumerate() {
+            let v = z.cross(&(t - o));
+            for k in 0..3 {
+                j[(k, i)] = v[k];
+                j[(k + 3, i)] = z[k];
+            }
+        }
+        j
+    }
+
+    /// Frame-axes Jacobian `[J_p; −[x_T]_× J_ω; −[y_T]_× J_ω]` (9×Q) from the geometric one `j`:
+    /// a tool axis `v` rotating at `ω` moves at `ω × v = −[v]_× ω`.
+    pub fn axes_jacobian(&self, j: &DMatrix<f64>) -> DMatrix<f64> {
+        let n = j.ncols();
+        let jw = j.rows(3, 3);
+        let mut out = DMatrix::zeros(9, n);
+        out.rows_mut(0, 3).copy_from(&j.rows(0, 3));
+        out.rows_mut(3, 3).copy_from(&(-skew(&self.pose.x_axis()) * jw));
+        out.rows_mut(6, 3).copy_from(&(-skew(&self.pose.y_axis()) * jw));
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::FRAC_PI_2;
+
+    #[test]
+    fn lwr_zero_pose_is_straight_up() {
+        let p = Robot::lwr3().fk(&[0.0; 7]);
+        assert!((p.translation - Vector3::new(0.0, 0.0, 0.31 + 0.40 + 0.39 + 0.078)).norm() < 1e-12);
+        assert!((p.rotation - Matrix3::identity()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn lwr_elbow_bent_by_a_right_angle() {
+        // With q4 = π/2 the forearm (0.39 + 0.078 m) turns horizontal at the elbow (0.71 m up).
+        let mut q = [0.0; 7];
+        q[3] = FRAC_PI_2;
+        let t = Robot::lwr3().fk(&q).translation;
+        assert!((t.z - 0.71).abs() < 1e-12, "{t}");
+        assert!((t.xy().norm() - 0.468).abs() < 1e-12, "{t}");
+    }
+}
