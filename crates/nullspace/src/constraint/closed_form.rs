@@ -9,7 +9,8 @@ use super::model::{ConstraintGroup, ConstraintModel, Method, Normalisation};
 use super::scatter::{ascending_eigen, scatter};
 use super::{check_group, select_groups, state_dependent, ConstraintOptions};
 use crate::data::Dataset;
-use crate::error::Result;
+use crate::error::{Error, Result};
+use crate::robot::Robot;
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 
@@ -46,17 +47,27 @@ impl ClosedForm {
         data.validate()?;
         let fitted: Vec<ConstraintGroup> =
             groups.par_iter().map(|(label, idx)| self.fit_group(data, *label, idx)).collect::<Result<_>>()?;
-        ConstraintModel::new(data.p, data.q, fitted)
+        ConstraintModel::new(data.p, data.q, self.model_robot(), fitted)
+    }
+
+    /// The robot the model must carry: the options' (or the LWR-III) when `Φ_A` is a Jacobian.
+    pub fn model_robot(&self) -> Option<Robot> {
+        matches!(self.options.phi, PhiSource::Jacobian | PhiSource::Axes).then(|| self.options.robot_or_default())
     }
 
     /// Checks one group's inputs (see [`super::check_group`]).
     pub fn check(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<()> {
         let o = &self.options;
-        match &o.phi {
-            PhiSource::Rbf(features) => state_dependent::check(data, label, idx, features, o),
-            PhiSource::Data => check_group(data, label, idx, &o.phi, data.phi_rows().unwrap_or(0), o.dim),
-            PhiSource::Identity => check_group(data, label, idx, &o.phi, data.q, o.dim),
-        }
+        let robot = o.robot_or_default();
+        let map = match &o.phi {
+            PhiSource::Rbf(features) => return state_dependent::check(data, label, idx, features, o),
+            PhiSource::Data => FeatureMap::Data { t: data.phi_rows().unwrap_or(0) },
+            PhiSource::Jacobian => FeatureMap::Jacobian(&robot),
+            PhiSource::Axes => FeatureMap::Axes(&robot),
+            PhiSource::Identity => FeatureMap::Identity,
+        };
+        map.check_dims(data.p, data.q).map_err(|e| Error::Shape(format!("group {label}: {e}")))?;
+        check_group(data, label, idx, &o.phi, map.rows(data.q), o.dim)
     }
 
     /// Fits one group: the samples `idx` of `data`, labelled `label`.
@@ -64,9 +75,12 @@ impl ClosedForm {
         let o = &self.options;
         self.check(data, label, idx)?;
         data.validate()?;
+        let robot = o.robot_or_default();
         let map = match &o.phi {
             PhiSource::Rbf(features) => return state_dependent::fit_group(data, label, idx, features, o),
             PhiSource::Data => FeatureMap::Data { t: data.phi_rows().unwrap_or(0) },
+            PhiSource::Jacobian => FeatureMap::Jacobian(&robot),
+            PhiSource::Axes => FeatureMap::Axes(&robot),
             PhiSource::Identity => FeatureMap::Identity,
         };
         let t = map.rows(data.q);

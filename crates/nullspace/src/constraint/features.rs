@@ -3,6 +3,7 @@
 
 use crate::cluster::Rbf;
 use crate::error::{Error, Result};
+use crate::robot::Robot;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -14,6 +15,10 @@ use std::str::FromStr;
 pub enum PhiKind {
     /// A per-sample `T×Q` matrix supplied with the data (`Phi_A` in the Dataset file).
     Data,
+    /// The robot's geometric Jacobian `J(q)` (6×Q), `q` the first `Q` state coordinates.
+    Jacobian,
+    /// The robot's frame-axes Jacobian `J_axes(q)` (9×Q).
+    Axes,
     /// The identity `I_Q`: a state-independent constraint in joint (action) space.
     Identity,
     /// Normalised Gaussian RBF features `φ(x) ⊗ I_Q` (`T = K·Q`) on the group's own centres.
@@ -24,6 +29,8 @@ impl fmt::Display for PhiKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
             PhiKind::Data => "data",
+            PhiKind::Jacobian => "jacobian",
+            PhiKind::Axes => "axes",
             PhiKind::Identity => "identity",
             PhiKind::Rbf => "rbf",
         })
@@ -44,6 +51,10 @@ pub enum RbfFeatures {
 pub enum PhiSource {
     /// The per-sample matrices in the data (`Phi_A`).
     Data,
+    /// The robot's geometric Jacobian.
+    Jacobian,
+    /// The robot's frame-axes Jacobian.
+    Axes,
     /// The identity.
     Identity,
     /// RBF features `φ(x) ⊗ I_Q` on k-means centres of the group's states.
@@ -56,6 +67,8 @@ impl FromStr for PhiSource {
     fn from_str(s: &str) -> Result<Self> {
         match s {
             "data" => Ok(PhiSource::Data),
+            "jacobian" => Ok(PhiSource::Jacobian),
+            "axes" => Ok(PhiSource::Axes),
             "identity" => Ok(PhiSource::Identity),
             "rbf:auto" | "rbf" => Ok(PhiSource::Rbf(RbfFeatures::Auto)),
             _ => {
@@ -82,6 +95,10 @@ pub enum FeatureMap<'a> {
         /// Rows `T` of every matrix.
         t: usize,
     },
+    /// `J(q)`, 6×Q, `q` the first `Q` state coordinates.
+    Jacobian(&'a Robot),
+    /// `J_axes(q)`, 9×Q.
+    Axes(&'a Robot),
     /// `I_Q`.
     Identity,
     /// `φ(x) ⊗ I_Q`, block `k` of the `K·Q` rows being `φ_k(x) I_Q`.
@@ -93,6 +110,8 @@ impl FeatureMap<'_> {
     pub fn kind(&self) -> PhiKind {
         match self {
             FeatureMap::Data { .. } => PhiKind::Data,
+            FeatureMap::Jacobian(_) => PhiKind::Jacobian,
+            FeatureMap::Axes(_) => PhiKind::Axes,
             FeatureMap::Identity => PhiKind::Identity,
             FeatureMap::Rbf(_) => PhiKind::Rbf,
         }
@@ -102,15 +121,21 @@ impl FeatureMap<'_> {
     pub fn rows(&self, q: usize) -> usize {
         match self {
             FeatureMap::Data { t } => *t,
+            FeatureMap::Jacobian(_) => 6,
+            FeatureMap::Axes(_) => 9,
             FeatureMap::Identity => q,
             FeatureMap::Rbf(r) => r.len() * q,
         }
     }
 
-    /// Checks that the map can be evaluated on states of dimension `p` (and, for `Data`, that the
-    /// supplied matrices have `t` rows).
-    pub fn check_state_dim(&self, p: usize) -> Result<()> {
+    /// Checks that the map can be evaluated on states of dimension `p` and actions of dimension `q`.
+    pub fn check_dims(&self, p: usize, q: usize) -> Result<()> {
         match self {
+            FeatureMap::Jacobian(r) | FeatureMap::Axes(r) if r.dof() != q || p < q => Err(Error::Shape(format!(
+                "robot '{}' has {} joints but the actions have Q = {q} and the states P = {p} (the joint angles are the first Q state coordinates)",
+                r.name,
+                r.dof()
+            ))),
             FeatureMap::Rbf(r) if r.p != p => {
                 Err(Error::Shape(format!("the RBF features are on {}-dimensional states but the data have P = {p}", r.p)))
             }
@@ -128,6 +153,12 @@ impl FeatureMap<'_> {
                 for (r, o) in out.iter_mut().enumerate().take(*t) {
                     let row = &m[r * q..(r + 1) * q];
                     *o = row.iter().zip(u).map(|(a, b)| a * b).sum();
+                }
+            }
+            FeatureMap::Jacobian(_) | FeatureMap::Axes(_) => {
+                let m = self.robot_matrix(x, q);
+                for (r, o) in out.iter_mut().enumerate() {
+                    *o = (0..q).map(|c| m[(r, c)] * u[c]).sum();
                 }
             }
             FeatureMap::Identity => out.copy_from_slice(u),
@@ -158,6 +189,10 @@ impl FeatureMap<'_> {
                 }
                 Ok(m.clone())
             }
+            FeatureMap::Jacobian(_) | FeatureMap::Axes(_) => {
+                self.check_dims(x.len(), q)?;
+                Ok(self.robot_matrix(x, q))
+            }
             FeatureMap::Identity => Ok(DMatrix::identity(q, q)),
             FeatureMap::Rbf(rbf) => {
                 let phi = rbf.features(x);
@@ -169,6 +204,17 @@ impl FeatureMap<'_> {
                 }
                 Ok(m)
             }
+        }
+    }
+}
+
+impl FeatureMap<'_> {
+    /// The robot Jacobian at `q = x[..Q]` (dimensions checked by the caller).
+    fn robot_matrix(&self, x: &[f64], q: usize) -> DMatrix<f64> {
+        match self {
+            FeatureMap::Jacobian(r) => r.jacobian(&x[..q]),
+            FeatureMap::Axes(r) => r.axes_jacobian(&x[..q]),
+            _ => DMatrix::identity(q, q),
         }
     }
 }
@@ -191,6 +237,18 @@ mod tests {
             let mut got = vec![0.0; map.rows(3)];
             map.apply(&x, Some(&given_rm), &u, &mut got);
             assert!((nalgebra::DVector::from_vec(got) - want).norm() < 1e-14);
+        }
+        let robot = Robot::lwr3();
+        let q7 = [0.1, -0.4, 0.3, 1.2, -0.2, 0.5, 0.05, 9.0];
+        let u7 = [0.3, -0.1, 0.2, 0.5, -0.7, 0.1, 0.4];
+        for map in [FeatureMap::Jacobian(&robot), FeatureMap::Axes(&robot)] {
+            let m = map.matrix(&q7, 7, None).unwrap();
+            assert_eq!(m.nrows(), map.rows(7));
+            let want = &m * nalgebra::DVector::from_column_slice(&u7);
+            let mut got = vec![0.0; map.rows(7)];
+            map.apply(&q7, None, &u7, &mut got);
+            assert!((nalgebra::DVector::from_vec(got) - want).norm() < 1e-14);
+            assert!(map.matrix(&q7[..6], 7, None).is_err());
         }
         assert!(FeatureMap::Data { t: 3 }.matrix(&x, 3, Some(&given)).is_err());
         assert!(FeatureMap::Data { t: 2 }.matrix(&x, 3, None).is_err());

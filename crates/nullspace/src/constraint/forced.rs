@@ -44,11 +44,15 @@ impl ForcedAction {
             Error::Invalid("the forced-action estimator needs the full actions U_full, which the data do not hold".into())
         })?;
         let o = &self.options;
+        let robot = o.robot_or_default();
         let map = match o.phi {
             PhiSource::Data => FeatureMap::Data { t: data.phi_rows().unwrap_or(0) },
             PhiSource::Identity => FeatureMap::Identity,
-            PhiSource::Rbf(_) => return Err(Error::Invalid("the forced-action estimator takes Phi_A from the data or the identity".into())),
+            PhiSource::Jacobian => FeatureMap::Jacobian(&robot),
+            PhiSource::Axes => FeatureMap::Axes(&robot),
+            PhiSource::Rbf(_) => return Err(Error::Invalid("the forced-action estimator takes Phi_A from the data, a robot Jacobian or the identity".into())),
         };
+        map.check_dims(data.p, data.q)?;
         let (q, t) = (data.q, map.rows(data.q));
         // The checks see U_full as the observed actions.
         let mut probe = data.clone();
@@ -104,6 +108,7 @@ impl ForcedAction {
                 })
             })
             .collect::<Result<_>>()?;
-        ConstraintModel::new(data.p, data.q, fitted)
+        let model_robot = matches!(o.phi, PhiSource::Jacobian | PhiSource::Axes).then_some(robot.clone());
+        ConstraintModel::new(data.p, data.q, model_robot, fitted)
     }
 }

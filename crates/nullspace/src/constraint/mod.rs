@@ -28,6 +28,7 @@ pub use state_dependent::RbfOptions;
 
 use crate::data::Dataset;
 use crate::error::{Error, Result};
+use crate::robot::Robot;
 use serde::{Deserialize, Serialize};
 
 /// Options shared by every constraint estimator.
@@ -43,12 +44,14 @@ pub struct ConstraintOptions {
     pub rbf: RbfOptions,
     /// Fit only these groups (labels); `None` fits every group of the data.
     pub groups: Option<Vec<i64>>,
+    /// The robot whose Jacobians `PhiSource::Jacobian` and `Axes` use; `None`: the LWR-III.
+    pub robot: Option<Robot>,
 }
 
 impl Default for ConstraintOptions {
     /// `Φ_A` from the data, `S` chosen from the spectrum, every group.
     fn default() -> Self {
-        ConstraintOptions { phi: PhiSource::Data, dim: None, rule: DimensionRule::default(), rbf: RbfOptions::default(), groups: None }
+        ConstraintOptions { phi: PhiSource::Data, dim: None, rule: DimensionRule::default(), rbf: RbfOptions::default(), groups: None, robot: None }
     }
 }
 
@@ -56,6 +59,11 @@ impl ConstraintOptions {
     /// Options with `Φ_A` from `phi` and everything else default.
     pub fn with_phi(phi: PhiSource) -> Self {
         ConstraintOptions { phi, ..Default::default() }
+    }
+
+    /// The robot for Jacobian features: the given one, or the LWR-III.
+    pub fn robot_or_default(&self) -> Robot {
+        self.robot.clone().unwrap_or_else(Robot::lwr3)
     }
 
     /// Sets the constraint dimension `S` (`None`: choose from the spectrum).

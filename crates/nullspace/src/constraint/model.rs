@@ -7,6 +7,7 @@ use crate::cluster::Rbf;
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::linalg::null_space_projection;
+use crate::robot::Robot;
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -87,15 +88,19 @@ pub struct ConstraintGroup {
 }
 
 impl ConstraintGroup {
-    /// The feature map this group evaluates `Φ_A` with.
-    pub fn feature_map(&self) -> FeatureMap<'_> {
-        match (&self.phi, &self.rbf) {
-            (PhiKind::Data, _) => FeatureMap::Data { t: self.t },
-            (PhiKind::Identity, _) => FeatureMap::Identity,
-            // `validate` guarantees the centres are present for `rbf`.
-            (PhiKind::Rbf, Some(r)) => FeatureMap::Rbf(r),
-            (PhiKind::Rbf, None) => FeatureMap::Identity,
-        }
+    /// The feature map this group evaluates `Φ_A` with (`robot`: the model's, for Jacobians).
+    pub fn feature_map<'a>(&'a self, robot: Option<&'a Robot>) -> Result<FeatureMap<'a>> {
+        let g = self.constraint;
+        let need_robot = || Error::Invalid(format!("group {g}: phi is {} but the model holds no robot", self.phi));
+        Ok(match self.phi {
+            PhiKind::Data => FeatureMap::Data { t: self.t },
+            PhiKind::Jacobian => FeatureMap::Jacobian(robot.ok_or_else(need_robot)?),
+            PhiKind::Axes => FeatureMap::Axes(robot.ok_or_else(need_robot)?),
+            PhiKind::Identity => FeatureMap::Identity,
+            PhiKind::Rbf => FeatureMap::Rbf(
+                self.rbf.as_ref().ok_or_else(|| Error::Invalid(format!("group {g}: phi is rbf but no \"rbf\" centres are given")))?,
+            ),
+        })
     }
 
     /// `Λ̃` as an `S×T` matrix.
@@ -108,7 +113,7 @@ impl ConstraintGroup {
         null_space_projection(&(lambda * phi))
     }
 
-    fn validate(&self, p: usize, q: usize) -> Result<()> {
+    fn validate(&self, p: usize, q: usize, robot: Option<&Robot>) -> Result<()> {
         let g = self.constraint;
         if self.dim == 0 || self.dim >= self.t {
             return Err(Error::Invalid(format!("group {g}: dim {} must be in 1..{} (T = {})", self.dim, self.t, self.t)));
@@ -121,6 +126,11 @@ impl ConstraintGroup {
         }
         let want_t = match self.phi {
             PhiKind::Data => self.t,
+            PhiKind::Jacobian | PhiKind::Axes => {
+                let map = self.feature_map(robot)?;
+                map.check_dims(p, q).map_err(|e| Error::Shape(format!("group {g}: {e}")))?;
+                map.rows(q)
+            }
             PhiKind::Identity => q,
             PhiKind::Rbf => {
                 let r = self.rbf.as_ref().ok_or_else(|| Error::Invalid(format!("group {g}: phi is rbf but no \"rbf\" centres are given")))?;
@@ -149,14 +159,17 @@ pub struct ConstraintModel {
     pub p: usize,
     /// Action dimension `Q`.
     pub q: usize,
+    /// The robot (DH table) whose Jacobians the `jacobian` and `axes` groups expect.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robot: Option<Robot>,
     /// The groups, in ascending label order.
     pub groups: Vec<ConstraintGroup>,
 }
 
 impl ConstraintModel {
     /// A model from fitted groups (checked as a loaded file would be).
-    pub fn new(p: usize, q: usize, groups: Vec<ConstraintGroup>) -> Result<Self> {
-        let m = ConstraintModel { format: FORMAT.into(), version: VERSION, p, q, groups };
+    pub fn new(p: usize, q: usize, robot: Option<Robot>, groups: Vec<ConstraintGroup>) -> Result<Self> {
+        let m = ConstraintModel { format: FORMAT.into(), version: VERSION, p, q, robot, groups };
         m.validate()?;
         Ok(m)
     }
@@ -177,7 +190,7 @@ impl ConstraintModel {
             if !seen.insert(g.constraint) {
                 return Err(Error::Invalid(format!("group {} appears twice in the model", g.constraint)));
             }
-            g.validate(self.p, self.q)?;
+            g.validate(self.p, self.q, self.robot.as_ref())?;
         }
         Ok(())
     }
@@ -215,7 +228,7 @@ impl ConstraintModel {
         if let Some(i) = x.iter().position(|v| !v.is_finite()) {
             return Err(Error::NonFinite(format!("group {group}: state entry {i} is {}", x[i])));
         }
-        let phi = g.feature_map().matrix(x, self.q, phi_a).map_err(|e| Error::Invalid(format!("group {group}: {e}")))?;
+        let phi = g.feature_map(self.robot.as_ref())?.matrix(x, self.q, phi_a).map_err(|e| Error::Invalid(format!("group {group}: {e}")))?;
         Ok(ConstraintGroup::projection_from(&g.lambda_matrix(), &phi))
     }
 
@@ -239,14 +252,14 @@ impl ConstraintModel {
                     data.phi_rows().map_or("none".to_string(), |t| t.to_string())
                 )));
             }
-            lambdas.insert(label, (g, g.lambda_matrix()));
+            lambdas.insert(label, (g.feature_map(self.robot.as_ref())?, g.lambda_matrix()));
         }
         (0..data.len())
             .into_par_iter()
             .map(|i| {
-                let (g, lambda) = &lambdas[&data.labels.constraint[i]];
-                let given = if g.phi == PhiKind::Data { data.phi_a(i) } else { None };
-                let phi = g.feature_map().matrix(data.x(i), self.q, given.as_ref())?;
+                let (map, lambda) = &lambdas[&data.labels.constraint[i]];
+                let given = if map.kind() == PhiKind::Data { data.phi_a(i) } else { None };
+                let phi = map.matrix(data.x(i), self.q, given.as_ref())?;
                 Ok(ConstraintGroup::projection_from(lambda, &phi))
             })
             .collect()
