@@ -1,0 +1,242 @@
+//! Explicit-Euler rollout of a policy under a constraint, with noise, recording every sample
+//! (SPEC §2.4).
+
+use super::constraint::Constraint;
+use super::policy::NullSpacePolicy;
+use super::{Noise, NoiseKind, DT};
+use crate::data::{Dataset, Labels};
+use crate::error::{Error, Result};
+use crate::linalg::PINV_RTOL;
+use crate::robot::{Frames, Robot};
+use nalgebra::{DMatrix, DVector};
+use rand::Rng;
+use rand_distr::StandardNormal;
+
+/// The kinematics of one configuration, computed once per step and shared by policy and
+/// constraint: joint frames, end-effector pose, geometric and frame-axes Jacobians.
+#[derive(Debug, Clone)]
+pub struct Kinematics {
+    /// Joint axes, origins and end-effector pose.
+    pub frames: Frames,
+    /// Geometric Jacobian `J` (6×Q).
+    pub jacobian: DMatrix<f64>,
+    /// Frame-axes Jacobian `J_axes` (9×Q).
+    pub axes_jacobian: DMatrix<f64>,
+}
+
+impl Kinematics {
+    /// Kinematics of `robot` at `q` (`q.len() == robot.dof()`).
+    pub fn at(robot: &Robot, q: &[f64]) -> Self {
+        let frames = robot.frames(q);
+        let jacobian = frames.jacobian();
+        let axes_jacobian = frames.axes_jacobian(&jacobian);
+        Kinematics { frames, jacobian, axes_jacobian }
+    }
+
+    /// Number of joints `Q`.
+    pub fn dof(&self) -> usize {
+        self.jacobian.ncols()
+    }
+}
+
+/// Pseudo-inverse `A⁺` and null-space projection `N = I − A⁺A` (thesis eq. 2.3) from one SVD of
+/// `A`; `N` is built from the row-space basis so it is symmetric and idempotent to rounding.
+pub fn pinv_and_projection(a: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
+    let (s, q) = a.shape();
+    let mut n = DMatrix::identity(q, q);
+    let mut pinv = DMatrix::zeros(q, s);
+    if s == 0 {
+        return (pinv, n);
+    }
+    let svd = a.clone().svd(true, true);
+    let (Some(u), Some(vt)) = (svd.u.as_ref(), svd.v_t.as_ref()) else {
+        unreachable!("SVD computed with u and v_t");
+    };
+    let tol = (PINV_RTOL * svd.singular_values.max()).max(f64::MIN_POSITIVE);
+    for (k, &sv) in svd.singular_values.iter().enumerate() {
+        if sv > tol {
+            let v = vt.row(k).transpose();
+            pinv += (&v * u.column(k).transpose()) / sv;
+            n -= &v * v.transpose();
+        }
+    }
+    let nt = n.transpose();
+    ((pinv), (n + nt) * 0.5)
+}
+
+/// The labels a rollout stamps on its samples (its step label counts from 0).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RolloutLabels {
+    /// Constraint group.
+    pub constraint: i64,
+    /// Start-pose index.
+    pub pose: i64,
+    /// Trajectory index within (constraint, pose).
+    pub trajectory: i64,
+}
+
+/// A configured rollout: `q ← q + dt · u_full`, `u_full = A⁺b + N(π + ε)` (SPEC §2.4).
+#[derive(Clone, Copy)]
+pub struct Rollout<'a> {
+    /// The arm.
+    pub robot: &'a Robot,
+    /// The unconstrained policy `π`.
+    pub policy: &'a dyn NullSpacePolicy,
+    /// The constraint `A = ΛΦ_A` and its task-space policy `b`.
+    pub constraint: &'a dyn Constraint,
+    /// Noise level and kind.
+    pub noise: Noise,
+    /// Time step `dt` (s).
+    pub dt: f64,
+    /// Number of recorded steps.
+    pub steps: usize,
+}
+
+impl<'a> Rollout<'a> {
+    /// A noise-free rollout of 60 steps at `dt` = [`DT`].
+    pub fn new(robot: &'a Robot, policy: &'a dyn NullSpacePolicy, constraint: &'a dyn Constraint) -> Self {
+        Rollout { robot, policy, constraint, noise: Noise::none(), dt: DT, steps: 60 }
+    }
+
+    /// With noise `noise`.
+    pub fn noise(mut self, noise: Noise) -> Self {
+        self.noise = noise;
+        self
+    }
+
+    /// With `steps` recorded steps.
+    pub fn steps(mut self, steps: usize) -> Self {
+        self.steps = steps;
+        self
+    }
+
+    /// With time step `dt`.
+    pub fn dt(mut self, dt: f64) -> Self {
+        self.dt = dt;
+        self
+    }
+
+    /// Runs from `q0`, drawing noise from `rng`, and records one sample per step: the state
+    /// `x = (q, context)` before the step, `u`, `u_full`, `π`, `N`, `Φ_A` and the labels.
+    ///
+    /// `U_full` holds the full action as observed: the executed action, plus the same sensor noise
+    /// as `U` for [`NoiseKind::Observation`].
+    pub fn run(&self, q0: &[f64], labels: RolloutLabels, rng: &mut impl Rng) -> Result<Dataset> {
+        self.robot.check_q(q0)?;
+        self.noise.validate()?;
+        if self.steps == 0 {
+            return Err(Error::Invalid("a rollout needs at least one step".into()));
+        }
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return Err(Error::Invalid(format!("time step must be positive, got {}", self.dt)));
+        }
+        let qn = self.robot.dof();
+        let context = self.constraint.context();
+        if context.len() != self.policy.context_dim() {
+            return Err(Error::Shape(format!(
+                "the policy reads {} context entries but constraint '{}' provides {}",
+                self.policy.context_dim(),
+                self.constraint.name(),
+                context.len()
+            )));
+        }
+        let p = qn + context.len();
+        let t = self.constraint.phi_rows();
+        let n_steps = self.steps;
+        let mut x = Vec::with_capacity(n_steps * p);
+        let mut u = Vec::with_capacity(n_steps * qn);
+        let mut u_full = Vec::with_capacity(n_steps * qn);
+        let mut pi = Vec::with_capacity(n_steps * qn);
+        let mut nn = Vec::with_capacity(n_steps * qn * qn);
+        let mut phi = Vec::with_capacity(n_steps * t * qn);
+        let sqrt_q = (qn as f64).sqrt();
+        let mut state: Vec<f64> = q0.iter().copied().chain(context.iter().copied()).collect();
+        for step in 0..n_steps {
+            let kin = Kinematics::at(self.robot, &state[..qn]);
+            let clean = self.policy.action(&state, &kin);
+            let phi_a = self.constraint.phi_a(&kin);
+            let a = self.constraint.matrix(&kin);
+            let (a_pinv, n) = pinv_and_projection(&a);
+            let task = a_pinv * self.constraint.task(&kin);
+            let mut gauss = |scale: f64| -> DVector<f64> {
+                if self.noise.level == 0.0 || scale == 0.0 {
+                    return DVector::zeros(qn);
+                }
+                let sigma = self.noise.level * scale / sqrt_q;
+                DVector::from_iterator(qn, (0..qn).map(|_| sigma * rng.sample::<f64, _>(StandardNormal)))
+            };
+            let (observed, executed, observed_full) = match self.noise.kind {
+                NoiseKind::Policy => {
+                    let eps = gauss(clean.norm());
+                    let ns = &n * (&clean + eps);
+                    let full = &task + &ns;
+                    (ns, full.clone(), full)
+                }
+                NoiseKind::Observation => {
+                    let ns = &n * &clean;
+                    let eps = gauss(ns.norm());
+                    let full = &task + &ns;
+                    (&ns + &eps, full.clone(), full + eps)
+                }
+            };
+            x.extend_from_slice(&state);
+            u.extend_from_slice(observed.as_slice());
+            u_full.extend_from_slice(observed_full.as_slice());
+            pi.extend_from_slice(clean.as_slice());
+            push_row_major(&mut nn, &n);
+            push_row_major(&mut phi, &phi_a);
+            for (qi, v) in state[..qn].iter_mut().zip(executed.iter()) {
+                *qi += self.dt * v;
+            }
+            if let Some(i) = state[..qn].iter().position(|v| !v.is_finite()) {
+                return Err(Error::NonFinite(format!(
+                    "rollout under '{}' diverged at step {step}: joint {} is {}",
+                    self.constraint.name(),
+                    i + 1,
+                    state[i]
+                )));
+            }
+        }
+        let n_steps = n_steps as i64;
+        Ok(Dataset {
+            p,
+            q: qn,
+            x,
+            u,
+            u_full: Some(u_full),
+            pi: Some(pi),
+            n: Some(nn),
+            phi_a: Some((t, phi)),
+            labels: Labels {
+                constraint: vec![labels.constraint; n_steps as usize],
+                pose: vec![labels.pose; n_steps as usize],
+                trajectory: vec![labels.trajectory; n_steps as usize],
+                step: (0..n_steps).collect(),
+            },
+        })
+    }
+}
+
+/// Appends `m` row by row (nalgebra stores columns).
+fn push_row_major(out: &mut Vec<f64>, m: &DMatrix<f64>) {
+    for r in 0..m.nrows() {
+        out.extend(m.row(r).iter());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn one_svd_gives_pinv_and_projection() {
+        let a = DMatrix::from_row_slice(2, 4, &[1.0, 2.0, 0.0, -1.0, 0.5, 0.0, 3.0, 1.0]);
+        let (p, n) = pinv_and_projection(&a);
+        assert!((&p - crate::linalg::pinv(&a, PINV_RTOL)).norm() < 1e-12);
+        assert!((&n - crate::linalg::null_space_projection(&a)).norm() < 1e-12);
+        // A rank-deficient A: the duplicate row adds nothing.
+        let b = DMatrix::from_row_slice(2, 3, &[1.0, 0.0, 0.0, 2.0, 0.0, 0.0]);
+        let (_, n) = pinv_and_projection(&b);
+        assert!((n.trace() - 2.0).abs() < 1e-12);
+    }
+}
