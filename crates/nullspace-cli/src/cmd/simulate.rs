@@ -1,12 +1,135 @@
-//! `nullspace simulate` (not built yet).
+//! `nullspace simulate`: the data of one of the thesis' experiments as a Dataset `.npz`.
 
+use crate::common::{progress, timed};
+use nullspace::robot::Robot;
+use nullspace::sim::{Noise, NoiseKind, Recipe, RecipeOptions};
 use nullspace::{Error, Result};
+use std::path::{Path, PathBuf};
 
-/// Arguments of `simulate`.
+/// Simulate the data of one of the thesis' experiments (SPEC §5) and write a Dataset .npz.
+///
+/// Recipes:
+///   fig-3.6    joint-limit avoidance (3.26) of the LWR-III under 5 end-effector coordinate sets
+///              x | x,y | x,y,z | x,y,z,rx | x,y,z,rx,ry (constraint labels 0-4);
+///              20 start poses x 20 trajectories x 60 steps per set (24 000 samples per set).
+///              X = q (P = 7), Phi_A = geometric Jacobian (T = 6).
+///   fig-3.8    the same policy under x,y,z | rx,ry,rz | x,z,ry | y,rx,rz (labels 0-3);
+///              10 poses x 10 trajectories x 60 steps per set.
+///   table-3.1  surface wiping (3.1-3.9) under 8 random surfaces (labels 0-7): one step from each
+///              of 7500 random poses under every surface (60 000). X = (q, c_x, c_y) (P = 9),
+///              Phi_A = frame-axes Jacobian (T = 9).
+///   table-3.2  wiping from the fixed pose q0 = (0, 0, 0, pi/2, 0, -pi/2, 0), 150 steps under
+///              each of 8 surfaces (1 200).
+///   table-3.3  wiping from 50 random poses, 150 steps under each of 8 surfaces (60 000).
+///
+/// A start pose (label `pose`) is the same configuration under every constraint. Trajectories from
+/// one pose differ only through policy noise. The file format and labels are described in
+/// docs/simulate.md.
 #[derive(clap::Args)]
-pub struct Args {}
+#[command(verbatim_doc_comment)]
+pub struct Args {
+    /// Recipe: fig-3.6, fig-3.8, table-3.1, table-3.2 or table-3.3.
+    pub recipe: String,
+    /// Output Dataset file (.npz); written atomically, nothing is left on error.
+    #[arg(long, value_name = "FILE.npz")]
+    pub out: PathBuf,
+    /// Master seed: one seed gives the same file bit for bit, whatever the thread count.
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    pub seed: u64,
+    /// Noise level in per cent of the policy's norm (e.g. 2 for 2 %).
+    #[arg(long, default_value_t = 0.0, value_name = "PERCENT", allow_negative_numbers = true)]
+    pub noise: f64,
+    /// Where the noise enters: `policy` (before projection: u = N(pi + e), the thesis' setting) or
+    /// `observation` (sensor noise on the observed action: u = N pi + e).
+    #[arg(long, default_value = "policy", value_name = "policy|observation")]
+    pub noise_kind: String,
+    /// Only this coordinate set (fig-3.6 / fig-3.8), e.g. "x,y,z" or "rx,ry,rz"; coordinates are
+    /// x, y, z, rx, ry, rz. A set of the recipe keeps its label; another set gets the next label.
+    #[arg(long, value_name = "NAME")]
+    pub set: Option<String>,
+    /// Number of start poses (default per recipe; table-3.2 always starts from q0).
+    #[arg(long, value_name = "N")]
+    pub poses: Option<usize>,
+    /// Trajectories per (constraint, start pose) (default per recipe).
+    #[arg(long, value_name = "N")]
+    pub trajectories: Option<usize>,
+    /// Steps per trajectory, of dt = 0.05 s (default per recipe).
+    #[arg(long, value_name = "N")]
+    pub steps: Option<usize>,
+    /// Number of random wiping surfaces (tables 3.1-3.3; default 8).
+    #[arg(long, value_name = "N")]
+    pub constraints: Option<usize>,
+    /// Robot for fig-3.6 / fig-3.8: a preset name (lwr3, ur5) or a robot TOML file (DH table and
+    /// joint limits, format in docs/simulate.md). Default: the LWR-III.
+    #[arg(long, value_name = "FILE.toml|PRESET")]
+    pub robot: Option<String>,
+}
+
+/// Fails early, before minutes of simulation, when the output cannot be written there.
+fn check_output(path: &Path) -> Result<()> {
+    if path.is_dir() {
+        return Err(Error::io(path, "output path is a directory"));
+    }
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        return Err(Error::io(path, format!("output directory '{}' does not exist", dir.display())));
+    }
+    Ok(())
+}
 
 /// Runs the subcommand.
-pub fn run(_args: Args) -> Result<()> {
-    Err(Error::Invalid("'simulate' is not implemented yet".into()))
+pub fn run(args: Args) -> Result<()> {
+    let recipe: Recipe = args.recipe.parse()?;
+    let kind: NoiseKind = args.noise_kind.parse()?;
+    if !args.noise.is_finite() || args.noise < 0.0 {
+        return Err(Error::Invalid(format!("--noise must be a non-negative percentage, got {}", args.noise)));
+    }
+    let robot = args.robot.as_deref().map(Robot::from_name_or_file).transpose()?;
+    let opts = RecipeOptions {
+        seed: args.seed,
+        noise: Noise::new(args.noise / 100.0, kind),
+        set: args.set.clone(),
+        poses: args.poses,
+        trajectories: args.trajectories,
+        steps: args.steps,
+        constraints: args.constraints,
+        robot,
+    };
+    let plan = recipe.plan(&opts)?;
+    check_output(&args.out)?;
+
+    let bar = progress(plan.rollouts() as u64, "simulate");
+    let (data, secs) = timed(|| plan.run(&|k| bar.inc(k)));
+    bar.finish_and_clear();
+    let data = data?;
+    let ((), write_secs) = {
+        let (r, s) = timed(|| nullspace::data::npz::write_npz(&data, &args.out));
+        (r?, s)
+    };
+
+    let noise = if opts.noise.level == 0.0 { "none".to_string() } else { format!("{}% {}", args.noise, kind) };
+    println!("{recipe}: {} samples in {} constraint groups, robot {}", data.len(), data.groups().len(), plan.robot.name);
+    println!(
+        "  {} start poses x {} trajectories x {} steps per constraint; seed {}, noise {noise}",
+        plan.start_poses.len(),
+        plan.trajectories,
+        plan.steps,
+        plan.seed
+    );
+    println!(
+        "  P = {} (state), Q = {} (action), T = {} (rows of Phi_A)",
+        data.p,
+        data.q,
+        data.phi_rows().unwrap_or(0)
+    );
+    println!("  {:>5}  {:>7}  constraint", "label", "samples");
+    let groups = data.groups();
+    for (label, c) in &plan.constraints {
+        println!("  {label:>5}  {:>7}  {}", groups.get(label).map_or(0, |g| g.len()), c.name());
+    }
+    println!("  simulated in {secs:.2} s, wrote {} in {write_secs:.2} s", args.out.display());
+    Ok(())
 }
