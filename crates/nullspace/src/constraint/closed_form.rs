@@ -23,10 +23,16 @@ pub struct ClosedForm {
 
 /// `Λ̃` from a scatter matrix: the `dim` (given, or chosen by `rule`) eigenvectors of the smallest
 /// eigenvalues, as rows; returns `(Λ̃, ascending eigenvalues, dim)`.
-pub fn smallest_rows(d: &DMatrix<f64>, dim: Option<usize>, rule: &super::DimensionRule) -> (Vec<Vec<f64>>, Vec<f64>, usize) {
+pub fn smallest_rows(
+    d: &DMatrix<f64>,
+    dim: Option<usize>,
+    rule: &super::DimensionRule,
+) -> (Vec<Vec<f64>>, Vec<f64>, usize) {
     let (values, vectors) = ascending_eigen(d);
     let s = dim.unwrap_or_else(|| rule.choose(&values).dim);
-    let rows = (0..s).map(|k| vectors.column(k).iter().copied().collect()).collect();
+    let rows = (0..s)
+        .map(|k| vectors.column(k).iter().copied().collect())
+        .collect();
     (rows, values, s)
 }
 
@@ -45,14 +51,17 @@ impl ClosedForm {
             self.check(data, *label, idx)?;
         }
         data.validate()?;
-        let fitted: Vec<ConstraintGroup> =
-            groups.par_iter().map(|(label, idx)| self.fit_group(data, *label, idx)).collect::<Result<_>>()?;
+        let fitted: Vec<ConstraintGroup> = groups
+            .par_iter()
+            .map(|(label, idx)| self.fit_checked(data, *label, idx))
+            .collect::<Result<_>>()?;
         ConstraintModel::new(data.p, data.q, self.model_robot(), fitted)
     }
 
     /// The robot the model must carry: the options' (or the LWR-III) when `Φ_A` is a Jacobian.
     pub fn model_robot(&self) -> Option<Robot> {
-        matches!(self.options.phi, PhiSource::Jacobian | PhiSource::Axes).then(|| self.options.robot_or_default())
+        matches!(self.options.phi, PhiSource::Jacobian | PhiSource::Axes)
+            .then(|| self.options.robot_or_default())
     }
 
     /// Checks one group's inputs (see [`super::check_group`]).
@@ -60,25 +69,39 @@ impl ClosedForm {
         let o = &self.options;
         let robot = o.robot_or_default();
         let map = match &o.phi {
-            PhiSource::Rbf(features) => return state_dependent::check(data, label, idx, features, o),
-            PhiSource::Data => FeatureMap::Data { t: data.phi_rows().unwrap_or(0) },
+            PhiSource::Rbf(features) => {
+                return state_dependent::check(data, label, idx, features, o)
+            }
+            PhiSource::Data => FeatureMap::Data {
+                t: data.phi_rows().unwrap_or(0),
+            },
             PhiSource::Jacobian => FeatureMap::Jacobian(&robot),
             PhiSource::Axes => FeatureMap::Axes(&robot),
             PhiSource::Identity => FeatureMap::Identity,
         };
-        map.check_dims(data.p, data.q).map_err(|e| Error::Shape(format!("group {label}: {e}")))?;
+        map.check_dims(data.p, data.q)
+            .map_err(|e| Error::Shape(format!("group {label}: {e}")))?;
         check_group(data, label, idx, &o.phi, map.rows(data.q), o.dim)
     }
 
     /// Fits one group: the samples `idx` of `data`, labelled `label`.
     pub fn fit_group(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
-        let o = &self.options;
         self.check(data, label, idx)?;
         data.validate()?;
+        self.fit_checked(data, label, idx)
+    }
+
+    /// Fits one group whose inputs have been checked.
+    fn fit_checked(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
+        let o = &self.options;
         let robot = o.robot_or_default();
         let map = match &o.phi {
-            PhiSource::Rbf(features) => return state_dependent::fit_group(data, label, idx, features, o),
-            PhiSource::Data => FeatureMap::Data { t: data.phi_rows().unwrap_or(0) },
+            PhiSource::Rbf(features) => {
+                return state_dependent::fit_group(data, label, idx, features, o)
+            }
+            PhiSource::Data => FeatureMap::Data {
+                t: data.phi_rows().unwrap_or(0),
+            },
             PhiSource::Jacobian => FeatureMap::Jacobian(&robot),
             PhiSource::Axes => FeatureMap::Axes(&robot),
             PhiSource::Identity => FeatureMap::Identity,

@@ -75,7 +75,9 @@ impl FromStr for PhiSource {
                 if let Some(k) = s.strip_prefix("rbf:") {
                     match k.parse::<usize>() {
                         Ok(k) if k >= 1 => Ok(PhiSource::Rbf(RbfFeatures::Fixed(k))),
-                        _ => Err(Error::Invalid(format!("'--phi {s}': K in rbf:K must be a positive integer (or 'auto')"))),
+                        _ => Err(Error::Invalid(format!(
+                            "'--phi {s}': K in rbf:K must be a positive integer (or 'auto')"
+                        ))),
                     }
                 } else {
                     Err(Error::Invalid(format!(
@@ -173,8 +175,42 @@ impl FeatureMap<'_> {
         }
     }
 
+    /// `A(x) = Λ Φ_A(x)` (`S×Q`) for `Λ` (`S×T`); `given` is the row-major `T×Q` matrix for
+    /// `Data` (read in place, no copy).
+    pub fn constraint_matrix(
+        &self,
+        lambda: &DMatrix<f64>,
+        x: &[f64],
+        q: usize,
+        given: Option<&[f64]>,
+    ) -> Result<DMatrix<f64>> {
+        match (self, given) {
+            (FeatureMap::Data { t }, Some(m)) if m.len() == t * q => {
+                let mut a = DMatrix::zeros(lambda.nrows(), q);
+                for r in 0..lambda.nrows() {
+                    for k in 0..*t {
+                        let l = lambda[(r, k)];
+                        for c in 0..q {
+                            a[(r, c)] += l * m[k * q + c];
+                        }
+                    }
+                }
+                Ok(a)
+            }
+            (FeatureMap::Data { t }, _) => Err(Error::Shape(format!(
+                "the constraint expects a {t}×{q} Phi_A with every sample"
+            ))),
+            _ => Ok(lambda * self.matrix(x, q, None)?),
+        }
+    }
+
     /// `Φ_A(x)` (`T×Q`); `given` is required for `Data` and must then be `T×Q`.
-    pub fn matrix(&self, x: &[f64], q: usize, given: Option<&DMatrix<f64>>) -> Result<DMatrix<f64>> {
+    pub fn matrix(
+        &self,
+        x: &[f64],
+        q: usize,
+        given: Option<&DMatrix<f64>>,
+    ) -> Result<DMatrix<f64>> {
         match self {
             FeatureMap::Data { t } => {
                 let m = given.ok_or_else(|| {
@@ -230,7 +266,11 @@ mod tests {
         let u = [0.5, -2.0, 1.5];
         let given = DMatrix::from_row_slice(2, 3, &[1.0, 2.0, 3.0, -1.0, 0.0, 4.0]);
         let given_rm: Vec<f64> = given.transpose().iter().copied().collect();
-        for map in [FeatureMap::Data { t: 2 }, FeatureMap::Identity, FeatureMap::Rbf(&rbf)] {
+        for map in [
+            FeatureMap::Data { t: 2 },
+            FeatureMap::Identity,
+            FeatureMap::Rbf(&rbf),
+        ] {
             let m = map.matrix(&x, 3, Some(&given)).unwrap();
             assert_eq!(m.nrows(), map.rows(3));
             let want = &m * nalgebra::DVector::from_column_slice(&u);
@@ -250,14 +290,22 @@ mod tests {
             assert!((nalgebra::DVector::from_vec(got) - want).norm() < 1e-14);
             assert!(map.matrix(&q7[..6], 7, None).is_err());
         }
-        assert!(FeatureMap::Data { t: 3 }.matrix(&x, 3, Some(&given)).is_err());
+        assert!(FeatureMap::Data { t: 3 }
+            .matrix(&x, 3, Some(&given))
+            .is_err());
         assert!(FeatureMap::Data { t: 2 }.matrix(&x, 3, None).is_err());
     }
 
     #[test]
     fn parses_sources() {
-        assert_eq!("rbf:12".parse::<PhiSource>().unwrap(), PhiSource::Rbf(RbfFeatures::Fixed(12)));
-        assert_eq!("rbf:auto".parse::<PhiSource>().unwrap(), PhiSource::Rbf(RbfFeatures::Auto));
+        assert_eq!(
+            "rbf:12".parse::<PhiSource>().unwrap(),
+            PhiSource::Rbf(RbfFeatures::Fixed(12))
+        );
+        assert_eq!(
+            "rbf:auto".parse::<PhiSource>().unwrap(),
+            PhiSource::Rbf(RbfFeatures::Auto)
+        );
         assert!("rbf:0".parse::<PhiSource>().is_err());
         assert!("bogus".parse::<PhiSource>().is_err());
     }

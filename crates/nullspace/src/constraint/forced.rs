@@ -38,7 +38,11 @@ impl ForcedAction {
             )));
         }
         if let Some(k) = phi_b.iter().position(|v| !v.is_finite()) {
-            return Err(Error::NonFinite(format!("task features of sample {} hold {}", k / r, phi_b[k])));
+            return Err(Error::NonFinite(format!(
+                "task features of sample {} hold {}",
+                k / r,
+                phi_b[k]
+            )));
         }
         let u_full = data.u_full.as_ref().ok_or_else(|| {
             Error::Invalid("the forced-action estimator needs the full actions U_full, which the data do not hold".into())
@@ -108,7 +112,8 @@ impl ForcedAction {
                 })
             })
             .collect::<Result<_>>()?;
-        let model_robot = matches!(o.phi, PhiSource::Jacobian | PhiSource::Axes).then_some(robot.clone());
+        let model_robot =
+            matches!(o.phi, PhiSource::Jacobian | PhiSource::Axes).then_some(robot.clone());
         ConstraintModel::new(data.p, data.q, model_robot, fitted)
     }
 }

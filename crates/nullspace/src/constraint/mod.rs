@@ -51,14 +51,24 @@ pub struct ConstraintOptions {
 impl Default for ConstraintOptions {
     /// `Φ_A` from the data, `S` chosen from the spectrum, every group.
     fn default() -> Self {
-        ConstraintOptions { phi: PhiSource::Data, dim: None, rule: DimensionRule::default(), rbf: RbfOptions::default(), groups: None, robot: None }
+        ConstraintOptions {
+            phi: PhiSource::Data,
+            dim: None,
+            rule: DimensionRule::default(),
+            rbf: RbfOptions::default(),
+            groups: None,
+            robot: None,
+        }
     }
 }
 
 impl ConstraintOptions {
     /// Options with `Φ_A` from `phi` and everything else default.
     pub fn with_phi(phi: PhiSource) -> Self {
-        ConstraintOptions { phi, ..Default::default() }
+        ConstraintOptions {
+            phi,
+            ..Default::default()
+        }
     }
 
     /// The robot for Jacobian features: the given one, or the LWR-III.
@@ -77,7 +87,9 @@ impl ConstraintOptions {
 /// no samples is an error naming it.
 pub fn select_groups(data: &Dataset, wanted: Option<&[i64]>) -> Result<Vec<(i64, Vec<usize>)>> {
     if data.is_empty() {
-        return Err(Error::InsufficientData("the data hold no samples, so there is no constraint group to fit".into()));
+        return Err(Error::InsufficientData(
+            "the data hold no samples, so there is no constraint group to fit".into(),
+        ));
     }
     let all = data.groups();
     match wanted {
@@ -89,7 +101,9 @@ pub fn select_groups(data: &Dataset, wanted: Option<&[i64]>) -> Result<Vec<(i64,
             w.into_iter()
                 .map(|g| match all.get(&g) {
                     Some(idx) => Ok((g, idx.clone())),
-                    None => Err(Error::InsufficientData(format!("group {g} has no samples in the data"))),
+                    None => Err(Error::InsufficientData(format!(
+                        "group {g} has no samples in the data"
+                    ))),
                 })
                 .collect()
         }
@@ -98,29 +112,50 @@ pub fn select_groups(data: &Dataset, wanted: Option<&[i64]>) -> Result<Vec<(i64,
 
 /// Checks one group's inputs before fitting: samples present, finite and not all zero actions,
 /// at least `T` samples, `Φ_A` matching `U`, and `1 ≤ S < T`. Every message names the group.
-pub(crate) fn check_group(data: &Dataset, label: i64, idx: &[usize], phi: &PhiSource, t: usize, dim: Option<usize>) -> Result<()> {
+pub(crate) fn check_group(
+    data: &Dataset,
+    label: i64,
+    idx: &[usize],
+    phi: &PhiSource,
+    t: usize,
+    dim: Option<usize>,
+) -> Result<()> {
     if idx.is_empty() {
-        return Err(Error::InsufficientData(format!("group {label} has no samples")));
+        return Err(Error::InsufficientData(format!(
+            "group {label} has no samples"
+        )));
     }
     let q = data.q;
     if data.u.len() != data.len() * q {
-        return Err(Error::Shape(format!("group {label}: U holds {} values, not {} samples × Q = {q}", data.u.len(), data.len())));
+        return Err(Error::Shape(format!(
+            "group {label}: U holds {} values, not {} samples × Q = {q}",
+            data.u.len(),
+            data.len()
+        )));
     }
     let mut any_nonzero = false;
     for &i in idx {
         let u = data.u(i);
         if let Some(k) = u.iter().position(|v| !v.is_finite()) {
-            return Err(Error::NonFinite(format!("group {label}: U of sample {i} holds {} in column {k}", u[k])));
+            return Err(Error::NonFinite(format!(
+                "group {label}: U of sample {i} holds {} in column {k}",
+                u[k]
+            )));
         }
         any_nonzero |= u.iter().any(|&v| v != 0.0);
         if matches!(phi, PhiSource::Rbf(_)) {
             if let Some(k) = data.x(i).iter().position(|v| !v.is_finite()) {
-                return Err(Error::NonFinite(format!("group {label}: X of sample {i} holds {} in column {k}", data.x(i)[k])));
+                return Err(Error::NonFinite(format!(
+                    "group {label}: X of sample {i} holds {} in column {k}",
+                    data.x(i)[k]
+                )));
             }
         }
     }
     if !any_nonzero {
-        return Err(Error::InsufficientData(format!("group {label}: every action U is zero, so the data show nothing of the constraint")));
+        return Err(Error::InsufficientData(format!(
+            "group {label}: every action U is zero, so the data show nothing of the constraint"
+        )));
     }
     if *phi == PhiSource::Data {
         match &data.phi_a {
@@ -135,23 +170,34 @@ pub(crate) fn check_group(data: &Dataset, label: i64, idx: &[usize], phi: &PhiSo
             }
             Some(_) => {}
         }
-        for &i in idx {
-            if let Some(m) = data.phi_a(i) {
-                if m.iter().any(|v| !v.is_finite()) {
-                    return Err(Error::NonFinite(format!("group {label}: Phi_A of sample {i} holds NaN or infinite values")));
-                }
+        if let Some((tt, v)) = &data.phi_a {
+            let w = tt * q;
+            if let Some(i) = idx
+                .iter()
+                .copied()
+                .find(|&i| v[i * w..(i + 1) * w].iter().any(|a| !a.is_finite()))
+            {
+                return Err(Error::NonFinite(format!(
+                    "group {label}: Phi_A of sample {i} holds NaN or infinite values"
+                )));
             }
         }
     }
     if t < 2 {
-        return Err(Error::Invalid(format!("group {label}: Phi_A has T = {t} row; a constraint needs T ≥ 2 (S ≥ 1 and S < T)")));
+        return Err(Error::Invalid(format!(
+            "group {label}: Phi_A has T = {t} row; a constraint needs T ≥ 2 (S ≥ 1 and S < T)"
+        )));
     }
     if let Some(s) = dim {
         if s == 0 {
-            return Err(Error::Invalid(format!("group {label}: the constraint dimension S must be at least 1")));
+            return Err(Error::Invalid(format!(
+                "group {label}: the constraint dimension S must be at least 1"
+            )));
         }
         if s >= t {
-            return Err(Error::Invalid(format!("group {label}: S = {s} must be smaller than the {t} rows T of Phi_A")));
+            return Err(Error::Invalid(format!(
+                "group {label}: S = {s} must be smaller than the {t} rows T of Phi_A"
+            )));
         }
     }
     if idx.len() < t {

@@ -91,15 +91,22 @@ impl ConstraintGroup {
     /// The feature map this group evaluates `Φ_A` with (`robot`: the model's, for Jacobians).
     pub fn feature_map<'a>(&'a self, robot: Option<&'a Robot>) -> Result<FeatureMap<'a>> {
         let g = self.constraint;
-        let need_robot = || Error::Invalid(format!("group {g}: phi is {} but the model holds no robot", self.phi));
+        let need_robot = || {
+            Error::Invalid(format!(
+                "group {g}: phi is {} but the model holds no robot",
+                self.phi
+            ))
+        };
         Ok(match self.phi {
             PhiKind::Data => FeatureMap::Data { t: self.t },
             PhiKind::Jacobian => FeatureMap::Jacobian(robot.ok_or_else(need_robot)?),
             PhiKind::Axes => FeatureMap::Axes(robot.ok_or_else(need_robot)?),
             PhiKind::Identity => FeatureMap::Identity,
-            PhiKind::Rbf => FeatureMap::Rbf(
-                self.rbf.as_ref().ok_or_else(|| Error::Invalid(format!("group {g}: phi is rbf but no \"rbf\" centres are given")))?,
-            ),
+            PhiKind::Rbf => FeatureMap::Rbf(self.rbf.as_ref().ok_or_else(|| {
+                Error::Invalid(format!(
+                    "group {g}: phi is rbf but no \"rbf\" centres are given"
+                ))
+            })?),
         })
     }
 
@@ -116,25 +123,39 @@ impl ConstraintGroup {
     fn validate(&self, p: usize, q: usize, robot: Option<&Robot>) -> Result<()> {
         let g = self.constraint;
         if self.dim == 0 || self.dim >= self.t {
-            return Err(Error::Invalid(format!("group {g}: dim {} must be in 1..{} (T = {})", self.dim, self.t, self.t)));
+            return Err(Error::Invalid(format!(
+                "group {g}: dim {} must be in 1..{} (T = {})",
+                self.dim, self.t, self.t
+            )));
         }
         if self.lambda.len() != self.dim || self.lambda.iter().any(|r| r.len() != self.t) {
-            return Err(Error::Shape(format!("group {g}: lambda must be {}×{} (dim × T)", self.dim, self.t)));
+            return Err(Error::Shape(format!(
+                "group {g}: lambda must be {}×{} (dim × T)",
+                self.dim, self.t
+            )));
         }
         if self.lambda.iter().flatten().any(|v| !v.is_finite()) {
-            return Err(Error::NonFinite(format!("group {g}: lambda holds NaN or infinite values")));
+            return Err(Error::NonFinite(format!(
+                "group {g}: lambda holds NaN or infinite values"
+            )));
         }
         let want_t = match self.phi {
             PhiKind::Data => self.t,
             PhiKind::Jacobian | PhiKind::Axes => {
                 let map = self.feature_map(robot)?;
-                map.check_dims(p, q).map_err(|e| Error::Shape(format!("group {g}: {e}")))?;
+                map.check_dims(p, q)
+                    .map_err(|e| Error::Shape(format!("group {g}: {e}")))?;
                 map.rows(q)
             }
             PhiKind::Identity => q,
             PhiKind::Rbf => {
-                let r = self.rbf.as_ref().ok_or_else(|| Error::Invalid(format!("group {g}: phi is rbf but no \"rbf\" centres are given")))?;
-                Rbf::new(r.p, r.centres.clone(), r.var).map_err(|e| Error::Invalid(format!("group {g}: {e}")))?;
+                let r = self.rbf.as_ref().ok_or_else(|| {
+                    Error::Invalid(format!(
+                        "group {g}: phi is rbf but no \"rbf\" centres are given"
+                    ))
+                })?;
+                Rbf::new(r.p, r.centres.clone(), r.var)
+                    .map_err(|e| Error::Invalid(format!("group {g}: {e}")))?;
                 if r.p != p {
                     return Err(Error::Shape(format!("group {g}: RBF centres have dimension {} but the model's states have P = {p}", r.p)));
                 }
@@ -142,10 +163,42 @@ impl ConstraintGroup {
             }
         };
         if want_t != self.t {
-            return Err(Error::Shape(format!("group {g}: phi {} needs T = {want_t} but the group has T = {}", self.phi, self.t)));
+            return Err(Error::Shape(format!(
+                "group {g}: phi {} needs T = {want_t} but the group has T = {}",
+                self.phi, self.t
+            )));
         }
         Ok(())
     }
+}
+
+/// Turns the `s` rows of `a` (row-major, `s×q`) in place into an orthonormal basis of their span
+/// by classical Gram–Schmidt with one re-orthogonalisation ("twice is enough"); returns the
+/// basis size. A row whose remainder falls below `1e-10` of its norm adds nothing (rank
+/// deficiency, as [`null_space_projection`]'s cut-off).
+fn orthonormalise_rows(a: &mut [f64], q: usize) -> usize {
+    let s = a.len() / q;
+    let mut r = 0;
+    for k in 0..s {
+        let (done, rest) = a.split_at_mut(k * q);
+        let v = &mut rest[..q];
+        let norm0 = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        for _ in 0..2 {
+            for b in done[..r * q].chunks_exact(q) {
+                let d: f64 = b.iter().zip(v.iter()).map(|(x, y)| x * y).sum();
+                v.iter_mut().zip(b).for_each(|(x, y)| *x -= d * y);
+            }
+        }
+        let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if norm > 1e-10 * norm0 && norm > 0.0 {
+            v.iter_mut().for_each(|x| *x /= norm);
+            if r < k {
+                a.copy_within(k * q..(k + 1) * q, r * q);
+            }
+            r += 1;
+        }
+    }
+    r
 }
 
 /// A fitted constraint model: state and action dimensions and one estimate per group.
@@ -168,8 +221,20 @@ pub struct ConstraintModel {
 
 impl ConstraintModel {
     /// A model from fitted groups (checked as a loaded file would be).
-    pub fn new(p: usize, q: usize, robot: Option<Robot>, groups: Vec<ConstraintGroup>) -> Result<Self> {
-        let m = ConstraintModel { format: FORMAT.into(), version: VERSION, p, q, robot, groups };
+    pub fn new(
+        p: usize,
+        q: usize,
+        robot: Option<Robot>,
+        groups: Vec<ConstraintGroup>,
+    ) -> Result<Self> {
+        let m = ConstraintModel {
+            format: FORMAT.into(),
+            version: VERSION,
+            p,
+            q,
+            robot,
+            groups,
+        };
         m.validate()?;
         Ok(m)
     }
@@ -177,18 +242,29 @@ impl ConstraintModel {
     /// Checks every group's shapes against `P`, `Q` and its `Φ_A`.
     pub fn validate(&self) -> Result<()> {
         if self.format != FORMAT {
-            return Err(Error::Invalid(format!("not a constraint model (format is '{}', expected '{FORMAT}')", self.format)));
+            return Err(Error::Invalid(format!(
+                "not a constraint model (format is '{}', expected '{FORMAT}')",
+                self.format
+            )));
         }
         if self.version != VERSION {
-            return Err(Error::Invalid(format!("constraint model version {} is not supported (expected {VERSION})", self.version)));
+            return Err(Error::Invalid(format!(
+                "constraint model version {} is not supported (expected {VERSION})",
+                self.version
+            )));
         }
         if self.p == 0 || self.q == 0 {
-            return Err(Error::Shape("a constraint model needs positive P and Q".into()));
+            return Err(Error::Shape(
+                "a constraint model needs positive P and Q".into(),
+            ));
         }
         let mut seen = std::collections::BTreeSet::new();
         for g in &self.groups {
             if !seen.insert(g.constraint) {
-                return Err(Error::Invalid(format!("group {} appears twice in the model", g.constraint)));
+                return Err(Error::Invalid(format!(
+                    "group {} appears twice in the model",
+                    g.constraint
+                )));
             }
             g.validate(self.p, self.q, self.robot.as_ref())?;
         }
@@ -197,10 +273,20 @@ impl ConstraintModel {
 
     /// The group with label `constraint`.
     pub fn group(&self, constraint: i64) -> Result<&ConstraintGroup> {
-        self.groups.iter().find(|g| g.constraint == constraint).ok_or_else(|| {
-            let have: Vec<String> = self.groups.iter().map(|g| g.constraint.to_string()).collect();
-            Error::Invalid(format!("the constraint model has no group {constraint} (it has {})", have.join(", ")))
-        })
+        self.groups
+            .iter()
+            .find(|g| g.constraint == constraint)
+            .ok_or_else(|| {
+                let have: Vec<String> = self
+                    .groups
+                    .iter()
+                    .map(|g| g.constraint.to_string())
+                    .collect();
+                Error::Invalid(format!(
+                    "the constraint model has no group {constraint} (it has {})",
+                    have.join(", ")
+                ))
+            })
     }
 
     /// Writes the model as JSON, atomically.
@@ -213,35 +299,123 @@ impl ConstraintModel {
     /// Reads and checks a model written by [`ConstraintModel::save`].
     pub fn load(path: &Path) -> Result<ConstraintModel> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let m: ConstraintModel = serde_json::from_str(&text).map_err(|e| Error::parse(path, Some(e.line()), e))?;
+        let m: ConstraintModel =
+            serde_json::from_str(&text).map_err(|e| Error::parse(path, Some(e.line()), e))?;
         m.validate().map_err(|e| Error::parse(path, None, e))?;
         Ok(m)
     }
 
     /// `Ñ(x)` (`Q×Q`) for one state `x` (length `P`) of group `group`; `phi_a` is required (`T×Q`)
     /// when the group's `phi` is `data`.
-    pub fn projection(&self, group: i64, x: &[f64], phi_a: Option<&DMatrix<f64>>) -> Result<DMatrix<f64>> {
+    pub fn projection(
+        &self,
+        group: i64,
+        x: &[f64],
+        phi_a: Option<&DMatrix<f64>>,
+    ) -> Result<DMatrix<f64>> {
         let g = self.group(group)?;
         if x.len() != self.p {
-            return Err(Error::Shape(format!("group {group}: state has {} entries but the model expects P = {}", x.len(), self.p)));
+            return Err(Error::Shape(format!(
+                "group {group}: state has {} entries but the model expects P = {}",
+                x.len(),
+                self.p
+            )));
         }
         if let Some(i) = x.iter().position(|v| !v.is_finite()) {
-            return Err(Error::NonFinite(format!("group {group}: state entry {i} is {}", x[i])));
+            return Err(Error::NonFinite(format!(
+                "group {group}: state entry {i} is {}",
+                x[i]
+            )));
         }
-        let phi = g.feature_map(self.robot.as_ref())?.matrix(x, self.q, phi_a).map_err(|e| Error::Invalid(format!("group {group}: {e}")))?;
+        let phi = g
+            .feature_map(self.robot.as_ref())?
+            .matrix(x, self.q, phi_a)
+            .map_err(|e| Error::Invalid(format!("group {group}: {e}")))?;
         Ok(ConstraintGroup::projection_from(&g.lambda_matrix(), &phi))
     }
 
-    /// `Ñ_n` for every sample of `data`, each by its `constraint` label (thesis eq. 3.11's `Ñ_n`).
-    pub fn projections(&self, data: &Dataset) -> Result<Vec<DMatrix<f64>>> {
-        data.validate()?;
+    /// `Ñ_n v_n` for every sample of `data` and each of the `N×Q` row-major arrays in `vectors`
+    /// (e.g. `U` and `Pi`), without forming `Ñ_n`: `Ñv = v − Σ_k (b_kᵀv) b_k` with `b_k` an
+    /// orthonormal basis of the rows of `Λ̃Φ_A(x_n)`. The same projection as
+    /// [`ConstraintModel::projections`] (to rounding) at a fraction of the cost, for metrics on
+    /// large data.
+    pub fn project(&self, data: &Dataset, vectors: &[&[f64]]) -> Result<Vec<Vec<f64>>> {
+        let q = self.q;
+        for v in vectors {
+            if v.len() != data.len() * q {
+                return Err(Error::Shape(format!(
+                    "{} values to project but the data have {} samples of Q = {q}",
+                    v.len(),
+                    data.len()
+                )));
+            }
+        }
+        let lambdas = self.resolve(data)?;
+        let k = vectors.len();
+        let width = k * q;
+        const CHUNK: usize = 512;
+        let mut buf = vec![0.0; data.len() * width];
+        buf.par_chunks_mut(CHUNK * width.max(1)).enumerate().try_for_each(|(c, chunk)| -> Result<()> {
+            let mut a: Vec<f64> = Vec::new();
+            for (j, slot) in chunk.chunks_mut(width.max(1)).enumerate() {
+                let i = c * CHUNK + j;
+                let (map, lambda) = &lambdas[&data.labels.constraint[i]];
+                let given = match (&data.phi_a, map.kind()) {
+                    (Some((t, v)), PhiKind::Data) => Some(&v[i * t * q..(i + 1) * t * q]),
+                    _ => None,
+                };
+                let m = map.constraint_matrix(lambda, data.x(i), q, given)?;
+                a.clear();
+                for r in 0..m.nrows() {
+                    a.extend((0..q).map(|col| m[(r, col)]));
+                }
+                let rank = orthonormalise_rows(&mut a, q);
+                for (kk, v) in vectors.iter().enumerate() {
+                    let w = &mut slot[kk * q..(kk + 1) * q];
+                    w.copy_from_slice(&v[i * q..(i + 1) * q]);
+                    for b in a[..rank * q].chunks_exact(q) {
+                        let d: f64 = b.iter().zip(w.iter()).map(|(x, y)| x * y).sum();
+                        w.iter_mut().zip(b).for_each(|(x, y)| *x -= d * y);
+                    }
+                }
+            }
+            Ok(())
+        })?;
+        Ok((0..k).map(|kk| buf.chunks_exact(width).flat_map(|s| s[kk * q..(kk + 1) * q].iter().copied()).collect()).collect())
+    }
+
+    /// The feature map and `Λ̃` of every group `data` uses; an unknown group or missing `Phi_A`
+    /// is an error before any work is done.
+    fn resolve(
+        &self,
+        data: &Dataset,
+    ) -> Result<std::collections::BTreeMap<i64, (FeatureMap<'_>, DMatrix<f64>)>> {
+        // Shapes only: non-finite values give non-finite projections, not a failure.
+        let n = data.len();
+        if data.p == 0
+            || data.x.len() != n * data.p
+            || data.u.len() != n * data.q
+            || data.labels.constraint.len() != n
+        {
+            return Err(Error::Shape(format!(
+                "the data's X, U and constraint labels do not describe the same {n} samples"
+            )));
+        }
+        if let Some((t, v)) = &data.phi_a {
+            if v.len() != n * t * data.q {
+                return Err(Error::Shape(format!(
+                    "Phi_A holds {} values, not {n} samples of {t}×{}",
+                    v.len(),
+                    data.q
+                )));
+            }
+        }
         if data.p != self.p || data.q != self.q {
             return Err(Error::Shape(format!(
                 "the data have P = {}, Q = {} but the constraint model was fitted on P = {}, Q = {}",
                 data.p, data.q, self.p, self.q
             )));
         }
-        // Resolve every label once: an unknown group is an error before any work is done.
         let mut lambdas = std::collections::BTreeMap::new();
         for (label, _) in data.groups() {
             let g = self.group(label)?;
@@ -249,16 +423,30 @@ impl ConstraintModel {
                 return Err(Error::Shape(format!(
                     "group {label} expects Phi_A with {} rows per sample but the data hold {}",
                     g.t,
-                    data.phi_rows().map_or("none".to_string(), |t| t.to_string())
+                    data.phi_rows()
+                        .map_or("none".to_string(), |t| t.to_string())
                 )));
             }
-            lambdas.insert(label, (g.feature_map(self.robot.as_ref())?, g.lambda_matrix()));
+            lambdas.insert(
+                label,
+                (g.feature_map(self.robot.as_ref())?, g.lambda_matrix()),
+            );
         }
+        Ok(lambdas)
+    }
+
+    /// `Ñ_n` for every sample of `data`, each by its `constraint` label (thesis eq. 3.11's `Ñ_n`).
+    pub fn projections(&self, data: &Dataset) -> Result<Vec<DMatrix<f64>>> {
+        let lambdas = self.resolve(data)?;
         (0..data.len())
             .into_par_iter()
             .map(|i| {
                 let (map, lambda) = &lambdas[&data.labels.constraint[i]];
-                let given = if map.kind() == PhiKind::Data { data.phi_a(i) } else { None };
+                let given = if map.kind() == PhiKind::Data {
+                    data.phi_a(i)
+                } else {
+                    None
+                };
                 let phi = map.matrix(data.x(i), self.q, given.as_ref())?;
                 Ok(ConstraintGroup::projection_from(lambda, &phi))
             })

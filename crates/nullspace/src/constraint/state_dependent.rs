@@ -64,7 +64,9 @@ impl Default for RbfOptions {
 
 /// States of the samples `idx`, `n×P` row-major.
 fn states(data: &Dataset, idx: &[usize]) -> Vec<f64> {
-    idx.iter().flat_map(|&i| data.x(i).iter().copied()).collect()
+    idx.iter()
+        .flat_map(|&i| data.x(i).iter().copied())
+        .collect()
 }
 
 /// The mean normalised local action spectrum (`Q` values, ascending, summing to one): the
@@ -72,11 +74,19 @@ fn states(data: &Dataset, idx: &[usize]) -> Vec<f64> {
 /// each cluster's action scatter `Σ u uᵀ` is divided by its trace, and the spectra are averaged
 /// with the traces as weights. Small clusters keep the constraint's variation inside one cluster
 /// (its curvature) well below the jump at `S`.
-fn local_spectrum(data: &Dataset, idx: &[usize], samples_per_cluster: usize, seed: u64) -> Result<Vec<f64>> {
+fn local_spectrum(
+    data: &Dataset,
+    idx: &[usize],
+    samples_per_cluster: usize,
+    seed: u64,
+) -> Result<Vec<f64>> {
     let (p, q) = (data.p, data.q);
     let k = (idx.len() / samples_per_cluster.max(1)).clamp(1, 100);
     let xs = states(data, idx);
-    let centres = crate::cluster::KMeans::new(k).seed(seed).max_iterations(10).fit(&xs, p)?;
+    let centres = crate::cluster::KMeans::new(k)
+        .seed(seed)
+        .max_iterations(10)
+        .fit(&xs, p)?;
     let k = centres.len() / p;
     let mut blocks = vec![DMatrix::<f64>::zeros(q, q); k];
     for &i in idx {
@@ -97,7 +107,10 @@ fn local_spectrum(data: &Dataset, idx: &[usize], samples_per_cluster: usize, see
         }
         total += tr;
     }
-    Ok(mean.iter().map(|m| m / total.max(f64::MIN_POSITIVE)).collect())
+    Ok(mean
+        .iter()
+        .map(|m| m / total.max(f64::MIN_POSITIVE))
+        .collect())
 }
 
 /// A fit of the generalised problem on given features: `(Λ̃ rows, generalised eigenvalues)`.
@@ -107,12 +120,22 @@ struct Solution {
 }
 
 /// Solves `(D̄ + ρ s I) λ = μ M λ` for the `dim` smallest `μ`, `s = tr(D̄)/T`, rows `Λ M Λᵀ = I`.
-fn solve(data: &Dataset, idx: &[usize], rbf: &Rbf, d: &DMatrix<f64>, ridge: f64, dim: usize, label: i64) -> Result<Solution> {
+fn solve(
+    data: &Dataset,
+    idx: &[usize],
+    rbf: &Rbf,
+    d: &DMatrix<f64>,
+    ridge: f64,
+    dim: usize,
+    label: i64,
+) -> Result<Solution> {
     let q = data.q;
     let k = rbf.len();
     let t = k * q;
     let n = idx.len() as f64;
-    let g = scatter(idx.len(), k, |j, out| out.copy_from_slice(rbf.features(data.x(idx[j])).as_slice())) / n;
+    let g = scatter(idx.len(), k, |j, out| {
+        out.copy_from_slice(rbf.features(data.x(idx[j])).as_slice())
+    }) / n;
     let jitter = 1e-12 * g.trace() / k as f64;
     let mut m = DMatrix::zeros(t, t);
     for a in 0..k {
@@ -131,15 +154,22 @@ fn solve(data: &Dataset, idx: &[usize], rbf: &Rbf, d: &DMatrix<f64>, ridge: f64,
     let s = dbar.trace() / t as f64;
     let dr = &dbar + DMatrix::identity(t, t) * (ridge * s);
     // C = L⁻¹ D_ρ L⁻ᵀ, symmetric.
-    let y = l.solve_lower_triangular(&dr).ok_or_else(|| Error::Invalid(format!("group {label}: singular RBF metric")))?;
-    let c = l.solve_lower_triangular(&y.transpose()).ok_or_else(|| Error::Invalid(format!("group {label}: singular RBF metric")))?;
+    let y = l
+        .solve_lower_triangular(&dr)
+        .ok_or_else(|| Error::Invalid(format!("group {label}: singular RBF metric")))?;
+    let c = l
+        .solve_lower_triangular(&y.transpose())
+        .ok_or_else(|| Error::Invalid(format!("group {label}: singular RBF metric")))?;
     let c = (&c + c.transpose()) * 0.5;
     let (eigenvalues, w) = ascending_eigen(&c);
     let lt = l.transpose();
     let lambda_cols = lt
         .solve_upper_triangular(&w.columns(0, dim).clone_owned())
         .ok_or_else(|| Error::Invalid(format!("group {label}: singular RBF metric")))?;
-    Ok(Solution { lambda: lambda_cols.transpose(), eigenvalues })
+    Ok(Solution {
+        lambda: lambda_cols.transpose(),
+        eigenvalues,
+    })
 }
 
 /// NPOE of a candidate on the samples `idx`, normalised by the variance of their actions (only
@@ -149,12 +179,17 @@ fn holdout_npoe(data: &Dataset, idx: &[usize], rbf: &Rbf, lambda: &DMatrix<f64>)
     let q = data.q;
     let mut err = 0.0;
     for &i in idx {
-        let phi = map.matrix(data.x(i), q, None).unwrap_or_else(|_| DMatrix::zeros(map.rows(q), q));
+        let phi = map
+            .matrix(data.x(i), q, None)
+            .unwrap_or_else(|_| DMatrix::zeros(map.rows(q), q));
         let n = null_space_projection(&(lambda * phi));
         let u = data.u_view(i);
         err += (u - &n * u).norm_squared();
     }
-    let u: Vec<f64> = idx.iter().flat_map(|&i| data.u(i).iter().copied()).collect();
+    let u: Vec<f64> = idx
+        .iter()
+        .flat_map(|&i| data.u(i).iter().copied())
+        .collect();
     let var = crate::metrics::policy_variance(&u, q);
     err / (idx.len() as f64 * var.max(f64::MIN_POSITIVE))
 }
@@ -170,7 +205,12 @@ fn candidates(n: usize, q: usize, features: &RbfFeatures, ro: &RbfOptions) -> Ve
         RbfFeatures::Fixed(k) => vec![*k],
         RbfFeatures::Auto => {
             let cap = k_cap(n, q, ro);
-            let mut c: Vec<usize> = ro.k_grid.iter().copied().filter(|&k| k >= 1 && k <= cap).collect();
+            let mut c: Vec<usize> = ro
+                .k_grid
+                .iter()
+                .copied()
+                .filter(|&k| k >= 1 && k <= cap)
+                .collect();
             if c.is_empty() {
                 c.push(ro.k_grid.iter().copied().min().unwrap_or(1).clamp(1, cap));
             }
@@ -180,10 +220,27 @@ fn candidates(n: usize, q: usize, features: &RbfFeatures, ro: &RbfOptions) -> Ve
 }
 
 /// Checks one group's inputs for the RBF variant, with the largest candidate `T`.
-pub(crate) fn check(data: &Dataset, label: i64, idx: &[usize], features: &RbfFeatures, o: &ConstraintOptions) -> Result<()> {
+pub(crate) fn check(
+    data: &Dataset,
+    label: i64,
+    idx: &[usize],
+    features: &RbfFeatures,
+    o: &ConstraintOptions,
+) -> Result<()> {
     let q = data.q;
-    let t_max = candidates(idx.len(), q, features, &o.rbf).into_iter().max().unwrap_or(1) * q;
-    check_group(data, label, idx, &PhiSource::Rbf(features.clone()), t_max, o.dim.map(|s| s.min(q)))?;
+    let t_max = candidates(idx.len(), q, features, &o.rbf)
+        .into_iter()
+        .max()
+        .unwrap_or(1)
+        * q;
+    check_group(
+        data,
+        label,
+        idx,
+        &PhiSource::Rbf(features.clone()),
+        t_max,
+        o.dim.map(|s| s.min(q)),
+    )?;
     if let Some(s) = o.dim {
         if s >= q {
             return Err(Error::Invalid(format!("group {label}: S = {s} must be smaller than Q = {q} (the constraint acts on {q}-dimensional actions)")));
@@ -194,13 +251,20 @@ pub(crate) fn check(data: &Dataset, label: i64, idx: &[usize], features: &RbfFea
 
 /// Fits one group with RBF features (fixed `K`, or `K` and ridge by held-out NPOE); the inputs
 /// have passed [`check`].
-pub(crate) fn fit_group(data: &Dataset, label: i64, idx: &[usize], features: &RbfFeatures, o: &ConstraintOptions) -> Result<ConstraintGroup> {
+pub(crate) fn fit_group(
+    data: &Dataset,
+    label: i64,
+    idx: &[usize],
+    features: &RbfFeatures,
+    o: &ConstraintOptions,
+) -> Result<ConstraintGroup> {
     let (p, q) = (data.p, data.q);
     let ro = &o.rbf;
     let candidates = candidates(idx.len(), q, features, ro);
     let xs = states(data, idx);
     let seed = ro.seed ^ (label as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    let spectrum = local_spectrum(data, idx, ro.samples_per_cluster * q, seed).map_err(|e| Error::Invalid(format!("group {label}: {e}")))?;
+    let spectrum = local_spectrum(data, idx, ro.samples_per_cluster * q, seed)
+        .map_err(|e| Error::Invalid(format!("group {label}: {e}")))?;
     let dim = match o.dim {
         Some(s) => s,
         None => o.rule.choose(&spectrum).dim,
@@ -211,7 +275,8 @@ pub(crate) fn fit_group(data: &Dataset, label: i64, idx: &[usize], features: &Rb
         RbfFeatures::Auto => {
             let mut order = idx.to_vec();
             order.shuffle(&mut crate::rng::stream(seed, &[0x686f_6c64]));
-            let n_val = ((idx.len() as f64 * ro.holdout).round() as usize).clamp(1, idx.len().saturating_sub(1).max(1));
+            let n_val = ((idx.len() as f64 * ro.holdout).round() as usize)
+                .clamp(1, idx.len().saturating_sub(1).max(1));
             let (val, train) = order.split_at(n_val);
             let mut train = train.to_vec();
             train.sort_unstable();
@@ -221,10 +286,14 @@ pub(crate) fn fit_group(data: &Dataset, label: i64, idx: &[usize], features: &Rb
                     continue;
                 }
                 let xt = states(data, &train);
-                let Ok(rbf) = Rbf::fit(&xt, p, k, seed) else { continue };
+                let Ok(rbf) = Rbf::fit(&xt, p, k, seed) else {
+                    continue;
+                };
                 let d = group_scatter(data, &train, &FeatureMap::Rbf(&rbf));
                 for &ridge in &ro.ridge_grid {
-                    let Ok(sol) = solve(data, &train, &rbf, &d, ridge, dim, label) else { continue };
+                    let Ok(sol) = solve(data, &train, &rbf, &d, ridge, dim, label) else {
+                        continue;
+                    };
                     let score = holdout_npoe(data, val, &rbf, &sol.lambda);
                     if score.is_finite() && best.is_none_or(|b| score < b.0) {
                         best = Some((score, k, ridge));
@@ -232,22 +301,34 @@ pub(crate) fn fit_group(data: &Dataset, label: i64, idx: &[usize], features: &Rb
                 }
             }
             let (_, k, ridge) = best.ok_or_else(|| {
-                Error::InsufficientData(format!("group {label}: no RBF feature count could be fitted on {} samples", idx.len()))
+                Error::InsufficientData(format!(
+                    "group {label}: no RBF feature count could be fitted on {} samples",
+                    idx.len()
+                ))
             })?;
             (k, ridge)
         }
     };
-    let rbf = Rbf::fit(&xs, p, k, seed).map_err(|e| Error::Invalid(format!("group {label}: {e}")))?;
+    let rbf =
+        Rbf::fit(&xs, p, k, seed).map_err(|e| Error::Invalid(format!("group {label}: {e}")))?;
     let t = rbf.len() * q;
     if idx.len() < t {
-        return Err(Error::InsufficientData(format!("group {label} has {} samples but {} RBF features give T = {t}", idx.len(), rbf.len())));
+        return Err(Error::InsufficientData(format!(
+            "group {label} has {} samples but {} RBF features give T = {t}",
+            idx.len(),
+            rbf.len()
+        )));
     }
     let d = group_scatter(data, idx, &FeatureMap::Rbf(&rbf));
     let sol = solve(data, idx, &rbf, &d, ridge, dim, label)?;
     Ok(ConstraintGroup {
         constraint: label,
         dim,
-        lambda: sol.lambda.row_iter().map(|r| r.iter().copied().collect()).collect(),
+        lambda: sol
+            .lambda
+            .row_iter()
+            .map(|r| r.iter().copied().collect())
+            .collect(),
         eigenvalues: sol.eigenvalues,
         phi: super::PhiKind::Rbf,
         t,

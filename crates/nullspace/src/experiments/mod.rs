@@ -2,6 +2,8 @@
 //!
 //! Summary statistics are shared here so every experiment reports mean ± std the same way.
 
+pub mod fig_3_6;
+
 use serde::{Deserialize, Serialize};
 
 /// Mean and (population) standard deviation over trials.

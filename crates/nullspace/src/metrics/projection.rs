@@ -5,6 +5,7 @@
 //! recordings), `σ²` is the same statistic computed on the observed actions `U` instead
 //! (`Σ_d Var_d(u)`), reported as such ([`Normaliser::Actions`]).
 
+use crate::constraint::ConstraintModel;
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use nalgebra::{DMatrix, DVectorView};
@@ -33,10 +34,18 @@ pub struct ProjectionErrors {
 
 fn check_len(data: &Dataset, n_est: &[DMatrix<f64>]) -> Result<()> {
     if n_est.len() != data.len() {
-        return Err(Error::Shape(format!("{} estimated projections for {} samples", n_est.len(), data.len())));
+        return Err(Error::Shape(format!(
+            "{} estimated projections for {} samples",
+            n_est.len(),
+            data.len()
+        )));
     }
     if let Some(k) = n_est.iter().position(|m| m.shape() != (data.q, data.q)) {
-        return Err(Error::Shape(format!("estimated projection {k} is {:?}, expected {q}×{q}", n_est[k].shape(), q = data.q)));
+        return Err(Error::Shape(format!(
+            "estimated projection {k} is {:?}, expected {q}×{q}",
+            n_est[k].shape(),
+            q = data.q
+        )));
     }
     if data.is_empty() {
         return Err(Error::InsufficientData("no samples to evaluate".into()));
@@ -54,18 +63,29 @@ fn normalise(sum: f64, n: usize, var: f64, what: &str) -> Result<f64> {
 /// NPPE `= Σ_n ‖N_n π_n − Ñ_n π_n‖² / (N σ²_π)` (thesis eq. 3.24); needs `Pi` and `N` in `data`.
 pub fn nppe(data: &Dataset, n_est: &[DMatrix<f64>]) -> Result<f64> {
     check_len(data, n_est)?;
-    let pi = data.pi.as_ref().ok_or_else(|| Error::Invalid("NPPE needs the true policy Pi, which the data do not hold".into()))?;
+    let pi = data.pi.as_ref().ok_or_else(|| {
+        Error::Invalid("NPPE needs the true policy Pi, which the data do not hold".into())
+    })?;
     if data.n.is_none() {
-        return Err(Error::Invalid("NPPE needs the true projections N, which the data do not hold".into()));
+        return Err(Error::Invalid(
+            "NPPE needs the true projections N, which the data do not hold".into(),
+        ));
     }
     let q = data.q;
     let mut sum = 0.0;
     for (i, ne) in n_est.iter().enumerate() {
         let p = DVectorView::from_slice(&pi[i * q..(i + 1) * q], q);
-        let nt = data.projection(i).unwrap_or_else(|| DMatrix::identity(q, q));
+        let nt = data
+            .projection(i)
+            .unwrap_or_else(|| DMatrix::identity(q, q));
         sum += (nt * p - ne * p).norm_squared();
     }
-    normalise(sum, data.len(), super::policy_variance(pi, q), "true policy Pi")
+    normalise(
+        sum,
+        data.len(),
+        super::policy_variance(pi, q),
+        "true policy Pi",
+    )
 }
 
 /// NPOE `= Σ_n ‖u_n − Ñ_n u_n‖² / (N σ²)` (thesis eq. 3.25), `σ²` from `Pi` when present, else
@@ -79,16 +99,127 @@ pub fn npoe(data: &Dataset, n_est: &[DMatrix<f64>]) -> Result<(f64, Normaliser)>
         sum += (u - ne * u).norm_squared();
     }
     match &data.pi {
-        Some(pi) => Ok((normalise(sum, data.len(), super::policy_variance(pi, q), "true policy Pi")?, Normaliser::Policy)),
-        None => Ok((normalise(sum, data.len(), super::policy_variance(&data.u, q), "observed action U")?, Normaliser::Actions)),
+        Some(pi) => Ok((
+            normalise(
+                sum,
+                data.len(),
+                super::policy_variance(pi, q),
+                "true policy Pi",
+            )?,
+            Normaliser::Policy,
+        )),
+        None => Ok((
+            normalise(
+                sum,
+                data.len(),
+                super::policy_variance(&data.u, q),
+                "observed action U",
+            )?,
+            Normaliser::Actions,
+        )),
     }
 }
 
 /// NPOE, and NPPE where the data hold `Pi` and `N`.
 pub fn projection_errors(data: &Dataset, n_est: &[DMatrix<f64>]) -> Result<ProjectionErrors> {
     let (npoe, normaliser) = npoe(data, n_est)?;
-    let nppe = if data.pi.is_some() && data.n.is_some() { Some(nppe(data, n_est)?) } else { None };
-    Ok(ProjectionErrors { nppe, npoe, normaliser })
+    let nppe = if data.pi.is_some() && data.n.is_some() {
+        Some(nppe(data, n_est)?)
+    } else {
+        None
+    };
+    Ok(ProjectionErrors {
+        nppe,
+        npoe,
+        normaliser,
+    })
+}
+
+/// NPOE, and NPPE where the data hold `Pi` and `N`, of a fitted model on `data`, through
+/// [`ConstraintModel::project`] (no `Q×Q` matrix per sample; same values to rounding as
+/// [`projection_errors`] on [`ConstraintModel::projections`]).
+pub fn model_errors(model: &ConstraintModel, data: &Dataset) -> Result<ProjectionErrors> {
+    if data.is_empty() {
+        return Err(Error::InsufficientData("no samples to evaluate".into()));
+    }
+    let q = data.q;
+    if let Some(nn) = &data.n {
+        if nn.len() != data.len() * q * q {
+            return Err(Error::Shape(format!(
+                "N holds {} values, not {} samples of {q}×{q}",
+                nn.len(),
+                data.len()
+            )));
+        }
+    }
+    if let Some(pi) = &data.pi {
+        if pi.len() != data.len() * q {
+            return Err(Error::Shape(format!(
+                "Pi holds {} values, not {} samples of {q}",
+                pi.len(),
+                data.len()
+            )));
+        }
+    }
+    let with_truth = data.pi.is_some() && data.n.is_some();
+    let mut vectors: Vec<&[f64]> = vec![&data.u];
+    if let (true, Some(pi)) = (with_truth, &data.pi) {
+        vectors.push(pi);
+    }
+    let projected = model.project(data, &vectors)?;
+    let obs: f64 = data
+        .u
+        .iter()
+        .zip(&projected[0])
+        .map(|(a, b)| (a - b) * (a - b))
+        .sum();
+    let nppe = match (&data.pi, with_truth) {
+        (Some(pi), true) => {
+            let nn = data.n.as_deref().unwrap_or(&[]);
+            let mut sum = 0.0;
+            for i in 0..data.len() {
+                let p = &pi[i * q..(i + 1) * q];
+                let est = &projected[1][i * q..(i + 1) * q];
+                for r in 0..q {
+                    let row = &nn[(i * q + r) * q..(i * q + r + 1) * q];
+                    let np: f64 = row.iter().zip(p).map(|(a, b)| a * b).sum();
+                    sum += (np - est[r]).powi(2);
+                }
+            }
+            Some(normalise(
+                sum,
+                data.len(),
+                super::policy_variance(pi, q),
+                "true policy Pi",
+            )?)
+        }
+        _ => None,
+    };
+    let (npoe, normaliser) = match &data.pi {
+        Some(pi) => (
+            normalise(
+                obs,
+                data.len(),
+                super::policy_variance(pi, q),
+                "true policy Pi",
+            )?,
+            Normaliser::Policy,
+        ),
+        None => (
+            normalise(
+                obs,
+                data.len(),
+                super::policy_variance(&data.u, q),
+                "observed action U",
+            )?,
+            Normaliser::Actions,
+        ),
+    };
+    Ok(ProjectionErrors {
+        nppe,
+        npoe,
+        normaliser,
+    })
 }
 
 #[cfg(test)]
@@ -97,7 +228,8 @@ mod tests {
 
     /// Two samples in 2-D under the constraint "x-coordinate held": N = diag(0, 1).
     fn toy() -> Dataset {
-        let mut d = Dataset::from_states_actions(1, 2, vec![0.0, 1.0], vec![0.0, 2.0, 0.0, -1.0]).unwrap();
+        let mut d =
+            Dataset::from_states_actions(1, 2, vec![0.0, 1.0], vec![0.0, 2.0, 0.0, -1.0]).unwrap();
         d.pi = Some(vec![1.0, 2.0, 3.0, -1.0]);
         d.n = Some(vec![0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
         d

@@ -1,0 +1,368 @@
+//! Figure 3.6 (thesis §3.5.1, SPEC §5): learning the constraint of joint-limit-avoidance data under
+//! five end-effector coordinate sets, at noise levels 0, 2, …, 20 % of each kind, with the closed
+//! form (and the baseline, on fewer trials), scored by NPPE and NPOE over all the data of the set.
+//!
+//! Each trial simulates its own data (seed derived from the master seed and the trial index).
+//! Units of work run in parallel and results do not depend on the thread count. Noise-free data
+//! are the same for both kinds and simulated once; the observation-noise levels of a (trial, set)
+//! are derived exactly from two simulations ([`observation_actions`]); each policy-noise level is
+//! its own simulation (the noise changes the motion).
+//!
+//! Policy-noise observations stay exactly in the null space (SPEC §2.4), so the exact estimator is
+//! unaffected by them: its policy-noise errors are rounding-level at every level.
+
+use super::MeanStd;
+use crate::constraint::{ClosedForm, ConstraintOptions, DimensionRule, PhiSource};
+use crate::data::Dataset;
+use crate::error::{Error, Result};
+use crate::metrics::projection::model_errors;
+use crate::sim::{recipe::FIG_3_6_SETS, NoiseKind, Recipe, RecipeOptions};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// The constraint estimators compared.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Hash, PartialOrd, Ord)]
+#[serde(rename_all = "kebab-case")]
+pub enum Estimator {
+    /// The exact closed form (SPEC §3.1).
+    ClosedForm,
+}
+
+impl Estimator {
+    /// Name in tables and JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            Estimator::ClosedForm => "closed-form",
+        }
+    }
+}
+
+/// Options of the experiment.
+#[derive(Debug, Clone)]
+pub struct Fig36Options {
+    /// Trials of the closed form (the thesis: 50).
+    pub trials: usize,
+    /// Master seed.
+    pub seed: u64,
+    /// Noise levels (fractions), default 0, 0.02, …, 0.20.
+    pub levels: Vec<f64>,
+    /// Noise kinds, default both.
+    pub kinds: Vec<NoiseKind>,
+    /// Constraint sets (names of `FIG_3_6_SETS`), default all five.
+    pub sets: Vec<String>,
+    /// Start poses, trajectories and steps per set (`None`: the thesis' 20 × 20 × 60).
+    pub size: (Option<usize>, Option<usize>, Option<usize>),
+    /// Rule of the automatic choice of `S`, reported beside the fit with the true `S`.
+    pub rule: DimensionRule,
+}
+
+impl Default for Fig36Options {
+    fn default() -> Self {
+        Fig36Options {
+            trials: 50,
+            seed: 1,
+            levels: (0..=10).map(|i| i as f64 * 0.02).collect(),
+            kinds: vec![NoiseKind::Policy, NoiseKind::Observation],
+            sets: FIG_3_6_SETS.iter().map(|s| s.to_string()).collect(),
+            size: (None, None, None),
+            rule: DimensionRule::default(),
+        }
+    }
+}
+
+/// One cell of the figure: an estimator on one set at one noise level and kind, over trials.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Fig36Row {
+    /// Estimator name.
+    pub estimator: Estimator,
+    /// Constraint set, e.g. "x,y,z".
+    pub set: String,
+    /// "policy" or "observation".
+    pub noise_kind: String,
+    /// Noise level as a fraction.
+    pub noise: f64,
+    /// NPPE over trials.
+    pub nppe: MeanStd,
+    /// NPOE over trials.
+    pub npoe: MeanStd,
+    /// Fit time (s) over trials.
+    pub seconds: MeanStd,
+    /// Trials behind the row.
+    pub trials: usize,
+    /// Samples each fit saw.
+    pub samples: usize,
+    /// The true constraint dimension `S` (the fit is given it).
+    pub dim: usize,
+    /// Fraction of trials whose spectrum-chosen `S` equals the true one.
+    pub dim_auto_correct: f64,
+}
+
+/// The experiment's results.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Fig36Results {
+    /// "fig-3.6".
+    pub experiment: String,
+    /// Trials of the closed form.
+    pub trials: usize,
+    /// Wall-clock seconds of the whole run.
+    pub seconds: f64,
+    /// Rows: estimator × noise kind × set × level.
+    pub rows: Vec<Fig36Row>,
+}
+
+/// One fit's outcome.
+#[derive(Debug, Clone, Copy)]
+struct Outcome {
+    nppe: f64,
+    npoe: f64,
+    seconds: f64,
+    samples: usize,
+    dim: usize,
+    auto_ok: bool,
+}
+
+/// The seed of trial `trial`'s data.
+pub fn trial_seed(seed: u64, trial: usize) -> u64 {
+    seed.wrapping_mul(0x0000_0100_0000_01b3)
+        .wrapping_add(trial as u64)
+}
+
+/// Data of one (trial, kind, level, set), with the true `S`.
+pub fn trial_data(
+    o: &Fig36Options,
+    trial: usize,
+    kind: NoiseKind,
+    level: f64,
+    set: &str,
+) -> Result<(Dataset, usize)> {
+    let ro = RecipeOptions {
+        seed: trial_seed(o.seed, trial),
+        noise: crate::sim::Noise::new(level, kind),
+        set: Some(set.to_string()),
+        poses: o.size.0,
+        trajectories: o.size.1,
+        steps: o.size.2,
+        ..Default::default()
+    };
+    let plan = Recipe::Fig36.plan(&ro)?;
+    let s = plan
+        .constraints
+        .first()
+        .map(|(_, c)| c.lambda().nrows())
+        .ok_or_else(|| Error::Invalid(format!("set '{set}' has no constraint")))?;
+    Ok((plan.run(&|_| {})?, s))
+}
+
+/// Fits the closed form with the true `S` and scores it on all the data.
+fn closed_form(data: &Dataset, s: usize, rule: &DimensionRule) -> Result<Outcome> {
+    let opts = ConstraintOptions {
+        phi: PhiSource::Data,
+        dim: Some(s),
+        rule: *rule,
+        ..Default::default()
+    };
+    let start = Instant::now();
+    let model = ClosedForm::new(opts).fit(data)?;
+    let seconds = start.elapsed().as_secs_f64();
+    let g = &model.groups[0];
+    let auto_ok = rule.choose(&g.eigenvalues).dim == s;
+    let e = model_errors(&model, data)?;
+    Ok(Outcome {
+        nppe: e.nppe.unwrap_or(f64::NAN),
+        npoe: e.npoe,
+        seconds,
+        samples: g.samples,
+        dim: s,
+        auto_ok,
+    })
+}
+
+/// One unit of work: the noise-free data of a (trial, set) with every observation-noise level
+/// derived from it, or the policy-noise data at one level.
+#[derive(Debug, Clone, Copy)]
+enum Unit {
+    /// Noise-free data (level 0 of both kinds) and the observation-noise levels.
+    CleanAndObservation { trial: usize, set: usize },
+    /// Policy noise at `levels[level]` (> 0).
+    Policy {
+        trial: usize,
+        set: usize,
+        level: usize,
+    },
+}
+
+/// Observation-noise actions at level `nu` from two simulations. Under observation noise the
+/// robot executes the clean command, so the states, `N`, `π` and `Φ_A` do not depend on the level,
+/// and the simulator draws the same standard normals `z` at every level (one stream per rollout),
+/// so `u(ν) = Nπ + ν ‖Nπ‖ z / √Q` is linear in `ν`:
+/// `u(ν) = u(0) + (ν / ν_max) (u(ν_max) − u(0))` — the simulator's own data, to rounding.
+pub fn observation_actions(
+    clean: &Dataset,
+    at_max: &Dataset,
+    max: f64,
+    nu: f64,
+) -> Result<Vec<f64>> {
+    if clean.len() != at_max.len() || clean.x != at_max.x {
+        return Err(Error::Invalid(
+            "observation-noise data do not follow the noise-free trajectory".into(),
+        ));
+    }
+    let f = if max > 0.0 { nu / max } else { 0.0 };
+    Ok(clean
+        .u
+        .iter()
+        .zip(&at_max.u)
+        .map(|(c, m)| c + f * (m - c))
+        .collect())
+}
+
+/// Runs the experiment; `progress` is called with the number of fits after each unit of work.
+pub fn run(o: &Fig36Options, progress: &(dyn Fn(u64) + Sync)) -> Result<Fig36Results> {
+    if o.trials == 0 {
+        return Err(Error::Invalid("fig-3.6 needs at least one trial".into()));
+    }
+    for s in &o.sets {
+        if !FIG_3_6_SETS.contains(&s.as_str()) {
+            return Err(Error::Invalid(format!(
+                "'{s}' is not a fig-3.6 set (sets: {})",
+                FIG_3_6_SETS.join(" | ")
+            )));
+        }
+    }
+    if let Some(l) = o.levels.iter().find(|l| !(l.is_finite() && **l >= 0.0)) {
+        return Err(Error::Invalid(format!(
+            "noise level {l} must be a non-negative fraction"
+        )));
+    }
+    let start = Instant::now();
+    let policy = o.kinds.contains(&NoiseKind::Policy);
+    let observation = o.kinds.contains(&NoiseKind::Observation);
+    let mut units = Vec::new();
+    for trial in 0..o.trials {
+        for set in 0..o.sets.len() {
+            units.push(Unit::CleanAndObservation { trial, set });
+            if policy {
+                for (level, &l) in o.levels.iter().enumerate() {
+                    if l > 0.0 {
+                        units.push(Unit::Policy { trial, set, level });
+                    }
+                }
+            }
+        }
+    }
+    let max = o.levels.iter().copied().fold(0.0, f64::max);
+    let outcomes: Vec<Vec<(Key, Outcome)>> = units
+        .par_iter()
+        .map(|&unit| {
+            // Each unit runs on its own single thread: units already fill the cores, and a fit's
+            // time then measures that fit alone (a thread waiting inside a shared pool would steal
+            // and count other units' work).
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(1)
+                .build()
+                .map_err(|e| Error::Invalid(format!("thread pool: {e}")))?;
+            let out = pool.install(|| run_unit(o, unit, max, policy, observation))?;
+            progress(out.len() as u64);
+            Ok(out)
+        })
+        .collect::<Result<_>>()?;
+    let outcomes: Vec<(Key, Outcome)> = outcomes.into_iter().flatten().collect();
+    let mut rows = Vec::new();
+    for &kind in &o.kinds {
+        for (si, set) in o.sets.iter().enumerate() {
+            for (li, &level) in o.levels.iter().enumerate() {
+                let cell: Vec<&Outcome> = outcomes
+                    .iter()
+                    .filter(|((_, k, l, s), _)| *k == kind && *l == li && *s == si)
+                    .map(|(_, out)| out)
+                    .collect();
+                rows.push(summarise(Estimator::ClosedForm, set, kind, level, &cell));
+            }
+        }
+    }
+    Ok(Fig36Results {
+        experiment: "fig-3.6".into(),
+        trials: o.trials,
+        seconds: start.elapsed().as_secs_f64(),
+        rows,
+    })
+}
+
+/// An outcome's key: (trial, kind, level index, set index).
+type Key = (usize, NoiseKind, usize, usize);
+
+/// Simulates and fits one unit of work.
+fn run_unit(
+    o: &Fig36Options,
+    unit: Unit,
+    max: f64,
+    _policy: bool,
+    observation: bool,
+) -> Result<Vec<(Key, Outcome)>> {
+    let mut out = Vec::new();
+    match unit {
+        Unit::CleanAndObservation { trial, set } => {
+            let (clean, s) = trial_data(o, trial, NoiseKind::Policy, 0.0, &o.sets[set])?;
+            let zero = closed_form(&clean, s, &o.rule)?;
+            for (li, &l) in o.levels.iter().enumerate() {
+                if l == 0.0 {
+                    for &k in &o.kinds {
+                        out.push(((trial, k, li, set), zero));
+                    }
+                }
+            }
+            if observation && max > 0.0 {
+                let (at_max, _) = trial_data(o, trial, NoiseKind::Observation, max, &o.sets[set])?;
+                let mut d = clean.clone();
+                d.u_full = None;
+                for (li, &l) in o.levels.iter().enumerate() {
+                    if l > 0.0 {
+                        d.u = observation_actions(&clean, &at_max, max, l)?;
+                        out.push((
+                            (trial, NoiseKind::Observation, li, set),
+                            closed_form(&d, s, &o.rule)?,
+                        ));
+                    }
+                }
+            }
+        }
+        Unit::Policy { trial, set, level } => {
+            let (d, s) = trial_data(o, trial, NoiseKind::Policy, o.levels[level], &o.sets[set])?;
+            out.push((
+                (trial, NoiseKind::Policy, level, set),
+                closed_form(&d, s, &o.rule)?,
+            ));
+        }
+    }
+    Ok(out)
+}
+
+/// Number of fits `run` makes (for a progress bar).
+pub fn fits(o: &Fig36Options) -> usize {
+    o.trials * o.sets.len() * o.kinds.len() * o.levels.len()
+}
+
+fn summarise(
+    estimator: Estimator,
+    set: &str,
+    kind: NoiseKind,
+    level: f64,
+    cell: &[&Outcome],
+) -> Fig36Row {
+    let get = |f: fn(&Outcome) -> f64| MeanStd::of(&cell.iter().map(|o| f(o)).collect::<Vec<_>>());
+    Fig36Row {
+        estimator,
+        set: set.to_string(),
+        noise_kind: kind.to_string(),
+        noise: level,
+        nppe: get(|o| o.nppe),
+        npoe: get(|o| o.npoe),
+        seconds: get(|o| o.seconds),
+        trials: cell.len(),
+        samples: cell.first().map_or(0, |o| o.samples),
+        dim: cell.first().map_or(0, |o| o.dim),
+        dim_auto_correct: cell.iter().filter(|o| o.auto_ok).count() as f64
+            / cell.len().max(1) as f64,
+    }
+}
