@@ -175,6 +175,15 @@ pub fn random_surface(seed: u64, index: usize) -> SurfaceConstraint {
     SurfaceConstraint::random(&mut stream(seed, &[TAG_SURFACE, index as u64]))
 }
 
+/// Same DH table and limits up to rounding (a file in degrees converts with an ulp of error).
+fn same_arm(a: &Robot, b: &Robot) -> bool {
+    let close = |x: f64, y: f64| (x - y).abs() <= 1e-12;
+    a.dof() == b.dof()
+        && a.joints.iter().zip(&b.joints).all(|(p, q)| {
+            close(p.d, q.d) && close(p.a, q.a) && close(p.alpha, q.alpha) && close(p.theta_offset, q.theta_offset) && close(p.limit, q.limit)
+        })
+}
+
 fn same_coordinates(a: &CoordinateConstraint, b: &CoordinateConstraint) -> bool {
     let (mut x, mut y) = (a.coordinates.clone(), b.coordinates.clone());
     x.sort();
@@ -216,7 +225,7 @@ impl Plan {
                     )));
                 }
                 if let Some(r) = &o.robot {
-                    if *r != Robot::lwr3() {
+                    if !same_arm(r, &Robot::lwr3()) {
                         return Err(Error::Invalid(format!(
                             "{recipe}'s wiping surfaces and start pose are defined for the LWR-III; --robot applies to fig-3.6 and fig-3.8"
                         )));
@@ -255,6 +264,11 @@ impl Plan {
     /// Rows `T` of `Φ_A`.
     pub fn phi_rows(&self) -> usize {
         self.constraints.first().map(|(_, c)| c.phi_rows()).unwrap_or(0)
+    }
+
+    /// The unconstrained policy `π` the plan simulates.
+    pub fn policy(&self) -> &dyn NullSpacePolicy {
+        self.policy.as_ref()
     }
 
     /// The constraint carrying `label`, if the plan has it.
@@ -333,6 +347,8 @@ mod tests {
         assert!(bad(Recipe::Table32, RecipeOptions { poses: Some(3), ..Default::default() }));
         assert!(bad(Recipe::Fig38, RecipeOptions { constraints: Some(3), ..Default::default() }));
         assert!(bad(Recipe::Table31, RecipeOptions { robot: Some(Robot::preset("ur5").unwrap()), ..Default::default() }));
+        let lwr_file = Robot::from_toml_str(include_str!("../../../../presets/lwr3.toml")).unwrap();
+        assert!(Recipe::Table32.plan(&RecipeOptions { robot: Some(lwr_file), ..Default::default() }).is_ok());
         assert!(bad(Recipe::Fig36, RecipeOptions { noise: Noise::new(-0.1, Default::default()), ..Default::default() }));
     }
 
