@@ -135,6 +135,9 @@ pub struct RecipeOptions {
     pub robot: Option<Robot>,
 }
 
+/// Constraints with their `constraint` labels, in sample order.
+pub type LabelledConstraints = Vec<(i64, Box<dyn Constraint>)>;
+
 /// What a recipe will simulate, resolved from its options.
 pub struct Plan {
     /// The recipe.
@@ -142,7 +145,7 @@ pub struct Plan {
     /// The arm.
     pub robot: Robot,
     /// The constraints as `(label, constraint)`, in sample order.
-    pub constraints: Vec<(i64, Box<dyn Constraint>)>,
+    pub constraints: LabelledConstraints,
     /// Start poses, indexed by the `pose` label.
     pub start_poses: Vec<Vec<f64>>,
     /// Trajectories per (constraint, pose).
@@ -198,7 +201,7 @@ impl Plan {
         let poses = positive("poses", o.poses, dp)?;
         let trajectories = positive("trajectories", o.trajectories, dt)?;
         let steps = positive("steps", o.steps, ds)?;
-        let (robot, policy, constraints): (Robot, Box<dyn NullSpacePolicy>, Vec<(i64, Box<dyn Constraint>)>) =
+        let (robot, policy, constraints): (Robot, Box<dyn NullSpacePolicy>, LabelledConstraints) =
             if let Some(sets) = recipe.coordinate_sets() {
                 if o.constraints.is_some() {
                     return Err(Error::Invalid(format!(

@@ -61,7 +61,7 @@ pub fn pinv_and_projection(a: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
         }
     }
     let nt = n.transpose();
-    ((pinv), (n + nt) * 0.5)
+    (pinv, (n + nt) * 0.5)
 }
 
 /// The labels a rollout stamps on its samples (its step label counts from 0).
