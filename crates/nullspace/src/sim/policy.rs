@@ -15,6 +15,10 @@ pub trait NullSpacePolicy: Send + Sync {
     fn context_dim(&self) -> usize {
         0
     }
+    /// Checks the policy's parameters against an arm with `dof` joints.
+    fn check(&self, _dof: usize) -> Result<()> {
+        Ok(())
+    }
     /// `π(x)` (Q entries) at state `x`, given the robot's kinematics at `q = x[..Q]`.
     fn action(&self, x: &[f64], kin: &Kinematics) -> DVector<f64>;
 }
@@ -36,6 +40,13 @@ impl Default for JointLimitAvoidance {
 }
 
 impl NullSpacePolicy for JointLimitAvoidance {
+    fn check(&self, _dof: usize) -> Result<()> {
+        if !(self.exponent.is_finite() && self.exponent >= 1.0 && self.gain.is_finite()) {
+            return Err(Error::Invalid(format!("joint-limit avoidance needs a finite exponent ≥ 1 and gain: {self:?}")));
+        }
+        Ok(())
+    }
+
     fn action(&self, x: &[f64], kin: &Kinematics) -> DVector<f64> {
         let q = &x[..kin.dof()];
         let p = self.exponent;
@@ -59,6 +70,16 @@ impl Default for LinearAttractor {
 }
 
 impl NullSpacePolicy for LinearAttractor {
+    fn check(&self, dof: usize) -> Result<()> {
+        if !self.target.is_empty() && self.target.len() != dof {
+            return Err(Error::Shape(format!("attractor target has {} entries but the robot has {dof} joints", self.target.len())));
+        }
+        if !self.gain.is_finite() || self.target.iter().any(|v| !v.is_finite()) {
+            return Err(Error::NonFinite(format!("attractor gain {} or target {:?}", self.gain, self.target)));
+        }
+        Ok(())
+    }
+
     fn action(&self, x: &[f64], kin: &Kinematics) -> DVector<f64> {
         let q = &x[..kin.dof()];
         DVector::from_iterator(
@@ -130,6 +151,10 @@ impl NullSpacePolicy for Wiping {
         2
     }
 
+    fn check(&self, dof: usize) -> Result<()> {
+        self.validate(dof)
+    }
+
     fn action(&self, x: &[f64], kin: &Kinematics) -> DVector<f64> {
         let qn = kin.dof();
         let q = &x[..qn];
@@ -159,6 +184,29 @@ impl NullSpacePolicy for Wiping {
 mod tests {
     use super::*;
     use crate::robot::Robot;
+
+    #[test]
+    fn bad_parameters_are_errors() {
+        assert!(Wiping::default().check(2).is_err());
+        assert!(Wiping { radius: 0.0, ..Wiping::default() }.check(7).is_err());
+        assert!(Wiping::default().check(7).is_ok());
+        assert!(LinearAttractor { target: vec![0.0; 3], gain: 1.0 }.check(7).is_err());
+        assert!(JointLimitAvoidance { exponent: 0.5, gain: 1.0 }.check(7).is_err());
+    }
+
+    #[test]
+    fn linear_attractor_pulls_towards_its_target() {
+        let r = Robot::lwr3();
+        let q = [0.3, -1.1, 0.0, 2.0, -0.2, 0.7, -1.5];
+        let kin = Kinematics::at(&r, &q);
+        let target = vec![0.1; 7];
+        let pi = LinearAttractor { target: target.clone(), gain: 2.0 }.action(&q, &kin);
+        for i in 0..7 {
+            assert!((pi[i] - 2.0 * (target[i] - q[i])).abs() < 1e-15);
+        }
+        let pi0 = LinearAttractor::default().action(&q, &kin);
+        assert!((pi0 + DVector::from_column_slice(&q)).norm() < 1e-15);
+    }
 
     #[test]
     fn joint_limit_avoidance_is_minus_gradient_of_potential() {

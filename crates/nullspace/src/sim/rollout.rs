@@ -131,6 +131,7 @@ impl<'a> Rollout<'a> {
             return Err(Error::Invalid(format!("time step must be positive, got {}", self.dt)));
         }
         let qn = self.robot.dof();
+        self.policy.check(qn)?;
         let context = self.constraint.context();
         if context.len() != self.policy.context_dim() {
             return Err(Error::Shape(format!(
