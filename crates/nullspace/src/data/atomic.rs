@@ -25,6 +25,12 @@ pub fn write_atomic(path: &Path, fill: impl FnOnce(&mut std::io::BufWriter<&mut 
         fill(&mut w)?;
         w.flush().map_err(|e| Error::io(path, e))?;
     }
+    // tempfile creates 0600 files; give the output the permissions of an ordinary new file.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let _ = tmp.as_file().set_permissions(std::fs::Permissions::from_mode(0o644));
+    }
     tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
     Ok(())
 }
@@ -48,6 +54,11 @@ mod tests {
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
         write_string_atomic(&p, "ok").unwrap();
         assert_eq!(std::fs::read_to_string(&p).unwrap(), "ok");
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            assert_eq!(std::fs::metadata(&p).unwrap().permissions().mode() & 0o777, 0o644);
+        }
         assert!(write_string_atomic(&dir.path().join("missing/x.txt"), "x").is_err());
     }
 }
