@@ -68,6 +68,24 @@ pub fn dist2(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
 }
 
+/// Squared distances between every row of `a` (`Na×P` row-major) and every row of `b` (`Nb×P`),
+/// as an `Na×Nb` matrix, via `‖a‖² + ‖b‖² − 2aᵀb` so the bulk is one matrix product (clamped at 0).
+pub fn pairwise_dist2(a: &[f64], b: &[f64], p: usize) -> DMatrix<f64> {
+    let (na, nb) = (a.len() / p, b.len() / p);
+    let am = DMatrix::from_row_slice(na, p, a);
+    let bm = DMatrix::from_row_slice(nb, p, b);
+    let mut d = &am * bm.transpose();
+    let an: Vec<f64> = a.chunks_exact(p).map(|r| r.iter().map(|v| v * v).sum()).collect();
+    let bn: Vec<f64> = b.chunks_exact(p).map(|r| r.iter().map(|v| v * v).sum()).collect();
+    for j in 0..nb {
+        for i in 0..na {
+            let v = &mut d[(i, j)];
+            *v = (an[i] + bn[j] - 2.0 * *v).max(0.0);
+        }
+    }
+    d
+}
+
 /// Copies a slice into a column vector.
 pub fn to_vector(s: &[f64]) -> DVector<f64> {
     DVector::from_column_slice(s)
@@ -89,6 +107,18 @@ mod tests {
         assert!((&a * &p * &a - &a).norm() < 1e-12);
         let n2 = DMatrix::identity(4, 4) - &p * &a;
         assert!((n2 - n).norm() < 1e-12);
+    }
+
+    #[test]
+    fn pairwise_distances_match_direct_ones() {
+        let a = [0.0, 1.0, 2.0, -1.0, 0.5, 3.0];
+        let b = [1.0, 1.0, 4.0, 0.0];
+        let d = pairwise_dist2(&a, &b, 2);
+        for i in 0..3 {
+            for j in 0..2 {
+                assert!((d[(i, j)] - dist2(&a[2 * i..2 * i + 2], &b[2 * j..2 * j + 2])).abs() < 1e-12);
+            }
+        }
     }
 
     #[test]

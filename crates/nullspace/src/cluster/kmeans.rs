@@ -29,6 +29,30 @@ pub fn nearest(centres: &[f64], p: usize, point: &[f64]) -> (usize, f64) {
     best
 }
 
+/// Index of the nearest centre for every point of `x` (`N×P`), computed block by block as one
+/// matrix product per block (tens of thousands of points against thousands of centres are
+/// routine for receptive fields); ties go to the lower index, whatever the thread count.
+pub fn assign_nearest(centres: &[f64], x: &[f64], p: usize) -> Vec<usize> {
+    const BLOCK: usize = 512;
+    x.par_chunks(BLOCK * p)
+        .flat_map_iter(|block| {
+            let d = crate::linalg::pairwise_dist2(block, centres, p);
+            (0..d.nrows())
+                .map(|i| {
+                    let mut best = (0, f64::INFINITY);
+                    for k in 0..d.ncols() {
+                        let v = d[(i, k)];
+                        if v < best.1 {
+                            best = (k, v);
+                        }
+                    }
+                    best.0
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
 impl KMeans {
     /// `k` centres, 20 Lloyd iterations, seed 0.
     pub fn new(k: usize) -> Self {
@@ -90,7 +114,7 @@ impl KMeans {
         // Lloyd iterations: parallel assignment, serial (ordered) centre update.
         let mut assign = vec![usize::MAX; n];
         for _ in 0..self.max_iterations {
-            let new: Vec<usize> = (0..n).into_par_iter().map(|i| nearest(&centres, p, pt(i)).0).collect();
+            let new = assign_nearest(&centres, x, p);
             if new == assign {
                 break;
             }

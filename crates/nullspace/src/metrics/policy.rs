@@ -1,1 +1,93 @@
-//! Policy metrics NUPE, NCPE, NCCE (thesis eqs. 3.21–3.23).
+//! Policy metrics NUPE, NCPE, NCCE (thesis eqs. 3.21–3.23, SPEC §4.3), each normalised by the
+//! variance `σ²_π` of the true policy over the evaluated samples ([`super::policy_variance`]).
+
+use crate::data::Dataset;
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+
+/// The three policy errors of a prediction on held-out samples; `None` where the data lack
+/// what the metric needs (NUPE and the normalisation need `Pi`, NCPE needs `N` too).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PolicyErrors {
+    /// Normalised unconstrained policy error `Σ‖π − π̃‖² / (N σ²_π)` (3.21).
+    pub nupe: Option<f64>,
+    /// Normalised constrained policy error `Σ‖Nπ − Nπ̃‖² / (N σ²_π)` (3.22), true `N`.
+    pub ncpe: Option<f64>,
+    /// Normalised constraint-consistency error `Σ‖u − ûûᵀπ̃‖² / (N σ²_π)` (3.23).
+    pub ncce: Option<f64>,
+    /// Mean (unnormalised) constraint-consistency error `Σ‖u − ûûᵀπ̃‖² / N`, available without `Pi`.
+    pub cce: f64,
+}
+
+/// `Σ_n ‖u_n − û_n û_nᵀ π̃_n‖²`; a zero action has no direction and contributes `‖u_n‖² = 0`.
+fn consistency_sum(u: &[f64], pi_hat: &[f64], q: usize) -> f64 {
+    u.chunks_exact(q)
+        .zip(pi_hat.chunks_exact(q))
+        .map(|(u, ph)| {
+            let nu2: f64 = u.iter().map(|v| v * v).sum();
+            if nu2 == 0.0 {
+                return 0.0;
+            }
+            let c = u.iter().zip(ph).map(|(a, b)| a * b).sum::<f64>() / nu2;
+            u.iter().map(|&ui| (ui - c * ui).powi(2)).sum::<f64>()
+        })
+        .sum()
+}
+
+impl PolicyErrors {
+    /// Errors of the predictions `pi_hat` (`N×Q` row-major) on `data`.
+    pub fn evaluate(data: &Dataset, pi_hat: &[f64]) -> Result<Self> {
+        let (n, q) = (data.len(), data.q);
+        if pi_hat.len() != n * q {
+            return Err(Error::Shape(format!("{} predicted values for {n} samples of {q} actions", pi_hat.len())));
+        }
+        if n == 0 {
+            return Err(Error::InsufficientData("no samples to evaluate on".into()));
+        }
+        let cce_sum = consistency_sum(&data.u, pi_hat, q);
+        let mut out = PolicyErrors { nupe: None, ncpe: None, ncce: None, cce: cce_sum / n as f64 };
+        let Some(pi) = &data.pi else { return Ok(out) };
+        let var = super::policy_variance(pi, q);
+        if !(var > 0.0) {
+            return Err(Error::InsufficientData("the true policy does not vary over these samples (σ²_π = 0), so errors cannot be normalised".into()));
+        }
+        let norm = n as f64 * var;
+        let nupe: f64 = pi.iter().zip(pi_hat).map(|(a, b)| (a - b).powi(2)).sum();
+        out.nupe = Some(nupe / norm);
+        out.ncce = Some(cce_sum / norm);
+        if let Some(nm) = &data.n {
+            let mut s = 0.0;
+            for i in 0..n {
+                let nn = &nm[i * q * q..(i + 1) * q * q];
+                for r in 0..q {
+                    let e: f64 = (0..q).map(|c| nn[r * q + c] * (pi[i * q + c] - pi_hat[i * q + c])).sum();
+                    s += e * e;
+                }
+            }
+            out.ncpe = Some(s / norm);
+        }
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn errors_of_a_hand_computed_case() {
+        // Q = 2, two samples; N = diag(1, 0) for both; π = (1, 0), (3, 2); σ²_π = 1 + 1 = 2
+        let mut d = Dataset::from_states_actions(1, 2, vec![0.0, 1.0], vec![1.0, 0.0, 3.0, 0.0]).unwrap();
+        d.pi = Some(vec![1.0, 0.0, 3.0, 2.0]);
+        d.n = Some(vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
+        let pi_hat = [1.0, 1.0, 2.0, 2.0];
+        let e = PolicyErrors::evaluate(&d, &pi_hat).unwrap();
+        // NUPE: (0 + 1) + (1 + 0) = 2 → 2/(2·2) = 0.5; NCPE: 0 + 1 = 1 → 0.25;
+        // NCCE: û = e1, ûûᵀπ̃ = (1,0), (2,0) → ‖u − ·‖² = 0 + 1 → 0.25
+        assert!((e.nupe.unwrap() - 0.5).abs() < 1e-15);
+        assert!((e.ncpe.unwrap() - 0.25).abs() < 1e-15);
+        assert!((e.ncce.unwrap() - 0.25).abs() < 1e-15);
+        assert!((e.cce - 0.5).abs() < 1e-15);
+        assert!(PolicyErrors::evaluate(&d, &pi_hat[..2]).is_err());
+    }
+}

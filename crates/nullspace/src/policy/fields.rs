@@ -1,0 +1,297 @@
+//! Receptive fields of the local linear models (SPEC §4.1): Gaussian weights
+//! `w_nm = exp(−‖x_n − c_m‖² / (2 var))` (thesis eq. 3.29) with one shared width
+//! `var = σ(X) / s` (thesis eq. 3.28), centres placed by k-means and then completed until every
+//! training state is covered with a weight of at least 0.7 (thesis §3.5.3).
+
+use crate::cluster::KMeans;
+use crate::error::{Error, Result};
+use crate::linalg::{dist2, pairwise_dist2};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// How the weights of one state are used across models when fitting.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Weighting {
+    /// Each model weighs a sample by its own Gaussian `w_nm` (thesis eqs. 2.14, 3.29).
+    #[default]
+    Gaussian,
+    /// Weights divided by their sum over models, `w_nm / Σ_k w_nk`, as the MATLAB CCL toolbox
+    /// does; prediction (2.18) is unchanged because it normalises anyway.
+    Normalised,
+}
+
+impl Weighting {
+    /// The name used in policy files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Weighting::Gaussian => "gaussian",
+            Weighting::Normalised => "normalised",
+        }
+    }
+}
+
+/// Centres and shared width of the local models' Gaussian receptive fields.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReceptiveFields {
+    /// State dimension `P`.
+    pub p: usize,
+    /// Centres `c_m`, `M×P` row-major.
+    pub centres: Vec<f64>,
+    /// The shared Gaussian "variance" `var` of thesis eq. (3.29).
+    pub var: f64,
+    /// Whether fitting uses the raw or the across-model normalised weights.
+    pub weighting: Weighting,
+}
+
+/// `σ(X)` of thesis eq. (3.28): the mean over dimensions of the per-dimension standard deviation of
+/// the `N×P` states (sample standard deviation, `N − 1`, as MATLAB's `std`).
+pub fn state_spread(x: &[f64], p: usize) -> f64 {
+    let n = x.len() / p;
+    if n < 2 {
+        return 0.0;
+    }
+    let mut total = 0.0;
+    for d in 0..p {
+        let mean = (0..n).map(|i| x[i * p + d]).sum::<f64>() / n as f64;
+        let ss = (0..n).map(|i| (x[i * p + d] - mean).powi(2)).sum::<f64>();
+        total += (ss / (n - 1) as f64).sqrt();
+    }
+    total / p as f64
+}
+
+impl ReceptiveFields {
+    /// Fields on given centres (`M×P` row-major) and `var`.
+    pub fn new(p: usize, centres: Vec<f64>, var: f64, weighting: Weighting) -> Result<Self> {
+        if p == 0 || centres.is_empty() || centres.len() % p != 0 {
+            return Err(Error::Shape(format!(
+                "{} centre values are not a whole number of centres of dimension {p}",
+                centres.len()
+            )));
+        }
+        if let Some(k) = centres.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NonFinite(format!("centre {} holds {}", k / p, centres[k])));
+        }
+        if !(var > 0.0 && var.is_finite()) {
+            return Err(Error::Invalid(format!("the receptive-field variance must be positive and finite, got {var}")));
+        }
+        Ok(ReceptiveFields { p, centres, var, weighting })
+    }
+
+    /// Number of local models `M`.
+    pub fn len(&self) -> usize {
+        self.centres.len() / self.p
+    }
+
+    /// True when there are no fields (never, for constructed fields).
+    pub fn is_empty(&self) -> bool {
+        self.centres.is_empty()
+    }
+
+    /// Centre `c_m`.
+    pub fn centre(&self, m: usize) -> &[f64] {
+        &self.centres[m * self.p..(m + 1) * self.p]
+    }
+
+    /// Gaussian weight of state `x` in field `m`, thesis eq. (3.29).
+    pub fn weight(&self, m: usize, x: &[f64]) -> f64 {
+        (-dist2(self.centre(m), x) / (2.0 * self.var)).exp()
+    }
+
+    /// Squared distance within which a weight is at least `w` (`0 < w ≤ 1`).
+    pub fn radius2(&self, w: f64) -> f64 {
+        -2.0 * self.var * w.ln()
+    }
+
+    /// For every field, the states of `x` (`N×P`) whose weight is at least `min_weight`, with
+    /// those weights, in ascending state order. Computed in blocks of fields, in parallel.
+    pub fn sparse_weights(&self, x: &[f64], min_weight: f64) -> Vec<Vec<(u32, f64)>> {
+        const BLOCK: usize = 16;
+        let r2 = self.radius2(min_weight);
+        let inv = 1.0 / (2.0 * self.var);
+        self.centres
+            .par_chunks(BLOCK * self.p)
+            .flat_map_iter(|cb| {
+                // distances of this block of centres to every state, one matrix product per slab
+                let k = cb.len() / self.p;
+                let mut out: Vec<Vec<(u32, f64)>> = vec![Vec::new(); k];
+                const SLAB: usize = 4096;
+                for (s, xs) in x.chunks(SLAB * self.p).enumerate() {
+                    let d = pairwise_dist2(cb, xs, self.p);
+                    for (j, o) in out.iter_mut().enumerate() {
+                        for i in 0..d.ncols() {
+                            let v = d[(j, i)];
+                            if v <= r2 {
+                                o.push(((s * SLAB + i) as u32, (-v * inv).exp()));
+                            }
+                        }
+                    }
+                }
+                out
+            })
+            .collect()
+    }
+}
+
+/// How to place receptive fields on training states: k-means, then the coverage rule.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FieldOptions {
+    /// Scale factor `s` of thesis eq. (3.28): `var = σ(X)/s`; larger `s`, thinner fields.
+    pub scale: f64,
+    /// Every training state must have a weight of at least this in some field (thesis: 0.7).
+    pub coverage: f64,
+    /// Number of k-means centres to start from; `None` chooses it from the data (see
+    /// [`FieldOptions::fit`]).
+    pub initial_centres: Option<usize>,
+    /// Lloyd iterations of the k-means stage.
+    pub kmeans_iterations: usize,
+    /// Seed of the k-means++ draws.
+    pub seed: u64,
+    /// Raw or normalised weights when fitting.
+    pub weighting: Weighting,
+}
+
+impl Default for FieldOptions {
+    fn default() -> Self {
+        FieldOptions { scale: 1.0, coverage: 0.7, initial_centres: None, kmeans_iterations: 10, seed: 0, weighting: Weighting::Gaussian }
+    }
+}
+
+impl FieldOptions {
+    /// Default options with scale factor `s`.
+    pub fn with_scale(scale: f64) -> Self {
+        FieldOptions { scale, ..Default::default() }
+    }
+
+    /// Places fields on the `N×P` training states `x`.
+    ///
+    /// `var = σ(X)/s`. The k-means stage starts from `initial_centres` centres or, by default, from
+    /// half the number of centres a greedy cover of the data needs (the greedy cover visits states
+    /// in order and makes every state not yet covered a centre); k-means moves centres towards the
+    /// bulk of the data and leaves stragglers uncovered, and the coverage rule then makes every
+    /// state still below the coverage weight, in order, a further centre.
+    pub fn fit(&self, x: &[f64], p: usize) -> Result<ReceptiveFields> {
+        if p == 0 || x.len() % p != 0 {
+            return Err(Error::Shape(format!("{} state values are not whole states of dimension {p}", x.len())));
+        }
+        let n = x.len() / p;
+        if n == 0 {
+            return Err(Error::InsufficientData("no training states to place receptive fields on".into()));
+        }
+        if let Some(k) = x.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NonFinite(format!("state {} holds {}", k / p, x[k])));
+        }
+        if !(self.scale > 0.0 && self.scale.is_finite()) {
+            return Err(Error::Invalid(format!("the scale factor s must be positive, got {}", self.scale)));
+        }
+        if !(self.coverage > 0.0 && self.coverage < 1.0) {
+            return Err(Error::Invalid(format!("the coverage weight must lie in (0, 1), got {}", self.coverage)));
+        }
+        let spread = state_spread(x, p);
+        if !(spread > 0.0) {
+            return Err(Error::InsufficientData("the training states do not vary, so σ(X) = 0 and no field width follows".into()));
+        }
+        let var = spread / self.scale;
+        let r2 = -2.0 * var * self.coverage.ln();
+        let k0 = match self.initial_centres {
+            Some(k) => k.max(1),
+            None => greedy_cover(x, p, r2, &[]).len() / p / 2 + 1,
+        };
+        let mut centres = KMeans::new(k0.min(n)).seed(self.seed).max_iterations(self.kmeans_iterations).fit(x, p)?;
+        let extra = greedy_cover(x, p, r2, &centres);
+        centres.extend_from_slice(&extra);
+        ReceptiveFields::new(p, centres, var, self.weighting)
+    }
+}
+
+/// New centres (row-major) such that every state of `x` lies within squared distance `r2` of a
+/// centre in `existing` or in the result: states are visited in order and each one still
+/// uncovered becomes a centre.
+fn greedy_cover(x: &[f64], p: usize, r2: f64, existing: &[f64]) -> Vec<f64> {
+    let n = x.len() / p;
+    let covered: Vec<bool> = if existing.is_empty() {
+        vec![false; n]
+    } else {
+        x.par_chunks(512 * p)
+            .flat_map_iter(|block| {
+                let d = pairwise_dist2(block, existing, p);
+                (0..d.nrows()).map(move |i| d.row(i).iter().any(|&v| v <= r2)).collect::<Vec<_>>()
+            })
+            .collect()
+    };
+    let mut added: Vec<f64> = Vec::new();
+    for i in 0..n {
+        if covered[i] {
+            continue;
+        }
+        let xi = &x[i * p..(i + 1) * p];
+        // newest centres first: a trajectory's next state is most likely near the last centre
+        if !added.chunks_exact(p).rev().any(|c| dist2(c, xi) <= r2) {
+            added.extend_from_slice(xi);
+        }
+    }
+    added
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn grid() -> Vec<f64> {
+        let mut x = Vec::new();
+        for i in 0..40 {
+            for j in 0..25 {
+                x.extend_from_slice(&[i as f64 * 0.05, j as f64 * 0.08]);
+            }
+        }
+        x
+    }
+
+    #[test]
+    fn every_state_is_covered_and_var_follows_eq_3_28() {
+        let x = grid();
+        for s in [1.0, 9.0, 25.0] {
+            let f = FieldOptions::with_scale(s).fit(&x, 2).unwrap();
+            assert!((f.var - state_spread(&x, 2) / s).abs() < 1e-15);
+            for xi in x.chunks(2) {
+                let best = (0..f.len()).map(|m| f.weight(m, xi)).fold(0.0, f64::max);
+                assert!(best >= 0.7 - 1e-12, "s = {s}: a state is covered only to {best}");
+            }
+        }
+        // thinner fields need more models
+        let wide = FieldOptions::with_scale(1.0).fit(&x, 2).unwrap().len();
+        let thin = FieldOptions::with_scale(25.0).fit(&x, 2).unwrap().len();
+        assert!(thin > wide, "{thin} thin vs {wide} wide fields");
+    }
+
+    #[test]
+    fn spread_of_known_data() {
+        // per-dimension sample std: [0,2] → √2, [1,1] → 0; mean √2/2
+        assert!((state_spread(&[0.0, 1.0, 2.0, 1.0], 2) - 2f64.sqrt() / 2.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn sparse_weights_match_dense_ones() {
+        let x = grid();
+        let f = ReceptiveFields::new(2, vec![0.5, 0.5, 1.0, 1.9, 0.0, 0.0], 0.05, Weighting::Gaussian).unwrap();
+        let sw = f.sparse_weights(&x, 1e-3);
+        for (m, list) in sw.iter().enumerate() {
+            let dense: Vec<(u32, f64)> =
+                x.chunks(2).enumerate().map(|(i, xi)| (i as u32, f.weight(m, xi))).filter(|&(_, w)| w >= 1e-3).collect();
+            assert_eq!(list.len(), dense.len());
+            for (a, b) in list.iter().zip(&dense) {
+                assert_eq!(a.0, b.0);
+                assert!((a.1 - b.1).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn bad_input_is_an_error() {
+        assert!(FieldOptions::default().fit(&[1.0, f64::NAN], 2).is_err());
+        assert!(FieldOptions::default().fit(&[1.0, 2.0, 1.0, 2.0], 2).is_err()); // no spread
+        assert!(FieldOptions::with_scale(0.0).fit(&grid(), 2).is_err());
+        assert!(ReceptiveFields::new(2, vec![1.0, 2.0, 3.0], 1.0, Weighting::Gaussian).is_err());
+        assert!(ReceptiveFields::new(2, vec![1.0, 2.0], -1.0, Weighting::Gaussian).is_err());
+    }
+}

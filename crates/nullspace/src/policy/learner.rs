@@ -1,0 +1,184 @@
+//! Fitting a local linear policy: receptive fields, then one weighted least-squares problem per
+//! local model (SPEC §4.2), in parallel across models.
+
+use super::fields::{FieldOptions, ReceptiveFields, Weighting};
+use super::model::LocalLinearPolicy;
+use super::objective::{fit_local_model, Method, SampleTerms};
+use crate::data::Dataset;
+use crate::error::{Error, Result};
+use nalgebra::DMatrix;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Hyper-parameters of policy learning.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PolicyOptions {
+    /// The objective.
+    pub method: Method,
+    /// How fields are placed when none are given.
+    pub fields: FieldOptions,
+    /// Fields to use as they are (user-given centres and `var`), instead of placing them.
+    pub given_fields: Option<ReceptiveFields>,
+    /// Samples whose weight in a model is below this are left out of its fit (their share of
+    /// the weighted sums is negligible, and leaving them out makes the cost linear in `N`).
+    pub min_weight: f64,
+    /// Eigenvalue cut-off of the pseudo-inverse, relative to the largest eigenvalue of each
+    /// model's Hessian.
+    pub rtol: f64,
+    /// LWCC skips samples with `‖u‖ ≤ zero_action · max_n ‖u_n‖`.
+    pub zero_action: f64,
+}
+
+impl PolicyOptions {
+    /// Defaults for `method`: scale 1, coverage 0.7, min weight 1e-4, cut-off 1e-8.
+    pub fn new(method: Method) -> Self {
+        PolicyOptions { method, fields: FieldOptions::default(), given_fields: None, min_weight: 1e-4, rtol: 1e-8, zero_action: 1e-9 }
+    }
+}
+
+/// Learns a [`LocalLinearPolicy`]: `PolicyLearner::new(Method::Lwcp).scale(9.0).fit(&data, Some(&proj))`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PolicyLearner {
+    /// Its options.
+    pub options: PolicyOptions,
+}
+
+impl PolicyLearner {
+    /// A learner for `method` with default options.
+    pub fn new(method: Method) -> Self {
+        PolicyLearner { options: PolicyOptions::new(method) }
+    }
+
+    /// A learner with the given options.
+    pub fn with_options(options: PolicyOptions) -> Self {
+        PolicyLearner { options }
+    }
+
+    /// Scale factor `s` of the field width, `var = σ(X)/s` (thesis eq. 3.28).
+    pub fn scale(mut self, s: f64) -> Self {
+        self.options.fields.scale = s;
+        self
+    }
+
+    /// Uses these fields (centres and `var`) instead of placing new ones.
+    pub fn fields(mut self, f: ReceptiveFields) -> Self {
+        self.options.given_fields = Some(f);
+        self
+    }
+
+    /// Options of field placement.
+    pub fn field_options(mut self, f: FieldOptions) -> Self {
+        self.options.fields = f;
+        self
+    }
+
+    /// Normalise weights across models when fitting, as the MATLAB CCL toolbox does.
+    pub fn normalised_weights(mut self, on: bool) -> Self {
+        let w = if on { Weighting::Normalised } else { Weighting::Gaussian };
+        self.options.fields.weighting = w;
+        if let Some(f) = &mut self.options.given_fields {
+            f.weighting = w;
+        }
+        self
+    }
+
+    /// Weight below which a sample is left out of a model's fit.
+    pub fn min_weight(mut self, w: f64) -> Self {
+        self.options.min_weight = w;
+        self
+    }
+
+    /// Relative eigenvalue cut-off of the pseudo-inverse.
+    pub fn rtol(mut self, r: f64) -> Self {
+        self.options.rtol = r;
+        self
+    }
+
+    /// Fits the policy on `data`; `projections` are `Ñ_n` (`Q×Q`) for every sample, required by
+    /// LWCP and ignored otherwise.
+    pub fn fit(&self, data: &Dataset, projections: Option<&[DMatrix<f64>]>) -> Result<LocalLinearPolicy> {
+        self.fit_with_progress(data, projections, &|| {})
+    }
+
+    /// [`PolicyLearner::fit`], calling `tick` once per fitted local model (from any thread).
+    pub fn fit_with_progress(
+        &self,
+        data: &Dataset,
+        projections: Option<&[DMatrix<f64>]>,
+        tick: &(dyn Fn() + Sync),
+    ) -> Result<LocalLinearPolicy> {
+        let o = &self.options;
+        data.validate()?;
+        let (n, p, q) = (data.len(), data.p, data.q);
+        if n == 0 {
+            return Err(Error::InsufficientData("no samples to learn a policy from".into()));
+        }
+        if !(o.min_weight > 0.0 && o.min_weight < 1.0) {
+            return Err(Error::Invalid(format!("the minimum weight must lie in (0, 1), got {}", o.min_weight)));
+        }
+        if !(o.rtol >= 0.0 && o.rtol < 1.0) {
+            return Err(Error::Invalid(format!("the pseudo-inverse cut-off must lie in [0, 1), got {}", o.rtol)));
+        }
+        let projections = match (o.method, projections) {
+            (Method::Lwcp, None) => {
+                return Err(Error::Invalid("LWCP needs the projection Ñ of every sample (a constraint model or the true N)".into()))
+            }
+            (Method::Lwcp, Some(pr)) => {
+                if pr.len() != n {
+                    return Err(Error::Shape(format!("{} projections for {n} samples", pr.len())));
+                }
+                for (i, m) in pr.iter().enumerate() {
+                    if m.shape() != (q, q) {
+                        return Err(Error::Shape(format!("projection {i} is {}×{} but actions have Q = {q}", m.nrows(), m.ncols())));
+                    }
+                    if m.iter().any(|v| !v.is_finite()) {
+                        return Err(Error::NonFinite(format!("projection {i} holds NaN or infinite values")));
+                    }
+                }
+                Some(pr)
+            }
+            _ => None,
+        };
+        let umax = data.u.chunks_exact(q).map(|u| u.iter().map(|v| v * v).sum::<f64>().sqrt()).fold(0.0, f64::max);
+        if umax == 0.0 {
+            return Err(Error::InsufficientData("every action is zero: the data say nothing about the policy".into()));
+        }
+        let terms = SampleTerms::new(o.method, q, &data.u, projections, o.zero_action * umax)?;
+        let fields = match &o.given_fields {
+            Some(f) => {
+                if f.p != p {
+                    return Err(Error::Shape(format!("the given centres have {} coordinates but states have P = {p}", f.p)));
+                }
+                f.clone()
+            }
+            None => o.fields.fit(&data.x, p)?,
+        };
+        let mut lists = fields.sparse_weights(&data.x, o.min_weight);
+        for l in &mut lists {
+            l.retain(|&(i, _)| terms.active[i as usize]);
+        }
+        if fields.weighting == Weighting::Normalised {
+            let mut sum = vec![0.0; n];
+            for l in &lists {
+                for &(i, w) in l {
+                    sum[i as usize] += w;
+                }
+            }
+            for l in &mut lists {
+                for (i, w) in l.iter_mut() {
+                    *w /= sum[*i as usize];
+                }
+            }
+        }
+        let b: Vec<f64> = lists
+            .par_iter()
+            .enumerate()
+            .flat_map_iter(|(m, list)| {
+                let bm = fit_local_model(fields.centre(m), list, &data.x, &terms, o.rtol);
+                tick();
+                bm
+            })
+            .collect();
+        LocalLinearPolicy::new(o.method, fields, q, b)
+    }
+}

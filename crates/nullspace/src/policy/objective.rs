@@ -1,0 +1,280 @@
+//! The three weighted least-squares objectives of a local model (SPEC §4.2) and their normal
+//! equations.
+//!
+//! All three are quadratic in `b = vec(B)` (row by row, `B ∈ R^{Q×(P+1)}`) with the same
+//! structure: `E(b) = Σ_n w_n ‖r̃_n − M_n b‖²` where the Hessian and gradient are
+//!
+//! ```text
+//! H = Σ_n w_n (S_n ⊗ x̄_n x̄_nᵀ),     g = Σ_n w_n (r_n ⊗ x̄_n)
+//! ```
+//!
+//! with a per-sample `Q×Q` matrix `S_n` and vector `r_n`:
+//!
+//! | method | `S_n` | `r_n` | thesis |
+//! |---|---|---|---|
+//! | LWCC | `û ûᵀ` | `‖u‖ û = u` | (2.14)–(2.17) |
+//! | LWCP | `ÑᵀÑ` (`= Ñ` for a projection) | `Ñᵀ u` | (3.11) |
+//! | DPL  | `I` | `u` | (2.8) |
+//!
+//! (With column-major `vec` the LWCP Hessian reads `Σ w (x̄x̄ᵀ ⊗ Ñ)`, as SPEC writes it.) The
+//! Kronecker form is accumulated as one matrix product of the `w S_n` entries (upper triangle,
+//! `Q(Q+1)/2`) with the `x̄x̄ᵀ` entries (`(P+1)(P+2)/2`) over the model's samples: 1 540 multiply–adds
+//! per sample for Q = 7, P = 9, against 9 940 for rank-`Q−S` updates `(Z ⊗ x̄)(Z ⊗ x̄)ᵀ`
+//! with `Ñ = ZZᵀ`, and no factorisation of `Ñ`.
+
+use crate::error::{Error, Result};
+use nalgebra::{DMatrix, SymmetricEigen};
+use serde::{Deserialize, Serialize};
+
+/// The policy-learning objective.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Constraint-consistent learning, minimising the inconsistency (thesis eq. 2.14).
+    Lwcc,
+    /// Constrained policy learning with the learnt (or true) projections (thesis eq. 3.11).
+    Lwcp,
+    /// Direct policy learning, regressing the observed actions (thesis eq. 2.8).
+    Dpl,
+}
+
+impl Method {
+    /// The name used in files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Lwcc => "lwcc",
+            Method::Lwcp => "lwcp",
+            Method::Dpl => "dpl",
+        }
+    }
+
+    /// Parses `lwcc`, `lwcp` or `dpl`.
+    pub fn parse(s: &str) -> Result<Self> {
+        match s.to_ascii_lowercase().as_str() {
+            "lwcc" => Ok(Method::Lwcc),
+            "lwcp" => Ok(Method::Lwcp),
+            "dpl" => Ok(Method::Dpl),
+            other => Err(Error::Invalid(format!("unknown policy-learning method '{other}' (expected lwcc, lwcp or dpl)"))),
+        }
+    }
+}
+
+/// Per-sample terms `S_n` (upper triangle, row by row) and `r_n` of the normal equations.
+#[derive(Debug, Clone)]
+pub(crate) struct SampleTerms {
+    /// Action dimension `Q`.
+    pub q: usize,
+    /// `N × Q(Q+1)/2`.
+    pub s: Vec<f64>,
+    /// `N × Q`.
+    pub r: Vec<f64>,
+    /// Samples that carry information (LWCC skips zero actions).
+    pub active: Vec<bool>,
+}
+
+/// Number of entries of the upper triangle of a `k×k` matrix.
+pub(crate) fn tri(k: usize) -> usize {
+    k * (k + 1) / 2
+}
+
+/// Index of `(i, j)`, `i ≤ j`, in the row-by-row upper triangle of a `k×k` matrix.
+fn tri_index(k: usize, i: usize, j: usize) -> usize {
+    let (i, j) = if i <= j { (i, j) } else { (j, i) };
+    i * k - i * (i + 1) / 2 + j
+}
+
+impl SampleTerms {
+    /// Terms of every sample. `u` is `N×Q`; `projections` the `Ñ_n` (LWCP only); a sample with
+    /// `‖u‖ ≤ zero_tol` carries no direction and is inactive for LWCC.
+    pub fn new(method: Method, q: usize, u: &[f64], projections: Option<&[DMatrix<f64>]>, zero_tol: f64) -> Result<Self> {
+        let n = u.len() / q;
+        let t = tri(q);
+        let mut s = vec![0.0; n * t];
+        let mut r = vec![0.0; n * q];
+        let mut active = vec![true; n];
+        for i in 0..n {
+            let ui = &u[i * q..(i + 1) * q];
+            let si = &mut s[i * t..(i + 1) * t];
+            let ri = &mut r[i * q..(i + 1) * q];
+            match method {
+                Method::Lwcc => {
+                    let norm = ui.iter().map(|v| v * v).sum::<f64>().sqrt();
+                    if norm <= zero_tol {
+                        active[i] = false;
+                        continue;
+                    }
+                    for a in 0..q {
+                        for b in a..q {
+                            si[tri_index(q, a, b)] = ui[a] * ui[b] / (norm * norm);
+                        }
+                    }
+                    ri.copy_from_slice(ui);
+                }
+                Method::Dpl => {
+                    for a in 0..q {
+                        si[tri_index(q, a, a)] = 1.0;
+                    }
+                    ri.copy_from_slice(ui);
+                }
+                Method::Lwcp => {
+                    let proj = projections.ok_or_else(|| {
+                        Error::Invalid("LWCP needs the projection Ñ of every sample (a constraint model or the true N)".into())
+                    })?;
+                    let nm = &proj[i];
+                    for a in 0..q {
+                        for b in a..q {
+                            si[tri_index(q, a, b)] = (0..q).map(|k| nm[(k, a)] * nm[(k, b)]).sum();
+                        }
+                        ri[a] = (0..q).map(|k| nm[(k, a)] * ui[k]).sum();
+                    }
+                }
+            }
+        }
+        Ok(SampleTerms { q, s, r, active })
+    }
+}
+
+/// Fits one local model centred at `c` from its `(sample, weight)` list: assembles the normal
+/// equations in coordinates centred at `c`, `x̃ = (x − c, 1)` (better conditioned, and the
+/// minimum-norm solution then means "smallest slopes and offset at the centre"), solves them with
+/// an eigenvalue cut-off pseudo-inverse (eigenvalues below `rtol · λ_max` dropped), and returns
+/// `B` (`Q×(P+1)` row-major) in the uncentred convention `π_m(x) = B x̄` of thesis eq. (2.18).
+pub(crate) fn fit_local_model(c: &[f64], list: &[(u32, f64)], x: &[f64], terms: &SampleTerms, rtol: f64) -> Vec<f64> {
+    let p = c.len();
+    let q = terms.q;
+    let d = p + 1;
+    let (nt, nx) = (tri(q), tri(d));
+    let k = list.len();
+    let mut cm = DMatrix::<f64>::zeros(k, nt);
+    let mut am = DMatrix::<f64>::zeros(k, nx);
+    let mut rm = DMatrix::<f64>::zeros(k, q);
+    let mut xm = DMatrix::<f64>::zeros(k, d);
+    let mut xt = vec![1.0; d];
+    for (row, &(n, w)) in list.iter().enumerate() {
+        let n = n as usize;
+        for a in 0..p {
+            xt[a] = x[n * p + a] - c[a];
+        }
+        let mut idx = 0;
+        for a in 0..d {
+            xm[(row, a)] = xt[a];
+            for b in a..d {
+                am[(row, idx)] = xt[a] * xt[b];
+                idx += 1;
+            }
+        }
+        for (e, &sv) in terms.s[n * nt..(n + 1) * nt].iter().enumerate() {
+            cm[(row, e)] = w * sv;
+        }
+        for (a, &rv) in terms.r[n * q..(n + 1) * q].iter().enumerate() {
+            rm[(row, a)] = w * rv;
+        }
+    }
+    let hs = cm.tr_mul(&am); // nt × nx
+    let gm = rm.tr_mul(&xm); // q × d
+    let dim = q * d;
+    let mut h = DMatrix::<f64>::zeros(dim, dim);
+    for i in 0..q {
+        for j in 0..q {
+            let sij = tri_index(q, i, j);
+            for a in 0..d {
+                for b in 0..d {
+                    h[(i * d + a, j * d + b)] = hs[(sij, tri_index(d, a, b))];
+                }
+            }
+        }
+    }
+    let g = nalgebra::DVector::from_fn(dim, |e, _| gm[(e / d, e % d)]);
+    let bc = pinv_solve(h, &g, rtol);
+    // back to x̄ = (x, 1): B_x = B'_x, bias = b'_0 − B'_x c
+    let mut out = vec![0.0; q * d];
+    for i in 0..q {
+        let row = &bc.as_slice()[i * d..(i + 1) * d];
+        out[i * d..i * d + p].copy_from_slice(&row[..p]);
+        out[i * d + p] = row[p] - (0..p).map(|a| row[a] * c[a]).sum::<f64>();
+    }
+    out
+}
+
+/// Minimum-norm solution of `H b = g` for symmetric positive semi-definite `H`, dropping
+/// eigenvalues below `rtol · λ_max` (all of them when `H = 0`).
+pub(crate) fn pinv_solve(h: DMatrix<f64>, g: &nalgebra::DVector<f64>, rtol: f64) -> nalgebra::DVector<f64> {
+    let dim = g.len();
+    let eig = SymmetricEigen::new(h);
+    let lmax = eig.eigenvalues.iter().fold(0.0f64, |m, &l| m.max(l));
+    let mut b = nalgebra::DVector::zeros(dim);
+    if lmax <= 0.0 {
+        return b;
+    }
+    let tol = rtol * lmax;
+    for (k, &l) in eig.eigenvalues.iter().enumerate() {
+        if l > tol {
+            let v = eig.eigenvectors.column(k);
+            b.axpy(v.dot(g) / l, &v, 1.0);
+        }
+    }
+    b
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::DVector;
+
+    /// The Hessian and gradient built directly from `M_n` (`r̃ − M b` residuals) for LWCP.
+    #[test]
+    fn lwcp_normal_equations_match_their_definition() {
+        // random-ish data, one model, compare the fitted B with the solution of the directly
+        // assembled normal equations Σ w M_nᵀ M_n b = Σ w M_nᵀ u_n, M_n = Ñ_n (I ⊗ x̄ᵀ)
+        let (p, q) = (2usize, 3usize);
+        let d = p + 1;
+        let mut x = Vec::new();
+        let mut u = Vec::new();
+        let mut proj = Vec::new();
+        let mut list = Vec::new();
+        for n in 0..12 {
+            let t = n as f64;
+            x.extend_from_slice(&[(0.3 * t).sin(), (0.7 * t).cos()]);
+            let a = DMatrix::from_row_slice(1, q, &[(0.5 * t).cos(), (1.1 * t).sin(), 0.4]);
+            let nm = crate::linalg::null_space_projection(&a);
+            let ui = &nm * DVector::from_vec(vec![t.sin(), 1.0 + t.cos(), -0.5 * t]);
+            u.extend_from_slice(ui.as_slice());
+            proj.push(nm);
+            list.push((n as u32, 0.2 + 0.05 * t));
+        }
+        let terms = SampleTerms::new(Method::Lwcp, q, &u, Some(&proj), 0.0).unwrap();
+        let c = [0.1, -0.2];
+        let b = fit_local_model(&c, &list, &x, &terms, 1e-12);
+        let dim = q * d;
+        let mut h = DMatrix::<f64>::zeros(dim, dim);
+        let mut g = DVector::<f64>::zeros(dim);
+        for &(n, w) in &list {
+            let n = n as usize;
+            let mut m = DMatrix::<f64>::zeros(q, dim);
+            for i in 0..q {
+                for j in 0..q {
+                    for a in 0..d {
+                        let xa = if a < p { x[n * p + a] } else { 1.0 };
+                        m[(i, j * d + a)] = proj[n][(i, j)] * xa;
+                    }
+                }
+            }
+            h += w * m.transpose() * &m;
+            g += w * m.transpose() * DVector::from_column_slice(&u[n * q..(n + 1) * q]);
+        }
+        let direct = pinv_solve(h.clone(), &g, 1e-12);
+        // same objective value and same gradient condition (solutions may differ only in H's null space)
+        let bv = DVector::from_vec(b);
+        assert!((&h * &bv - &g).norm() < 1e-9 * g.norm().max(1.0), "normal equations not satisfied");
+        assert!((&h * &direct - &g).norm() < 1e-9 * g.norm().max(1.0));
+    }
+
+    #[test]
+    fn lwcc_terms_skip_zero_actions() {
+        let t = SampleTerms::new(Method::Lwcc, 2, &[3.0, 4.0, 0.0, 0.0], None, 1e-12).unwrap();
+        assert_eq!(t.active, vec![true, false]);
+        assert!((t.s[0] - 0.36).abs() < 1e-15 && (t.s[1] - 0.48).abs() < 1e-15 && (t.s[2] - 0.64).abs() < 1e-15);
+        assert!(SampleTerms::new(Method::Lwcp, 2, &[1.0, 0.0], None, 0.0).is_err());
+        assert!(Method::parse("LWCP").is_ok() && Method::parse("ccl").is_err());
+    }
+}
