@@ -1,12 +1,47 @@
-//! `nullspace evaluate` (not built yet).
+//! `nullspace evaluate`: the policy errors NUPE, NCPE, NCCE of a learnt policy on a dataset.
 
-use nullspace::{Error, Result};
+use crate::common::{fmt_num, write_json};
+use nullspace::data::npz::read_npz;
+use nullspace::metrics::policy::PolicyErrors;
+use nullspace::policy::LocalLinearPolicy;
+use nullspace::Result;
+use std::path::PathBuf;
 
 /// Arguments of `evaluate`.
+///
+/// Prints, on held-out data, the errors of thesis eqs. (3.21)–(3.23), normalised by the variance
+/// of the true policy σ²_π (SPEC §4.3):
+///   NUPE  Σ‖π − π̃‖² / (N σ²_π)           needs Pi
+///   NCPE  Σ‖Nπ − Nπ̃‖² / (N σ²_π)         needs Pi and N
+///   NCCE  Σ‖u − ûûᵀπ̃‖² / (N σ²_π)        needs Pi
+/// and CCE = Σ‖u − ûûᵀπ̃‖² / N (unnormalised), which needs only X and U (real recordings).
 #[derive(clap::Args)]
-pub struct Args {}
+#[command(verbatim_doc_comment)]
+pub struct Args {
+    /// Policy file (JSON, from `learn-policy`).
+    pub model: PathBuf,
+    /// Dataset .npz to evaluate on.
+    pub data: PathBuf,
+    /// Also write the errors as JSON ({"nupe", "ncpe", "ncce", "cce"}, null where not computable).
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
 
 /// Runs the subcommand.
-pub fn run(_args: Args) -> Result<()> {
-    Err(Error::Invalid("'evaluate' is not implemented yet".into()))
+pub fn run(args: Args) -> Result<()> {
+    let policy = LocalLinearPolicy::load(&args.model)?;
+    let data = read_npz(&args.data)?;
+    policy.check_dimensions(data.p, data.q)?;
+    let pi_hat = policy.predict_all(&data.x)?;
+    let e = PolicyErrors::evaluate(&data, &pi_hat)?;
+    let show = |v: Option<f64>, why: &str| v.map(fmt_num).unwrap_or_else(|| format!("n/a ({why})"));
+    println!("samples  {}", data.len());
+    println!("NUPE     {}", show(e.nupe, "no Pi in the data"));
+    println!("NCPE     {}", show(e.ncpe, if data.pi.is_none() { "no Pi in the data" } else { "no N in the data" }));
+    println!("NCCE     {}", show(e.ncce, "no Pi in the data"));
+    println!("CCE      {}", fmt_num(e.cce));
+    if let Some(path) = &args.json {
+        write_json(path, &e)?;
+    }
+    Ok(())
 }

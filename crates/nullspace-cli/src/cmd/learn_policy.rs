@@ -1,12 +1,124 @@
-//! `nullspace learn-policy` (not built yet).
+//! `nullspace learn-policy`: learn the unconstrained policy π̃ with LWCC, LWCP or DPL (SPEC §4).
 
-use nullspace::{Error, Result};
+use crate::common::{fmt_num, progress, spinner, timed};
+use nalgebra::DMatrix;
+use nullspace::data::npz::read_npz;
+use nullspace::policy::fields::read_centres_csv;
+use nullspace::policy::{FieldOptions, Method, PolicyLearner, ReceptiveFields, Weighting};
+use nullspace::{Dataset, Error, Result};
+use std::path::PathBuf;
 
 /// Arguments of `learn-policy`.
+///
+/// Fits local linear models π_m(x) = B_m (x, 1) on Gaussian receptive fields and writes them as a
+/// policy file (JSON: method, centres M×P, var, weights, B M×Q×(P+1)). Fields are placed by
+/// k-means followed by the coverage rule (every training state has a weight ≥ 0.7 in some field),
+/// with var = σ(X)/s; or given with --centres and --var.
 #[derive(clap::Args)]
-pub struct Args {}
+#[command(verbatim_doc_comment)]
+pub struct Args {
+    /// Training data (Dataset .npz: X, U, and for --true-n also N; labels `constraint` for
+    /// --constraint-model).
+    pub data: PathBuf,
+    /// Objective: lwcc (constraint-consistent learning, thesis eq. 2.14), lwcp (constrained
+    /// policy learning with the projections Ñ, eq. 3.11) or dpl (direct regression of U, eq. 2.8).
+    #[arg(long)]
+    pub method: String,
+    /// Output policy file (JSON), written atomically.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Scale factor s of the field width var = σ(X)/s (thesis eq. 3.28); larger s, thinner fields
+    /// and more models. Thesis: 1 (Table 3.1), 25 (Table 3.2), 9 (Table 3.3).
+    #[arg(long, default_value_t = 1.0)]
+    pub scale: f64,
+    /// Centres file instead of k-means: CSV, one centre per row, P numbers, no header. Needs --var.
+    #[arg(long, requires = "var")]
+    pub centres: Option<PathBuf>,
+    /// Field variance var of w = exp(−‖x − c‖²/(2 var)), with --centres.
+    #[arg(long, requires = "centres")]
+    pub var: Option<f64>,
+    /// Normalise each sample's weights across models when fitting (as the MATLAB CCL toolbox does).
+    #[arg(long)]
+    pub normalised_weights: bool,
+    /// LWCP: constraint model (from `learn-constraint`) giving Ñ for every constraint group.
+    #[arg(long, conflicts_with = "true_n")]
+    pub constraint_model: Option<PathBuf>,
+    /// LWCP: use the true projections N stored in the data (an oracle, for diagnosis).
+    #[arg(long)]
+    pub true_n: bool,
+    /// Number of k-means centres to start from (default: half a greedy cover of the data).
+    #[arg(long)]
+    pub initial_centres: Option<usize>,
+    /// Samples weighing less than this in a model are left out of its fit.
+    #[arg(long, default_value_t = 1e-4)]
+    pub min_weight: f64,
+    /// Relative eigenvalue cut-off of each model's pseudo-inverse solve.
+    #[arg(long, default_value_t = 1e-8)]
+    pub rtol: f64,
+    /// Seed of the k-means draws.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+/// The projections LWCP needs, from the flags (None for the other methods).
+fn projections(args: &Args, method: Method, data: &Dataset) -> Result<Option<Vec<DMatrix<f64>>>> {
+    if method != Method::Lwcp {
+        if args.true_n || args.constraint_model.is_some() {
+            return Err(Error::Invalid(format!("--true-n and --constraint-model are for lwcp, not {}", method.name())));
+        }
+        return Ok(None);
+    }
+    if args.true_n {
+        if data.n.is_none() {
+            return Err(Error::Invalid(format!("--true-n: {} holds no true projections 'N'", args.data.display())));
+        }
+        return Ok(Some((0..data.len()).map(|i| data.projection(i).expect("N present")).collect()));
+    }
+    match &args.constraint_model {
+        Some(path) => constraint_projections(path, data),
+        None => Err(Error::Invalid("lwcp needs the projections: give --constraint-model MODEL.json or --true-n".into())),
+    }
+}
+
+/// Ñ of every sample from a learnt constraint model.
+fn constraint_projections(path: &std::path::Path, _data: &Dataset) -> Result<Option<Vec<DMatrix<f64>>>> {
+    Err(Error::Invalid(format!("{}: constraint models are not available in this build", path.display())))
+}
 
 /// Runs the subcommand.
-pub fn run(_args: Args) -> Result<()> {
-    Err(Error::Invalid("'learn-policy' is not implemented yet".into()))
+pub fn run(args: Args) -> Result<()> {
+    let method = Method::parse(&args.method)?;
+    let (data, t_read) = timed(|| read_npz(&args.data));
+    let data = data?;
+    let proj = projections(&args, method, &data)?;
+    let weighting = if args.normalised_weights { Weighting::Normalised } else { Weighting::Gaussian };
+    let mut learner = PolicyLearner::new(method).min_weight(args.min_weight).rtol(args.rtol);
+    let (fields, t_fields) = match (&args.centres, args.var) {
+        (Some(c), Some(v)) => {
+            let centres = read_centres_csv(c, data.p)?;
+            (ReceptiveFields::new(data.p, centres, v, weighting)?, 0.0)
+        }
+        _ => {
+            let opts = FieldOptions { scale: args.scale, initial_centres: args.initial_centres, seed: args.seed, weighting, ..Default::default() };
+            let sp = spinner("centres");
+            let (f, t) = timed(|| opts.fit(&data.x, data.p));
+            sp.finish_and_clear();
+            (f?, t)
+        }
+    };
+    let models = fields.len();
+    learner = learner.fields(fields);
+    let pb = progress(models as u64, "fit");
+    let (policy, t_fit) = timed(|| learner.fit_with_progress(&data, proj.as_deref(), &|| pb.inc(1)));
+    pb.finish_and_clear();
+    let policy = policy?;
+    policy.save(&args.out)?;
+    println!("method          {}", method.name());
+    println!("samples         {} (P = {}, Q = {})", data.len(), data.p, data.q);
+    println!("local models    {models}");
+    println!("var             {}", fmt_num(policy.fields.var));
+    println!("weights         {}", policy.fields.weighting.name());
+    println!("time            read {t_read:.2} s, centres {t_fields:.2} s, fit {t_fit:.2} s");
+    println!("wrote           {}", args.out.display());
+    Ok(())
 }

@@ -1,12 +1,54 @@
-//! `nullspace predict` (not built yet).
+//! `nullspace predict`: the learnt policy π̃(x) for the states of a dataset.
 
+use crate::common::timed;
+use nullspace::data::npz::{read_npz, write_arrays};
+use nullspace::policy::LocalLinearPolicy;
 use nullspace::{Error, Result};
+use std::path::{Path, PathBuf};
 
 /// Arguments of `predict`.
+///
+/// Writes PRED.npz holding one array, Pi_hat (N×Q): π̃ at every state X of the data, by the
+/// weighted mean of the local models (thesis eq. 2.18).
 #[derive(clap::Args)]
-pub struct Args {}
+#[command(verbatim_doc_comment)]
+pub struct Args {
+    /// Policy file (JSON, from `learn-policy`).
+    pub model: PathBuf,
+    /// Dataset .npz whose states X are predicted at.
+    pub data: PathBuf,
+    /// Output .npz with the array Pi_hat (N×Q), written atomically.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Predicts with a policy file at the states of `data` and writes `Pi_hat` to `out`; returns
+/// the number of samples.
+pub fn predict_policy(model: &Path, data: &Path, out: &Path) -> Result<usize> {
+    let policy = LocalLinearPolicy::load(model)?;
+    let d = read_npz(data)?;
+    if d.p != policy.p() {
+        return Err(Error::Shape(format!(
+            "the policy expects states of dimension {} but {} has P = {}",
+            policy.p(),
+            data.display(),
+            d.p
+        )));
+    }
+    let pi_hat = policy.predict_all(&d.x)?;
+    write_arrays(out, &[("Pi_hat", vec![d.len(), policy.q], &pi_hat)])?;
+    Ok(d.len())
+}
 
 /// Runs the subcommand.
-pub fn run(_args: Args) -> Result<()> {
-    Err(Error::Invalid("'predict' is not implemented yet".into()))
+pub fn run(args: Args) -> Result<()> {
+    if args.model.is_dir() {
+        return Err(Error::Invalid(format!(
+            "{} is a directory: give a policy file (JSON) from `learn-policy`",
+            args.model.display()
+        )));
+    }
+    let (n, t) = timed(|| predict_policy(&args.model, &args.data, &args.out));
+    println!("predicted {} states in {t:.2} s; wrote {}", n?, args.out.display());
+    Ok(())
 }

@@ -47,6 +47,34 @@ pub fn write_npz(d: &Dataset, path: &Path) -> Result<()> {
     })
 }
 
+/// Writes named float64 arrays (`(name, shape, row-major values)`) to an `.npz` file,
+/// atomically; e.g. predictions `Pi_hat` (N×Q).
+pub fn write_arrays(path: &Path, arrays: &[(&str, Vec<usize>, &[f64])]) -> Result<()> {
+    for (name, shape, v) in arrays {
+        if shape.iter().product::<usize>() != v.len() {
+            return Err(Error::Shape(format!("array '{name}' of shape {shape:?} cannot hold {} values", v.len())));
+        }
+    }
+    write_atomic(path, |w| {
+        let mut z = NpzWriter::new(w);
+        let e = |e: ndarray_npy::WriteNpzError| Error::io(path, e);
+        for (name, shape, v) in arrays {
+            z.add_array(*name, &f64_array(shape, v)).map_err(e)?;
+        }
+        z.finish().map_err(e)?;
+        Ok(())
+    })
+}
+
+/// Reads one float array by name from an `.npz` file: its shape and row-major values
+/// (float32 widened to f64); an error naming the array when it is absent.
+pub fn read_array(path: &Path, name: &str) -> Result<(Vec<usize>, Vec<f64>)> {
+    let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut z = NpzReader::new(f).map_err(|e| Error::parse(path, None, format!("not an .npz file: {e}")))?;
+    let names = z.names().map_err(|e| Error::parse(path, None, e))?;
+    read_float(&mut z, &names, name, path)?.ok_or_else(|| Error::parse(path, None, format!("no array '{name}'")))
+}
+
 /// Reads a float array by name as f64 (float32 is widened), with its shape; `None` if absent.
 fn read_float(z: &mut NpzReader<std::fs::File>, names: &[String], name: &str, path: &Path) -> Result<Option<(Vec<usize>, Vec<f64>)>> {
     if !names.iter().any(|n| n == name) {

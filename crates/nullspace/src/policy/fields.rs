@@ -133,6 +133,35 @@ impl ReceptiveFields {
     }
 }
 
+/// Reads a centres file: CSV, one centre per row, `p` numbers per row, no header. Rows of the
+/// wrong width, numbers that do not parse or are not finite, and empty files are errors naming the row.
+pub fn read_centres_csv(path: &std::path::Path, p: usize) -> Result<Vec<f64>> {
+    let mut rdr = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_path(path)
+        .map_err(|e| Error::io(path, e))?;
+    let mut out = Vec::new();
+    for (row, rec) in rdr.records().enumerate() {
+        let rec = rec.map_err(|e| Error::parse(path, Some(row + 1), e))?;
+        if rec.len() != p {
+            return Err(Error::parse(path, Some(row + 1), format!("{} numbers, but states have P = {p} coordinates", rec.len())));
+        }
+        for field in rec.iter() {
+            let v: f64 = field.parse().map_err(|_| Error::parse(path, Some(row + 1), format!("'{field}' is not a number")))?;
+            if !v.is_finite() {
+                return Err(Error::parse(path, Some(row + 1), format!("centre coordinate {v} is not finite")));
+            }
+            out.push(v);
+        }
+    }
+    if out.is_empty() {
+        return Err(Error::parse(path, None, "the centres file holds no centres"));
+    }
+    Ok(out)
+}
+
 /// How to place receptive fields on training states: k-means, then the coverage rule.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FieldOptions {
@@ -284,6 +313,20 @@ mod tests {
                 assert!((a.1 - b.1).abs() < 1e-12);
             }
         }
+    }
+
+    #[test]
+    fn centres_files_are_read_and_checked() {
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("c.csv");
+        std::fs::write(&f, "0.5, 1\n-2,3e-1\n").unwrap();
+        assert_eq!(read_centres_csv(&f, 2).unwrap(), vec![0.5, 1.0, -2.0, 0.3]);
+        let e = read_centres_csv(&f, 3).unwrap_err().to_string();
+        assert!(e.contains("row 1") && e.contains("P = 3"), "{e}");
+        std::fs::write(&f, "1,2\n1,x\n").unwrap();
+        assert!(read_centres_csv(&f, 2).unwrap_err().to_string().contains("row 2"));
+        std::fs::write(&f, "").unwrap();
+        assert!(read_centres_csv(&f, 2).is_err());
     }
 
     #[test]
