@@ -1,0 +1,356 @@
+//! Tables 3.1–3.3 of the thesis (§3.5.3–3.5.5, SPEC §5): LWCC and LWCP on the wiping data, each
+//! trial with its own data, its own no-overlap split, its own receptive fields (shared by both
+//! methods) and its own learnt constraints; NUPE, NCPE, NCCE on the held-out samples.
+//!
+//! Also the pieces every policy experiment shares: the [`Progress`] observer, stage timings and
+//! the result rows.
+
+use super::MeanStd;
+use crate::constraint::{ClosedForm, ConstraintOptions};
+use crate::data::split::{hold_out, Split};
+use crate::data::Dataset;
+use crate::error::{Error, Result};
+use crate::metrics::policy::PolicyErrors;
+use crate::policy::{FieldOptions, LocalLinearPolicy, Method, PolicyLearner, ReceptiveFields};
+use crate::sim::recipe::{Recipe, RecipeOptions};
+use nalgebra::DMatrix;
+use rand::seq::index::sample;
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// Observer of an experiment's stages (the CLI draws progress bars); every method has a default
+/// that does nothing.
+pub trait Progress: Sync {
+    /// A stage of `total` units begins.
+    fn start(&self, _stage: &str, _total: u64) {}
+    /// `n` more units of the current stage are done (called from any thread).
+    fn inc(&self, _n: u64) {}
+    /// The current stage ended.
+    fn finish(&self) {}
+}
+
+/// A [`Progress`] that shows nothing.
+pub struct Quiet;
+impl Progress for Quiet {}
+
+/// Wall-clock seconds of each named stage, summed over trials, in first-seen order.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct StageTimes(pub Vec<(String, f64)>);
+
+impl StageTimes {
+    /// Adds `seconds` to stage `name`.
+    pub fn add(&mut self, name: &str, seconds: f64) {
+        match self.0.iter_mut().find(|(n, _)| n == name) {
+            Some((_, s)) => *s += seconds,
+            None => self.0.push((name.to_string(), seconds)),
+        }
+    }
+
+    /// Adds every stage of `other`.
+    pub fn merge(&mut self, other: &StageTimes) {
+        for (n, s) in &other.0 {
+            self.add(n, *s);
+        }
+    }
+
+    /// Runs `f` as stage `name` of `units` units, timing it and telling `progress`.
+    pub fn stage<T>(&mut self, progress: &dyn Progress, name: &str, units: u64, f: impl FnOnce() -> T) -> T {
+        progress.start(name, units);
+        let t = Instant::now();
+        let v = f();
+        self.add(name, t.elapsed().as_secs_f64());
+        progress.finish();
+        v
+    }
+}
+
+/// Mean ± std over trials of one method's errors and model count.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MethodRow {
+    /// "lwcc" or "lwcp".
+    pub method: String,
+    /// Noise level as a fraction (fig-3.8 only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub noise: Option<f64>,
+    /// NUPE (3.21).
+    pub nupe: MeanStd,
+    /// NCPE (3.22).
+    pub ncpe: MeanStd,
+    /// NCCE (3.23).
+    pub ncce: MeanStd,
+    /// Number of local models.
+    pub models: MeanStd,
+}
+
+/// One trial's errors of one method.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TrialErrors {
+    /// NUPE.
+    pub nupe: f64,
+    /// NCPE.
+    pub ncpe: f64,
+    /// NCCE.
+    pub ncce: f64,
+    /// Local models.
+    pub models: usize,
+}
+
+impl MethodRow {
+    /// Summary of per-trial errors.
+    pub fn of(method: &str, noise: Option<f64>, trials: &[TrialErrors]) -> Self {
+        let f = |g: fn(&TrialErrors) -> f64| MeanStd::of(&trials.iter().map(g).collect::<Vec<_>>());
+        MethodRow {
+            method: method.to_string(),
+            noise,
+            nupe: f(|t| t.nupe),
+            ncpe: f(|t| t.ncpe),
+            ncce: f(|t| t.ncce),
+            models: f(|t| t.models as f64),
+        }
+    }
+}
+
+/// A thesis figure beside which ours are printed: mean and std of NUPE, NCPE, NCCE.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ThesisRow {
+    /// Method.
+    pub method: &'static str,
+    /// (mean, std) of NUPE, NCPE, NCCE, as printed in the thesis (Table 3.1 ×10⁻³).
+    pub values: [(f64, f64); 3],
+}
+
+/// The result of a table experiment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ExperimentResult {
+    /// "table-3.1", …
+    pub experiment: String,
+    /// Number of trials.
+    pub trials: usize,
+    /// Total wall-clock seconds.
+    pub seconds: f64,
+    /// One row per method (and noise level for fig-3.8).
+    pub rows: Vec<MethodRow>,
+    /// Seconds per stage, summed over trials.
+    pub stages: StageTimes,
+    /// Constraint dimensions chosen from the spectra (every group of every trial).
+    pub constraint_dims: Vec<usize>,
+}
+
+/// One of the thesis' policy tables.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Table {
+    /// Table 3.1: single steps from 7 500 random poses under 8 surfaces, `s = 1`.
+    T31,
+    /// Table 3.2: full wiping from one fixed pose under 8 surfaces, `s = 25`.
+    T32,
+    /// Table 3.3: full wiping from 50 random poses under 8 surfaces, `s = 9`.
+    T33,
+}
+
+impl Table {
+    /// Parses "table-3.1" etc.
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "table-3.1" => Ok(Table::T31),
+            "table-3.2" => Ok(Table::T32),
+            "table-3.3" => Ok(Table::T33),
+            other => Err(Error::Invalid(format!("unknown table '{other}' (expected table-3.1, table-3.2 or table-3.3)"))),
+        }
+    }
+
+    /// Its name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Table::T31 => "table-3.1",
+            Table::T32 => "table-3.2",
+            Table::T33 => "table-3.3",
+        }
+    }
+
+    /// The simulator recipe of its data.
+    pub fn recipe(self) -> Recipe {
+        match self {
+            Table::T31 => Recipe::Table31,
+            Table::T32 => Recipe::Table32,
+            Table::T33 => Recipe::Table33,
+        }
+    }
+
+    /// Scale factor `s` of the receptive fields (thesis eq. 3.28).
+    pub fn scale(self) -> f64 {
+        match self {
+            Table::T31 => 1.0,
+            Table::T32 => 25.0,
+            Table::T33 => 9.0,
+        }
+    }
+
+    /// Held-out start poses: 750 (3.1), none (3.2: one fixed pose, split by constraint), 5 (3.3).
+    pub fn test_poses(self) -> Option<usize> {
+        match self {
+            Table::T31 => Some(750),
+            Table::T32 => None,
+            Table::T33 => Some(5),
+        }
+    }
+
+    /// A sentence describing the data and learning set-up.
+    pub fn description(self) -> &'static str {
+        match self {
+            Table::T31 => "wiping, one step from each of 7500 random poses under 8 surfaces; s = 1; test: 750 held-out poses under 1 held-out surface",
+            Table::T32 => "wiping from the fixed pose q0, 150 steps under 8 surfaces; s = 25; test: 1 held-out surface",
+            Table::T33 => "wiping from 50 random poses, 150 steps under 8 surfaces; s = 9; test: 5 held-out poses under 1 held-out surface",
+        }
+    }
+
+    /// The thesis' numbers (SPEC §5 table); Table 3.1's are ×10⁻³.
+    pub fn thesis(self) -> [ThesisRow; 2] {
+        match self {
+            Table::T31 => [
+                ThesisRow { method: "lwcc", values: [(1.5513, 0.0750), (0.1792, 0.0077), (0.0048, 0.0003)] },
+                ThesisRow { method: "lwcp", values: [(10.023, 1.0805), (5.0427, 0.2174), (1.2512, 0.2326)] },
+            ],
+            Table::T32 => [
+                ThesisRow { method: "lwcc", values: [(12.327, 9.509), (0.3888, 0.090), (0.0052, 0.0041)] },
+                ThesisRow { method: "lwcp", values: [(114.87, 76.578), (0.0871, 0.019), (0.0276, 0.060)] },
+            ],
+            Table::T33 => [
+                ThesisRow { method: "lwcc", values: [(155.73, 78.047), (42.923, 42.228), (0.0029, 0.0023)] },
+                ThesisRow { method: "lwcp", values: [(50.998, 24.927), (0.0094, 0.0006), (0.0049, 0.0018)] },
+            ],
+        }
+    }
+
+    /// The thesis' number of local models, where it reports one.
+    pub fn thesis_models(self) -> Option<&'static str> {
+        match self {
+            Table::T31 => Some("about 2000"),
+            Table::T32 => None,
+            Table::T33 => Some("2400-2700"),
+        }
+    }
+
+    /// The thesis' number of trials (5 for every table).
+    pub fn default_trials(self) -> usize {
+        5
+    }
+}
+
+/// Sizes of a table experiment, reducible for tests (`None` keeps the thesis' size).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TableSize {
+    /// Start poses of the data (3.1: 7500, 3.3: 50).
+    pub poses: Option<usize>,
+    /// Steps per trajectory (3.2, 3.3: 150).
+    pub steps: Option<usize>,
+    /// Held-out poses (3.1: 750, 3.3: 5).
+    pub test_poses: Option<usize>,
+}
+
+/// Seed stream tags of a trial's draws.
+const TAG_TRIAL: u64 = 0x7431;
+const TAG_SPLIT: u64 = 0x5350;
+
+/// Draws the test constraint (and poses) of a trial and splits `data` without overlap.
+pub fn random_split(data: &Dataset, test_poses: Option<usize>, seed: u64) -> Result<Split> {
+    let mut rng = crate::rng::stream(seed, &[TAG_SPLIT]);
+    let cons: Vec<i64> = data.groups().keys().copied().collect();
+    let c = cons[sample(&mut rng, cons.len(), 1).index(0)];
+    let poses: Option<Vec<i64>> = test_poses.map(|k| {
+        let mut all: Vec<i64> = data.labels.pose.clone();
+        all.sort_unstable();
+        all.dedup();
+        let k = k.min(all.len());
+        let mut picked: Vec<i64> = sample(&mut rng, all.len(), k).into_iter().map(|i| all[i]).collect();
+        picked.sort_unstable();
+        picked
+    });
+    hold_out(&data.labels, &[c], poses.as_deref(), None)
+}
+
+/// Fits LWCC and LWCP on `train` with the same `fields` and learnt projections `proj`, and
+/// evaluates both on `test`; returns the errors in the order (LWCC, LWCP).
+pub fn fit_and_evaluate(
+    train: &Dataset,
+    test: &Dataset,
+    fields: &ReceptiveFields,
+    proj: &[DMatrix<f64>],
+    methods: &[Method],
+    times: &mut StageTimes,
+    progress: &dyn Progress,
+) -> Result<Vec<TrialErrors>> {
+    let mut policies: Vec<LocalLinearPolicy> = Vec::new();
+    for &m in methods {
+        let learner = PolicyLearner::new(m).fields(fields.clone());
+        let p = times.stage(progress, &format!("fit {}", m.name()), fields.len() as u64, || {
+            learner.fit_with_progress(train, if m == Method::Lwcp { Some(proj) } else { None }, &|| progress.inc(1))
+        })?;
+        policies.push(p);
+    }
+    times.stage(progress, "evaluation", policies.len() as u64, || {
+        policies
+            .iter()
+            .map(|p| {
+                let e = PolicyErrors::evaluate(test, &p.predict_all(&test.x)?)?;
+                progress.inc(1);
+                Ok(TrialErrors {
+                    nupe: e.nupe.unwrap_or(f64::NAN),
+                    ncpe: e.ncpe.unwrap_or(f64::NAN),
+                    ncce: e.ncce.unwrap_or(f64::NAN),
+                    models: p.models(),
+                })
+            })
+            .collect()
+    })
+}
+
+/// Learns `Λ̃` per constraint group of `train` with the closed form (S from the spectrum) and
+/// returns `Ñ_n` of every training sample and the chosen dimensions.
+pub fn learnt_projections(train: &Dataset) -> Result<(Vec<DMatrix<f64>>, Vec<usize>)> {
+    let model = ClosedForm::new(ConstraintOptions::default()).fit(train)?;
+    let dims = model.groups.iter().map(|g| g.dim).collect();
+    Ok((model.projections(train)?, dims))
+}
+
+/// Runs one table for `trials` trials under master `seed`.
+pub fn run_table(table: Table, trials: usize, seed: u64, size: &TableSize, progress: &dyn Progress) -> Result<ExperimentResult> {
+    if trials == 0 {
+        return Err(Error::Invalid("at least one trial is needed".into()));
+    }
+    let start = Instant::now();
+    let mut times = StageTimes::default();
+    let mut per: Vec<Vec<TrialErrors>> = vec![Vec::new(); 2];
+    let mut dims = Vec::new();
+    let methods = [Method::Lwcc, Method::Lwcp];
+    for t in 0..trials {
+        let tseed = trial_seed(seed, t);
+        let opts = RecipeOptions { seed: tseed, poses: size.poses, steps: size.steps, ..Default::default() };
+        let plan = table.recipe().plan(&opts)?;
+        let data = times.stage(progress, "data", plan.rollouts() as u64, || plan.run(&|n| progress.inc(n)))?;
+        let split = random_split(&data, size.test_poses.or(table.test_poses()), tseed)?;
+        let (train, test) = (data.subset(&split.train), data.subset(&split.test));
+        let fields = times.stage(progress, "centres", 0, || {
+            FieldOptions { scale: table.scale(), seed: tseed, ..Default::default() }.fit(&train.x, train.p)
+        })?;
+        let (proj, d) = times.stage(progress, "constraints", 0, || learnt_projections(&train))?;
+        dims.extend(d);
+        let errs = fit_and_evaluate(&train, &test, &fields, &proj, &methods, &mut times, progress)?;
+        for (k, e) in errs.into_iter().enumerate() {
+            per[k].push(e);
+        }
+    }
+    let rows = methods.iter().zip(&per).map(|(m, e)| MethodRow::of(m.name(), None, e)).collect();
+    Ok(ExperimentResult {
+        experiment: table.name().to_string(),
+        trials,
+        seconds: start.elapsed().as_secs_f64(),
+        rows,
+        stages: times,
+        constraint_dims: dims,
+    })
+}
+
+/// The simulator seed of trial `trial` under master `seed` (unrelated seeds for every trial).
+pub fn trial_seed(seed: u64, trial: usize) -> u64 {
+    rand::Rng::random(&mut crate::rng::stream(seed, &[TAG_TRIAL, trial as u64]))
+}
