@@ -42,6 +42,8 @@ enum Command {
     Evaluate(cmd::evaluate::Args),
     /// Learn constraints and policy from recorded demonstrations into one model bundle.
     Learn(cmd::learn::Args),
+    /// A full demo on built-in data: simulate, learn constraints and policies, reproduce on a new surface.
+    Demo(cmd::demo::Args),
     /// Reproduce one of the thesis' experiments (or all) and print it beside the thesis' numbers.
     Reproduce(cmd::reproduce::Args),
 }
@@ -56,6 +58,7 @@ fn main() {
         Command::Evaluate(a) => cmd::evaluate::run(a),
         Command::Learn(a) => cmd::learn::run(a),
         Command::Reproduce(a) => cmd::reproduce::run(a),
+        Command::Demo(a) => cmd::demo::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e}");

@@ -1,5 +1,6 @@
 //! One module per subcommand: its arguments (clap) and its `run`.
 
+pub mod demo;
 pub mod evaluate;
 pub mod learn;
 pub mod learn_constraint;
