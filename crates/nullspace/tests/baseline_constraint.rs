@@ -113,7 +113,7 @@ fn recovers_a_known_constant_constraint_and_its_dimension() {
             for dim in [Some(s), None] {
                 let opts = BaselineOptions { dim, seed: trial, ..Default::default() };
                 let g = fit_group(&v, None, &opts).unwrap();
-                assert_eq!(g.dim(), s, "S = {s}, dim = {dim:?}: residuals {:?}, rejected {:?}", g.row_residuals, g.rejected_residual);
+                assert_eq!(g.dim(), s, "S = {s}, dim = {dim:?}: residuals {:?}, rejected {:?}", g.residuals, g.rejected);
                 let l = g.lambda(None);
                 assert_eq!(l.shape(), (s, t));
                 assert_orthonormal_rows(&l, 1e-12);
@@ -121,8 +121,8 @@ fn recovers_a_known_constant_constraint_and_its_dimension() {
                 assert!(err < 1e-6, "S = {s}: ‖ΛᵀΛ − Λ̃ᵀΛ̃‖ = {err:e}");
                 if dim.is_none() {
                     // the first spurious row was tried and is far above the noise-free residuals
-                    let rej = g.rejected_residual.expect("a row beyond S was tried");
-                    assert!(rej > 1e-3, "rejected residual {rej}");
+                    let rej = g.rejected.expect("a row beyond S was tried");
+                    assert!(rej.relative > 0.1 && rej.residual > 1e-3, "rejected row {rej:?}");
                 }
             }
         }
@@ -136,9 +136,9 @@ fn small_noise_gives_small_residuals_and_a_close_projection() {
     let lambda = random_lambda(&mut rng, s, t);
     let v: Vec<DVector<f64>> = null_space_samples(&mut rng, &lambda, 500).into_iter().map(|x| x + 0.01 * gauss(&mut rng, t)).collect();
     let g = fit_group(&v, None, &BaselineOptions::default()).unwrap();
-    assert_eq!(g.dim(), s, "residuals {:?}", g.row_residuals);
-    for &e in &g.row_residuals {
-        assert!(e < 1e-3, "row residual {e}");
+    assert_eq!(g.dim(), s, "residuals {:?}", g.residuals);
+    for e in &g.residuals {
+        assert!(e.residual < 1e-3, "row residual {e:?}");
     }
     assert_orthonormal_rows(&g.lambda(None), 1e-12);
     let err = (projector(&lambda) - projector(&g.lambda(None))).norm();
@@ -172,11 +172,13 @@ fn state_dependent_angles_follow_a_rotating_constraint_on_held_out_states() {
     let feats: Vec<DVector<f64>> = xs.iter().map(|&x| rbf.features(&[x])).collect();
     let g = fit_group(&v, Some(&feats), &BaselineOptions { dim: Some(1), ..Default::default() }).unwrap();
     assert_eq!(g.features, Some(8));
-    assert!(g.row_residuals[0] < 1e-4, "training residual {}", g.row_residuals[0]);
+    let trained = g.residuals[0].residual;
+    assert!(trained < 1e-4, "training residual {trained}");
 
     // a constant row cannot follow the rotation: the state-dependent fit must do much better
     let c = fit_group(&v, None, &BaselineOptions { dim: Some(1), ..Default::default() }).unwrap();
-    assert!(c.row_residuals[0] > 100.0 * g.row_residuals[0], "constant {} vs state-dependent {}", c.row_residuals[0], g.row_residuals[0]);
+    let constant = c.residuals[0].residual;
+    assert!(constant > 100.0 * trained, "constant {constant} vs state-dependent {trained}");
 
     let (xt, vt) = rotating_samples(&mut rng, 200);
     let (mut num, mut den, mut worst) = (0.0, 0.0, 0.0f64);
@@ -204,7 +206,9 @@ fn fits_are_reproducible_and_serialise() {
     assert_eq!(a, b);
     let json = serde_json::to_string(&a).unwrap();
     let back: BaselineGroup = serde_json::from_str(&json).unwrap();
-    assert_eq!(back.lambda(None), a.lambda(None));
+    // serde_json's default float parsing may be off by an ulp
+    assert_eq!((back.dim(), back.t, back.features), (a.dim(), a.t, a.features));
+    assert!((back.lambda(None) - a.lambda(None)).abs().max() < 1e-14);
     // state-dependent model without its features: NaN from lambda, an error from try_lambda
     let xs: Vec<f64> = (0..100).map(|i| i as f64 / 100.0).collect();
     let rbf = Rbf::fit(&xs, 1, 3, 1).unwrap();

@@ -24,11 +24,15 @@
 //! row (`W = θ cᵀ` with `φ(x)ᵀ c ≈ 1`, i.e. the constant model), the others from random constant
 //! angles.
 //!
-//! **Dimension** (when [`BaselineOptions::dim`] is `None`): with `e_k = Σ_n r_n² / Σ_n ‖v_n‖²` the
-//! normalised residual of row `k`, row `k` is kept while `e_k < max_residual` and, from the second
-//! row on, `e_k ≤ max_jump · max(e_{k−1}, residual_floor)`: true constraint rows all sit at the
-//! noise level, the first spurious row jumps well above it. The first rejected row is not part of
-//! the model; its residual is reported. At most `T − 1` rows (or `max_rows`).
+//! **Dimension** (when [`BaselineOptions::dim`] is `None`): row `k` has the normalised residual
+//! `e_k = Σ_n r_n² / Σ_n ‖v_n‖²` and the relative residual `ρ_k = d Σ_n r_n² / Σ_n ‖w_n‖²`, its
+//! residual against that of an average direction of the `d`-dimensional space it was sought in
+//! (`w_n` the samples' coordinates there; `0 ≤ ρ_k ≤ 1`). Row `k` is kept while
+//! `ρ_k < max_relative_residual` and, from the second row on,
+//! `e_k ≤ max_jump · max(e_{k−1}, residual_floor)`: true constraint rows all sit at the noise
+//! level, well below the motion the data show, and the first spurious row jumps above it. The
+//! first rejected row is not part of the model; its residuals are reported. At most `T − 1` rows
+//! (or `max_rows`); if the first row is rejected the model has `S = 0` (no constraint found).
 
 pub mod hyperspherical;
 
@@ -54,8 +58,8 @@ pub struct BaselineOptions {
     pub restarts: usize,
     /// Master seed of the restarts' random streams.
     pub seed: u64,
-    /// A row is kept only if its normalised residual `e_k` is below this.
-    pub max_residual: f64,
+    /// A row is kept only if its relative residual `ρ_k` is below this.
+    pub max_relative_residual: f64,
     /// A row is kept only if `e_k ≤ max_jump · max(e_{k−1}, residual_floor)` (from row 2 on).
     pub max_jump: f64,
     /// Normalised residual regarded as exact (rounding level) in the jump test.
@@ -68,10 +72,10 @@ pub struct BaselineOptions {
     pub gtol: f64,
     /// Levenberg–Marquardt: at most `patience · (parameters + 1)` residual evaluations per start.
     pub patience: usize,
-    /// Constant angles only: run LM on the `T − k + 1` rows of the QR factor `R` of the sample
-    /// matrix instead of the `N` per-sample residuals. Same objective, Jacobian products and
-    /// therefore the same LM steps (up to rounding), at a cost independent of `N`. Off by default
-    /// so that the baseline is timed as the literature runs it; ignored for state-dependent angles.
+    /// Constant-angle fits (also the warm start of state-dependent rows): run LM on the `d` rows
+    /// of the QR factor `R` of the `N×d` sample matrix instead of the `N` per-sample residuals.
+    /// Same objective, `JᵀJ` and `Jᵀr`, hence the same LM steps (up to rounding), at a cost
+    /// independent of `N`. Off by default so that the baseline is timed as the literature runs it.
     pub compress: bool,
 }
 
@@ -82,7 +86,7 @@ impl Default for BaselineOptions {
             max_rows: None,
             restarts: 5,
             seed: 0,
-            max_residual: 1e-2,
+            max_relative_residual: 0.1,
             max_jump: 100.0,
             residual_floor: 1e-10,
             ftol: 1e-12,
@@ -107,7 +111,7 @@ impl BaselineOptions {
                 return Err(Error::Invalid(format!("baseline {name} must be finite and ≥ 0, got {v}")));
             }
         }
-        for (name, v) in [("max_residual", self.max_residual), ("max_jump", self.max_jump), ("residual_floor", self.residual_floor)] {
+        for (name, v) in [("max_relative_residual", self.max_relative_residual), ("max_jump", self.max_jump), ("residual_floor", self.residual_floor)] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(Error::Invalid(format!("baseline {name} must be finite and > 0, got {v}")));
             }
@@ -123,6 +127,15 @@ impl BaselineOptions {
     }
 }
 
+/// How well one constraint row fits its training data (module docs).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+pub struct RowResidual {
+    /// Normalised residual `e_k = Σ r_n² / Σ ‖v_n‖²`.
+    pub residual: f64,
+    /// Relative residual `ρ_k = d Σ r_n² / Σ ‖w_n‖²` against an average direction of the space searched.
+    pub relative: f64,
+}
+
 /// A fitted baseline constraint: the angle parameters of each row, in the order found.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct BaselineGroup {
@@ -133,10 +146,10 @@ pub struct BaselineGroup {
     /// Row `k` (0-based): its `T − k − 1` angles, or for state-dependent angles the weights
     /// `W_k` (`(T − k − 1) × M`, row-major: angle by angle).
     pub rows: Vec<Vec<f64>>,
-    /// Normalised residual `e_k = Σ r_n² / Σ ‖v_n‖²` of each row on the training data.
-    pub row_residuals: Vec<f64>,
-    /// Normalised residual of the first row tried and rejected by the dimension criterion.
-    pub rejected_residual: Option<f64>,
+    /// Residuals of each row on the training data.
+    pub residuals: Vec<RowResidual>,
+    /// Residuals of the first row tried and rejected by the dimension criterion.
+    pub rejected: Option<RowResidual>,
     /// Residual evaluations of Levenberg–Marquardt over all rows and restarts.
     pub evaluations: usize,
 }
@@ -210,8 +223,8 @@ pub fn fit_group(v: &[DVector<f64>], features: Option<&[DVector<f64>]>, opts: &B
         t,
         features: phi.as_ref().map(|(_, m)| *m),
         rows: Vec::new(),
-        row_residuals: Vec::new(),
-        rejected_residual: None,
+        residuals: Vec::new(),
+        rejected: None,
         evaluations: 0,
     };
     for k in 0..max_rows {
@@ -220,19 +233,20 @@ pub fn fit_group(v: &[DVector<f64>], features: Option<&[DVector<f64>]>, opts: &B
         let (params, evaluations) = fit_row(&data, k, opts)?;
         group.evaluations += evaluations;
         let (next, sq) = data.deflate(&params);
-        let e = sq / total;
+        let here: f64 = w.iter().map(|x| x * x).sum();
+        let fit = RowResidual { residual: sq / total, relative: if here > 0.0 { d as f64 * sq / here } else { 0.0 } };
         if opts.dim.is_none() {
-            let jump_ok = match group.row_residuals.last() {
-                Some(&prev) => e <= opts.max_jump * prev.max(opts.residual_floor),
+            let jump_ok = match group.residuals.last() {
+                Some(prev) => fit.residual <= opts.max_jump * prev.residual.max(opts.residual_floor),
                 None => true,
             };
-            if !(e < opts.max_residual && jump_ok) {
-                group.rejected_residual = Some(e);
+            if !(fit.relative < opts.max_relative_residual && jump_ok) {
+                group.rejected = Some(fit);
                 break;
             }
         }
         group.rows.push(params.as_slice().to_vec());
-        group.row_residuals.push(e);
+        group.residuals.push(fit);
         w = next;
     }
     Ok(group)
@@ -309,27 +323,44 @@ impl RowData<'_> {
     }
 }
 
+/// Where the residuals of one row's Levenberg–Marquardt problem come from.
+#[derive(Clone, Copy)]
+enum Residuals<'a> {
+    /// Constant angles: `r = W α(θ)`, `J = W ∂α/∂θ` for the `N×d` (or compressed `d×d`) matrix
+    /// `W` of sample coordinates: two matrix products per evaluation.
+    Constant(&'a DMatrix<f64>),
+    /// State-dependent angles `θ(x_n) = W φ(x_n)`: one pass of plane rotations per sample.
+    StateDependent(&'a RowData<'a>),
+}
+
 /// Levenberg–Marquardt problem of one row: residuals `r_n = α(θ(x_n))ᵀ w_n`.
 struct RowProblem<'a> {
-    data: RowData<'a>,
+    residuals: Residuals<'a>,
     params: DVector<f64>,
 }
 
 impl RowProblem<'_> {
     /// Residuals and, if asked, the analytic Jacobian (`∂r_n/∂W_{jm} = ∂r_n/∂θ_j · φ_m(x_n)`).
     fn evaluate(&self, jacobian: Option<&mut DMatrix<f64>>) -> DVector<f64> {
-        let RowData { n, d, m, .. } = self.data;
-        let mut r = DVector::zeros(n);
-        let (mut th, mut grad, mut rest) = (Vec::with_capacity(d), vec![0.0; d - 1], vec![0.0; d - 1]);
-        let mut jac = jacobian;
-        for i in 0..n {
-            let phi = self.data.phi_row(i);
-            row_angles(self.params.as_slice(), phi, m, d - 1, &mut th);
-            r[i] = rotate_into_complement(&th, &self.data.w[i * d..(i + 1) * d], &mut grad, &mut rest);
-            if let Some(j) = jac.as_deref_mut() {
-                match phi {
-                    None => (0..d - 1).for_each(|a| j[(i, a)] = grad[a]),
-                    Some(f) => {
+        match self.residuals {
+            Residuals::Constant(w) => {
+                let th = self.params.as_slice();
+                let alpha = DVector::from_vec(hyperspherical::unit_vector(th));
+                if let Some(j) = jacobian {
+                    *j = w * unit_vector_jacobian(th);
+                }
+                w * alpha
+            }
+            Residuals::StateDependent(data) => {
+                let RowData { n, d, m, .. } = *data;
+                let mut r = DVector::zeros(n);
+                let (mut th, mut grad, mut rest) = (Vec::with_capacity(d), vec![0.0; d - 1], vec![0.0; d - 1]);
+                let mut jac = jacobian;
+                for i in 0..n {
+                    let phi = data.phi_row(i);
+                    row_angles(self.params.as_slice(), phi, m, d - 1, &mut th);
+                    r[i] = rotate_into_complement(&th, &data.w[i * d..(i + 1) * d], &mut grad, &mut rest);
+                    if let (Some(j), Some(f)) = (jac.as_deref_mut(), phi) {
                         for a in 0..d - 1 {
                             for (b, &fb) in f.iter().enumerate() {
                                 j[(i, a * m + b)] = grad[a] * fb;
@@ -337,10 +368,33 @@ impl RowProblem<'_> {
                         }
                     }
                 }
+                r
             }
         }
-        r
     }
+
+    fn rows(&self) -> usize {
+        match self.residuals {
+            Residuals::Constant(w) => w.nrows(),
+            Residuals::StateDependent(data) => data.n,
+        }
+    }
+}
+
+/// `∂α/∂θ` (`d × (d−1)`): row `i` is the gradient of `α(θ)ᵀ e_i`.
+fn unit_vector_jacobian(th: &[f64]) -> DMatrix<f64> {
+    let d = th.len() + 1;
+    let mut jac = DMatrix::zeros(d, d - 1);
+    let (mut e, mut grad, mut rest) = (vec![0.0; d], vec![0.0; d - 1], vec![0.0; d - 1]);
+    for i in 0..d {
+        e.fill(0.0);
+        e[i] = 1.0;
+        rotate_into_complement(th, &e, &mut grad, &mut rest);
+        for (j, &g) in grad.iter().enumerate() {
+            jac[(i, j)] = g;
+        }
+    }
+    jac
 }
 
 impl LeastSquaresProblem<f64, Dyn, Dyn> for RowProblem<'_> {
@@ -361,37 +415,28 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for RowProblem<'_> {
     }
 
     fn jacobian(&self) -> Option<DMatrix<f64>> {
-        let mut j = DMatrix::zeros(self.data.n, self.params.len());
+        let mut j = DMatrix::zeros(self.rows(), self.params.len());
         self.evaluate(Some(&mut j));
         Some(j)
     }
 }
 
 /// One Levenberg–Marquardt run from `start`: the parameters, `Σ r²` (∞ if it failed) and the evaluations.
-fn minimise(data: RowData<'_>, start: DVector<f64>, opts: &BaselineOptions) -> (DVector<f64>, f64, usize) {
-    let (problem, report) = opts.lm().minimize(RowProblem { data, params: start });
-    let ok = !report.termination.was_usage_issue()
-        && !matches!(report.termination, levenberg_marquardt::TerminationReason::Numerical(_) | levenberg_marquardt::TerminationReason::User(_));
+fn minimise(residuals: Residuals<'_>, start: DVector<f64>, opts: &BaselineOptions) -> (DVector<f64>, f64, usize) {
+    use levenberg_marquardt::TerminationReason::{Numerical, User};
+    let (problem, report) = opts.lm().minimize(RowProblem { residuals, params: start });
+    let failed = report.termination.was_usage_issue() || matches!(report.termination, Numerical(_) | User(_));
     let f = 2.0 * report.objective_function;
-    let f = if ok && f.is_finite() && problem.params.iter().all(|p| p.is_finite()) { f } else { f64::INFINITY };
+    let f = if !failed && f.is_finite() && problem.params.iter().all(|p| p.is_finite()) { f } else { f64::INFINITY };
     (problem.params, f, report.number_of_evaluations)
 }
 
 /// Fits row `k` (0-based) over all restarts; returns the best parameters and the evaluations used.
 fn fit_row(data: &RowData<'_>, k: usize, opts: &BaselineOptions) -> Result<(DVector<f64>, usize)> {
     let d = data.d;
+    let full = DMatrix::from_row_slice(data.n, d, data.w);
     // constant angles: optionally compress the N residuals to the d rows of R (W = QR)
-    let compressed: Option<Vec<f64>> = (opts.compress && data.phi.is_none() && data.n > d).then(|| {
-        let r = DMatrix::from_row_slice(data.n, d, data.w).qr().r();
-        (0..r.nrows()).flat_map(|i| (0..d).map(move |j| (i, j))).map(|(i, j)| r[(i, j)]).collect()
-    });
-    fn constant(w: &[f64], d: usize) -> RowData<'_> {
-        RowData { w, phi: None, n: w.len() / d, d, m: 1 }
-    }
-    let constant_data = match &compressed {
-        Some(w) => constant(w, d),
-        None => constant(data.w, d),
-    };
+    let wm = if opts.compress && data.n > d { full.qr().r() } else { full };
     let ones = data.phi.map(|p| constant_coefficients(p, data.n, data.m));
 
     let runs: Vec<(DVector<f64>, f64, usize)> = (0..opts.restarts)
@@ -401,18 +446,18 @@ fn fit_row(data: &RowData<'_>, k: usize, opts: &BaselineOptions) -> Result<(DVec
             let dir: Vec<f64> = (0..d).map(|_| rng.sample::<f64, _>(StandardNormal)).collect();
             let start = DVector::from_vec(hyperspherical::angles(&dir));
             let Some(c) = &ones else {
-                return minimise(constant(constant_data.w, d), start, opts);
+                return minimise(Residuals::Constant(&wm), start, opts);
             };
             // state-dependent: restart 0 from the best constant fit, the others from random constant angles
             let (theta, evals0) = if restart == 0 {
-                let (p, _, e) = minimise(constant(constant_data.w, d), start, opts);
+                let (p, _, e) = minimise(Residuals::Constant(&wm), start, opts);
                 (p, e)
             } else {
                 (start, 0)
             };
             let m = data.m;
             let w0 = DVector::from_iterator((d - 1) * m, (0..d - 1).flat_map(|a| (0..m).map(move |b| (a, b))).map(|(a, b)| theta[a] * c[b]));
-            let (p, f, e) = minimise(RowData { w: data.w, phi: data.phi, n: data.n, d, m }, w0, opts);
+            let (p, f, e) = minimise(Residuals::StateDependent(data), w0, opts);
             (p, f, e + evals0)
         })
         .collect();
@@ -457,10 +502,11 @@ mod tests {
         let w: Vec<f64> = (0..n * d).map(|_| rng.random_range(-1.0..1.0)).collect();
         let phi: Vec<f64> = (0..n * m).map(|_| rng.random_range(0.0..1.0)).collect();
         let params = DVector::from_iterator((d - 1) * m, (0..(d - 1) * m).map(|_| rng.random_range(-2.0..2.0)));
-        for phi in [Some(phi.as_slice()), None] {
-            let m = if phi.is_some() { m } else { 1 };
-            let p = params.rows(0, (d - 1) * m).into_owned();
-            let mut problem = RowProblem { data: RowData { w: &w, phi, n, d, m }, params: p };
+        let data = RowData { w: &w, phi: Some(&phi), n, d, m };
+        let wm = DMatrix::from_row_slice(n, d, &w);
+        for residuals in [Residuals::StateDependent(&data), Residuals::Constant(&wm)] {
+            let np = if matches!(residuals, Residuals::Constant(_)) { d - 1 } else { (d - 1) * m };
+            let mut problem = RowProblem { residuals, params: params.rows(0, np).into_owned() };
             let analytic = problem.jacobian().unwrap();
             let numeric = differentiate_numerically(&mut problem).unwrap();
             let err = (&analytic - &numeric).abs().max();
