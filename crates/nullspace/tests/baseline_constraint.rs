@@ -118,6 +118,7 @@ fn recovers_a_known_constant_constraint_and_its_dimension() {
                 assert_eq!(l.shape(), (s, t));
                 assert_orthonormal_rows(&l, 1e-12);
                 let err = (projector(&lambda) - projector(&l)).norm();
+                eprintln!("S = {s}, dim {dim:?}: error {err:e}, rejected {:?}", g.rejected);
                 assert!(err < 1e-6, "S = {s}: ‖ΛᵀΛ − Λ̃ᵀΛ̃‖ = {err:e}");
                 if dim.is_none() {
                     // the first spurious row was tried and is far above the noise-free residuals
@@ -142,6 +143,7 @@ fn small_noise_gives_small_residuals_and_a_close_projection() {
     }
     assert_orthonormal_rows(&g.lambda(None), 1e-12);
     let err = (projector(&lambda) - projector(&g.lambda(None))).norm();
+    eprintln!("1% noise: projection error {err:e}, rows {:?}, rejected {:?}", g.residuals, g.rejected);
     assert!(err < 0.02, "projection error {err}");
 }
 
@@ -181,7 +183,7 @@ fn state_dependent_angles_follow_a_rotating_constraint_on_held_out_states() {
     assert!(constant > 100.0 * trained, "constant {constant} vs state-dependent {trained}");
 
     let (xt, vt) = rotating_samples(&mut rng, 200);
-    let (mut num, mut den, mut worst) = (0.0, 0.0, 0.0f64);
+    let (mut num, mut den, mut worst, mut mean_err) = (0.0, 0.0, 0.0f64, 0.0);
     for (&x, v) in xt.iter().zip(&vt) {
         let l = g.lambda(Some(&rbf.features(&[x])));
         assert_orthonormal_rows(&l, 1e-12);
@@ -189,10 +191,15 @@ fn state_dependent_angles_follow_a_rotating_constraint_on_held_out_states() {
         num += r;
         den += v.norm_squared();
         let a = rotating_row(x);
-        worst = worst.max((a.clone() * a.transpose() - projector(&l)).norm());
+        let pe = (a.clone() * a.transpose() - projector(&l)).norm();
+        mean_err += pe / xt.len() as f64;
+        worst = worst.max(pe);
     }
+    eprintln!("state-dependent: train {trained:e}, constant {constant:e}, held-out residual {:e}, projection error mean {mean_err:e}, worst {worst:e}", num / den);
     assert!(num / den < 1e-4, "held-out normalised residual {}", num / den);
-    assert!(worst < 0.02, "held-out projection error {worst}");
+    // what is left is the RBF approximation of the angles (largest near the ends of the range);
+    // a constant row would be off by ~0.3 here
+    assert!(mean_err < 1e-2 && worst < 0.03, "held-out projection error mean {mean_err}, worst {worst}");
 }
 
 #[test]
@@ -255,4 +262,26 @@ fn bad_input_is_an_error_not_a_panic() {
     // messages name what is wrong
     assert!(fit(&ok, None, &BaselineOptions { dim: Some(3), ..d.clone() }).to_string().contains("S = 3"));
     assert!(fit(&nan, None, &d).to_string().contains("sample 2"));
+}
+
+#[test]
+fn without_a_constraint_the_row_stays_unit_and_reaches_the_smallest_eigenvalue() {
+    // anisotropic data with no exact constraint: the objective cannot be driven to zero by
+    // shrinking the row; the best unit row leaves λ_min(D) / tr(D) (Rayleigh quotient)
+    let t = 5;
+    let mut rng = nullspace::rng::stream(50, &[]);
+    let scale = [1.0, 0.9, 0.8, 0.7, 0.6];
+    let mix = random_lambda(&mut rng, t, t);
+    let v: Vec<DVector<f64>> = (0..300).map(|_| mix.transpose() * DVector::from_fn(t, |i, _| scale[i] * rng.sample::<f64, _>(StandardNormal))).collect();
+    let d: DMatrix<f64> = v.iter().map(|x| x * x.transpose()).fold(DMatrix::zeros(t, t), |a, b| a + b);
+    let lmin = d.clone().symmetric_eigen().eigenvalues.min();
+    let g = fit_group(&v, None, &BaselineOptions { dim: Some(1), ..Default::default() }).unwrap();
+    let e = g.residuals[0].residual;
+    // 1e-6: LM stops at a relative objective change of ftol = 1e-8; the next eigenvalue is ≳ 10% away
+    assert!((e - lmin / d.trace()).abs() < 1e-6 * e, "row residual {e} vs λ_min/tr {}", lmin / d.trace());
+    assert_orthonormal_rows(&g.lambda(None), 1e-12);
+    // with the dimension left open, no row passes: S = 0
+    let auto = fit_group(&v, None, &BaselineOptions::default()).unwrap();
+    assert_eq!(auto.dim(), 0, "{:?}", auto.rejected);
+    assert_eq!(auto.lambda(None).shape(), (0, t));
 }

@@ -84,14 +84,14 @@ impl Default for BaselineOptions {
         BaselineOptions {
             dim: None,
             max_rows: None,
-            restarts: 5,
+            restarts: 3,
             seed: 0,
             max_relative_residual: 0.1,
             max_jump: 100.0,
             residual_floor: 1e-10,
-            ftol: 1e-12,
-            xtol: 1e-12,
-            gtol: 1e-12,
+            ftol: 1e-8,
+            xtol: 1e-8,
+            gtol: 1e-8,
             patience: 100,
             compress: false,
         }
