@@ -225,6 +225,13 @@ fn fits_are_reproducible_and_serialise() {
     assert!(g.try_lambda(None).is_err());
     assert!(matches!(g.try_lambda(Some(&DVector::zeros(2))), Err(Error::Shape(_))));
     assert_orthonormal_rows(&g.lambda(Some(&feats[0])), 1e-12);
+    // a malformed model (e.g. an edited file) is an error, not a panic
+    let mut bad = a.clone();
+    bad.rows[1].push(0.0);
+    assert!(bad.try_lambda(None).is_err() && bad.lambda(None).iter().all(|x| x.is_nan()));
+    let mut bad = a.clone();
+    bad.t = 2;
+    assert!(bad.try_lambda(None).is_err());
 }
 
 #[test]

@@ -176,6 +176,13 @@ impl BaselineGroup {
             (Some(m), None) => return Err(Error::Invalid(format!("the baseline model has state-dependent angles: give its {m} state features"))),
         };
         let m = self.features.unwrap_or(1);
+        // a model read from a file may be malformed: check before indexing
+        if self.dim() >= self.t.max(1) || m == 0 {
+            return Err(Error::Invalid(format!("baseline model with {} rows, T = {} and {m} features is malformed", self.dim(), self.t)));
+        }
+        if let Some((k, w)) = self.rows.iter().enumerate().find(|(k, w)| w.len() != (self.t - k - 1) * m) {
+            return Err(Error::Invalid(format!("baseline model row {} has {} parameters, expected {}", k + 1, w.len(), (self.t - k - 1) * m)));
+        }
         let mut lambda = DMatrix::zeros(self.dim(), self.t);
         let mut basis = DMatrix::identity(self.t, self.t);
         let mut th = Vec::with_capacity(self.t);
