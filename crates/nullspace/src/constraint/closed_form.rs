@@ -123,6 +123,8 @@ impl ClosedForm {
             rbf: None,
             ridge: None,
             dim_spectrum: None,
+            baseline: None,
+            angle_rbf: None,
         })
     }
 }

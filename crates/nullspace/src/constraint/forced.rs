@@ -109,6 +109,8 @@ impl ForcedAction {
                     rbf: None,
                     ridge: None,
                     dim_spectrum: None,
+                    baseline: None,
+                    angle_rbf: None,
                 })
             })
             .collect::<Result<_>>()?;

@@ -11,6 +11,7 @@
 //! Every estimator is configured, then fitted, and returns a [`ConstraintModel`].
 
 pub mod baseline;
+pub mod baseline_estimator;
 pub mod closed_form;
 pub mod dimension;
 pub mod features;
@@ -19,11 +20,13 @@ pub mod model;
 pub mod scatter;
 pub mod state_dependent;
 
+pub use baseline::BaselineOptions;
+pub use baseline_estimator::Baseline;
 pub use closed_form::ClosedForm;
 pub use dimension::{DimensionChoice, DimensionRule};
 pub use features::{FeatureMap, PhiKind, PhiSource, RbfFeatures};
 pub use forced::ForcedAction;
-pub use model::{ConstraintGroup, ConstraintModel, Method, Normalisation};
+pub use model::{ConstraintGroup, ConstraintModel, GroupLambda, Method, Normalisation};
 pub use state_dependent::RbfOptions;
 
 use crate::data::Dataset;

@@ -8,6 +8,7 @@ use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::linalg::null_space_projection;
 use crate::robot::Robot;
+use super::baseline::BaselineGroup;
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -85,6 +86,37 @@ pub struct ConstraintGroup {
     /// the mean normalised local action spectrum, `Q` values, ascending).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dim_spectrum: Option<Vec<f64>>,
+    /// The baseline's fitted angles (method `baseline`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub baseline: Option<BaselineGroup>,
+    /// RBF features of the state the baseline's angles depend on (state-dependent angles); `lambda`
+    /// is then empty, as `Λ` changes with the state.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub angle_rbf: Option<Rbf>,
+}
+
+/// A group's `Λ̃`: fixed, or depending on the state through the baseline's angles.
+#[derive(Debug, Clone)]
+pub enum GroupLambda<'a> {
+    /// One `S×T` matrix for every state.
+    Fixed(DMatrix<f64>),
+    /// `Λ(x)` from angles linear in RBF features of `x`.
+    Angles {
+        /// The fitted angles.
+        group: &'a BaselineGroup,
+        /// The features the angles depend on.
+        rbf: &'a Rbf,
+    },
+}
+
+impl GroupLambda<'_> {
+    /// `Λ̃` at state `x`.
+    pub fn at(&self, x: &[f64]) -> Result<std::borrow::Cow<'_, DMatrix<f64>>> {
+        match self {
+            GroupLambda::Fixed(l) => Ok(std::borrow::Cow::Borrowed(l)),
+            GroupLambda::Angles { group, rbf } => Ok(std::borrow::Cow::Owned(group.try_lambda(Some(&rbf.features(x)))?)),
+        }
+    }
 }
 
 impl ConstraintGroup {
@@ -110,9 +142,18 @@ impl ConstraintGroup {
         })
     }
 
-    /// `Λ̃` as an `S×T` matrix.
+    /// `Λ̃` as an `S×T` matrix (empty rows for state-dependent baseline angles; see
+    /// [`ConstraintGroup::lambda_at`]).
     pub fn lambda_matrix(&self) -> DMatrix<f64> {
-        DMatrix::from_fn(self.dim, self.t, |r, c| self.lambda[r][c])
+        DMatrix::from_fn(self.lambda.len(), self.t, |r, c| self.lambda[r][c])
+    }
+
+    /// `Λ̃`, fixed or as a function of the state.
+    pub fn lambda_at(&self) -> GroupLambda<'_> {
+        match (&self.baseline, &self.angle_rbf) {
+            (Some(group), Some(rbf)) => GroupLambda::Angles { group, rbf },
+            _ => GroupLambda::Fixed(self.lambda_matrix()),
+        }
     }
 
     /// `Ñ` for `Φ_A(x)` already evaluated (`T×Q`): `I − (Λ̃Φ_A)⁺(Λ̃Φ_A)`.
@@ -122,16 +163,31 @@ impl ConstraintGroup {
 
     fn validate(&self, p: usize, q: usize, robot: Option<&Robot>) -> Result<()> {
         let g = self.constraint;
-        if self.dim == 0 || self.dim >= self.t {
+        let baseline_free = self.method == Method::Baseline && self.dim == 0;
+        if (self.dim == 0 && !baseline_free) || self.dim >= self.t {
             return Err(Error::Invalid(format!(
                 "group {g}: dim {} must be in 1..{} (T = {})",
                 self.dim, self.t, self.t
             )));
         }
-        if self.lambda.len() != self.dim || self.lambda.iter().any(|r| r.len() != self.t) {
+        let state_dependent = self.baseline.is_some() && self.angle_rbf.is_some();
+        if let Some(b) = &self.baseline {
+            if b.dim() != self.dim || b.t != self.t {
+                return Err(Error::Shape(format!("group {g}: the baseline angles describe {}×{} but the group is {}×{}", b.dim(), b.t, self.dim, self.t)));
+            }
+            if let Some(r) = &self.angle_rbf {
+                if b.features != Some(r.len()) || r.p != p {
+                    return Err(Error::Shape(format!("group {g}: the baseline angles expect {:?} features but angle_rbf has {} on P = {}", b.features, r.len(), r.p)));
+                }
+            }
+        }
+        let rows_ok = if state_dependent { self.lambda.is_empty() } else { self.lambda.len() == self.dim };
+        if !rows_ok || self.lambda.iter().any(|r| r.len() != self.t) {
             return Err(Error::Shape(format!(
-                "group {g}: lambda must be {}×{} (dim × T)",
-                self.dim, self.t
+                "group {g}: lambda must be {}×{} (dim × T){}",
+                self.dim,
+                self.t,
+                if state_dependent { ", empty for state-dependent baseline angles" } else { "" }
             )));
         }
         if self.lambda.iter().flatten().any(|v| !v.is_finite()) {
@@ -331,7 +387,7 @@ impl ConstraintModel {
             .feature_map(self.robot.as_ref())?
             .matrix(x, self.q, phi_a)
             .map_err(|e| Error::Invalid(format!("group {group}: {e}")))?;
-        Ok(ConstraintGroup::projection_from(&g.lambda_matrix(), &phi))
+        Ok(ConstraintGroup::projection_from(&*g.lambda_at().at(x)?, &phi))
     }
 
     /// `Ñ_n v_n` for every sample of `data` and each of the `N×Q` row-major arrays in `vectors`
@@ -364,7 +420,7 @@ impl ConstraintModel {
                     (Some((t, v)), PhiKind::Data) => Some(&v[i * t * q..(i + 1) * t * q]),
                     _ => None,
                 };
-                let m = map.constraint_matrix(lambda, data.x(i), q, given)?;
+                let m = map.constraint_matrix(&*lambda.at(data.x(i))?, data.x(i), q, given)?;
                 a.clear();
                 for r in 0..m.nrows() {
                     a.extend((0..q).map(|col| m[(r, col)]));
@@ -389,7 +445,7 @@ impl ConstraintModel {
     fn resolve(
         &self,
         data: &Dataset,
-    ) -> Result<std::collections::BTreeMap<i64, (FeatureMap<'_>, DMatrix<f64>)>> {
+    ) -> Result<std::collections::BTreeMap<i64, (FeatureMap<'_>, GroupLambda<'_>)>> {
         // Shapes only: non-finite values give non-finite projections, not a failure.
         let n = data.len();
         if data.p == 0
@@ -429,7 +485,7 @@ impl ConstraintModel {
             }
             lambdas.insert(
                 label,
-                (g.feature_map(self.robot.as_ref())?, g.lambda_matrix()),
+                (g.feature_map(self.robot.as_ref())?, g.lambda_at()),
             );
         }
         Ok(lambdas)
@@ -448,7 +504,7 @@ impl ConstraintModel {
                     None
                 };
                 let phi = map.matrix(data.x(i), self.q, given.as_ref())?;
-                Ok(ConstraintGroup::projection_from(lambda, &phi))
+                Ok(ConstraintGroup::projection_from(&*lambda.at(data.x(i))?, &phi))
             })
             .collect()
     }

@@ -339,5 +339,7 @@ pub(crate) fn fit_group(
         rbf: Some(rbf),
         ridge: Some(ridge),
         dim_spectrum: Some(spectrum),
+        baseline: None,
+        angle_rbf: None,
     })
 }

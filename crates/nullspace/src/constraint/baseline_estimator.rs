@@ -1,0 +1,140 @@
+//! The baseline estimator ([`super::baseline`], SPEC §3.2) behind the same interface as the
+//! closed form: `Baseline::new(options, baseline_options).fit(&data)` returns a
+//! [`ConstraintModel`] whose groups carry the fitted angles.
+//!
+//! `Φ_A` from the data, a robot Jacobian or the identity gives constant (state-independent)
+//! angles. `--phi rbf:K` (no Jacobian known) gives the literature's state-dependent variant:
+//! `Φ_A = I_Q` and angles linear in `K` normalised RBF features of the state (`rbf:auto` uses
+//! [`AUTO_ANGLE_FEATURES`]).
+
+use super::baseline::{fit_group as fit_angles, BaselineOptions};
+use super::closed_form::{group_scatter, smallest_rows};
+use super::features::{FeatureMap, PhiSource, RbfFeatures};
+use super::model::{ConstraintGroup, ConstraintModel, Method, Normalisation};
+use super::{check_group, select_groups, ConstraintOptions};
+use crate::cluster::Rbf;
+use crate::data::Dataset;
+use crate::error::{Error, Result};
+use nalgebra::DVector;
+use rayon::prelude::*;
+
+/// RBF features of the state-dependent angles under `rbf:auto`.
+pub const AUTO_ANGLE_FEATURES: usize = 10;
+
+/// The baseline estimator; see the module docs.
+#[derive(Debug, Clone, Default)]
+pub struct Baseline {
+    /// Options shared with the closed form (`dim` overrides `baseline.dim`).
+    pub options: ConstraintOptions,
+    /// The baseline's own hyper-parameters.
+    pub baseline: BaselineOptions,
+}
+
+impl Baseline {
+    /// An estimator with these options.
+    pub fn new(options: ConstraintOptions, baseline: BaselineOptions) -> Self {
+        Baseline { options, baseline }
+    }
+
+    /// Angle features for `rbf:K` sources.
+    fn angle_features(&self) -> Option<usize> {
+        match &self.options.phi {
+            PhiSource::Rbf(RbfFeatures::Fixed(k)) => Some(*k),
+            PhiSource::Rbf(RbfFeatures::Auto) => Some(AUTO_ANGLE_FEATURES),
+            _ => None,
+        }
+    }
+
+    /// Checks one group's inputs (as the closed form does).
+    pub fn check(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<()> {
+        let robot = self.options.robot_or_default();
+        let map = self.map(data, &robot);
+        map.check_dims(data.p, data.q).map_err(|e| Error::Shape(format!("group {label}: {e}")))?;
+        check_group(data, label, idx, &self.options.phi, map.rows(data.q), self.options.dim)
+    }
+
+    fn map<'a>(&self, data: &Dataset, robot: &'a crate::robot::Robot) -> FeatureMap<'a> {
+        match &self.options.phi {
+            PhiSource::Data => FeatureMap::Data { t: data.phi_rows().unwrap_or(0) },
+            PhiSource::Jacobian => FeatureMap::Jacobian(robot),
+            PhiSource::Axes => FeatureMap::Axes(robot),
+            PhiSource::Identity | PhiSource::Rbf(_) => FeatureMap::Identity,
+        }
+    }
+
+    /// Fits every selected group (groups in parallel; the baseline parallelises its restarts).
+    pub fn fit(&self, data: &Dataset) -> Result<ConstraintModel> {
+        let groups = select_groups(data, self.options.groups.as_deref())?;
+        for (label, idx) in &groups {
+            self.check(data, *label, idx)?;
+        }
+        data.validate()?;
+        let fitted: Vec<ConstraintGroup> =
+            groups.par_iter().map(|(label, idx)| self.fit_checked(data, *label, idx)).collect::<Result<_>>()?;
+        let robot = matches!(self.options.phi, PhiSource::Jacobian | PhiSource::Axes).then(|| self.options.robot_or_default());
+        ConstraintModel::new(data.p, data.q, robot, fitted)
+    }
+
+    /// Fits one group: the samples `idx` of `data`, labelled `label`.
+    pub fn fit_group(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
+        self.check(data, label, idx)?;
+        data.validate()?;
+        self.fit_checked(data, label, idx)
+    }
+
+    fn fit_checked(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
+        let o = &self.options;
+        let robot = o.robot_or_default();
+        let map = self.map(data, &robot);
+        let (q, t) = (data.q, map.rows(data.q));
+        let tq = t * q;
+        let given = data.phi_a.as_ref().map(|(_, v)| v.as_slice());
+        let v: Vec<DVector<f64>> = idx
+            .iter()
+            .map(|&i| {
+                let mut out = DVector::zeros(t);
+                map.apply(data.x(i), given.map(|g| &g[i * tq..(i + 1) * tq]), data.u(i), out.as_mut_slice());
+                out
+            })
+            .collect();
+        let angle_rbf = match self.angle_features() {
+            Some(k) => {
+                let xs: Vec<f64> = idx.iter().flat_map(|&i| data.x(i).iter().copied()).collect();
+                Some(Rbf::fit(&xs, data.p, k, o.rbf.seed).map_err(|e| Error::Invalid(format!("group {label}: {e}")))?)
+            }
+            None => None,
+        };
+        let features: Option<Vec<DVector<f64>>> = angle_rbf.as_ref().map(|r| idx.iter().map(|&i| r.features(data.x(i))).collect());
+        let mut bo = self.baseline.clone();
+        if o.dim.is_some() {
+            bo.dim = o.dim;
+        }
+        let fitted = fit_angles(&v, features.as_deref(), &bo).map_err(|e| Error::Invalid(format!("group {label}: {e}")))?;
+        // The spectrum of D, reported beside the closed form's for comparison.
+        let d = group_scatter(data, idx, &map) / idx.len() as f64;
+        let (_, eigenvalues, _) = smallest_rows(&d, Some(1), &o.rule);
+        let lambda = if angle_rbf.is_some() {
+            Vec::new()
+        } else {
+            let l = fitted.try_lambda(None).map_err(|e| Error::Invalid(format!("group {label}: {e}")))?;
+            l.row_iter().map(|r| r.iter().copied().collect()).collect()
+        };
+        Ok(ConstraintGroup {
+            constraint: label,
+            dim: fitted.dim(),
+            lambda,
+            eigenvalues,
+            phi: map.kind(),
+            t,
+            samples: idx.len(),
+            method: Method::Baseline,
+            dim_auto: o.dim.is_none(),
+            normalisation: Normalisation::Orthonormal,
+            rbf: None,
+            ridge: None,
+            dim_spectrum: None,
+            baseline: Some(fitted),
+            angle_rbf,
+        })
+    }
+}

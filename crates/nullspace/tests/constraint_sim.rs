@@ -1,0 +1,95 @@
+//! The constraint estimators on the simulator's data (issue 3, "How it is checked"): the fig-3.6
+//! coordinate sets and the table-3.3 wiping surfaces, noise-free, with policy noise and with
+//! observation noise, against the true projections the simulator records. Data are smaller than
+//! the thesis' (fewer poses and trajectories) to keep the test quick; the estimator is the same.
+
+use nullspace::constraint::{Baseline, BaselineOptions, ClosedForm, ConstraintOptions, FeatureMap, PhiSource};
+use nullspace::data::Dataset;
+use nullspace::metrics::projection::{model_errors, projection_errors};
+use nullspace::sim::{recipe::FIG_3_6_SETS, simulate, Noise, NoiseKind, Recipe, RecipeOptions};
+
+/// One fig-3.6 set with `poses × trajectories × 60` samples.
+fn fig36(set: &str, noise: Noise, seed: u64, poses: usize, trajectories: usize) -> Dataset {
+    let o = RecipeOptions { seed, noise, set: Some(set.into()), poses: Some(poses), trajectories: Some(trajectories), ..Default::default() };
+    simulate(Recipe::Fig36, &o).unwrap()
+}
+
+fn nppe(model: &nullspace::constraint::ConstraintModel, d: &Dataset) -> f64 {
+    model_errors(model, d).unwrap().nppe.unwrap()
+}
+
+#[test]
+fn fig_3_6_sets_are_recovered_exactly_without_noise_and_with_policy_noise() {
+    for (k, set) in FIG_3_6_SETS.iter().enumerate() {
+        for noise in [Noise::none(), Noise::new(0.2, NoiseKind::Policy)] {
+            let d = fig36(set, noise, 3, 5, 4);
+            let model = ClosedForm::new(ConstraintOptions::default()).fit(&d).unwrap();
+            let g = &model.groups[0];
+            assert_eq!(g.dim, k + 1, "set {{{set}}}, {noise:?}: S chosen from {:?}", g.eigenvalues);
+            let e = nppe(&model, &d);
+            assert!(e < 1e-12, "set {{{set}}}, {noise:?}: NPPE {e}");
+            // the robot's Jacobian as Phi_A gives the same constraint as the recorded Phi_A
+            let jac = ClosedForm::new(ConstraintOptions::with_phi(PhiSource::Jacobian)).fit(&d).unwrap();
+            assert_eq!(jac.groups[0].dim, k + 1);
+            assert!(nppe(&jac, &d) < 1e-12);
+        }
+    }
+}
+
+#[test]
+fn table_3_3_surfaces_are_recovered_exactly() {
+    let o = RecipeOptions { seed: 5, poses: Some(4), ..Default::default() };
+    for noise in [Noise::none(), Noise::new(0.2, NoiseKind::Policy)] {
+        let d = simulate(Recipe::Table33, &RecipeOptions { noise, ..o.clone() }).unwrap();
+        for phi in [PhiSource::Data, PhiSource::Axes] {
+            let model = ClosedForm::new(ConstraintOptions::with_phi(phi.clone())).fit(&d).unwrap();
+            assert_eq!(model.groups.len(), 8);
+            for g in &model.groups {
+                assert_eq!(g.dim, 3, "surface {}: S from {:?}", g.constraint, g.eigenvalues);
+            }
+            // per surface (each its own σ²_π) and over all
+            for (label, idx) in d.groups() {
+                let sub = d.subset(&idx);
+                let e = nppe(&model, &sub);
+                assert!(e < 1e-12, "surface {label}, {phi:?}, {noise:?}: NPPE {e}");
+            }
+        }
+    }
+}
+
+#[test]
+fn observation_noise_20_percent_closed_form_accurate_and_no_worse_than_baseline() {
+    let bo = BaselineOptions { restarts: 2, ..Default::default() };
+    for (k, set) in FIG_3_6_SETS.iter().enumerate() {
+        // The thesis' size (24 000 samples): the estimate's error falls as 1/N.
+        let d = fig36(set, Noise::new(0.2, NoiseKind::Observation), 7, 20, 20);
+        let opts = ConstraintOptions::default().dim(Some(k + 1));
+        let cf = ClosedForm::new(opts.clone()).fit(&d).unwrap();
+        let e_cf = projection_errors(&d, &cf.projections(&d).unwrap()).unwrap();
+        let fast = model_errors(&cf, &d).unwrap();
+        assert!((fast.nppe.unwrap() - e_cf.nppe.unwrap()).abs() <= 1e-9 * e_cf.nppe.unwrap());
+        assert!((fast.npoe - e_cf.npoe).abs() <= 1e-9 * e_cf.npoe);
+        let nppe_cf = e_cf.nppe.unwrap();
+        assert!(nppe_cf < 3e-2, "set {{{set}}}: NPPE {nppe_cf}");
+        let t0 = std::time::Instant::now();
+        let bl = Baseline::new(opts, bo.clone()).fit(&d).unwrap();
+        eprintln!("baseline {:.2} s", t0.elapsed().as_secs_f64());
+        let nppe_bl = nppe(&bl, &d);
+        let npoe_bl = model_errors(&bl, &d).unwrap().npoe;
+        eprintln!("{{{set}}}: NPPE closed form {nppe_cf:.6e}, baseline {nppe_bl:.6e}; NPOE {:.9e} vs {npoe_bl:.9e}", e_cf.npoe);
+        // The closed form is the exact global minimiser of the thesis' objective
+        // E(Λ) = ½ tr(Λ D Λᵀ) (eq. 3.16, Ky Fan); the baseline minimises the same objective by
+        // local search, so it cannot beat it there.
+        let idx: Vec<usize> = (0..d.len()).collect();
+        let dm = nullspace::constraint::closed_form::group_scatter(&d, &idx, &FeatureMap::Data { t: 6 });
+        let objective = |l: nalgebra::DMatrix<f64>| (&l * &dm * l.transpose()).trace();
+        let (e_cf_obj, e_bl_obj) = (objective(cf.groups[0].lambda_matrix()), objective(bl.groups[0].lambda_matrix()));
+        assert!(e_cf_obj <= e_bl_obj * (1.0 + 1e-12), "set {{{set}}}: E(Λ) {e_cf_obj} vs baseline {e_bl_obj}");
+        // NPPE and NPOE are not the objective (‖A⁺Au‖² ≠ ‖ΛΦ_A u‖² unless the rows of ΛΦ_A are
+        // orthonormal): an estimate a hair away from the optimum can score a hair better on them
+        // (seen: up to 1.4e-4 relative), far below the trial-to-trial spread. "At least as
+        // accurate" is therefore checked to 1e-3 relative.
+        assert!(nppe_cf <= nppe_bl * (1.0 + 1e-3), "set {{{set}}}: NPPE {nppe_cf} vs baseline {nppe_bl}");
+        assert!(e_cf.npoe <= npoe_bl * (1.0 + 1e-3), "set {{{set}}}: NPOE {} vs baseline {npoe_bl}", e_cf.npoe);
+    }
+}
