@@ -1,12 +1,153 @@
-//! `nullspace learn-constraint` (not built yet).
+//! `nullspace learn-constraint`: learn `Λ̃` (hence `Ñ`) of every constraint group of a dataset
+//! and write the constraint model (JSON, docs/constraint.md).
 
+use crate::common::{fmt_num, progress, timed};
+use nullspace::constraint::{
+    Baseline, BaselineOptions, ClosedForm, ConstraintGroup, ConstraintModel, ConstraintOptions, PhiSource,
+};
+use nullspace::data::npz::read_npz;
+use nullspace::metrics::projection::{model_errors, Normaliser};
+use nullspace::robot::Robot;
 use nullspace::{Error, Result};
+use std::path::PathBuf;
 
 /// Arguments of `learn-constraint`.
+///
+/// One constraint is learnt per group of samples sharing a `constraint` label. The closed form
+/// (default) takes the eigenvectors of D = Σ Φ_A u uᵀ Φ_Aᵀ with the S smallest eigenvalues (the
+/// exact minimum of the thesis' objective, eq. 3.16); the baseline fits hyperspherical angles by
+/// Levenberg–Marquardt (slow, for comparison).
 #[derive(clap::Args)]
-pub struct Args {}
+#[command(verbatim_doc_comment)]
+pub struct Args {
+    /// Dataset file (.npz) with X, U and optionally Phi_A, Pi, N and the constraint labels.
+    pub data: PathBuf,
+    /// Output model file (JSON, written atomically).
+    #[arg(long, value_name = "MODEL.json")]
+    pub out: PathBuf,
+    /// Where Phi_A comes from: `data` (the file's Phi_A), `jacobian` (the robot's 6×Q geometric
+    /// Jacobian at q = the first Q state coordinates), `axes` (its 9×Q frame-axes Jacobian),
+    /// `identity` (a constraint in joint space), `rbf:K` (K normalised RBF features of the state,
+    /// φ(x) ⊗ I_Q, for a state-dependent constraint with no known Jacobian) or `rbf:auto` (K and a
+    /// ridge chosen by held-out NPOE). Default: `data` if the file holds Phi_A, else `identity`.
+    #[arg(long, value_name = "SOURCE")]
+    pub phi: Option<String>,
+    /// Constraint dimension S for every group (default: chosen from the spectrum of D by its
+    /// largest relative gap among the small eigenvalues).
+    #[arg(long, value_name = "S")]
+    pub dim: Option<usize>,
+    /// Estimator: `closed-form` or `baseline`.
+    #[arg(long, default_value = "closed-form", value_name = "METHOD")]
+    pub method: String,
+    /// Robot for `--phi jacobian|axes`: a preset (lwr3, ur5) or a robot TOML file. Default: lwr3.
+    #[arg(long, value_name = "FILE.toml|PRESET")]
+    pub robot: Option<String>,
+    /// Only these groups (comma-separated labels), e.g. `--groups 0,3`.
+    #[arg(long, value_delimiter = ',', value_name = "LABELS")]
+    pub groups: Option<Vec<i64>>,
+    /// Seed of k-means (RBF features) and of the held-out split / baseline restarts.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+/// The estimator chosen on the command line.
+enum Estimator {
+    ClosedForm(ClosedForm),
+    Baseline(Baseline),
+}
+
+impl Estimator {
+    fn fit_group(&self, d: &nullspace::Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
+        match self {
+            Estimator::ClosedForm(e) => e.fit_group(d, label, idx),
+            Estimator::Baseline(e) => e.fit_group(d, label, idx),
+        }
+    }
+    fn check(&self, d: &nullspace::Dataset, label: i64, idx: &[usize]) -> Result<()> {
+        match self {
+            Estimator::ClosedForm(e) => e.check(d, label, idx),
+            Estimator::Baseline(e) => e.check(d, label, idx),
+        }
+    }
+}
 
 /// Runs the subcommand.
-pub fn run(_args: Args) -> Result<()> {
-    Err(Error::Invalid("'learn-constraint' is not implemented yet".into()))
+pub fn run(args: Args) -> Result<()> {
+    let (data, read_s) = timed(|| read_npz(&args.data));
+    let data = data?;
+    let phi: PhiSource = match &args.phi {
+        Some(s) => s.parse()?,
+        None if data.phi_a.is_some() => PhiSource::Data,
+        None => PhiSource::Identity,
+    };
+    let robot = match &args.robot {
+        Some(r) => Some(Robot::from_name_or_file(r)?),
+        None => None,
+    };
+    let mut options = ConstraintOptions { phi: phi.clone(), dim: args.dim, groups: args.groups.clone(), robot: robot.clone(), ..Default::default() };
+    options.rbf.seed = args.seed;
+    let estimator = match args.method.as_str() {
+        "closed-form" => Estimator::ClosedForm(ClosedForm::new(options.clone())),
+        "baseline" => Estimator::Baseline(Baseline::new(options.clone(), BaselineOptions { seed: args.seed, ..Default::default() })),
+        other => return Err(Error::Invalid(format!("unknown method '{other}' (expected closed-form or baseline)"))),
+    };
+    let groups = nullspace::constraint::select_groups(&data, args.groups.as_deref())?;
+    for (label, idx) in &groups {
+        estimator.check(&data, *label, idx)?;
+    }
+    println!(
+        "{}: {} samples, {} group(s), P = {}, Q = {}, Phi_A = {}, method {} (read in {:.2} s)",
+        args.data.display(),
+        data.len(),
+        groups.len(),
+        data.p,
+        data.q,
+        args.phi.as_deref().unwrap_or(if matches!(phi, PhiSource::Data) { "data" } else { "identity" }),
+        args.method,
+        read_s
+    );
+    let pb = progress(groups.len() as u64, "groups");
+    let mut fitted = Vec::new();
+    let mut times = Vec::new();
+    for (label, idx) in &groups {
+        let (g, secs) = timed(|| estimator.fit_group(&data, *label, idx));
+        fitted.push(g?);
+        times.push(secs);
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    let model_robot = matches!(phi, PhiSource::Jacobian | PhiSource::Axes).then(|| robot.unwrap_or_else(Robot::lwr3));
+    let model = ConstraintModel::new(data.p, data.q, model_robot, fitted)?;
+    // Metrics per group, each normalised over its own samples.
+    let header = format!("{:>8} {:>8} {:>4} {:>9} {:<40} {:>10} {:>10} {:>9}", "group", "samples", "T", "S", "smallest eigenvalues (of D/N)", "NPOE", "NPPE", "time (s)");
+    println!("{header}");
+    let mut normaliser = None;
+    for (g, secs) in model.groups.iter().zip(&times) {
+        let idx = &groups.iter().find(|(l, _)| *l == g.constraint).map(|(_, i)| i.clone()).unwrap_or_default();
+        let sub = data.subset(idx);
+        let e = model_errors(&model, &sub)?;
+        normaliser = Some(e.normaliser);
+        let spectrum = g.dim_spectrum.as_ref().unwrap_or(&g.eigenvalues);
+        let shown: Vec<String> = spectrum.iter().take((g.dim + 2).min(spectrum.len()).max(3)).map(|v| format!("{v:.2e}")).collect();
+        println!(
+            "{:>8} {:>8} {:>4} {:>9} {:<40} {:>10} {:>10} {:>9}",
+            g.constraint,
+            g.samples,
+            g.t,
+            format!("{}{}", g.dim, if g.dim_auto { " (auto)" } else { "" }),
+            shown.join(" "),
+            fmt_num(e.npoe),
+            e.nppe.map_or("-".to_string(), fmt_num),
+            format!("{secs:.4}")
+        );
+        if let (Some(r), Some(k)) = (&g.rbf, g.ridge) {
+            println!("{:>8} RBF: K = {} features, ridge {k:.0e}; S read from the local action spectrum above", "", r.len());
+        }
+    }
+    if normaliser == Some(Normaliser::Actions) {
+        println!("(no Pi in the data: NPOE is normalised by the variance of U instead of that of the true policy)");
+    }
+    model.save(&args.out)?;
+    println!("wrote {}", args.out.display());
+    Ok(())
 }

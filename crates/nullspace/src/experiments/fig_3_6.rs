@@ -12,7 +12,7 @@
 //! unaffected by them: its policy-noise errors are rounding-level at every level.
 
 use super::MeanStd;
-use crate::constraint::{ClosedForm, ConstraintOptions, DimensionRule, PhiSource};
+use crate::constraint::{Baseline, BaselineOptions, ClosedForm, ConstraintModel, ConstraintOptions, DimensionRule, PhiSource};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::metrics::projection::model_errors;
@@ -25,8 +25,12 @@ use std::time::Instant;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Hash, PartialOrd, Ord)]
 #[serde(rename_all = "kebab-case")]
 pub enum Estimator {
-    /// The exact closed form (SPEC §3.1).
+    /// The exact closed form (SPEC §3.1) on all the data of the set.
     ClosedForm,
+    /// The closed form on the baseline's subsample (a like-for-like reference for it).
+    ClosedFormSubsample,
+    /// The literature's baseline (SPEC §3.2) on a subsample.
+    Baseline,
 }
 
 impl Estimator {
@@ -34,6 +38,8 @@ impl Estimator {
     pub fn name(self) -> &'static str {
         match self {
             Estimator::ClosedForm => "closed-form",
+            Estimator::ClosedFormSubsample => "closed-form-subsample",
+            Estimator::Baseline => "baseline",
         }
     }
 }
@@ -55,6 +61,15 @@ pub struct Fig36Options {
     pub size: (Option<usize>, Option<usize>, Option<usize>),
     /// Rule of the automatic choice of `S`, reported beside the fit with the true `S`.
     pub rule: DimensionRule,
+    /// Trials with policy noise (`None`: all). The exact estimator is unaffected by policy noise
+    /// and each policy-noise level is its own simulation, so fewer trials cost no information.
+    pub policy_trials: Option<usize>,
+    /// Trials on which the baseline also runs (the first ones; 0: never).
+    pub baseline_trials: usize,
+    /// Samples per set the baseline fits (evenly spaced over the set; `None`: all).
+    pub baseline_samples: Option<usize>,
+    /// The baseline's hyper-parameters.
+    pub baseline: BaselineOptions,
 }
 
 impl Default for Fig36Options {
@@ -67,6 +82,10 @@ impl Default for Fig36Options {
             sets: FIG_3_6_SETS.iter().map(|s| s.to_string()).collect(),
             size: (None, None, None),
             rule: DimensionRule::default(),
+            policy_trials: None,
+            baseline_trials: 0,
+            baseline_samples: None,
+            baseline: BaselineOptions::default(),
         }
     }
 }
@@ -154,28 +173,36 @@ pub fn trial_data(
     Ok((plan.run(&|_| {})?, s))
 }
 
-/// Fits the closed form with the true `S` and scores it on all the data.
-fn closed_form(data: &Dataset, s: usize, rule: &DimensionRule) -> Result<Outcome> {
-    let opts = ConstraintOptions {
-        phi: PhiSource::Data,
-        dim: Some(s),
-        rule: *rule,
-        ..Default::default()
+/// Fits `estimator` with the true `S` on the samples `fit_on` of `data` (all when `None`) and
+/// scores it on all the data. The time is the fit's alone.
+fn fit_and_score(estimator: Estimator, o: &Fig36Options, data: &Dataset, fit_on: Option<&[usize]>, s: usize) -> Result<Outcome> {
+    let opts = ConstraintOptions { phi: PhiSource::Data, dim: Some(s), rule: o.rule, ..Default::default() };
+    let sub;
+    let train = match fit_on {
+        Some(idx) => {
+            sub = data.subset(idx);
+            &sub
+        }
+        None => data,
     };
     let start = Instant::now();
-    let model = ClosedForm::new(opts).fit(data)?;
+    let model: ConstraintModel = match estimator {
+        Estimator::ClosedForm | Estimator::ClosedFormSubsample => ClosedForm::new(opts).fit(train)?,
+        Estimator::Baseline => Baseline::new(opts, o.baseline.clone()).fit(train)?,
+    };
     let seconds = start.elapsed().as_secs_f64();
     let g = &model.groups[0];
-    let auto_ok = rule.choose(&g.eigenvalues).dim == s;
+    let auto_ok = o.rule.choose(&g.eigenvalues).dim == s;
     let e = model_errors(&model, data)?;
-    Ok(Outcome {
-        nppe: e.nppe.unwrap_or(f64::NAN),
-        npoe: e.npoe,
-        seconds,
-        samples: g.samples,
-        dim: s,
-        auto_ok,
-    })
+    Ok(Outcome { nppe: e.nppe.unwrap_or(f64::NAN), npoe: e.npoe, seconds, samples: g.samples, dim: s, auto_ok })
+}
+
+/// `m` sample indices evenly spaced over `n` (all of them when `m ≥ n`).
+fn evenly_spaced(n: usize, m: usize) -> Vec<usize> {
+    if m >= n {
+        return (0..n).collect();
+    }
+    (0..m).map(|k| k * n / m).collect()
 }
 
 /// One unit of work: the noise-free data of a (trial, set) with every observation-noise level
@@ -237,12 +264,18 @@ pub fn run(o: &Fig36Options, progress: &(dyn Fn(u64) + Sync)) -> Result<Fig36Res
     }
     let start = Instant::now();
     let policy = o.kinds.contains(&NoiseKind::Policy);
+    if o.baseline_trials > o.trials {
+        return Err(Error::Invalid(format!("{} baseline trials but only {} trials", o.baseline_trials, o.trials)));
+    }
+    if o.baseline_trials > o.trials {
+        return Err(Error::Invalid(format!("{} baseline trials but only {} trials", o.baseline_trials, o.trials)));
+    }
     let observation = o.kinds.contains(&NoiseKind::Observation);
     let mut units = Vec::new();
     for trial in 0..o.trials {
         for set in 0..o.sets.len() {
             units.push(Unit::CleanAndObservation { trial, set });
-            if policy {
+            if policy && trial < o.policy_trials.unwrap_or(o.trials) {
                 for (level, &l) in o.levels.iter().enumerate() {
                     if l > 0.0 {
                         units.push(Unit::Policy { trial, set, level });
@@ -255,29 +288,29 @@ pub fn run(o: &Fig36Options, progress: &(dyn Fn(u64) + Sync)) -> Result<Fig36Res
     let outcomes: Vec<Vec<(Key, Outcome)>> = units
         .par_iter()
         .map(|&unit| {
-            // Each unit runs on its own single thread: units already fill the cores, and a fit's
-            // time then measures that fit alone (a thread waiting inside a shared pool would steal
-            // and count other units' work).
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(1)
-                .build()
-                .map_err(|e| Error::Invalid(format!("thread pool: {e}")))?;
-            let out = pool.install(|| run_unit(o, unit, max, policy, observation))?;
+            let out = UNIT_POOL.with(|pool| match pool {
+                Ok(pool) => pool.install(|| run_unit(o, unit, max, observation)),
+                Err(e) => Err(Error::Invalid(format!("cannot start a worker thread: {e}"))),
+            })?;
             progress(out.len() as u64);
             Ok(out)
         })
         .collect::<Result<_>>()?;
     let outcomes: Vec<(Key, Outcome)> = outcomes.into_iter().flatten().collect();
     let mut rows = Vec::new();
-    for &kind in &o.kinds {
-        for (si, set) in o.sets.iter().enumerate() {
-            for (li, &level) in o.levels.iter().enumerate() {
-                let cell: Vec<&Outcome> = outcomes
-                    .iter()
-                    .filter(|((_, k, l, s), _)| *k == kind && *l == li && *s == si)
-                    .map(|(_, out)| out)
-                    .collect();
-                rows.push(summarise(Estimator::ClosedForm, set, kind, level, &cell));
+    for estimator in [Estimator::ClosedForm, Estimator::ClosedFormSubsample, Estimator::Baseline] {
+        for &kind in &o.kinds {
+            for (si, set) in o.sets.iter().enumerate() {
+                for (li, &level) in o.levels.iter().enumerate() {
+                    let cell: Vec<&Outcome> = outcomes
+                        .iter()
+                        .filter(|((e, _, k, l, s), _)| *e == estimator && *k == kind && *l == li && *s == si)
+                        .map(|(_, out)| out)
+                        .collect();
+                    if !cell.is_empty() {
+                        rows.push(summarise(estimator, set, kind, level, &cell));
+                    }
+                }
             }
         }
     }
@@ -289,26 +322,32 @@ pub fn run(o: &Fig36Options, progress: &(dyn Fn(u64) + Sync)) -> Result<Fig36Res
     })
 }
 
-/// An outcome's key: (trial, kind, level index, set index).
-type Key = (usize, NoiseKind, usize, usize);
+/// An outcome's key: (estimator, trial, kind, level index, set index).
+type Key = (Estimator, usize, NoiseKind, usize, usize);
 
 /// Simulates and fits one unit of work.
-fn run_unit(
-    o: &Fig36Options,
-    unit: Unit,
-    max: f64,
-    _policy: bool,
-    observation: bool,
-) -> Result<Vec<(Key, Outcome)>> {
+fn run_unit(o: &Fig36Options, unit: Unit, max: f64, observation: bool) -> Result<Vec<(Key, Outcome)>> {
     let mut out = Vec::new();
+    // Every estimator of the trial on one data set.
+    let fit_all = |data: &Dataset, s: usize, trial: usize, kind: NoiseKind, li: usize, set: usize, out: &mut Vec<(Key, Outcome)>| -> Result<()> {
+        out.push(((Estimator::ClosedForm, trial, kind, li, set), fit_and_score(Estimator::ClosedForm, o, data, None, s)?));
+        if trial < o.baseline_trials {
+            let idx = evenly_spaced(data.len(), o.baseline_samples.unwrap_or(data.len()));
+            for e in [Estimator::ClosedFormSubsample, Estimator::Baseline] {
+                out.push(((e, trial, kind, li, set), fit_and_score(e, o, data, Some(&idx), s)?));
+            }
+        }
+        Ok(())
+    };
     match unit {
         Unit::CleanAndObservation { trial, set } => {
             let (clean, s) = trial_data(o, trial, NoiseKind::Policy, 0.0, &o.sets[set])?;
-            let zero = closed_form(&clean, s, &o.rule)?;
+            let mut zero = Vec::new();
+            fit_all(&clean, s, trial, NoiseKind::Policy, 0, set, &mut zero)?;
             for (li, &l) in o.levels.iter().enumerate() {
                 if l == 0.0 {
                     for &k in &o.kinds {
-                        out.push(((trial, k, li, set), zero));
+                        out.extend(zero.iter().map(|((e, t, _, _, st), oc)| ((*e, *t, k, li, *st), *oc)));
                     }
                 }
             }
@@ -319,28 +358,42 @@ fn run_unit(
                 for (li, &l) in o.levels.iter().enumerate() {
                     if l > 0.0 {
                         d.u = observation_actions(&clean, &at_max, max, l)?;
-                        out.push((
-                            (trial, NoiseKind::Observation, li, set),
-                            closed_form(&d, s, &o.rule)?,
-                        ));
+                        fit_all(&d, s, trial, NoiseKind::Observation, li, set, &mut out)?;
                     }
                 }
             }
         }
         Unit::Policy { trial, set, level } => {
             let (d, s) = trial_data(o, trial, NoiseKind::Policy, o.levels[level], &o.sets[set])?;
-            out.push((
-                (trial, NoiseKind::Policy, level, set),
-                closed_form(&d, s, &o.rule)?,
-            ));
+            fit_all(&d, s, trial, NoiseKind::Policy, level, set, &mut out)?;
         }
     }
     Ok(out)
 }
 
-/// Number of fits `run` makes (for a progress bar).
+/// Number of outcomes `run` reports through `progress` (for a progress bar).
 pub fn fits(o: &Fig36Options) -> usize {
-    o.trials * o.sets.len() * o.kinds.len() * o.levels.len()
+    let zero = o.levels.iter().filter(|l| **l == 0.0).count();
+    let noisy = o.levels.len() - zero;
+    let per_trial = |t: usize| {
+        let mut n = zero * o.kinds.len();
+        if o.kinds.contains(&NoiseKind::Observation) {
+            n += noisy;
+        }
+        if o.kinds.contains(&NoiseKind::Policy) && t < o.policy_trials.unwrap_or(o.trials) {
+            n += noisy;
+        }
+        n * o.sets.len() * if t < o.baseline_trials { 3 } else { 1 }
+    };
+    (0..o.trials).map(per_trial).sum()
+}
+
+thread_local! {
+    /// One single-thread pool per worker of the outer pool: a unit runs on it alone, so its fits
+    /// are timed without the work a thread waiting inside a shared pool would steal from other
+    /// units (and no thread is created per unit).
+    static UNIT_POOL: std::result::Result<rayon::ThreadPool, String> =
+        rayon::ThreadPoolBuilder::new().num_threads(1).build().map_err(|e| e.to_string());
 }
 
 fn summarise(

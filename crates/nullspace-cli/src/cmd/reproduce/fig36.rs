@@ -3,8 +3,15 @@
 
 use super::Args;
 use crate::common::{fmt_num, progress, write_json};
-use nullspace::experiments::fig_3_6::{run as run_experiment, Fig36Options, Fig36Results, Fig36Row};
+use nullspace::experiments::fig_3_6::{fits, run as run_experiment, Estimator, Fig36Options, Fig36Results, Fig36Row};
 use nullspace::Result;
+
+/// Default trials with policy noise (see `--policy-trials`).
+const POLICY_TRIALS: usize = 10;
+/// Default trials of the baseline.
+const BASELINE_TRIALS: usize = 1;
+/// Default samples per set of the baseline.
+const BASELINE_SAMPLES: usize = 2400;
 
 /// Runs Figure 3.6's experiment and prints it.
 pub fn run(args: &Args) -> Result<()> {
@@ -12,11 +19,13 @@ pub fn run(args: &Args) -> Result<()> {
     if let Some(t) = args.trials {
         o.trials = t;
     }
-    let units = nullspace::experiments::fig_3_6::fits(&o);
-    let pb = progress(units as u64, "fig-3.6");
+    o.policy_trials = Some(args.policy_trials.unwrap_or(POLICY_TRIALS).min(o.trials));
+    o.baseline_trials = args.baseline_trials.unwrap_or(BASELINE_TRIALS).min(o.trials);
+    o.baseline_samples = Some(args.baseline_samples.unwrap_or(BASELINE_SAMPLES));
+    let pb = progress(fits(&o) as u64, "fig-3.6");
     let r = run_experiment(&o, &|k| pb.inc(k))?;
     pb.finish_and_clear();
-    print(&r);
+    print(&r, &o);
     if let Some(path) = &args.json {
         write_json(path, &r)?;
         println!("wrote {}", path.display());
@@ -24,50 +33,60 @@ pub fn run(args: &Args) -> Result<()> {
     Ok(())
 }
 
-fn print(r: &Fig36Results) {
-    println!("fig-3.6 (thesis §3.5.1): joint-limit avoidance under 5 end-effector coordinate sets, Phi_A = J(q),");
-    println!("constraint learnt per set on all its data (20 poses x 20 trajectories x 60 steps), S given (the set's size).");
-    println!("Mean over trials of NPPE and NPOE on the learning data; thesis: \"very low\", nearly flat from 2% to 20%,");
+fn print(r: &Fig36Results, o: &Fig36Options) {
+    println!("fig-3.6 (thesis §3.5.1): joint-limit avoidance under 5 end-effector coordinate sets, Phi_A = J(q);");
+    println!("the constraint is learnt per set (20 poses x 20 trajectories x 60 steps = 24 000 samples), S given (the set's size),");
+    println!("and scored by NPPE and NPOE over all the set's data. Thesis: errors \"very low\", nearly flat from 2% to 20% noise,");
     println!("rising with the number of constraints.");
-    let mut estimators: Vec<_> = r.rows.iter().map(|x| x.estimator).collect();
-    estimators.dedup();
-    let mut kinds: Vec<&str> = r.rows.iter().map(|x| x.noise_kind.as_str()).collect();
-    kinds.dedup();
-    kinds.sort();
-    kinds.dedup();
-    for &e in &estimators {
-        for kind in kinds.iter().rev() {
-            let rows: Vec<&Fig36Row> = r.rows.iter().filter(|x| x.estimator == e && x.noise_kind == *kind).collect();
+    println!(
+        "Trials: {} noise-free and observation-noise, {} policy-noise (--policy-trials), {} with the baseline (--baseline-trials)",
+        r.trials,
+        o.policy_trials.unwrap_or(r.trials),
+        o.baseline_trials
+    );
+    if o.baseline_trials > 0 {
+        println!(
+            "The baseline is slow: it fits {} evenly spaced samples per set (--baseline-samples); 'closed-form-subsample' is the",
+            o.baseline_samples.map_or("all".into(), |n| n.to_string())
+        );
+        println!("closed form on that same subsample, its like-for-like reference. Both are scored on all the set's data.");
+    }
+    for e in [Estimator::ClosedForm, Estimator::ClosedFormSubsample, Estimator::Baseline] {
+        for kind in ["policy", "observation"] {
+            let rows: Vec<&Fig36Row> = r.rows.iter().filter(|x| x.estimator == e && x.noise_kind == kind).collect();
             let Some(first) = rows.first() else { continue };
+            let noisy_trials = rows.iter().map(|x| x.trials).min().unwrap_or(0);
             println!();
-            println!(
-                "{} — {} noise — {} trial(s), {} samples per fit",
-                e.name(),
-                kind,
-                first.trials,
-                first.samples
-            );
-            if *kind == "policy" {
-                println!("  (policy-noise data stay exactly in the null space: an exact estimator is unaffected, SPEC §2.4)");
+            println!("{} — {kind} noise — {} trial(s) per noisy cell, {} samples per fit", e.name(), noisy_trials, first.samples);
+            if kind == "policy" {
+                println!("  policy-noise data stay exactly in the null space (SPEC §2.4): an exact estimator is unaffected,");
+                println!("  its errors are rounding-level at every level");
             }
-            for (metric, pick) in [("NPPE", 0usize), ("NPOE", 1)] {
-                table(metric, &rows, pick);
-            }
+            table("NPPE", &rows, |x| x.nppe.mean);
+            table("NPOE", &rows, |x| x.npoe.mean);
             let secs: Vec<f64> = rows.iter().map(|x| x.seconds.mean).collect();
             let auto: Vec<f64> = rows.iter().map(|x| x.dim_auto_correct).collect();
             println!(
-                "  fit time per set: mean {} s (max {} s); S chosen from the spectrum = true S in {:.1}% of fits",
+                "  fit time per set (one thread): mean {} s, max {} s; S chosen from the spectrum = true S in {:.1}% of fits",
                 fmt_num(secs.iter().sum::<f64>() / secs.len() as f64),
                 fmt_num(secs.iter().cloned().fold(0.0, f64::max)),
                 100.0 * auto.iter().sum::<f64>() / auto.len() as f64
             );
         }
     }
+    let mean_time = |e: Estimator| {
+        let v: Vec<f64> = r.rows.iter().filter(|x| x.estimator == e).map(|x| x.seconds.mean).collect();
+        (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+    };
+    if let (Some(cf), Some(bl)) = (mean_time(Estimator::ClosedFormSubsample), mean_time(Estimator::Baseline)) {
+        println!();
+        println!("on the same subsample the baseline took {:.0}x the closed form's time ({} s vs {} s per fit)", bl / cf, fmt_num(bl), fmt_num(cf));
+    }
     println!();
     println!("total wall time {:.1} s", r.seconds);
 }
 
-fn table(metric: &str, rows: &[&Fig36Row], pick: usize) {
+fn table(metric: &str, rows: &[&Fig36Row], value: impl Fn(&Fig36Row) -> f64) {
     let mut levels: Vec<f64> = rows.iter().map(|x| x.noise).collect();
     levels.sort_by(f64::total_cmp);
     levels.dedup();
@@ -85,11 +104,7 @@ fn table(metric: &str, rows: &[&Fig36Row], pick: usize) {
     for set in sets {
         print!("  {:<14}", format!("{{{set}}}"));
         for l in &levels {
-            let v = rows
-                .iter()
-                .find(|x| x.set == set && x.noise == *l)
-                .map(|x| if pick == 0 { x.nppe.mean } else { x.npoe.mean })
-                .unwrap_or(f64::NAN);
+            let v = rows.iter().find(|x| x.set == set && x.noise == *l).map(|x| value(x)).unwrap_or(f64::NAN);
             print!("{:>10}", format!("{v:.2e}"));
         }
         println!();

@@ -20,6 +20,17 @@ pub struct Args {
     /// Master seed; every trial derives its own stream from it.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// fig-3.6: trials with policy noise (default 10; each level is its own simulation and the
+    /// exact estimator is unaffected by policy noise, so more trials only cost time).
+    #[arg(long, value_name = "N")]
+    pub policy_trials: Option<usize>,
+    /// fig-3.6: trials on which the (slow) baseline also runs (default 1; 0 skips it).
+    #[arg(long, value_name = "N")]
+    pub baseline_trials: Option<usize>,
+    /// fig-3.6: samples per set the baseline (and the closed form beside it) fits, evenly spaced
+    /// over the set (default 2400 of 24 000).
+    #[arg(long, value_name = "N")]
+    pub baseline_samples: Option<usize>,
 }
 
 /// Runs the named experiment(s).
