@@ -68,7 +68,7 @@ impl Baseline {
         for (label, idx) in &groups {
             self.check(data, *label, idx)?;
         }
-        data.validate()?;
+        super::check_inputs(data)?;
         let fitted: Vec<ConstraintGroup> =
             groups.par_iter().map(|(label, idx)| self.fit_checked(data, *label, idx)).collect::<Result<_>>()?;
         let robot = matches!(self.options.phi, PhiSource::Jacobian | PhiSource::Axes).then(|| self.options.robot_or_default());
@@ -78,7 +78,7 @@ impl Baseline {
     /// Fits one group: the samples `idx` of `data`, labelled `label`.
     pub fn fit_group(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
         self.check(data, label, idx)?;
-        data.validate()?;
+        super::check_inputs(data)?;
         self.fit_checked(data, label, idx)
     }
 

@@ -50,7 +50,7 @@ impl ClosedForm {
         for (label, idx) in &groups {
             self.check(data, *label, idx)?;
         }
-        data.validate()?;
+        super::check_inputs(data)?;
         let fitted: Vec<ConstraintGroup> = groups
             .par_iter()
             .map(|(label, idx)| self.fit_checked(data, *label, idx))
@@ -87,7 +87,7 @@ impl ClosedForm {
     /// Fits one group: the samples `idx` of `data`, labelled `label`.
     pub fn fit_group(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
         self.check(data, label, idx)?;
-        data.validate()?;
+        super::check_inputs(data)?;
         self.fit_checked(data, label, idx)
     }
 

@@ -86,6 +86,26 @@ impl ConstraintOptions {
     }
 }
 
+/// Checks the shapes of the arrays an estimator reads (`X`, `U`, `Phi_A`, the constraint labels).
+/// Values are checked per group ([`check_group`]); arrays only used for evaluation (`Pi`, `N`,
+/// `U_full`) are not read, so not checked, by a fit.
+pub fn check_inputs(data: &Dataset) -> Result<()> {
+    let n = data.len();
+    if data.p == 0 || data.q == 0 {
+        return Err(Error::Shape("state and action dimensions must be positive".into()));
+    }
+    if data.x.len() != n * data.p {
+        return Err(Error::Shape(format!("X holds {} values, not a multiple of P = {}", data.x.len(), data.p)));
+    }
+    if data.u.len() != n * data.q {
+        return Err(Error::Shape(format!("U holds {} values but X has {n} samples of Q = {}", data.u.len(), data.q)));
+    }
+    if data.labels.constraint.len() != n {
+        return Err(Error::Shape(format!("{} constraint labels for {n} samples", data.labels.constraint.len())));
+    }
+    Ok(())
+}
+
 /// The groups to fit: `(label, sample indices)` in ascending label order; a requested label with
 /// no samples is an error naming it.
 pub fn select_groups(data: &Dataset, wanted: Option<&[i64]>) -> Result<Vec<(i64, Vec<usize>)>> {
@@ -94,6 +114,7 @@ pub fn select_groups(data: &Dataset, wanted: Option<&[i64]>) -> Result<Vec<(i64,
             "the data hold no samples, so there is no constraint group to fit".into(),
         ));
     }
+    check_inputs(data)?;
     let all = data.groups();
     match wanted {
         None => Ok(all.into_iter().collect()),
@@ -129,6 +150,9 @@ pub(crate) fn check_group(
         )));
     }
     let q = data.q;
+    if let Some(&i) = idx.iter().find(|&&i| i >= data.len()) {
+        return Err(Error::Shape(format!("group {label}: sample index {i} but the data have {} samples", data.len())));
+    }
     if data.u.len() != data.len() * q {
         return Err(Error::Shape(format!(
             "group {label}: U holds {} values, not {} samples × Q = {q}",
@@ -146,7 +170,7 @@ pub(crate) fn check_group(
             )));
         }
         any_nonzero |= u.iter().any(|&v| v != 0.0);
-        if matches!(phi, PhiSource::Rbf(_)) {
+        if matches!(phi, PhiSource::Rbf(_) | PhiSource::Jacobian | PhiSource::Axes) {
             if let Some(k) = data.x(i).iter().position(|v| !v.is_finite()) {
                 return Err(Error::NonFinite(format!(
                     "group {label}: X of sample {i} holds {} in column {k}",
