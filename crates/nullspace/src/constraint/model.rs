@@ -407,6 +407,17 @@ impl ConstraintModel {
             }
         }
         let lambdas = self.resolve(data)?;
+        // Row-major Λ̃ of fixed-Λ groups with Φ_A from the data: A = Λ̃Φ_A is then formed in
+        // place from the file's matrix, with no per-sample allocation.
+        let direct: std::collections::BTreeMap<i64, (usize, usize, Vec<f64>)> = lambdas
+            .iter()
+            .filter_map(|(label, (map, lambda))| match (map, lambda) {
+                (FeatureMap::Data { t }, GroupLambda::Fixed(l)) => {
+                    Some((*label, (l.nrows(), *t, (0..l.nrows()).flat_map(|r| (0..*t).map(move |c| l[(r, c)])).collect())))
+                }
+                _ => None,
+            })
+            .collect();
         let k = vectors.len();
         let width = k * q;
         const CHUNK: usize = 512;
@@ -415,15 +426,31 @@ impl ConstraintModel {
             let mut a: Vec<f64> = Vec::new();
             for (j, slot) in chunk.chunks_mut(width.max(1)).enumerate() {
                 let i = c * CHUNK + j;
-                let (map, lambda) = &lambdas[&data.labels.constraint[i]];
-                let given = match (&data.phi_a, map.kind()) {
-                    (Some((t, v)), PhiKind::Data) => Some(&v[i * t * q..(i + 1) * t * q]),
-                    _ => None,
-                };
-                let m = map.constraint_matrix(&*lambda.at(data.x(i))?, data.x(i), q, given)?;
+                let label = data.labels.constraint[i];
                 a.clear();
-                for r in 0..m.nrows() {
-                    a.extend((0..q).map(|col| m[(r, col)]));
+                match (direct.get(&label), &data.phi_a) {
+                    (Some((srows, t, l)), Some((_, v))) => {
+                        let phi = &v[i * t * q..(i + 1) * t * q];
+                        a.resize(srows * q, 0.0);
+                        for (r, arow) in a.chunks_exact_mut(q).enumerate() {
+                            for (kk, &lv) in l[r * t..(r + 1) * t].iter().enumerate() {
+                                if lv != 0.0 {
+                                    arow.iter_mut().zip(&phi[kk * q..(kk + 1) * q]).for_each(|(x, y)| *x += lv * y);
+                                }
+                            }
+                        }
+                    }
+                    _ => {
+                        let (map, lambda) = &lambdas[&label];
+                        let given = match (&data.phi_a, map.kind()) {
+                            (Some((t, v)), PhiKind::Data) => Some(&v[i * t * q..(i + 1) * t * q]),
+                            _ => None,
+                        };
+                        let m = map.constraint_matrix(&*lambda.at(data.x(i))?, data.x(i), q, given)?;
+                        for r in 0..m.nrows() {
+                            a.extend((0..q).map(|col| m[(r, col)]));
+                        }
+                    }
                 }
                 let rank = orthonormalise_rows(&mut a, q);
                 for (kk, v) in vectors.iter().enumerate() {
