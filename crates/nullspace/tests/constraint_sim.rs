@@ -93,3 +93,17 @@ fn observation_noise_20_percent_closed_form_accurate_and_no_worse_than_baseline(
         assert!(e_cf.npoe <= npoe_bl * (1.0 + 1e-3), "set {{{set}}}: NPOE {} vs baseline {npoe_bl}", e_cf.npoe);
     }
 }
+
+#[test]
+fn phi_sources_other_than_data_ignore_the_files_phi_a() {
+    // Regression: the file's Phi_A (T = 9 here) must not be read by an identity, RBF or baseline map.
+    let o = RecipeOptions { seed: 2, poses: Some(2), constraints: Some(2), ..Default::default() };
+    let d = simulate(Recipe::Table33, &o).unwrap();
+    for phi in [PhiSource::Identity, PhiSource::Rbf(nullspace::constraint::RbfFeatures::Fixed(3))] {
+        let m = ClosedForm::new(ConstraintOptions::with_phi(phi.clone()).dim(Some(3))).fit(&d).unwrap();
+        assert_eq!(m.groups.len(), 2, "{phi:?}");
+        assert!(model_errors(&m, &d).unwrap().npoe.is_finite());
+        let b = Baseline::new(ConstraintOptions::with_phi(phi.clone()).dim(Some(3)), BaselineOptions { restarts: 1, ..Default::default() }).fit(&d).unwrap();
+        assert!(model_errors(&b, &d).unwrap().npoe.is_finite(), "{phi:?}");
+    }
+}

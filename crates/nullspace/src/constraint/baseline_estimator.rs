@@ -88,7 +88,8 @@ impl Baseline {
         let map = self.map(data, &robot);
         let (q, t) = (data.q, map.rows(data.q));
         let tq = t * q;
-        let given = data.phi_a.as_ref().map(|(_, v)| v.as_slice());
+        // Only a data-Φ_A map reads the file's matrices (whose row count is that map's T).
+        let given = data.phi_a.as_ref().filter(|_| matches!(map, FeatureMap::Data { .. })).map(|(_, v)| v.as_slice());
         let v: Vec<DVector<f64>> = idx
             .iter()
             .map(|&i| {

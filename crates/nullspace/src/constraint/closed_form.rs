@@ -133,7 +133,8 @@ impl ClosedForm {
 pub fn group_scatter(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>) -> DMatrix<f64> {
     let (q, t) = (data.q, map.rows(data.q));
     let tq = t * q;
-    let given = data.phi_a.as_ref().map(|(_, v)| v.as_slice());
+    // Only a data-Φ_A map reads the file's matrices (whose row count is that map's T).
+        let given = data.phi_a.as_ref().filter(|_| matches!(map, FeatureMap::Data { .. })).map(|(_, v)| v.as_slice());
     scatter(idx.len(), t, |j, out| {
         let i = idx[j];
         let phi = given.map(|v| &v[i * tq..(i + 1) * tq]);

@@ -62,7 +62,8 @@ impl ForcedAction {
         let mut probe = data.clone();
         probe.u = u_full.clone();
         let groups = select_groups(data, o.groups.as_deref())?;
-        let given = data.phi_a.as_ref().map(|(_, v)| v.as_slice());
+        // Only a data-Φ_A map reads the file's matrices (whose row count is that map's T).
+        let given = data.phi_a.as_ref().filter(|_| matches!(map, FeatureMap::Data { .. })).map(|(_, v)| v.as_slice());
         let fitted: Vec<ConstraintGroup> = groups
             .par_iter()
             .map(|(label, idx)| {
