@@ -1,1 +1,338 @@
-//! Recorded demonstrations: ROS-bag CSV, velocity estimation, glitch detection, model bundles.
+//! Recorded demonstrations: reading users' files into a [`Dataset`], and the model bundle that
+//! `nullspace learn` writes and `nullspace predict MODEL_DIR` reads.
+//!
+//! A ROS-bag CSV ([`ros`]) holds positions over time, not actions. The states are the recorded
+//! positions (quaternions normalised and made sign-continuous); the actions are their velocities,
+//! the slopes of Savitzky–Golay polynomials fitted in the real time stamps ([`savgol`]), after
+//! quaternion sign-flip glitches and isolated jumps are dropped ([`glitch`]).
+//!
+//! Velocities of positions are the full executed actions `u_full = A⁺b + Nπ` (thesis eq. 2.2).
+//! They equal the null-space actions `u = Nπ` that the learners expect exactly when the task-space
+//! part vanishes (`b = 0`, e.g. holding end-effector coordinates still); that is when data from a
+//! recording can be learnt from as it is.
+
+pub mod glitch;
+pub mod ros;
+pub mod savgol;
+
+pub use ros::ColumnSelection;
+pub use savgol::SavitzkyGolay;
+
+use crate::data::{csv as dcsv, npz, Dataset};
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// How recordings are turned into states and actions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordingOptions {
+    /// Savitzky–Golay window and order of the velocity estimate.
+    pub savgol: SavitzkyGolay,
+    /// A row is a jump when it lies more than this many times the 90th-percentile step of a
+    /// column away from the line through its neighbours.
+    pub jump_factor: f64,
+    /// Longest run of rows with a flipped quaternion sign still taken as a glitch.
+    pub max_flip_rows: usize,
+    /// Time and state columns of ROS-bag CSV files.
+    pub columns: ColumnSelection,
+}
+
+impl Default for RecordingOptions {
+    fn default() -> Self {
+        RecordingOptions { savgol: SavitzkyGolay::default(), jump_factor: 5.0, max_flip_rows: 3, columns: ColumnSelection::default() }
+    }
+}
+
+impl RecordingOptions {
+    /// Sets the Savitzky–Golay window (odd) and polynomial order.
+    pub fn savgol(mut self, window: usize, order: usize) -> Self {
+        self.savgol = SavitzkyGolay { window, order };
+        self
+    }
+    /// Sets the jump threshold factor.
+    pub fn jump_factor(mut self, f: f64) -> Self {
+        self.jump_factor = f;
+        self
+    }
+    /// Sets the longest quaternion sign-flip run taken as a glitch.
+    pub fn max_flip_rows(mut self, k: usize) -> Self {
+        self.max_flip_rows = k;
+        self
+    }
+    /// Selects the time and state columns of ROS-bag CSV files.
+    pub fn columns(mut self, c: ColumnSelection) -> Self {
+        self.columns = c;
+        self
+    }
+    /// Checks every option.
+    pub fn check(&self) -> Result<()> {
+        self.savgol.check()?;
+        if !(self.jump_factor > 0.0) || !self.jump_factor.is_finite() {
+            return Err(Error::Invalid(format!("jump factor must be a positive number, got {}", self.jump_factor)));
+        }
+        Ok(())
+    }
+}
+
+/// The kind of file a demonstration came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FileFormat {
+    /// A Dataset `.npz`.
+    Npz,
+    /// A Dataset CSV (columns `x0…`, `u0…`).
+    DatasetCsv,
+    /// A CSV exported from a ROS bag (time stamps and positions).
+    RosCsv,
+}
+
+/// What reading one file found: sizes, sampling and the glitches dropped.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FileReport {
+    /// The file.
+    pub path: String,
+    /// Its format.
+    pub format: FileFormat,
+    /// Data rows in the file.
+    pub rows: usize,
+    /// Samples kept.
+    pub samples: usize,
+    /// File rows (1-based, header = 1) dropped as quaternion sign-flip glitches.
+    pub sign_flips: Vec<usize>,
+    /// File rows dropped as isolated jumps.
+    pub jumps: Vec<usize>,
+    /// Quaternion hemisphere switches made continuous (not dropped).
+    pub hemisphere_switches: usize,
+    /// Smallest, mean and largest time step in seconds (ROS-bag CSV only).
+    pub dt: Option<[f64; 3]>,
+}
+
+fn list_rows(rows: &[usize]) -> String {
+    let mut s: Vec<String> = rows.iter().take(8).map(|r| r.to_string()).collect();
+    if rows.len() > 8 {
+        s.push(format!("… ({} more)", rows.len() - 8));
+    }
+    s.join(", ")
+}
+
+impl FileReport {
+    /// Rows dropped as glitches.
+    pub fn dropped(&self) -> usize {
+        self.sign_flips.len() + self.jumps.len()
+    }
+
+    /// A one-line warning when glitches were dropped.
+    pub fn warning(&self) -> Option<String> {
+        if self.dropped() == 0 {
+            return None;
+        }
+        let mut parts = Vec::new();
+        if !self.sign_flips.is_empty() {
+            parts.push(format!("{} quaternion sign flip(s) at row(s) {}", self.sign_flips.len(), list_rows(&self.sign_flips)));
+        }
+        if !self.jumps.is_empty() {
+            parts.push(format!("{} jump(s) at row(s) {}", self.jumps.len(), list_rows(&self.jumps)));
+        }
+        Some(format!("{}: dropped {} of {} rows as glitches: {}", self.path, self.dropped(), self.rows, parts.join("; ")))
+    }
+}
+
+/// One ROS-bag CSV file as states and velocity actions (one constraint group, label 0), with
+/// its report and the names of the state columns.
+pub fn read_ros_csv(path: &Path, opts: &RecordingOptions) -> Result<(Dataset, FileReport, Vec<String>)> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    parse_ros_demonstration(&bytes, path, opts)
+}
+
+/// [`read_ros_csv`] on the content of a file (`path` for messages only).
+pub fn parse_ros_demonstration(bytes: &[u8], path: &Path, opts: &RecordingOptions) -> Result<(Dataset, FileReport, Vec<String>)> {
+    opts.check()?;
+    let mut table = ros::parse_ros_csv(bytes, path, &opts.columns)?;
+    let n = table.t.len();
+    let p = table.names.len();
+    let mut alive = vec![true; n];
+    let mut flips = Vec::new();
+    let mut switches = 0;
+    for q in table.quaternions.clone() {
+        let (f, s) = glitch::quaternion_sign_flips(&mut table.values, p, &q, opts.max_flip_rows, &mut alive);
+        flips.extend(f);
+        switches += s;
+    }
+    let thresholds = glitch::jump_thresholds(&table.values, p, opts.jump_factor, &alive);
+    let jumps = glitch::isolated_jumps(&table.t, &table.values, p, &thresholds, &mut alive);
+    let kept: Vec<usize> = (0..n).filter(|&i| alive[i]).collect();
+    let w = opts.savgol.window;
+    if kept.len() < w {
+        return Err(Error::InsufficientData(format!(
+            "{}: {} samples{} but the Savitzky–Golay window needs at least {w}",
+            path.display(),
+            kept.len(),
+            if kept.len() < n { format!(" after dropping {} glitch rows", n - kept.len()) } else { String::new() }
+        )));
+    }
+    let t: Vec<f64> = kept.iter().map(|&i| table.t[i]).collect();
+    let x: Vec<f64> = kept.iter().flat_map(|&i| table.values[i * p..(i + 1) * p].iter().copied()).collect();
+    let u = opts.savgol.derivative(&t, &x, p).map_err(|e| Error::parse(path, None, e))?;
+    let steps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+    let dt = [
+        steps.iter().copied().fold(f64::INFINITY, f64::min),
+        (t[t.len() - 1] - t[0]) / steps.len() as f64,
+        steps.iter().copied().fold(0.0, f64::max),
+    ];
+    let mut d = Dataset::from_states_actions(p, p, x, u).map_err(|e| Error::parse(path, None, e))?;
+    d.labels.step = kept.iter().map(|&i| i as i64).collect();
+    let mut sorted_flips: Vec<usize> = flips.iter().map(|&i| table.rows[i]).collect();
+    sorted_flips.sort_unstable();
+    let report = FileReport {
+        path: path.display().to_string(),
+        format: FileFormat::RosCsv,
+        rows: n,
+        samples: kept.len(),
+        sign_flips: sorted_flips,
+        jumps: jumps.iter().map(|&i| table.rows[i]).collect(),
+        hemisphere_switches: switches,
+        dt: Some(dt),
+    };
+    Ok((d, report, table.names))
+}
+
+/// The file format of `path`: `.npz` by extension; a CSV whose header has `x0` and `u0` columns
+/// is a Dataset CSV, any other CSV a ROS-bag export.
+pub fn detect_format(path: &Path) -> Result<FileFormat> {
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("npz")) {
+        return Ok(FileFormat::Npz);
+    }
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    Ok(format_of_csv(&bytes))
+}
+
+fn format_of_csv(bytes: &[u8]) -> FileFormat {
+    let first = bytes.split(|&b| b == b'\n').next().unwrap_or(&[]);
+    let line = String::from_utf8_lossy(first);
+    let cols: Vec<&str> = line.split(',').map(|c| c.trim().trim_matches('"').trim_start_matches('\u{feff}')).collect();
+    if cols.contains(&"x0") && cols.contains(&"u0") {
+        FileFormat::DatasetCsv
+    } else {
+        FileFormat::RosCsv
+    }
+}
+
+/// Where a constraint group of the combined demonstrations came from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GroupSource {
+    /// The group's label in the combined dataset.
+    pub label: i64,
+    /// The file it was read from.
+    pub file: String,
+    /// Its constraint label in that file (0 for a ROS-bag CSV).
+    pub original_label: i64,
+}
+
+/// Demonstrations read from one or more files, combined into one dataset.
+#[derive(Debug, Clone)]
+pub struct Demonstrations {
+    /// All samples; constraint labels `0, 1, …` in file order (see [`read_demonstrations`]).
+    pub dataset: Dataset,
+    /// Names of the state columns, when the files were ROS-bag CSV.
+    pub state_names: Option<Vec<String>>,
+    /// One report per file.
+    pub files: Vec<FileReport>,
+    /// One entry per constraint group, in label order.
+    pub groups: Vec<GroupSource>,
+}
+
+/// Reads demonstrations from `.npz`, Dataset CSV and ROS-bag CSV files into one dataset.
+///
+/// Constraint groups never merge across files and are relabelled `0, 1, …` in file order: a
+/// ROS-bag CSV file is one demonstration and one group; the groups of a Dataset file follow in
+/// ascending order of their labels in that file. All files must share the state and action
+/// dimensions (and, for ROS-bag CSV, the state column names).
+pub fn read_demonstrations(paths: &[PathBuf], opts: &RecordingOptions) -> Result<Demonstrations> {
+    opts.check()?;
+    if paths.is_empty() {
+        return Err(Error::Invalid("no data files given".into()));
+    }
+    let mut parts = Vec::new();
+    let mut files = Vec::new();
+    let mut groups: Vec<GroupSource> = Vec::new();
+    let mut state_names: Option<Vec<String>> = None;
+    let mut all_ros = true;
+    for path in paths {
+        let format = detect_format(path)?;
+        let (mut d, report) = match format {
+            FileFormat::RosCsv => {
+                let (d, report, names) = read_ros_csv(path, opts)?;
+                match &state_names {
+                    Some(first) if *first != names => {
+                        return Err(Error::parse(
+                            path,
+                            Some(1),
+                            format!("state columns {} differ from the first file's {}", names.join(", "), first.join(", ")),
+                        ))
+                    }
+                    _ => state_names = Some(names),
+                }
+                (d, report)
+            }
+            FileFormat::Npz | FileFormat::DatasetCsv => {
+                all_ros = false;
+                let d = if format == FileFormat::Npz { npz::read_npz(path)? } else { dcsv::read_csv(path)? };
+                let report = FileReport {
+                    path: path.display().to_string(),
+                    format,
+                    rows: d.len(),
+                    samples: d.len(),
+                    sign_flips: Vec::new(),
+                    jumps: Vec::new(),
+                    hemisphere_switches: 0,
+                    dt: None,
+                };
+                (d, report)
+            }
+        };
+        if let Some(first) = parts.first() {
+            let f: &Dataset = first;
+            if f.p != d.p || f.q != d.q {
+                return Err(Error::Shape(format!(
+                    "{}: states of {} and actions of {} values, but {} has {} and {}",
+                    path.display(), d.p, d.q, paths[0].display(), f.p, f.q
+                )));
+            }
+        }
+        let originals: Vec<i64> = d.groups().into_keys().collect();
+        let base = groups.len() as i64;
+        for (k, &orig) in originals.iter().enumerate() {
+            groups.push(GroupSource { label: base + k as i64, file: report.path.clone(), original_label: orig });
+        }
+        for c in d.labels.constraint.iter_mut() {
+            // `originals` is sorted, so the new label is the original's rank plus the offset.
+            *c = base + originals.binary_search(c).unwrap_or(0) as i64;
+        }
+        if format == FileFormat::RosCsv {
+            let demo = (files.len()) as i64;
+            d.labels.pose = vec![demo; d.len()];
+        }
+        parts.push(d);
+        files.push(report);
+    }
+    // Optional arrays survive only when every file has them; Φ_A must agree to concatenate.
+    let dataset = if parts.iter().any(|d| d.phi_rows() != parts[0].phi_rows()) {
+        let stripped: Vec<Dataset> = parts.into_iter().map(|mut d| { d.phi_a = None; d }).collect();
+        Dataset::concat(&stripped)?
+    } else {
+        Dataset::concat(&parts)?
+    };
+    Ok(Demonstrations { dataset, state_names: if all_ros { state_names } else { None }, files, groups })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_format_is_sniffed_from_the_header() {
+        assert_eq!(format_of_csv(b"x0,x1,u0,u1\n1,2,3,4\n"), FileFormat::DatasetCsv);
+        assert_eq!(format_of_csv(b"%time,field.position0\n1,2\n"), FileFormat::RosCsv);
+        assert_eq!(format_of_csv(b""), FileFormat::RosCsv);
+    }
+}

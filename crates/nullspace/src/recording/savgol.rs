@@ -1,0 +1,119 @@
+//! Savitzky–Golay differentiation on non-uniform time stamps: the velocity at each sample is the
+//! slope at that sample of the least-squares polynomial through the `window` samples around it.
+//!
+//! Recorders stamp samples with jitter, so the classic fixed SG coefficients (which assume uniform
+//! spacing) would turn timing jitter into velocity error; fitting in the real times removes it.
+
+use crate::error::{Error, Result};
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+/// Window and polynomial order of the Savitzky–Golay derivative.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SavitzkyGolay {
+    /// Samples per window (odd, greater than `order`).
+    pub window: usize,
+    /// Polynomial order (≥ 1).
+    pub order: usize,
+}
+
+impl Default for SavitzkyGolay {
+    fn default() -> Self {
+        SavitzkyGolay { window: 9, order: 3 }
+    }
+}
+
+impl SavitzkyGolay {
+    /// A filter with `window` samples and polynomial `order`; checked by [`SavitzkyGolay::check`].
+    pub fn new(window: usize, order: usize) -> Result<Self> {
+        let s = SavitzkyGolay { window, order };
+        s.check()?;
+        Ok(s)
+    }
+
+    /// Checks the window is odd and larger than the order, and the order is at least 1.
+    pub fn check(&self) -> Result<()> {
+        if self.order == 0 {
+            return Err(Error::Invalid("Savitzky–Golay order must be at least 1 to give a derivative".into()));
+        }
+        if self.window % 2 == 0 || self.window <= self.order {
+            return Err(Error::Invalid(format!(
+                "Savitzky–Golay window must be odd and larger than the order (window {}, order {})",
+                self.window, self.order
+            )));
+        }
+        Ok(())
+    }
+
+    /// Time derivative of every column of `values` (`n×p` row-major) sampled at strictly
+    /// increasing times `t` (seconds); needs at least `window` samples. Near the ends the window
+    /// is shifted inwards (same polynomial, evaluated off-centre).
+    pub fn derivative(&self, t: &[f64], values: &[f64], p: usize) -> Result<Vec<f64>> {
+        self.check()?;
+        let n = t.len();
+        if values.len() != n * p {
+            return Err(Error::Shape(format!("{} values for {n} time stamps of {p} columns", values.len())));
+        }
+        if n < self.window {
+            return Err(Error::InsufficientData(format!(
+                "{n} samples but the Savitzky–Golay window needs {}",
+                self.window
+            )));
+        }
+        let (w, k) = (self.window, self.order);
+        let mut out = vec![0.0; n * p];
+        for i in 0..n {
+            let s = i.saturating_sub(w / 2).min(n - w);
+            let h = 0.5 * (t[s + w - 1] - t[s]);
+            if !(h > 0.0) {
+                return Err(Error::Invalid(format!("time stamps {} to {} do not increase", s, s + w - 1)));
+            }
+            // Scaled times in [-2, 2] keep the Vandermonde matrix well conditioned.
+            let v = DMatrix::from_fn(w, k + 1, |j, m| ((t[s + j] - t[i]) / h).powi(m as i32));
+            let gram = v.transpose() * &v;
+            let chol = gram
+                .cholesky()
+                .ok_or_else(|| Error::Invalid(format!("time stamps around sample {i} are too close to fit a polynomial")))?;
+            // Row 1 of (VᵀV)⁻¹Vᵀ gives the slope coefficient as a weighted sum of the samples.
+            let mut e1 = DVector::zeros(k + 1);
+            e1[1] = 1.0;
+            let c = chol.solve(&e1);
+            let weights = &v * c;
+            for (j, wj) in weights.iter().enumerate() {
+                let row = &values[(s + j) * p..(s + j + 1) * p];
+                for (o, y) in out[i * p..(i + 1) * p].iter_mut().zip(row) {
+                    *o += wj * y / h;
+                }
+            }
+        }
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::Rng;
+
+    #[test]
+    fn polynomials_up_to_the_order_are_differentiated_exactly_on_jittered_times() {
+        let mut rng = crate::rng::stream(3, &[1]);
+        let t: Vec<f64> = (0..40).map(|i| i as f64 * 0.02 + rng.random_range(-0.004..0.004)).collect();
+        // Two columns: a cubic and a line; order 3 must reproduce both derivatives.
+        let values: Vec<f64> = t.iter().flat_map(|&s| [1.0 - 2.0 * s + 0.5 * s * s - 3.0 * s * s * s, 4.0 * s]).collect();
+        let d = SavitzkyGolay::new(7, 3).unwrap().derivative(&t, &values, 2).unwrap();
+        for (i, &s) in t.iter().enumerate() {
+            assert!((d[2 * i] - (-2.0 + s - 9.0 * s * s)).abs() < 1e-9, "row {i}: {}", d[2 * i]);
+            assert!((d[2 * i + 1] - 4.0).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn bad_options_and_short_series_are_errors() {
+        assert!(SavitzkyGolay::new(8, 3).is_err());
+        assert!(SavitzkyGolay::new(3, 3).is_err());
+        assert!(SavitzkyGolay::new(5, 0).is_err());
+        let e = SavitzkyGolay::default().derivative(&[0.0, 1.0], &[0.0, 1.0], 1).unwrap_err();
+        assert!(matches!(e, Error::InsufficientData(_)));
+    }
+}
