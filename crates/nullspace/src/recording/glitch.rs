@@ -13,8 +13,10 @@ fn qdot(values: &[f64], p: usize, c: &[usize; 4], i: usize, j: usize) -> f64 {
 ///
 /// `q` and `−q` are the same rotation, so a sign change between consecutive rows is either a
 /// glitch or a change of hemisphere by the recorder. A run of at most `max_flip_rows` rows whose
-/// sign differs from the longer runs on both sides (or the one side, at an end) is a sign-flip
-/// glitch: those rows are dropped (`alive[i] = false`) and returned. Every other sign change is a
+/// sign differs from the rows on both sides (or the one side, at an end), which together are
+/// longer than `max_flip_rows`, is a sign-flip glitch: those rows are dropped
+/// (`alive[i] = false`) and returned, shortest run first. (Rows flipping sign back and forth all
+/// the time, as a recorder that forces `w ≥ 0` does near `w = 0`, are no glitches.) Every other sign change is a
 /// hemisphere switch and is made continuous by negating the rows after it, so the kept
 /// quaternions never change sign between consecutive rows; the number of such switches is
 /// returned second.
@@ -33,24 +35,30 @@ pub fn quaternion_sign_flips(values: &mut [f64], p: usize, cols: &[usize; 4], ma
         }
     }
     runs.push((start, rows.len()));
-    let len = |r: &(usize, usize)| r.1 - r.0;
+    // A run is (kept length, its rows' spans). Dropping a short run merges its neighbours, which
+    // share a sign; the shortest droppable run goes first, so a glitch right next to a hemisphere
+    // switch is the one dropped, not the rows between them.
+    let mut runs: Vec<(usize, Vec<(usize, usize)>)> = runs.into_iter().map(|r| (r.1 - r.0, vec![r])).collect();
     let mut flips = Vec::new();
-    for (m, r) in runs.iter().enumerate() {
-        if len(r) > max_flip_rows {
-            continue;
-        }
-        let before = m.checked_sub(1).map(|b| len(&runs[b]) > max_flip_rows);
-        let after = runs.get(m + 1).map(|a| len(a) > max_flip_rows);
-        let glitch = match (before, after) {
-            (Some(b), Some(a)) => a && b,
-            (Some(b), None) => b,
-            (None, Some(a)) => a,
-            (None, None) => false,
+    loop {
+        let neighbours = |m: usize, runs: &[(usize, Vec<(usize, usize)>)]| {
+            m.checked_sub(1).map_or(0, |b| runs[b].0) + runs.get(m + 1).map_or(0, |a| a.0)
         };
-        if glitch {
-            flips.extend(r.0..r.1);
+        let pick = (0..runs.len())
+            .filter(|&m| runs[m].0 <= max_flip_rows && neighbours(m, &runs) > max_flip_rows)
+            .min_by_key(|&m| runs[m].0);
+        let Some(m) = pick else { break };
+        let (_, spans) = runs.remove(m);
+        for (a, b) in spans {
+            flips.extend(a..b);
+        }
+        if m > 0 && m < runs.len() {
+            let (len, spans) = runs.remove(m);
+            runs[m - 1].0 += len;
+            runs[m - 1].1.extend(spans);
         }
     }
+    flips.sort_unstable();
     for &k in &flips {
         alive[rows[k]] = false;
     }
@@ -87,28 +95,51 @@ fn percentile90(v: &mut [f64]) -> f64 {
     *x
 }
 
-/// Jump thresholds per column: `factor ×` the 90th percentile of the absolute step between
-/// consecutive kept rows, with a floor at round-off level. A step percentile rather than a mean
-/// keeps the glitches themselves (a small fraction of the rows) from raising the threshold.
-pub fn jump_thresholds(values: &[f64], p: usize, factor: f64, alive: &[bool]) -> Vec<f64> {
+/// The median of `v` (which it reorders); 0 for an empty slice.
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let k = v.len() / 2;
+    let odd = v.len() % 2 == 1;
+    let (lo, x, _) = v.select_nth_unstable_by(k, |a, b| a.total_cmp(b));
+    if odd {
+        *x
+    } else {
+        0.5 * (*x + lo.iter().copied().fold(f64::NEG_INFINITY, f64::max))
+    }
+}
+
+/// Kept rows on each side whose steps set a row's local step scale.
+const LOCAL_ROWS: usize = 8;
+
+/// Per column, the smallest step scale a jump is measured in: a tenth of the 90th-percentile
+/// absolute step between consecutive kept rows (so a column at rest, or starting to move from
+/// exact rest, is not held to a zero scale), and never below round-off.
+pub fn step_floors(values: &[f64], p: usize, alive: &[bool]) -> Vec<f64> {
     let rows: Vec<usize> = (0..alive.len()).filter(|&i| alive[i]).collect();
     (0..p)
         .map(|c| {
             let mut steps: Vec<f64> = rows.windows(2).map(|w| (values[w[1] * p + c] - values[w[0] * p + c]).abs()).collect();
-            let scale = rows.iter().map(|&i| values[i * p + c].abs()).fold(0.0, f64::max);
-            (factor * percentile90(&mut steps)).max(1e-12 * (1.0 + scale))
+            let size = rows.iter().map(|&i| values[i * p + c].abs()).fold(0.0, f64::max);
+            (0.1 * percentile90(&mut steps)).max(1e-12 * (1.0 + size))
         })
         .collect()
 }
 
 /// Drops isolated jumps: rows that lie far from the line through their kept neighbours, in real
-/// time (the end rows are compared with the extrapolation of their two kept neighbours).
+/// time (an end row is compared with the extrapolation of its two kept neighbours).
 ///
-/// A row's score is `max_c |x_ic − x̂_ic| / threshold_c`. The row with the largest score above 1 is
-/// dropped, its neighbours are re-scored without it, and so on: a glitch of height `g` displaces
-/// its neighbours' predictions by less than `g`, so it always goes before them and clean rows next
-/// to a glitch are kept. Returns the dropped rows in ascending order.
-pub fn isolated_jumps(t: &[f64], values: &[f64], p: usize, thresholds: &[f64], alive: &mut [bool]) -> Vec<usize> {
+/// "Far" is `factor ×` the local step: the median absolute step between consecutive kept rows
+/// among the [`LOCAL_ROWS`] on each side, leaving out the two steps into and out of the row
+/// itself (at least `floors[c]`). A row is a jump in column `c` when it is far from the line
+/// through its neighbours and far from both neighbours (for an end row: far from its neighbour,
+/// while the neighbour's next step is not far), so the clean rows next to a glitch, which have
+/// one far step only, are never taken for it. Its score is `max_c |x_ic − x̂_ic| / far_ic` over
+/// the columns where it is a jump; the row with the largest score above 1 is dropped, the rows
+/// around it re-scored without it, and so on. Glitches must be isolated: one clean row between
+/// two glitches looks like a glitch itself. Returns the dropped rows in ascending order.
+pub fn isolated_jumps(t: &[f64], values: &[f64], p: usize, factor: f64, floors: &[f64], alive: &mut [bool]) -> Vec<usize> {
     let n = alive.len();
     // Doubly linked list over kept rows.
     let mut prev: Vec<Option<usize>> = vec![None; n];
@@ -119,27 +150,57 @@ pub fn isolated_jumps(t: &[f64], values: &[f64], p: usize, thresholds: &[f64], a
         prev[w[1]] = Some(w[0]);
     }
     let mut count = kept.len();
+    let walk = |start: Option<usize>, links: &[Option<usize>], k: usize| -> Vec<usize> {
+        let mut out = Vec::with_capacity(k);
+        let mut at = start;
+        while let Some(j) = at {
+            if out.len() == k {
+                break;
+            }
+            out.push(j);
+            at = links[j];
+        }
+        out
+    };
     let score = |i: usize, prev: &[Option<usize>], next: &[Option<usize>], count: usize| -> f64 {
         if count < 3 {
             return 0.0;
         }
-        let (a, b) = match (prev[i], next[i]) {
-            (Some(a), Some(b)) => (a, b),
-            (None, Some(a)) => match next[a] {
-                Some(b) => (a, b),
+        let before = walk(prev[i], prev, LOCAL_ROWS);
+        let after = walk(next[i], next, LOCAL_ROWS);
+        // `a`, `b`: the rows the prediction of row i comes from; `far_side`: the row beyond the
+        // neighbour at an end, whose step must look normal for row i (not the neighbour) to be
+        // the glitch.
+        let (a, b, end) = match (before.first(), after.first()) {
+            (Some(&a), Some(&b)) => (a, b, None),
+            (None, Some(&a)) => match after.get(1) {
+                Some(&b) => (a, b, Some((a, b))),
                 None => return 0.0,
             },
-            (Some(b), None) => match prev[b] {
-                Some(a) => (a, b),
+            (Some(&b), None) => match before.get(1) {
+                Some(&a) => (a, b, Some((b, a))),
                 None => return 0.0,
             },
             (None, None) => return 0.0,
         };
         let f = (t[i] - t[a]) / (t[b] - t[a]);
+        let mut steps = Vec::with_capacity(2 * LOCAL_ROWS);
         (0..p)
             .map(|c| {
-                let (xa, xb) = (values[a * p + c], values[b * p + c]);
-                (values[i * p + c] - (xa + f * (xb - xa))).abs() / thresholds[c]
+                steps.clear();
+                for side in [&before, &after] {
+                    steps.extend(side.windows(2).map(|w| (values[w[1] * p + c] - values[w[0] * p + c]).abs()));
+                }
+                let thr = factor * median(&mut steps).max(floors[c]);
+                let x = |j: usize| values[j * p + c];
+                let off_line = (x(i) - (x(a) + f * (x(b) - x(a)))).abs();
+                // A jump away and back: both steps touching row i are far, not just one (the
+                // rows next to a glitch have one far step only).
+                let far = match end {
+                    None => (x(i) - x(a)).abs() > thr && (x(b) - x(i)).abs() > thr,
+                    Some((near, beyond)) => (x(i) - x(near)).abs() > thr && (x(beyond) - x(near)).abs() <= thr,
+                };
+                if far { off_line / thr } else { 0.0 }
             })
             .fold(0.0, f64::max)
     };
@@ -164,22 +225,9 @@ pub fn isolated_jumps(t: &[f64], values: &[f64], p: usize, thresholds: &[f64], a
         if let Some(b) = b {
             prev[b] = a;
         }
-        // Rows whose prediction could have used row i: two kept rows on each side.
-        let mut touch = Vec::with_capacity(4);
-        let mut k = a;
-        for _ in 0..2 {
-            if let Some(j) = k {
-                touch.push(j);
-                k = prev[j];
-            }
-        }
-        let mut k = b;
-        for _ in 0..2 {
-            if let Some(j) = k {
-                touch.push(j);
-                k = next[j];
-            }
-        }
+        // Every row whose neighbourhood held row i.
+        let mut touch = walk(a, &prev, LOCAL_ROWS + 1);
+        touch.extend(walk(b, &next, LOCAL_ROWS + 1));
         for j in touch {
             scores[j] = score(j, &prev, &next, count);
         }
@@ -226,8 +274,8 @@ mod tests {
         v[10] += 1.0;
         v[0] -= 1.0; // an end row too
         let mut alive = vec![true; n];
-        let thr = jump_thresholds(&v, 1, 5.0, &alive);
-        let d = isolated_jumps(&t, &v, 1, &thr, &mut alive);
+        let floors = step_floors(&v, 1, &alive);
+        let d = isolated_jumps(&t, &v, 1, 8.0, &floors, &mut alive);
         assert_eq!(d, vec![0, 10]);
     }
 }

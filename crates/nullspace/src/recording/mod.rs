@@ -28,8 +28,8 @@ use std::path::{Path, PathBuf};
 pub struct RecordingOptions {
     /// Savitzky–Golay window and order of the velocity estimate.
     pub savgol: SavitzkyGolay,
-    /// A row is a jump when it lies more than this many times the 90th-percentile step of a
-    /// column away from the line through its neighbours.
+    /// A row is a jump when it lies more than this many local steps away from the line through
+    /// its neighbours (see [`glitch::isolated_jumps`]).
     pub jump_factor: f64,
     /// Longest run of rows with a flipped quaternion sign still taken as a glitch.
     pub max_flip_rows: usize,
@@ -39,7 +39,7 @@ pub struct RecordingOptions {
 
 impl Default for RecordingOptions {
     fn default() -> Self {
-        RecordingOptions { savgol: SavitzkyGolay::default(), jump_factor: 5.0, max_flip_rows: 3, columns: ColumnSelection::default() }
+        RecordingOptions { savgol: SavitzkyGolay::default(), jump_factor: 8.0, max_flip_rows: 3, columns: ColumnSelection::default() }
     }
 }
 
@@ -158,8 +158,8 @@ pub fn parse_ros_demonstration(bytes: &[u8], path: &Path, opts: &RecordingOption
         flips.extend(f);
         switches += s;
     }
-    let thresholds = glitch::jump_thresholds(&table.values, p, opts.jump_factor, &alive);
-    let jumps = glitch::isolated_jumps(&table.t, &table.values, p, &thresholds, &mut alive);
+    let floors = glitch::step_floors(&table.values, p, &alive);
+    let jumps = glitch::isolated_jumps(&table.t, &table.values, p, opts.jump_factor, &floors, &mut alive);
     let kept: Vec<usize> = (0..n).filter(|&i| alive[i]).collect();
     let w = opts.savgol.window;
     if kept.len() < w {
