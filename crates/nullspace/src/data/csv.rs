@@ -182,7 +182,9 @@ fn contiguous(mut indices: Vec<usize>, what: &str, path: &Path) -> Result<usize>
 }
 
 impl Layout {
-    fn from_header(header: &[String], path: &Path) -> Result<Layout> {
+    /// The layout of a header; without `need_u` (a file of states) the `u` columns may be absent
+    /// and `Q` is then read from the `Phi_A` columns.
+    fn from_header(header: &[String], path: &Path, need_u: bool) -> Result<Layout> {
         let mut columns = Vec::with_capacity(header.len());
         for h in header {
             let c = classify(h).ok_or_else(|| {
@@ -196,12 +198,15 @@ impl Layout {
         }
         let of = |f: fn(&Column) -> Option<usize>| columns.iter().filter_map(f).collect::<Vec<_>>();
         let p = contiguous(of(|c| if let Column::X(i) = c { Some(*i) } else { None }), "x", path)?;
-        let q = contiguous(of(|c| if let Column::U(i) = c { Some(*i) } else { None }), "u", path)?;
+        let mut q = contiguous(of(|c| if let Column::U(i) = c { Some(*i) } else { None }), "u", path)?;
         if p == 0 {
             return Err(Error::parse(path, Some(1), "no state columns: expected x0, x1, …"));
         }
-        if q == 0 {
+        if q == 0 && need_u {
             return Err(Error::parse(path, Some(1), "no action columns: expected u0, u1, …"));
+        }
+        if q == 0 {
+            q = columns.iter().filter_map(|c| if let Column::PhiA(_, j) = c { Some(*j + 1) } else { None }).max().unwrap_or(0);
         }
         let optional = |idx: Vec<usize>, what: &str| -> Result<bool> {
             if idx.is_empty() {
@@ -218,6 +223,9 @@ impl Layout {
         let n_cols: Vec<(usize, usize)> =
             columns.iter().filter_map(|c| if let Column::N(i, j) = c { Some((*i, *j)) } else { None }).collect();
         let has_n = !n_cols.is_empty();
+        if q == 0 && (has_u_full || has_pi || has_n) {
+            return Err(Error::parse(path, Some(1), "u_full, pi or N columns without u columns"));
+        }
         if has_n {
             matrix_complete(&n_cols, q, Some(q), "N", path)?;
         }
@@ -258,10 +266,37 @@ pub fn read_csv(path: &Path) -> Result<Dataset> {
 
 /// Parses the content of a Dataset CSV file; `path` is used in error messages only.
 pub fn parse_csv(bytes: &[u8], path: &Path) -> Result<Dataset> {
+    parse_table(bytes, path, true)
+}
+
+/// States read from a CSV file with `x0…` columns (and, optionally, `Phi_A_t_j` and any other
+/// Dataset column, which are checked but not returned).
+#[derive(Debug, Clone, PartialEq)]
+pub struct States {
+    /// State dimension `P`.
+    pub p: usize,
+    /// States, `N×P` row-major.
+    pub x: Vec<f64>,
+    /// `Φ_A` per state: rows `T`, columns `Q`, and `N×T×Q` values.
+    pub phi_a: Option<(usize, usize, Vec<f64>)>,
+}
+
+/// Parses a CSV file of states (`path` for messages only): a Dataset CSV whose `u` columns may
+/// be absent.
+pub fn parse_states_csv(bytes: &[u8], path: &Path) -> Result<States> {
+    let d = parse_table(bytes, path, false)?;
+    let q = d.q;
+    Ok(States { p: d.p, x: d.x, phi_a: d.phi_a.map(|(t, v)| (t, q, v)) })
+}
+
+/// The Dataset CSV parser; without `need_u` the `u` columns may be missing and are then zeros
+/// (one per column of `Φ_A`, or one), which only [`parse_states_csv`] uses.
+fn parse_table(bytes: &[u8], path: &Path, need_u: bool) -> Result<Dataset> {
     let mut table = CsvTable::open(bytes, path)?;
-    let layout = Layout::from_header(&table.header, path)?;
+    let layout = Layout::from_header(&table.header, path, need_u)?;
     let header = table.header.clone();
-    let (p, q) = (layout.p, layout.q);
+    // A file of states without u or Phi_A still becomes a dataset with one (zero) action column.
+    let (p, q) = (layout.p, layout.q.max(1));
     let mut x = Vec::new();
     let mut u = Vec::new();
     let mut u_full = Vec::new();

@@ -1,0 +1,573 @@
+//! The model bundle: constraints per demonstration group and one policy, learnt together from
+//! demonstrations and stored as one directory that `predict` reads back.
+//!
+//! Layout of `MODEL_DIR/`:
+//! - `bundle.json`: format tag, `P`, `Q`, where `Φ_A` comes from, the state column names and
+//!   the source of every constraint group;
+//! - `constraint.json`: the [`ConstraintModel`] (one `Λ̃` per group);
+//! - `policy.json`: the [`LocalLinearPolicy`] `π̃`;
+//! - `robot.toml`: the arm whose Jacobian gives `Φ_A`, when one was used;
+//! - `report.json`, `report.txt`: per group samples, `S`, spectrum and NPOE; the policy's models
+//!   and training errors; the glitches dropped from each file.
+//!
+//! The directory is built next to its target and renamed into place, so it appears complete or
+//! not at all.
+
+use super::{Demonstrations, FileReport, GroupSource};
+use crate::constraint::{ClosedForm, ConstraintModel, ConstraintOptions, PhiSource, RbfFeatures};
+use crate::data::atomic::write_string_atomic;
+use crate::data::Dataset;
+use crate::error::{Error, Result};
+use crate::policy::{LocalLinearPolicy, Method, PolicyLearner};
+use crate::robot::Robot;
+use nalgebra::{DMatrix, DVectorView};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Tag written as `"format"` in `bundle.json`.
+pub const FORMAT: &str = "nullspace-model-bundle";
+/// Version of the bundle layout.
+pub const VERSION: u32 = 1;
+
+/// Where the constraint features `Φ_A(x)` of a bundle come from (thesis eq. 3.12).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "kind")]
+pub enum BundlePhi {
+    /// Per-sample `Phi_A` supplied with the data, and with the states at prediction.
+    Data,
+    /// `I_Q`: a state-independent constraint on the actions.
+    Identity,
+    /// The robot's geometric Jacobian `J(q)` (6×Q) of the first `Q` state entries.
+    Jacobian,
+    /// The robot's frame-axes Jacobian `J_axes(q)` (9×Q) of the first `Q` state entries.
+    Axes,
+    /// Normalised Gaussian RBF features `φ(x) ⊗ I_Q` on `k` k-means centres per group: a
+    /// state-dependent constraint whose Jacobian is unknown.
+    Rbf {
+        /// Number of RBF centres `K`.
+        k: usize,
+    },
+}
+
+impl std::fmt::Display for BundlePhi {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            BundlePhi::Data => write!(f, "Phi_A from the data"),
+            BundlePhi::Identity => write!(f, "identity"),
+            BundlePhi::Jacobian => write!(f, "robot Jacobian"),
+            BundlePhi::Axes => write!(f, "robot frame-axes Jacobian"),
+            BundlePhi::Rbf { k } => write!(f, "rbf:{k}"),
+        }
+    }
+}
+
+/// Hyper-parameters of [`learn`].
+#[derive(Debug, Clone)]
+pub struct LearnOptions {
+    /// `Φ_A`; `None`: `Data` when the data hold `Phi_A`, else `Jacobian` when a robot is given,
+    /// else `Identity`.
+    pub phi: Option<BundlePhi>,
+    /// The arm for `Jacobian` and `Axes`.
+    pub robot: Option<Robot>,
+    /// Constraint dimension `S` of every group; `None` chooses it from each group's spectrum.
+    pub dim: Option<usize>,
+    /// Policy objective: LWCP (with the learnt `Ñ`) or LWCC.
+    pub method: Method,
+    /// Receptive-field scale factor `s` (thesis eq. 3.28).
+    pub scale: f64,
+    /// Seed of k-means (receptive fields and RBF centres).
+    pub seed: u64,
+}
+
+impl Default for LearnOptions {
+    fn default() -> Self {
+        LearnOptions { phi: None, robot: None, dim: None, method: Method::Lwcp, scale: 1.0, seed: 0 }
+    }
+}
+
+/// What `bundle.json` holds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BundleMeta {
+    /// Always [`FORMAT`].
+    pub format: String,
+    /// Layout version, [`VERSION`].
+    pub version: u32,
+    /// State dimension `P`.
+    pub p: usize,
+    /// Action dimension `Q`.
+    pub q: usize,
+    /// Where `Φ_A` comes from.
+    pub phi: BundlePhi,
+    /// Names of the state columns, when the demonstrations were ROS-bag CSV.
+    pub state_names: Option<Vec<String>>,
+    /// Source of every constraint group, in label order.
+    pub groups: Vec<GroupSource>,
+}
+
+/// One constraint group in the report.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GroupReport {
+    /// Label of the group.
+    pub label: i64,
+    /// File the group came from.
+    pub file: String,
+    /// Training samples.
+    pub samples: usize,
+    /// Constraint dimension `S`.
+    pub dim: usize,
+    /// True when `S` was chosen from the spectrum.
+    pub dim_auto: bool,
+    /// Spectrum of the group's scatter matrix, ascending.
+    pub spectrum: Vec<f64>,
+    /// NPOE of the learnt `Ñ` on the group's own samples (thesis eq. 3.25).
+    pub npoe: f64,
+}
+
+/// The policy in the report.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PolicyReport {
+    /// Objective (`lwcp` or `lwcc`).
+    pub method: String,
+    /// Number of local models.
+    pub models: usize,
+    /// Receptive-field scale factor `s`.
+    pub scale: f64,
+    /// `Σ‖u − Ñπ̃‖² / (N σ²)` on the training samples, with the learnt `Ñ`.
+    pub training_constrained_error: f64,
+    /// `Σ‖u − ûûᵀπ̃‖² / (N σ²)` on the training samples (thesis eq. 3.23's NCCE).
+    pub training_ncce: f64,
+}
+
+/// What `learn` found, as written to `report.json` and `report.txt`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BundleReport {
+    /// What normalises the errors: `"pi"` (`σ²_π` of the true policy, when the data hold it) or
+    /// `"u"` (`σ²_u = Σ_d Var_d(u)` of the observed actions, for recordings).
+    pub normalised_by: String,
+    /// The variance the errors are divided by.
+    pub variance: f64,
+    /// One entry per input file.
+    pub files: Vec<FileReport>,
+    /// One entry per constraint group.
+    pub groups: Vec<GroupReport>,
+    /// The policy.
+    pub policy: PolicyReport,
+    /// Seconds spent learning the constraints and the policy.
+    pub seconds: [f64; 2],
+}
+
+/// A learnt model bundle: constraints per group, the policy, and what produced them.
+#[derive(Debug, Clone)]
+pub struct Bundle {
+    /// `bundle.json`.
+    pub meta: BundleMeta,
+    /// One `Λ̃` per group.
+    pub constraint: ConstraintModel,
+    /// `π̃`.
+    pub policy: LocalLinearPolicy,
+    /// The arm of `Jacobian`/`Axes` features.
+    pub robot: Option<Robot>,
+    /// The report (only for a bundle just learnt; `load` reads it back when present).
+    pub report: Option<BundleReport>,
+}
+
+/// `Φ_A(x)` from the robot for one state: the first `Q` entries are the joint angles.
+fn robot_phi(robot: &Robot, phi: BundlePhi, x: &[f64]) -> Result<Option<DMatrix<f64>>> {
+    let q = &x[..robot.dof()];
+    robot.check_q(q)?;
+    Ok(match phi {
+        BundlePhi::Jacobian => Some(robot.jacobian(q)),
+        BundlePhi::Axes => Some(robot.axes_jacobian(q)),
+        _ => None,
+    })
+}
+
+/// Checks that `robot` fits data with state dimension `p` and action dimension `q`.
+fn check_robot(robot: &Robot, p: usize, q: usize) -> Result<()> {
+    if robot.dof() != q {
+        return Err(Error::Shape(format!(
+            "robot '{}' has {} joints but the data have {q} action columns (one velocity per joint is needed)",
+            robot.name,
+            robot.dof()
+        )));
+    }
+    if p < q {
+        return Err(Error::Shape(format!(
+            "robot '{}' has {q} joints but the states have only {p} entries (the first {q} must be the joint angles)",
+            robot.name
+        )));
+    }
+    Ok(())
+}
+
+/// `Σ_d Var_d(v)` of `N×Q` rows, the normaliser of the reported errors.
+fn variance(v: &[f64], q: usize) -> f64 {
+    crate::metrics::policy_variance(v, q)
+}
+
+/// Learns constraints per group and then the policy from `demos` (SPEC §3.1, §4).
+///
+/// The constraint of every group is the closed-form estimate; the policy is LWCP with the learnt
+/// `Ñ` of each sample's group, or LWCC. With a robot, `Φ_A` is its Jacobian at the first `Q`
+/// state entries, which must be the joint angles, and `Q` must equal its joint count.
+pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
+    let mut data: Dataset = demos.dataset.clone();
+    data.validate()?;
+    let (p, q) = (data.p, data.q);
+    if !(opts.scale > 0.0 && opts.scale.is_finite()) {
+        return Err(Error::Invalid(format!("the receptive-field scale must be a positive number, got {}", opts.scale)));
+    }
+    if !matches!(opts.method, Method::Lwcp | Method::Lwcc) {
+        return Err(Error::Invalid(format!("a bundle's policy is learnt with lwcp or lwcc, not {}", opts.method.name())));
+    }
+    let phi = match opts.phi {
+        Some(phi) => phi,
+        None if data.phi_a.is_some() && opts.robot.is_none() => BundlePhi::Data,
+        None if opts.robot.is_some() => BundlePhi::Jacobian,
+        None => BundlePhi::Identity,
+    };
+    let robot = match phi {
+        BundlePhi::Jacobian | BundlePhi::Axes => {
+            let robot = opts.robot.clone().ok_or_else(|| Error::Invalid(format!("{phi} features need a robot")))?;
+            check_robot(&robot, p, q)?;
+            // Φ_A of every sample from the arm, replacing whatever the files held.
+            let mut t = 0;
+            let mut v = Vec::new();
+            for i in 0..data.len() {
+                let m = robot_phi(&robot, phi, data.x(i))?.expect("robot features");
+                t = m.nrows();
+                for r in 0..m.nrows() {
+                    v.extend(m.row(r).iter());
+                }
+            }
+            data.phi_a = Some((t, v));
+            Some(robot)
+        }
+        _ => {
+            if opts.robot.is_some() {
+                return Err(Error::Invalid(format!("a robot was given but the constraint features are {phi}")));
+            }
+            None
+        }
+    };
+    if phi == BundlePhi::Data && data.phi_a.is_none() {
+        return Err(Error::Invalid("Phi_A is to come from the data but the data hold no Phi_A (give a robot, or use rbf or identity features)".into()));
+    }
+    let source = match phi {
+        BundlePhi::Data | BundlePhi::Jacobian | BundlePhi::Axes => PhiSource::Data,
+        BundlePhi::Identity => PhiSource::Identity,
+        BundlePhi::Rbf { k } => PhiSource::Rbf(RbfFeatures::Fixed(k)),
+    };
+    let mut copts = ConstraintOptions::with_phi(source).dim(opts.dim);
+    copts.rbf.seed = opts.seed;
+    let t0 = std::time::Instant::now();
+    let constraint = ClosedForm::new(copts).fit(&data)?;
+    let projections = constraint.projections(&data)?;
+    let t_constraint = t0.elapsed().as_secs_f64();
+    let t1 = std::time::Instant::now();
+    let mut learner = PolicyLearner::new(opts.method).scale(opts.scale);
+    learner.options.fields.seed = opts.seed;
+    let policy = match opts.method {
+        Method::Lwcp => learner.fit(&data, Some(&projections))?,
+        _ => learner.fit(&data, None)?,
+    };
+    let t_policy = t1.elapsed().as_secs_f64();
+    let pi_hat = policy.predict_all(&data.x)?;
+    let (normalised_by, var) = match &data.pi {
+        Some(pi) => ("pi", variance(pi, q)),
+        None => ("u", variance(&data.u, q)),
+    };
+    let var_or_one = if var > 0.0 { var } else { 1.0 };
+    let mut groups = Vec::new();
+    for g in &constraint.groups {
+        let idx: Vec<usize> = (0..data.len()).filter(|&i| data.labels.constraint[i] == g.constraint).collect();
+        let npoe = idx
+            .iter()
+            .map(|&i| {
+                let u = DVectorView::from_slice(data.u(i), q);
+                (u - &projections[i] * u).norm_squared()
+            })
+            .sum::<f64>()
+            / (idx.len().max(1) as f64 * var_or_one);
+        let file = demos.groups.iter().find(|s| s.label == g.constraint).map_or_else(String::new, |s| s.file.clone());
+        groups.push(GroupReport { label: g.constraint, file, samples: idx.len(), dim: g.dim, dim_auto: g.dim_auto, spectrum: g.eigenvalues.clone(), npoe });
+    }
+    let n = data.len() as f64;
+    let mut constrained = 0.0;
+    let mut ncce = 0.0;
+    for i in 0..data.len() {
+        let u = DVectorView::from_slice(data.u(i), q);
+        let ph = DVectorView::from_slice(&pi_hat[i * q..(i + 1) * q], q);
+        constrained += (u - &projections[i] * ph).norm_squared();
+        let norm = u.norm();
+        ncce += if norm > 0.0 {
+            let uh = u / norm;
+            (u - &uh * uh.dot(&ph)).norm_squared()
+        } else {
+            0.0
+        };
+    }
+    let report = BundleReport {
+        normalised_by: normalised_by.into(),
+        variance: var,
+        files: demos.files.clone(),
+        groups,
+        policy: PolicyReport {
+            method: opts.method.name().into(),
+            models: policy.models(),
+            scale: opts.scale,
+            training_constrained_error: constrained / (n * var_or_one),
+            training_ncce: ncce / (n * var_or_one),
+        },
+        seconds: [t_constraint, t_policy],
+    };
+    let meta = BundleMeta {
+        format: FORMAT.into(),
+        version: VERSION,
+        p,
+        q,
+        phi,
+        state_names: demos.state_names.clone(),
+        groups: demos.groups.clone(),
+    };
+    Ok(Bundle { meta, constraint, policy, robot, report: Some(report) })
+}
+
+/// Formats `v` compactly for the text report.
+fn num(v: f64) -> String {
+    if v == 0.0 {
+        "0".into()
+    } else if (1e-3..1e4).contains(&v.abs()) {
+        format!("{v:.4}")
+    } else {
+        format!("{v:.3e}")
+    }
+}
+
+impl BundleReport {
+    /// The human-readable report (`report.txt`).
+    pub fn to_text(&self, meta: &BundleMeta) -> String {
+        let mut s = String::new();
+        s.push_str(&format!("nullspace model bundle: P = {}, Q = {}, Phi_A: {}\n", meta.p, meta.q, meta.phi));
+        if let Some(names) = &meta.state_names {
+            s.push_str(&format!("state columns: {}\n", names.join(", ")));
+        }
+        s.push_str(&format!(
+            "errors are normalised by {} = {}\n\n",
+            if self.normalised_by == "pi" { "σ²_π (variance of the true policy)" } else { "σ²_u (variance of the observed actions)" },
+            num(self.variance)
+        ));
+        s.push_str("files\n");
+        for f in &self.files {
+            let dt = f.dt.map_or(String::new(), |d| format!(", dt {}–{} s (mean {})", num(d[0]), num(d[2]), num(d[1])));
+            s.push_str(&format!("  {}: {} rows, {} samples kept, {} glitches dropped{dt}\n", f.path, f.rows, f.samples, f.dropped()));
+        }
+        s.push_str("\nconstraints (closed form, thesis §3.3.1)\n");
+        s.push_str(&format!("  {:>5}  {:>8}  {:>3}  {:>10}  spectrum (ascending)   file\n", "group", "samples", "S", "NPOE"));
+        for g in &self.groups {
+            let spec: Vec<String> = g.spectrum.iter().map(|&v| num(v)).collect();
+            s.push_str(&format!(
+                "  {:>5}  {:>8}  {:>3}{}  {:>10}  [{}]   {}\n",
+                g.label,
+                g.samples,
+                g.dim,
+                if g.dim_auto { "*" } else { " " },
+                num(g.npoe),
+                spec.join(", "),
+                g.file
+            ));
+        }
+        s.push_str("  (* S chosen from the spectrum)\n\n");
+        let p = &self.policy;
+        s.push_str(&format!("policy ({}, scale s = {})\n", p.method, p.scale));
+        s.push_str(&format!("  local models                      {}\n", p.models));
+        s.push_str(&format!("  training error ‖u − Ñπ̃‖²/(Nσ²)    {}\n", num(p.training_constrained_error)));
+        s.push_str(&format!("  training NCCE ‖u − ûûᵀπ̃‖²/(Nσ²)  {}\n", num(p.training_ncce)));
+        s.push_str(&format!("\ntime: constraints {:.3} s, policy {:.3} s\n", self.seconds[0], self.seconds[1]));
+        s
+    }
+}
+
+const META: &str = "bundle.json";
+const CONSTRAINT: &str = "constraint.json";
+const POLICY: &str = "policy.json";
+const ROBOT: &str = "robot.toml";
+const REPORT_JSON: &str = "report.json";
+const REPORT_TXT: &str = "report.txt";
+
+fn to_json<T: Serialize>(v: &T, path: &Path) -> Result<String> {
+    serde_json::to_string_pretty(v).map(|s| s + "\n").map_err(|e| Error::io(path, e))
+}
+
+impl Bundle {
+    /// Writes the bundle to the directory `dir`, atomically: built in a temporary directory next
+    /// to it, then renamed into place. An existing bundle at `dir` is replaced; any other
+    /// existing file or directory is left alone and is an error.
+    pub fn save(&self, dir: &Path) -> Result<()> {
+        self.check()?;
+        if dir.exists() && !dir.join(META).is_file() {
+            return Err(Error::io(dir, "exists and is not a model bundle; not overwriting it"));
+        }
+        let parent = match dir.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => std::path::PathBuf::from("."),
+        };
+        let tmp = tempfile::Builder::new()
+            .prefix(".nullspace-bundle-")
+            .tempdir_in(&parent)
+            .map_err(|e| Error::io(dir, format!("cannot create the bundle directory: {e}")))?;
+        let t = tmp.path();
+        write_string_atomic(&t.join(META), &to_json(&self.meta, dir)?)?;
+        self.constraint.save(&t.join(CONSTRAINT))?;
+        self.policy.save(&t.join(POLICY))?;
+        if let Some(r) = &self.robot {
+            write_string_atomic(&t.join(ROBOT), &r.to_toml_string())?;
+        }
+        if let Some(rep) = &self.report {
+            write_string_atomic(&t.join(REPORT_JSON), &to_json(rep, dir)?)?;
+            write_string_atomic(&t.join(REPORT_TXT), &rep.to_text(&self.meta))?;
+        }
+        if dir.exists() {
+            // Replace an old bundle: move it aside, move the new one in, then delete the old.
+            let old = tempfile::Builder::new()
+                .prefix(".nullspace-old-bundle-")
+                .tempdir_in(&parent)
+                .map_err(|e| Error::io(dir, e))?;
+            let aside = old.path().join("bundle");
+            std::fs::rename(dir, &aside).map_err(|e| Error::io(dir, e))?;
+            if let Err(e) = std::fs::rename(t, dir) {
+                let _ = std::fs::rename(&aside, dir);
+                return Err(Error::io(dir, e));
+            }
+        } else {
+            std::fs::rename(t, dir).map_err(|e| Error::io(dir, e))?;
+        }
+        // The temporary directory has been renamed; nothing is left to clean up.
+        let _ = tmp.keep();
+        Ok(())
+    }
+
+    /// Reads a bundle written by [`Bundle::save`].
+    pub fn load(dir: &Path) -> Result<Bundle> {
+        if !dir.is_dir() {
+            return Err(Error::io(dir, "is not a model bundle directory"));
+        }
+        let meta_path = dir.join(META);
+        let text = std::fs::read_to_string(&meta_path).map_err(|e| Error::io(&meta_path, e))?;
+        let meta: BundleMeta = serde_json::from_str(&text).map_err(|e| Error::parse(&meta_path, Some(e.line()), e))?;
+        if meta.format != FORMAT || meta.version != VERSION {
+            return Err(Error::parse(&meta_path, None, format!("not a version-{VERSION} model bundle (format '{}', version {})", meta.format, meta.version)));
+        }
+        let constraint = ConstraintModel::load(&dir.join(CONSTRAINT))?;
+        let policy = LocalLinearPolicy::load(&dir.join(POLICY))?;
+        let robot_path = dir.join(ROBOT);
+        let robot = if robot_path.exists() { Some(Robot::from_toml_file(&robot_path)?) } else { None };
+        let report_path = dir.join(REPORT_JSON);
+        let report = match std::fs::read_to_string(&report_path) {
+            Ok(t) => Some(serde_json::from_str(&t).map_err(|e| Error::parse(&report_path, Some(e.line()), e))?),
+            Err(_) => None,
+        };
+        let b = Bundle { meta, constraint, policy, robot, report };
+        b.check().map_err(|e| Error::parse(dir, None, e))?;
+        Ok(b)
+    }
+
+    /// Checks that the parts agree on `P`, `Q`, the groups and the robot.
+    fn check(&self) -> Result<()> {
+        let (p, q) = (self.meta.p, self.meta.q);
+        if self.constraint.p != p || self.constraint.q != q {
+            return Err(Error::Shape(format!("the constraint model has P = {}, Q = {} but the bundle P = {p}, Q = {q}", self.constraint.p, self.constraint.q)));
+        }
+        self.policy.check_dimensions(p, q)?;
+        match (self.meta.phi, &self.robot) {
+            (BundlePhi::Jacobian | BundlePhi::Axes, Some(r)) => check_robot(r, p, q)?,
+            (BundlePhi::Jacobian | BundlePhi::Axes, None) => return Err(Error::Invalid(format!("{} features but no robot.toml", self.meta.phi))),
+            _ => {}
+        }
+        Ok(())
+    }
+
+    /// Group labels, ascending.
+    pub fn group_labels(&self) -> Vec<i64> {
+        self.constraint.groups.iter().map(|g| g.constraint).collect()
+    }
+
+    /// `π̃(x)` and, for every group, `Ñ(x)` at the states `x` (`N×P` row-major). `phi_a`
+    /// (`T` and `N×T×Q` values) is needed when the bundle's `Φ_A` comes from the data.
+    pub fn predict(&self, x: &[f64], phi_a: Option<&(usize, Vec<f64>)>) -> Result<Prediction> {
+        let (p, q) = (self.meta.p, self.meta.q);
+        if x.len() % p != 0 {
+            return Err(Error::Shape(format!("{} state values are not whole states of P = {p}", x.len())));
+        }
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NonFinite(format!("state {} holds {}", i / p, x[i])));
+        }
+        let n = x.len() / p;
+        if self.meta.phi == BundlePhi::Data {
+            match phi_a {
+                None => return Err(Error::Invalid("this bundle's constraints use Phi_A from the data: the states must come with Phi_A".into())),
+                Some((t, v)) if v.len() != n * t * q => {
+                    return Err(Error::Shape(format!("Phi_A holds {} values, not {n} states × {t} × Q = {q}", v.len())))
+                }
+                Some(_) => {}
+            }
+        }
+        let pi = self.policy.predict_all(x)?;
+        let labels = self.group_labels();
+        let mut proj = vec![0.0; labels.len() * n * q * q];
+        for i in 0..n {
+            let xi = &x[i * p..(i + 1) * p];
+            let phi = match (self.meta.phi, &self.robot, phi_a) {
+                (BundlePhi::Jacobian | BundlePhi::Axes, Some(r), _) => robot_phi(r, self.meta.phi, xi)?,
+                (BundlePhi::Data, _, Some((t, v))) => Some(DMatrix::from_row_slice(*t, q, &v[i * t * q..(i + 1) * t * q])),
+                _ => None,
+            };
+            for (g, &label) in labels.iter().enumerate() {
+                let m = self.constraint.projection(label, xi, phi.as_ref())?;
+                let base = (g * n + i) * q * q;
+                for r in 0..q {
+                    for c in 0..q {
+                        proj[base + r * q + c] = m[(r, c)];
+                    }
+                }
+            }
+        }
+        Ok(Prediction { p, q, x: x.to_vec(), pi, groups: labels, projections: proj })
+    }
+}
+
+/// What `predict MODEL_DIR` computes: `π̃(x)` and `Ñ_g(x)` for every group `g`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prediction {
+    /// State dimension `P`.
+    pub p: usize,
+    /// Action dimension `Q`.
+    pub q: usize,
+    /// The states, `N×P`.
+    pub x: Vec<f64>,
+    /// `π̃(x)`, `N×Q`.
+    pub pi: Vec<f64>,
+    /// Group labels, ascending.
+    pub groups: Vec<i64>,
+    /// `Ñ_g(x_n)`, `G×N×Q×Q` row-major (group, state, row, column).
+    pub projections: Vec<f64>,
+}
+
+impl Prediction {
+    /// Number of states `N`.
+    pub fn len(&self) -> usize {
+        self.x.len() / self.p
+    }
+
+    /// True when there are no states.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// `Ñ_g(x_n)` of the `g`-th group (by position) as a matrix.
+    pub fn projection(&self, g: usize, n: usize) -> DMatrix<f64> {
+        let qq = self.q * self.q;
+        let base = (g * self.len() + n) * qq;
+        DMatrix::from_row_slice(self.q, self.q, &self.projections[base..base + qq])
+    }
+}
