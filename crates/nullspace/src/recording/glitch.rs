@@ -113,16 +113,15 @@ fn median(v: &mut [f64]) -> f64 {
 /// Kept rows on each side whose steps set a row's local step scale.
 const LOCAL_ROWS: usize = 8;
 
-/// Per column, the smallest step scale a jump is measured in: a tenth of the 90th-percentile
-/// absolute step between consecutive kept rows (so a column at rest, or starting to move from
-/// exact rest, is not held to a zero scale), and never below round-off.
-pub fn step_floors(values: &[f64], p: usize, alive: &[bool]) -> Vec<f64> {
+/// Per column, the 90th-percentile absolute step between consecutive kept rows (never below
+/// round-off): the global step scale of [`isolated_jumps`].
+pub fn step_scales(values: &[f64], p: usize, alive: &[bool]) -> Vec<f64> {
     let rows: Vec<usize> = (0..alive.len()).filter(|&i| alive[i]).collect();
     (0..p)
         .map(|c| {
             let mut steps: Vec<f64> = rows.windows(2).map(|w| (values[w[1] * p + c] - values[w[0] * p + c]).abs()).collect();
             let size = rows.iter().map(|&i| values[i * p + c].abs()).fold(0.0, f64::max);
-            (0.1 * percentile90(&mut steps)).max(1e-12 * (1.0 + size))
+            percentile90(&mut steps).max(1e-11 * (1.0 + size))
         })
         .collect()
 }
@@ -132,14 +131,17 @@ pub fn step_floors(values: &[f64], p: usize, alive: &[bool]) -> Vec<f64> {
 ///
 /// "Far" is `factor ×` the local step: the median absolute step between consecutive kept rows
 /// among the [`LOCAL_ROWS`] on each side, leaving out the two steps into and out of the row
-/// itself (at least `floors[c]`). A row is a jump in column `c` when it is far from the line
-/// through its neighbours and far from both neighbours (for an end row: far from its neighbour,
-/// while the neighbour's next step is not far), so the clean rows next to a glitch, which have
-/// one far step only, are never taken for it. Its score is `max_c |x_ic − x̂_ic| / far_ic` over
+/// itself, and at least a tenth of the column's global step `scales[c]` (so a column at rest,
+/// or starting to move from exact rest, is not held to a zero scale). A row is a jump in column
+/// `c` when it is far from the line through its neighbours and far from both neighbours, so the
+/// clean rows next to a glitch, which have one far step only, are never taken for it. An end
+/// row has no "and back": it is a jump when it is far from its neighbour, measured against the
+/// full global step as well, while the neighbour's next step is not far, so a fast start or
+/// stop of a real motion is kept. Its score is `max_c |x_ic − x̂_ic| / far_ic` over
 /// the columns where it is a jump; the row with the largest score above 1 is dropped, the rows
 /// around it re-scored without it, and so on. Glitches must be isolated: one clean row between
 /// two glitches looks like a glitch itself. Returns the dropped rows in ascending order.
-pub fn isolated_jumps(t: &[f64], values: &[f64], p: usize, factor: f64, floors: &[f64], alive: &mut [bool]) -> Vec<usize> {
+pub fn isolated_jumps(t: &[f64], values: &[f64], p: usize, factor: f64, scales: &[f64], alive: &mut [bool]) -> Vec<usize> {
     let n = alive.len();
     // Doubly linked list over kept rows.
     let mut prev: Vec<Option<usize>> = vec![None; n];
@@ -191,14 +193,18 @@ pub fn isolated_jumps(t: &[f64], values: &[f64], p: usize, factor: f64, floors: 
                 for side in [&before, &after] {
                     steps.extend(side.windows(2).map(|w| (values[w[1] * p + c] - values[w[0] * p + c]).abs()));
                 }
-                let thr = factor * median(&mut steps).max(floors[c]);
+                let local = median(&mut steps);
+                let thr = factor * local.max(0.1 * scales[c]);
                 let x = |j: usize| values[j * p + c];
                 let off_line = (x(i) - (x(a) + f * (x(b) - x(a)))).abs();
                 // A jump away and back: both steps touching row i are far, not just one (the
                 // rows next to a glitch have one far step only).
-                let far = match end {
-                    None => (x(i) - x(a)).abs() > thr && (x(b) - x(i)).abs() > thr,
-                    Some((near, beyond)) => (x(i) - x(near)).abs() > thr && (x(beyond) - x(near)).abs() <= thr,
+                let (far, thr) = match end {
+                    None => ((x(i) - x(a)).abs() > thr && (x(b) - x(i)).abs() > thr, thr),
+                    Some((near, beyond)) => {
+                        let end_thr = factor * local.max(scales[c]);
+                        ((x(i) - x(near)).abs() > end_thr && (x(beyond) - x(near)).abs() <= thr, end_thr)
+                    }
                 };
                 if far { off_line / thr } else { 0.0 }
             })
@@ -274,8 +280,8 @@ mod tests {
         v[10] += 1.0;
         v[0] -= 1.0; // an end row too
         let mut alive = vec![true; n];
-        let floors = step_floors(&v, 1, &alive);
-        let d = isolated_jumps(&t, &v, 1, 8.0, &floors, &mut alive);
+        let scales = step_scales(&v, 1, &alive);
+        let d = isolated_jumps(&t, &v, 1, 8.0, &scales, &mut alive);
         assert_eq!(d, vec![0, 10]);
     }
 }

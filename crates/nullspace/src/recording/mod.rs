@@ -16,7 +16,7 @@ pub mod ros;
 pub mod savgol;
 
 pub use ros::ColumnSelection;
-pub use savgol::SavitzkyGolay;
+pub use savgol::{SavitzkyGolay, VelocityAt};
 
 use crate::data::{csv as dcsv, npz, Dataset};
 use crate::error::{Error, Result};
@@ -28,6 +28,8 @@ use std::path::{Path, PathBuf};
 pub struct RecordingOptions {
     /// Savitzky–Golay window and order of the velocity estimate.
     pub savgol: SavitzkyGolay,
+    /// Where each sample's velocity is taken: at the sample, or over the interval after it.
+    pub velocity_at: VelocityAt,
     /// A row is a jump when it lies more than this many local steps away from the line through
     /// its neighbours (see [`glitch::isolated_jumps`]).
     pub jump_factor: f64,
@@ -39,7 +41,7 @@ pub struct RecordingOptions {
 
 impl Default for RecordingOptions {
     fn default() -> Self {
-        RecordingOptions { savgol: SavitzkyGolay::default(), jump_factor: 8.0, max_flip_rows: 3, columns: ColumnSelection::default() }
+        RecordingOptions { savgol: SavitzkyGolay::default(), velocity_at: VelocityAt::Sample, jump_factor: 8.0, max_flip_rows: 3, columns: ColumnSelection::default() }
     }
 }
 
@@ -47,6 +49,11 @@ impl RecordingOptions {
     /// Sets the Savitzky–Golay window (odd) and polynomial order.
     pub fn savgol(mut self, window: usize, order: usize) -> Self {
         self.savgol = SavitzkyGolay { window, order };
+        self
+    }
+    /// Sets where each sample's velocity is taken.
+    pub fn velocity_at(mut self, at: VelocityAt) -> Self {
+        self.velocity_at = at;
         self
     }
     /// Sets the jump threshold factor.
@@ -158,10 +165,10 @@ pub fn parse_ros_demonstration(bytes: &[u8], path: &Path, opts: &RecordingOption
         flips.extend(f);
         switches += s;
     }
-    let floors = glitch::step_floors(&table.values, p, &alive);
-    let jumps = glitch::isolated_jumps(&table.t, &table.values, p, opts.jump_factor, &floors, &mut alive);
+    let scales = glitch::step_scales(&table.values, p, &alive);
+    let jumps = glitch::isolated_jumps(&table.t, &table.values, p, opts.jump_factor, &scales, &mut alive);
     let kept: Vec<usize> = (0..n).filter(|&i| alive[i]).collect();
-    let w = opts.savgol.window;
+    let w = opts.savgol.window + usize::from(opts.velocity_at == VelocityAt::Interval);
     if kept.len() < w {
         return Err(Error::InsufficientData(format!(
             "{}: {} samples{} but the Savitzky–Golay window needs at least {w}",
@@ -172,7 +179,7 @@ pub fn parse_ros_demonstration(bytes: &[u8], path: &Path, opts: &RecordingOption
     }
     let t: Vec<f64> = kept.iter().map(|&i| table.t[i]).collect();
     let x: Vec<f64> = kept.iter().flat_map(|&i| table.values[i * p..(i + 1) * p].iter().copied()).collect();
-    let u = opts.savgol.derivative(&t, &x, p).map_err(|e| Error::parse(path, None, e))?;
+    let u = opts.savgol.derivative_at(&t, &x, p, opts.velocity_at).map_err(|e| Error::parse(path, None, e))?;
     let steps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
     let dt = [
         steps.iter().copied().fold(f64::INFINITY, f64::min),

@@ -8,6 +8,20 @@ use crate::error::{Error, Result};
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
+/// Where the velocity of a sample is taken.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum VelocityAt {
+    /// At the sample's own time stamp: the velocity of the smooth path through the samples.
+    #[default]
+    Sample,
+    /// In the middle of the interval after the sample: the action taken in that state when a
+    /// controller reads the state and then commands a velocity for one period, which is also
+    /// what explicit Euler integration (the simulator, SPEC §2.4) does. At the sample itself such
+    /// a polyline path has two slopes, and their mean violates the constraint by `O(dt)`.
+    Interval,
+}
+
 /// Window and polynomial order of the Savitzky–Golay derivative.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SavitzkyGolay {
@@ -46,30 +60,46 @@ impl SavitzkyGolay {
     }
 
     /// Time derivative of every column of `values` (`n×p` row-major) sampled at strictly
-    /// increasing times `t` (seconds); needs at least `window` samples. Near the ends the window
-    /// is shifted inwards (same polynomial, evaluated off-centre).
+    /// increasing times `t` (seconds), at the samples; needs at least `window` samples. Near the
+    /// ends the window is shifted inwards (same polynomial, evaluated off-centre).
     pub fn derivative(&self, t: &[f64], values: &[f64], p: usize) -> Result<Vec<f64>> {
+        self.derivative_at(t, values, p, VelocityAt::Sample)
+    }
+
+    /// [`SavitzkyGolay::derivative`] evaluated at the samples or in the middle of the interval
+    /// after each (the last sample: half its previous interval after it). For intervals the
+    /// window is the `window + 1` samples centred on the interval (`window + 1` are needed).
+    pub fn derivative_at(&self, t: &[f64], values: &[f64], p: usize, at: VelocityAt) -> Result<Vec<f64>> {
         self.check()?;
         let n = t.len();
         if values.len() != n * p {
             return Err(Error::Shape(format!("{} values for {n} time stamps of {p} columns", values.len())));
         }
-        if n < self.window {
-            return Err(Error::InsufficientData(format!(
-                "{n} samples but the Savitzky–Golay window needs {}",
-                self.window
-            )));
+        let k = self.order;
+        // At the interval after a sample, the window is the `window + 1` samples centred on that
+        // interval, so the fit stays symmetric about the point it is evaluated at.
+        let w = match at {
+            VelocityAt::Sample => self.window,
+            VelocityAt::Interval => self.window + 1,
+        };
+        if n < w {
+            return Err(Error::InsufficientData(format!("{n} samples but the Savitzky–Golay window needs {w}")));
         }
-        let (w, k) = (self.window, self.order);
         let mut out = vec![0.0; n * p];
         for i in 0..n {
-            let s = i.saturating_sub(w / 2).min(n - w);
+            let (s, te) = match at {
+                VelocityAt::Sample => (i.saturating_sub(w / 2).min(n - w), t[i]),
+                VelocityAt::Interval => {
+                    let te = if i + 1 < n { 0.5 * (t[i] + t[i + 1]) } else { t[i] + 0.5 * (t[i] - t[i - 1]) };
+                    ((i + 1).saturating_sub(w / 2).min(n - w), te)
+                }
+            };
             let h = 0.5 * (t[s + w - 1] - t[s]);
             if !(h > 0.0) {
                 return Err(Error::Invalid(format!("time stamps {} to {} do not increase", s, s + w - 1)));
             }
             // Scaled times in [-2, 2] keep the Vandermonde matrix well conditioned.
-            let v = DMatrix::from_fn(w, k + 1, |j, m| ((t[s + j] - t[i]) / h).powi(m as i32));
+            let v = DMatrix::from_fn(w, k + 1, |j, m| ((t[s + j] - te) / h).powi(m as i32));
             let gram = v.transpose() * &v;
             let chol = gram
                 .cholesky()
@@ -106,6 +136,25 @@ mod tests {
             assert!((d[2 * i] - (-2.0 + s - 9.0 * s * s)).abs() < 1e-9, "row {i}: {}", d[2 * i]);
             assert!((d[2 * i + 1] - 4.0).abs() < 1e-9);
         }
+    }
+
+    #[test]
+    fn interval_velocity_of_an_euler_polyline_is_its_segment_slope() {
+        // q_{k+1} = q_k + dt·u_k with slowly changing u_k: the derivative at the interval
+        // midpoints recovers u_k to second order, the one at the samples only to first.
+        let dt = 0.05;
+        let u: Vec<f64> = (0..60).map(|k| (0.3 * k as f64 * dt).cos()).collect();
+        let mut q = vec![0.0];
+        for k in 0..59 {
+            q.push(q[k] + dt * u[k]);
+        }
+        let t: Vec<f64> = (0..60).map(|k| k as f64 * dt).collect();
+        let sg = SavitzkyGolay::default();
+        let mid = sg.derivative_at(&t, &q, 1, VelocityAt::Interval).unwrap();
+        let at = sg.derivative(&t, &q, 1).unwrap();
+        let err = |d: &[f64]| (5..54).map(|k| (d[k] - u[k]).abs()).fold(0.0, f64::max);
+        assert!(err(&mid) < 1e-5, "interval: {}", err(&mid));
+        assert!(err(&at) > 1e-3, "sample: {}", err(&at));
     }
 
     #[test]
