@@ -1,12 +1,209 @@
-//! `nullspace learn` (not built yet).
+//! `nullspace learn`: constraints per demonstration, then the policy, into one model bundle.
 
+use crate::common::{fmt_num, spinner, timed};
+use nullspace::policy::Method;
+use nullspace::recording::{learn, read_demonstrations, BundlePhi, ColumnSelection, LearnOptions, RecordingOptions, VelocityAt};
+use nullspace::robot::Robot;
 use nullspace::{Error, Result};
+use std::path::PathBuf;
 
-/// Arguments of `learn`.
+/// Learn constraints and policy from recorded demonstrations into one model bundle.
+///
+/// DATA are Dataset files (.npz, or CSV with columns x0…, u0…) or CSV files exported from a ROS
+/// bag (a time stamp column in integer nanoseconds — %time, time, timestamp, … — then position,
+/// joint or quaternion columns). For a ROS-bag CSV the states are the recorded positions and the
+/// actions their velocities, estimated by Savitzky–Golay fits in the real time stamps after
+/// quaternion sign-flip glitches and isolated jumps are dropped (a warning counts them). Each
+/// ROS-bag file is one demonstration and one constraint group; a Dataset file brings its own
+/// groups. Groups are numbered 0, 1, … in file order.
+///
+/// For every group the constraint Λ̃ is the closed-form estimate (thesis §3.3.1); then the
+/// policy π̃ is learnt on all groups with LWCP (using each sample's Ñ) or LWCC. Φ_A is, in this
+/// order: the robot's Jacobian (--robot), RBF features (--state-dependent), Phi_A from the data,
+/// or the identity (a constraint on the joint velocities themselves).
+///
+/// MODEL_DIR receives bundle.json, constraint.json, policy.json, robot.toml (with --robot),
+/// report.json and report.txt; it is built next to the target and renamed into place, so it
+/// appears complete or not at all. Formats: docs/recordings.md.
+///
+/// Example:
+///   nullspace learn demo1.csv demo2.csv demo3.csv --robot lwr3 --out model/
+///   nullspace predict model/ states.csv --out pred.csv
 #[derive(clap::Args)]
-pub struct Args {}
+#[command(verbatim_doc_comment)]
+pub struct Args {
+    /// Demonstration files: .npz, Dataset CSV or ROS-bag CSV (one file per demonstration).
+    #[arg(required = true, value_name = "DATA")]
+    pub data: Vec<PathBuf>,
+    /// The model bundle directory to write (an existing bundle there is replaced).
+    #[arg(long, value_name = "MODEL_DIR")]
+    pub out: PathBuf,
+    /// Robot whose Jacobian at the joint angles (the first Q state entries) gives Φ_A: a preset
+    /// (lwr3, ur5) or a robot TOML file. Its joint count must equal the data's action count.
+    #[arg(long, value_name = "ROBOT.toml|PRESET", conflicts_with = "state_dependent")]
+    pub robot: Option<String>,
+    /// With --robot: the geometric Jacobian (6×Q, end-effector coordinate constraints) or the
+    /// frame-axes Jacobian (9×Q, position and tool axes, e.g. surface constraints).
+    #[arg(long, default_value = "geometric", value_name = "geometric|axes", requires = "robot")]
+    pub jacobian: String,
+    /// A state-dependent constraint with unknown Jacobian: Φ_A = φ(x) ⊗ I_Q with K normalised
+    /// Gaussian RBFs on k-means centres of each group's states, written rbf:K.
+    #[arg(long, value_name = "rbf:K")]
+    pub state_dependent: Option<String>,
+    /// Constraint dimension S of every group (default: chosen from each group's spectrum).
+    #[arg(long, value_name = "S")]
+    pub dim: Option<usize>,
+    /// Policy objective: lwcp (constrained policy learning with the learnt Ñ, thesis eq. 3.11)
+    /// or lwcc (constraint-consistent learning, eq. 2.14).
+    #[arg(long, default_value = "lwcp", value_name = "lwcp|lwcc")]
+    pub method: String,
+    /// Receptive-field scale factor s: var = σ(X)/s (thesis eq. 3.28); larger s, thinner fields
+    /// and more local models.
+    #[arg(long, default_value_t = 1.0, value_name = "S")]
+    pub scale: f64,
+    /// Seed of the k-means placement of receptive fields and RBF centres.
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    pub seed: u64,
+    /// ROS-bag CSV: Savitzky–Golay window in samples (odd).
+    #[arg(long, default_value_t = 9, value_name = "N")]
+    pub window: usize,
+    /// ROS-bag CSV: Savitzky–Golay polynomial order (≥ 1, below the window).
+    #[arg(long, default_value_t = 3, value_name = "K")]
+    pub order: usize,
+    /// ROS-bag CSV: where each sample's velocity is taken: `sample` (at its time stamp, the
+    /// velocity of the smooth path through the positions) or `interval` (over the interval after
+    /// it, the action taken in that state: a controller log, or Euler-integrated simulation; the
+    /// window is then the N+1 samples centred on the interval).
+    #[arg(long, default_value = "sample", value_name = "sample|interval")]
+    pub velocity_at: String,
+    /// ROS-bag CSV: a row is a jump when it lies more than this many local steps off the line
+    /// through its neighbours and from both of them.
+    #[arg(long, default_value_t = 8.0, value_name = "F")]
+    pub jump_factor: f64,
+    /// ROS-bag CSV: longest run of rows with a flipped quaternion sign taken as a glitch (longer
+    /// runs are hemisphere switches, made continuous).
+    #[arg(long, default_value_t = 3, value_name = "N")]
+    pub max_flip_rows: usize,
+    /// ROS-bag CSV: the state columns, comma-separated, in order (default: every column that is
+    /// neither the time stamp nor ROS header metadata).
+    #[arg(long, value_delimiter = ',', value_name = "NAME,…")]
+    pub columns: Option<Vec<String>>,
+    /// ROS-bag CSV: the time stamp column (default: the first named %time, time, timestamp,
+    /// stamp, time_ns, timestamp_ns, header.stamp or field.header.stamp).
+    #[arg(long, value_name = "NAME")]
+    pub time_column: Option<String>,
+    /// Also write the report as JSON to this file.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+}
+
+/// Parses `rbf:K`.
+fn parse_rbf(s: &str) -> Result<BundlePhi> {
+    match s.strip_prefix("rbf:").map(str::parse::<usize>) {
+        Some(Ok(k)) if k >= 1 => Ok(BundlePhi::Rbf { k }),
+        _ => Err(Error::Invalid(format!("--state-dependent '{s}': expected rbf:K with K a positive integer, e.g. rbf:10"))),
+    }
+}
 
 /// Runs the subcommand.
-pub fn run(_args: Args) -> Result<()> {
-    Err(Error::Invalid("'learn' is not implemented yet".into()))
+pub fn run(args: Args) -> Result<()> {
+    let method = match args.method.as_str() {
+        "lwcp" => Method::Lwcp,
+        "lwcc" => Method::Lwcc,
+        m => return Err(Error::Invalid(format!("--method '{m}': expected lwcp or lwcc"))),
+    };
+    let robot = args.robot.as_deref().map(Robot::from_name_or_file).transpose()?;
+    let phi = match (&robot, &args.state_dependent) {
+        (Some(_), _) => Some(match args.jacobian.as_str() {
+            "geometric" => BundlePhi::Jacobian,
+            "axes" => BundlePhi::Axes,
+            j => return Err(Error::Invalid(format!("--jacobian '{j}': expected geometric or axes"))),
+        }),
+        (None, Some(s)) => Some(parse_rbf(s)?),
+        (None, None) => None,
+    };
+    let velocity_at = match args.velocity_at.as_str() {
+        "sample" => VelocityAt::Sample,
+        "interval" => VelocityAt::Interval,
+        v => return Err(Error::Invalid(format!("--velocity-at '{v}': expected sample or interval"))),
+    };
+    let ropts = RecordingOptions::default()
+        .savgol(args.window, args.order)
+        .velocity_at(velocity_at)
+        .jump_factor(args.jump_factor)
+        .max_flip_rows(args.max_flip_rows)
+        .columns(ColumnSelection { time: args.time_column.clone(), states: args.columns.clone() });
+    ropts.check()?;
+    if let Some(parent) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        if !parent.is_dir() {
+            return Err(Error::io(&args.out, format!("output directory '{}' does not exist", parent.display())));
+        }
+    }
+
+    let (demos, read_secs) = timed(|| read_demonstrations(&args.data, &ropts));
+    let demos = demos?;
+    for f in &demos.files {
+        if let Some(w) = f.warning() {
+            eprintln!("warning: {w}");
+        }
+    }
+    let opts = LearnOptions { phi, robot, dim: args.dim, method, scale: args.scale, seed: args.seed };
+    let bar = spinner("learn");
+    bar.set_message("constraints, then policy");
+    let (bundle, learn_secs) = timed(|| learn(&demos, &opts));
+    bar.finish_and_clear();
+    let bundle = bundle?;
+    let report = bundle.report.clone().ok_or_else(|| Error::Invalid("no report".into()))?;
+    let ((), write_secs) = {
+        let (r, s) = timed(|| bundle.save(&args.out));
+        (r?, s)
+    };
+    if let Some(j) = &args.json {
+        crate::common::write_json(j, &report)?;
+    }
+
+    let d = &demos.dataset;
+    println!(
+        "learnt from {} samples in {} groups ({} files): P = {}, Q = {}, Phi_A: {}",
+        d.len(),
+        report.groups.len(),
+        demos.files.len(),
+        d.p,
+        d.q,
+        bundle.meta.phi
+    );
+    println!("  {:>5}  {:>7}  {:>3}  {:>10}  {:>10}  file", "group", "samples", "S", "NPOE", "λ_S/λ_max");
+    for g in &report.groups {
+        let top = g.spectrum.last().copied().unwrap_or(0.0);
+        let at_s = g.spectrum.get(g.dim.saturating_sub(1)).copied().unwrap_or(0.0);
+        let ratio = if top > 0.0 { at_s / top } else { 0.0 };
+        println!(
+            "  {:>5}  {:>7}  {:>3}{}  {:>10}  {:>10}  {}",
+            g.label,
+            g.samples,
+            g.dim,
+            if g.dim_auto { "*" } else { " " },
+            fmt_num(g.npoe),
+            fmt_num(ratio),
+            g.file
+        );
+    }
+    let p = &report.policy;
+    println!(
+        "  policy {}: {} local models (s = {}), training error {} (‖u − Ñπ̃‖²), NCCE {}; errors / σ²_{}",
+        p.method,
+        p.models,
+        p.scale,
+        fmt_num(p.training_constrained_error),
+        fmt_num(p.training_ncce),
+        report.normalised_by
+    );
+    println!(
+        "  read in {read_secs:.2} s, learnt in {learn_secs:.2} s (constraints {:.2} s, policy {:.2} s), wrote {} in {write_secs:.2} s",
+        report.seconds[0],
+        report.seconds[1],
+        args.out.display()
+    );
+    println!("  (* S chosen from the spectrum; full report in {}/report.txt)", args.out.display());
+    Ok(())
 }

@@ -6,5 +6,6 @@ pub mod learn;
 pub mod learn_constraint;
 pub mod learn_policy;
 pub mod predict;
+pub mod predict_bundle;
 pub mod reproduce;
 pub mod simulate;

@@ -10,10 +10,16 @@ use std::path::{Path, PathBuf};
 ///
 /// Writes PRED.npz holding one array, Pi_hat (N×Q): π̃ at every state X of the data, by the
 /// weighted mean of the local models (thesis eq. 2.18).
+///
+/// With a model bundle directory (from `learn`) instead of a policy file:
+///   nullspace predict MODEL_DIR STATES --out FILE
+/// STATES is a .npz with X (or a CSV with x0… columns); FILE (.npz: X, Pi, N as G×N×Q×Q,
+/// constraint; otherwise CSV: x…, pi…, N_g<label>_i_j) holds π̃(x) and, per group, Ñ(x).
 #[derive(clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct Args {
-    /// Policy file (JSON, from `learn-policy`).
+    /// Policy file (JSON, from `learn-policy`), or a model bundle directory from `learn`, for
+    /// which DATA may be a .npz or CSV of states and the output holds π̃ and Ñ per group.
     pub model: PathBuf,
     /// Dataset .npz whose states X are predicted at.
     pub data: PathBuf,
@@ -43,10 +49,8 @@ pub fn predict_policy(model: &Path, data: &Path, out: &Path) -> Result<usize> {
 /// Runs the subcommand.
 pub fn run(args: Args) -> Result<()> {
     if args.model.is_dir() {
-        return Err(Error::Invalid(format!(
-            "{} is a directory: give a policy file (JSON) from `learn-policy`",
-            args.model.display()
-        )));
+        // A model bundle from `learn`: π̃ and Ñ per group (docs/recordings.md).
+        return super::predict_bundle::run(&args.model, &args.data, &args.out);
     }
     let (n, t) = timed(|| predict_policy(&args.model, &args.data, &args.out));
     println!("predicted {} states in {t:.2} s; wrote {}", n?, args.out.display());

@@ -4,9 +4,9 @@
 //! Layout of `MODEL_DIR/`:
 //! - `bundle.json`: format tag, `P`, `Q`, where `Φ_A` comes from, the state column names and
 //!   the source of every constraint group;
-//! - `constraint.json`: the [`ConstraintModel`] (one `Λ̃` per group);
+//! - `constraint.json`: the [`ConstraintModel`] (one `Λ̃` per group, and the arm's DH table
+//!   when its Jacobian gives `Φ_A`);
 //! - `policy.json`: the [`LocalLinearPolicy`] `π̃`;
-//! - `robot.toml`: the arm whose Jacobian gives `Φ_A`, when one was used;
 //! - `report.json`, `report.txt`: per group samples, `S`, spectrum and NPOE; the policy's models
 //!   and training errors; the glitches dropped from each file.
 //!
@@ -165,21 +165,8 @@ pub struct Bundle {
     pub constraint: ConstraintModel,
     /// `π̃`.
     pub policy: LocalLinearPolicy,
-    /// The arm of `Jacobian`/`Axes` features.
-    pub robot: Option<Robot>,
     /// The report (only for a bundle just learnt; `load` reads it back when present).
     pub report: Option<BundleReport>,
-}
-
-/// `Φ_A(x)` from the robot for one state: the first `Q` entries are the joint angles.
-fn robot_phi(robot: &Robot, phi: BundlePhi, x: &[f64]) -> Result<Option<DMatrix<f64>>> {
-    let q = &x[..robot.dof()];
-    robot.check_q(q)?;
-    Ok(match phi {
-        BundlePhi::Jacobian => Some(robot.jacobian(q)),
-        BundlePhi::Axes => Some(robot.axes_jacobian(q)),
-        _ => None,
-    })
 }
 
 /// Checks that `robot` fits data with state dimension `p` and action dimension `q`.
@@ -211,7 +198,7 @@ fn variance(v: &[f64], q: usize) -> f64 {
 /// `Ñ` of each sample's group, or LWCC. With a robot, `Φ_A` is its Jacobian at the first `Q`
 /// state entries, which must be the joint angles, and `Q` must equal its joint count.
 pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
-    let mut data: Dataset = demos.dataset.clone();
+    let data: &Dataset = &demos.dataset;
     data.validate()?;
     let (p, q) = (data.p, data.q);
     if !(opts.scale > 0.0 && opts.scale.is_finite()) {
@@ -230,17 +217,6 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
         BundlePhi::Jacobian | BundlePhi::Axes => {
             let robot = opts.robot.clone().ok_or_else(|| Error::Invalid(format!("{phi} features need a robot")))?;
             check_robot(&robot, p, q)?;
-            // Φ_A of every sample from the arm, replacing whatever the files held.
-            let mut t = 0;
-            let mut v = Vec::new();
-            for i in 0..data.len() {
-                let m = robot_phi(&robot, phi, data.x(i))?.expect("robot features");
-                t = m.nrows();
-                for r in 0..m.nrows() {
-                    v.extend(m.row(r).iter());
-                }
-            }
-            data.phi_a = Some((t, v));
             Some(robot)
         }
         _ => {
@@ -254,22 +230,25 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
         return Err(Error::Invalid("Phi_A is to come from the data but the data hold no Phi_A (give a robot, or use rbf or identity features)".into()));
     }
     let source = match phi {
-        BundlePhi::Data | BundlePhi::Jacobian | BundlePhi::Axes => PhiSource::Data,
+        BundlePhi::Data => PhiSource::Data,
+        BundlePhi::Jacobian => PhiSource::Jacobian,
+        BundlePhi::Axes => PhiSource::Axes,
         BundlePhi::Identity => PhiSource::Identity,
         BundlePhi::Rbf { k } => PhiSource::Rbf(RbfFeatures::Fixed(k)),
     };
     let mut copts = ConstraintOptions::with_phi(source).dim(opts.dim);
     copts.rbf.seed = opts.seed;
+    copts.robot = robot;
     let t0 = std::time::Instant::now();
-    let constraint = ClosedForm::new(copts).fit(&data)?;
-    let projections = constraint.projections(&data)?;
+    let constraint = ClosedForm::new(copts).fit(data)?;
+    let projections = constraint.projections(data)?;
     let t_constraint = t0.elapsed().as_secs_f64();
     let t1 = std::time::Instant::now();
     let mut learner = PolicyLearner::new(opts.method).scale(opts.scale);
     learner.options.fields.seed = opts.seed;
     let policy = match opts.method {
-        Method::Lwcp => learner.fit(&data, Some(&projections))?,
-        _ => learner.fit(&data, None)?,
+        Method::Lwcp => learner.fit(data, Some(&projections))?,
+        _ => learner.fit(data, None)?,
     };
     let t_policy = t1.elapsed().as_secs_f64();
     let pi_hat = policy.predict_all(&data.x)?;
@@ -330,7 +309,7 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
         state_names: demos.state_names.clone(),
         groups: demos.groups.clone(),
     };
-    Ok(Bundle { meta, constraint, policy, robot, report: Some(report) })
+    Ok(Bundle { meta, constraint, policy, report: Some(report) })
 }
 
 /// Formats `v` compactly for the text report.
@@ -391,7 +370,6 @@ impl BundleReport {
 const META: &str = "bundle.json";
 const CONSTRAINT: &str = "constraint.json";
 const POLICY: &str = "policy.json";
-const ROBOT: &str = "robot.toml";
 const REPORT_JSON: &str = "report.json";
 const REPORT_TXT: &str = "report.txt";
 
@@ -420,9 +398,6 @@ impl Bundle {
         write_string_atomic(&t.join(META), &to_json(&self.meta, dir)?)?;
         self.constraint.save(&t.join(CONSTRAINT))?;
         self.policy.save(&t.join(POLICY))?;
-        if let Some(r) = &self.robot {
-            write_string_atomic(&t.join(ROBOT), &r.to_toml_string())?;
-        }
         if let Some(rep) = &self.report {
             write_string_atomic(&t.join(REPORT_JSON), &to_json(rep, dir)?)?;
             write_string_atomic(&t.join(REPORT_TXT), &rep.to_text(&self.meta))?;
@@ -460,14 +435,12 @@ impl Bundle {
         }
         let constraint = ConstraintModel::load(&dir.join(CONSTRAINT))?;
         let policy = LocalLinearPolicy::load(&dir.join(POLICY))?;
-        let robot_path = dir.join(ROBOT);
-        let robot = if robot_path.exists() { Some(Robot::from_toml_file(&robot_path)?) } else { None };
         let report_path = dir.join(REPORT_JSON);
         let report = match std::fs::read_to_string(&report_path) {
             Ok(t) => Some(serde_json::from_str(&t).map_err(|e| Error::parse(&report_path, Some(e.line()), e))?),
             Err(_) => None,
         };
-        let b = Bundle { meta, constraint, policy, robot, report };
+        let b = Bundle { meta, constraint, policy, report };
         b.check().map_err(|e| Error::parse(dir, None, e))?;
         Ok(b)
     }
@@ -479,9 +452,11 @@ impl Bundle {
             return Err(Error::Shape(format!("the constraint model has P = {}, Q = {} but the bundle P = {p}, Q = {q}", self.constraint.p, self.constraint.q)));
         }
         self.policy.check_dimensions(p, q)?;
-        match (self.meta.phi, &self.robot) {
+        match (self.meta.phi, &self.constraint.robot) {
             (BundlePhi::Jacobian | BundlePhi::Axes, Some(r)) => check_robot(r, p, q)?,
-            (BundlePhi::Jacobian | BundlePhi::Axes, None) => return Err(Error::Invalid(format!("{} features but no robot.toml", self.meta.phi))),
+            (BundlePhi::Jacobian | BundlePhi::Axes, None) => {
+                return Err(Error::Invalid(format!("{} features but the constraint model holds no robot", self.meta.phi)))
+            }
             _ => {}
         }
         Ok(())
@@ -517,9 +492,8 @@ impl Bundle {
         let mut proj = vec![0.0; labels.len() * n * q * q];
         for i in 0..n {
             let xi = &x[i * p..(i + 1) * p];
-            let phi = match (self.meta.phi, &self.robot, phi_a) {
-                (BundlePhi::Jacobian | BundlePhi::Axes, Some(r), _) => robot_phi(r, self.meta.phi, xi)?,
-                (BundlePhi::Data, _, Some((t, v))) => Some(DMatrix::from_row_slice(*t, q, &v[i * t * q..(i + 1) * t * q])),
+            let phi = match (self.meta.phi, phi_a) {
+                (BundlePhi::Data, Some((t, v))) => Some(DMatrix::from_row_slice(*t, q, &v[i * t * q..(i + 1) * t * q])),
                 _ => None,
             };
             for (g, &label) in labels.iter().enumerate() {

@@ -11,10 +11,14 @@
 //! part vanishes (`b = 0`, e.g. holding end-effector coordinates still); that is when data from a
 //! recording can be learnt from as it is.
 
+pub mod bundle;
 pub mod glitch;
+pub mod predict;
 pub mod ros;
 pub mod savgol;
 
+pub use bundle::{learn, Bundle, BundlePhi, LearnOptions, Prediction};
+pub use predict::{predict_files, read_states, write_prediction};
 pub use ros::ColumnSelection;
 pub use savgol::{SavitzkyGolay, VelocityAt};
 
