@@ -122,7 +122,7 @@ fn predict_with_a_bundle_gives_policy_and_projections_per_group() {
 }
 
 #[test]
-fn learn_from_a_dataset_file_with_a_robot() {
+fn learn_from_a_dataset_file_with_a_robot_file_features_or_rbf() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let o = nullspace(&["simulate", "fig-3.8", "--poses", "3", "--trajectories", "1", "--out", "sim.npz"], d);
@@ -145,6 +145,18 @@ fn learn_from_a_dataset_file_with_a_robot() {
     // Predicting at the simulator's own states (a Dataset .npz will do as STATES).
     let o = nullspace(&["predict", "m", "sim.npz", "--out", "p.npz"], d);
     assert!(o.status.success(), "{:?}", text(&o));
+    // Φ_A from the file: prediction then needs Φ_A with the states.
+    let o = nullspace(&["learn", "sim.npz", "--dim", "3", "--out", "md"], d);
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert!(nullspace(&["predict", "md", "sim.npz", "--out", "pd.npz"], d).status.success());
+    std::fs::write(d.join("s.csv"), "x0,x1,x2,x3,x4,x5,x6\n0,0.1,0,0.2,0,0.3,0\n").unwrap();
+    let o = nullspace(&["predict", "md", "s.csv", "--out", "ps.csv"], d);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).1.contains("must come with Phi_A"), "{:?}", text(&o));
+    // A state-dependent constraint from RBF features, whatever Φ_A the file holds.
+    let o = nullspace(&["learn", "sim.npz", "--state-dependent", "rbf:4", "--out", "mr"], d);
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert!(nullspace(&["predict", "mr", "s.csv", "--out", "pr.csv"], d).status.success());
 }
 
 /// Runs `learn` and asserts a failure: exit code 2, one line on stderr containing every `what`,

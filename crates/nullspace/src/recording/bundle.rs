@@ -198,9 +198,9 @@ fn variance(v: &[f64], q: usize) -> f64 {
 /// `Ñ` of each sample's group, or LWCC. With a robot, `Φ_A` is its Jacobian at the first `Q`
 /// state entries, which must be the joint angles, and `Q` must equal its joint count.
 pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
-    let data: &Dataset = &demos.dataset;
-    data.validate()?;
-    let (p, q) = (data.p, data.q);
+    let mut owned: Dataset = demos.dataset.clone();
+    owned.validate()?;
+    let (p, q) = (owned.p, owned.q);
     if !(opts.scale > 0.0 && opts.scale.is_finite()) {
         return Err(Error::Invalid(format!("the receptive-field scale must be a positive number, got {}", opts.scale)));
     }
@@ -209,7 +209,7 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
     }
     let phi = match opts.phi {
         Some(phi) => phi,
-        None if data.phi_a.is_some() && opts.robot.is_none() => BundlePhi::Data,
+        None if owned.phi_a.is_some() && opts.robot.is_none() => BundlePhi::Data,
         None if opts.robot.is_some() => BundlePhi::Jacobian,
         None => BundlePhi::Identity,
     };
@@ -226,9 +226,15 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
             None
         }
     };
-    if phi == BundlePhi::Data && data.phi_a.is_none() {
+    if phi == BundlePhi::Data && owned.phi_a.is_none() {
         return Err(Error::Invalid("Phi_A is to come from the data but the data hold no Phi_A (give a robot, or use rbf or identity features)".into()));
     }
+    if phi != BundlePhi::Data {
+        // Features computed from the state or the robot: Φ_A in the files plays no part (and
+        // its T need not match the features').
+        owned.phi_a = None;
+    }
+    let data = &owned;
     let source = match phi {
         BundlePhi::Data => PhiSource::Data,
         BundlePhi::Jacobian => PhiSource::Jacobian,
