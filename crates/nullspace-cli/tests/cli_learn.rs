@@ -206,7 +206,7 @@ fn every_bad_input_is_one_line_exit_2_and_nothing_written() {
     fails(d, &[("c.csv", lines[..6].join("\n") + "\n")], &[], &["c.csv", "5 samples", "window needs at least 9"]);
     fails(d, &[("a.csv", good.clone())], &["--robot", "lwr3"], &["7 joints", "3 action columns"]);
     // Too few samples for the constraint of a group: 2 samples but Φ_A = I has T = 3 rows.
-    fails(d, &[("e.csv", "x0,x1,x2,u0,u1,u2\n0,0,0,1,0,0\n1,1,1,0,1,0\n".into())], &[], &["group 0", "2 samples", "T = 3"]);
+    fails(d, &[("e.csv", "x0,x1,x2,u0,u1,u2\n0,0,0,1,0,0\n1,1,1,0,1,0\n".into())], &[], &["e.csv", "group 0", "2 samples", "T = 3"]);
     // Bad options.
     fails(d, &[("a.csv", good.clone())], &["--window", "8"], &["odd"]);
     fails(d, &[("a.csv", good.clone())], &["--method", "dpl"], &["lwcp or lwcc"]);

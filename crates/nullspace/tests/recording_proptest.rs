@@ -1,8 +1,8 @@
 //! Every reader fed random bytes and random CSV text returns an error or a valid dataset, and
 //! never panics.
 
-use nullspace::data::{csv::parse_csv, npz::read_npz};
-use nullspace::recording::{parse_ros_demonstration, read_demonstrations, RecordingOptions};
+use nullspace::data::{csv::parse_csv, csv::parse_states_csv, npz::read_npz};
+use nullspace::recording::{parse_ros_demonstration, read_demonstrations, read_states, Bundle, RecordingOptions};
 use proptest::prelude::*;
 use std::path::Path;
 
@@ -53,6 +53,9 @@ fn all_readers(bytes: &[u8]) {
     if let Ok(d) = parse_csv(bytes, path) {
         d.validate().unwrap();
     }
+    if let Ok(s) = parse_states_csv(bytes, path) {
+        assert_eq!(s.x.len() % s.p, 0);
+    }
     for opts in [RecordingOptions::default(), RecordingOptions::default().savgol(3, 1)] {
         if let Ok((d, report, _)) = parse_ros_demonstration(bytes, path, &opts) {
             d.validate().unwrap();
@@ -67,6 +70,7 @@ fn all_readers(bytes: &[u8]) {
         if name.ends_with("npz") {
             let _ = read_npz(&p);
         }
+        let _ = read_states(&p);
         let _ = read_demonstrations(&[p], &RecordingOptions::default());
     }
 }
@@ -105,6 +109,19 @@ proptest! {
         if let Ok(r) = read_npz(&p) {
             r.validate().unwrap();
         }
+    }
+
+    #[test]
+    fn broken_bundles_never_panic(which in 0usize..3, bytes in proptest::collection::vec(any::<u8>(), 0..300)) {
+        // A bundle directory whose bundle.json, constraint.json or policy.json is garbage.
+        let dir = tempfile::tempdir().unwrap();
+        let b = dir.path().join("model");
+        std::fs::create_dir(&b).unwrap();
+        let meta = r#"{"format":"nullspace-model-bundle","version":1,"p":1,"q":1,"phi":{"kind":"identity"},"state_names":null,"groups":[]}"#;
+        std::fs::write(b.join("bundle.json"), meta).unwrap();
+        let name = ["bundle.json", "constraint.json", "policy.json"][which];
+        std::fs::write(b.join(name), &bytes).unwrap();
+        prop_assert!(Bundle::load(&b).is_err());
     }
 
     #[test]

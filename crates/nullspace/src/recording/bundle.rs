@@ -242,6 +242,23 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
         BundlePhi::Identity => PhiSource::Identity,
         BundlePhi::Rbf { k } => PhiSource::Rbf(RbfFeatures::Fixed(k)),
     };
+    // Every group needs at least T samples (the rows of Φ_A); say which file falls short.
+    let t = match phi {
+        BundlePhi::Data => data.phi_rows().unwrap_or(0),
+        BundlePhi::Jacobian => 6,
+        BundlePhi::Axes => 9,
+        BundlePhi::Identity => q,
+        BundlePhi::Rbf { k } => k * q,
+    };
+    for (label, idx) in data.groups() {
+        if idx.len() < t {
+            let file = demos.groups.iter().find(|g| g.label == label).map_or("the data", |g| g.file.as_str());
+            return Err(Error::InsufficientData(format!(
+                "{file}: group {label} has {} samples but Φ_A ({phi}) has T = {t} rows: a constraint needs at least T samples",
+                idx.len()
+            )));
+        }
+    }
     let mut copts = ConstraintOptions::with_phi(source).dim(opts.dim);
     copts.rbf.seed = opts.seed;
     copts.robot = robot;
