@@ -4,7 +4,7 @@ use crate::common::{fmt_num, progress, spinner, timed};
 use nalgebra::DMatrix;
 use nullspace::data::npz::read_npz;
 use nullspace::policy::fields::read_centres_csv;
-use nullspace::policy::{FieldOptions, Method, PolicyLearner, ReceptiveFields, Weighting};
+use nullspace::policy::{FieldOptions, Method, PolicyLearner, ReceptiveFields, Solver, Weighting};
 use nullspace::{Dataset, Error, Result};
 use std::path::PathBuf;
 
@@ -52,9 +52,14 @@ pub struct Args {
     /// Samples weighing less than this in a model are left out of its fit.
     #[arg(long, default_value_t = 1e-4)]
     pub min_weight: f64,
-    /// Relative eigenvalue cut-off of each model's pseudo-inverse solve.
-    #[arg(long, default_value_t = 1e-8)]
-    pub rtol: f64,
+    /// Solve each model's normal equations with a Cholesky factorisation and this ridge,
+    /// relative to the mean eigenvalue of its Hessian.
+    #[arg(long, default_value_t = 1e-8, conflicts_with = "rtol")]
+    pub ridge: f64,
+    /// Instead of the ridge, the minimum-norm pseudo-inverse solution with this relative
+    /// eigenvalue cut-off (about 20 times slower per model).
+    #[arg(long)]
+    pub rtol: Option<f64>,
     /// Seed of the k-means draws.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -92,7 +97,11 @@ pub fn run(args: Args) -> Result<()> {
     let data = data?;
     let proj = projections(&args, method, &data)?;
     let weighting = if args.normalised_weights { Weighting::Normalised } else { Weighting::Gaussian };
-    let mut learner = PolicyLearner::new(method).min_weight(args.min_weight).rtol(args.rtol);
+    let solver = match args.rtol {
+        Some(rtol) => Solver::Pinv { rtol },
+        None => Solver::Ridge { lambda: args.ridge },
+    };
+    let mut learner = PolicyLearner::new(method).min_weight(args.min_weight).solver(solver);
     let (fields, t_fields) = match (&args.centres, args.var) {
         (Some(c), Some(v)) => {
             let centres = read_centres_csv(c, data.p)?;

@@ -29,28 +29,25 @@ pub fn nearest(centres: &[f64], p: usize, point: &[f64]) -> (usize, f64) {
     best
 }
 
-/// Index of the nearest centre for every point of `x` (`N×P`), computed block by block as one
-/// matrix product per block (tens of thousands of points against thousands of centres are
-/// routine for receptive fields); ties go to the lower index, whatever the thread count.
-pub fn assign_nearest(centres: &[f64], x: &[f64], p: usize) -> Vec<usize> {
-    const BLOCK: usize = 512;
-    x.par_chunks(BLOCK * p)
-        .flat_map_iter(|block| {
-            let d = crate::linalg::pairwise_dist2(block, centres, p);
-            (0..d.nrows())
-                .map(|i| {
-                    let mut best = (0, f64::INFINITY);
-                    for k in 0..d.ncols() {
-                        let v = d[(i, k)];
-                        if v < best.1 {
-                            best = (k, v);
-                        }
-                    }
-                    best.0
-                })
-                .collect::<Vec<_>>()
-        })
-        .collect()
+/// A point's nearest centre and the squared distances to it and to the second nearest.
+#[derive(Clone, Copy)]
+struct Near {
+    a: usize,
+    best: f64,
+    second: f64,
+}
+
+impl Near {
+    /// Takes centre `j` at squared distance `d` into account (ties keep the lower index).
+    fn offer(&mut self, j: usize, d: f64) {
+        if d < self.best {
+            self.second = self.best;
+            self.best = d;
+            self.a = j;
+        } else if d < self.second {
+            self.second = d;
+        }
+    }
 }
 
 impl KMeans {
@@ -89,51 +86,107 @@ impl KMeans {
         }
         let pt = |i: usize| &x[i * p..(i + 1) * p];
         let mut rng = crate::rng::stream(self.seed, &[0x6b6d]);
-        // k-means++ seeding: each new centre drawn with probability ∝ squared distance.
+        // k-means++ seeding: each new centre drawn with probability ∝ squared distance. Every
+        // point's nearest and second-nearest centre are tracked on the way, which gives the
+        // first assignment and the bounds of Hamerly's algorithm for free.
         let mut centres: Vec<f64> = pt(rng.random_range(0..n)).to_vec();
-        let mut d2: Vec<f64> = (0..n).into_par_iter().map(|i| dist2(pt(i), &centres[..p])).collect();
+        let mut near: Vec<Near> = (0..n)
+            .into_par_iter()
+            .map(|i| Near { a: 0, best: dist2(pt(i), &centres[..p]), second: f64::INFINITY })
+            .collect();
         while centres.len() / p < self.k {
-            let total: f64 = d2.iter().sum();
+            let total: f64 = near.iter().map(|b| b.best).sum();
             if total <= 0.0 {
                 break; // every point coincides with a centre
             }
             let mut r = rng.random::<f64>() * total;
             let mut pick = n - 1;
-            for (i, &d) in d2.iter().enumerate() {
-                if r < d {
+            for (i, b) in near.iter().enumerate() {
+                if r < b.best {
                     pick = i;
                     break;
                 }
-                r -= d;
+                r -= b.best;
             }
             let c = pt(pick).to_vec();
-            d2.par_iter_mut().enumerate().for_each(|(i, d)| *d = d.min(dist2(pt(i), &c)));
+            let idx = centres.len() / p;
+            near.par_iter_mut().enumerate().for_each(|(i, b)| b.offer(idx, dist2(pt(i), &c)));
             centres.extend_from_slice(&c);
         }
         let k = centres.len() / p;
-        // Lloyd iterations: parallel assignment, serial (ordered) centre update.
-        let mut assign = vec![usize::MAX; n];
-        for _ in 0..self.max_iterations {
-            let new = assign_nearest(&centres, x, p);
-            if new == assign {
-                break;
-            }
-            assign = new;
+        // Lloyd iterations with Hamerly's bounds (the same assignments as plain Lloyd, without
+        // computing most distances): u ≥ distance to the assigned centre, l ≤ distance to any
+        // other; a point is re-examined only when u > max(l, half the distance from its centre
+        // to the nearest other centre).
+        let mut a: Vec<usize> = near.iter().map(|b| b.a).collect();
+        let mut u: Vec<f64> = near.iter().map(|b| b.best.sqrt()).collect();
+        let mut l: Vec<f64> = near.iter().map(|b| b.second.sqrt()).collect();
+        drop(near);
+        for it in 0..self.max_iterations.max(1) {
             let mut sum = vec![0.0; k * p];
             let mut count = vec![0usize; k];
             for i in 0..n {
-                let a = assign[i];
-                count[a] += 1;
-                for (s, v) in sum[a * p..(a + 1) * p].iter_mut().zip(pt(i)) {
+                count[a[i]] += 1;
+                for (s, v) in sum[a[i] * p..(a[i] + 1) * p].iter_mut().zip(pt(i)) {
                     *s += v;
                 }
             }
-            for a in 0..k {
-                if count[a] > 0 {
-                    for d in 0..p {
-                        centres[a * p + d] = sum[a * p + d] / count[a] as f64;
-                    }
+            let mut moved = vec![0.0; k];
+            for j in 0..k {
+                if count[j] > 0 {
+                    let c: Vec<f64> = (0..p).map(|d| sum[j * p + d] / count[j] as f64).collect();
+                    moved[j] = dist2(&c, &centres[j * p..(j + 1) * p]).sqrt();
+                    centres[j * p..(j + 1) * p].copy_from_slice(&c);
                 }
+            }
+            if it + 1 == self.max_iterations || moved.iter().all(|&m| m == 0.0) {
+                break;
+            }
+            // the largest and second-largest moves bound how much closer another centre got
+            let (mut m1, mut m1j, mut m2) = (0.0, usize::MAX, 0.0);
+            for (j, &m) in moved.iter().enumerate() {
+                if m > m1 {
+                    m2 = m1;
+                    (m1, m1j) = (m, j);
+                } else if m > m2 {
+                    m2 = m;
+                }
+            }
+            let half: Vec<f64> = (0..k)
+                .into_par_iter()
+                .map(|j| {
+                    let cj = &centres[j * p..(j + 1) * p];
+                    let m = (0..k).filter(|&o| o != j).map(|o| dist2(cj, &centres[o * p..(o + 1) * p])).fold(f64::INFINITY, f64::min);
+                    0.5 * m.sqrt()
+                })
+                .collect();
+            let changed: usize = a
+                .par_iter_mut()
+                .zip(u.par_iter_mut())
+                .zip(l.par_iter_mut())
+                .enumerate()
+                .map(|(i, ((ai, ui), li))| {
+                    *ui += moved[*ai];
+                    *li -= if *ai == m1j { m2 } else { m1 };
+                    let bound = li.max(half[*ai]);
+                    if *ui <= bound {
+                        return 0;
+                    }
+                    *ui = dist2(pt(i), &centres[*ai * p..(*ai + 1) * p]).sqrt();
+                    if *ui <= bound {
+                        return 0;
+                    }
+                    let mut b = Near { a: 0, best: f64::INFINITY, second: f64::INFINITY };
+                    for (j, c) in centres.chunks_exact(p).enumerate() {
+                        b.offer(j, dist2(pt(i), c));
+                    }
+                    let old = *ai;
+                    (*ai, *ui, *li) = (b.a, b.best.sqrt(), b.second.sqrt());
+                    usize::from(b.a != old)
+                })
+                .sum();
+            if changed == 0 {
+                break;
             }
         }
         Ok(centres)
@@ -159,6 +212,45 @@ mod tests {
         assert_eq!(found, vec![(0, 0), (0, 10), (10, 0)]);
         // deterministic
         assert_eq!(c, KMeans::new(3).seed(3).fit(&x, 2).unwrap());
+    }
+
+    /// Plain Lloyd (full assignment each iteration) from the same k-means++ seeds.
+    fn lloyd(x: &[f64], p: usize, k: usize, seed: u64, iterations: usize) -> Vec<f64> {
+        let mut c = KMeans::new(k).seed(seed).max_iterations(1).fit(x, p).unwrap();
+        // max_iterations(1) is seeding + one centre update; continue with plain Lloyd
+        let n = x.len() / p;
+        for _ in 1..iterations {
+            let assign: Vec<usize> = (0..n).map(|i| nearest(&c, p, &x[i * p..(i + 1) * p]).0).collect();
+            let mut sum = vec![0.0; c.len()];
+            let mut count = vec![0usize; k];
+            for i in 0..n {
+                count[assign[i]] += 1;
+                for d in 0..p {
+                    sum[assign[i] * p + d] += x[i * p + d];
+                }
+            }
+            for j in 0..k {
+                if count[j] > 0 {
+                    for d in 0..p {
+                        c[j * p + d] = sum[j * p + d] / count[j] as f64;
+                    }
+                }
+            }
+        }
+        c
+    }
+
+    #[test]
+    fn hamerly_bounds_give_plain_lloyd_centres() {
+        let mut rng = crate::rng::stream(5, &[1]);
+        let x: Vec<f64> = (0..3000).map(|_| rng.random::<f64>()).collect();
+        for (k, it) in [(7, 4), (40, 12), (100, 30)] {
+            let fast = KMeans::new(k).seed(9).max_iterations(it).fit(&x, 3).unwrap();
+            let slow = lloyd(&x, 3, k, 9, it);
+            for (a, b) in fast.iter().zip(&slow) {
+                assert!((a - b).abs() < 1e-12, "k = {k}: {a} vs {b}");
+            }
+        }
     }
 
     #[test]

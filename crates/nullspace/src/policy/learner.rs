@@ -3,7 +3,7 @@
 
 use super::fields::{FieldOptions, ReceptiveFields, Weighting};
 use super::model::LocalLinearPolicy;
-use super::objective::{fit_local_model, Method, SampleTerms};
+use super::objective::{fit_local_model, Method, SampleTerms, Solver};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use nalgebra::DMatrix;
@@ -22,17 +22,23 @@ pub struct PolicyOptions {
     /// Samples whose weight in a model is below this are left out of its fit (their share of
     /// the weighted sums is negligible, and leaving them out makes the cost linear in `N`).
     pub min_weight: f64,
-    /// Eigenvalue cut-off of the pseudo-inverse, relative to the largest eigenvalue of each
-    /// model's Hessian.
-    pub rtol: f64,
+    /// How each model's normal equations are solved.
+    pub solver: Solver,
     /// LWCC skips samples with `‖u‖ ≤ zero_action · max_n ‖u_n‖`.
     pub zero_action: f64,
 }
 
 impl PolicyOptions {
-    /// Defaults for `method`: scale 1, coverage 0.7, min weight 1e-4, cut-off 1e-8.
+    /// Defaults for `method`: scale 1, coverage 0.7, min weight 1e-4, relative ridge 1e-8.
     pub fn new(method: Method) -> Self {
-        PolicyOptions { method, fields: FieldOptions::default(), given_fields: None, min_weight: 1e-4, rtol: 1e-8, zero_action: 1e-9 }
+        PolicyOptions {
+            method,
+            fields: FieldOptions::default(),
+            given_fields: None,
+            min_weight: 1e-4,
+            solver: Solver::Ridge { lambda: 1e-8 },
+            zero_action: 1e-9,
+        }
     }
 }
 
@@ -88,9 +94,9 @@ impl PolicyLearner {
         self
     }
 
-    /// Relative eigenvalue cut-off of the pseudo-inverse.
-    pub fn rtol(mut self, r: f64) -> Self {
-        self.options.rtol = r;
+    /// How the normal equations are solved.
+    pub fn solver(mut self, s: Solver) -> Self {
+        self.options.solver = s;
         self
     }
 
@@ -116,9 +122,7 @@ impl PolicyLearner {
         if !(o.min_weight > 0.0 && o.min_weight < 1.0) {
             return Err(Error::Invalid(format!("the minimum weight must lie in (0, 1), got {}", o.min_weight)));
         }
-        if !(o.rtol >= 0.0 && o.rtol < 1.0) {
-            return Err(Error::Invalid(format!("the pseudo-inverse cut-off must lie in [0, 1), got {}", o.rtol)));
-        }
+        o.solver.validate()?;
         let projections = match (o.method, projections) {
             (Method::Lwcp, None) => {
                 return Err(Error::Invalid("LWCP needs the projection Ñ of every sample (a constraint model or the true N)".into()))
@@ -174,7 +178,7 @@ impl PolicyLearner {
             .par_iter()
             .enumerate()
             .flat_map_iter(|(m, list)| {
-                let bm = fit_local_model(fields.centre(m), list, &data.x, &terms, o.rtol);
+                let bm = fit_local_model(fields.centre(m), list, &data.x, &terms, &o.solver);
                 tick();
                 bm
             })

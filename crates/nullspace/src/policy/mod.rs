@@ -13,4 +13,4 @@ pub mod objective;
 pub use fields::{FieldOptions, ReceptiveFields, Weighting};
 pub use learner::{PolicyLearner, PolicyOptions};
 pub use model::LocalLinearPolicy;
-pub use objective::Method;
+pub use objective::{Method, Solver};

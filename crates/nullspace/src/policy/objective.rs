@@ -23,7 +23,7 @@
 //! with `Ñ = ZZᵀ`, and no factorisation of `Ñ`.
 
 use crate::error::{Error, Result};
-use nalgebra::{DMatrix, SymmetricEigen};
+use nalgebra::{DMatrix, DVector, SymmetricEigen};
 use serde::{Deserialize, Serialize};
 
 /// The policy-learning objective.
@@ -134,44 +134,99 @@ impl SampleTerms {
     }
 }
 
+/// How each model's normal equations `H b = g` are solved.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Solver {
+    /// Minimum-norm solution by eigen-decomposition, eigenvalues below `rtol · λ_max` dropped.
+    Pinv {
+        /// Relative eigenvalue cut-off.
+        rtol: f64,
+    },
+    /// Cholesky solve of `(H + λ · tr(H)/dim · I) b = g`: a ridge relative to the mean
+    /// eigenvalue, about 20 times faster than the eigen-decomposition for Q(P+1) = 70.
+    Ridge {
+        /// Relative ridge `λ`.
+        lambda: f64,
+    },
+}
+
+impl Solver {
+    /// Checks the parameter.
+    pub fn validate(&self) -> Result<()> {
+        let (name, v) = match *self {
+            Solver::Pinv { rtol } => ("pseudo-inverse cut-off", rtol),
+            Solver::Ridge { lambda } => ("ridge", lambda),
+        };
+        if !(v >= 0.0 && v < 1.0) {
+            return Err(Error::Invalid(format!("the {name} must lie in [0, 1), got {v}")));
+        }
+        Ok(())
+    }
+
+    /// Solves `H b = g` (`H` symmetric positive semi-definite).
+    pub(crate) fn solve(&self, h: DMatrix<f64>, g: &DVector<f64>) -> DVector<f64> {
+        match *self {
+            Solver::Pinv { rtol } => pinv_solve(h, g, rtol),
+            Solver::Ridge { lambda } => {
+                let dim = g.len();
+                let scale = h.trace() / dim as f64;
+                if !(scale > 0.0) {
+                    return DVector::zeros(dim);
+                }
+                let mut hr = h.clone();
+                for e in 0..dim {
+                    hr[(e, e)] += lambda * scale;
+                }
+                match hr.cholesky() {
+                    Some(c) => c.solve(g),
+                    None => pinv_solve(h, g, lambda.max(1e-12)),
+                }
+            }
+        }
+    }
+}
+
 /// Fits one local model centred at `c` from its `(sample, weight)` list: assembles the normal
-/// equations in coordinates centred at `c`, `x̃ = (x − c, 1)` (better conditioned, and the
-/// minimum-norm solution then means "smallest slopes and offset at the centre"), solves them with
-/// an eigenvalue cut-off pseudo-inverse (eigenvalues below `rtol · λ_max` dropped), and returns
-/// `B` (`Q×(P+1)` row-major) in the uncentred convention `π_m(x) = B x̄` of thesis eq. (2.18).
-pub(crate) fn fit_local_model(c: &[f64], list: &[(u32, f64)], x: &[f64], terms: &SampleTerms, rtol: f64) -> Vec<f64> {
+/// equations in coordinates centred at `c`, `x̃ = (x − c, 1)` (better conditioned, and a
+/// regularised or minimum-norm solution then means "smallest slopes and offset at the centre"),
+/// solves them with `solver`, and returns `B` (`Q×(P+1)` row-major) in the uncentred convention
+/// `π_m(x) = B x̄` of thesis eq. (2.18).
+pub(crate) fn fit_local_model(c: &[f64], list: &[(u32, f64)], x: &[f64], terms: &SampleTerms, solver: &Solver) -> Vec<f64> {
     let p = c.len();
     let q = terms.q;
     let d = p + 1;
     let (nt, nx) = (tri(q), tri(d));
     let k = list.len();
-    let mut cm = DMatrix::<f64>::zeros(k, nt);
-    let mut am = DMatrix::<f64>::zeros(k, nx);
-    let mut rm = DMatrix::<f64>::zeros(k, q);
-    let mut xm = DMatrix::<f64>::zeros(k, d);
+    // one column per sample, so that each sample's entries are contiguous
+    let mut cm = DMatrix::<f64>::zeros(nt, k);
+    let mut am = DMatrix::<f64>::zeros(nx, k);
+    let mut rm = DMatrix::<f64>::zeros(q, k);
+    let mut xm = DMatrix::<f64>::zeros(d, k);
     let mut xt = vec![1.0; d];
-    for (row, &(n, w)) in list.iter().enumerate() {
+    for (col, &(n, w)) in list.iter().enumerate() {
         let n = n as usize;
         for a in 0..p {
             xt[a] = x[n * p + a] - c[a];
         }
+        xm.column_mut(col).copy_from_slice(&xt);
+        let mut ac = am.column_mut(col);
         let mut idx = 0;
         for a in 0..d {
-            xm[(row, a)] = xt[a];
             for b in a..d {
-                am[(row, idx)] = xt[a] * xt[b];
+                ac[idx] = xt[a] * xt[b];
                 idx += 1;
             }
         }
-        for (e, &sv) in terms.s[n * nt..(n + 1) * nt].iter().enumerate() {
-            cm[(row, e)] = w * sv;
+        for (dst, &sv) in cm.column_mut(col).iter_mut().zip(&terms.s[n * nt..(n + 1) * nt]) {
+            *dst = w * sv;
         }
-        for (a, &rv) in terms.r[n * q..(n + 1) * q].iter().enumerate() {
-            rm[(row, a)] = w * rv;
+        for (dst, &rv) in rm.column_mut(col).iter_mut().zip(&terms.r[n * q..(n + 1) * q]) {
+            *dst = w * rv;
         }
     }
-    let hs = cm.tr_mul(&am); // nt × nx
-    let gm = rm.tr_mul(&xm); // q × d
+    let hs = &cm * am.transpose(); // nt × nx
+    let gm = &rm * xm.transpose(); // q × d
     let dim = q * d;
     let mut h = DMatrix::<f64>::zeros(dim, dim);
     for i in 0..q {
@@ -184,8 +239,8 @@ pub(crate) fn fit_local_model(c: &[f64], list: &[(u32, f64)], x: &[f64], terms: 
             }
         }
     }
-    let g = nalgebra::DVector::from_fn(dim, |e, _| gm[(e / d, e % d)]);
-    let bc = pinv_solve(h, &g, rtol);
+    let g = DVector::from_fn(dim, |e, _| gm[(e / d, e % d)]);
+    let bc = solver.solve(h, &g);
     // back to x̄ = (x, 1): B_x = B'_x, bias = b'_0 − B'_x c
     let mut out = vec![0.0; q * d];
     for i in 0..q {
@@ -198,11 +253,11 @@ pub(crate) fn fit_local_model(c: &[f64], list: &[(u32, f64)], x: &[f64], terms: 
 
 /// Minimum-norm solution of `H b = g` for symmetric positive semi-definite `H`, dropping
 /// eigenvalues below `rtol · λ_max` (all of them when `H = 0`).
-pub(crate) fn pinv_solve(h: DMatrix<f64>, g: &nalgebra::DVector<f64>, rtol: f64) -> nalgebra::DVector<f64> {
+pub(crate) fn pinv_solve(h: DMatrix<f64>, g: &DVector<f64>, rtol: f64) -> DVector<f64> {
     let dim = g.len();
     let eig = SymmetricEigen::new(h);
     let lmax = eig.eigenvalues.iter().fold(0.0f64, |m, &l| m.max(l));
-    let mut b = nalgebra::DVector::zeros(dim);
+    let mut b = DVector::zeros(dim);
     if lmax <= 0.0 {
         return b;
     }
@@ -219,7 +274,6 @@ pub(crate) fn pinv_solve(h: DMatrix<f64>, g: &nalgebra::DVector<f64>, rtol: f64)
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::DVector;
 
     /// The Hessian and gradient built directly from `M_n` (`r̃ − M b` residuals) for LWCP.
     #[test]
@@ -244,7 +298,8 @@ mod tests {
         }
         let terms = SampleTerms::new(Method::Lwcp, q, &u, Some(&proj), 0.0).unwrap();
         let c = [0.1, -0.2];
-        let b = fit_local_model(&c, &list, &x, &terms, 1e-12);
+        let b = fit_local_model(&c, &list, &x, &terms, &Solver::Pinv { rtol: 1e-12 });
+        let br = fit_local_model(&c, &list, &x, &terms, &Solver::Ridge { lambda: 1e-12 });
         let dim = q * d;
         let mut h = DMatrix::<f64>::zeros(dim, dim);
         let mut g = DVector::<f64>::zeros(dim);
@@ -267,6 +322,8 @@ mod tests {
         let bv = DVector::from_vec(b);
         assert!((&h * &bv - &g).norm() < 1e-9 * g.norm().max(1.0), "normal equations not satisfied");
         assert!((&h * &direct - &g).norm() < 1e-9 * g.norm().max(1.0));
+        let brv = DVector::from_vec(br);
+        assert!((&h * &brv - &g).norm() < 1e-6 * g.norm().max(1.0), "ridge solution off");
     }
 
     #[test]
