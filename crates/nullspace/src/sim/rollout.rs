@@ -61,7 +61,7 @@ pub fn pinv_and_projection(a: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
         }
     }
     let nt = n.transpose();
-    ((pinv), (n + nt) * 0.5)
+    (pinv, (n + nt) * 0.5)
 }
 
 /// The labels a rollout stamps on its samples (its step label counts from 0).
@@ -131,6 +131,7 @@ impl<'a> Rollout<'a> {
             return Err(Error::Invalid(format!("time step must be positive, got {}", self.dt)));
         }
         let qn = self.robot.dof();
+        self.policy.check(qn)?;
         let context = self.constraint.context();
         if context.len() != self.policy.context_dim() {
             return Err(Error::Shape(format!(
