@@ -1,8 +1,61 @@
-//! Criterion benchmark (placeholder until the module lands).
+//! Criterion benchmarks of policy learning on Table 3.3's training data (issue 4, "Speed"): one
+//! LWCP fit (≈47 000 samples, ≈3 600 models with this simulator's data), field placement, and
+//! the fit at half the samples for the same field width (fitting cost should grow linearly).
+
 use criterion::{criterion_group, criterion_main, Criterion};
+use nalgebra::DMatrix;
+use nullspace::experiments::tables::{random_split, trial_seed, Table};
+use nullspace::policy::{FieldOptions, Method, PolicyLearner, ReceptiveFields};
+use nullspace::sim::recipe::{simulate, RecipeOptions};
+use nullspace::Dataset;
+
+fn training_data(poses: usize) -> Dataset {
+    let seed = trial_seed(1, 0);
+    let data = simulate(Table::T33.recipe(), &RecipeOptions { seed, poses: Some(poses), ..Default::default() }).expect("simulate");
+    let split = random_split(&data, Table::T33.test_poses(), seed).expect("split");
+    data.subset(&split.train)
+}
+
+fn true_n(d: &Dataset) -> Vec<DMatrix<f64>> {
+    (0..d.len()).map(|i| d.projection(i).expect("N")).collect()
+}
 
 fn bench(c: &mut Criterion) {
-    c.bench_function("placeholder", |b| b.iter(|| std::hint::black_box(1 + 1)));
+    let full = training_data(50);
+    let half = training_data(25);
+    let fields = FieldOptions { scale: Table::T33.scale(), ..Default::default() }.fit(&full.x, full.p).expect("fields");
+    // the same field width (var) for both sizes; centres placed on each set
+    let var = fields.var;
+    let half_fields = {
+        let f = FieldOptions { scale: Table::T33.scale(), ..Default::default() }.fit(&half.x, half.p).expect("fields");
+        ReceptiveFields::new(half.p, f.centres, var, f.weighting).expect("fields")
+    };
+    eprintln!(
+        "table-3.3 training data: {} samples, {} models; half: {} samples, {} models (var {var:.4})",
+        full.len(),
+        fields.len(),
+        half.len(),
+        half_fields.len()
+    );
+    let (nf, nh) = (true_n(&full), true_n(&half));
+    let mut g = c.benchmark_group("policy");
+    g.sample_size(10);
+    g.bench_function("lwcp_fit_table_3_3", |b| {
+        b.iter(|| PolicyLearner::new(Method::Lwcp).fields(fields.clone()).fit(&full, Some(&nf)).expect("fit"))
+    });
+    g.bench_function("lwcp_fit_table_3_3_half_samples", |b| {
+        b.iter(|| PolicyLearner::new(Method::Lwcp).fields(half_fields.clone()).fit(&half, Some(&nh)).expect("fit"))
+    });
+    g.bench_function("lwcc_fit_table_3_3", |b| {
+        b.iter(|| PolicyLearner::new(Method::Lwcc).fields(fields.clone()).fit(&full, None).expect("fit"))
+    });
+    g.bench_function("fields_table_3_3", |b| {
+        b.iter(|| FieldOptions { scale: Table::T33.scale(), ..Default::default() }.fit(&full.x, full.p).expect("fields"))
+    });
+    let policy = PolicyLearner::new(Method::Lwcp).fields(fields.clone()).fit(&full, Some(&nf)).expect("fit");
+    let test: Vec<f64> = full.x[..750 * full.p].to_vec();
+    g.bench_function("predict_750", |b| b.iter(|| policy.predict_all(&test).expect("predict")));
+    g.finish();
 }
 
 criterion_group!(benches, bench);

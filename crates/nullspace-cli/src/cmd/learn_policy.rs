@@ -2,6 +2,7 @@
 
 use crate::common::{fmt_num, progress, spinner, timed};
 use nalgebra::DMatrix;
+use nullspace::constraint::ConstraintModel;
 use nullspace::data::npz::read_npz;
 use nullspace::policy::fields::read_centres_csv;
 use nullspace::policy::{FieldOptions, Method, PolicyLearner, ReceptiveFields, Solver, Weighting};
@@ -52,14 +53,14 @@ pub struct Args {
     /// Samples weighing less than this in a model are left out of its fit.
     #[arg(long, default_value_t = 1e-4)]
     pub min_weight: f64,
-    /// Solve each model's normal equations with a Cholesky factorisation and this ridge,
-    /// relative to the mean eigenvalue of its Hessian.
-    #[arg(long, default_value_t = 1e-8, conflicts_with = "rtol")]
-    pub ridge: f64,
-    /// Instead of the ridge, the minimum-norm pseudo-inverse solution with this relative
-    /// eigenvalue cut-off (about 20 times slower per model).
+    /// Relative eigenvalue cut-off of each model's minimum-norm (pseudo-inverse) solve:
+    /// directions of the Hessian with eigenvalues below rtol·λ_max are left out.
+    #[arg(long, default_value_t = 1e-3)]
+    pub rtol: f64,
+    /// Instead of the pseudo-inverse, a Cholesky solve of (H + ridge·tr(H)/dim·I) b = g
+    /// (about 20 times faster per model; e.g. 1e-2).
     #[arg(long)]
-    pub rtol: Option<f64>,
+    pub ridge: Option<f64>,
     /// Seed of the k-means draws.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -86,8 +87,10 @@ fn projections(args: &Args, method: Method, data: &Dataset) -> Result<Option<Vec
 }
 
 /// Ñ of every sample from a learnt constraint model.
-fn constraint_projections(path: &std::path::Path, _data: &Dataset) -> Result<Option<Vec<DMatrix<f64>>>> {
-    Err(Error::Invalid(format!("{}: constraint models are not available in this build", path.display())))
+fn constraint_projections(path: &std::path::Path, data: &Dataset) -> Result<Option<Vec<DMatrix<f64>>>> {
+    let model = ConstraintModel::load(path)?;
+    let proj = model.projections(data).map_err(|e| Error::Invalid(format!("{}: {e}", path.display())))?;
+    Ok(Some(proj))
 }
 
 /// Runs the subcommand.
@@ -97,9 +100,9 @@ pub fn run(args: Args) -> Result<()> {
     let data = data?;
     let proj = projections(&args, method, &data)?;
     let weighting = if args.normalised_weights { Weighting::Normalised } else { Weighting::Gaussian };
-    let solver = match args.rtol {
-        Some(rtol) => Solver::Pinv { rtol },
-        None => Solver::Ridge { lambda: args.ridge },
+    let solver = match args.ridge {
+        Some(lambda) => Solver::Ridge { lambda },
+        None => Solver::Pinv { rtol: args.rtol },
     };
     let mut learner = PolicyLearner::new(method).min_weight(args.min_weight).solver(solver);
     let (fields, t_fields) = match (&args.centres, args.var) {

@@ -7,7 +7,7 @@
 //! neither pose nor set with it (3 sets × 9 poses × 10 trajectories); `Λ̃` per training set by the
 //! closed form, then LWCP; NCPE and NCCE on the test set.
 
-use super::tables::{fit_and_evaluate, learnt_projections, trial_seed, ExperimentResult, MethodRow, Progress, Quiet, StageTimes, TrialErrors};
+use super::tables::{fit_and_evaluate, CONSTRAINT_DIM, learnt_projections, trial_seed, ExperimentResult, MethodRow, Progress, Quiet, StageTimes, TrialErrors};
 use crate::data::split::hold_out;
 use crate::error::{Error, Result};
 use crate::policy::{FieldOptions, Method};
@@ -38,7 +38,7 @@ fn one_run(seed: u64, level: f64, poses: Option<usize>) -> Result<(TrialErrors, 
     let split = hold_out(&data.labels, &[c], Some(&[p]), Some(&[t]))?;
     let (train, test) = (data.subset(&split.train), data.subset(&split.test));
     let fields = times.stage(q, "centres", 0, || FieldOptions { scale: SCALE, seed, ..Default::default() }.fit(&train.x, train.p))?;
-    let (proj, dims) = times.stage(q, "constraints", 0, || learnt_projections(&train))?;
+    let (proj, dims) = times.stage(q, "constraints", 0, || learnt_projections(&train, Some(CONSTRAINT_DIM)))?;
     let e = fit_and_evaluate(&train, &test, &fields, &proj, &[Method::Lwcp], &mut times, q)?;
     Ok((e[0], times, dims))
 }

@@ -2,6 +2,9 @@
 //!
 //! Summary statistics are shared here so every experiment reports mean ± std the same way.
 
+pub mod fig_3_8;
+pub mod tables;
+
 use serde::{Deserialize, Serialize};
 
 /// Mean and (population) standard deviation over trials.

@@ -247,6 +247,12 @@ pub struct TableSize {
     pub test_poses: Option<usize>,
 }
 
+/// Dimension `S` of every constraint of the policy experiments: a wiping surface holds 3
+/// (SPEC §2.3), every set of Fig. 3.8 three coordinates. It is given to the closed-form
+/// estimator rather than chosen from the spectrum: one trajectory under one surface need not
+/// excite every direction, so more than `S` eigenvalues of `D` can be (near) zero.
+pub const CONSTRAINT_DIM: usize = 3;
+
 /// Seed stream tags of a trial's draws.
 const TAG_TRIAL: u64 = 0x7431;
 const TAG_SPLIT: u64 = 0x5350;
@@ -304,10 +310,10 @@ pub fn fit_and_evaluate(
     })
 }
 
-/// Learns `Λ̃` per constraint group of `train` with the closed form (S from the spectrum) and
-/// returns `Ñ_n` of every training sample and the chosen dimensions.
-pub fn learnt_projections(train: &Dataset) -> Result<(Vec<DMatrix<f64>>, Vec<usize>)> {
-    let model = ClosedForm::new(ConstraintOptions::default()).fit(train)?;
+/// Learns `Λ̃` per constraint group of `train` with the closed form (`S = dim`, or chosen from the
+/// spectrum when `None`) and returns `Ñ_n` of every training sample and the dimensions.
+pub fn learnt_projections(train: &Dataset, dim: Option<usize>) -> Result<(Vec<DMatrix<f64>>, Vec<usize>)> {
+    let model = ClosedForm::new(ConstraintOptions::default().dim(dim)).fit(train)?;
     let dims = model.groups.iter().map(|g| g.dim).collect();
     Ok((model.projections(train)?, dims))
 }
@@ -332,7 +338,7 @@ pub fn run_table(table: Table, trials: usize, seed: u64, size: &TableSize, progr
         let fields = times.stage(progress, "centres", 0, || {
             FieldOptions { scale: table.scale(), seed: tseed, ..Default::default() }.fit(&train.x, train.p)
         })?;
-        let (proj, d) = times.stage(progress, "constraints", 0, || learnt_projections(&train))?;
+        let (proj, d) = times.stage(progress, "constraints", 0, || learnt_projections(&train, Some(CONSTRAINT_DIM)))?;
         dims.extend(d);
         let errs = fit_and_evaluate(&train, &test, &fields, &proj, &methods, &mut times, progress)?;
         for (k, e) in errs.into_iter().enumerate() {

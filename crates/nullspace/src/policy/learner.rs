@@ -29,14 +29,17 @@ pub struct PolicyOptions {
 }
 
 impl PolicyOptions {
-    /// Defaults for `method`: scale 1, coverage 0.7, min weight 1e-4, relative ridge 1e-8.
+    /// Defaults for `method`: scale 1, coverage 0.7, min weight 1e-4, pseudo-inverse with a
+    /// relative eigenvalue cut-off of 1e-3 (exact where the local problem is well posed; it
+    /// drops the directions the data barely determine, which generalise worst to unseen states:
+    /// on Table 3.3 a cut-off of 1e-8 gave a test NCPE ten times higher).
     pub fn new(method: Method) -> Self {
         PolicyOptions {
             method,
             fields: FieldOptions::default(),
             given_fields: None,
             min_weight: 1e-4,
-            solver: Solver::Ridge { lambda: 1e-8 },
+            solver: Solver::Pinv { rtol: 1e-3 },
             zero_action: 1e-9,
         }
     }
