@@ -7,30 +7,32 @@ use nullspace::robot::Robot;
 use nullspace::{Error, Result};
 use std::path::PathBuf;
 
-/// Learn constraints and policy from recorded demonstrations into one model bundle.
-///
-/// DATA are Dataset files (.npz, or CSV with columns x0…, u0…) or CSV files exported from a ROS
-/// bag (a time stamp column in integer nanoseconds — %time, time, timestamp, … — then position,
-/// joint or quaternion columns). For a ROS-bag CSV the states are the recorded positions and the
-/// actions their velocities, estimated by Savitzky–Golay fits in the real time stamps after
-/// quaternion sign-flip glitches and isolated jumps are dropped (a warning counts them). Each
-/// ROS-bag file is one demonstration and one constraint group; a Dataset file brings its own
-/// groups. Groups are numbered 0, 1, … in file order.
-///
-/// For every group the constraint Λ̃ is the closed-form estimate (thesis §3.3.1); then the
-/// policy π̃ is learnt on all groups with LWCP (using each sample's Ñ) or LWCC. Φ_A is, in this
-/// order: the robot's Jacobian (--robot), RBF features (--state-dependent), Phi_A from the data,
-/// or the identity (a constraint on the joint velocities themselves).
-///
-/// MODEL_DIR receives bundle.json, constraint.json, policy.json, robot.toml (with --robot),
-/// report.json and report.txt; it is built next to the target and renamed into place, so it
-/// appears complete or not at all. Formats: docs/recordings.md.
-///
-/// Example:
-///   nullspace learn demo1.csv demo2.csv demo3.csv --robot lwr3 --out model/
-///   nullspace predict model/ states.csv --out pred.csv
+/// The manual part of `learn --help`, after the options.
+const LONG_HELP: &str = "\
+DATA are Dataset files (.npz, or CSV with columns x0…, u0…) or CSV files exported from a ROS
+bag (a time stamp column in integer nanoseconds — %time, time, timestamp, … — then position,
+joint or quaternion columns). For a ROS-bag CSV the states are the recorded positions and the
+actions their velocities, estimated by Savitzky–Golay fits in the real time stamps after
+quaternion sign-flip glitches and isolated jumps are dropped (a warning counts them). Each
+ROS-bag file is one demonstration and one constraint group; a Dataset file brings its own
+groups. Groups are numbered 0, 1, … in file order.
+
+For every group the constraint Λ̃ is the closed-form estimate (thesis §3.3.1); then the
+policy π̃ is learnt on all groups with LWCP (using each sample's Ñ) or LWCC. Φ_A is, in this
+order: the robot's Jacobian (--robot), RBF features (--state-dependent), Phi_A from the data,
+or the identity (a constraint on the joint velocities themselves).
+
+MODEL_DIR receives bundle.json, constraint.json (with the robot's DH table for --robot),
+policy.json, report.json and report.txt; it is built next to the target and renamed into place, so it
+appears complete or not at all. Formats: docs/recordings.md.
+
+Example:
+  nullspace learn demo1.csv demo2.csv demo3.csv --robot lwr3 --out model/
+  nullspace predict model/ states.csv --out pred.csv";
+
+/// Arguments of `learn` (the subcommand's summary is in main.rs, its manual in [`LONG_HELP`]).
 #[derive(clap::Args)]
-#[command(verbatim_doc_comment)]
+#[command(after_long_help = LONG_HELP)]
 pub struct Args {
     /// Demonstration files: .npz, Dataset CSV or ROS-bag CSV (one file per demonstration).
     #[arg(required = true, value_name = "DATA")]
