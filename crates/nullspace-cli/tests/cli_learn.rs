@@ -216,6 +216,9 @@ fn every_bad_input_is_one_line_exit_2_and_nothing_written() {
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o).1.contains("does not exist"), "{}", text(&o).1);
     assert!(!d.join("missing").exists());
+    let o = nullspace(&["learn", "a.csv", "--out", "model", "--json", "nowhere/r.json"], d);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!d.join("model").exists(), "bundle written although the report cannot be");
     // A missing input file.
     let o = nullspace(&["learn", "absent.csv", "--out", "model"], d);
     assert_eq!(o.status.code(), Some(2));

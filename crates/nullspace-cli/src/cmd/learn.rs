@@ -136,10 +136,16 @@ pub fn run(args: Args) -> Result<()> {
         .max_flip_rows(args.max_flip_rows)
         .columns(ColumnSelection { time: args.time_column.clone(), states: args.columns.clone() });
     ropts.check()?;
-    if let Some(parent) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        if !parent.is_dir() {
-            return Err(Error::io(&args.out, format!("output directory '{}' does not exist", parent.display())));
+    // Fail before any work when an output cannot be written there.
+    for out in std::iter::once(&args.out).chain(args.json.as_ref()) {
+        if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+            if !parent.is_dir() {
+                return Err(Error::io(out, format!("output directory '{}' does not exist", parent.display())));
+            }
         }
+    }
+    if args.json.as_ref().is_some_and(|j| j.is_dir()) {
+        return Err(Error::io(args.json.as_ref().map_or(&args.out, |j| j), "the --json path is a directory"));
     }
 
     let (demos, read_secs) = timed(|| read_demonstrations(&args.data, &ropts));
