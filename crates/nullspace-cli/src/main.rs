@@ -29,22 +29,23 @@ struct Cli {
 }
 
 #[derive(Subcommand)]
+/// Subcommands: the short `about` is set here; each command's manual is its `Args` doc comment.
 enum Command {
-    /// Simulate the data of one of the thesis' experiments and write a Dataset .npz.
+    #[command(about = "Simulate the data of one of the thesis' experiments and write a Dataset .npz.")]
     Simulate(cmd::simulate::Args),
-    /// Learn the constraint (Λ̃, hence Ñ) of every constraint group of a dataset.
+    #[command(about = "Learn the constraint (Λ̃, hence Ñ) of every constraint group of a dataset.")]
     LearnConstraint(cmd::learn_constraint::Args),
-    /// Learn the unconstrained policy π̃ with LWCC, LWCP or DPL.
+    #[command(about = "Learn the unconstrained policy π̃ with LWCC, LWCP or DPL.")]
     LearnPolicy(cmd::learn_policy::Args),
-    /// Predict π̃(x) (and, for a model bundle, Ñ(x) per group) for new states.
+    #[command(about = "Predict π̃(x) (and, for a model bundle, Ñ(x) per group) for new states.")]
     Predict(cmd::predict::Args),
-    /// Evaluate a learnt policy on a dataset: NUPE, NCPE, NCCE.
+    #[command(about = "Evaluate a learnt policy on a dataset: NUPE, NCPE, NCCE.")]
     Evaluate(cmd::evaluate::Args),
-    /// Learn constraints and policy from recorded demonstrations into one model bundle.
+    #[command(about = "Learn constraints and policy from recorded demonstrations into one model bundle.")]
     Learn(cmd::learn::Args),
-    /// A full demo on built-in data: simulate, learn constraints and policies, reproduce on a new surface.
+    #[command(about = "A full demo on built-in data: simulate, learn constraints and policies, reproduce on a new surface.")]
     Demo(cmd::demo::Args),
-    /// Reproduce one of the thesis' experiments (or all) and print it beside the thesis' numbers.
+    #[command(about = "Reproduce one of the thesis' experiments (or all) and print it beside the thesis' numbers.")]
     Reproduce(cmd::reproduce::Args),
 }
 
