@@ -2,9 +2,10 @@
 
 use crate::common::{fmt_num, progress, spinner, timed};
 use nalgebra::DMatrix;
+use nullspace::constraint::ConstraintModel;
 use nullspace::data::npz::read_npz;
 use nullspace::policy::fields::read_centres_csv;
-use nullspace::policy::{FieldOptions, Method, PolicyLearner, ReceptiveFields, Weighting};
+use nullspace::policy::{FieldOptions, Method, PolicyLearner, ReceptiveFields, Solver, Weighting};
 use nullspace::{Dataset, Error, Result};
 use std::path::PathBuf;
 
@@ -52,9 +53,14 @@ pub struct Args {
     /// Samples weighing less than this in a model are left out of its fit.
     #[arg(long, default_value_t = 1e-4)]
     pub min_weight: f64,
-    /// Relative eigenvalue cut-off of each model's pseudo-inverse solve.
-    #[arg(long, default_value_t = 1e-8)]
+    /// Relative eigenvalue cut-off of each model's minimum-norm (pseudo-inverse) solve:
+    /// directions of the Hessian with eigenvalues below rtol·λ_max are left out.
+    #[arg(long, default_value_t = 1e-3)]
     pub rtol: f64,
+    /// Instead of the pseudo-inverse, a Cholesky solve of (H + ridge·tr(H)/dim·I) b = g
+    /// (about 20 times faster per model; e.g. 1e-2).
+    #[arg(long)]
+    pub ridge: Option<f64>,
     /// Seed of the k-means draws.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -81,8 +87,10 @@ fn projections(args: &Args, method: Method, data: &Dataset) -> Result<Option<Vec
 }
 
 /// Ñ of every sample from a learnt constraint model.
-fn constraint_projections(path: &std::path::Path, _data: &Dataset) -> Result<Option<Vec<DMatrix<f64>>>> {
-    Err(Error::Invalid(format!("{}: constraint models are not available in this build", path.display())))
+fn constraint_projections(path: &std::path::Path, data: &Dataset) -> Result<Option<Vec<DMatrix<f64>>>> {
+    let model = ConstraintModel::load(path)?;
+    let proj = model.projections(data).map_err(|e| Error::Invalid(format!("{}: {e}", path.display())))?;
+    Ok(Some(proj))
 }
 
 /// Runs the subcommand.
@@ -92,7 +100,11 @@ pub fn run(args: Args) -> Result<()> {
     let data = data?;
     let proj = projections(&args, method, &data)?;
     let weighting = if args.normalised_weights { Weighting::Normalised } else { Weighting::Gaussian };
-    let mut learner = PolicyLearner::new(method).min_weight(args.min_weight).rtol(args.rtol);
+    let solver = match args.ridge {
+        Some(lambda) => Solver::Ridge { lambda },
+        None => Solver::Pinv { rtol: args.rtol },
+    };
+    let mut learner = PolicyLearner::new(method).min_weight(args.min_weight).solver(solver);
     let (fields, t_fields) = match (&args.centres, args.var) {
         (Some(c), Some(v)) => {
             let centres = read_centres_csv(c, data.p)?;
