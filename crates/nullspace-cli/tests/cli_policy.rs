@@ -146,3 +146,30 @@ fn bad_input_gives_one_line_errors_and_no_output() {
     assert_eq!(o.status.code(), Some(2));
     assert!(!pred.exists());
 }
+
+#[test]
+fn lwcp_with_a_constraint_model_and_one_missing_a_group() {
+    use nullspace::constraint::{ClosedForm, ConstraintOptions};
+    use nullspace::sim::recipe::{simulate, Recipe, RecipeOptions};
+    let dir = tempfile::tempdir().unwrap();
+    let data = simulate(Recipe::Table32, &RecipeOptions { seed: 2, steps: Some(30), ..Default::default() }).unwrap();
+    let df = dir.path().join("wipe.npz");
+    write_npz(&data, &df).unwrap();
+    let full = dir.path().join("full.json");
+    ClosedForm::new(ConstraintOptions::default().dim(Some(3))).fit(&data).unwrap().save(&full).unwrap();
+    let pol = dir.path().join("pol.json");
+    let (ok, out, err) = run(&["learn-policy", p(&df), "--method", "lwcp", "--constraint-model", p(&full), "--scale", "25", "--out", p(&pol)]);
+    assert!(ok, "{err}");
+    assert!(out.contains("lwcp"), "{out}");
+    // a model fitted on groups 0–3 only cannot give Ñ for groups 4–7
+    let some: Vec<usize> = (0..data.len()).filter(|&i| data.labels.constraint[i] < 4).collect();
+    let part = dir.path().join("part.json");
+    ClosedForm::new(ConstraintOptions::default().dim(Some(3))).fit(&data.subset(&some)).unwrap().save(&part).unwrap();
+    let pol2 = dir.path().join("pol2.json");
+    let o = bin().args(["learn-policy", p(&df), "--method", "lwcp", "--constraint-model", p(&part), "--out", p(&pol2)]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("no group 4"), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(!pol2.exists());
+}
