@@ -106,30 +106,35 @@ impl ReceptiveFields {
     /// For every field, the states of `x` (`N×P`) whose weight is at least `min_weight`, with
     /// those weights, in ascending state order. Computed in blocks of fields, in parallel.
     pub fn sparse_weights(&self, x: &[f64], min_weight: f64) -> Vec<Vec<(u32, f64)>> {
-        const BLOCK: usize = 16;
+        self.blocks(16).into_par_iter().flat_map_iter(|r| self.block_weights(r, x, min_weight)).collect()
+    }
+
+    /// The fields `0..M` in consecutive ranges of `size`.
+    pub fn blocks(&self, size: usize) -> Vec<std::ops::Range<usize>> {
+        let m = self.len();
+        (0..m).step_by(size.max(1)).map(|s| s..(s + size.max(1)).min(m)).collect()
+    }
+
+    /// [`ReceptiveFields::sparse_weights`] of the fields in `models` only (serial), so that a
+    /// caller can fit a block of models without holding every model's list at once.
+    pub fn block_weights(&self, models: std::ops::Range<usize>, x: &[f64], min_weight: f64) -> Vec<Vec<(u32, f64)>> {
         let r2 = self.radius2(min_weight);
         let inv = 1.0 / (2.0 * self.var);
-        self.centres
-            .par_chunks(BLOCK * self.p)
-            .flat_map_iter(|cb| {
-                // distances of this block of centres to every state, one matrix product per slab
-                let k = cb.len() / self.p;
-                let mut out: Vec<Vec<(u32, f64)>> = vec![Vec::new(); k];
-                const SLAB: usize = 4096;
-                for (s, xs) in x.chunks(SLAB * self.p).enumerate() {
-                    let d = pairwise_dist2(cb, xs, self.p);
-                    for (j, o) in out.iter_mut().enumerate() {
-                        for i in 0..d.ncols() {
-                            let v = d[(j, i)];
-                            if v <= r2 {
-                                o.push(((s * SLAB + i) as u32, (-v * inv).exp()));
-                            }
-                        }
+        let cb = &self.centres[models.start * self.p..models.end * self.p];
+        let mut out: Vec<Vec<(u32, f64)>> = vec![Vec::new(); models.len()];
+        const SLAB: usize = 4096;
+        for (s, xs) in x.chunks(SLAB * self.p).enumerate() {
+            let d = pairwise_dist2(cb, xs, self.p);
+            for (j, o) in out.iter_mut().enumerate() {
+                for i in 0..d.ncols() {
+                    let v = d[(j, i)];
+                    if v <= r2 {
+                        o.push(((s * SLAB + i) as u32, (-v * inv).exp()));
                     }
                 }
-                out
-            })
-            .collect()
+            }
+        }
+        out
     }
 }
 

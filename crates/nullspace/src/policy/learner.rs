@@ -160,30 +160,46 @@ impl PolicyLearner {
             }
             None => o.fields.fit(&data.x, p)?,
         };
-        let mut lists = fields.sparse_weights(&data.x, o.min_weight);
-        for l in &mut lists {
-            l.retain(|&(i, _)| terms.active[i as usize]);
-        }
-        if fields.weighting == Weighting::Normalised {
-            let mut sum = vec![0.0; n];
-            for l in &lists {
-                for &(i, w) in l {
-                    sum[i as usize] += w;
-                }
+        // Models are fitted block by block, each block computing its own weights, so memory
+        // stays at one block's lists however wide the fields (Table 3.1: every sample in
+        // every model).
+        let active = &terms.active;
+        let sums: Option<Vec<f64>> = (fields.weighting == Weighting::Normalised).then(|| {
+            let partial: Vec<Vec<f64>> = fields
+                .blocks(64)
+                .into_par_iter()
+                .map(|r| {
+                    let mut s = vec![0.0; n];
+                    for l in fields.block_weights(r, &data.x, o.min_weight) {
+                        for (i, w) in l {
+                            s[i as usize] += w;
+                        }
+                    }
+                    s
+                })
+                .collect();
+            // summed in block order: the same numbers whatever the thread count
+            let mut total = vec![0.0; n];
+            for part in partial {
+                total.iter_mut().zip(part).for_each(|(t, v)| *t += v);
             }
-            for l in &mut lists {
-                for (i, w) in l.iter_mut() {
-                    *w /= sum[*i as usize];
+            total
+        });
+        let b: Vec<f64> = fields
+            .blocks(8)
+            .into_par_iter()
+            .flat_map_iter(|r| {
+                let lists = fields.block_weights(r.clone(), &data.x, o.min_weight);
+                let mut out = Vec::with_capacity(r.len() * q * (p + 1));
+                for (m, mut list) in r.zip(lists) {
+                    list.retain(|&(i, _)| active[i as usize]);
+                    if let Some(s) = &sums {
+                        list.iter_mut().for_each(|(i, w)| *w /= s[*i as usize]);
+                    }
+                    out.extend(fit_local_model(fields.centre(m), &list, &data.x, &terms, &o.solver));
+                    tick();
                 }
-            }
-        }
-        let b: Vec<f64> = lists
-            .par_iter()
-            .enumerate()
-            .flat_map_iter(|(m, list)| {
-                let bm = fit_local_model(fields.centre(m), list, &data.x, &terms, &o.solver);
-                tick();
-                bm
+                out
             })
             .collect();
         LocalLinearPolicy::new(o.method, fields, q, b)
