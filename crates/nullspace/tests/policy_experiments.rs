@@ -41,3 +41,18 @@ fn reduced_table_3_2_and_3_3_put_lwcp_below_lwcc_on_ncpe() {
         assert!(lwcc.models.mean > 10.0 && r.constraint_dims.iter().all(|&d| d == 3));
     }
 }
+
+#[test]
+fn reduced_fig_3_8_reports_every_noise_level() {
+    use nullspace::experiments::fig_3_8::run_fig_3_8;
+    let r = run_fig_3_8(1, 5, &[0.0, 0.2], Some(3), &Quiet).unwrap();
+    assert_eq!(r.experiment, "fig-3.8");
+    assert_eq!(r.rows.len(), 2);
+    for (row, level) in r.rows.iter().zip([0.0, 0.2]) {
+        assert_eq!(row.noise, Some(level));
+        assert!(row.ncpe.mean.is_finite() && row.ncce.mean.is_finite() && row.models.mean >= 1.0);
+    }
+    let j = serde_json::to_value(&r).unwrap();
+    assert_eq!(j["rows"][1]["noise"], 0.2);
+    assert!(j["rows"][0]["ncpe"]["mean"].is_number());
+}

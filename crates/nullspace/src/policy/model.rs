@@ -82,7 +82,7 @@ impl LocalLinearPolicy {
         let dmin = d2.clone().fold(f64::INFINITY, f64::min);
         let inv = 1.0 / (2.0 * self.fields.var);
         let cut = -PREDICT_CUTOFF.ln();
-        let (p, q) = (self.fields.p, self.q);
+        let p = self.fields.p;
         let mut total = 0.0;
         for (m, dm) in d2.enumerate() {
             let e = (dm - dmin) * inv;
@@ -97,7 +97,6 @@ impl LocalLinearPolicy {
                 *o += w * (row[..p].iter().zip(x).map(|(a, b)| a * b).sum::<f64>() + row[p]);
             }
         }
-        let _ = q;
         total
     }
 
@@ -149,7 +148,7 @@ impl LocalLinearPolicy {
 
     /// The policy file's JSON text.
     pub fn to_json(&self) -> String {
-        let (p, q) = (self.fields.p, self.q);
+        let p = self.fields.p;
         let file = PolicyFile {
             method: self.method,
             centres: self.fields.centres.chunks_exact(p).map(|c| c.to_vec()).collect(),
@@ -157,7 +156,6 @@ impl LocalLinearPolicy {
             weights: self.fields.weighting,
             b: (0..self.models()).map(|m| self.model(m).chunks_exact(p + 1).map(|r| r.to_vec()).collect()).collect(),
         };
-        let _ = q;
         serde_json::to_string(&file).expect("a policy always serialises")
     }
 
