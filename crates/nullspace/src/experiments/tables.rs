@@ -11,7 +11,7 @@ use crate::data::split::{hold_out, Split};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::metrics::policy::PolicyErrors;
-use crate::policy::{FieldOptions, LocalLinearPolicy, Method, PolicyLearner, ReceptiveFields};
+use crate::policy::{FieldOptions, LocalLinearPolicy, Method, PolicyLearner, ReceptiveFields, Solver};
 use crate::sim::recipe::{Recipe, RecipeOptions};
 use nalgebra::DMatrix;
 use rand::seq::index::sample;
@@ -253,6 +253,12 @@ pub struct TableSize {
 /// excite every direction, so more than `S` eigenvalues of `D` can be (near) zero.
 pub const CONSTRAINT_DIM: usize = 3;
 
+/// How the experiments solve each local model: a Cholesky solve with a relative ridge of 1e-2.
+/// About half the CPU time of an experiment went into the eigen-decompositions of the default
+/// pseudo-inverse, and the test errors are alike (Table 3.3, trial 0, LWCP test NCPE: ridge 1e-2
+/// 0.376, pseudo-inverse cut-off 1e-3 0.383).
+pub const EXPERIMENT_SOLVER: Solver = Solver::Ridge { lambda: 1e-2 };
+
 /// Seed stream tags of a trial's draws.
 const TAG_TRIAL: u64 = 0x7431;
 const TAG_SPLIT: u64 = 0x5350;
@@ -287,7 +293,7 @@ pub fn fit_and_evaluate(
 ) -> Result<Vec<TrialErrors>> {
     let mut policies: Vec<LocalLinearPolicy> = Vec::new();
     for &m in methods {
-        let learner = PolicyLearner::new(m).fields(fields.clone());
+        let learner = PolicyLearner::new(m).fields(fields.clone()).solver(EXPERIMENT_SOLVER);
         let p = times.stage(progress, &format!("fit {}", m.name()), fields.len() as u64, || {
             learner.fit_with_progress(train, if m == Method::Lwcp { Some(proj) } else { None }, &|| progress.inc(1))
         })?;
