@@ -1,10 +1,12 @@
 //! Criterion benchmarks of policy learning on Table 3.3's training data (issue 4, "Speed"): one
-//! LWCP fit (≈47 000 samples, ≈3 600 models with this simulator's data), field placement, and
-//! the fit at half the samples for the same field width (fitting cost should grow linearly).
+//! LWCP fit (47 250 samples, ≈3 500 models with this simulator's data) with the default
+//! pseudo-inverse and with the experiments' ridge solve, field placement, prediction of 750
+//! states, and the fit on the training data of 25 instead of 50 start poses (21 000 samples) for
+//! the same field width: fitting cost should grow linearly with the samples.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::DMatrix;
-use nullspace::experiments::tables::{random_split, trial_seed, Table};
+use nullspace::experiments::tables::{random_split, trial_seed, Table, EXPERIMENT_SOLVER};
 use nullspace::policy::{FieldOptions, Method, PolicyLearner, ReceptiveFields};
 use nullspace::sim::recipe::{simulate, RecipeOptions};
 use nullspace::Dataset;
@@ -46,8 +48,8 @@ fn bench(c: &mut Criterion) {
     g.bench_function("lwcp_fit_table_3_3_half_samples", |b| {
         b.iter(|| PolicyLearner::new(Method::Lwcp).fields(half_fields.clone()).fit(&half, Some(&nh)).expect("fit"))
     });
-    g.bench_function("lwcc_fit_table_3_3", |b| {
-        b.iter(|| PolicyLearner::new(Method::Lwcc).fields(fields.clone()).fit(&full, None).expect("fit"))
+    g.bench_function("lwcp_fit_table_3_3_ridge", |b| {
+        b.iter(|| PolicyLearner::new(Method::Lwcp).fields(fields.clone()).solver(EXPERIMENT_SOLVER).fit(&full, Some(&nf)).expect("fit"))
     });
     g.bench_function("fields_table_3_3", |b| {
         b.iter(|| FieldOptions { scale: Table::T33.scale(), ..Default::default() }.fit(&full.x, full.p).expect("fields"))
