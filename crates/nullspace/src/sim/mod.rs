@@ -6,11 +6,13 @@
 //! `A = Λ Φ_A(x)` (3.12); the learner sees the null-space part `u`.
 
 pub mod constraint;
+pub mod learnt;
 pub mod policy;
 pub mod recipe;
 pub mod rollout;
 
 pub use constraint::{Constraint, Coordinate, CoordinateConstraint, SurfaceConstraint};
+pub use learnt::LearntPolicy;
 pub use policy::{JointLimitAvoidance, LinearAttractor, NullSpacePolicy, Wiping};
 pub use recipe::{simulate, Recipe, RecipeOptions};
 pub use rollout::{Kinematics, Rollout, RolloutLabels};
