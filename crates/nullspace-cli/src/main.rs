@@ -3,6 +3,7 @@
 
 mod cmd;
 mod common;
+mod plot;
 
 use clap::{Parser, Subcommand};
 

@@ -1,12 +1,396 @@
-//! `nullspace demo` (not built yet).
+//! `nullspace demo`: the whole story on built-in data (thesis Table 3.2 setting). Simulate wiping
+//! from `q0` under random surfaces, hold one surface out, learn each training surface's constraint
+//! (closed form), learn the policy with LWCP, LWCC and DPL, evaluate them on the held-out surface,
+//! and drive the arm with the learnt policies under that new surface next to the true policy.
 
-use nullspace::{Error, Result};
+mod plots;
+mod report;
+mod wipe;
+
+use crate::common::{progress, spinner, timed, write_json};
+use nalgebra::DMatrix;
+use nullspace::constraint::{ClosedForm, ConstraintModel, ConstraintOptions};
+use nullspace::data::npz::{write_arrays, write_npz};
+use nullspace::data::split::hold_out;
+use nullspace::experiments::tables::{random_split, StageTimes, Table};
+use nullspace::metrics::policy::PolicyErrors;
+use nullspace::metrics::projection::projection_errors;
+use nullspace::policy::{FieldOptions, LocalLinearPolicy, Method, PolicyLearner, ReceptiveFields};
+use nullspace::sim::recipe::{random_surface, Plan, Q0};
+use nullspace::sim::{LearntPolicy, Noise, NoiseKind, NullSpacePolicy, Recipe, RecipeOptions, Rollout, RolloutLabels, Wiping, DT};
+use nullspace::{Dataset, Error, Result};
+use report::{ConstraintRow, FieldsRow, PolicyRow, Report, Reproduction, RolloutRow, Setting, SurfaceRow};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use wipe::{path_metrics, tool_path, SurfaceFrame, ToolPath};
 
 /// Arguments of `demo`.
+///
+/// The thesis' Table 3.2 setting, end to end, in a few seconds:
+///   1. simulate the LWR-III wiping from q0 under N random surfaces (150 steps each);
+///   2. hold one surface out; learn each training surface's constraint Λ̃ with the closed form
+///      (Φ_A = J_axes from the data, S from the spectrum) and score it (NPPE, NPOE);
+///   3. learn the unconstrained policy with LWCP (using the learnt Ñ), LWCC and DPL on shared
+///      receptive fields (s = 25) and score them on the held-out surface (NUPE, NCPE, NCCE);
+///   4. drive the arm from q0 under the held-out surface with each learnt policy and with the true
+///      one, and compare the tool paths (RMS distance, radius and turns about the wiping target).
+/// Writes into DIR: data.npz (the demonstrations), constraint.json, policy-{lwcp,lwcc,dpl}.json,
+/// rollouts.npz (joint and tool paths of the reproductions), report.json (every number),
+/// tool-path.png and spectrum.png. Only these files are replaced; the directory may exist.
+/// One seed gives the same numbers every time (timings aside).
 #[derive(clap::Args)]
-pub struct Args {}
+#[command(verbatim_doc_comment)]
+pub struct Args {
+    /// Output directory (created if missing).
+    #[arg(long, default_value = "nullspace-demo", value_name = "DIR")]
+    pub out: PathBuf,
+    /// Master seed of the surfaces, the noise, the held-out choice and the k-means draws.
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    pub seed: u64,
+    /// Noise level in per cent (e.g. 2 for 2 %); default none.
+    #[arg(long, default_value_t = 0.0, value_name = "PERCENT", allow_negative_numbers = true)]
+    pub noise: f64,
+    /// Where the noise enters: `policy` (u = N(π + ε), the thesis' setting) or `observation`
+    /// (sensor noise, u = Nπ + ε).
+    #[arg(long, default_value = "policy", value_name = "policy|observation")]
+    pub noise_kind: String,
+    /// Do not draw the PNG plots.
+    #[arg(long)]
+    pub no_plots: bool,
+    /// Steps per demonstration and per reproduction, of dt = 0.05 s (thesis: 150; at least 20).
+    #[arg(long, default_value_t = 150, value_name = "N")]
+    pub steps: usize,
+    /// Number of random surfaces, one of them held out (thesis: 8; at least 2).
+    #[arg(long, default_value_t = 8, value_name = "N")]
+    pub surfaces: usize,
+    /// The surface to hold out (a label 0..N-1); default drawn from the seed.
+    #[arg(long, value_name = "LABEL")]
+    pub held_out: Option<i64>,
+    /// Scale factor s of the receptive fields, var = σ(X)/s (thesis eq. 3.28; Table 3.2: 25).
+    #[arg(long, default_value_t = 25.0, value_name = "S")]
+    pub scale: f64,
+}
+
+/// The methods, in the order they are learnt and reported.
+const METHODS: [Method; 3] = [Method::Lwcp, Method::Lwcc, Method::Dpl];
+
+/// Stages timed one after another, each with a spinner while it runs.
+struct Stages {
+    times: StageTimes,
+}
+
+impl Stages {
+    fn run<T>(&mut self, name: &str, f: impl FnOnce() -> T) -> T {
+        let sp = spinner(name);
+        let (v, s) = timed(f);
+        sp.finish_and_clear();
+        self.times.add(name, s);
+        v
+    }
+}
+
+/// Checks the options before any work.
+fn check(args: &Args) -> Result<NoiseKind> {
+    let kind: NoiseKind = args.noise_kind.parse()?;
+    if !args.noise.is_finite() || args.noise < 0.0 {
+        return Err(Error::Invalid(format!("--noise must be a non-negative percentage, got {}", args.noise)));
+    }
+    if args.steps < 20 {
+        return Err(Error::Invalid(format!("--steps must be at least 20 (a wiping turn takes 60), got {}", args.steps)));
+    }
+    if args.surfaces < 2 {
+        return Err(Error::Invalid(format!("--surfaces must be at least 2 (one is held out), got {}", args.surfaces)));
+    }
+    if let Some(h) = args.held_out {
+        if h < 0 || h as usize >= args.surfaces {
+            return Err(Error::Invalid(format!("--held-out {h}: the surfaces are labelled 0 to {}", args.surfaces - 1)));
+        }
+    }
+    if !(args.scale.is_finite() && args.scale > 0.0) {
+        return Err(Error::Invalid(format!("--scale must be positive, got {}", args.scale)));
+    }
+    if args.out.exists() && !args.out.is_dir() {
+        return Err(Error::io(&args.out, "exists and is not a directory"));
+    }
+    Ok(kind)
+}
+
+/// `‖P̃ − P‖₂` of the orthogonal projectors onto the row spaces of `a` and `b`: the sine of the
+/// largest principal angle between them (1 when their dimensions differ).
+fn subspace_error(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
+    let proj = |m: &DMatrix<f64>| {
+        let p = nullspace::linalg::pinv(m, 1e-12);
+        &p * m
+    };
+    let d = proj(a) - proj(b);
+    d.singular_values().max()
+}
+
+/// One training group's learnt constraint, scored on its own samples.
+fn constraint_row(train: &Dataset, model: &ConstraintModel, proj: &[DMatrix<f64>], label: i64, idx: &[usize], truth: &DMatrix<f64>) -> Result<ConstraintRow> {
+    let g = model.group(label)?;
+    let sub = train.subset(idx);
+    let own: Vec<DMatrix<f64>> = idx.iter().map(|&i| proj[i].clone()).collect();
+    let e = projection_errors(&sub, &own)?;
+    let rule = ConstraintOptions::default().rule;
+    Ok(ConstraintRow {
+        surface: label,
+        samples: g.samples,
+        dim: g.dim,
+        eigenvalues: g.eigenvalues.clone(),
+        gap: rule.choose(&g.eigenvalues).gap,
+        nppe: e.nppe.unwrap_or(f64::NAN),
+        npoe: e.npoe,
+        subspace_error: subspace_error(&g.lambda_matrix(), truth),
+    })
+}
+
+/// Rolls `policy` out from `q0` under the held-out surface, without noise.
+fn reproduce(plan: &Plan, policy: &dyn NullSpacePolicy, label: i64, steps: usize, frame: &SurfaceFrame) -> Result<ToolPath> {
+    let surface = random_surface(plan.seed, label as usize);
+    let labels = RolloutLabels { constraint: label, pose: 0, trajectory: 0 };
+    let mut rng = nullspace::rng::stream(plan.seed, &[0x6465_6d6f]);
+    let d = Rollout::new(&plan.robot, policy, &surface).steps(steps).run(&Q0, labels, &mut rng)?;
+    tool_path(&plan.robot, &d, DT, frame)
+}
 
 /// Runs the subcommand.
-pub fn run(_args: Args) -> Result<()> {
-    Err(Error::Invalid("'demo' is not implemented yet".into()))
+pub fn run(args: Args) -> Result<()> {
+    let start = Instant::now();
+    let kind = check(&args)?;
+    let mut st = Stages { times: StageTimes::default() };
+    std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, format!("cannot create the output directory: {e}")))?;
+
+    // 1. Demonstrations.
+    let opts = RecipeOptions {
+        seed: args.seed,
+        noise: Noise::new(args.noise / 100.0, kind),
+        steps: Some(args.steps),
+        constraints: Some(args.surfaces),
+        ..Default::default()
+    };
+    let plan = Recipe::Table32.plan(&opts)?;
+    let bar = progress(plan.rollouts() as u64, "simulate");
+    let (data, t) = timed(|| plan.run(&|k| bar.inc(k)));
+    bar.finish_and_clear();
+    st.times.add("simulate", t);
+    let data = data?;
+    let split = match args.held_out {
+        Some(h) => hold_out(&data.labels, &[h], None, None)?,
+        None => random_split(&data, None, args.seed)?,
+    };
+    let held = data.labels.constraint[split.test[0]];
+    let (train, test) = (data.subset(&split.train), data.subset(&split.test));
+
+    // 2. Constraints.
+    let model = st.run("constraints", || ClosedForm::new(ConstraintOptions::default()).fit(&train))?;
+    let proj = st.run("projections", || model.projections(&train))?;
+    let mut constraints = Vec::new();
+    for (label, idx) in train.groups() {
+        let truth = plan.lambda(label).ok_or_else(|| Error::Invalid(format!("the plan has no surface {label}")))?;
+        constraints.push(st.run("constraint errors", || constraint_row(&train, &model, &proj, label, &idx, &truth))?);
+    }
+
+    // 3. Policies on shared receptive fields.
+    let fields: ReceptiveFields = st.run("centres", || {
+        FieldOptions { scale: args.scale, seed: args.seed, ..Default::default() }.fit(&train.x, train.p)
+    })?;
+    let mut policies: Vec<LocalLinearPolicy> = Vec::new();
+    for m in METHODS {
+        let learner = PolicyLearner::new(m).fields(fields.clone());
+        let bar = progress(fields.len() as u64, &format!("fit {}", m.name()));
+        let (p, t) = timed(|| learner.fit_with_progress(&train, (m == Method::Lwcp).then_some(proj.as_slice()), &|| bar.inc(1)));
+        bar.finish_and_clear();
+        st.times.add(&format!("fit {}", m.name()), t);
+        policies.push(p?);
+    }
+    let rows: Vec<PolicyRow> = st.run("evaluate", || {
+        policies
+            .iter()
+            .map(|p| {
+                let e = PolicyErrors::evaluate(&test, &p.predict_all(&test.x)?)?;
+                Ok(PolicyRow {
+                    method: p.method.name().to_string(),
+                    nupe: e.nupe.unwrap_or(f64::NAN),
+                    ncpe: e.ncpe.unwrap_or(f64::NAN),
+                    ncce: e.ncce.unwrap_or(f64::NAN),
+                    test_samples: test.len(),
+                })
+            })
+            .collect::<Result<Vec<_>>>()
+    })?;
+
+    // 4. Reproduction on the held-out surface.
+    let surface = random_surface(plan.seed, held as usize);
+    match plan.constraint(held) {
+        Some(c) if c.name() == nullspace::sim::Constraint::name(&surface) => {}
+        _ => return Err(Error::Invalid(format!("surface {held} of the plan could not be rebuilt"))),
+    }
+    let frame = SurfaceFrame::of(&surface);
+    let wiping = Wiping::default();
+    let (truth, learnt) = st.run("rollouts", || -> Result<(ToolPath, Vec<Result<ToolPath>>)> {
+        let truth = reproduce(&plan, plan.policy(), held, args.steps, &frame)?;
+        let learnt = policies
+            .iter()
+            .map(|p| reproduce(&plan, &LearntPolicy::new(p)?, held, args.steps, &frame))
+            .collect();
+        Ok((truth, learnt))
+    })?;
+    let mut rollouts = vec![RolloutRow {
+        policy: "true".into(),
+        metrics: Some(path_metrics(&truth, &truth, wiping.radius)),
+        error: None,
+        tool_path: truth.surface.clone(),
+    }];
+    for (p, r) in policies.iter().zip(&learnt) {
+        rollouts.push(match r {
+            Ok(path) => RolloutRow {
+                policy: p.method.name().into(),
+                metrics: Some(path_metrics(path, &truth, wiping.radius)),
+                error: None,
+                tool_path: path.surface.clone(),
+            },
+            Err(e) => RolloutRow { policy: p.method.name().into(), metrics: None, error: Some(e.to_string()), tool_path: Vec::new() },
+        });
+    }
+
+    // 5. Files.
+    let out = |name: &str| args.out.join(name);
+    let mut files: Vec<String> = Vec::new();
+    st.run("write", || -> Result<()> {
+        write_npz(&data, &out("data.npz"))?;
+        files.push("data.npz".into());
+        model.save(&out("constraint.json"))?;
+        files.push("constraint.json".into());
+        for p in &policies {
+            let name = format!("policy-{}.json", p.method.name());
+            p.save(&out(&name))?;
+            files.push(name);
+        }
+        write_rollouts(&out("rollouts.npz"), &truth, &policies, &learnt)?;
+        files.push("rollouts.npz".into());
+        Ok(())
+    })?;
+    if !args.no_plots {
+        st.run("plots", || -> Result<()> {
+            let mut series = vec![plots::PathSeries { name: "true policy".into(), points: &truth.surface, colour: 0, dashed: false }];
+            for (k, (p, r)) in policies.iter().zip(&learnt).enumerate() {
+                if let Ok(path) = r {
+                    series.push(plots::PathSeries {
+                        name: report::method_title(p.method.name()).into(),
+                        points: &path.surface,
+                        colour: k + 1,
+                        dashed: p.method == Method::Dpl,
+                    });
+                }
+            }
+            plots::tool_paths(
+                &out("tool-path.png"),
+                &format!("Tool path on held-out surface {held}: true vs learnt policies ({} steps from q0)", args.steps),
+                &series,
+                wiping.radius,
+            )?;
+            files.push("tool-path.png".into());
+            let spectra: Vec<plots::Spectrum<'_>> =
+                model.groups.iter().map(|g| plots::Spectrum { label: g.constraint, eigenvalues: &g.eigenvalues, dim: g.dim }).collect();
+            plots::spectra(
+                &out("spectrum.png"),
+                "Constraint learning: spectrum of D per training surface (closed form)",
+                &spectra,
+                ConstraintOptions::default().rule.noise_floor,
+            )?;
+            files.push("spectrum.png".into());
+            Ok(())
+        })?;
+    }
+    files.push("report.json".into());
+
+    let groups = data.groups();
+    let surfaces = plan
+        .constraints
+        .iter()
+        .map(|(label, _)| {
+            let s = random_surface(plan.seed, *label as usize);
+            SurfaceRow {
+                label: *label,
+                normal: s.normal,
+                centre: s.centre,
+                samples: groups.get(label).map_or(0, |g| g.len()),
+                role: if *label == held { "held-out" } else { "train" },
+            }
+        })
+        .collect();
+    let mut report = Report {
+        format: report::FORMAT,
+        version: 1,
+        setting: Setting {
+            recipe: Recipe::Table32.name().into(),
+            seed: args.seed,
+            noise_percent: args.noise,
+            noise_kind: kind.to_string(),
+            steps: args.steps,
+            dt: DT,
+            start_pose: Q0.to_vec(),
+            held_out: held,
+            scale: args.scale,
+        },
+        surfaces,
+        constraints,
+        fields: FieldsRow { models: fields.len(), var: fields.var, training_samples: train.len() },
+        policies: rows,
+        thesis_table_3_2: Table::T32.thesis().to_vec(),
+        reproduction: Reproduction {
+            surface: held,
+            steps: args.steps,
+            wiping_radius_mm: wiping.radius * 1e3,
+            target: surface.target().into(),
+            rollouts,
+        },
+        timings: StageTimes::default(),
+        total_seconds: 0.0,
+        files,
+    };
+    let (written, t) = timed(|| {
+        report.timings = st.times.clone();
+        report.timings.add("report", 0.0);
+        report.total_seconds = start.elapsed().as_secs_f64();
+        write_json(&out("report.json"), &report)
+    });
+    written?;
+    report.timings = st.times;
+    report.timings.add("report", t);
+    report.total_seconds = start.elapsed().as_secs_f64();
+    report::print(&report, &display_dir(&args.out));
+    Ok(())
+}
+
+/// The output directory as the user would type it, with a trailing slash.
+fn display_dir(p: &Path) -> String {
+    let s = p.display().to_string();
+    if s.ends_with('/') {
+        s
+    } else {
+        s + "/"
+    }
+}
+
+/// Writes the reproductions: `<policy>_q` (joint angles, (steps+1)×Q), `<policy>_tool` (base-frame
+/// tool position, (steps+1)×3) and `<policy>_surface` (surface coordinates, (steps+1)×3).
+fn write_rollouts(path: &Path, truth: &ToolPath, policies: &[LocalLinearPolicy], learnt: &[Result<ToolPath>]) -> Result<()> {
+    let mut named: Vec<(String, &ToolPath)> = vec![("true".into(), truth)];
+    for (p, r) in policies.iter().zip(learnt) {
+        if let Ok(t) = r {
+            named.push((p.method.name().into(), t));
+        }
+    }
+    let mut arrays: Vec<(String, Vec<usize>, Vec<f64>)> = Vec::new();
+    for (name, t) in &named {
+        let n = t.world.len();
+        let qn = t.q.first().map_or(0, |q| q.len());
+        arrays.push((format!("{name}_q"), vec![n, qn], t.q.concat()));
+        arrays.push((format!("{name}_tool"), vec![n, 3], t.world.concat()));
+        arrays.push((format!("{name}_surface"), vec![n, 3], t.surface.concat()));
+    }
+    let refs: Vec<(&str, Vec<usize>, &[f64])> = arrays.iter().map(|(n, s, v)| (n.as_str(), s.clone(), v.as_slice())).collect();
+    write_arrays(path, &refs)
 }

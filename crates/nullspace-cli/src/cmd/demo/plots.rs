@@ -1,0 +1,178 @@
+//! The demo's two pictures: the tool paths on the held-out surface, and the constraint-learning
+//! spectra with the chosen `S`.
+
+use crate::plot::{write_png, DrawResult, FAMILY, PALETTE};
+use nullspace::Result;
+use plotters::prelude::*;
+use std::path::Path;
+
+/// One tool path to draw: name, points in surface coordinates (m), colour index, dashed or not.
+pub struct PathSeries<'a> {
+    /// Legend entry.
+    pub name: String,
+    /// `(e1, e2, height)` per state (m).
+    pub points: &'a [[f64; 3]],
+    /// Index into the palette.
+    pub colour: usize,
+    /// Drawn dashed (for a policy that is shown for comparison only).
+    pub dashed: bool,
+}
+
+/// Tool paths on the held-out surface, in surface coordinates centred at the wiping target, with
+/// the wiping circle of radius `radius` and the start point.
+pub fn tool_paths(path: &Path, title: &str, series: &[PathSeries<'_>], radius: f64) -> Result<()> {
+    // A square window around every path and the circle, so that circles look round.
+    let mut lo = [-1.3 * radius, -1.3 * radius];
+    let mut hi = [1.3 * radius, 1.3 * radius];
+    for s in series {
+        for p in s.points {
+            for k in 0..2 {
+                if p[k].is_finite() {
+                    lo[k] = lo[k].min(p[k]);
+                    hi[k] = hi[k].max(p[k]);
+                }
+            }
+        }
+    }
+    let half = ((hi[0] - lo[0]).max(hi[1] - lo[1]) / 2.0 * 1.08).min(2.0);
+    let mid = [(hi[0] + lo[0]) / 2.0, (hi[1] + lo[1]) / 2.0];
+    write_png(path, 900, 860, |root| -> DrawResult {
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, (FAMILY, 22))
+            .margin(16)
+            .x_label_area_size(50)
+            .y_label_area_size(70)
+            .build_cartesian_2d(mid[0] - half..mid[0] + half, mid[1] - half..mid[1] + half)?;
+        chart
+            .configure_mesh()
+            .x_desc("along the surface, e1 (m)")
+            .y_desc("along the surface, e2 (m)")
+            .label_style((FAMILY, 16))
+            .axis_desc_style((FAMILY, 18))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()?;
+        let grey = RGBColor(150, 150, 150);
+        let circle: Vec<(f64, f64)> = (0..=200)
+            .map(|k| {
+                let a = 2.0 * std::f64::consts::PI * k as f64 / 200.0;
+                (radius * a.cos(), radius * a.sin())
+            })
+            .collect();
+        chart
+            .draw_series(DashedLineSeries::new(circle, 6, 6, grey.stroke_width(2)))?
+            .label(format!("wiping circle (r = {:.0} mm)", radius * 1e3))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], grey.stroke_width(2)));
+        chart
+            .draw_series(std::iter::once(Cross::new((0.0, 0.0), 8, grey.stroke_width(2))))?
+            .label("wiping target")
+            .legend(move |(x, y)| Cross::new((x + 12, y), 6, grey.stroke_width(2)));
+        for s in series {
+            let c = PALETTE[s.colour % PALETTE.len()];
+            let pts: Vec<(f64, f64)> = s.points.iter().filter(|p| p[0].is_finite() && p[1].is_finite()).map(|p| (p[0], p[1])).collect();
+            let style = c.stroke_width(if s.dashed { 2 } else { 3 });
+            let drawn = if s.dashed {
+                chart.draw_series(DashedLineSeries::new(pts.clone(), 8, 5, style))?
+            } else {
+                chart.draw_series(LineSeries::new(pts.clone(), style))?
+            };
+            drawn.label(s.name.clone()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
+            if let Some(&end) = pts.last() {
+                chart.draw_series(std::iter::once(Circle::new(end, 5, c.filled())))?;
+            }
+        }
+        if let Some(start) = series.first().and_then(|s| s.points.first()) {
+            chart
+                .draw_series(std::iter::once(TriangleMarker::new((start[0], start[1]), 9, BLACK.filled())))?
+                .label("start (q0); dots: end")
+                .legend(|(x, y)| TriangleMarker::new((x + 12, y), 6, BLACK.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .label_font((FAMILY, 16))
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(180, 180, 180))
+            .draw()?;
+        Ok(())
+    })
+}
+
+/// One group's spectrum: label, eigenvalues (ascending), chosen `S`.
+pub struct Spectrum<'a> {
+    /// The group's constraint label.
+    pub label: i64,
+    /// Eigenvalues of `D / N`, ascending.
+    pub eigenvalues: &'a [f64],
+    /// The chosen constraint dimension.
+    pub dim: usize,
+}
+
+/// Smallest relative eigenvalue drawn: rounding-level (and zero) eigenvalues are shown here.
+const DISPLAY_FLOOR: f64 = 1e-20;
+
+/// The eigenvalues of every group's `D`, relative to its largest, on a log axis; the chosen `S`
+/// of each group is ringed and marked by a dashed line between `μ_S` and `μ_{S+1}`; `noise_floor`
+/// is the dimension rule's floor.
+pub fn spectra(path: &Path, title: &str, groups: &[Spectrum<'_>], noise_floor: f64) -> Result<()> {
+    let t = groups.iter().map(|g| g.eigenvalues.len()).max().unwrap_or(1);
+    let rel = |g: &Spectrum<'_>| -> Vec<f64> {
+        let max = g.eigenvalues.iter().copied().fold(0.0, f64::max).max(f64::MIN_POSITIVE);
+        g.eigenvalues.iter().map(|&v| (v / max).max(DISPLAY_FLOOR)).collect()
+    };
+    write_png(path, 1000, 700, |root| -> DrawResult {
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, (FAMILY, 22))
+            .margin(16)
+            .x_label_area_size(50)
+            .y_label_area_size(80)
+            .build_cartesian_2d(0.5f64..t as f64 + 0.5, (DISPLAY_FLOOR / 10.0..10.0f64).log_scale())?;
+        chart
+            .configure_mesh()
+            .x_desc("eigenvalue index k (ascending)")
+            .y_desc("μ_k / μ_max")
+            .x_labels(t + 1)
+            .x_label_formatter(&|v| if (v - v.round()).abs() < 1e-9 && *v >= 1.0 { format!("{}", v.round()) } else { String::new() })
+            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .label_style((FAMILY, 16))
+            .axis_desc_style((FAMILY, 18))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()?;
+        let grey = RGBColor(150, 150, 150);
+        chart
+            .draw_series(DashedLineSeries::new(vec![(0.5, noise_floor), (t as f64 + 0.5, noise_floor)], 6, 6, grey.stroke_width(2)))?
+            .label(format!("noise floor of the S rule ({noise_floor:.0e})"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], grey.stroke_width(2)));
+        let mut dims: Vec<usize> = groups.iter().map(|g| g.dim).collect();
+        dims.sort_unstable();
+        dims.dedup();
+        for (i, &s) in dims.iter().enumerate() {
+            let x = s as f64 + 0.5;
+            let red = RGBColor(200, 30, 30);
+            let drawn = chart.draw_series(DashedLineSeries::new(vec![(x, DISPLAY_FLOOR / 10.0), (x, 10.0)], 10, 6, red.stroke_width(2)))?;
+            if i == 0 {
+                drawn.label("chosen S (ringed: μ_S)").legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], red.stroke_width(2)));
+            }
+        }
+        for (k, g) in groups.iter().enumerate() {
+            let c = PALETTE[(k + 1) % PALETTE.len()];
+            let v = rel(g);
+            let pts: Vec<(f64, f64)> = v.iter().enumerate().map(|(i, &y)| (i as f64 + 1.0, y)).collect();
+            chart
+                .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))?
+                .label(format!("surface {} (S = {})", g.label, g.dim))
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(2)));
+            chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, c.filled())))?;
+            if let Some(&p) = pts.get(g.dim.wrapping_sub(1)) {
+                chart.draw_series(std::iter::once(Circle::new(p, 9, c.stroke_width(2))))?;
+            }
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .label_font((FAMILY, 15))
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(180, 180, 180))
+            .draw()?;
+        Ok(())
+    })
+}

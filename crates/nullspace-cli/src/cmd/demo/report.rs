@@ -1,0 +1,275 @@
+//! What the demo found: every number, as `report.json` and as the printed report.
+
+use super::wipe::PathMetrics;
+use crate::common::fmt_num;
+use nullspace::experiments::tables::{StageTimes, ThesisRow};
+use serde::Serialize;
+
+/// The tag written as `"format"` in report.json.
+pub const FORMAT: &str = "nullspace-demo-report";
+
+/// The whole report (report.json).
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    /// Always [`FORMAT`].
+    pub format: &'static str,
+    /// Layout version of the file.
+    pub version: u32,
+    /// What was simulated and learnt.
+    pub setting: Setting,
+    /// Every surface of the data.
+    pub surfaces: Vec<SurfaceRow>,
+    /// The learnt constraint of every training surface.
+    pub constraints: Vec<ConstraintRow>,
+    /// The receptive fields shared by the three policies.
+    pub fields: FieldsRow,
+    /// Errors of each learnt policy on the held-out surface.
+    pub policies: Vec<PolicyRow>,
+    /// The thesis' Table 3.2 (mean ± std over 5 trials), for comparison.
+    pub thesis_table_3_2: Vec<ThesisRow>,
+    /// The learnt policies rolled out on the held-out surface.
+    pub reproduction: Reproduction,
+    /// Wall-clock seconds of every stage.
+    pub timings: StageTimes,
+    /// Wall-clock seconds of the whole demo.
+    pub total_seconds: f64,
+    /// Files written, relative to the output directory.
+    pub files: Vec<String>,
+}
+
+/// The demo's setting.
+#[derive(Debug, Clone, Serialize)]
+pub struct Setting {
+    /// The simulator recipe ("table-3.2").
+    pub recipe: String,
+    /// Master seed.
+    pub seed: u64,
+    /// Noise level (per cent).
+    pub noise_percent: f64,
+    /// "policy" or "observation".
+    pub noise_kind: String,
+    /// Steps per demonstration (and per reproduction).
+    pub steps: usize,
+    /// Time step (s).
+    pub dt: f64,
+    /// The fixed start pose `q0` (rad).
+    pub start_pose: Vec<f64>,
+    /// Label of the held-out surface.
+    pub held_out: i64,
+    /// Scale factor `s` of the receptive fields (thesis eq. 3.28).
+    pub scale: f64,
+}
+
+/// One surface of the data.
+#[derive(Debug, Clone, Serialize)]
+pub struct SurfaceRow {
+    /// `constraint` label.
+    pub label: i64,
+    /// Unit normal `n`.
+    pub normal: [f64; 3],
+    /// Wiping centre `(c_x, c_y)` (m).
+    pub centre: [f64; 2],
+    /// Samples under it.
+    pub samples: usize,
+    /// "train" or "held-out".
+    pub role: &'static str,
+}
+
+/// One training surface's learnt constraint.
+#[derive(Debug, Clone, Serialize)]
+pub struct ConstraintRow {
+    /// `constraint` label.
+    pub surface: i64,
+    /// Samples it was learnt from.
+    pub samples: usize,
+    /// Chosen constraint dimension `S` (the truth is 3).
+    pub dim: usize,
+    /// Eigenvalues of `D / N`, ascending.
+    pub eigenvalues: Vec<f64>,
+    /// Relative gap `μ_{S+1} / μ_S` (after the noise floor) at the chosen `S`.
+    pub gap: f64,
+    /// NPPE (thesis eq. 3.24) on its own samples.
+    pub nppe: f64,
+    /// NPOE (thesis eq. 3.25) on its own samples.
+    pub npoe: f64,
+    /// `‖Λ̃ᵀΛ̃ − ΛᵀΛ‖₂`: the sine of the largest principal angle between the learnt and true row
+    /// spaces (1 when the dimensions differ).
+    pub subspace_error: f64,
+}
+
+/// The receptive fields.
+#[derive(Debug, Clone, Serialize)]
+pub struct FieldsRow {
+    /// Number of local models `M`.
+    pub models: usize,
+    /// Gaussian variance `var = σ(X)/s`.
+    pub var: f64,
+    /// Training samples.
+    pub training_samples: usize,
+}
+
+/// One policy's errors on the held-out surface (thesis eqs. 3.21–3.23).
+#[derive(Debug, Clone, Serialize)]
+pub struct PolicyRow {
+    /// "lwcp", "lwcc" or "dpl".
+    pub method: String,
+    /// NUPE.
+    pub nupe: f64,
+    /// NCPE.
+    pub ncpe: f64,
+    /// NCCE.
+    pub ncce: f64,
+    /// Held-out samples evaluated.
+    pub test_samples: usize,
+}
+
+/// The rollouts on the held-out surface.
+#[derive(Debug, Clone, Serialize)]
+pub struct Reproduction {
+    /// `constraint` label of the surface.
+    pub surface: i64,
+    /// Steps of every rollout.
+    pub steps: usize,
+    /// Wiping radius `r` of the true policy (mm).
+    pub wiping_radius_mm: f64,
+    /// The wiping target `p_s` (base frame, m).
+    pub target: [f64; 3],
+    /// One per policy: true, lwcp, lwcc, dpl.
+    pub rollouts: Vec<RolloutRow>,
+}
+
+/// One rollout.
+#[derive(Debug, Clone, Serialize)]
+pub struct RolloutRow {
+    /// "true", "lwcp", "lwcc" or "dpl".
+    pub policy: String,
+    /// Its metrics, when the rollout finished.
+    pub metrics: Option<PathMetrics>,
+    /// Why it did not finish.
+    pub error: Option<String>,
+    /// Tool path in surface coordinates `(e1, e2, height)` (m), one point per state.
+    pub tool_path: Vec<[f64; 3]>,
+}
+
+/// The display name of a method.
+pub fn method_title(method: &str) -> &'static str {
+    match method {
+        "lwcp" => "LWCP (learnt Ñ)",
+        "lwcc" => "LWCC",
+        "dpl" => "DPL",
+        "true" => "true policy",
+        _ => "?",
+    }
+}
+
+/// Prints the report as aligned tables.
+pub fn print(r: &Report, out_dir: &str) {
+    let s = &r.setting;
+    let noise = if s.noise_percent == 0.0 { "none".to_string() } else { format!("{}% {}", s.noise_percent, s.noise_kind) };
+    let train: Vec<&SurfaceRow> = r.surfaces.iter().filter(|x| x.role == "train").collect();
+    let n_train: usize = train.iter().map(|x| x.samples).sum();
+    println!(
+        "nullspace demo: learn to wipe from demonstrations under {} surfaces, then wipe a new one",
+        train.len()
+    );
+    println!("  (thesis Table 3.2 setting; seed {}, noise {noise}, {} steps of {} s; output {out_dir})", s.seed, s.steps, s.dt);
+    println!();
+    let total: usize = r.surfaces.iter().map(|x| x.samples).sum();
+    println!(
+        "1. Demonstrations: the LWR-III wipes from q0 under {} random surfaces ({total} samples, x = (q, c_x, c_y))",
+        r.surfaces.len()
+    );
+    println!("   {:>7}  {:>7}  {:<24}  {:<16}  role", "surface", "samples", "normal n", "centre (m)");
+    for x in &r.surfaces {
+        println!(
+            "   {:>7}  {:>7}  ({:>6.3}, {:>6.3}, {:>5.3})  ({:>6.3}, {:>6.3})  {}",
+            x.label,
+            x.samples,
+            x.normal[0],
+            x.normal[1],
+            x.normal[2],
+            x.centre[0],
+            x.centre[1],
+            if x.role == "train" { "training" } else { "HELD OUT" }
+        );
+    }
+    println!();
+    println!("2. Constraint per training surface: closed form (Ky Fan), Φ_A = J_axes from the data, S from the spectrum");
+    println!(
+        "   {:>7}  {:>7}  {:>1}  {:>10}  {:>10}  {:>10}  {:>9}  {:>10}  {:>9}",
+        "surface", "samples", "S", "μ_1", "μ_S", "μ_S+1", "gap", "NPPE", "NPOE"
+    );
+    for c in &r.constraints {
+        let mu = |k: usize| c.eigenvalues.get(k).copied().map(fmt_num).unwrap_or_default();
+        println!(
+            "   {:>7}  {:>7}  {:>1}  {:>10}  {:>10}  {:>10}  {:>9}  {:>10}  {:>9}",
+            c.surface,
+            c.samples,
+            c.dim,
+            mu(0),
+            mu(c.dim - 1),
+            mu(c.dim),
+            fmt_num(c.gap),
+            fmt_num(c.nppe),
+            fmt_num(c.npoe)
+        );
+    }
+    let worst = r.constraints.iter().map(|c| c.subspace_error).fold(0.0, f64::max);
+    let right = r.constraints.iter().filter(|c| c.dim == 3).count();
+    println!(
+        "   true S = 3: found for {right} of {} surfaces; largest angle between learnt and true Λ rows: sin = {}",
+        r.constraints.len(),
+        fmt_num(worst)
+    );
+    println!();
+    let held = &r.reproduction;
+    let n_test = r.policies.first().map_or(0, |p| p.test_samples);
+    println!(
+        "3. Policy learnt on {n_train} samples of {} surfaces ({} local models, s = {}, var = {}); errors on held-out surface {} ({n_test} samples)",
+        train.len(),
+        r.fields.models,
+        s.scale,
+        fmt_num(r.fields.var),
+        s.held_out
+    );
+    println!("   {:<22}  {:>16}  {:>16}  {:>16}", "method", "NUPE", "NCPE", "NCCE");
+    for p in &r.policies {
+        println!("   {:<22}  {:>16}  {:>16}  {:>16}", method_title(&p.method), fmt_num(p.nupe), fmt_num(p.ncpe), fmt_num(p.ncce));
+    }
+    for t in &r.thesis_table_3_2 {
+        let v = |k: usize| format!("{} ± {}", t.values[k].0, t.values[k].1);
+        println!("   {:<22}  {:>16}  {:>16}  {:>16}", format!("thesis {} (5 trials)", t.method.to_uppercase()), v(0), v(1), v(2));
+    }
+    println!();
+    println!(
+        "4. Reproduction on held-out surface {}: each policy driven from q0 under the new surface ({} steps, no noise)",
+        held.surface, held.steps
+    );
+    println!(
+        "   {:<22}  {:>12}  {:>9}  {:>12}  {:>11}  {:>6}  wipes",
+        "policy", "RMS to true", "max", "end height", "radius", "turns"
+    );
+    for ro in &held.rollouts {
+        match (&ro.metrics, &ro.error) {
+            (Some(m), _) => println!(
+                "   {:<22}  {:>9.1} mm  {:>6.1} mm  {:>9.3} mm  {:>8.1} mm  {:>6.2}  {}",
+                method_title(&ro.policy),
+                m.rms_to_true_mm,
+                m.max_to_true_mm,
+                m.final_off_surface_mm,
+                m.radius_mm,
+                m.turns,
+                if m.wipes { "yes" } else { "no" }
+            ),
+            (None, e) => println!("   {:<22}  failed: {}", method_title(&ro.policy), e.as_deref().unwrap_or("?")),
+        }
+    }
+    println!(
+        "   (radius and turns about the wiping target over the second half; wiping radius {:.0} mm; wipes = on the surface, radius within 25 %, ≥ half the true turns)",
+        held.wiping_radius_mm
+    );
+    println!();
+    let stages: Vec<String> = r.timings.0.iter().map(|(n, t)| format!("{n} {t:.2}")).collect();
+    println!("5. Time (s): {}; total {:.2}", stages.join(", "), r.total_seconds);
+    println!("   wrote {out_dir}: {}", r.files.join(", "));
+}
