@@ -66,6 +66,12 @@ pub struct Args {
     /// The surface to hold out (a label 0..N-1); default drawn from the seed.
     #[arg(long, value_name = "LABEL")]
     pub held_out: Option<i64>,
+    /// Constraint dimension S given to the closed-form estimator, or `auto` to choose it from the
+    /// spectrum of D. Default 3, what a surface contact constrains (SPEC §2.3), as in the thesis'
+    /// experiments: one trajectory per surface need not excite every direction, so D can have more
+    /// than S (near) zero eigenvalues and the automatic choice can overshoot; the report shows both.
+    #[arg(long, default_value = "3", value_name = "S|auto")]
+    pub dim: String,
     /// Scale factor s of the receptive fields, var = σ(X)/s (thesis eq. 3.28; Table 3.2: 25).
     #[arg(long, default_value_t = 25.0, value_name = "S")]
     pub scale: f64,
@@ -89,8 +95,8 @@ impl Stages {
     }
 }
 
-/// Checks the options before any work.
-fn check(args: &Args) -> Result<NoiseKind> {
+/// Checks the options before any work; returns the noise kind and the given `S` (`None`: auto).
+fn check(args: &Args) -> Result<(NoiseKind, Option<usize>)> {
     let kind: NoiseKind = args.noise_kind.parse()?;
     if !args.noise.is_finite() || args.noise < 0.0 {
         return Err(Error::Invalid(format!("--noise must be a non-negative percentage, got {}", args.noise)));
@@ -112,7 +118,14 @@ fn check(args: &Args) -> Result<NoiseKind> {
     if args.out.exists() && !args.out.is_dir() {
         return Err(Error::io(&args.out, "exists and is not a directory"));
     }
-    Ok(kind)
+    let dim = match args.dim.trim() {
+        "auto" => None,
+        d => match d.parse::<usize>() {
+            Ok(s) if (1..9).contains(&s) => Some(s),
+            _ => return Err(Error::Invalid(format!("--dim must be 'auto' or a constraint dimension from 1 to 8 (Φ_A has 9 rows), got '{d}'"))),
+        },
+    };
+    Ok((kind, dim))
 }
 
 /// `‖P̃ − P‖₂` of the orthogonal projectors onto the row spaces of `a` and `b`: the sine of the
@@ -133,12 +146,16 @@ fn constraint_row(train: &Dataset, model: &ConstraintModel, proj: &[DMatrix<f64>
     let own: Vec<DMatrix<f64>> = idx.iter().map(|&i| proj[i].clone()).collect();
     let e = projection_errors(&sub, &own)?;
     let rule = ConstraintOptions::default().rule;
+    let mu = &g.eigenvalues;
+    let floor = rule.noise_floor * mu.last().copied().unwrap_or(0.0).max(f64::MIN_POSITIVE);
+    let at = |k: usize| mu.get(k).copied().unwrap_or(f64::NAN).max(floor);
     Ok(ConstraintRow {
         surface: label,
         samples: g.samples,
         dim: g.dim,
-        eigenvalues: g.eigenvalues.clone(),
-        gap: rule.choose(&g.eigenvalues).gap,
+        auto_dim: rule.choose(mu).dim,
+        eigenvalues: mu.clone(),
+        gap: at(g.dim) / at(g.dim - 1),
         nppe: e.nppe.unwrap_or(f64::NAN),
         npoe: e.npoe,
         subspace_error: subspace_error(&g.lambda_matrix(), truth),
@@ -157,7 +174,7 @@ fn reproduce(plan: &Plan, policy: &dyn NullSpacePolicy, label: i64, steps: usize
 /// Runs the subcommand.
 pub fn run(args: Args) -> Result<()> {
     let start = Instant::now();
-    let kind = check(&args)?;
+    let (kind, dim) = check(&args)?;
     let mut st = Stages { times: StageTimes::default() };
     std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, format!("cannot create the output directory: {e}")))?;
 
@@ -183,7 +200,7 @@ pub fn run(args: Args) -> Result<()> {
     let (train, test) = (data.subset(&split.train), data.subset(&split.test));
 
     // 2. Constraints.
-    let model = st.run("constraints", || ClosedForm::new(ConstraintOptions::default()).fit(&train))?;
+    let model = st.run("constraints", || ClosedForm::new(ConstraintOptions::default().dim(dim)).fit(&train))?;
     let proj = st.run("projections", || model.projections(&train))?;
     let mut constraints = Vec::new();
     for (label, idx) in train.groups() {
@@ -331,6 +348,7 @@ pub fn run(args: Args) -> Result<()> {
             steps: args.steps,
             dt: DT,
             start_pose: Q0.to_vec(),
+            dim_given: dim.is_some(),
             held_out: held,
             scale: args.scale,
         },

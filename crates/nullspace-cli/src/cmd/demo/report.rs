@@ -54,6 +54,8 @@ pub struct Setting {
     pub dt: f64,
     /// The fixed start pose `q0` (rad).
     pub start_pose: Vec<f64>,
+    /// True when `S` was given (`--dim`), false when chosen from the spectrum.
+    pub dim_given: bool,
     /// Label of the held-out surface.
     pub held_out: i64,
     /// Scale factor `s` of the receptive fields (thesis eq. 3.28).
@@ -82,11 +84,13 @@ pub struct ConstraintRow {
     pub surface: i64,
     /// Samples it was learnt from.
     pub samples: usize,
-    /// Chosen constraint dimension `S` (the truth is 3).
+    /// Constraint dimension `S` used (given, or chosen from the spectrum; the truth is 3).
     pub dim: usize,
+    /// The dimension the automatic rule (largest relative gap above a noise floor) picks.
+    pub auto_dim: usize,
     /// Eigenvalues of `D / N`, ascending.
     pub eigenvalues: Vec<f64>,
-    /// Relative gap `μ_{S+1} / μ_S` (after the noise floor) at the chosen `S`.
+    /// Relative gap `μ_{S+1} / μ_S` (both raised to the rule's noise floor) at the `S` used.
     pub gap: f64,
     /// NPPE (thesis eq. 3.24) on its own samples.
     pub nppe: f64,
@@ -194,32 +198,33 @@ pub fn print(r: &Report, out_dir: &str) {
         );
     }
     println!();
-    println!("2. Constraint per training surface: closed form (Ky Fan), Φ_A = J_axes from the data, S from the spectrum");
+    let how = if r.setting.dim_given { "S given" } else { "S from the spectrum" };
+    println!("2. Constraint per training surface: closed form (Ky Fan), Φ_A = J_axes from the data, {how}");
     println!(
-        "   {:>7}  {:>7}  {:>1}  {:>10}  {:>10}  {:>10}  {:>9}  {:>10}  {:>9}",
-        "surface", "samples", "S", "μ_1", "μ_S", "μ_S+1", "gap", "NPPE", "NPOE"
+        "   {:>7}  {:>7}  {:>1}  {:>6}  {:>10}  {:>10}  {:>10}  {:>9}  {:>10}  {:>10}  {:>10}",
+        "surface", "samples", "S", "auto S", "μ_1", "μ_S", "μ_S+1", "gap", "NPPE", "NPOE", "sin∠(Λ̃,Λ)"
     );
     for c in &r.constraints {
         let mu = |k: usize| c.eigenvalues.get(k).copied().map(fmt_num).unwrap_or_default();
         println!(
-            "   {:>7}  {:>7}  {:>1}  {:>10}  {:>10}  {:>10}  {:>9}  {:>10}  {:>9}",
+            "   {:>7}  {:>7}  {:>1}  {:>6}  {:>10}  {:>10}  {:>10}  {:>9}  {:>10}  {:>10}  {:>10}",
             c.surface,
             c.samples,
             c.dim,
+            c.auto_dim,
             mu(0),
             mu(c.dim - 1),
             mu(c.dim),
             fmt_num(c.gap),
             fmt_num(c.nppe),
-            fmt_num(c.npoe)
+            fmt_num(c.npoe),
+            fmt_num(c.subspace_error)
         );
     }
-    let worst = r.constraints.iter().map(|c| c.subspace_error).fold(0.0, f64::max);
-    let right = r.constraints.iter().filter(|c| c.dim == 3).count();
+    let auto3 = r.constraints.iter().filter(|c| c.auto_dim == 3).count();
     println!(
-        "   true S = 3: found for {right} of {} surfaces; largest angle between learnt and true Λ rows: sin = {}",
-        r.constraints.len(),
-        fmt_num(worst)
+        "   (μ = eigenvalues of D/N ascending; true S = 3, auto rule picks 3 for {auto3} of {} surfaces; sin∠ = largest principal angle to the true Λ)",
+        r.constraints.len()
     );
     println!();
     let held = &r.reproduction;
@@ -232,7 +237,7 @@ pub fn print(r: &Report, out_dir: &str) {
         fmt_num(r.fields.var),
         s.held_out
     );
-    println!("   {:<22}  {:>16}  {:>16}  {:>16}", "method", "NUPE", "NCPE", "NCCE");
+    println!("   {:<22}  {:>16}  {:>16}  {:>16}", "method (held out)", "NUPE", "NCPE", "NCCE");
     for p in &r.policies {
         println!("   {:<22}  {:>16}  {:>16}  {:>16}", method_title(&p.method), fmt_num(p.nupe), fmt_num(p.ncpe), fmt_num(p.ncce));
     }
@@ -246,28 +251,32 @@ pub fn print(r: &Report, out_dir: &str) {
         held.surface, held.steps
     );
     println!(
-        "   {:<22}  {:>12}  {:>9}  {:>12}  {:>11}  {:>6}  wipes",
-        "policy", "RMS to true", "max", "end height", "radius", "turns"
+        "   {:<16}  {:>11}  {:>9}  {:>10}  {:>9}  {:>6}  {:>7}  {:>10}  wipes",
+        "policy", "RMS to true", "max", "end height", "radius", "turns", "circles", "off target"
     );
     for ro in &held.rollouts {
         match (&ro.metrics, &ro.error) {
             (Some(m), _) => println!(
-                "   {:<22}  {:>9.1} mm  {:>6.1} mm  {:>9.3} mm  {:>8.1} mm  {:>6.2}  {}",
+                "   {:<16}  {:>8.0} mm  {:>6.0} mm  {:>7.3} mm  {:>6.0} mm  {:>6.2}  {:>7.2}  {:>7.0} mm  {}",
                 method_title(&ro.policy),
                 m.rms_to_true_mm,
                 m.max_to_true_mm,
                 m.final_off_surface_mm,
                 m.radius_mm,
                 m.turns,
+                m.heading_turns,
+                m.centre_offset_mm,
                 if m.wipes { "yes" } else { "no" }
             ),
-            (None, e) => println!("   {:<22}  failed: {}", method_title(&ro.policy), e.as_deref().unwrap_or("?")),
+            (None, e) => println!("   {:<16}  failed: {}", method_title(&ro.policy), e.as_deref().unwrap_or("?")),
         }
     }
+    println!("   RMS, max: distance to the true tool position at the same step; end height: off the surface at the end.");
     println!(
-        "   (radius and turns about the wiping target over the second half; wiping radius {:.0} mm; wipes = on the surface, radius within 25 %, ≥ half the true turns)",
+        "   Over the second half: radius, turns about the wiping target (r = {:.0} mm; sign = sense); circles: turns of the",
         held.wiping_radius_mm
     );
+    println!("   direction of motion; off target: mean tool position to target. wipes: on the surface, radius within 25 %, ≥ half the true turns.");
     println!();
     let stages: Vec<String> = r.timings.0.iter().map(|(n, t)| format!("{n} {t:.2}")).collect();
     println!("5. Time (s): {}; total {:.2}", stages.join(", "), r.total_seconds);

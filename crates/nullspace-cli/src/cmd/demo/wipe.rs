@@ -78,6 +78,11 @@ pub struct PathMetrics {
     pub radius_mm: f64,
     /// Signed turns around the target over the wiping phase (positive: anticlockwise about `n`).
     pub turns: f64,
+    /// Signed turns of the tool's direction of motion on the surface over the wiping phase: how
+    /// much it circles, wherever it does.
+    pub heading_turns: f64,
+    /// Distance from the target of the mean tool position over the wiping phase: where it circles.
+    pub centre_offset_mm: f64,
     /// On the surface (within 1 mm), circling at the wiping radius (within 25 %) and at least half
     /// as many turns as the true policy, in the same sense.
     pub wipes: bool,
@@ -92,19 +97,34 @@ const RADIUS_TOLERANCE: f64 = 0.25;
 fn circling(path: &ToolPath) -> (f64, f64) {
     let s = &path.surface[path.surface.len() / 2..];
     let radius = s.iter().map(|p| p[0].hypot(p[1])).sum::<f64>() / s.len() as f64;
-    let mut angle = 0.0;
-    for w in s.windows(2) {
-        let (a, b) = (w[0][1].atan2(w[0][0]), w[1][1].atan2(w[1][0]));
-        let mut d = b - a;
+    let angles: Vec<f64> = s.iter().map(|p| p[1].atan2(p[0])).collect();
+    (radius, wrapped_sum(&angles) / (2.0 * std::f64::consts::PI))
+}
+
+/// Signed turns of the direction of motion, and the mean in-plane position, over the wiping phase.
+fn heading(path: &ToolPath) -> (f64, [f64; 2]) {
+    let s = &path.surface[path.surface.len() / 2..];
+    let mean = [s.iter().map(|p| p[0]).sum::<f64>() / s.len() as f64, s.iter().map(|p| p[1]).sum::<f64>() / s.len() as f64];
+    // directions of the steps that move (a standing tool has no heading)
+    let dirs: Vec<f64> = s.windows(2).filter_map(|w| {
+        let (dx, dy) = (w[1][0] - w[0][0], w[1][1] - w[0][1]);
+        (dx.hypot(dy) > 1e-6).then(|| dy.atan2(dx))
+    }).collect();
+    (wrapped_sum(&dirs) / (2.0 * std::f64::consts::PI), mean)
+}
+
+/// Sum of the successive differences of angles, each wrapped into `(−π, π]`.
+fn wrapped_sum(angles: &[f64]) -> f64 {
+    angles.windows(2).map(|w| {
+        let mut d = w[1] - w[0];
         while d > std::f64::consts::PI {
             d -= 2.0 * std::f64::consts::PI;
         }
-        while d < -std::f64::consts::PI {
+        while d <= -std::f64::consts::PI {
             d += 2.0 * std::f64::consts::PI;
         }
-        angle += d;
-    }
-    (radius, angle / (2.0 * std::f64::consts::PI))
+        d
+    }).sum()
 }
 
 /// Metrics of `path` against `truth` (same number of steps), for wiping radius `r` (m).
@@ -120,6 +140,7 @@ pub fn path_metrics(path: &ToolPath, truth: &ToolPath, r: f64) -> PathMetrics {
     let off = path.surface.last().map_or(f64::NAN, |p| p[2].abs());
     let (radius, turns) = circling(path);
     let (_, true_turns) = circling(truth);
+    let (heading_turns, mean) = heading(path);
     let wipes = off < ON_SURFACE
         && (radius - r).abs() < RADIUS_TOLERANCE * r
         && turns * true_turns > 0.0
@@ -130,6 +151,8 @@ pub fn path_metrics(path: &ToolPath, truth: &ToolPath, r: f64) -> PathMetrics {
         final_off_surface_mm: 1e3 * off,
         radius_mm: 1e3 * radius,
         turns,
+        heading_turns,
+        centre_offset_mm: 1e3 * mean[0].hypot(mean[1]),
         wipes,
     }
 }
@@ -154,6 +177,16 @@ mod tests {
         let c = circle(201, 0.1, 2.0, 0.3);
         let (r, t) = circling(&c);
         assert!((r - 0.1).abs() < 1e-12 && (t - 1.0).abs() < 1e-9, "{r} {t}");
+        // the direction of motion turns with the position; one whole turn averages to the centre
+        let (h, mean) = heading(&c);
+        assert!((h - 1.0).abs() < 0.02 && mean[0].hypot(mean[1]) < 1e-3, "{h} {mean:?}");
+        // a circle about another point circles as much, but is off target
+        let mut away = c.clone();
+        for p in &mut away.surface {
+            p[0] += 0.3;
+        }
+        let m = path_metrics(&away, &c, 0.1);
+        assert!((m.heading_turns - 1.0).abs() < 0.02 && (m.centre_offset_mm - 300.0).abs() < 1.0 && !m.wipes);
         let m = path_metrics(&c, &c, 0.1);
         assert_eq!((m.rms_to_true_mm, m.max_to_true_mm), (0.0, 0.0));
         assert!(m.wipes);
