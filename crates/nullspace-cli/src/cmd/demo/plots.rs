@@ -117,7 +117,8 @@ pub fn spectra(path: &Path, title: &str, groups: &[Spectrum<'_>], noise_floor: f
     let t = groups.iter().map(|g| g.eigenvalues.len()).max().unwrap_or(1);
     let rel = |g: &Spectrum<'_>| -> Vec<f64> {
         let max = g.eigenvalues.iter().copied().fold(0.0, f64::max).max(f64::MIN_POSITIVE);
-        g.eigenvalues.iter().map(|&v| (v / max).max(DISPLAY_FLOOR)).collect()
+        // log10 on a linear axis: plotters' log axis leaves out labels below 1e-15
+        g.eigenvalues.iter().map(|&v| (v / max).max(DISPLAY_FLOOR).log10()).collect()
     };
     write_png(path, 1000, 700, |root| -> DrawResult {
         let mut chart = ChartBuilder::on(&root)
@@ -125,21 +126,22 @@ pub fn spectra(path: &Path, title: &str, groups: &[Spectrum<'_>], noise_floor: f
             .margin(16)
             .x_label_area_size(50)
             .y_label_area_size(80)
-            .build_cartesian_2d(0.5f64..t as f64 + 0.5, (DISPLAY_FLOOR / 10.0..10.0f64).log_scale())?;
+            .build_cartesian_2d(0.5f64..t as f64 + 0.5, DISPLAY_FLOOR.log10() - 1.0..1.0f64)?;
         chart
             .configure_mesh()
             .x_desc("eigenvalue index k (ascending)")
             .y_desc("μ_k / μ_max")
             .x_labels(t + 1)
+            .y_labels(23)
             .x_label_formatter(&|v| if (v - v.round()).abs() < 1e-9 && *v >= 1.0 { format!("{}", v.round()) } else { String::new() })
-            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .y_label_formatter(&|v| if (v - v.round()).abs() < 1e-9 { format!("1e{}", v.round()) } else { String::new() })
             .label_style((FAMILY, 16))
             .axis_desc_style((FAMILY, 18))
             .light_line_style(RGBColor(235, 235, 235))
             .draw()?;
         let grey = RGBColor(150, 150, 150);
         chart
-            .draw_series(DashedLineSeries::new(vec![(0.5, noise_floor), (t as f64 + 0.5, noise_floor)], 6, 6, grey.stroke_width(2)))?
+            .draw_series(DashedLineSeries::new(vec![(0.5, noise_floor.log10()), (t as f64 + 0.5, noise_floor.log10())], 6, 6, grey.stroke_width(2)))?
             .label(format!("noise floor of the S rule ({noise_floor:.0e})"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], grey.stroke_width(2)));
         let mut dims: Vec<usize> = groups.iter().map(|g| g.dim).collect();
@@ -148,7 +150,7 @@ pub fn spectra(path: &Path, title: &str, groups: &[Spectrum<'_>], noise_floor: f
         for (i, &s) in dims.iter().enumerate() {
             let x = s as f64 + 0.5;
             let red = RGBColor(200, 30, 30);
-            let drawn = chart.draw_series(DashedLineSeries::new(vec![(x, DISPLAY_FLOOR / 10.0), (x, 10.0)], 10, 6, red.stroke_width(2)))?;
+            let drawn = chart.draw_series(DashedLineSeries::new(vec![(x, DISPLAY_FLOOR.log10() - 1.0), (x, 1.0)], 10, 6, red.stroke_width(2)))?;
             if i == 0 {
                 drawn.label("chosen S (ringed: μ_S)").legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], red.stroke_width(2)));
             }
@@ -166,6 +168,11 @@ pub fn spectra(path: &Path, title: &str, groups: &[Spectrum<'_>], noise_floor: f
                 chart.draw_series(std::iter::once(Circle::new(p, 9, c.stroke_width(2))))?;
             }
         }
+        root.draw(&Text::new(
+            format!("values ≤ {DISPLAY_FLOOR:.0e} of the largest (rounding level, or negative) are drawn at {DISPLAY_FLOOR:.0e}"),
+            (120, 50),
+            (FAMILY, 14).into_font().color(&RGBColor(90, 90, 90)),
+        ))?;
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::LowerRight)

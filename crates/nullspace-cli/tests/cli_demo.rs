@@ -1,0 +1,231 @@
+//! `nullspace demo`: every promised file exists and parses, the numbers are finite and obey what
+//! the methods guarantee, one seed gives the same numbers, and bad options are refused.
+
+use nullspace::constraint::ConstraintModel;
+use nullspace::data::npz::{read_array, read_npz};
+use nullspace::policy::LocalLinearPolicy;
+use serde_json::Value;
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn nullspace(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_nullspace")).args(args).output().expect("run nullspace")
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut c = 0xffff_ffffu32;
+    for &b in bytes {
+        c ^= b as u32;
+        for _ in 0..8 {
+            c = if c & 1 != 0 { 0xedb8_8320 ^ (c >> 1) } else { c >> 1 };
+        }
+    }
+    !c
+}
+
+/// Walks the PNG's chunks, checking every CRC; returns (width, height).
+fn png_size(path: &Path) -> (u32, u32) {
+    let b = std::fs::read(path).unwrap();
+    assert_eq!(&b[..8], b"\x89PNG\r\n\x1a\n", "{}: not a PNG", path.display());
+    let (mut at, mut size, mut idat, mut end) = (8, None, false, false);
+    while at + 12 <= b.len() {
+        let len = u32::from_be_bytes(b[at..at + 4].try_into().unwrap()) as usize;
+        let kind = &b[at + 4..at + 8];
+        let body = &b[at + 8..at + 8 + len];
+        let crc = u32::from_be_bytes(b[at + 8 + len..at + 12 + len].try_into().unwrap());
+        assert_eq!(crc, crc32(&b[at + 4..at + 8 + len]), "{}: bad CRC", path.display());
+        match kind {
+            b"IHDR" => size = Some((u32::from_be_bytes(body[..4].try_into().unwrap()), u32::from_be_bytes(body[4..8].try_into().unwrap()))),
+            b"IDAT" => idat = true,
+            b"IEND" => end = true,
+            _ => {}
+        }
+        at += 12 + len;
+    }
+    assert!(idat && end, "{}: no image data or no end", path.display());
+    size.unwrap()
+}
+
+/// Every number in `v` is finite (JSON cannot hold NaN: serde writes it as null, so nulls are
+/// allowed only where a rollout may fail).
+fn assert_finite(v: &Value, at: &str) {
+    match v {
+        Value::Number(n) => assert!(n.as_f64().unwrap().is_finite(), "{at}"),
+        Value::Null => assert!(at.ends_with("error"), "{at} is null"),
+        Value::Array(a) => a.iter().enumerate().for_each(|(i, x)| assert_finite(x, &format!("{at}[{i}]"))),
+        Value::Object(o) => o.iter().for_each(|(k, x)| assert_finite(x, &format!("{at}.{k}"))),
+        _ => {}
+    }
+}
+
+fn report(dir: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn the_demo_writes_every_file_and_its_numbers_hold() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("out");
+    std::fs::create_dir(&dir).unwrap();
+    std::fs::write(dir.join("notes.txt"), "mine").unwrap();
+    let d = dir.to_str().unwrap();
+    let o = nullspace(&["demo", "--out", d, "--seed", "1"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let stdout = text(&o.stdout);
+    for part in ["1. Demonstrations", "2. Constraint", "3. Policy", "4. Reproduction", "5. Time", "LWCP", "LWCC", "DPL", "thesis"] {
+        assert!(stdout.contains(part), "missing '{part}' in:\n{stdout}");
+    }
+    // the user's own file in the directory is left alone
+    assert_eq!(std::fs::read_to_string(dir.join("notes.txt")).unwrap(), "mine");
+
+    let r = report(&dir);
+    assert_finite(&r, "report");
+    assert_eq!(r["format"], "nullspace-demo-report");
+    let held = r["setting"]["held_out"].as_i64().unwrap();
+    let files: Vec<&str> = r["files"].as_array().unwrap().iter().map(|f| f.as_str().unwrap()).collect();
+    for f in [
+        "data.npz", "constraint.json", "policy-lwcp.json", "policy-lwcc.json", "policy-dpl.json", "rollouts.npz", "report.json",
+        "tool-path.png", "spectrum.png",
+    ] {
+        assert!(files.contains(&f) && dir.join(f).is_file(), "{f}");
+    }
+    assert_eq!(png_size(&dir.join("tool-path.png")), (900, 860));
+    assert_eq!(png_size(&dir.join("spectrum.png")), (1000, 700));
+    // no temporary file is left behind
+    assert!(std::fs::read_dir(&dir).unwrap().all(|e| !e.unwrap().file_name().to_string_lossy().starts_with('.')));
+
+    // The demonstrations: 8 surfaces × 150 steps from q0, x = (q, c).
+    let data = read_npz(&dir.join("data.npz")).unwrap();
+    assert_eq!((data.len(), data.p, data.q, data.groups().len()), (1200, 9, 7, 8));
+
+    // Constraints: one per training surface, S = 3 given. Noise-free data satisfy Λ Φ_A u = 0
+    // exactly, so the rows found span directions D does not see: Ñ u = u for every sample
+    // (NPOE at rounding level); where the fourth eigenvalue stands clear of rounding, D's null
+    // space is exactly the true row space and Λ̃ is Λ up to rotation.
+    let model = ConstraintModel::load(&dir.join("constraint.json")).unwrap();
+    assert_eq!(model.groups.len(), 7);
+    assert!(model.groups.iter().all(|g| g.constraint != held && g.dim == 3));
+    for c in r["constraints"].as_array().unwrap() {
+        let mu: Vec<f64> = c["eigenvalues"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        assert!(mu.windows(2).all(|w| w[0] <= w[1]), "eigenvalues ascend");
+        assert!(c["npoe"].as_f64().unwrap() < 1e-10, "{c}");
+        if mu[3] > 1e-12 * mu[8] {
+            assert!(c["subspace_error"].as_f64().unwrap() < 1e-3, "{c}");
+            assert!(c["nppe"].as_f64().unwrap() < 1e-6, "{c}");
+        }
+    }
+
+    // Policies: three methods on the same receptive fields, evaluated on the held-out surface.
+    let pols: Vec<LocalLinearPolicy> =
+        ["lwcp", "lwcc", "dpl"].iter().map(|m| LocalLinearPolicy::load(&dir.join(format!("policy-{m}.json"))).unwrap()).collect();
+    assert!(pols.iter().all(|p| p.fields == pols[0].fields && p.p() == 9 && p.q == 7));
+    assert_eq!(r["fields"]["models"].as_u64().unwrap() as usize, pols[0].models());
+    let rows = r["policies"].as_array().unwrap();
+    assert_eq!(rows.iter().map(|p| p["method"].as_str().unwrap()).collect::<Vec<_>>(), ["lwcp", "lwcc", "dpl"]);
+    for p in rows {
+        assert_eq!(p["test_samples"], 150);
+        // N is a projection, so ‖Nπ − Nπ̃‖ ≤ ‖π − π̃‖: NCPE never exceeds NUPE
+        assert!(p["ncpe"].as_f64().unwrap() <= p["nupe"].as_f64().unwrap() * (1.0 + 1e-12), "{p}");
+    }
+
+    // Reproduction. The true policy's rollout under the held-out surface is the held-out
+    // demonstration itself (noise-free): the same joint angles at every step.
+    let (shape, tq) = read_array(&dir.join("rollouts.npz"), "true_q").unwrap();
+    assert_eq!(shape, vec![151, 7]);
+    let idx = &data.groups()[&held];
+    for (k, &i) in idx.iter().enumerate() {
+        for j in 0..7 {
+            assert!((tq[k * 7 + j] - data.x(i)[j]).abs() < 1e-12, "step {k} joint {j}");
+        }
+    }
+    let rollouts = r["reproduction"]["rollouts"].as_array().unwrap();
+    assert_eq!(rollouts.len(), 4);
+    assert_eq!(rollouts[0]["metrics"]["rms_to_true_mm"].as_f64(), Some(0.0));
+    let (_, t0) = read_array(&dir.join("rollouts.npz"), "true_tool").unwrap();
+    for ro in rollouts {
+        let Some(m) = ro["metrics"].as_object() else { continue };
+        // Whatever π̃ does in the null space, A⁺b drives the surface residual down as e^(−2t)
+        // (from ~400 mm at q0); explicit Euler leaves a drift of order dt²‖u‖² per step that this
+        // feedback balances: sub-millimetre for the true policy, a few mm at most for fast paths.
+        assert!(m["final_off_surface_mm"].as_f64().unwrap() < 5.0, "{m:?}");
+        // every rollout starts from q0
+        let name = ro["policy"].as_str().unwrap();
+        let (_, t) = read_array(&dir.join("rollouts.npz"), &format!("{name}_tool")).unwrap();
+        assert_eq!(&t[..3], &t0[..3]);
+        assert_eq!(ro["tool_path"].as_array().unwrap().len(), 151);
+    }
+
+    // The same seed again, into the same directory: the same files and numbers (timings aside).
+    let first = std::fs::read(dir.join("data.npz")).unwrap();
+    let policy = std::fs::read(dir.join("policy-lwcp.json")).unwrap();
+    let o = nullspace(&["demo", "--out", d, "--seed", "1", "--no-plots"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(std::fs::read(dir.join("data.npz")).unwrap(), first);
+    assert_eq!(std::fs::read(dir.join("policy-lwcp.json")).unwrap(), policy);
+    let mut again = report(&dir);
+    let mut before = r.clone();
+    for v in [&mut again, &mut before] {
+        let o = v.as_object_mut().unwrap();
+        for k in ["timings", "total_seconds", "files"] {
+            o.remove(k);
+        }
+    }
+    assert_eq!(again, before);
+}
+
+#[test]
+fn small_noisy_runs_and_options_work() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path().join("fresh/sub");
+    let o = nullspace(&[
+        "demo", "--out", d.to_str().unwrap(), "--steps", "40", "--surfaces", "4", "--held-out", "2", "--noise", "5",
+        "--noise-kind", "observation", "--dim", "auto", "--no-plots",
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let r = report(&d);
+    assert_finite(&r, "report");
+    assert_eq!(r["setting"]["held_out"], 2);
+    assert_eq!(r["setting"]["dim_given"], false);
+    assert_eq!(r["constraints"].as_array().unwrap().len(), 3);
+    assert!(!d.join("tool-path.png").exists() && !d.join("spectrum.png").exists());
+    let data = read_npz(&d.join("data.npz")).unwrap();
+    assert_eq!(data.len(), 160);
+    // observation noise: the recorded actions leave the null space, so u ≠ Nπ
+    let i = 0;
+    let n = data.projection(i).unwrap();
+    let pi = nalgebra::DVector::from_column_slice(data.pi(i).unwrap());
+    assert!((n * pi - nalgebra::DVector::from_column_slice(data.u(i))).norm() > 0.0);
+}
+
+#[test]
+fn bad_options_are_refused_before_any_work() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let out = tmp.path().join("o");
+    let o = out.to_str().unwrap();
+    for (args, needle) in [
+        (vec!["--steps", "5"], "--steps"),
+        (vec!["--surfaces", "1"], "--surfaces"),
+        (vec!["--held-out", "8"], "--held-out"),
+        (vec!["--noise", "-1"], "--noise"),
+        (vec!["--noise-kind", "sensor"], "sensor"),
+        (vec!["--dim", "0"], "--dim"),
+        (vec!["--scale", "0"], "--scale"),
+    ] {
+        let mut a = vec!["demo", "--out", o];
+        a.extend(&args);
+        let r = nullspace(&a);
+        assert_eq!(r.status.code(), Some(2), "{args:?}");
+        let e = text(&r.stderr);
+        assert!(e.starts_with("error: ") && e.contains(needle) && e.lines().count() == 1, "{args:?}: {e}");
+        assert!(!out.exists(), "{args:?} created the output directory");
+    }
+    let r = nullspace(&["demo", "--out", file.to_str().unwrap()]);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(text(&r.stderr).contains("not a directory"));
+}
