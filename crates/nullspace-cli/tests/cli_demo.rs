@@ -159,6 +159,16 @@ fn the_demo_writes_every_file_and_its_numbers_hold() {
         assert_eq!(ro["tool_path"].as_array().unwrap().len(), 151);
     }
 
+    // The control: under a demonstrated surface, LWCP executes A⁺b + Ñπ̃ with Ñπ̃ fitted to the
+    // demonstrated u = Nπ (Ñ = N here), and DPL fits u itself, so both retrace the demonstration
+    // (to their fit error, far below the 100 mm wiping radius). LWCC only fits ûᵀπ̃ = ‖u‖, which
+    // leaves Nπ̃ free across û: no such guarantee, so it is not asserted.
+    let control = r["reproduction"]["control"].as_array().unwrap();
+    for c in control.iter().filter(|c| c["policy"] != "lwcc") {
+        assert_eq!(c["finished"], 7, "{c}");
+        assert!(c["max_rms_to_true_mm"].as_f64().unwrap() < 50.0, "{c}");
+    }
+
     // The same seed again, into the same directory: the same files and numbers (timings aside).
     let first = std::fs::read(dir.join("data.npz")).unwrap();
     let policy = std::fs::read(dir.join("policy-lwcp.json")).unwrap();

@@ -19,7 +19,7 @@ use nullspace::policy::{FieldOptions, LocalLinearPolicy, Method, PolicyLearner, 
 use nullspace::sim::recipe::{random_surface, Plan, Q0};
 use nullspace::sim::{LearntPolicy, Noise, NoiseKind, NullSpacePolicy, Recipe, RecipeOptions, Rollout, RolloutLabels, Wiping, DT};
 use nullspace::{Dataset, Error, Result};
-use report::{ConstraintRow, FieldsRow, PolicyRow, Report, Reproduction, RolloutRow, Setting, SurfaceRow};
+use report::{ConstraintRow, ControlRow, FieldsRow, PolicyRow, Report, Reproduction, RolloutRow, Setting, SurfaceRow};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use wipe::{path_metrics, tool_path, SurfaceFrame, ToolPath};
@@ -253,6 +253,38 @@ pub fn run(args: Args) -> Result<()> {
             .collect();
         Ok((truth, learnt))
     })?;
+    // The control: the same rollouts under the demonstrated surfaces, where the learnt policies
+    // only have to reproduce what they were shown.
+    let train_labels: Vec<i64> = train.groups().keys().copied().collect();
+    let (control, control_true_wiping) = st.run("control rollouts", || -> Result<(Vec<ControlRow>, usize)> {
+        let mut per: Vec<Vec<Option<wipe::PathMetrics>>> = vec![Vec::new(); policies.len()];
+        let mut true_wiping = 0;
+        for &l in &train_labels {
+            let f = SurfaceFrame::of(&random_surface(plan.seed, l as usize));
+            let t = reproduce(&plan, plan.policy(), l, args.steps, &f)?;
+            true_wiping += usize::from(path_metrics(&t, &t, wiping.radius).wipes);
+            for (k, p) in policies.iter().enumerate() {
+                per[k].push(reproduce(&plan, &LearntPolicy::new(p)?, l, args.steps, &f).ok().map(|path| path_metrics(&path, &t, wiping.radius)));
+            }
+        }
+        let rows = policies
+            .iter()
+            .zip(per)
+            .map(|(p, ms)| {
+                let ok: Vec<wipe::PathMetrics> = ms.iter().flatten().copied().collect();
+                let rms: Vec<f64> = ok.iter().map(|m| m.rms_to_true_mm).collect();
+                ControlRow {
+                    policy: p.method.name().into(),
+                    surfaces: ms.len(),
+                    finished: ok.len(),
+                    mean_rms_to_true_mm: rms.iter().sum::<f64>() / rms.len().max(1) as f64,
+                    max_rms_to_true_mm: rms.iter().copied().fold(0.0, f64::max),
+                    wiping: ok.iter().filter(|m| m.wipes).count(),
+                }
+            })
+            .collect();
+        Ok((rows, true_wiping))
+    })?;
     let mut rollouts = vec![RolloutRow {
         policy: "true".into(),
         metrics: Some(path_metrics(&truth, &truth, wiping.radius)),
@@ -363,6 +395,8 @@ pub fn run(args: Args) -> Result<()> {
             wiping_radius_mm: wiping.radius * 1e3,
             target: surface.target().into(),
             rollouts,
+            control,
+            control_true_wiping,
         },
         timings: StageTimes::default(),
         total_seconds: 0.0,

@@ -140,6 +140,27 @@ pub struct Reproduction {
     pub target: [f64; 3],
     /// One per policy: true, lwcp, lwcc, dpl.
     pub rollouts: Vec<RolloutRow>,
+    /// The control: each learnt policy rolled out under every training surface.
+    pub control: Vec<ControlRow>,
+    /// Training surfaces on which the true policy itself wipes by the same test.
+    pub control_true_wiping: usize,
+}
+
+/// One learnt policy rolled out under every training (demonstrated) surface.
+#[derive(Debug, Clone, Serialize)]
+pub struct ControlRow {
+    /// "lwcp", "lwcc" or "dpl".
+    pub policy: String,
+    /// Training surfaces.
+    pub surfaces: usize,
+    /// Rollouts that finished (did not diverge).
+    pub finished: usize,
+    /// Mean over finished rollouts of the RMS distance to the demonstrated path (mm).
+    pub mean_rms_to_true_mm: f64,
+    /// Largest such RMS distance (mm).
+    pub max_rms_to_true_mm: f64,
+    /// Rollouts that wipe (see [`PathMetrics::wipes`]).
+    pub wiping: usize,
 }
 
 /// One rollout.
@@ -277,6 +298,20 @@ pub fn print(r: &Report, out_dir: &str) {
         held.wiping_radius_mm
     );
     println!("   direction of motion; off target: mean tool position to target. wipes: on the surface, radius within 25 %, ≥ half the true turns.");
+    let n = held.control.first().map_or(0, |c| c.surfaces);
+    println!("   Control, the same on the {n} demonstrated surfaces (reproduce what was shown):");
+    for c in &held.control {
+        println!(
+            "   {:<16}  RMS to the demonstration {:>4.0} mm mean, {:>4.0} mm worst; wipes on {} of {} (the true policy on {}){}",
+            method_title(&c.policy),
+            c.mean_rms_to_true_mm,
+            c.max_rms_to_true_mm,
+            c.wiping,
+            c.surfaces,
+            held.control_true_wiping,
+            if c.finished < c.surfaces { format!(" ({} diverged)", c.surfaces - c.finished) } else { String::new() }
+        );
+    }
     println!();
     let stages: Vec<String> = r.timings.0.iter().map(|(n, t)| format!("{n} {t:.2}")).collect();
     println!("5. Time (s): {}; total {:.2}", stages.join(", "), r.total_seconds);
