@@ -36,6 +36,7 @@ pub fn tool_paths(path: &Path, title: &str, series: &[PathSeries<'_>], radius: f
     }
     let half = ((hi[0] - lo[0]).max(hi[1] - lo[1]) / 2.0 * 1.08).min(2.0);
     let mid = [(hi[0] + lo[0]) / 2.0, (hi[1] + lo[1]) / 2.0];
+    let legend = emptiest_corner(series, mid, half);
     write_png(path, 900, 860, |root| -> DrawResult {
         let mut chart = ChartBuilder::on(&root)
             .caption(title, (FAMILY, 22))
@@ -45,6 +46,8 @@ pub fn tool_paths(path: &Path, title: &str, series: &[PathSeries<'_>], radius: f
             .build_cartesian_2d(mid[0] - half..mid[0] + half, mid[1] - half..mid[1] + half)?;
         chart
             .configure_mesh()
+            .x_label_formatter(&|v| format!("{:.2}", if v.abs() < 5e-3 { 0.0 } else { *v }))
+            .y_label_formatter(&|v| format!("{:.2}", if v.abs() < 5e-3 { 0.0 } else { *v }))
             .x_desc("along the surface, e1 (m)")
             .y_desc("along the surface, e2 (m)")
             .label_style((FAMILY, 16))
@@ -88,13 +91,44 @@ pub fn tool_paths(path: &Path, title: &str, series: &[PathSeries<'_>], radius: f
         }
         chart
             .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
+            .position(legend)
             .label_font((FAMILY, 16))
             .background_style(WHITE.mix(0.85))
             .border_style(RGBColor(180, 180, 180))
             .draw()?;
         Ok(())
     })
+}
+
+/// The corner of the square window (centre `mid`, half-width `half`) that the paths cross least,
+/// for the legend.
+fn emptiest_corner(series: &[PathSeries<'_>], mid: [f64; 2], half: f64) -> SeriesLabelPosition {
+    // the legend box covers about 45 % of the width and 30 % of the height
+    let corners = [
+        (SeriesLabelPosition::UpperRight, [0.1, 1.0], [0.4, 1.0]),
+        (SeriesLabelPosition::UpperLeft, [-1.0, -0.1], [0.4, 1.0]),
+        (SeriesLabelPosition::LowerRight, [0.1, 1.0], [-1.0, -0.4]),
+        (SeriesLabelPosition::LowerLeft, [-1.0, -0.1], [-1.0, -0.4]),
+    ];
+    let count = |xr: [f64; 2], yr: [f64; 2]| {
+        series
+            .iter()
+            .flat_map(|s| s.points.iter())
+            .filter(|p| {
+                let (x, y) = ((p[0] - mid[0]) / half, (p[1] - mid[1]) / half);
+                (xr[0]..=xr[1]).contains(&x) && (yr[0]..=yr[1]).contains(&y)
+            })
+            .count()
+    };
+    // the first corner with the fewest points; ties keep the earlier (upper right first)
+    let mut best = (usize::MAX, SeriesLabelPosition::UpperRight);
+    for (pos, xr, yr) in corners {
+        let c = count(xr, yr);
+        if c < best.0 {
+            best = (c, pos);
+        }
+    }
+    best.1
 }
 
 /// One group's spectrum: label, eigenvalues (ascending), chosen `S`.
