@@ -24,25 +24,23 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use wipe::{path_metrics, tool_path, SurfaceFrame, ToolPath};
 
-/// What `demo --help` explains before the options.
-const ABOUT: &str = "\
-The thesis' Table 3.2 setting end to end in a few seconds:
-  1. simulate the LWR-III wiping from q0 under N random surfaces (150 steps each);
-  2. hold one surface out; learn each training surface's constraint Λ̃ with the closed form
-     (Φ_A = J_axes from the data, S = 3 or from the spectrum) and score it (NPPE, NPOE);
-  3. learn the unconstrained policy with LWCP (using the learnt Ñ), LWCC and DPL on shared
-     receptive fields (s = 25) and score them on the held-out surface (NUPE, NCPE, NCCE);
-  4. drive the arm from q0 under the held-out surface with each learnt policy and with the true
-     one, compare the tool paths (RMS distance, radius and turns about the wiping target), and do
-     the same under the demonstrated surfaces as a control.
-Writes into DIR: data.npz (the demonstrations), constraint.json, policy-{lwcp,lwcc,dpl}.json,
-rollouts.npz (joint and tool paths of the reproductions), report.json (every number),
-tool-path.png and spectrum.png. Only these files are replaced; the directory may exist.
-One seed gives the same numbers every time (timings aside). See docs/demo.md.";
-
-/// Arguments of `demo`.
+/// Arguments of `demo`: the whole story on built-in data.
+///
+/// The thesis' Table 3.2 setting end to end in a few seconds:
+///   1. simulate the LWR-III wiping from q0 under N random surfaces (150 steps each);
+///   2. hold one surface out; learn each training surface's constraint Λ̃ with the closed form
+///      (Φ_A = J_axes from the data, S = 3 or from the spectrum) and score it (NPPE, NPOE);
+///   3. learn the unconstrained policy with LWCP (using the learnt Ñ), LWCC and DPL on shared
+///      receptive fields (s = 25) and score them on the held-out surface (NUPE, NCPE, NCCE);
+///   4. drive the arm from q0 under the held-out surface with each learnt policy and with the true
+///      one, compare the tool paths (RMS distance, radius and turns about the wiping target), and do
+///      the same under the demonstrated surfaces as a control.
+/// Writes into DIR: data.npz (the demonstrations), constraint.json, policy-{lwcp,lwcc,dpl}.json,
+/// rollouts.npz (joint and tool paths of the reproductions), report.json (every number),
+/// tool-path.png and spectrum.png. Only these files are replaced; the directory may exist.
+/// One seed gives the same numbers every time (timings aside). See docs/demo.md.
 #[derive(clap::Args)]
-#[command(before_long_help = ABOUT)]
+#[command(verbatim_doc_comment)]
 pub struct Args {
     /// Output directory (created if missing).
     #[arg(long, default_value = "nullspace-demo", value_name = "DIR")]
