@@ -118,8 +118,10 @@ pub fn run(args: Args) -> Result<()> {
     pb.finish_and_clear();
     let model_robot = matches!(phi, PhiSource::Jacobian | PhiSource::Axes).then(|| robot.unwrap_or_else(Robot::lwr3));
     let model = ConstraintModel::new(data.p, data.q, model_robot, fitted)?;
+    // Saved before the report is printed, so a closed stdout cannot lose the model.
+    model.save(&args.out)?;
     // Metrics per group, each normalised over its own samples.
-    let header = format!("{:>8} {:>8} {:>4} {:>9} {:<40} {:>10} {:>10} {:>9}", "group", "samples", "T", "S", "smallest eigenvalues (of D/N)", "NPOE", "NPPE", "time (s)");
+    let header = format!("{:>8} {:>8} {:>4} {:>9} {:<50} {:>10} {:>10} {:>9}", "group", "samples", "T", "S", "smallest eigenvalues (of D/N)", "NPOE", "NPPE", "time (s)");
     println!("{header}");
     let mut normaliser = None;
     for (g, secs) in model.groups.iter().zip(&times) {
@@ -130,7 +132,7 @@ pub fn run(args: Args) -> Result<()> {
         let spectrum = g.dim_spectrum.as_ref().unwrap_or(&g.eigenvalues);
         let shown: Vec<String> = spectrum.iter().take((g.dim + 2).min(spectrum.len()).max(3)).map(|v| format!("{v:.2e}")).collect();
         println!(
-            "{:>8} {:>8} {:>4} {:>9} {:<40} {:>10} {:>10} {:>9}",
+            "{:>8} {:>8} {:>4} {:>9} {:<50} {:>10} {:>10} {:>9}",
             g.constraint,
             g.samples,
             g.t,
@@ -147,7 +149,6 @@ pub fn run(args: Args) -> Result<()> {
     if normaliser == Some(Normaliser::Actions) {
         println!("(no Pi in the data: NPOE is normalised by the variance of U instead of that of the true policy)");
     }
-    model.save(&args.out)?;
     println!("wrote {}", args.out.display());
     Ok(())
 }
