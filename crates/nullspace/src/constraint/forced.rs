@@ -38,7 +38,11 @@ impl ForcedAction {
             )));
         }
         if let Some(k) = phi_b.iter().position(|v| !v.is_finite()) {
-            return Err(Error::NonFinite(format!("task features of sample {} hold {}", k / r, phi_b[k])));
+            return Err(Error::NonFinite(format!(
+                "task features of sample {} hold {}",
+                k / r,
+                phi_b[k]
+            )));
         }
         let u_full = data.u_full.as_ref().ok_or_else(|| {
             Error::Invalid("the forced-action estimator needs the full actions U_full, which the data do not hold".into())
@@ -58,7 +62,8 @@ impl ForcedAction {
         let mut probe = data.clone();
         probe.u = u_full.clone();
         let groups = select_groups(data, o.groups.as_deref())?;
-        let given = data.phi_a.as_ref().map(|(_, v)| v.as_slice());
+        // Only a data-Φ_A map reads the file's matrices (whose row count is that map's T).
+        let given = data.phi_a.as_ref().filter(|_| matches!(map, FeatureMap::Data { .. })).map(|(_, v)| v.as_slice());
         let fitted: Vec<ConstraintGroup> = groups
             .par_iter()
             .map(|(label, idx)| {
@@ -105,10 +110,13 @@ impl ForcedAction {
                     rbf: None,
                     ridge: None,
                     dim_spectrum: None,
+                    baseline: None,
+                    angle_rbf: None,
                 })
             })
             .collect::<Result<_>>()?;
-        let model_robot = matches!(o.phi, PhiSource::Jacobian | PhiSource::Axes).then_some(robot.clone());
+        let model_robot =
+            matches!(o.phi, PhiSource::Jacobian | PhiSource::Axes).then_some(robot.clone());
         ConstraintModel::new(data.p, data.q, model_robot, fitted)
     }
 }

@@ -11,6 +11,7 @@
 //! Every estimator is configured, then fitted, and returns a [`ConstraintModel`].
 
 pub mod baseline;
+pub mod baseline_estimator;
 pub mod closed_form;
 pub mod dimension;
 pub mod features;
@@ -19,11 +20,13 @@ pub mod model;
 pub mod scatter;
 pub mod state_dependent;
 
+pub use baseline::BaselineOptions;
+pub use baseline_estimator::Baseline;
 pub use closed_form::ClosedForm;
 pub use dimension::{DimensionChoice, DimensionRule};
 pub use features::{FeatureMap, PhiKind, PhiSource, RbfFeatures};
 pub use forced::ForcedAction;
-pub use model::{ConstraintGroup, ConstraintModel, Method, Normalisation};
+pub use model::{ConstraintGroup, ConstraintModel, GroupLambda, Method, Normalisation};
 pub use state_dependent::RbfOptions;
 
 use crate::data::Dataset;
@@ -51,14 +54,24 @@ pub struct ConstraintOptions {
 impl Default for ConstraintOptions {
     /// `Φ_A` from the data, `S` chosen from the spectrum, every group.
     fn default() -> Self {
-        ConstraintOptions { phi: PhiSource::Data, dim: None, rule: DimensionRule::default(), rbf: RbfOptions::default(), groups: None, robot: None }
+        ConstraintOptions {
+            phi: PhiSource::Data,
+            dim: None,
+            rule: DimensionRule::default(),
+            rbf: RbfOptions::default(),
+            groups: None,
+            robot: None,
+        }
     }
 }
 
 impl ConstraintOptions {
     /// Options with `Φ_A` from `phi` and everything else default.
     pub fn with_phi(phi: PhiSource) -> Self {
-        ConstraintOptions { phi, ..Default::default() }
+        ConstraintOptions {
+            phi,
+            ..Default::default()
+        }
     }
 
     /// The robot for Jacobian features: the given one, or the LWR-III.
@@ -73,12 +86,35 @@ impl ConstraintOptions {
     }
 }
 
+/// Checks the shapes of the arrays an estimator reads (`X`, `U`, `Phi_A`, the constraint labels).
+/// Values are checked per group ([`check_group`]); arrays only used for evaluation (`Pi`, `N`,
+/// `U_full`) are not read, so not checked, by a fit.
+pub fn check_inputs(data: &Dataset) -> Result<()> {
+    let n = data.len();
+    if data.p == 0 || data.q == 0 {
+        return Err(Error::Shape("state and action dimensions must be positive".into()));
+    }
+    if data.x.len() != n * data.p {
+        return Err(Error::Shape(format!("X holds {} values, not a multiple of P = {}", data.x.len(), data.p)));
+    }
+    if data.u.len() != n * data.q {
+        return Err(Error::Shape(format!("U holds {} values but X has {n} samples of Q = {}", data.u.len(), data.q)));
+    }
+    if data.labels.constraint.len() != n {
+        return Err(Error::Shape(format!("{} constraint labels for {n} samples", data.labels.constraint.len())));
+    }
+    Ok(())
+}
+
 /// The groups to fit: `(label, sample indices)` in ascending label order; a requested label with
 /// no samples is an error naming it.
 pub fn select_groups(data: &Dataset, wanted: Option<&[i64]>) -> Result<Vec<(i64, Vec<usize>)>> {
     if data.is_empty() {
-        return Err(Error::InsufficientData("the data hold no samples, so there is no constraint group to fit".into()));
+        return Err(Error::InsufficientData(
+            "the data hold no samples, so there is no constraint group to fit".into(),
+        ));
     }
+    check_inputs(data)?;
     let all = data.groups();
     match wanted {
         None => Ok(all.into_iter().collect()),
@@ -89,7 +125,9 @@ pub fn select_groups(data: &Dataset, wanted: Option<&[i64]>) -> Result<Vec<(i64,
             w.into_iter()
                 .map(|g| match all.get(&g) {
                     Some(idx) => Ok((g, idx.clone())),
-                    None => Err(Error::InsufficientData(format!("group {g} has no samples in the data"))),
+                    None => Err(Error::InsufficientData(format!(
+                        "group {g} has no samples in the data"
+                    ))),
                 })
                 .collect()
         }
@@ -98,29 +136,53 @@ pub fn select_groups(data: &Dataset, wanted: Option<&[i64]>) -> Result<Vec<(i64,
 
 /// Checks one group's inputs before fitting: samples present, finite and not all zero actions,
 /// at least `T` samples, `Φ_A` matching `U`, and `1 ≤ S < T`. Every message names the group.
-pub(crate) fn check_group(data: &Dataset, label: i64, idx: &[usize], phi: &PhiSource, t: usize, dim: Option<usize>) -> Result<()> {
+pub(crate) fn check_group(
+    data: &Dataset,
+    label: i64,
+    idx: &[usize],
+    phi: &PhiSource,
+    t: usize,
+    dim: Option<usize>,
+) -> Result<()> {
     if idx.is_empty() {
-        return Err(Error::InsufficientData(format!("group {label} has no samples")));
+        return Err(Error::InsufficientData(format!(
+            "group {label} has no samples"
+        )));
     }
     let q = data.q;
+    if let Some(&i) = idx.iter().find(|&&i| i >= data.len()) {
+        return Err(Error::Shape(format!("group {label}: sample index {i} but the data have {} samples", data.len())));
+    }
     if data.u.len() != data.len() * q {
-        return Err(Error::Shape(format!("group {label}: U holds {} values, not {} samples × Q = {q}", data.u.len(), data.len())));
+        return Err(Error::Shape(format!(
+            "group {label}: U holds {} values, not {} samples × Q = {q}",
+            data.u.len(),
+            data.len()
+        )));
     }
     let mut any_nonzero = false;
     for &i in idx {
         let u = data.u(i);
         if let Some(k) = u.iter().position(|v| !v.is_finite()) {
-            return Err(Error::NonFinite(format!("group {label}: U of sample {i} holds {} in column {k}", u[k])));
+            return Err(Error::NonFinite(format!(
+                "group {label}: U of sample {i} holds {} in column {k}",
+                u[k]
+            )));
         }
         any_nonzero |= u.iter().any(|&v| v != 0.0);
-        if matches!(phi, PhiSource::Rbf(_)) {
+        if matches!(phi, PhiSource::Rbf(_) | PhiSource::Jacobian | PhiSource::Axes) {
             if let Some(k) = data.x(i).iter().position(|v| !v.is_finite()) {
-                return Err(Error::NonFinite(format!("group {label}: X of sample {i} holds {} in column {k}", data.x(i)[k])));
+                return Err(Error::NonFinite(format!(
+                    "group {label}: X of sample {i} holds {} in column {k}",
+                    data.x(i)[k]
+                )));
             }
         }
     }
     if !any_nonzero {
-        return Err(Error::InsufficientData(format!("group {label}: every action U is zero, so the data show nothing of the constraint")));
+        return Err(Error::InsufficientData(format!(
+            "group {label}: every action U is zero, so the data show nothing of the constraint"
+        )));
     }
     if *phi == PhiSource::Data {
         match &data.phi_a {
@@ -135,23 +197,34 @@ pub(crate) fn check_group(data: &Dataset, label: i64, idx: &[usize], phi: &PhiSo
             }
             Some(_) => {}
         }
-        for &i in idx {
-            if let Some(m) = data.phi_a(i) {
-                if m.iter().any(|v| !v.is_finite()) {
-                    return Err(Error::NonFinite(format!("group {label}: Phi_A of sample {i} holds NaN or infinite values")));
-                }
+        if let Some((tt, v)) = &data.phi_a {
+            let w = tt * q;
+            if let Some(i) = idx
+                .iter()
+                .copied()
+                .find(|&i| v[i * w..(i + 1) * w].iter().any(|a| !a.is_finite()))
+            {
+                return Err(Error::NonFinite(format!(
+                    "group {label}: Phi_A of sample {i} holds NaN or infinite values"
+                )));
             }
         }
     }
     if t < 2 {
-        return Err(Error::Invalid(format!("group {label}: Phi_A has T = {t} row; a constraint needs T ≥ 2 (S ≥ 1 and S < T)")));
+        return Err(Error::Invalid(format!(
+            "group {label}: Phi_A has T = {t} row; a constraint needs T ≥ 2 (S ≥ 1 and S < T)"
+        )));
     }
     if let Some(s) = dim {
         if s == 0 {
-            return Err(Error::Invalid(format!("group {label}: the constraint dimension S must be at least 1")));
+            return Err(Error::Invalid(format!(
+                "group {label}: the constraint dimension S must be at least 1"
+            )));
         }
         if s >= t {
-            return Err(Error::Invalid(format!("group {label}: S = {s} must be smaller than the {t} rows T of Phi_A")));
+            return Err(Error::Invalid(format!(
+                "group {label}: S = {s} must be smaller than the {t} rows T of Phi_A"
+            )));
         }
     }
     if idx.len() < t {

@@ -2,6 +2,7 @@
 //!
 //! Summary statistics are shared here so every experiment reports mean ± std the same way.
 
+pub mod fig_3_6;
 pub mod fig_3_8;
 pub mod tables;
 
