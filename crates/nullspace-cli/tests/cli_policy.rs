@@ -22,7 +22,7 @@ fn toy(n: usize, seed: u64) -> Dataset {
     let (mut x, mut u, mut pi, mut nn) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for _ in 0..n {
         let xi: [f64; 2] = [2.0 * next() - 1.0, ((7.0 * next()).fract() * 2.0) - 1.0];
-        let th: f64 = 3.14 * (13.0 * next()).fract();
+        let th: f64 = std::f64::consts::PI * (13.0 * next()).fract();
         let np = nullspace::linalg::null_space_projection(&DMatrix::from_row_slice(1, 2, &[th.cos(), th.sin()]));
         let p = [-xi[0] + 0.5 * xi[1] + 0.3, 0.2 * xi[0] - 0.8 * xi[1]];
         let ui = &np * nalgebra::DVector::from_column_slice(&p);
