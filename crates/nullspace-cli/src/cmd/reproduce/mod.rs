@@ -7,14 +7,15 @@ use nullspace::{Error, Result};
 use std::path::PathBuf;
 
 /// Arguments of `reproduce`.
-#[derive(clap::Args)]
+#[derive(clap::Args, Clone)]
 pub struct Args {
     /// Experiment: fig-3.6, fig-3.8, table-3.1, table-3.2, table-3.3, or all.
     pub experiment: String,
     /// Number of trials (default: the thesis' number for the experiment).
     #[arg(long)]
     pub trials: Option<usize>,
-    /// Also write the results as JSON to this file.
+    /// Also write the results as JSON to this file (with `all`: one file per experiment, named
+    /// FILE's stem plus the experiment, e.g. results-table-3.3.json).
     #[arg(long)]
     pub json: Option<PathBuf>,
     /// Master seed; every trial derives its own stream from it.
@@ -33,15 +34,25 @@ pub struct Args {
     pub baseline_samples: Option<usize>,
 }
 
+/// The arguments for one experiment of `all`: its own JSON file beside the one given.
+fn for_experiment(args: &Args, experiment: &str) -> Args {
+    let mut a = args.clone();
+    if let Some(path) = &args.json {
+        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "results".into());
+        a.json = Some(path.with_file_name(format!("{stem}-{experiment}.json")));
+    }
+    a
+}
+
 /// Runs the named experiment(s).
 pub fn run(args: Args) -> Result<()> {
     match args.experiment.as_str() {
         "fig-3.6" => fig36::run(&args),
         "fig-3.8" | "table-3.1" | "table-3.2" | "table-3.3" => policy::run(&args, &args.experiment),
         "all" => {
-            fig36::run(&args)?;
+            fig36::run(&for_experiment(&args, "fig-3.6"))?;
             for e in ["fig-3.8", "table-3.1", "table-3.2", "table-3.3"] {
-                policy::run(&args, e)?;
+                policy::run(&for_experiment(&args, e), e)?;
             }
             Ok(())
         }
