@@ -212,6 +212,6 @@ pub fn run(args: Args) -> Result<()> {
         report.seconds[1],
         args.out.display()
     );
-    println!("  (* S chosen from the spectrum; full report in {}/report.txt)", args.out.display());
+    println!("  (* S chosen from the spectrum; full report in {})", args.out.join("report.txt").display());
     Ok(())
 }
