@@ -52,3 +52,26 @@ pub fn fmt_num(v: f64) -> String {
         format!("{v:.3e}")
     }
 }
+
+/// `--noise PERCENT --noise-kind policy|observation`, shared by every command that simulates.
+#[derive(clap::Args, Clone, Debug)]
+pub struct NoiseArgs {
+    /// Noise level in per cent of the policy's norm (e.g. 2 for 2 %); default none.
+    #[arg(long, default_value_t = 0.0, value_name = "PERCENT", allow_negative_numbers = true)]
+    pub noise: f64,
+    /// Where the noise enters: `policy` (before projection: u = N(π + ε), the thesis' setting) or
+    /// `observation` (sensor noise on the observed action: u = Nπ + ε).
+    #[arg(long, default_value = "policy", value_name = "policy|observation")]
+    pub noise_kind: String,
+}
+
+impl NoiseArgs {
+    /// The simulator's noise (level as a fraction), or an error for a bad level or kind.
+    pub fn noise(&self) -> Result<nullspace::sim::Noise> {
+        let kind: nullspace::sim::NoiseKind = self.noise_kind.parse()?;
+        if !self.noise.is_finite() || self.noise < 0.0 {
+            return Err(Error::Invalid(format!("--noise must be a non-negative percentage, got {}", self.noise)));
+        }
+        Ok(nullspace::sim::Noise::new(self.noise / 100.0, kind))
+    }
+}

@@ -48,13 +48,8 @@ pub struct Args {
     /// Master seed of the surfaces, the noise, the held-out choice and the k-means draws.
     #[arg(long, default_value_t = 0, value_name = "N")]
     pub seed: u64,
-    /// Noise level in per cent (e.g. 2 for 2 %); default none.
-    #[arg(long, default_value_t = 0.0, value_name = "PERCENT", allow_negative_numbers = true)]
-    pub noise: f64,
-    /// Where the noise enters: `policy` (u = N(π + ε), the thesis' setting) or `observation`
-    /// (sensor noise, u = Nπ + ε).
-    #[arg(long, default_value = "policy", value_name = "policy|observation")]
-    pub noise_kind: String,
+    #[command(flatten)]
+    pub noise: crate::common::NoiseArgs,
     /// Do not draw the PNG plots.
     #[arg(long)]
     pub no_plots: bool,
@@ -98,10 +93,8 @@ impl Stages {
 
 /// Checks the options before any work; returns the noise kind and the given `S` (`None`: auto).
 fn check(args: &Args) -> Result<(NoiseKind, Option<usize>)> {
-    let kind: NoiseKind = args.noise_kind.parse()?;
-    if !args.noise.is_finite() || args.noise < 0.0 {
-        return Err(Error::Invalid(format!("--noise must be a non-negative percentage, got {}", args.noise)));
-    }
+    let noise = args.noise.noise()?;
+    let kind: NoiseKind = noise.kind;
     if args.steps < 20 {
         return Err(Error::Invalid(format!("--steps must be at least 20 (a wiping turn takes 60), got {}", args.steps)));
     }
@@ -182,7 +175,7 @@ pub fn run(args: Args) -> Result<()> {
     // 1. Demonstrations.
     let opts = RecipeOptions {
         seed: args.seed,
-        noise: Noise::new(args.noise / 100.0, kind),
+        noise: Noise::new(args.noise.noise / 100.0, kind),
         steps: Some(args.steps),
         constraints: Some(args.surfaces),
         ..Default::default()
@@ -376,7 +369,7 @@ pub fn run(args: Args) -> Result<()> {
         setting: Setting {
             recipe: Recipe::Table32.name().into(),
             seed: args.seed,
-            noise_percent: args.noise,
+            noise_percent: args.noise.noise,
             noise_kind: kind.to_string(),
             steps: args.steps,
             dt: DT,

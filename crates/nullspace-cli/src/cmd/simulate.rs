@@ -2,7 +2,7 @@
 
 use crate::common::{progress, timed};
 use nullspace::robot::Robot;
-use nullspace::sim::{Noise, NoiseKind, Recipe, RecipeOptions};
+use nullspace::sim::{NoiseKind, Recipe, RecipeOptions};
 use nullspace::{Error, Result};
 use std::path::{Path, PathBuf};
 
@@ -36,13 +36,8 @@ pub struct Args {
     /// Master seed: one seed gives the same file bit for bit, whatever the thread count.
     #[arg(long, default_value_t = 0, value_name = "N")]
     pub seed: u64,
-    /// Noise level in per cent of the policy's norm (e.g. 2 for 2 %).
-    #[arg(long, default_value_t = 0.0, value_name = "PERCENT", allow_negative_numbers = true)]
-    pub noise: f64,
-    /// Where the noise enters: `policy` (before projection: u = N(pi + e), the thesis' setting) or
-    /// `observation` (sensor noise on the observed action: u = N pi + e).
-    #[arg(long, default_value = "policy", value_name = "policy|observation")]
-    pub noise_kind: String,
+    #[command(flatten)]
+    pub noise: crate::common::NoiseArgs,
     /// Only this coordinate set (fig-3.6 / fig-3.8), e.g. "x,y,z" or "rx,ry,rz"; coordinates are
     /// x, y, z, rx, ry, rz. A set of the recipe keeps its label; another set gets the next label.
     #[arg(long, value_name = "NAME")]
@@ -83,14 +78,12 @@ fn check_output(path: &Path) -> Result<()> {
 /// Runs the subcommand.
 pub fn run(args: Args) -> Result<()> {
     let recipe: Recipe = args.recipe.parse()?;
-    let kind: NoiseKind = args.noise_kind.parse()?;
-    if !args.noise.is_finite() || args.noise < 0.0 {
-        return Err(Error::Invalid(format!("--noise must be a non-negative percentage, got {}", args.noise)));
-    }
+    let noise = args.noise.noise()?;
+    let kind: NoiseKind = noise.kind;
     let robot = args.robot.as_deref().map(Robot::from_name_or_file).transpose()?;
     let opts = RecipeOptions {
         seed: args.seed,
-        noise: Noise::new(args.noise / 100.0, kind),
+        noise,
         set: args.set.clone(),
         poses: args.poses,
         trajectories: args.trajectories,
@@ -110,7 +103,7 @@ pub fn run(args: Args) -> Result<()> {
         (r?, s)
     };
 
-    let noise = if opts.noise.level == 0.0 { "none".to_string() } else { format!("{}% {}", args.noise, kind) };
+    let noise = if opts.noise.level == 0.0 { "none".to_string() } else { format!("{}% {}", args.noise.noise, kind) };
     println!("{recipe}: {} samples in {} constraint groups, robot {}", data.len(), data.groups().len(), plan.robot.name);
     println!(
         "  {} start poses x {} trajectories x {} steps per constraint; seed {}, noise {noise}",
