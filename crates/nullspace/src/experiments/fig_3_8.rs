@@ -73,5 +73,5 @@ pub fn run_fig_3_8(trials: usize, seed: u64, levels: &[f64], poses: Option<usize
             MethodRow::of(Method::Lwcp.name(), Some(levels[l]), &e)
         })
         .collect();
-    Ok(ExperimentResult { experiment: "fig-3.8".into(), trials, seconds: start.elapsed().as_secs_f64(), rows, stages, constraint_dims: dims })
+    Ok(ExperimentResult { experiment: "fig-3.8".into(), trials, seconds: start.elapsed().as_secs_f64(), rows, stages, constraint_dims: dims, test_coverage: None })
 }

@@ -134,6 +134,10 @@ pub struct ExperimentResult {
     pub stages: StageTimes,
     /// Constraint dimensions chosen from the spectra (every group of every trial).
     pub constraint_dims: Vec<usize>,
+    /// Fraction of test states inside some receptive field (largest weight ≥ the 0.7 coverage
+    /// level every training state meets), mean ± std over trials; the rest is extrapolation.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub test_coverage: Option<MeanStd>,
 }
 
 /// One of the thesis' policy tables.
@@ -333,6 +337,7 @@ pub fn run_table(table: Table, trials: usize, seed: u64, size: &TableSize, progr
     let mut times = StageTimes::default();
     let mut per: Vec<Vec<TrialErrors>> = vec![Vec::new(); 2];
     let mut dims = Vec::new();
+    let mut coverage = Vec::new();
     let methods = [Method::Lwcc, Method::Lwcp];
     for t in 0..trials {
         let tseed = trial_seed(seed, t);
@@ -344,6 +349,7 @@ pub fn run_table(table: Table, trials: usize, seed: u64, size: &TableSize, progr
         let fields = times.stage(progress, "centres", 0, || {
             FieldOptions { scale: table.scale(), seed: tseed, ..Default::default() }.fit(&train.x, train.p)
         })?;
+        coverage.push(fields.covered_fraction(&test.x, FieldOptions::default().coverage));
         let (proj, d) = times.stage(progress, "constraints", 0, || learnt_projections(&train, Some(CONSTRAINT_DIM)))?;
         dims.extend(d);
         let errs = fit_and_evaluate(&train, &test, &fields, &proj, &methods, &mut times, progress)?;
@@ -359,6 +365,7 @@ pub fn run_table(table: Table, trials: usize, seed: u64, size: &TableSize, progr
         rows,
         stages: times,
         constraint_dims: dims,
+        test_coverage: Some(MeanStd::of(&coverage)),
     })
 }
 

@@ -93,6 +93,24 @@ impl ReceptiveFields {
         &self.centres[m * self.p..(m + 1) * self.p]
     }
 
+    /// Largest weight `max_m w_m(x)` of state `x` over all fields (thesis eq. 3.29); the coverage
+    /// rule of §3.5.3 makes it at least 0.7 on every training state, and how far below that a
+    /// test state falls says how much its prediction is extrapolation.
+    pub fn max_weight(&self, x: &[f64]) -> f64 {
+        let (_, d2) = crate::cluster::kmeans::nearest(&self.centres, self.p, x);
+        (-d2 / (2.0 * self.var)).exp()
+    }
+
+    /// Fraction of the `N×P` states `x` whose [`ReceptiveFields::max_weight`] is at least `w`.
+    pub fn covered_fraction(&self, x: &[f64], w: f64) -> f64 {
+        let n = x.len() / self.p;
+        if n == 0 {
+            return f64::NAN;
+        }
+        let covered = x.par_chunks(self.p).filter(|xi| self.max_weight(xi) >= w).count();
+        covered as f64 / n as f64
+    }
+
     /// Gaussian weight of state `x` in field `m`, thesis eq. (3.29).
     pub fn weight(&self, m: usize, x: &[f64]) -> f64 {
         (-dist2(self.centre(m), x) / (2.0 * self.var)).exp()
@@ -296,6 +314,18 @@ mod tests {
         let wide = FieldOptions::with_scale(1.0).fit(&x, 2).unwrap().len();
         let thin = FieldOptions::with_scale(25.0).fit(&x, 2).unwrap().len();
         assert!(thin > wide, "{thin} thin vs {wide} wide fields");
+    }
+
+    #[test]
+    fn max_weight_and_coverage_of_known_states() {
+        // Two fields on a line, var = 0.5: w(d) = exp(-d²).
+        let f = ReceptiveFields::new(1, vec![0.0, 10.0], 0.5, Weighting::Gaussian).unwrap();
+        assert_eq!(f.max_weight(&[10.0]), 1.0);
+        assert!((f.max_weight(&[0.5]) - (-0.25f64).exp()).abs() < 1e-15);
+        assert!((f.max_weight(&[9.0]) - (-1.0f64).exp()).abs() < 1e-15);
+        // covered at 0.7: |d| ≤ sqrt(-ln 0.7) ≈ 0.597
+        let x = [0.0, 0.5, 0.7, 5.0, 10.2];
+        assert!((f.covered_fraction(&x, 0.7) - 3.0 / 5.0).abs() < 1e-15);
     }
 
     #[test]

@@ -79,6 +79,14 @@ fn print_table(table: Table, r: &ExperimentResult) {
         println!("{:<14}{}{}", format!("{name} thesis"), t.concat(), table.thesis_models().unwrap_or("-"));
     }
     println!();
+    if let Some(c) = &r.test_coverage {
+        println!(
+            "test states inside a receptive field (largest weight ≥ 0.7, as every training state): {:.1} ± {:.1} %;",
+            100.0 * c.mean,
+            100.0 * c.std
+        );
+        println!("  predictions elsewhere extrapolate the local models (docs/policy.md, \"Why our wiping errors are larger\").");
+    }
     print_stages(r);
     if table != Table::T32 {
         println!("note: the data are noise-free, as the thesis' tables do not state a noise level.");
