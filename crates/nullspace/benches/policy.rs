@@ -2,7 +2,9 @@
 //! LWCP fit (47 250 samples, ≈3 500 models with this simulator's data) with the default
 //! pseudo-inverse and with the experiments' ridge solve, field placement, prediction of 750
 //! states, and the fit on the training data of 25 instead of 50 start poses (21 000 samples) for
-//! the same field width: fitting cost should grow linearly with the samples.
+//! the same field width, and on every other training sample with the same fields (the same
+//! models over the same region with half the data): fitting cost should grow linearly with the
+//! samples.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::DMatrix;
@@ -47,6 +49,13 @@ fn bench(c: &mut Criterion) {
     });
     g.bench_function("lwcp_fit_table_3_3_half_samples", |b| {
         b.iter(|| PolicyLearner::new(Method::Lwcp).fields(half_fields.clone()).fit(&half, Some(&nh)).expect("fit"))
+    });
+    // Same fields, every other sample: isolates the cost per sample from the number of models.
+    let every_other: Vec<usize> = (0..full.len()).step_by(2).collect();
+    let thin = full.subset(&every_other);
+    let nt = true_n(&thin);
+    g.bench_function("lwcp_fit_table_3_3_every_other_sample", |b| {
+        b.iter(|| PolicyLearner::new(Method::Lwcp).fields(fields.clone()).fit(&thin, Some(&nt)).expect("fit"))
     });
     g.bench_function("lwcp_fit_table_3_3_ridge", |b| {
         b.iter(|| PolicyLearner::new(Method::Lwcp).fields(fields.clone()).solver(EXPERIMENT_SOLVER).fit(&full, Some(&nf)).expect("fit"))
