@@ -28,7 +28,7 @@ pub const SCALE: f64 = 1.0;
 pub const THESIS: &str = "both errors roughly follow the noise level and stay below 1e-2 at 20 % noise";
 
 /// One (trial, noise level) run: its errors and stage times.
-fn one_run(seed: u64, level: f64, poses: Option<usize>) -> Result<(TrialErrors, StageTimes, Vec<usize>)> {
+fn one_run(seed: u64, level: f64, poses: Option<usize>) -> Result<(TrialErrors, StageTimes, Vec<usize>, f64)> {
     let mut times = StageTimes::default();
     let q = &Quiet;
     let opts = RecipeOptions { seed, noise: Noise::new(level, NoiseKind::Policy), poses, ..Default::default() };
@@ -39,8 +39,9 @@ fn one_run(seed: u64, level: f64, poses: Option<usize>) -> Result<(TrialErrors, 
     let (train, test) = (data.subset(&split.train), data.subset(&split.test));
     let fields = times.stage(q, "centres", 0, || FieldOptions { scale: SCALE, seed, ..Default::default() }.fit(&train.x, train.p))?;
     let (proj, dims) = times.stage(q, "constraints", 0, || learnt_projections(&train, Some(CONSTRAINT_DIM)))?;
+    let covered = fields.covered_fraction(&test.x, FieldOptions::default().coverage);
     let e = fit_and_evaluate(&train, &test, &fields, &proj, &[Method::Lwcp], &mut times, q)?;
-    Ok((e[0], times, dims))
+    Ok((e[0], times, dims, covered))
 }
 
 /// Runs the figure's experiment: `trials` trials at every noise level of `levels`; `poses`
@@ -52,7 +53,7 @@ pub fn run_fig_3_8(trials: usize, seed: u64, levels: &[f64], poses: Option<usize
     let start = Instant::now();
     let runs: Vec<(usize, usize)> = (0..levels.len()).flat_map(|l| (0..trials).map(move |t| (l, t))).collect();
     progress.start("runs", runs.len() as u64);
-    let out: Vec<(TrialErrors, StageTimes, Vec<usize>)> = runs
+    let out: Vec<(TrialErrors, StageTimes, Vec<usize>, f64)> = runs
         .par_iter()
         .map(|&(l, t)| {
             let r = one_run(trial_seed(seed, t), levels[l], poses);
@@ -63,15 +64,17 @@ pub fn run_fig_3_8(trials: usize, seed: u64, levels: &[f64], poses: Option<usize
     progress.finish();
     let mut stages = StageTimes::default();
     let mut dims = Vec::new();
-    for (_, s, d) in &out {
+    let mut coverage = Vec::new();
+    for (_, s, d, c) in &out {
         stages.merge(s);
         dims.extend(d);
+        coverage.push(*c);
     }
     let rows = (0..levels.len())
         .map(|l| {
-            let e: Vec<TrialErrors> = runs.iter().zip(&out).filter(|((rl, _), _)| *rl == l).map(|(_, (e, _, _))| *e).collect();
+            let e: Vec<TrialErrors> = runs.iter().zip(&out).filter(|((rl, _), _)| *rl == l).map(|(_, (e, _, _, _))| *e).collect();
             MethodRow::of(Method::Lwcp.name(), Some(levels[l]), &e)
         })
         .collect();
-    Ok(ExperimentResult { experiment: "fig-3.8".into(), trials, seconds: start.elapsed().as_secs_f64(), rows, stages, constraint_dims: dims, test_coverage: None })
+    Ok(ExperimentResult { experiment: "fig-3.8".into(), trials, seconds: start.elapsed().as_secs_f64(), rows, stages, constraint_dims: dims, test_coverage: Some(crate::experiments::MeanStd::of(&coverage)) })
 }

@@ -58,6 +58,18 @@ fn print_stages(r: &ExperimentResult) {
     println!("constraints: closed-form Λ̃ per training constraint with S = {dims:?} given");
 }
 
+/// The fraction of test states inside a receptive field: the rest is extrapolation.
+fn print_coverage(r: &ExperimentResult) {
+    if let Some(c) = &r.test_coverage {
+        println!(
+            "test states inside a receptive field (largest weight ≥ 0.7, as every training state): {:.1} ± {:.1} %;",
+            100.0 * c.mean,
+            100.0 * c.std
+        );
+        println!("  predictions elsewhere extrapolate the local models (docs/policy.md, \"Why our wiping errors are larger\").");
+    }
+}
+
 fn print_table(table: Table, r: &ExperimentResult) {
     let f = if table == Table::T31 { 1e3 } else { 1.0 };
     let unit = if table == Table::T31 { " (errors ×10⁻³, as the thesis prints them)" } else { "" };
@@ -79,14 +91,7 @@ fn print_table(table: Table, r: &ExperimentResult) {
         println!("{:<14}{}{}", format!("{name} thesis"), t.concat(), table.thesis_models().unwrap_or("-"));
     }
     println!();
-    if let Some(c) = &r.test_coverage {
-        println!(
-            "test states inside a receptive field (largest weight ≥ 0.7, as every training state): {:.1} ± {:.1} %;",
-            100.0 * c.mean,
-            100.0 * c.std
-        );
-        println!("  predictions elsewhere extrapolate the local models (docs/policy.md, \"Why our wiping errors are larger\").");
-    }
+    print_coverage(r);
     print_stages(r);
     if table != Table::T32 {
         println!("note: the data are noise-free, as the thesis' tables do not state a noise level.");
@@ -111,6 +116,7 @@ fn print_fig(r: &ExperimentResult) {
     }
     println!("thesis: {THESIS} (the thesis omits NUPE, \"consistently high\")");
     println!();
+    print_coverage(r);
     print_stages(r);
     println!("note: stage times are summed over runs, which run in parallel.");
 }
