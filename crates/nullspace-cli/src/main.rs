@@ -44,7 +44,9 @@ enum Command {
     Evaluate(cmd::evaluate::Args),
     #[command(about = "Learn constraints and policy from recorded demonstrations into one model bundle.")]
     Learn(cmd::learn::Args),
-    #[command(about = "A full demo on built-in data: simulate, learn constraints and policies, reproduce on a new surface.")]
+    #[command(
+        about = "A full demo on built-in data: simulate, learn constraints and policies, reproduce on a new surface."
+    )]
     Demo(cmd::demo::Args),
     #[command(about = "Reproduce one of the thesis' experiments (or all) and print it beside the thesis' numbers.")]
     Reproduce(cmd::reproduce::Args),

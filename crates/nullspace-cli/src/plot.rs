@@ -18,7 +18,8 @@ pub const FAMILY: &str = "sans-serif";
 pub fn init_font() -> Result<()> {
     static DONE: OnceLock<std::result::Result<(), String>> = OnceLock::new();
     DONE.get_or_init(|| {
-        plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).map_err(|_| "the embedded plot font could not be read".to_string())
+        plotters::style::register_font(FAMILY, FontStyle::Normal, FONT)
+            .map_err(|_| "the embedded plot font could not be read".to_string())
     })
     .clone()
     .map_err(Error::Invalid)
@@ -42,7 +43,12 @@ pub type DrawResult = std::result::Result<(), Box<dyn std::error::Error>>;
 /// Draws a `width`×`height` PNG with `draw` and puts it at `path` atomically: the picture is
 /// rendered into a temporary `.png` beside `path` (plotters chooses the encoder by extension) and
 /// renamed into place only when drawing succeeded, so `path` is complete or untouched.
-pub fn write_png(path: &Path, width: u32, height: u32, draw: impl FnOnce(DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>) -> DrawResult) -> Result<()> {
+pub fn write_png(
+    path: &Path,
+    width: u32,
+    height: u32,
+    draw: impl FnOnce(DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>) -> DrawResult,
+) -> Result<()> {
     init_font()?;
     let tmp = temporary_sibling(path);
     let result = (|| -> DrawResult {

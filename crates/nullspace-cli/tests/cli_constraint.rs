@@ -42,13 +42,25 @@ fn learns_every_group_and_writes_a_model() {
         assert_eq!(g["lambda"].as_array().unwrap().len(), k + 1);
     }
     // the robot's Jacobian gives the same dimensions; the model then carries the DH table
-    let o = nullspace(&["learn-constraint", &data, "--out", out.to_str().unwrap(), "--phi", "jacobian", "--groups", "2"]);
+    let o =
+        nullspace(&["learn-constraint", &data, "--out", out.to_str().unwrap(), "--phi", "jacobian", "--groups", "2"]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     assert_eq!(json["robot"]["name"], "lwr3");
     assert_eq!(json["groups"][0]["dim"], 3);
     // baseline behind the same interface
-    let o = nullspace(&["learn-constraint", &data, "--out", out.to_str().unwrap(), "--method", "baseline", "--groups", "0", "--dim", "1"]);
+    let o = nullspace(&[
+        "learn-constraint",
+        &data,
+        "--out",
+        out.to_str().unwrap(),
+        "--method",
+        "baseline",
+        "--groups",
+        "0",
+        "--dim",
+        "1",
+    ]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     assert_eq!(json["groups"][0]["method"], "baseline");
@@ -88,11 +100,28 @@ fn reproduce_fig_3_6_prints_tables_and_writes_the_json() {
     let dir = tempfile::tempdir().unwrap();
     let json = dir.path().join("f.json");
     let o = nullspace(&[
-        "reproduce", "fig-3.6", "--trials", "1", "--baseline-samples", "600", "--json", json.to_str().unwrap(),
+        "reproduce",
+        "fig-3.6",
+        "--trials",
+        "1",
+        "--baseline-samples",
+        "600",
+        "--json",
+        json.to_str().unwrap(),
     ]);
     let stdout = text(&o.stdout);
     assert!(o.status.success(), "{}", text(&o.stderr));
-    for word in ["NPPE", "NPOE", "{x,y,z,rx,ry}", "20%", "closed-form", "baseline", "unaffected", "total wall time", "x the closed form's time"] {
+    for word in [
+        "NPPE",
+        "NPOE",
+        "{x,y,z,rx,ry}",
+        "20%",
+        "closed-form",
+        "baseline",
+        "unaffected",
+        "total wall time",
+        "x the closed form's time",
+    ] {
         assert!(stdout.contains(word), "missing '{word}' in\n{stdout}");
     }
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
@@ -111,7 +140,12 @@ fn reproduce_fig_3_6_prints_tables_and_writes_the_json() {
     }
     let cell = |e: &str, kind: &str, set: &str, noise: f64| {
         rows.iter()
-            .find(|r| r["estimator"] == e && r["noise_kind"] == kind && r["set"] == set && (r["noise"].as_f64().unwrap() - noise).abs() < 1e-12)
+            .find(|r| {
+                r["estimator"] == e
+                    && r["noise_kind"] == kind
+                    && r["set"] == set
+                    && (r["noise"].as_f64().unwrap() - noise).abs() < 1e-12
+            })
             .unwrap_or_else(|| panic!("no row {e} {kind} {set} {noise}"))
             .clone()
     };

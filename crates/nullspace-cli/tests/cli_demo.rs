@@ -39,7 +39,12 @@ fn png_size(path: &Path) -> (u32, u32) {
         let crc = u32::from_be_bytes(b[at + 8 + len..at + 12 + len].try_into().unwrap());
         assert_eq!(crc, crc32(&b[at + 4..at + 8 + len]), "{}: bad CRC", path.display());
         match kind {
-            b"IHDR" => size = Some((u32::from_be_bytes(body[..4].try_into().unwrap()), u32::from_be_bytes(body[4..8].try_into().unwrap()))),
+            b"IHDR" => {
+                size = Some((
+                    u32::from_be_bytes(body[..4].try_into().unwrap()),
+                    u32::from_be_bytes(body[4..8].try_into().unwrap()),
+                ))
+            }
             b"IDAT" => idat = true,
             b"IEND" => end = true,
             _ => {}
@@ -76,7 +81,17 @@ fn the_demo_writes_every_file_and_its_numbers_hold() {
     let o = nullspace(&["demo", "--out", d, "--seed", "1"]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     let stdout = text(&o.stdout);
-    for part in ["1. Demonstrations", "2. Constraint", "3. Policy", "4. Reproduction", "5. Time", "LWCP", "LWCC", "DPL", "thesis"] {
+    for part in [
+        "1. Demonstrations",
+        "2. Constraint",
+        "3. Policy",
+        "4. Reproduction",
+        "5. Time",
+        "LWCP",
+        "LWCC",
+        "DPL",
+        "thesis",
+    ] {
         assert!(stdout.contains(part), "missing '{part}' in:\n{stdout}");
     }
     // the user's own file in the directory is left alone
@@ -88,8 +103,15 @@ fn the_demo_writes_every_file_and_its_numbers_hold() {
     let held = r["setting"]["held_out"].as_i64().unwrap();
     let files: Vec<&str> = r["files"].as_array().unwrap().iter().map(|f| f.as_str().unwrap()).collect();
     for f in [
-        "data.npz", "constraint.json", "policy-lwcp.json", "policy-lwcc.json", "policy-dpl.json", "rollouts.npz", "report.json",
-        "tool-path.png", "spectrum.png",
+        "data.npz",
+        "constraint.json",
+        "policy-lwcp.json",
+        "policy-lwcc.json",
+        "policy-dpl.json",
+        "rollouts.npz",
+        "report.json",
+        "tool-path.png",
+        "spectrum.png",
     ] {
         assert!(files.contains(&f) && dir.join(f).is_file(), "{f}");
     }
@@ -120,8 +142,10 @@ fn the_demo_writes_every_file_and_its_numbers_hold() {
     }
 
     // Policies: three methods on the same receptive fields, evaluated on the held-out surface.
-    let pols: Vec<LocalLinearPolicy> =
-        ["lwcp", "lwcc", "dpl"].iter().map(|m| LocalLinearPolicy::load(&dir.join(format!("policy-{m}.json"))).unwrap()).collect();
+    let pols: Vec<LocalLinearPolicy> = ["lwcp", "lwcc", "dpl"]
+        .iter()
+        .map(|m| LocalLinearPolicy::load(&dir.join(format!("policy-{m}.json"))).unwrap())
+        .collect();
     assert!(pols.iter().all(|p| p.fields == pols[0].fields && p.p() == 9 && p.q == 7));
     assert_eq!(r["fields"]["models"].as_u64().unwrap() as usize, pols[0].models());
     let rows = r["policies"].as_array().unwrap();
@@ -192,8 +216,22 @@ fn small_noisy_runs_and_options_work() {
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path().join("fresh/sub");
     let o = nullspace(&[
-        "demo", "--out", d.to_str().unwrap(), "--steps", "40", "--surfaces", "4", "--held-out", "2", "--noise", "5",
-        "--noise-kind", "observation", "--dim", "auto", "--no-plots",
+        "demo",
+        "--out",
+        d.to_str().unwrap(),
+        "--steps",
+        "40",
+        "--surfaces",
+        "4",
+        "--held-out",
+        "2",
+        "--noise",
+        "5",
+        "--noise-kind",
+        "observation",
+        "--dim",
+        "auto",
+        "--no-plots",
     ]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     let r = report(&d);

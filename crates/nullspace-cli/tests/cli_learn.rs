@@ -61,7 +61,8 @@ fn learn_from_ros_csv_writes_a_bundle_and_warns_about_glitches() {
         assert!(d.join("model").join(f).is_file(), "missing {f}");
     }
 
-    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("report.json")).unwrap()).unwrap();
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("report.json")).unwrap()).unwrap();
     let groups = report["groups"].as_array().unwrap();
     assert_eq!(groups.len(), 3);
     for (k, g) in groups.iter().enumerate() {
@@ -76,7 +77,8 @@ fn learn_from_ros_csv_writes_a_bundle_and_warns_about_glitches() {
     assert!(txt.contains("state columns: j1, j2, j3") && txt.contains("policy (lwcc"), "{txt}");
     assert!(out.contains("3 groups") && out.contains("local models"), "{out}");
     // Nothing but the bundle and the report appeared.
-    let mut names: Vec<String> = std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+    let mut names: Vec<String> =
+        std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
     names.sort();
     assert_eq!(names, ["demo0.csv", "demo1.csv", "demo2.csv", "model", "report.json"]);
 }
@@ -131,7 +133,8 @@ fn learn_from_a_dataset_file_with_a_robot_file_features_or_rbf() {
     let (out, err) = text(&o);
     assert!(o.status.success(), "{out}\n{err}");
     assert!(std::fs::read_to_string(d.join("m/constraint.json")).unwrap().contains("\"robot\""));
-    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("m/report.json")).unwrap()).unwrap();
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("m/report.json")).unwrap()).unwrap();
     assert_eq!(report["groups"].as_array().unwrap().len(), 4);
     assert_eq!(report["normalised_by"], "pi");
     for g in report["groups"].as_array().unwrap() {
@@ -178,8 +181,11 @@ fn fails(dir: &Path, files: &[(&str, String)], extra: &[&str], what: &[&str]) {
         assert!(lines[0].contains(w), "'{}' lacks '{w}'", lines[0]);
     }
     assert!(!dir.join("model").exists(), "a bundle was written despite: {err}");
-    let leftovers: Vec<PathBuf> =
-        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.file_name().unwrap().to_string_lossy().starts_with('.')).collect();
+    let leftovers: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.file_name().unwrap().to_string_lossy().starts_with('.'))
+        .collect();
     assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
 }
 
@@ -197,7 +203,12 @@ fn every_bad_input_is_one_line_exit_2_and_nothing_written() {
     // NaN, ragged, non-increasing time, non-numeric, unknown column, no time column.
     fails(d, &[("a.csv", with(10, "1700000000180000000,8,base,nan,1,2"))], &[], &["a.csv", "row 10", "finite"]);
     fails(d, &[("a.csv", with(10, "1700000000180000000,8,base,1,2"))], &[], &["a.csv", "row 10", "ragged"]);
-    fails(d, &[("a.csv", with(10, "1700000000000000000,8,base,1,2,3"))], &[], &["a.csv", "row 10", "strictly increase"]);
+    fails(
+        d,
+        &[("a.csv", with(10, "1700000000000000000,8,base,1,2,3"))],
+        &[],
+        &["a.csv", "row 10", "strictly increase"],
+    );
     fails(d, &[("a.csv", with(10, "1700000000180000000,8,base,1,x,3"))], &[], &["a.csv", "row 10", "not a number"]);
     fails(d, &[("a.csv", good.clone())], &["--columns", "j1,j9"], &["a.csv", "row 1", "unknown column 'j9'"]);
     fails(d, &[("a.csv", with(1, "when,seq,frame_id,j1,j2,j3"))], &[], &["a.csv", "row 1", "no time stamp column"]);
@@ -206,7 +217,12 @@ fn every_bad_input_is_one_line_exit_2_and_nothing_written() {
     fails(d, &[("c.csv", lines[..6].join("\n") + "\n")], &[], &["c.csv", "5 samples", "window needs at least 9"]);
     fails(d, &[("a.csv", good.clone())], &["--robot", "lwr3"], &["7 joints", "3 action columns"]);
     // Too few samples for the constraint of a group: 2 samples but Φ_A = I has T = 3 rows.
-    fails(d, &[("e.csv", "x0,x1,x2,u0,u1,u2\n0,0,0,1,0,0\n1,1,1,0,1,0\n".into())], &[], &["e.csv", "group 0", "2 samples", "T = 3"]);
+    fails(
+        d,
+        &[("e.csv", "x0,x1,x2,u0,u1,u2\n0,0,0,1,0,0\n1,1,1,0,1,0\n".into())],
+        &[],
+        &["e.csv", "group 0", "2 samples", "T = 3"],
+    );
     // Bad options.
     fails(d, &[("a.csv", good.clone())], &["--window", "8"], &["odd"]);
     fails(d, &[("a.csv", good.clone())], &["--method", "dpl"], &["lwcp or lwcc"]);

@@ -68,7 +68,10 @@ fn learn_predict_evaluate_round_trip() {
         assert!(out.contains("local models"), "{out}");
         let (ok, out, err) = run(&["evaluate", p(&pol), p(&test)]);
         assert!(ok, "{err}");
-        assert!(value(&out, "NUPE") < 1e-8 && value(&out, "NCPE") < 1e-8 && value(&out, "NCCE") < 1e-8, "{method}: {out}");
+        assert!(
+            value(&out, "NUPE") < 1e-8 && value(&out, "NCPE") < 1e-8 && value(&out, "NCCE") < 1e-8,
+            "{method}: {out}"
+        );
     }
     // the policy file has the documented keys
     let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&pol).unwrap()).unwrap();
@@ -77,7 +80,7 @@ fn learn_predict_evaluate_round_trip() {
     }
     assert_eq!(j["B"][0].as_array().unwrap().len(), 2); // Q rows
     assert_eq!(j["B"][0][0].as_array().unwrap().len(), 3); // P + 1 columns
-    // predict writes Pi_hat, N×Q, equal to the true policy
+                                                           // predict writes Pi_hat, N×Q, equal to the true policy
     let pred = dir.path().join("pred.npz");
     let (ok, _, err) = run(&["predict", p(&pol), p(&test), "--out", p(&pred)]);
     assert!(ok, "{err}");
@@ -97,7 +100,19 @@ fn given_centres_and_normalised_weights() {
     let c = dir.path().join("c.csv");
     std::fs::write(&c, "-0.5,-0.5\n0.5,0.5\n-0.5,0.5\n0.5,-0.5\n").unwrap();
     let pol = dir.path().join("pol.json");
-    let (ok, out, err) = run(&["learn-policy", p(&train), "--method", "lwcc", "--out", p(&pol), "--centres", p(&c), "--var", "0.3", "--normalised-weights"]);
+    let (ok, out, err) = run(&[
+        "learn-policy",
+        p(&train),
+        "--method",
+        "lwcc",
+        "--out",
+        p(&pol),
+        "--centres",
+        p(&c),
+        "--var",
+        "0.3",
+        "--normalised-weights",
+    ]);
     assert!(ok, "{err}");
     assert!(out.contains("local models    4"), "{out}");
     let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&pol).unwrap()).unwrap();
@@ -121,7 +136,10 @@ fn bad_input_gives_one_line_errors_and_no_output() {
     // centres of the wrong width
     let c = dir.path().join("c.csv");
     std::fs::write(&c, "0,0,0\n").unwrap();
-    check(&["learn-policy", p(&train), "--method", "lwcc", "--out", p(&pol), "--centres", p(&c), "--var", "0.3"], "P = 2");
+    check(
+        &["learn-policy", p(&train), "--method", "lwcc", "--out", p(&pol), "--centres", p(&c), "--var", "0.3"],
+        "P = 2",
+    );
     // every action zero
     let mut z = toy(100, 5);
     z.u.iter_mut().for_each(|v| *v = 0.0);
@@ -134,7 +152,8 @@ fn bad_input_gives_one_line_errors_and_no_output() {
     // a policy applied to data of another dimension
     let (ok, _, err) = run(&["learn-policy", p(&train), "--method", "dpl", "--out", p(&pol)]);
     assert!(ok, "{err}");
-    let mut other = Dataset::from_states_actions(3, 2, vec![0.0, 1.0, 2.0, 1.0, 1.0, 1.0], vec![1.0, 0.0, 0.0, 1.0]).unwrap();
+    let mut other =
+        Dataset::from_states_actions(3, 2, vec![0.0, 1.0, 2.0, 1.0, 1.0, 1.0], vec![1.0, 0.0, 0.0, 1.0]).unwrap();
     other.pi = Some(vec![1.0, 0.0, 0.0, 1.0]);
     let of = dir.path().join("other.npz");
     write_npz(&other, &of).unwrap();
@@ -158,7 +177,18 @@ fn lwcp_with_a_constraint_model_and_one_missing_a_group() {
     let full = dir.path().join("full.json");
     ClosedForm::new(ConstraintOptions::default().dim(Some(3))).fit(&data).unwrap().save(&full).unwrap();
     let pol = dir.path().join("pol.json");
-    let (ok, out, err) = run(&["learn-policy", p(&df), "--method", "lwcp", "--constraint-model", p(&full), "--scale", "25", "--out", p(&pol)]);
+    let (ok, out, err) = run(&[
+        "learn-policy",
+        p(&df),
+        "--method",
+        "lwcp",
+        "--constraint-model",
+        p(&full),
+        "--scale",
+        "25",
+        "--out",
+        p(&pol),
+    ]);
     assert!(ok, "{err}");
     assert!(out.contains("lwcp"), "{out}");
     // a model fitted on groups 0–3 only cannot give Ñ for groups 4–7
@@ -166,7 +196,10 @@ fn lwcp_with_a_constraint_model_and_one_missing_a_group() {
     let part = dir.path().join("part.json");
     ClosedForm::new(ConstraintOptions::default().dim(Some(3))).fit(&data.subset(&some)).unwrap().save(&part).unwrap();
     let pol2 = dir.path().join("pol2.json");
-    let o = bin().args(["learn-policy", p(&df), "--method", "lwcp", "--constraint-model", p(&part), "--out", p(&pol2)]).output().unwrap();
+    let o = bin()
+        .args(["learn-policy", p(&df), "--method", "lwcp", "--constraint-model", p(&part), "--out", p(&pol2)])
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("no group 4"), "{err}");

@@ -37,8 +37,24 @@ fn options_shape_the_data() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("f38.npz");
     let o = nullspace(&[
-        "simulate", "fig-3.8", "--out", out.to_str().unwrap(), "--set", "rx, ry, rz", "--poses", "3",
-        "--trajectories", "2", "--steps", "5", "--noise", "10", "--noise-kind", "observation", "--robot", "ur5",
+        "simulate",
+        "fig-3.8",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "rx, ry, rz",
+        "--poses",
+        "3",
+        "--trajectories",
+        "2",
+        "--steps",
+        "5",
+        "--noise",
+        "10",
+        "--noise-kind",
+        "observation",
+        "--robot",
+        "ur5",
     ]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     let d = nullspace::data::npz::read_npz(&out).unwrap();
@@ -49,7 +65,20 @@ fn options_shape_the_data() {
     // A robot file.
     let arm = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../presets/lwr3.toml");
     let out2 = dir.path().join("t.npz");
-    let o = nullspace(&["simulate", "fig-3.6", "--out", out2.to_str().unwrap(), "--robot", arm.to_str().unwrap(), "--poses", "1", "--trajectories", "1", "--steps", "2"]);
+    let o = nullspace(&[
+        "simulate",
+        "fig-3.6",
+        "--out",
+        out2.to_str().unwrap(),
+        "--robot",
+        arm.to_str().unwrap(),
+        "--poses",
+        "1",
+        "--trajectories",
+        "1",
+        "--steps",
+        "2",
+    ]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     assert_eq!(nullspace::data::npz::read_npz(&out2).unwrap().len(), 5 * 2);
 }
@@ -85,7 +114,11 @@ fn bad_input_is_one_line_exit_2_and_no_file() {
     refuses(&["fig-3.8", "--robot", "puma560"], "unknown robot preset");
     let dir = tempfile::tempdir().unwrap();
     let arm = dir.path().join("arm.toml");
-    std::fs::write(&arm, "name = \"two\"\n[[joint]]\nd = 0.1\na = 0.2\nlimit = 1\n[[joint]]\nd = 0\na = 0.3\nalpha = 0\nlimit = 1\n").unwrap();
+    std::fs::write(
+        &arm,
+        "name = \"two\"\n[[joint]]\nd = 0.1\na = 0.2\nlimit = 1\n[[joint]]\nd = 0\na = 0.3\nalpha = 0\nlimit = 1\n",
+    )
+    .unwrap();
     refuses(&["fig-3.8", "--robot", arm.to_str().unwrap()], "missing field 'alpha'");
     refuses(&["fig-3.8", "--robot", arm.to_str().unwrap()], "arm.toml");
     refuses(&["table-3.2", "--out", "/nonexistent-dir-for-nullspace/x.npz"], "does not exist");
@@ -97,7 +130,20 @@ fn help_explains_every_option() {
     let o = nullspace(&["simulate", "--help"]);
     assert!(o.status.success());
     let h = text(&o.stdout);
-    for opt in ["--out", "--seed", "--noise", "--noise-kind", "--set", "--poses", "--trajectories", "--steps", "--constraints", "--robot", "table-3.3", "fig-3.6"] {
+    for opt in [
+        "--out",
+        "--seed",
+        "--noise",
+        "--noise-kind",
+        "--set",
+        "--poses",
+        "--trajectories",
+        "--steps",
+        "--constraints",
+        "--robot",
+        "table-3.3",
+        "fig-3.6",
+    ] {
         assert!(h.contains(opt), "--help lacks {opt}");
     }
 }

@@ -2,14 +2,21 @@
 //! steps, 20 % observation noise): the closed form (target < 10 ms) against the baseline (expected
 //! ≥ 100× slower), plus the scatter alone and the projected metrics.
 use criterion::{criterion_group, criterion_main, Criterion};
-use nullspace::constraint::{closed_form::group_scatter, Baseline, BaselineOptions, ClosedForm, ConstraintOptions, FeatureMap};
+use nullspace::constraint::{
+    closed_form::group_scatter, Baseline, BaselineOptions, ClosedForm, ConstraintOptions, FeatureMap,
+};
 use nullspace::metrics::projection::model_errors;
 use nullspace::sim::{simulate, Noise, NoiseKind, Recipe, RecipeOptions};
 use std::hint::black_box;
 use std::time::Duration;
 
 fn bench(c: &mut Criterion) {
-    let o = RecipeOptions { seed: 1, noise: Noise::new(0.2, NoiseKind::Observation), set: Some("x,y,z".into()), ..Default::default() };
+    let o = RecipeOptions {
+        seed: 1,
+        noise: Noise::new(0.2, NoiseKind::Observation),
+        set: Some("x,y,z".into()),
+        ..Default::default()
+    };
     let data = simulate(Recipe::Fig36, &o).expect("simulate");
     assert_eq!(data.len(), 24_000);
     let idx: Vec<usize> = (0..data.len()).collect();

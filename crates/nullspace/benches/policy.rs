@@ -15,7 +15,8 @@ use nullspace::Dataset;
 
 fn training_data(poses: usize) -> Dataset {
     let seed = trial_seed(1, 0);
-    let data = simulate(Table::T33.recipe(), &RecipeOptions { seed, poses: Some(poses), ..Default::default() }).expect("simulate");
+    let data = simulate(Table::T33.recipe(), &RecipeOptions { seed, poses: Some(poses), ..Default::default() })
+        .expect("simulate");
     let split = random_split(&data, Table::T33.test_poses(), seed).expect("split");
     data.subset(&split.train)
 }
@@ -58,10 +59,18 @@ fn bench(c: &mut Criterion) {
         b.iter(|| PolicyLearner::new(Method::Lwcp).fields(fields.clone()).fit(&thin, Some(&nt)).expect("fit"))
     });
     g.bench_function("lwcp_fit_table_3_3_ridge", |b| {
-        b.iter(|| PolicyLearner::new(Method::Lwcp).fields(fields.clone()).solver(EXPERIMENT_SOLVER).fit(&full, Some(&nf)).expect("fit"))
+        b.iter(|| {
+            PolicyLearner::new(Method::Lwcp)
+                .fields(fields.clone())
+                .solver(EXPERIMENT_SOLVER)
+                .fit(&full, Some(&nf))
+                .expect("fit")
+        })
     });
     g.bench_function("fields_table_3_3", |b| {
-        b.iter(|| FieldOptions { scale: Table::T33.scale(), ..Default::default() }.fit(&full.x, full.p).expect("fields"))
+        b.iter(|| {
+            FieldOptions { scale: Table::T33.scale(), ..Default::default() }.fit(&full.x, full.p).expect("fields")
+        })
     });
     let policy = PolicyLearner::new(Method::Lwcp).fields(fields.clone()).fit(&full, Some(&nf)).expect("fit");
     let test: Vec<f64> = full.x[..750 * full.p].to_vec();

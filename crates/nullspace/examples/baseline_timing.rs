@@ -28,7 +28,10 @@ fn main() {
             &nproj * w + noise * e
         })
         .collect();
-    println!("N = {n}, T = {t}, S = {s}, noise = {noise}, LM tolerances = {tol:e}, threads = {}", rayon::current_num_threads());
+    println!(
+        "N = {n}, T = {t}, S = {s}, noise = {noise}, LM tolerances = {tol:e}, threads = {}",
+        rayon::current_num_threads()
+    );
     println!("{:<28} {:>4} {:>12} {:>12} {:>10} {:>10}", "variant", "S", "‖P − P̃‖", "evaluations", "min ms", "mean ms");
     for (name, opts) in [
         ("per-sample, S given", BaselineOptions { dim: Some(s), ..base.clone() }),

@@ -1,8 +1,8 @@
 //! Seeded random streams: every random draw in nullspace comes from one of these, so one seed
 //! gives the same numbers bit for bit whatever the thread count.
 
-use rand_chacha::ChaCha8Rng;
 use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 
 /// SplitMix64 finaliser: a bijective mix of 64 bits.
 fn mix(mut z: u64) -> u64 {

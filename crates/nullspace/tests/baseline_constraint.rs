@@ -95,7 +95,8 @@ fn rotation_chain_matches_the_angles_and_its_derivatives_match_finite_difference
                 let (mut tp, mut tm) = (th.clone(), th.clone());
                 tp[j] += h;
                 tm[j] -= h;
-                let fd = (DVector::from_vec(unit_vector(&tp)).dot(&w) - DVector::from_vec(unit_vector(&tm)).dot(&w)) / (2.0 * h);
+                let fd = (DVector::from_vec(unit_vector(&tp)).dot(&w) - DVector::from_vec(unit_vector(&tm)).dot(&w))
+                    / (2.0 * h);
                 assert!((fd - grad[j]).abs() < 1e-8 * (1.0 + w.norm()), "d = {d}, j = {j}: {fd} vs {}", grad[j]);
             }
         }
@@ -113,7 +114,13 @@ fn recovers_a_known_constant_constraint_and_its_dimension() {
             for dim in [Some(s), None] {
                 let opts = BaselineOptions { dim, seed: trial, ..Default::default() };
                 let g = fit_group(&v, None, &opts).unwrap();
-                assert_eq!(g.dim(), s, "S = {s}, dim = {dim:?}: residuals {:?}, rejected {:?}", g.residuals, g.rejected);
+                assert_eq!(
+                    g.dim(),
+                    s,
+                    "S = {s}, dim = {dim:?}: residuals {:?}, rejected {:?}",
+                    g.residuals,
+                    g.rejected
+                );
                 let l = g.lambda(None);
                 assert_eq!(l.shape(), (s, t));
                 assert_orthonormal_rows(&l, 1e-12);
@@ -135,7 +142,8 @@ fn small_noise_gives_small_residuals_and_a_close_projection() {
     let (t, s) = (6, 2);
     let mut rng = nullspace::rng::stream(20, &[]);
     let lambda = random_lambda(&mut rng, s, t);
-    let v: Vec<DVector<f64>> = null_space_samples(&mut rng, &lambda, 500).into_iter().map(|x| x + 0.01 * gauss(&mut rng, t)).collect();
+    let v: Vec<DVector<f64>> =
+        null_space_samples(&mut rng, &lambda, 500).into_iter().map(|x| x + 0.01 * gauss(&mut rng, t)).collect();
     let g = fit_group(&v, None, &BaselineOptions::default()).unwrap();
     assert_eq!(g.dim(), s, "residuals {:?}", g.residuals);
     for e in &g.residuals {
@@ -206,7 +214,8 @@ fn state_dependent_angles_follow_a_rotating_constraint_on_held_out_states() {
 fn fits_are_reproducible_and_serialise() {
     let mut rng = nullspace::rng::stream(40, &[]);
     let lambda = random_lambda(&mut rng, 2, 5);
-    let v: Vec<DVector<f64>> = null_space_samples(&mut rng, &lambda, 100).into_iter().map(|x| x + 0.05 * gauss(&mut rng, 5)).collect();
+    let v: Vec<DVector<f64>> =
+        null_space_samples(&mut rng, &lambda, 100).into_iter().map(|x| x + 0.05 * gauss(&mut rng, 5)).collect();
     let opts = BaselineOptions { dim: Some(2), seed: 9, ..Default::default() };
     let a = fit_group(&v, None, &opts).unwrap();
     let b = fit_group(&v, None, &opts).unwrap();
@@ -279,7 +288,9 @@ fn without_a_constraint_the_row_stays_unit_and_reaches_the_smallest_eigenvalue()
     let mut rng = nullspace::rng::stream(50, &[]);
     let scale = [1.0, 0.9, 0.8, 0.7, 0.6];
     let mix = random_lambda(&mut rng, t, t);
-    let v: Vec<DVector<f64>> = (0..300).map(|_| mix.transpose() * DVector::from_fn(t, |i, _| scale[i] * rng.sample::<f64, _>(StandardNormal))).collect();
+    let v: Vec<DVector<f64>> = (0..300)
+        .map(|_| mix.transpose() * DVector::from_fn(t, |i, _| scale[i] * rng.sample::<f64, _>(StandardNormal)))
+        .collect();
     let d: DMatrix<f64> = v.iter().map(|x| x * x.transpose()).fold(DMatrix::zeros(t, t), |a, b| a + b);
     let lmin = d.clone().symmetric_eigen().eigenvalues.min();
     let g = fit_group(&v, None, &BaselineOptions { dim: Some(1), ..Default::default() }).unwrap();

@@ -3,9 +3,7 @@
 //! random policies, `u = N π` (or with noise).
 
 use nalgebra::DMatrix;
-use nullspace::constraint::{
-    ClosedForm, ConstraintModel, ConstraintOptions, ForcedAction, PhiSource,
-};
+use nullspace::constraint::{ClosedForm, ConstraintModel, ConstraintOptions, ForcedAction, PhiSource};
 use nullspace::data::{Dataset, Labels};
 use nullspace::linalg::{null_space_projection, pinv, PINV_RTOL};
 use nullspace::metrics::projection::{nppe, projection_errors};
@@ -35,17 +33,9 @@ struct Truth {
 }
 
 /// Groups `0..dims.len()`, group `g` of dimension `dims[g]`, `n` samples each, `T×Q` random `Φ_A`.
-fn synthetic(
-    dims: &[usize],
-    t: usize,
-    q: usize,
-    n: usize,
-    noise: Noise,
-    seed: u64,
-) -> (Dataset, Truth) {
+fn synthetic(dims: &[usize], t: usize, q: usize, n: usize, noise: Noise, seed: u64) -> (Dataset, Truth) {
     let p = q;
-    let (mut x, mut u, mut pi, mut nn, mut phi, mut label) =
-        (vec![], vec![], vec![], vec![], vec![], vec![]);
+    let (mut x, mut u, mut pi, mut nn, mut phi, mut label) = (vec![], vec![], vec![], vec![], vec![], vec![]);
     let mut lambdas = vec![];
     for (g, &s) in dims.iter().enumerate() {
         let mut rng = nullspace::rng::stream(seed, &[g as u64]);
@@ -79,17 +69,7 @@ fn synthetic(
     let total = label.len();
     let mut labels = Labels::single_group(total);
     labels.constraint = label;
-    let d = Dataset {
-        p,
-        q,
-        x,
-        u,
-        u_full: None,
-        pi: Some(pi),
-        n: Some(nn),
-        phi_a: Some((t, phi)),
-        labels,
-    };
+    let d = Dataset { p, q, x, u, u_full: None, pi: Some(pi), n: Some(nn), phi_a: Some((t, phi)), labels };
     d.validate().unwrap();
     (d, Truth { lambda: lambdas })
 }
@@ -103,23 +83,13 @@ fn noise_free_and_policy_noise_recover_the_constraint_exactly_with_s_chosen() {
     let dims = [1, 3, 5];
     for noise in [Noise::None, Noise::Policy(0.2)] {
         let (d, truth) = synthetic(&dims, 9, 7, 400, noise, 11);
-        let model = ClosedForm::new(ConstraintOptions::default())
-            .fit(&d)
-            .unwrap();
+        let model = ClosedForm::new(ConstraintOptions::default()).fit(&d).unwrap();
         for (g, &s) in dims.iter().enumerate() {
             let grp = model.group(g as i64).unwrap();
-            assert_eq!(
-                grp.dim, s,
-                "group {g}: S chosen from the spectrum {:?}",
-                grp.eigenvalues
-            );
+            assert_eq!(grp.dim, s, "group {g}: S chosen from the spectrum {:?}", grp.eigenvalues);
             assert!(grp.dim_auto);
             // the spectrum: S zeros, then a jump
-            assert!(
-                grp.eigenvalues[s - 1] < 1e-12 * grp.eigenvalues[8],
-                "{:?}",
-                grp.eigenvalues
-            );
+            assert!(grp.eigenvalues[s - 1] < 1e-12 * grp.eigenvalues[8], "{:?}", grp.eigenvalues);
             assert!(row_space_distance(&grp.lambda_matrix(), &truth.lambda[g]) < 1e-9);
             let sub = d.subset(&d.groups()[&(g as i64)]);
             let e = nppe(&sub, &model.projections(&sub).unwrap()).unwrap();
@@ -131,9 +101,7 @@ fn noise_free_and_policy_noise_recover_the_constraint_exactly_with_s_chosen() {
 #[test]
 fn observation_noise_degrades_gracefully() {
     let (d, _) = synthetic(&[2], 6, 7, 2000, Noise::Observation(0.2), 5);
-    let model = ClosedForm::new(ConstraintOptions::default().dim(Some(2)))
-        .fit(&d)
-        .unwrap();
+    let model = ClosedForm::new(ConstraintOptions::default().dim(Some(2))).fit(&d).unwrap();
     let e = projection_errors(&d, &model.projections(&d).unwrap()).unwrap();
     let nppe = e.nppe.unwrap();
     assert!(nppe > 1e-8 && nppe < 3e-2, "NPPE {nppe}");
@@ -149,28 +117,15 @@ fn identity_features_learn_a_joint_space_constraint() {
     let lambda = orthonormal_rows(&mut rng, 2, q);
     let n_true = null_space_projection(&lambda);
     let n = 300;
-    let pi: Vec<f64> = (0..n * q)
-        .map(|_| rng.sample::<f64, _>(StandardNormal))
-        .collect();
+    let pi: Vec<f64> = (0..n * q).map(|_| rng.sample::<f64, _>(StandardNormal)).collect();
     let u: Vec<f64> = pi
         .chunks(q)
-        .flat_map(|p| {
-            (&n_true * DMatrix::from_column_slice(q, 1, p))
-                .iter()
-                .copied()
-                .collect::<Vec<_>>()
-        })
+        .flat_map(|p| (&n_true * DMatrix::from_column_slice(q, 1, p)).iter().copied().collect::<Vec<_>>())
         .collect();
     let mut d = Dataset::from_states_actions(q, q, pi.clone(), u).unwrap();
     d.pi = Some(pi);
-    d.n = Some(
-        (0..n)
-            .flat_map(|_| n_true.transpose().iter().copied().collect::<Vec<_>>())
-            .collect(),
-    );
-    let model = ClosedForm::new(ConstraintOptions::with_phi(PhiSource::Identity))
-        .fit(&d)
-        .unwrap();
+    d.n = Some((0..n).flat_map(|_| n_true.transpose().iter().copied().collect::<Vec<_>>()).collect());
+    let model = ClosedForm::new(ConstraintOptions::with_phi(PhiSource::Identity)).fit(&d).unwrap();
     assert_eq!(model.groups[0].dim, 2);
     assert!(nppe(&d, &model.projections(&d).unwrap()).unwrap() < 1e-12);
     let one = model.projection(0, d.x(0), None).unwrap();
@@ -182,10 +137,7 @@ fn fit_is_independent_of_thread_count_and_model_round_trips() {
     let (d, _) = synthetic(&[2, 4], 8, 6, 5000, Noise::Observation(0.05), 9);
     let opts = ConstraintOptions::default();
     let par = ClosedForm::new(opts.clone()).fit(&d).unwrap();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .unwrap();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     let ser = pool.install(|| ClosedForm::new(opts).fit(&d).unwrap());
     assert_eq!(par, ser);
     let dir = tempfile::tempdir().unwrap();
@@ -193,26 +145,18 @@ fn fit_is_independent_of_thread_count_and_model_round_trips() {
     par.save(&path).unwrap();
     let back = ConstraintModel::load(&path).unwrap();
     assert_eq!(back, par);
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
     let g0 = &json["groups"][0];
     assert_eq!(g0["constraint"], 0);
     assert_eq!(g0["dim"], 2);
     assert_eq!(g0["phi"], "data");
     assert_eq!(g0["lambda"].as_array().unwrap().len(), 2);
     assert_eq!(g0["lambda"][0].as_array().unwrap().len(), 8);
-    let eig: Vec<f64> = g0["eigenvalues"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_f64().unwrap())
-        .collect();
+    let eig: Vec<f64> = g0["eigenvalues"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
     assert!(eig.windows(2).all(|w| w[0] <= w[1]));
     // one-state projection equals the batch one
     let batch = back.projections(&d).unwrap();
-    let one = back
-        .projection(1, d.x(5000), d.phi_a(5000).as_ref())
-        .unwrap();
+    let one = back.projection(1, d.x(5000), d.phi_a(5000).as_ref()).unwrap();
     assert!((one - &batch[5000]).norm() < 1e-14);
 }
 
@@ -223,8 +167,7 @@ fn forced_action_recovers_the_constraint_from_full_actions() {
     let mut rng = nullspace::rng::stream(21, &[]);
     let lambda = orthonormal_rows(&mut rng, s, t);
     let wb = gauss(&mut rng, s, r);
-    let (mut x, mut uf, mut pi, mut nn, mut phi, mut phib) =
-        (vec![], vec![], vec![], vec![], vec![], vec![]);
+    let (mut x, mut uf, mut pi, mut nn, mut phi, mut phib) = (vec![], vec![], vec![], vec![], vec![], vec![]);
     for _ in 0..n {
         let f = gauss(&mut rng, t, q);
         let fb = gauss(&mut rng, r, 1);
@@ -252,11 +195,6 @@ fn forced_action_recovers_the_constraint_from_full_actions() {
     assert!(e < 1e-12, "forced-action NPPE {e}");
     let plain = ClosedForm::new(opts.dim(Some(s))).fit(&d).unwrap();
     let e_plain = nppe(&d, &plain.projections(&d).unwrap()).unwrap();
-    assert!(
-        e_plain > 1e-3,
-        "the plain estimator should not see through the task part: NPPE {e_plain}"
-    );
-    assert!(ForcedAction::new(ConstraintOptions::default())
-        .fit(&d, &phib[..10], r)
-        .is_err());
+    assert!(e_plain > 1e-3, "the plain estimator should not see through the task part: NPPE {e_plain}");
+    assert!(ForcedAction::new(ConstraintOptions::default()).fit(&d, &phib[..10], r).is_err());
 }

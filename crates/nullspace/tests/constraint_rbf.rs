@@ -45,20 +45,14 @@ fn surface_data(surface: Surface, n: usize, nu: f64, seed: u64) -> Dataset {
     let mut rng = nullspace::rng::stream(seed, &[]);
     let (mut x, mut u, mut pi, mut nn) = (vec![], vec![], vec![], vec![]);
     for _ in 0..n {
-        let p = surface.point(
-            rng.random::<f64>(),
-            rng.random::<f64>() * std::f64::consts::TAU,
-        );
+        let p = surface.point(rng.random::<f64>(), rng.random::<f64>() * std::f64::consts::TAU);
         let normal = surface.normal(&p);
         let n_true = DMatrix::<f64>::identity(3, 3)
-            - DMatrix::from_column_slice(3, 1, normal.as_slice())
-                * DMatrix::from_row_slice(1, 3, normal.as_slice());
-        let pol = DMatrix::from_fn(3, 1, |i, _| {
-            (2.0 * p[(i + 1) % 3]).sin() + 0.5 * rng.sample::<f64, _>(StandardNormal)
-        });
+            - DMatrix::from_column_slice(3, 1, normal.as_slice()) * DMatrix::from_row_slice(1, 3, normal.as_slice());
+        let pol =
+            DMatrix::from_fn(3, 1, |i, _| (2.0 * p[(i + 1) % 3]).sin() + 0.5 * rng.sample::<f64, _>(StandardNormal));
         let clean = &n_true * &pol;
-        let e = DMatrix::from_fn(3, 1, |_, _| rng.sample::<f64, _>(StandardNormal))
-            * (nu * clean.norm() / 3f64.sqrt());
+        let e = DMatrix::from_fn(3, 1, |_, _| rng.sample::<f64, _>(StandardNormal)) * (nu * clean.norm() / 3f64.sqrt());
         x.extend(p.iter());
         u.extend((clean + e).iter());
         pi.extend(pol.iter());
@@ -73,9 +67,7 @@ fn surface_data(surface: Surface, n: usize, nu: f64, seed: u64) -> Dataset {
 fn held_out_errors(surface: Surface, nu: f64, phi: PhiSource) -> (f64, f64, usize) {
     let train = surface_data(surface, 2000, nu, 1);
     let test = surface_data(surface, 1000, nu, 2);
-    let model = ClosedForm::new(ConstraintOptions::with_phi(phi))
-        .fit(&train)
-        .unwrap();
+    let model = ClosedForm::new(ConstraintOptions::with_phi(phi)).fit(&train).unwrap();
     let g = &model.groups[0];
     let e = projection_errors(&test, &model.projections(&test).unwrap()).unwrap();
     eprintln!(
@@ -111,10 +103,6 @@ fn rbf_auto_learns_a_sphere_cap_and_a_paraboloid() {
 fn a_single_feature_cannot_follow_the_curvature() {
     // K = 1 is the state-independent estimate: a plane cannot fit a sphere cap, which shows the
     // held-out check above has teeth.
-    let (npoe, _, _) = held_out_errors(
-        Surface::SphereCap,
-        0.0,
-        PhiSource::Rbf(RbfFeatures::Fixed(1)),
-    );
+    let (npoe, _, _) = held_out_errors(Surface::SphereCap, 0.0, PhiSource::Rbf(RbfFeatures::Fixed(1)));
     assert!(npoe > 1e-2, "state-independent NPOE {npoe}");
 }

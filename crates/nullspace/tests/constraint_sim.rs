@@ -10,7 +10,14 @@ use nullspace::sim::{recipe::FIG_3_6_SETS, simulate, Noise, NoiseKind, Recipe, R
 
 /// One fig-3.6 set with `poses × trajectories × 60` samples.
 fn fig36(set: &str, noise: Noise, seed: u64, poses: usize, trajectories: usize) -> Dataset {
-    let o = RecipeOptions { seed, noise, set: Some(set.into()), poses: Some(poses), trajectories: Some(trajectories), ..Default::default() };
+    let o = RecipeOptions {
+        seed,
+        noise,
+        set: Some(set.into()),
+        poses: Some(poses),
+        trajectories: Some(trajectories),
+        ..Default::default()
+    };
     simulate(Recipe::Fig36, &o).unwrap()
 }
 
@@ -76,7 +83,10 @@ fn observation_noise_20_percent_closed_form_accurate_and_no_worse_than_baseline(
         eprintln!("baseline {:.2} s", t0.elapsed().as_secs_f64());
         let nppe_bl = nppe(&bl, &d);
         let npoe_bl = model_errors(&bl, &d).unwrap().npoe;
-        eprintln!("{{{set}}}: NPPE closed form {nppe_cf:.6e}, baseline {nppe_bl:.6e}; NPOE {:.9e} vs {npoe_bl:.9e}", e_cf.npoe);
+        eprintln!(
+            "{{{set}}}: NPPE closed form {nppe_cf:.6e}, baseline {nppe_bl:.6e}; NPOE {:.9e} vs {npoe_bl:.9e}",
+            e_cf.npoe
+        );
         // The closed form is the exact global minimiser of the thesis' objective
         // E(Λ) = ½ tr(Λ D Λᵀ) (eq. 3.16, Ky Fan); the baseline minimises the same objective by
         // local search, so it cannot beat it there.
@@ -103,7 +113,12 @@ fn phi_sources_other_than_data_ignore_the_files_phi_a() {
         let m = ClosedForm::new(ConstraintOptions::with_phi(phi.clone()).dim(Some(3))).fit(&d).unwrap();
         assert_eq!(m.groups.len(), 2, "{phi:?}");
         assert!(model_errors(&m, &d).unwrap().npoe.is_finite());
-        let b = Baseline::new(ConstraintOptions::with_phi(phi.clone()).dim(Some(3)), BaselineOptions { restarts: 1, ..Default::default() }).fit(&d).unwrap();
+        let b = Baseline::new(
+            ConstraintOptions::with_phi(phi.clone()).dim(Some(3)),
+            BaselineOptions { restarts: 1, ..Default::default() },
+        )
+        .fit(&d)
+        .unwrap();
         assert!(model_errors(&b, &d).unwrap().npoe.is_finite(), "{phi:?}");
     }
 }

@@ -9,12 +9,16 @@ use nullspace::sim::recipe::{simulate, Recipe, RecipeOptions};
 
 #[test]
 fn lwcp_with_learnt_constraints_predicts_as_with_the_true_projections() {
-    let data = simulate(Recipe::Table33, &RecipeOptions { seed: 11, poses: Some(4), steps: Some(40), ..Default::default() }).unwrap();
+    let data =
+        simulate(Recipe::Table33, &RecipeOptions { seed: 11, poses: Some(4), steps: Some(40), ..Default::default() })
+            .unwrap();
     let model = ClosedForm::new(ConstraintOptions::default().dim(Some(3))).fit(&data).unwrap();
     let learnt = model.projections(&data).unwrap();
     let truth: Vec<_> = (0..data.len()).map(|i| data.projection(i).unwrap()).collect();
     let fields = FieldOptions::with_scale(9.0).fit(&data.x, data.p).unwrap();
-    let fit = |proj: &[nalgebra::DMatrix<f64>]| PolicyLearner::new(Method::Lwcp).fields(fields.clone()).fit(&data, Some(proj)).unwrap();
+    let fit = |proj: &[nalgebra::DMatrix<f64>]| {
+        PolicyLearner::new(Method::Lwcp).fields(fields.clone()).fit(&data, Some(proj)).unwrap()
+    };
     let (a, b) = (fit(&learnt), fit(&truth));
     let (pa, pb) = (a.predict_all(&data.x).unwrap(), b.predict_all(&data.x).unwrap());
     let scale = pb.iter().map(|v| v.abs()).fold(0.0, f64::max);

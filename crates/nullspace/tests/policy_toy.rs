@@ -74,8 +74,10 @@ fn lwcc_and_lwcp_recover_a_linear_policy_and_dpl_does_not() {
 fn normalised_weights_also_recover_it_and_fields_can_be_given() {
     let train = toy(400, 3);
     let test = toy(100, 4);
-    let fields = ReceptiveFields::new(2, vec![-0.5, -0.5, 0.5, 0.5, -0.5, 0.5, 0.5, -0.5], 0.2, Weighting::Gaussian).unwrap();
-    let pol = PolicyLearner::new(Method::Lwcc).fields(fields.clone()).normalised_weights(true).fit(&train, None).unwrap();
+    let fields =
+        ReceptiveFields::new(2, vec![-0.5, -0.5, 0.5, 0.5, -0.5, 0.5, 0.5, -0.5], 0.2, Weighting::Gaussian).unwrap();
+    let pol =
+        PolicyLearner::new(Method::Lwcc).fields(fields.clone()).normalised_weights(true).fit(&train, None).unwrap();
     assert_eq!(pol.models(), 4);
     assert_eq!(pol.fields.weighting, Weighting::Normalised);
     assert!(errors(&pol, &test).nupe.unwrap() < 1e-8);
@@ -102,7 +104,8 @@ fn a_nonlinear_policy_is_approximated_and_improves_with_thinner_fields() {
     }
     let proj = true_projections(&d);
     let e = |s: f64| {
-        let pol = PolicyLearner::new(Method::Lwcp).field_options(FieldOptions::with_scale(s)).fit(&d, Some(&proj)).unwrap();
+        let pol =
+            PolicyLearner::new(Method::Lwcp).field_options(FieldOptions::with_scale(s)).fit(&d, Some(&proj)).unwrap();
         errors(&pol, &t).nupe.unwrap()
     };
     let (wide, thin) = (e(1.0), e(16.0));

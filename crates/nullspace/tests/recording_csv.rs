@@ -22,7 +22,8 @@ fn random_dataset(n: usize, p: usize, q: usize, t: usize, seed: u64) -> Dataset 
             })
             .collect()
     };
-    let (x, u, uf, pi, nn, phi) = (draw(n * p), draw(n * q), draw(n * q), draw(n * q), draw(n * q * q), draw(n * t * q));
+    let (x, u, uf, pi, nn, phi) =
+        (draw(n * p), draw(n * q), draw(n * q), draw(n * q), draw(n * q * q), draw(n * t * q));
     let labels = Labels {
         constraint: (0..n as i64).map(|i| i % 3 - 1).collect(),
         pose: (0..n as i64).map(|i| i64::MAX - i).collect(),

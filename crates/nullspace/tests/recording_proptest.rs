@@ -8,13 +8,49 @@ use std::path::Path;
 
 /// Header names the readers know, plus some they do not.
 const NAMES: [&str; 22] = [
-    "x0", "x1", "u0", "u1", "u_full0", "pi0", "N_0_0", "Phi_A_0_0", "Phi_A_1_0", "constraint", "step", "%time", "time",
-    "field.header.seq", "field.header.frame_id", "j1", "qx", "qy", "qz", "qw", "x01", "",
+    "x0",
+    "x1",
+    "u0",
+    "u1",
+    "u_full0",
+    "pi0",
+    "N_0_0",
+    "Phi_A_0_0",
+    "Phi_A_1_0",
+    "constraint",
+    "step",
+    "%time",
+    "time",
+    "field.header.seq",
+    "field.header.frame_id",
+    "j1",
+    "qx",
+    "qy",
+    "qz",
+    "qw",
+    "x01",
+    "",
 ];
 /// Cells: numbers of every kind, specials and junk.
 const CELLS: [&str; 18] = [
-    "0", "1", "-1", "2.5", "1e308", "1e-320", "nan", "inf", "-inf", "", "abc", "1000000000", "1000000001",
-    "9223372036854775807", "-9223372036854775808", "\"1,2\"", "0x10", "  3 ",
+    "0",
+    "1",
+    "-1",
+    "2.5",
+    "1e308",
+    "1e-320",
+    "nan",
+    "inf",
+    "-inf",
+    "",
+    "abc",
+    "1000000000",
+    "1000000001",
+    "9223372036854775807",
+    "-9223372036854775808",
+    "\"1,2\"",
+    "0x10",
+    "  3 ",
 ];
 
 fn csv_text() -> impl Strategy<Value = String> {
@@ -33,19 +69,20 @@ fn csv_text() -> impl Strategy<Value = String> {
 
 /// A valid-looking ROS recording with random values, so the glitch and derivative code runs.
 fn ros_text() -> impl Strategy<Value = String> {
-    (proptest::collection::vec((1i64..50_000_000, -1e3f64..1e3, -1.0f64..1.0, -1.0f64..1.0), 0..60), any::<bool>()).prop_map(|(rows, quat)| {
-        let mut s = String::from(if quat { "time,a,qx,qy,qz,qw\n" } else { "time,a,b\n" });
-        let mut t = 0i64;
-        for (dt, a, b, c) in rows {
-            t += dt;
-            if quat {
-                s.push_str(&format!("{t},{a},{b},{c},{},{}\n", b * c, c - b));
-            } else {
-                s.push_str(&format!("{t},{a},{b}\n"));
+    (proptest::collection::vec((1i64..50_000_000, -1e3f64..1e3, -1.0f64..1.0, -1.0f64..1.0), 0..60), any::<bool>())
+        .prop_map(|(rows, quat)| {
+            let mut s = String::from(if quat { "time,a,qx,qy,qz,qw\n" } else { "time,a,b\n" });
+            let mut t = 0i64;
+            for (dt, a, b, c) in rows {
+                t += dt;
+                if quat {
+                    s.push_str(&format!("{t},{a},{b},{c},{},{}\n", b * c, c - b));
+                } else {
+                    s.push_str(&format!("{t},{a},{b}\n"));
+                }
             }
-        }
-        s
-    })
+            s
+        })
 }
 
 fn all_readers(bytes: &[u8]) {

@@ -11,7 +11,10 @@
 
 use nullspace::data::Dataset;
 use nullspace::metrics::policy::PolicyErrors;
-use nullspace::recording::{learn, read_demonstrations, Bundle, BundlePhi, ColumnSelection, Demonstrations, LearnOptions, RecordingOptions, VelocityAt};
+use nullspace::recording::{
+    learn, read_demonstrations, Bundle, BundlePhi, ColumnSelection, Demonstrations, LearnOptions, RecordingOptions,
+    VelocityAt,
+};
 use nullspace::robot::Robot;
 use nullspace::sim::{simulate, Recipe, RecipeOptions};
 use std::path::PathBuf;
@@ -71,9 +74,12 @@ fn ros_csv_round_trip_recovers_constraint_and_policy() {
     let last_set = *groups.keys().last().unwrap();
     let last_pose = POSES as i64 - 1;
     // Held out (fig-3.8's protocol): the last set's last pose; training shares neither.
-    let test: Vec<usize> = (0..data.len()).filter(|&i| data.labels.constraint[i] == last_set && data.labels.pose[i] == last_pose).collect();
-    let train: Vec<usize> =
-        (0..data.len()).filter(|&i| data.labels.constraint[i] != last_set && data.labels.pose[i] != last_pose).collect();
+    let test: Vec<usize> = (0..data.len())
+        .filter(|&i| data.labels.constraint[i] == last_set && data.labels.pose[i] == last_pose)
+        .collect();
+    let train: Vec<usize> = (0..data.len())
+        .filter(|&i| data.labels.constraint[i] != last_set && data.labels.pose[i] != last_pose)
+        .collect();
     let test_data = data.subset(&test);
 
     // One ROS-bag CSV per training demonstration (constraint, pose), in that order.
@@ -109,7 +115,8 @@ fn ros_csv_round_trip_recovers_constraint_and_policy() {
     }
     assert_eq!(recorded.dataset.len(), train.len());
 
-    let lopts = LearnOptions { phi: Some(BundlePhi::Jacobian), robot: Some(Robot::lwr3()), dim: Some(3), ..Default::default() };
+    let lopts =
+        LearnOptions { phi: Some(BundlePhi::Jacobian), robot: Some(Robot::lwr3()), dim: Some(3), ..Default::default() };
     let from_csv = learn(&recorded, &lopts).unwrap();
 
     // The constraint of every demonstration, checked on the simulator's true actions.

@@ -38,7 +38,12 @@ fn dataset_csv_rules() {
     check(dataset_err("x0,x1\n1,2\n"), "data.csv", Some(1), "no action columns");
     check(dataset_err("x0,x2,u0\n1,2,3\n"), "data.csv", Some(1), "x1 is missing");
     check(dataset_err("x0,u0,u1,pi0\n1,2,3,4\n"), "data.csv", Some(1), "1 pi columns but 2 u columns");
-    check(dataset_err("x0,u0,u1,Phi_A_0_0,Phi_A_0_1,Phi_A_1_0\n1,2,3,4,5,6\n"), "data.csv", Some(1), "Phi_A_1_1 is missing");
+    check(
+        dataset_err("x0,u0,u1,Phi_A_0_0,Phi_A_0_1,Phi_A_1_0\n1,2,3,4,5,6\n"),
+        "data.csv",
+        Some(1),
+        "Phi_A_1_1 is missing",
+    );
     check(dataset_err("x0,u0\n1,2\n3,abc\n"), "data.csv", Some(3), "'abc', not a number");
     check(dataset_err("x0,u0\n1,\n"), "data.csv", Some(2), "empty cell");
     check(dataset_err("x0,u0,constraint\n1,2,0.5\n"), "data.csv", Some(2), "not an integer");
@@ -104,7 +109,12 @@ fn several_files_must_agree() {
     let dir = tempfile::tempdir().unwrap();
     let a = file(&dir, "a.csv", &ros_rows(20));
     let b = file(&dir, "b.csv", &ros_rows(20).replacen("j2", "j3", 1));
-    check(read_demonstrations(&[a.clone(), b], &RecordingOptions::default()).unwrap_err(), "b.csv", Some(1), "differ from the first file");
+    check(
+        read_demonstrations(&[a.clone(), b], &RecordingOptions::default()).unwrap_err(),
+        "b.csv",
+        Some(1),
+        "differ from the first file",
+    );
     let c = file(&dir, "c.csv", "x0,u0\n1,2\n");
     check(read_demonstrations(&[a, c], &RecordingOptions::default()).unwrap_err(), "c.csv", None, "actions of 1");
 }

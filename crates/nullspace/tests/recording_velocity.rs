@@ -13,7 +13,9 @@ const CY: f64 = 0.2;
 /// Time stamps (ns) at 50 Hz with uniform jitter of ±4 ms, starting at a ROS-like epoch.
 fn stamps(n: usize, seed: u64) -> Vec<i64> {
     let mut rng = nullspace::rng::stream(seed, &[0]);
-    (0..n).map(|i| 1_700_000_000_000_000_000 + i as i64 * 20_000_000 + rng.random_range(-4_000_000..=4_000_000)).collect()
+    (0..n)
+        .map(|i| 1_700_000_000_000_000_000 + i as i64 * 20_000_000 + rng.random_range(-4_000_000..=4_000_000))
+        .collect()
 }
 
 /// Rows (x, y, z, qx, qy, qz, qw) of a circle, the tool yawing with the phase.
@@ -54,7 +56,8 @@ fn worst_speed_error(d: &nullspace::Dataset) -> f64 {
 fn jittered_circle_gives_speeds_within_one_percent() {
     let t = stamps(400, 1);
     let csv = to_csv(&t, &circle(&t));
-    let (d, report, names) = parse_ros_demonstration(csv.as_bytes(), Path::new("circle.csv"), &RecordingOptions::default()).unwrap();
+    let (d, report, names) =
+        parse_ros_demonstration(csv.as_bytes(), Path::new("circle.csv"), &RecordingOptions::default()).unwrap();
     assert_eq!(names, ["ee.x", "ee.y", "ee.z", "ee.qx", "ee.qy", "ee.qz", "ee.qw"]);
     assert_eq!((d.len(), report.dropped()), (400, 0));
     let worst = worst_speed_error(&d);
@@ -123,10 +126,13 @@ fn glitches_found(seed: u64) {
         kinds[m % 3] += 1;
     }
     let csv = to_csv(&t, &rows);
-    let (d, report, _) = parse_ros_demonstration(csv.as_bytes(), Path::new("glitchy.csv"), &RecordingOptions::default()).unwrap();
+    let (d, report, _) =
+        parse_ros_demonstration(csv.as_bytes(), Path::new("glitchy.csv"), &RecordingOptions::default()).unwrap();
     // File rows are 1-based with the header as row 1.
-    let expected_flips: Vec<usize> = glitch_rows.iter().enumerate().filter(|(m, _)| m % 3 == 0).map(|(_, &k)| k + 2).collect();
-    let expected_jumps: Vec<usize> = glitch_rows.iter().enumerate().filter(|(m, _)| m % 3 != 0).map(|(_, &k)| k + 2).collect();
+    let expected_flips: Vec<usize> =
+        glitch_rows.iter().enumerate().filter(|(m, _)| m % 3 == 0).map(|(_, &k)| k + 2).collect();
+    let expected_jumps: Vec<usize> =
+        glitch_rows.iter().enumerate().filter(|(m, _)| m % 3 != 0).map(|(_, &k)| k + 2).collect();
     assert_eq!(report.sign_flips, expected_flips);
     assert_eq!(report.jumps, expected_jumps);
     assert_eq!(report.hemisphere_switches, 1);
@@ -159,7 +165,8 @@ fn clean_noisy_recording_loses_no_rows() {
         let j2 = (0.7 * tt).sin();
         s.push_str(&format!("{st},{:?},{:?}\n", j1 + rng.sample(noise), j2 + rng.sample(noise)));
     }
-    let (d, report, _) = parse_ros_demonstration(s.as_bytes(), Path::new("noisy.csv"), &RecordingOptions::default()).unwrap();
+    let (d, report, _) =
+        parse_ros_demonstration(s.as_bytes(), Path::new("noisy.csv"), &RecordingOptions::default()).unwrap();
     assert_eq!(report.dropped(), 0, "{:?}", report.warning());
     assert_eq!(d.len(), n);
 }

@@ -31,7 +31,8 @@ fn check_identities(recipe: Recipe, o: &RecipeOptions) -> usize {
         assert!((&a * &u).abs().max() < 1e-9, "{recipe} sample {i}: A·u = {}", (&a * &u).abs().max());
         // Φ_A is the Jacobian the constraint names, recomputed independently from the state.
         let kin = Kinematics::at(robot, &d.x(i)[..q]);
-        let expected = if recipe.is_wiping() { robot.axes_jacobian(&d.x(i)[..q]) } else { robot.jacobian(&d.x(i)[..q]) };
+        let expected =
+            if recipe.is_wiping() { robot.axes_jacobian(&d.x(i)[..q]) } else { robot.jacobian(&d.x(i)[..q]) };
         assert!((&phi - expected).abs().max() < 1e-12);
         // N projects onto the null space of A: rank Q − S.
         assert!((n.trace() - (q - lambda.nrows()) as f64).abs() < 1e-9, "{recipe} sample {i}: rank");
@@ -136,7 +137,11 @@ fn same_seed_same_bytes_whatever_the_thread_count() {
     let d = simulate(Recipe::Table32, &opts(13, Noise::new(0.02, NoiseKind::Policy), None, None)).unwrap();
     let (a, b) = (dir.path().join("a.npz"), dir.path().join("b.npz"));
     nullspace::data::npz::write_npz(&d, &a).unwrap();
-    nullspace::data::npz::write_npz(&simulate(Recipe::Table32, &opts(13, Noise::new(0.02, NoiseKind::Policy), None, None)).unwrap(), &b).unwrap();
+    nullspace::data::npz::write_npz(
+        &simulate(Recipe::Table32, &opts(13, Noise::new(0.02, NoiseKind::Policy), None, None)).unwrap(),
+        &b,
+    )
+    .unwrap();
     assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
 }
 

@@ -17,7 +17,9 @@ use nullspace::metrics::policy::PolicyErrors;
 use nullspace::metrics::projection::projection_errors;
 use nullspace::policy::{FieldOptions, LocalLinearPolicy, Method, PolicyLearner, ReceptiveFields};
 use nullspace::sim::recipe::{random_surface, Plan, Q0};
-use nullspace::sim::{LearntPolicy, Noise, NoiseKind, NullSpacePolicy, Recipe, RecipeOptions, Rollout, RolloutLabels, Wiping, DT};
+use nullspace::sim::{
+    LearntPolicy, Noise, NoiseKind, NullSpacePolicy, Recipe, RecipeOptions, Rollout, RolloutLabels, Wiping, DT,
+};
 use nullspace::{Dataset, Error, Result};
 use report::{ConstraintRow, ControlRow, FieldsRow, PolicyRow, Report, Reproduction, RolloutRow, Setting, SurfaceRow};
 use std::path::{Path, PathBuf};
@@ -96,14 +98,20 @@ fn check(args: &Args) -> Result<(NoiseKind, Option<usize>)> {
     let noise = args.noise.noise()?;
     let kind: NoiseKind = noise.kind;
     if args.steps < 20 {
-        return Err(Error::Invalid(format!("--steps must be at least 20 (a wiping turn takes 60), got {}", args.steps)));
+        return Err(Error::Invalid(format!(
+            "--steps must be at least 20 (a wiping turn takes 60), got {}",
+            args.steps
+        )));
     }
     if args.surfaces < 2 {
         return Err(Error::Invalid(format!("--surfaces must be at least 2 (one is held out), got {}", args.surfaces)));
     }
     if let Some(h) = args.held_out {
         if h < 0 || h as usize >= args.surfaces {
-            return Err(Error::Invalid(format!("--held-out {h}: the surfaces are labelled 0 to {}", args.surfaces - 1)));
+            return Err(Error::Invalid(format!(
+                "--held-out {h}: the surfaces are labelled 0 to {}",
+                args.surfaces - 1
+            )));
         }
     }
     if !(args.scale.is_finite() && args.scale > 0.0) {
@@ -116,7 +124,11 @@ fn check(args: &Args) -> Result<(NoiseKind, Option<usize>)> {
         "auto" => None,
         d => match d.parse::<usize>() {
             Ok(s) if (1..9).contains(&s) => Some(s),
-            _ => return Err(Error::Invalid(format!("--dim must be 'auto' or a constraint dimension from 1 to 8 (Φ_A has 9 rows), got '{d}'"))),
+            _ => {
+                return Err(Error::Invalid(format!(
+                    "--dim must be 'auto' or a constraint dimension from 1 to 8 (Φ_A has 9 rows), got '{d}'"
+                )))
+            }
         },
     };
     Ok((kind, dim))
@@ -134,7 +146,14 @@ fn subspace_error(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
 }
 
 /// One training group's learnt constraint, scored on its own samples.
-fn constraint_row(train: &Dataset, model: &ConstraintModel, proj: &[DMatrix<f64>], label: i64, idx: &[usize], truth: &DMatrix<f64>) -> Result<ConstraintRow> {
+fn constraint_row(
+    train: &Dataset,
+    model: &ConstraintModel,
+    proj: &[DMatrix<f64>],
+    label: i64,
+    idx: &[usize],
+    truth: &DMatrix<f64>,
+) -> Result<ConstraintRow> {
     let g = model.group(label)?;
     let sub = train.subset(idx);
     let own: Vec<DMatrix<f64>> = idx.iter().map(|&i| proj[i].clone()).collect();
@@ -157,7 +176,13 @@ fn constraint_row(train: &Dataset, model: &ConstraintModel, proj: &[DMatrix<f64>
 }
 
 /// Rolls `policy` out from `q0` under the held-out surface, without noise.
-fn reproduce(plan: &Plan, policy: &dyn NullSpacePolicy, label: i64, steps: usize, frame: &SurfaceFrame) -> Result<ToolPath> {
+fn reproduce(
+    plan: &Plan,
+    policy: &dyn NullSpacePolicy,
+    label: i64,
+    steps: usize,
+    frame: &SurfaceFrame,
+) -> Result<ToolPath> {
     let surface = random_surface(plan.seed, label as usize);
     let labels = RolloutLabels { constraint: label, pose: 0, trajectory: 0 };
     let mut rng = nullspace::rng::stream(plan.seed, &[0x6465_6d6f]);
@@ -170,7 +195,8 @@ pub fn run(args: Args) -> Result<()> {
     let start = Instant::now();
     let (kind, dim) = check(&args)?;
     let mut st = Stages { times: StageTimes::default() };
-    std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, format!("cannot create the output directory: {e}")))?;
+    std::fs::create_dir_all(&args.out)
+        .map_err(|e| Error::io(&args.out, format!("cannot create the output directory: {e}")))?;
 
     // 1. Demonstrations.
     let opts = RecipeOptions {
@@ -210,7 +236,8 @@ pub fn run(args: Args) -> Result<()> {
     for m in METHODS {
         let learner = PolicyLearner::new(m).fields(fields.clone());
         let bar = progress(fields.len() as u64, &format!("fit {}", m.name()));
-        let (p, t) = timed(|| learner.fit_with_progress(&train, (m == Method::Lwcp).then_some(proj.as_slice()), &|| bar.inc(1)));
+        let (p, t) =
+            timed(|| learner.fit_with_progress(&train, (m == Method::Lwcp).then_some(proj.as_slice()), &|| bar.inc(1)));
         bar.finish_and_clear();
         st.times.add(&format!("fit {}", m.name()), t);
         policies.push(p?);
@@ -241,10 +268,8 @@ pub fn run(args: Args) -> Result<()> {
     let wiping = Wiping::default();
     let (truth, learnt) = st.run("rollouts", || -> Result<(ToolPath, Vec<Result<ToolPath>>)> {
         let truth = reproduce(&plan, plan.policy(), held, args.steps, &frame)?;
-        let learnt = policies
-            .iter()
-            .map(|p| reproduce(&plan, &LearntPolicy::new(p)?, held, args.steps, &frame))
-            .collect();
+        let learnt =
+            policies.iter().map(|p| reproduce(&plan, &LearntPolicy::new(p)?, held, args.steps, &frame)).collect();
         Ok((truth, learnt))
     })?;
     // The control: the same rollouts under the demonstrated surfaces, where the learnt policies
@@ -258,7 +283,11 @@ pub fn run(args: Args) -> Result<()> {
             let t = reproduce(&plan, plan.policy(), l, args.steps, &f)?;
             true_wiping += usize::from(path_metrics(&t, &t, wiping.radius).wipes);
             for (k, p) in policies.iter().enumerate() {
-                per[k].push(reproduce(&plan, &LearntPolicy::new(p)?, l, args.steps, &f).ok().map(|path| path_metrics(&path, &t, wiping.radius)));
+                per[k].push(
+                    reproduce(&plan, &LearntPolicy::new(p)?, l, args.steps, &f)
+                        .ok()
+                        .map(|path| path_metrics(&path, &t, wiping.radius)),
+                );
             }
         }
         let rows = policies
@@ -293,7 +322,12 @@ pub fn run(args: Args) -> Result<()> {
                 error: None,
                 tool_path: path.surface.clone(),
             },
-            Err(e) => RolloutRow { policy: p.method.name().into(), metrics: None, error: Some(e.to_string()), tool_path: Vec::new() },
+            Err(e) => RolloutRow {
+                policy: p.method.name().into(),
+                metrics: None,
+                error: Some(e.to_string()),
+                tool_path: Vec::new(),
+            },
         });
     }
 
@@ -316,7 +350,12 @@ pub fn run(args: Args) -> Result<()> {
     })?;
     if !args.no_plots {
         st.run("plots", || -> Result<()> {
-            let mut series = vec![plots::PathSeries { name: "true policy".into(), points: &truth.surface, colour: 0, dashed: false }];
+            let mut series = vec![plots::PathSeries {
+                name: "true policy".into(),
+                points: &truth.surface,
+                colour: 0,
+                dashed: false,
+            }];
             for (k, (p, r)) in policies.iter().zip(&learnt).enumerate() {
                 if let Ok(path) = r {
                     series.push(plots::PathSeries {
@@ -329,13 +368,19 @@ pub fn run(args: Args) -> Result<()> {
             }
             plots::tool_paths(
                 &out("tool-path.png"),
-                &format!("Tool path on held-out surface {held}: true vs learnt policies ({} steps from q0)", args.steps),
+                &format!(
+                    "Tool path on held-out surface {held}: true vs learnt policies ({} steps from q0)",
+                    args.steps
+                ),
                 &series,
                 wiping.radius,
             )?;
             files.push("tool-path.png".into());
-            let spectra: Vec<plots::Spectrum<'_>> =
-                model.groups.iter().map(|g| plots::Spectrum { label: g.constraint, eigenvalues: &g.eigenvalues, dim: g.dim }).collect();
+            let spectra: Vec<plots::Spectrum<'_>> = model
+                .groups
+                .iter()
+                .map(|g| plots::Spectrum { label: g.constraint, eigenvalues: &g.eigenvalues, dim: g.dim })
+                .collect();
             plots::spectra(
                 &out("spectrum.png"),
                 "Constraint learning: spectrum of D per training surface (closed form)",
@@ -422,7 +467,12 @@ fn display_dir(p: &Path) -> String {
 
 /// Writes the reproductions: `<policy>_q` (joint angles, (steps+1)×Q), `<policy>_tool` (base-frame
 /// tool position, (steps+1)×3) and `<policy>_surface` (surface coordinates, (steps+1)×3).
-fn write_rollouts(path: &Path, truth: &ToolPath, policies: &[LocalLinearPolicy], learnt: &[Result<ToolPath>]) -> Result<()> {
+fn write_rollouts(
+    path: &Path,
+    truth: &ToolPath,
+    policies: &[LocalLinearPolicy],
+    learnt: &[Result<ToolPath>],
+) -> Result<()> {
     let mut named: Vec<(String, &ToolPath)> = vec![("true".into(), truth)];
     for (p, r) in policies.iter().zip(learnt) {
         if let Ok(t) = r {
@@ -437,6 +487,7 @@ fn write_rollouts(path: &Path, truth: &ToolPath, policies: &[LocalLinearPolicy],
         arrays.push((format!("{name}_tool"), vec![n, 3], t.world.concat()));
         arrays.push((format!("{name}_surface"), vec![n, 3], t.surface.concat()));
     }
-    let refs: Vec<(&str, Vec<usize>, &[f64])> = arrays.iter().map(|(n, s, v)| (n.as_str(), s.clone(), v.as_slice())).collect();
+    let refs: Vec<(&str, Vec<usize>, &[f64])> =
+        arrays.iter().map(|(n, s, v)| (n.as_str(), s.clone(), v.as_slice())).collect();
     write_arrays(path, &refs)
 }

@@ -2,7 +2,9 @@
 
 use crate::common::{fmt_num, spinner, timed};
 use nullspace::policy::Method;
-use nullspace::recording::{learn, read_demonstrations, BundlePhi, ColumnSelection, LearnOptions, RecordingOptions, VelocityAt};
+use nullspace::recording::{
+    learn, read_demonstrations, BundlePhi, ColumnSelection, LearnOptions, RecordingOptions, VelocityAt,
+};
 use nullspace::robot::Robot;
 use nullspace::{Error, Result};
 use std::path::PathBuf;
@@ -103,7 +105,9 @@ pub struct Args {
 fn parse_rbf(s: &str) -> Result<BundlePhi> {
     match s.strip_prefix("rbf:").map(str::parse::<usize>) {
         Some(Ok(k)) if k >= 1 => Ok(BundlePhi::Rbf { k }),
-        _ => Err(Error::Invalid(format!("--state-dependent '{s}': expected rbf:K with K a positive integer, e.g. rbf:10"))),
+        _ => Err(Error::Invalid(format!(
+            "--state-dependent '{s}': expected rbf:K with K a positive integer, e.g. rbf:10"
+        ))),
     }
 }
 

@@ -84,11 +84,20 @@ pub fn run(args: Args) -> Result<()> {
         Some(r) => Some(Robot::from_name_or_file(r)?),
         None => None,
     };
-    let mut options = ConstraintOptions { phi: phi.clone(), dim: args.dim, groups: args.groups.clone(), robot: robot.clone(), ..Default::default() };
+    let mut options = ConstraintOptions {
+        phi: phi.clone(),
+        dim: args.dim,
+        groups: args.groups.clone(),
+        robot: robot.clone(),
+        ..Default::default()
+    };
     options.rbf.seed = args.seed;
     let estimator = match args.method.as_str() {
         "closed-form" => Estimator::ClosedForm(ClosedForm::new(options.clone())),
-        "baseline" => Estimator::Baseline(Baseline::new(options.clone(), BaselineOptions { seed: args.seed, ..Default::default() })),
+        "baseline" => Estimator::Baseline(Baseline::new(
+            options.clone(),
+            BaselineOptions { seed: args.seed, ..Default::default() },
+        )),
         other => return Err(Error::Invalid(format!("unknown method '{other}' (expected closed-form or baseline)"))),
     };
     let groups = nullspace::constraint::select_groups(&data, args.groups.as_deref())?;
@@ -121,7 +130,10 @@ pub fn run(args: Args) -> Result<()> {
     // Saved before the report is printed, so a closed stdout cannot lose the model.
     model.save(&args.out)?;
     // Metrics per group, each normalised over its own samples.
-    let header = format!("{:>8} {:>8} {:>4} {:>9} {:<50} {:>10} {:>10} {:>9}", "group", "samples", "T", "S", "smallest eigenvalues (of D/N)", "NPOE", "NPPE", "time (s)");
+    let header = format!(
+        "{:>8} {:>8} {:>4} {:>9} {:<50} {:>10} {:>10} {:>9}",
+        "group", "samples", "T", "S", "smallest eigenvalues (of D/N)", "NPOE", "NPPE", "time (s)"
+    );
     println!("{header}");
     let mut normaliser = None;
     for (g, secs) in model.groups.iter().zip(&times) {
@@ -130,7 +142,8 @@ pub fn run(args: Args) -> Result<()> {
         let e = model_errors(&model, &sub)?;
         normaliser = Some(e.normaliser);
         let spectrum = g.dim_spectrum.as_ref().unwrap_or(&g.eigenvalues);
-        let shown: Vec<String> = spectrum.iter().take((g.dim + 2).min(spectrum.len()).max(3)).map(|v| format!("{v:.2e}")).collect();
+        let shown: Vec<String> =
+            spectrum.iter().take((g.dim + 2).min(spectrum.len()).max(3)).map(|v| format!("{v:.2e}")).collect();
         println!(
             "{:>8} {:>8} {:>4} {:>9} {:<50} {:>10} {:>10} {:>9}",
             g.constraint,
@@ -143,7 +156,11 @@ pub fn run(args: Args) -> Result<()> {
             format!("{secs:.4}")
         );
         if let (Some(r), Some(k)) = (&g.rbf, g.ridge) {
-            println!("{:>8} RBF: K = {} features, ridge {k:.0e}; S read from the local action spectrum above", "", r.len());
+            println!(
+                "{:>8} RBF: K = {} features, ridge {k:.0e}; S read from the local action spectrum above",
+                "",
+                r.len()
+            );
         }
     }
     if normaliser == Some(Normaliser::Actions) {

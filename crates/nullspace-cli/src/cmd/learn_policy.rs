@@ -82,7 +82,9 @@ fn projections(args: &Args, method: Method, data: &Dataset) -> Result<Option<Vec
     }
     match &args.constraint_model {
         Some(path) => constraint_projections(path, data),
-        None => Err(Error::Invalid("lwcp needs the projections: give --constraint-model MODEL.json or --true-n".into())),
+        None => {
+            Err(Error::Invalid("lwcp needs the projections: give --constraint-model MODEL.json or --true-n".into()))
+        }
     }
 }
 
@@ -111,7 +113,13 @@ pub fn run(args: Args) -> Result<()> {
             (ReceptiveFields::new(data.p, centres, v, weighting)?, 0.0)
         }
         _ => {
-            let opts = FieldOptions { scale: args.scale, initial_centres: args.initial_centres, seed: args.seed, weighting, ..Default::default() };
+            let opts = FieldOptions {
+                scale: args.scale,
+                initial_centres: args.initial_centres,
+                seed: args.seed,
+                weighting,
+                ..Default::default()
+            };
             let sp = spinner("centres");
             let (f, t) = timed(|| opts.fit(&data.x, data.p));
             sp.finish_and_clear();

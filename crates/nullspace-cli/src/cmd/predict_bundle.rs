@@ -14,10 +14,9 @@ pub fn run(model_dir: &Path, states: &Path, out: &Path) -> Result<()> {
     let (pred, secs) = timed(|| predict_files(model_dir, states, out));
     let pred = pred?;
     let n = pred.len();
-    let mean_norm = (0..n)
-        .map(|i| pred.pi[i * pred.q..(i + 1) * pred.q].iter().map(|v| v * v).sum::<f64>().sqrt())
-        .sum::<f64>()
-        / n.max(1) as f64;
+    let mean_norm =
+        (0..n).map(|i| pred.pi[i * pred.q..(i + 1) * pred.q].iter().map(|v| v * v).sum::<f64>().sqrt()).sum::<f64>()
+            / n.max(1) as f64;
     let labels: Vec<String> = pred.groups.iter().map(|g| g.to_string()).collect();
     println!(
         "predicted π̃ and Ñ for {n} states (P = {}, Q = {}) with {} in {secs:.3} s",

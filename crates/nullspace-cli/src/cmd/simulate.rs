@@ -104,7 +104,12 @@ pub fn run(args: Args) -> Result<()> {
     };
 
     let noise = if opts.noise.level == 0.0 { "none".to_string() } else { format!("{}% {}", args.noise.noise, kind) };
-    println!("{recipe}: {} samples in {} constraint groups, robot {}", data.len(), data.groups().len(), plan.robot.name);
+    println!(
+        "{recipe}: {} samples in {} constraint groups, robot {}",
+        data.len(),
+        data.groups().len(),
+        plan.robot.name
+    );
     println!(
         "  {} start poses x {} trajectories x {} steps per constraint; seed {}, noise {noise}",
         plan.start_poses.len(),
@@ -112,12 +117,7 @@ pub fn run(args: Args) -> Result<()> {
         plan.steps,
         plan.seed
     );
-    println!(
-        "  P = {} (state), Q = {} (action), T = {} (rows of Phi_A)",
-        data.p,
-        data.q,
-        data.phi_rows().unwrap_or(0)
-    );
+    println!("  P = {} (state), Q = {} (action), T = {} (rows of Phi_A)", data.p, data.q, data.phi_rows().unwrap_or(0));
     println!("  {:>5}  {:>7}  constraint", "label", "samples");
     let groups = data.groups();
     for (label, c) in &plan.constraints {

@@ -156,7 +156,10 @@ impl KMeans {
                 .into_par_iter()
                 .map(|j| {
                     let cj = &centres[j * p..(j + 1) * p];
-                    let m = (0..k).filter(|&o| o != j).map(|o| dist2(cj, &centres[o * p..(o + 1) * p])).fold(f64::INFINITY, f64::min);
+                    let m = (0..k)
+                        .filter(|&o| o != j)
+                        .map(|o| dist2(cj, &centres[o * p..(o + 1) * p]))
+                        .fold(f64::INFINITY, f64::min);
                     0.5 * m.sqrt()
                 })
                 .collect();

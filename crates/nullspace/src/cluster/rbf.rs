@@ -22,7 +22,10 @@ impl Rbf {
     /// Features on given centres and variance.
     pub fn new(p: usize, centres: Vec<f64>, var: f64) -> Result<Self> {
         if p == 0 || centres.is_empty() || centres.len() % p != 0 {
-            return Err(Error::Shape(format!("{} centre values are not whole centres of dimension {p}", centres.len())));
+            return Err(Error::Shape(format!(
+                "{} centre values are not whole centres of dimension {p}",
+                centres.len()
+            )));
         }
         if !(var > 0.0 && var.is_finite()) {
             return Err(Error::Invalid(format!("RBF variance must be positive and finite, got {var}")));
@@ -44,7 +47,10 @@ impl Rbf {
             let mut total = 0.0;
             for a in 0..m {
                 let ca = &centres[a * p..(a + 1) * p];
-                let dmin = (0..m).filter(|&b| b != a).map(|b| dist2(ca, &centres[b * p..(b + 1) * p])).fold(f64::INFINITY, f64::min);
+                let dmin = (0..m)
+                    .filter(|&b| b != a)
+                    .map(|b| dist2(ca, &centres[b * p..(b + 1) * p]))
+                    .fold(f64::INFINITY, f64::min);
                 total += dmin;
             }
             (total / m as f64).max(1e-12)

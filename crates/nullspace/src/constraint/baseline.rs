@@ -111,7 +111,11 @@ impl BaselineOptions {
                 return Err(Error::Invalid(format!("baseline {name} must be finite and ≥ 0, got {v}")));
             }
         }
-        for (name, v) in [("max_relative_residual", self.max_relative_residual), ("max_jump", self.max_jump), ("residual_floor", self.residual_floor)] {
+        for (name, v) in [
+            ("max_relative_residual", self.max_relative_residual),
+            ("max_jump", self.max_jump),
+            ("residual_floor", self.residual_floor),
+        ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(Error::Invalid(format!("baseline {name} must be finite and > 0, got {v}")));
             }
@@ -123,7 +127,11 @@ impl BaselineOptions {
     }
 
     fn lm(&self) -> LevenbergMarquardt<f64> {
-        LevenbergMarquardt::new().with_ftol(self.ftol).with_xtol(self.xtol).with_gtol(self.gtol).with_patience(self.patience)
+        LevenbergMarquardt::new()
+            .with_ftol(self.ftol)
+            .with_xtol(self.xtol)
+            .with_gtol(self.gtol)
+            .with_patience(self.patience)
     }
 }
 
@@ -172,16 +180,31 @@ impl BaselineGroup {
         let phi: Option<&[f64]> = match (self.features, features) {
             (None, _) => None,
             (Some(m), Some(f)) if f.len() == m => Some(f.as_slice()),
-            (Some(m), Some(f)) => return Err(Error::Shape(format!("the baseline model expects {m} state features, got {}", f.len()))),
-            (Some(m), None) => return Err(Error::Invalid(format!("the baseline model has state-dependent angles: give its {m} state features"))),
+            (Some(m), Some(f)) => {
+                return Err(Error::Shape(format!("the baseline model expects {m} state features, got {}", f.len())))
+            }
+            (Some(m), None) => {
+                return Err(Error::Invalid(format!(
+                    "the baseline model has state-dependent angles: give its {m} state features"
+                )))
+            }
         };
         let m = self.features.unwrap_or(1);
         // a model read from a file may be malformed: check before indexing
         if self.dim() >= self.t.max(1) || m == 0 {
-            return Err(Error::Invalid(format!("baseline model with {} rows, T = {} and {m} features is malformed", self.dim(), self.t)));
+            return Err(Error::Invalid(format!(
+                "baseline model with {} rows, T = {} and {m} features is malformed",
+                self.dim(),
+                self.t
+            )));
         }
         if let Some((k, w)) = self.rows.iter().enumerate().find(|(k, w)| w.len() != (self.t - k - 1) * m) {
-            return Err(Error::Invalid(format!("baseline model row {} has {} parameters, expected {}", k + 1, w.len(), (self.t - k - 1) * m)));
+            return Err(Error::Invalid(format!(
+                "baseline model row {} has {} parameters, expected {}",
+                k + 1,
+                w.len(),
+                (self.t - k - 1) * m
+            )));
         }
         let mut lambda = DMatrix::zeros(self.dim(), self.t);
         let mut basis = DMatrix::identity(self.t, self.t);
@@ -202,13 +225,19 @@ fn row_angles(w: &[f64], phi: Option<&[f64]>, m: usize, n_angles: usize, out: &m
     out.clear();
     match phi {
         None => out.extend_from_slice(&w[..n_angles]),
-        Some(f) => out.extend((0..n_angles).map(|j| w[j * m..(j + 1) * m].iter().zip(f).map(|(a, b)| a * b).sum::<f64>())),
+        Some(f) => {
+            out.extend((0..n_angles).map(|j| w[j * m..(j + 1) * m].iter().zip(f).map(|(a, b)| a * b).sum::<f64>()))
+        }
     }
 }
 
 /// Fits the baseline constraint of one group (SPEC §3.2): `v_n = Φ_A(x_n) u_n` (length `T`) and,
 /// for state-dependent angles, the features `φ(x_n)` of each sample.
-pub fn fit_group(v: &[DVector<f64>], features: Option<&[DVector<f64>]>, opts: &BaselineOptions) -> Result<BaselineGroup> {
+pub fn fit_group(
+    v: &[DVector<f64>],
+    features: Option<&[DVector<f64>]>,
+    opts: &BaselineOptions,
+) -> Result<BaselineGroup> {
     opts.validate()?;
     let (n, t) = check_samples(v)?;
     let phi = match features {
@@ -323,7 +352,12 @@ impl RowData<'_> {
         let mut sq = 0.0;
         for i in 0..self.n {
             row_angles(params.as_slice(), self.phi_row(i), m, d - 1, &mut th);
-            let r = rotate_into_complement(&th, &self.w[i * d..(i + 1) * d], &mut grad, &mut next[i * (d - 1)..(i + 1) * (d - 1)]);
+            let r = rotate_into_complement(
+                &th,
+                &self.w[i * d..(i + 1) * d],
+                &mut grad,
+                &mut next[i * (d - 1)..(i + 1) * (d - 1)],
+            );
             sq += r * r;
         }
         (next, sq)
@@ -463,7 +497,10 @@ fn fit_row(data: &RowData<'_>, k: usize, opts: &BaselineOptions) -> Result<(DVec
                 (start, 0)
             };
             let m = data.m;
-            let w0 = DVector::from_iterator((d - 1) * m, (0..d - 1).flat_map(|a| (0..m).map(move |b| (a, b))).map(|(a, b)| theta[a] * c[b]));
+            let w0 = DVector::from_iterator(
+                (d - 1) * m,
+                (0..d - 1).flat_map(|a| (0..m).map(move |b| (a, b))).map(|(a, b)| theta[a] * c[b]),
+            );
             let (p, f, e) = minimise(Residuals::StateDependent(data), w0, opts);
             (p, f, e + evals0)
         })
@@ -524,7 +561,8 @@ mod tests {
     #[test]
     fn compressed_residuals_give_the_same_row() {
         let mut rng = crate::rng::stream(4, &[]);
-        let v: Vec<DVector<f64>> = (0..50).map(|_| DVector::from_fn(5, |i, _| rng.random_range(-1.0..1.0) * (i as f64 + 0.1))).collect();
+        let v: Vec<DVector<f64>> =
+            (0..50).map(|_| DVector::from_fn(5, |i, _| rng.random_range(-1.0..1.0) * (i as f64 + 0.1))).collect();
         let opts = BaselineOptions { dim: Some(2), ..Default::default() };
         let a = fit_group(&v, None, &opts).unwrap().lambda(None);
         let b = fit_group(&v, None, &BaselineOptions { compress: true, ..opts }).unwrap().lambda(None);

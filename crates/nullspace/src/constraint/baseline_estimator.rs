@@ -71,7 +71,8 @@ impl Baseline {
         super::check_inputs(data)?;
         let fitted: Vec<ConstraintGroup> =
             groups.par_iter().map(|(label, idx)| self.fit_checked(data, *label, idx)).collect::<Result<_>>()?;
-        let robot = matches!(self.options.phi, PhiSource::Jacobian | PhiSource::Axes).then(|| self.options.robot_or_default());
+        let robot =
+            matches!(self.options.phi, PhiSource::Jacobian | PhiSource::Axes).then(|| self.options.robot_or_default());
         ConstraintModel::new(data.p, data.q, robot, fitted)
     }
 
@@ -105,12 +106,14 @@ impl Baseline {
             }
             None => None,
         };
-        let features: Option<Vec<DVector<f64>>> = angle_rbf.as_ref().map(|r| idx.iter().map(|&i| r.features(data.x(i))).collect());
+        let features: Option<Vec<DVector<f64>>> =
+            angle_rbf.as_ref().map(|r| idx.iter().map(|&i| r.features(data.x(i))).collect());
         let mut bo = self.baseline.clone();
         if o.dim.is_some() {
             bo.dim = o.dim;
         }
-        let fitted = fit_angles(&v, features.as_deref(), &bo).map_err(|e| Error::Invalid(format!("group {label}: {e}")))?;
+        let fitted =
+            fit_angles(&v, features.as_deref(), &bo).map_err(|e| Error::Invalid(format!("group {label}: {e}")))?;
         // The spectrum of D, reported beside the closed form's for comparison.
         let d = group_scatter(data, idx, &map) / idx.len() as f64;
         let (_, eigenvalues, _) = smallest_rows(&d, Some(1), &o.rule);

@@ -30,9 +30,7 @@ pub fn smallest_rows(
 ) -> (Vec<Vec<f64>>, Vec<f64>, usize) {
     let (values, vectors) = ascending_eigen(d);
     let s = dim.unwrap_or_else(|| rule.choose(&values).dim);
-    let rows = (0..s)
-        .map(|k| vectors.column(k).iter().copied().collect())
-        .collect();
+    let rows = (0..s).map(|k| vectors.column(k).iter().copied().collect()).collect();
     (rows, values, s)
 }
 
@@ -51,17 +49,14 @@ impl ClosedForm {
             self.check(data, *label, idx)?;
         }
         super::check_inputs(data)?;
-        let fitted: Vec<ConstraintGroup> = groups
-            .par_iter()
-            .map(|(label, idx)| self.fit_checked(data, *label, idx))
-            .collect::<Result<_>>()?;
+        let fitted: Vec<ConstraintGroup> =
+            groups.par_iter().map(|(label, idx)| self.fit_checked(data, *label, idx)).collect::<Result<_>>()?;
         ConstraintModel::new(data.p, data.q, self.model_robot(), fitted)
     }
 
     /// The robot the model must carry: the options' (or the LWR-III) when `Φ_A` is a Jacobian.
     pub fn model_robot(&self) -> Option<Robot> {
-        matches!(self.options.phi, PhiSource::Jacobian | PhiSource::Axes)
-            .then(|| self.options.robot_or_default())
+        matches!(self.options.phi, PhiSource::Jacobian | PhiSource::Axes).then(|| self.options.robot_or_default())
     }
 
     /// Checks one group's inputs (see [`super::check_group`]).
@@ -69,18 +64,13 @@ impl ClosedForm {
         let o = &self.options;
         let robot = o.robot_or_default();
         let map = match &o.phi {
-            PhiSource::Rbf(features) => {
-                return state_dependent::check(data, label, idx, features, o)
-            }
-            PhiSource::Data => FeatureMap::Data {
-                t: data.phi_rows().unwrap_or(0),
-            },
+            PhiSource::Rbf(features) => return state_dependent::check(data, label, idx, features, o),
+            PhiSource::Data => FeatureMap::Data { t: data.phi_rows().unwrap_or(0) },
             PhiSource::Jacobian => FeatureMap::Jacobian(&robot),
             PhiSource::Axes => FeatureMap::Axes(&robot),
             PhiSource::Identity => FeatureMap::Identity,
         };
-        map.check_dims(data.p, data.q)
-            .map_err(|e| Error::Shape(format!("group {label}: {e}")))?;
+        map.check_dims(data.p, data.q).map_err(|e| Error::Shape(format!("group {label}: {e}")))?;
         check_group(data, label, idx, &o.phi, map.rows(data.q), o.dim)
     }
 
@@ -96,12 +86,8 @@ impl ClosedForm {
         let o = &self.options;
         let robot = o.robot_or_default();
         let map = match &o.phi {
-            PhiSource::Rbf(features) => {
-                return state_dependent::fit_group(data, label, idx, features, o)
-            }
-            PhiSource::Data => FeatureMap::Data {
-                t: data.phi_rows().unwrap_or(0),
-            },
+            PhiSource::Rbf(features) => return state_dependent::fit_group(data, label, idx, features, o),
+            PhiSource::Data => FeatureMap::Data { t: data.phi_rows().unwrap_or(0) },
             PhiSource::Jacobian => FeatureMap::Jacobian(&robot),
             PhiSource::Axes => FeatureMap::Axes(&robot),
             PhiSource::Identity => FeatureMap::Identity,
@@ -134,7 +120,7 @@ pub fn group_scatter(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>) -> DMa
     let (q, t) = (data.q, map.rows(data.q));
     let tq = t * q;
     // Only a data-Φ_A map reads the file's matrices (whose row count is that map's T).
-        let given = data.phi_a.as_ref().filter(|_| matches!(map, FeatureMap::Data { .. })).map(|(_, v)| v.as_slice());
+    let given = data.phi_a.as_ref().filter(|_| matches!(map, FeatureMap::Data { .. })).map(|(_, v)| v.as_slice());
     scatter(idx.len(), t, |j, out| {
         let i = idx[j];
         let phi = given.map(|v| &v[i * tq..(i + 1) * tq]);

@@ -19,10 +19,7 @@ pub struct DimensionRule {
 
 impl Default for DimensionRule {
     fn default() -> Self {
-        DimensionRule {
-            noise_floor: 1e-9,
-            small: 0.1,
-        }
+        DimensionRule { noise_floor: 1e-9, small: 0.1 }
     }
 }
 
@@ -40,18 +37,12 @@ impl DimensionRule {
     pub fn choose(&self, ascending: &[f64]) -> DimensionChoice {
         let t = ascending.len();
         if t < 2 {
-            return DimensionChoice {
-                dim: 1,
-                gap: f64::NAN,
-            };
+            return DimensionChoice { dim: 1, gap: f64::NAN };
         }
         let max = ascending[t - 1].max(f64::MIN_POSITIVE);
         let floor = self.noise_floor * max;
         let at = |k: usize| ascending[k].max(floor);
-        let mut best = DimensionChoice {
-            dim: 1,
-            gap: at(1) / at(0),
-        };
+        let mut best = DimensionChoice { dim: 1, gap: at(1) / at(0) };
         for s in 2..t {
             if ascending[s - 1] > self.small * max {
                 break;

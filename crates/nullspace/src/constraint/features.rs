@@ -197,24 +197,21 @@ impl FeatureMap<'_> {
                 }
                 Ok(a)
             }
-            (FeatureMap::Data { t }, _) => Err(Error::Shape(format!(
-                "the constraint expects a {t}×{q} Phi_A with every sample"
-            ))),
+            (FeatureMap::Data { t }, _) => {
+                Err(Error::Shape(format!("the constraint expects a {t}×{q} Phi_A with every sample")))
+            }
             _ => Ok(lambda * self.matrix(x, q, None)?),
         }
     }
 
     /// `Φ_A(x)` (`T×Q`); `given` is required for `Data` and must then be `T×Q`.
-    pub fn matrix(
-        &self,
-        x: &[f64],
-        q: usize,
-        given: Option<&DMatrix<f64>>,
-    ) -> Result<DMatrix<f64>> {
+    pub fn matrix(&self, x: &[f64], q: usize, given: Option<&DMatrix<f64>>) -> Result<DMatrix<f64>> {
         match self {
             FeatureMap::Data { t } => {
                 let m = given.ok_or_else(|| {
-                    Error::Invalid("this constraint expects Phi_A with every sample (\"phi\": \"data\") but none was given".into())
+                    Error::Invalid(
+                        "this constraint expects Phi_A with every sample (\"phi\": \"data\") but none was given".into(),
+                    )
                 })?;
                 if m.shape() != (*t, q) {
                     return Err(Error::Shape(format!(
@@ -266,11 +263,7 @@ mod tests {
         let u = [0.5, -2.0, 1.5];
         let given = DMatrix::from_row_slice(2, 3, &[1.0, 2.0, 3.0, -1.0, 0.0, 4.0]);
         let given_rm: Vec<f64> = given.transpose().iter().copied().collect();
-        for map in [
-            FeatureMap::Data { t: 2 },
-            FeatureMap::Identity,
-            FeatureMap::Rbf(&rbf),
-        ] {
+        for map in [FeatureMap::Data { t: 2 }, FeatureMap::Identity, FeatureMap::Rbf(&rbf)] {
             let m = map.matrix(&x, 3, Some(&given)).unwrap();
             assert_eq!(m.nrows(), map.rows(3));
             let want = &m * nalgebra::DVector::from_column_slice(&u);
@@ -290,22 +283,14 @@ mod tests {
             assert!((nalgebra::DVector::from_vec(got) - want).norm() < 1e-14);
             assert!(map.matrix(&q7[..6], 7, None).is_err());
         }
-        assert!(FeatureMap::Data { t: 3 }
-            .matrix(&x, 3, Some(&given))
-            .is_err());
+        assert!(FeatureMap::Data { t: 3 }.matrix(&x, 3, Some(&given)).is_err());
         assert!(FeatureMap::Data { t: 2 }.matrix(&x, 3, None).is_err());
     }
 
     #[test]
     fn parses_sources() {
-        assert_eq!(
-            "rbf:12".parse::<PhiSource>().unwrap(),
-            PhiSource::Rbf(RbfFeatures::Fixed(12))
-        );
-        assert_eq!(
-            "rbf:auto".parse::<PhiSource>().unwrap(),
-            PhiSource::Rbf(RbfFeatures::Auto)
-        );
+        assert_eq!("rbf:12".parse::<PhiSource>().unwrap(), PhiSource::Rbf(RbfFeatures::Fixed(12)));
+        assert_eq!("rbf:auto".parse::<PhiSource>().unwrap(), PhiSource::Rbf(RbfFeatures::Auto));
         assert!("rbf:0".parse::<PhiSource>().is_err());
         assert!("bogus".parse::<PhiSource>().is_err());
     }

@@ -38,14 +38,12 @@ impl ForcedAction {
             )));
         }
         if let Some(k) = phi_b.iter().position(|v| !v.is_finite()) {
-            return Err(Error::NonFinite(format!(
-                "task features of sample {} hold {}",
-                k / r,
-                phi_b[k]
-            )));
+            return Err(Error::NonFinite(format!("task features of sample {} hold {}", k / r, phi_b[k])));
         }
         let u_full = data.u_full.as_ref().ok_or_else(|| {
-            Error::Invalid("the forced-action estimator needs the full actions U_full, which the data do not hold".into())
+            Error::Invalid(
+                "the forced-action estimator needs the full actions U_full, which the data do not hold".into(),
+            )
         })?;
         let o = &self.options;
         let robot = o.robot_or_default();
@@ -54,7 +52,11 @@ impl ForcedAction {
             PhiSource::Identity => FeatureMap::Identity,
             PhiSource::Jacobian => FeatureMap::Jacobian(&robot),
             PhiSource::Axes => FeatureMap::Axes(&robot),
-            PhiSource::Rbf(_) => return Err(Error::Invalid("the forced-action estimator takes Phi_A from the data, a robot Jacobian or the identity".into())),
+            PhiSource::Rbf(_) => {
+                return Err(Error::Invalid(
+                    "the forced-action estimator takes Phi_A from the data, a robot Jacobian or the identity".into(),
+                ))
+            }
         };
         map.check_dims(data.p, data.q)?;
         let (q, t) = (data.q, map.rows(data.q));
@@ -115,8 +117,7 @@ impl ForcedAction {
                 })
             })
             .collect::<Result<_>>()?;
-        let model_robot =
-            matches!(o.phi, PhiSource::Jacobian | PhiSource::Axes).then_some(robot.clone());
+        let model_robot = matches!(o.phi, PhiSource::Jacobian | PhiSource::Axes).then_some(robot.clone());
         ConstraintModel::new(data.p, data.q, model_robot, fitted)
     }
 }

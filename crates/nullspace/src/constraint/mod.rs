@@ -68,10 +68,7 @@ impl Default for ConstraintOptions {
 impl ConstraintOptions {
     /// Options with `Φ_A` from `phi` and everything else default.
     pub fn with_phi(phi: PhiSource) -> Self {
-        ConstraintOptions {
-            phi,
-            ..Default::default()
-        }
+        ConstraintOptions { phi, ..Default::default() }
     }
 
     /// The robot for Jacobian features: the given one, or the LWR-III.
@@ -110,9 +107,7 @@ pub fn check_inputs(data: &Dataset) -> Result<()> {
 /// no samples is an error naming it.
 pub fn select_groups(data: &Dataset, wanted: Option<&[i64]>) -> Result<Vec<(i64, Vec<usize>)>> {
     if data.is_empty() {
-        return Err(Error::InsufficientData(
-            "the data hold no samples, so there is no constraint group to fit".into(),
-        ));
+        return Err(Error::InsufficientData("the data hold no samples, so there is no constraint group to fit".into()));
     }
     check_inputs(data)?;
     let all = data.groups();
@@ -125,9 +120,7 @@ pub fn select_groups(data: &Dataset, wanted: Option<&[i64]>) -> Result<Vec<(i64,
             w.into_iter()
                 .map(|g| match all.get(&g) {
                     Some(idx) => Ok((g, idx.clone())),
-                    None => Err(Error::InsufficientData(format!(
-                        "group {g} has no samples in the data"
-                    ))),
+                    None => Err(Error::InsufficientData(format!("group {g} has no samples in the data"))),
                 })
                 .collect()
         }
@@ -145,9 +138,7 @@ pub(crate) fn check_group(
     dim: Option<usize>,
 ) -> Result<()> {
     if idx.is_empty() {
-        return Err(Error::InsufficientData(format!(
-            "group {label} has no samples"
-        )));
+        return Err(Error::InsufficientData(format!("group {label} has no samples")));
     }
     let q = data.q;
     if let Some(&i) = idx.iter().find(|&&i| i >= data.len()) {
@@ -164,10 +155,7 @@ pub(crate) fn check_group(
     for &i in idx {
         let u = data.u(i);
         if let Some(k) = u.iter().position(|v| !v.is_finite()) {
-            return Err(Error::NonFinite(format!(
-                "group {label}: U of sample {i} holds {} in column {k}",
-                u[k]
-            )));
+            return Err(Error::NonFinite(format!("group {label}: U of sample {i} holds {} in column {k}", u[k])));
         }
         any_nonzero |= u.iter().any(|&v| v != 0.0);
         if matches!(phi, PhiSource::Rbf(_) | PhiSource::Jacobian | PhiSource::Axes) {
@@ -186,24 +174,24 @@ pub(crate) fn check_group(
     }
     if *phi == PhiSource::Data {
         match &data.phi_a {
-            None => return Err(Error::Invalid(format!("group {label}: Phi_A is to come from the data but the data hold no Phi_A"))),
+            None => {
+                return Err(Error::Invalid(format!(
+                    "group {label}: Phi_A is to come from the data but the data hold no Phi_A"
+                )))
+            }
             Some((tt, v)) if v.len() != data.len() * tt * q => {
                 return Err(Error::Shape(format!(
-                    "group {label}: Phi_A holds {} values but U has {} samples of Q = {q}, so {tt}×{q} matrices need {}",
-                    v.len(),
-                    data.len(),
-                    data.len() * tt * q
-                )))
+                "group {label}: Phi_A holds {} values but U has {} samples of Q = {q}, so {tt}×{q} matrices need {}",
+                v.len(),
+                data.len(),
+                data.len() * tt * q
+            )))
             }
             Some(_) => {}
         }
         if let Some((tt, v)) = &data.phi_a {
             let w = tt * q;
-            if let Some(i) = idx
-                .iter()
-                .copied()
-                .find(|&i| v[i * w..(i + 1) * w].iter().any(|a| !a.is_finite()))
-            {
+            if let Some(i) = idx.iter().copied().find(|&i| v[i * w..(i + 1) * w].iter().any(|a| !a.is_finite())) {
                 return Err(Error::NonFinite(format!(
                     "group {label}: Phi_A of sample {i} holds NaN or infinite values"
                 )));
@@ -217,14 +205,10 @@ pub(crate) fn check_group(
     }
     if let Some(s) = dim {
         if s == 0 {
-            return Err(Error::Invalid(format!(
-                "group {label}: the constraint dimension S must be at least 1"
-            )));
+            return Err(Error::Invalid(format!("group {label}: the constraint dimension S must be at least 1")));
         }
         if s >= t {
-            return Err(Error::Invalid(format!(
-                "group {label}: S = {s} must be smaller than the {t} rows T of Phi_A"
-            )));
+            return Err(Error::Invalid(format!("group {label}: S = {s} must be smaller than the {t} rows T of Phi_A")));
         }
     }
     if idx.len() < t {

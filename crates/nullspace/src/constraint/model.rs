@@ -2,13 +2,13 @@
 //! `Ñ(x) = I − (Λ̃Φ_A(x))⁺(Λ̃Φ_A(x))` (SPEC §3.1) it answers for any state. Saved as JSON
 //! (format in docs/constraint.md).
 
+use super::baseline::BaselineGroup;
 use super::features::{FeatureMap, PhiKind};
 use crate::cluster::Rbf;
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::linalg::null_space_projection;
 use crate::robot::Robot;
-use super::baseline::BaselineGroup;
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -114,7 +114,9 @@ impl GroupLambda<'_> {
     pub fn at(&self, x: &[f64]) -> Result<std::borrow::Cow<'_, DMatrix<f64>>> {
         match self {
             GroupLambda::Fixed(l) => Ok(std::borrow::Cow::Borrowed(l)),
-            GroupLambda::Angles { group, rbf } => Ok(std::borrow::Cow::Owned(group.try_lambda(Some(&rbf.features(x)))?)),
+            GroupLambda::Angles { group, rbf } => {
+                Ok(std::borrow::Cow::Owned(group.try_lambda(Some(&rbf.features(x)))?))
+            }
         }
     }
 }
@@ -123,22 +125,17 @@ impl ConstraintGroup {
     /// The feature map this group evaluates `Φ_A` with (`robot`: the model's, for Jacobians).
     pub fn feature_map<'a>(&'a self, robot: Option<&'a Robot>) -> Result<FeatureMap<'a>> {
         let g = self.constraint;
-        let need_robot = || {
-            Error::Invalid(format!(
-                "group {g}: phi is {} but the model holds no robot",
-                self.phi
-            ))
-        };
+        let need_robot = || Error::Invalid(format!("group {g}: phi is {} but the model holds no robot", self.phi));
         Ok(match self.phi {
             PhiKind::Data => FeatureMap::Data { t: self.t },
             PhiKind::Jacobian => FeatureMap::Jacobian(robot.ok_or_else(need_robot)?),
             PhiKind::Axes => FeatureMap::Axes(robot.ok_or_else(need_robot)?),
             PhiKind::Identity => FeatureMap::Identity,
-            PhiKind::Rbf => FeatureMap::Rbf(self.rbf.as_ref().ok_or_else(|| {
-                Error::Invalid(format!(
-                    "group {g}: phi is rbf but no \"rbf\" centres are given"
-                ))
-            })?),
+            PhiKind::Rbf => FeatureMap::Rbf(
+                self.rbf
+                    .as_ref()
+                    .ok_or_else(|| Error::Invalid(format!("group {g}: phi is rbf but no \"rbf\" centres are given")))?,
+            ),
         })
     }
 
@@ -173,11 +170,22 @@ impl ConstraintGroup {
         let state_dependent = self.baseline.is_some() && self.angle_rbf.is_some();
         if let Some(b) = &self.baseline {
             if b.dim() != self.dim || b.t != self.t {
-                return Err(Error::Shape(format!("group {g}: the baseline angles describe {}×{} but the group is {}×{}", b.dim(), b.t, self.dim, self.t)));
+                return Err(Error::Shape(format!(
+                    "group {g}: the baseline angles describe {}×{} but the group is {}×{}",
+                    b.dim(),
+                    b.t,
+                    self.dim,
+                    self.t
+                )));
             }
             if let Some(r) = &self.angle_rbf {
                 if b.features != Some(r.len()) || r.p != p {
-                    return Err(Error::Shape(format!("group {g}: the baseline angles expect {:?} features but angle_rbf has {} on P = {}", b.features, r.len(), r.p)));
+                    return Err(Error::Shape(format!(
+                        "group {g}: the baseline angles expect {:?} features but angle_rbf has {} on P = {}",
+                        b.features,
+                        r.len(),
+                        r.p
+                    )));
                 }
             }
         }
@@ -191,29 +199,27 @@ impl ConstraintGroup {
             )));
         }
         if self.lambda.iter().flatten().any(|v| !v.is_finite()) {
-            return Err(Error::NonFinite(format!(
-                "group {g}: lambda holds NaN or infinite values"
-            )));
+            return Err(Error::NonFinite(format!("group {g}: lambda holds NaN or infinite values")));
         }
         let want_t = match self.phi {
             PhiKind::Data => self.t,
             PhiKind::Jacobian | PhiKind::Axes => {
                 let map = self.feature_map(robot)?;
-                map.check_dims(p, q)
-                    .map_err(|e| Error::Shape(format!("group {g}: {e}")))?;
+                map.check_dims(p, q).map_err(|e| Error::Shape(format!("group {g}: {e}")))?;
                 map.rows(q)
             }
             PhiKind::Identity => q,
             PhiKind::Rbf => {
-                let r = self.rbf.as_ref().ok_or_else(|| {
-                    Error::Invalid(format!(
-                        "group {g}: phi is rbf but no \"rbf\" centres are given"
-                    ))
-                })?;
-                Rbf::new(r.p, r.centres.clone(), r.var)
-                    .map_err(|e| Error::Invalid(format!("group {g}: {e}")))?;
+                let r = self
+                    .rbf
+                    .as_ref()
+                    .ok_or_else(|| Error::Invalid(format!("group {g}: phi is rbf but no \"rbf\" centres are given")))?;
+                Rbf::new(r.p, r.centres.clone(), r.var).map_err(|e| Error::Invalid(format!("group {g}: {e}")))?;
                 if r.p != p {
-                    return Err(Error::Shape(format!("group {g}: RBF centres have dimension {} but the model's states have P = {p}", r.p)));
+                    return Err(Error::Shape(format!(
+                        "group {g}: RBF centres have dimension {} but the model's states have P = {p}",
+                        r.p
+                    )));
                 }
                 r.len() * q
             }
@@ -277,20 +283,8 @@ pub struct ConstraintModel {
 
 impl ConstraintModel {
     /// A model from fitted groups (checked as a loaded file would be).
-    pub fn new(
-        p: usize,
-        q: usize,
-        robot: Option<Robot>,
-        groups: Vec<ConstraintGroup>,
-    ) -> Result<Self> {
-        let m = ConstraintModel {
-            format: FORMAT.into(),
-            version: VERSION,
-            p,
-            q,
-            robot,
-            groups,
-        };
+    pub fn new(p: usize, q: usize, robot: Option<Robot>, groups: Vec<ConstraintGroup>) -> Result<Self> {
+        let m = ConstraintModel { format: FORMAT.into(), version: VERSION, p, q, robot, groups };
         m.validate()?;
         Ok(m)
     }
@@ -310,17 +304,12 @@ impl ConstraintModel {
             )));
         }
         if self.p == 0 || self.q == 0 {
-            return Err(Error::Shape(
-                "a constraint model needs positive P and Q".into(),
-            ));
+            return Err(Error::Shape("a constraint model needs positive P and Q".into()));
         }
         let mut seen = std::collections::BTreeSet::new();
         for g in &self.groups {
             if !seen.insert(g.constraint) {
-                return Err(Error::Invalid(format!(
-                    "group {} appears twice in the model",
-                    g.constraint
-                )));
+                return Err(Error::Invalid(format!("group {} appears twice in the model", g.constraint)));
             }
             g.validate(self.p, self.q, self.robot.as_ref())?;
         }
@@ -329,20 +318,10 @@ impl ConstraintModel {
 
     /// The group with label `constraint`.
     pub fn group(&self, constraint: i64) -> Result<&ConstraintGroup> {
-        self.groups
-            .iter()
-            .find(|g| g.constraint == constraint)
-            .ok_or_else(|| {
-                let have: Vec<String> = self
-                    .groups
-                    .iter()
-                    .map(|g| g.constraint.to_string())
-                    .collect();
-                Error::Invalid(format!(
-                    "the constraint model has no group {constraint} (it has {})",
-                    have.join(", ")
-                ))
-            })
+        self.groups.iter().find(|g| g.constraint == constraint).ok_or_else(|| {
+            let have: Vec<String> = self.groups.iter().map(|g| g.constraint.to_string()).collect();
+            Error::Invalid(format!("the constraint model has no group {constraint} (it has {})", have.join(", ")))
+        })
     }
 
     /// Writes the model as JSON, atomically.
@@ -355,20 +334,14 @@ impl ConstraintModel {
     /// Reads and checks a model written by [`ConstraintModel::save`].
     pub fn load(path: &Path) -> Result<ConstraintModel> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let m: ConstraintModel =
-            serde_json::from_str(&text).map_err(|e| Error::parse(path, Some(e.line()), e))?;
+        let m: ConstraintModel = serde_json::from_str(&text).map_err(|e| Error::parse(path, Some(e.line()), e))?;
         m.validate().map_err(|e| Error::parse(path, None, e))?;
         Ok(m)
     }
 
     /// `Ñ(x)` (`Q×Q`) for one state `x` (length `P`) of group `group`; `phi_a` is required (`T×Q`)
     /// when the group's `phi` is `data`.
-    pub fn projection(
-        &self,
-        group: i64,
-        x: &[f64],
-        phi_a: Option<&DMatrix<f64>>,
-    ) -> Result<DMatrix<f64>> {
+    pub fn projection(&self, group: i64, x: &[f64], phi_a: Option<&DMatrix<f64>>) -> Result<DMatrix<f64>> {
         let g = self.group(group)?;
         if x.len() != self.p {
             return Err(Error::Shape(format!(
@@ -378,10 +351,7 @@ impl ConstraintModel {
             )));
         }
         if let Some(i) = x.iter().position(|v| !v.is_finite()) {
-            return Err(Error::NonFinite(format!(
-                "group {group}: state entry {i} is {}",
-                x[i]
-            )));
+            return Err(Error::NonFinite(format!("group {group}: state entry {i} is {}", x[i])));
         }
         let phi = g
             .feature_map(self.robot.as_ref())?
@@ -412,9 +382,10 @@ impl ConstraintModel {
         let direct: std::collections::BTreeMap<i64, (usize, usize, Vec<f64>)> = lambdas
             .iter()
             .filter_map(|(label, (map, lambda))| match (map, lambda) {
-                (FeatureMap::Data { t }, GroupLambda::Fixed(l)) => {
-                    Some((*label, (l.nrows(), *t, (0..l.nrows()).flat_map(|r| (0..*t).map(move |c| l[(r, c)])).collect())))
-                }
+                (FeatureMap::Data { t }, GroupLambda::Fixed(l)) => Some((
+                    *label,
+                    (l.nrows(), *t, (0..l.nrows()).flat_map(|r| (0..*t).map(move |c| l[(r, c)])).collect()),
+                )),
                 _ => None,
             })
             .collect();
@@ -464,21 +435,17 @@ impl ConstraintModel {
             }
             Ok(())
         })?;
-        Ok((0..k).map(|kk| buf.chunks_exact(width).flat_map(|s| s[kk * q..(kk + 1) * q].iter().copied()).collect()).collect())
+        Ok((0..k)
+            .map(|kk| buf.chunks_exact(width).flat_map(|s| s[kk * q..(kk + 1) * q].iter().copied()).collect())
+            .collect())
     }
 
     /// The feature map and `Λ̃` of every group `data` uses; an unknown group or missing `Phi_A`
     /// is an error before any work is done.
-    fn resolve(
-        &self,
-        data: &Dataset,
-    ) -> Result<std::collections::BTreeMap<i64, (FeatureMap<'_>, GroupLambda<'_>)>> {
+    fn resolve(&self, data: &Dataset) -> Result<std::collections::BTreeMap<i64, (FeatureMap<'_>, GroupLambda<'_>)>> {
         // Shapes only: non-finite values give non-finite projections, not a failure.
         let n = data.len();
-        if data.p == 0
-            || data.x.len() != n * data.p
-            || data.u.len() != n * data.q
-            || data.labels.constraint.len() != n
+        if data.p == 0 || data.x.len() != n * data.p || data.u.len() != n * data.q || data.labels.constraint.len() != n
         {
             return Err(Error::Shape(format!(
                 "the data's X, U and constraint labels do not describe the same {n} samples"
@@ -486,11 +453,7 @@ impl ConstraintModel {
         }
         if let Some((t, v)) = &data.phi_a {
             if v.len() != n * t * data.q {
-                return Err(Error::Shape(format!(
-                    "Phi_A holds {} values, not {n} samples of {t}×{}",
-                    v.len(),
-                    data.q
-                )));
+                return Err(Error::Shape(format!("Phi_A holds {} values, not {n} samples of {t}×{}", v.len(), data.q)));
             }
         }
         if data.p != self.p || data.q != self.q {
@@ -506,14 +469,10 @@ impl ConstraintModel {
                 return Err(Error::Shape(format!(
                     "group {label} expects Phi_A with {} rows per sample but the data hold {}",
                     g.t,
-                    data.phi_rows()
-                        .map_or("none".to_string(), |t| t.to_string())
+                    data.phi_rows().map_or("none".to_string(), |t| t.to_string())
                 )));
             }
-            lambdas.insert(
-                label,
-                (g.feature_map(self.robot.as_ref())?, g.lambda_at()),
-            );
+            lambdas.insert(label, (g.feature_map(self.robot.as_ref())?, g.lambda_at()));
         }
         Ok(lambdas)
     }
@@ -525,11 +484,7 @@ impl ConstraintModel {
             .into_par_iter()
             .map(|i| {
                 let (map, lambda) = &lambdas[&data.labels.constraint[i]];
-                let given = if map.kind() == PhiKind::Data {
-                    data.phi_a(i)
-                } else {
-                    None
-                };
+                let given = if map.kind() == PhiKind::Data { data.phi_a(i) } else { None };
                 let phi = map.matrix(data.x(i), self.q, given.as_ref())?;
                 Ok(ConstraintGroup::projection_from(&*lambda.at(data.x(i))?, &phi))
             })

@@ -74,10 +74,7 @@ mod tests {
             naive += &vv * vv.transpose();
         }
         assert!((&d - &naive).norm() <= 1e-12 * naive.norm());
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(1)
-            .build()
-            .unwrap();
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
         let serial = pool.install(|| scatter(n, t, vec_of));
         assert_eq!(d, serial);
     }
@@ -87,9 +84,7 @@ mod tests {
         let d = DMatrix::from_row_slice(3, 3, &[4.0, 1.0, 0.0, 1.0, 3.0, 0.5, 0.0, 0.5, 1.0]);
         let (vals, vecs) = ascending_eigen(&d);
         assert!(vals.windows(2).all(|w| w[0] <= w[1]));
-        let recon = &vecs
-            * DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vals.clone()))
-            * vecs.transpose();
+        let recon = &vecs * DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vals.clone())) * vecs.transpose();
         assert!((recon - d).norm() < 1e-12);
     }
 }

@@ -64,9 +64,7 @@ impl Default for RbfOptions {
 
 /// States of the samples `idx`, `n×P` row-major.
 fn states(data: &Dataset, idx: &[usize]) -> Vec<f64> {
-    idx.iter()
-        .flat_map(|&i| data.x(i).iter().copied())
-        .collect()
+    idx.iter().flat_map(|&i| data.x(i).iter().copied()).collect()
 }
 
 /// The mean normalised local action spectrum (`Q` values, ascending, summing to one): the
@@ -74,19 +72,11 @@ fn states(data: &Dataset, idx: &[usize]) -> Vec<f64> {
 /// each cluster's action scatter `Σ u uᵀ` is divided by its trace, and the spectra are averaged
 /// with the traces as weights. Small clusters keep the constraint's variation inside one cluster
 /// (its curvature) well below the jump at `S`.
-fn local_spectrum(
-    data: &Dataset,
-    idx: &[usize],
-    samples_per_cluster: usize,
-    seed: u64,
-) -> Result<Vec<f64>> {
+fn local_spectrum(data: &Dataset, idx: &[usize], samples_per_cluster: usize, seed: u64) -> Result<Vec<f64>> {
     let (p, q) = (data.p, data.q);
     let k = (idx.len() / samples_per_cluster.max(1)).clamp(1, 100);
     let xs = states(data, idx);
-    let centres = crate::cluster::KMeans::new(k)
-        .seed(seed)
-        .max_iterations(10)
-        .fit(&xs, p)?;
+    let centres = crate::cluster::KMeans::new(k).seed(seed).max_iterations(10).fit(&xs, p)?;
     let k = centres.len() / p;
     let mut blocks = vec![DMatrix::<f64>::zeros(q, q); k];
     for &i in idx {
@@ -107,10 +97,7 @@ fn local_spectrum(
         }
         total += tr;
     }
-    Ok(mean
-        .iter()
-        .map(|m| m / total.max(f64::MIN_POSITIVE))
-        .collect())
+    Ok(mean.iter().map(|m| m / total.max(f64::MIN_POSITIVE)).collect())
 }
 
 /// A fit of the generalised problem on given features: `(Λ̃ rows, generalised eigenvalues)`.
@@ -133,9 +120,7 @@ fn solve(
     let k = rbf.len();
     let t = k * q;
     let n = idx.len() as f64;
-    let g = scatter(idx.len(), k, |j, out| {
-        out.copy_from_slice(rbf.features(data.x(idx[j])).as_slice())
-    }) / n;
+    let g = scatter(idx.len(), k, |j, out| out.copy_from_slice(rbf.features(data.x(idx[j])).as_slice())) / n;
     let jitter = 1e-12 * g.trace() / k as f64;
     let mut m = DMatrix::zeros(t, t);
     for a in 0..k {
@@ -147,16 +132,17 @@ fn solve(
         }
     }
     let chol = m.cholesky().ok_or_else(|| {
-        Error::InsufficientData(format!("group {label}: the RBF features are linearly dependent on the data (fewer distinct states than features?)"))
+        Error::InsufficientData(format!(
+            "group {label}: the RBF features are linearly dependent on the data (fewer distinct states than features?)"
+        ))
     })?;
     let l = chol.l();
     let dbar = d / n;
     let s = dbar.trace() / t as f64;
     let dr = &dbar + DMatrix::identity(t, t) * (ridge * s);
     // C = L⁻¹ D_ρ L⁻ᵀ, symmetric.
-    let y = l
-        .solve_lower_triangular(&dr)
-        .ok_or_else(|| Error::Invalid(format!("group {label}: singular RBF metric")))?;
+    let y =
+        l.solve_lower_triangular(&dr).ok_or_else(|| Error::Invalid(format!("group {label}: singular RBF metric")))?;
     let c = l
         .solve_lower_triangular(&y.transpose())
         .ok_or_else(|| Error::Invalid(format!("group {label}: singular RBF metric")))?;
@@ -166,10 +152,7 @@ fn solve(
     let lambda_cols = lt
         .solve_upper_triangular(&w.columns(0, dim).clone_owned())
         .ok_or_else(|| Error::Invalid(format!("group {label}: singular RBF metric")))?;
-    Ok(Solution {
-        lambda: lambda_cols.transpose(),
-        eigenvalues,
-    })
+    Ok(Solution { lambda: lambda_cols.transpose(), eigenvalues })
 }
 
 /// NPOE of a candidate on the samples `idx`, normalised by the variance of their actions (only
@@ -179,17 +162,12 @@ fn holdout_npoe(data: &Dataset, idx: &[usize], rbf: &Rbf, lambda: &DMatrix<f64>)
     let q = data.q;
     let mut err = 0.0;
     for &i in idx {
-        let phi = map
-            .matrix(data.x(i), q, None)
-            .unwrap_or_else(|_| DMatrix::zeros(map.rows(q), q));
+        let phi = map.matrix(data.x(i), q, None).unwrap_or_else(|_| DMatrix::zeros(map.rows(q), q));
         let n = null_space_projection(&(lambda * phi));
         let u = data.u_view(i);
         err += (u - &n * u).norm_squared();
     }
-    let u: Vec<f64> = idx
-        .iter()
-        .flat_map(|&i| data.u(i).iter().copied())
-        .collect();
+    let u: Vec<f64> = idx.iter().flat_map(|&i| data.u(i).iter().copied()).collect();
     let var = crate::metrics::policy_variance(&u, q);
     err / (idx.len() as f64 * var.max(f64::MIN_POSITIVE))
 }
@@ -205,12 +183,7 @@ fn candidates(n: usize, q: usize, features: &RbfFeatures, ro: &RbfOptions) -> Ve
         RbfFeatures::Fixed(k) => vec![*k],
         RbfFeatures::Auto => {
             let cap = k_cap(n, q, ro);
-            let mut c: Vec<usize> = ro
-                .k_grid
-                .iter()
-                .copied()
-                .filter(|&k| k >= 1 && k <= cap)
-                .collect();
+            let mut c: Vec<usize> = ro.k_grid.iter().copied().filter(|&k| k >= 1 && k <= cap).collect();
             if c.is_empty() {
                 c.push(ro.k_grid.iter().copied().min().unwrap_or(1).clamp(1, cap));
             }
@@ -228,22 +201,13 @@ pub(crate) fn check(
     o: &ConstraintOptions,
 ) -> Result<()> {
     let q = data.q;
-    let t_max = candidates(idx.len(), q, features, &o.rbf)
-        .into_iter()
-        .max()
-        .unwrap_or(1)
-        * q;
-    check_group(
-        data,
-        label,
-        idx,
-        &PhiSource::Rbf(features.clone()),
-        t_max,
-        o.dim.map(|s| s.min(q)),
-    )?;
+    let t_max = candidates(idx.len(), q, features, &o.rbf).into_iter().max().unwrap_or(1) * q;
+    check_group(data, label, idx, &PhiSource::Rbf(features.clone()), t_max, o.dim.map(|s| s.min(q)))?;
     if let Some(s) = o.dim {
         if s >= q {
-            return Err(Error::Invalid(format!("group {label}: S = {s} must be smaller than Q = {q} (the constraint acts on {q}-dimensional actions)")));
+            return Err(Error::Invalid(format!(
+                "group {label}: S = {s} must be smaller than Q = {q} (the constraint acts on {q}-dimensional actions)"
+            )));
         }
     }
     Ok(())
@@ -275,8 +239,7 @@ pub(crate) fn fit_group(
         RbfFeatures::Auto => {
             let mut order = idx.to_vec();
             order.shuffle(&mut crate::rng::stream(seed, &[0x686f_6c64]));
-            let n_val = ((idx.len() as f64 * ro.holdout).round() as usize)
-                .clamp(1, idx.len().saturating_sub(1).max(1));
+            let n_val = ((idx.len() as f64 * ro.holdout).round() as usize).clamp(1, idx.len().saturating_sub(1).max(1));
             let (val, train) = order.split_at(n_val);
             let mut train = train.to_vec();
             train.sort_unstable();
@@ -309,8 +272,7 @@ pub(crate) fn fit_group(
             (k, ridge)
         }
     };
-    let rbf =
-        Rbf::fit(&xs, p, k, seed).map_err(|e| Error::Invalid(format!("group {label}: {e}")))?;
+    let rbf = Rbf::fit(&xs, p, k, seed).map_err(|e| Error::Invalid(format!("group {label}: {e}")))?;
     let t = rbf.len() * q;
     if idx.len() < t {
         return Err(Error::InsufficientData(format!(
@@ -324,11 +286,7 @@ pub(crate) fn fit_group(
     Ok(ConstraintGroup {
         constraint: label,
         dim,
-        lambda: sol
-            .lambda
-            .row_iter()
-            .map(|r| r.iter().copied().collect())
-            .collect(),
+        lambda: sol.lambda.row_iter().map(|r| r.iter().copied().collect()).collect(),
         eigenvalues: sol.eigenvalues,
         phi: super::PhiKind::Rbf,
         t,

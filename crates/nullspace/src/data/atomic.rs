@@ -6,7 +6,10 @@ use std::path::Path;
 
 /// Writes `path` by calling `fill` on a temporary file in the same directory and renaming it into
 /// place only when `fill` succeeded; on any error nothing is left behind.
-pub fn write_atomic(path: &Path, fill: impl FnOnce(&mut std::io::BufWriter<&mut std::fs::File>) -> Result<()>) -> Result<()> {
+pub fn write_atomic(
+    path: &Path,
+    fill: impl FnOnce(&mut std::io::BufWriter<&mut std::fs::File>) -> Result<()>,
+) -> Result<()> {
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => std::path::PathBuf::from("."),

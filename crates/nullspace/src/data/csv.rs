@@ -28,11 +28,8 @@ impl<'a> CsvTable<'a> {
     /// Opens `bytes` (the content of `path`) and reads its header; an empty file or an empty or
     /// duplicated column name is an error.
     pub fn open(bytes: &'a [u8], path: &'a Path) -> Result<Self> {
-        let mut reader = csv::ReaderBuilder::new()
-            .has_headers(true)
-            .flexible(true)
-            .trim(csv::Trim::All)
-            .from_reader(bytes);
+        let mut reader =
+            csv::ReaderBuilder::new().has_headers(true).flexible(true).trim(csv::Trim::All).from_reader(bytes);
         let header: Vec<String> = reader
             .headers()
             .map_err(|e| csv_error(path, e))?
@@ -48,7 +45,11 @@ impl<'a> CsvTable<'a> {
         let mut seen = HashMap::new();
         for (k, h) in header.iter().enumerate() {
             if let Some(first) = seen.insert(h.as_str(), k) {
-                return Err(Error::parse(path, Some(1), format!("column '{h}' appears twice (columns {} and {})", first + 1, k + 1)));
+                return Err(Error::parse(
+                    path,
+                    Some(1),
+                    format!("column '{h}' appears twice (columns {} and {})", first + 1, k + 1),
+                ));
             }
         }
         Ok(CsvTable { reader, path, header, record: csv::StringRecord::new() })
@@ -65,7 +66,11 @@ impl<'a> CsvTable<'a> {
                     return Err(Error::parse(
                         self.path,
                         Some(row),
-                        format!("ragged row: {} cells but the header has {} columns", self.record.len(), self.header.len()),
+                        format!(
+                            "ragged row: {} cells but the header has {} columns",
+                            self.record.len(),
+                            self.header.len()
+                        ),
                     ));
                 }
                 Ok(Some((row, &self.record)))
@@ -175,7 +180,11 @@ fn contiguous(mut indices: Vec<usize>, what: &str, path: &Path) -> Result<usize>
     indices.sort_unstable();
     for (k, &i) in indices.iter().enumerate() {
         if i != k {
-            return Err(Error::parse(path, Some(1), format!("column {what}{k} is missing (the {what} columns must be numbered 0, 1, 2, … without gaps)")));
+            return Err(Error::parse(
+                path,
+                Some(1),
+                format!("column {what}{k} is missing (the {what} columns must be numbered 0, 1, 2, … without gaps)"),
+            ));
         }
     }
     Ok(indices.len())
@@ -206,7 +215,11 @@ impl Layout {
             return Err(Error::parse(path, Some(1), "no action columns: expected u0, u1, …"));
         }
         if q == 0 {
-            q = columns.iter().filter_map(|c| if let Column::PhiA(_, j) = c { Some(*j + 1) } else { None }).max().unwrap_or(0);
+            q = columns
+                .iter()
+                .filter_map(|c| if let Column::PhiA(_, j) = c { Some(*j + 1) } else { None })
+                .max()
+                .unwrap_or(0);
         }
         let optional = |idx: Vec<usize>, what: &str| -> Result<bool> {
             if idx.is_empty() {
@@ -214,7 +227,11 @@ impl Layout {
             }
             let len = contiguous(idx, what, path)?;
             if len != q {
-                return Err(Error::parse(path, Some(1), format!("{len} {what} columns but {q} u columns: they must match")));
+                return Err(Error::parse(
+                    path,
+                    Some(1),
+                    format!("{len} {what} columns but {q} u columns: they must match"),
+                ));
             }
             Ok(true)
         };
@@ -240,11 +257,19 @@ impl Layout {
 /// returns the number of rows.
 fn matrix_complete(cells: &[(usize, usize)], q: usize, rows: Option<usize>, what: &str, path: &Path) -> Result<usize> {
     if let Some(&(i, j)) = cells.iter().find(|(_, j)| *j >= q) {
-        return Err(Error::parse(path, Some(1), format!("column {what}_{i}_{j}: column index {j} but there are only {q} u columns")));
+        return Err(Error::parse(
+            path,
+            Some(1),
+            format!("column {what}_{i}_{j}: column index {j} but there are only {q} u columns"),
+        ));
     }
     let rows = rows.unwrap_or_else(|| cells.iter().map(|c| c.0).max().map_or(0, |m| m + 1));
     if let Some(&(i, j)) = cells.iter().find(|(i, _)| *i >= rows) {
-        return Err(Error::parse(path, Some(1), format!("column {what}_{i}_{j}: row index {i} but {what} is {rows}×{q}")));
+        return Err(Error::parse(
+            path,
+            Some(1),
+            format!("column {what}_{i}_{j}: row index {i} but {what} is {rows}×{q}"),
+        ));
     }
     // Distinct (header names are unique) and in range: complete exactly when the count matches.
     if cells.len() != rows * q {
@@ -253,7 +278,11 @@ fn matrix_complete(cells: &[(usize, usize)], q: usize, rows: Option<usize>, what
             have[i * q + j] = true;
         }
         let k = have.iter().position(|h| !h).unwrap_or(0);
-        return Err(Error::parse(path, Some(1), format!("column {what}_{}_{} is missing ({what} must be {rows}×{q}, flattened row-major)", k / q, k % q)));
+        return Err(Error::parse(
+            path,
+            Some(1),
+            format!("column {what}_{}_{} is missing ({what} must be {rows}×{q}, flattened row-major)", k / q, k % q),
+        ));
     }
     Ok(rows)
 }

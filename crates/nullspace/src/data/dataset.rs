@@ -22,12 +22,7 @@ impl Labels {
     /// Labels for `n` samples from elsewhere: one constraint group 0, pose 0, trajectory 0,
     /// step = sample index.
     pub fn single_group(n: usize) -> Self {
-        Labels {
-            constraint: vec![0; n],
-            pose: vec![0; n],
-            trajectory: vec![0; n],
-            step: (0..n as i64).collect(),
-        }
+        Labels { constraint: vec![0; n], pose: vec![0; n], trajectory: vec![0; n], step: (0..n as i64).collect() }
     }
 }
 
@@ -67,7 +62,10 @@ impl Dataset {
         if x.len() % p != 0 || u.len() % q != 0 || x.len() / p != u.len() / q {
             return Err(Error::Shape(format!(
                 "X holds {} values ({} per state) but U holds {} ({} per action): sample counts differ",
-                x.len(), p, u.len(), q
+                x.len(),
+                p,
+                u.len(),
+                q
             )));
         }
         let n = x.len() / p;
@@ -78,7 +76,11 @@ impl Dataset {
 
     /// Number of samples `N`.
     pub fn len(&self) -> usize {
-        if self.p == 0 { 0 } else { self.x.len() / self.p }
+        if self.p == 0 {
+            0
+        } else {
+            self.x.len() / self.p
+        }
     }
 
     /// True when there are no samples.
@@ -175,7 +177,10 @@ impl Dataset {
             if d.p != p || d.q != q || d.phi_rows() != first.phi_rows() {
                 return Err(Error::Shape(format!(
                     "dataset {k} has P={}, Q={}, T={:?} but dataset 0 has P={p}, Q={q}, T={:?}",
-                    d.p, d.q, d.phi_rows(), first.phi_rows()
+                    d.p,
+                    d.q,
+                    d.phi_rows(),
+                    first.phi_rows()
                 )));
             }
         }
@@ -263,7 +268,8 @@ mod tests {
     use super::*;
 
     fn toy() -> Dataset {
-        let mut d = Dataset::from_states_actions(2, 2, vec![0., 1., 2., 3., 4., 5.], vec![1., 0., 0., 1., 1., 1.]).unwrap();
+        let mut d =
+            Dataset::from_states_actions(2, 2, vec![0., 1., 2., 3., 4., 5.], vec![1., 0., 0., 1., 1., 1.]).unwrap();
         d.labels.constraint = vec![3, 1, 3];
         d
     }
@@ -284,7 +290,10 @@ mod tests {
 
     #[test]
     fn validation_rejects_nan_and_mismatch() {
-        assert!(matches!(Dataset::from_states_actions(2, 2, vec![0., f64::NAN], vec![1., 0.]), Err(Error::NonFinite(_))));
+        assert!(matches!(
+            Dataset::from_states_actions(2, 2, vec![0., f64::NAN], vec![1., 0.]),
+            Err(Error::NonFinite(_))
+        ));
         assert!(matches!(Dataset::from_states_actions(2, 2, vec![0., 1., 2., 3.], vec![1., 0.]), Err(Error::Shape(_))));
         let mut d = toy();
         d.n = Some(vec![0.0; 5]);

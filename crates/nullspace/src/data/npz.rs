@@ -76,7 +76,12 @@ pub fn read_array(path: &Path, name: &str) -> Result<(Vec<usize>, Vec<f64>)> {
 }
 
 /// Reads a float array by name as f64 (float32 is widened), with its shape; `None` if absent.
-fn read_float(z: &mut NpzReader<std::fs::File>, names: &[String], name: &str, path: &Path) -> Result<Option<(Vec<usize>, Vec<f64>)>> {
+fn read_float(
+    z: &mut NpzReader<std::fs::File>,
+    names: &[String],
+    name: &str,
+    path: &Path,
+) -> Result<Option<(Vec<usize>, Vec<f64>)>> {
     if !names.iter().any(|n| n == name) {
         return Ok(None);
     }
@@ -95,7 +100,13 @@ fn read_float(z: &mut NpzReader<std::fs::File>, names: &[String], name: &str, pa
     Ok(Some((shape, v)))
 }
 
-fn read_labels(z: &mut NpzReader<std::fs::File>, names: &[String], name: &str, n: usize, path: &Path) -> Result<Option<Vec<i64>>> {
+fn read_labels(
+    z: &mut NpzReader<std::fs::File>,
+    names: &[String],
+    name: &str,
+    n: usize,
+    path: &Path,
+) -> Result<Option<Vec<i64>>> {
     if !names.iter().any(|x| x == name) {
         return Ok(None);
     }
@@ -124,8 +135,10 @@ pub fn read_npz(path: &Path) -> Result<Dataset> {
     if let Some(u) = names.iter().find(|n| !known.contains(&n.as_str())) {
         return Err(Error::parse(path, None, format!("unknown array '{u}' (expected some of {})", known.join(", "))));
     }
-    let (xs, x) = read_float(&mut z, &names, "X", path)?.ok_or_else(|| Error::parse(path, None, "missing required array 'X'"))?;
-    let (us, u) = read_float(&mut z, &names, "U", path)?.ok_or_else(|| Error::parse(path, None, "missing required array 'U'"))?;
+    let (xs, x) =
+        read_float(&mut z, &names, "X", path)?.ok_or_else(|| Error::parse(path, None, "missing required array 'X'"))?;
+    let (us, u) =
+        read_float(&mut z, &names, "U", path)?.ok_or_else(|| Error::parse(path, None, "missing required array 'U'"))?;
     if xs.len() != 2 || us.len() != 2 {
         return Err(Error::parse(path, None, format!("X and U must be 2-D, got shapes {xs:?} and {us:?}")));
     }
@@ -149,7 +162,9 @@ pub fn read_npz(path: &Path) -> Result<Dataset> {
     let phi_a = match read_float(&mut z, &names, "Phi_A", path)? {
         None => None,
         Some((s, v)) if s.len() == 3 && s[0] == n && s[2] == q && s[1] > 0 => Some((s[1], v)),
-        Some((s, _)) => return Err(Error::parse(path, None, format!("array 'Phi_A' has shape {s:?}, expected [{n}, T, {q}]"))),
+        Some((s, _)) => {
+            return Err(Error::parse(path, None, format!("array 'Phi_A' has shape {s:?}, expected [{n}, T, {q}]")))
+        }
     };
     let mut labels = Labels::single_group(n);
     if let Some(v) = read_labels(&mut z, &names, "constraint", n, path)? {

@@ -34,21 +34,29 @@ pub fn no_overlap(labels: &Labels, test: &[usize], overlap: Overlap) -> Result<S
     let poses: BTreeSet<i64> = test.iter().map(|&i| labels.pose[i]).collect();
     let train: Vec<usize> = (0..n)
         .filter(|&i| {
-            !cons.contains(&labels.constraint[i]) && (overlap == Overlap::Constraint || !poses.contains(&labels.pose[i]))
+            !cons.contains(&labels.constraint[i])
+                && (overlap == Overlap::Constraint || !poses.contains(&labels.pose[i]))
         })
         .collect();
     let mut test = test.to_vec();
     test.sort_unstable();
     test.dedup();
     if train.is_empty() {
-        return Err(Error::InsufficientData("no training sample is left once the test set's constraints and poses are dropped".into()));
+        return Err(Error::InsufficientData(
+            "no training sample is left once the test set's constraints and poses are dropped".into(),
+        ));
     }
     Ok(Split { train, test })
 }
 
 /// Test samples under the constraints `constraints` and (if given) the start poses `poses`,
 /// and (if given) the trajectories `trajectories`; then the no-overlap split for them.
-pub fn hold_out(labels: &Labels, constraints: &[i64], poses: Option<&[i64]>, trajectories: Option<&[i64]>) -> Result<Split> {
+pub fn hold_out(
+    labels: &Labels,
+    constraints: &[i64],
+    poses: Option<&[i64]>,
+    trajectories: Option<&[i64]>,
+) -> Result<Split> {
     let n = labels.constraint.len();
     let test: Vec<usize> = (0..n)
         .filter(|&i| {

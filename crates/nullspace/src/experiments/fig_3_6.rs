@@ -12,7 +12,9 @@
 //! unaffected by them: its policy-noise errors are rounding-level at every level.
 
 use super::MeanStd;
-use crate::constraint::{Baseline, BaselineOptions, ClosedForm, ConstraintModel, ConstraintOptions, DimensionRule, PhiSource};
+use crate::constraint::{
+    Baseline, BaselineOptions, ClosedForm, ConstraintModel, ConstraintOptions, DimensionRule, PhiSource,
+};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::metrics::projection::model_errors;
@@ -143,18 +145,11 @@ struct Outcome {
 
 /// The seed of trial `trial`'s data.
 pub fn trial_seed(seed: u64, trial: usize) -> u64 {
-    seed.wrapping_mul(0x0000_0100_0000_01b3)
-        .wrapping_add(trial as u64)
+    seed.wrapping_mul(0x0000_0100_0000_01b3).wrapping_add(trial as u64)
 }
 
 /// Data of one (trial, kind, level, set), with the true `S`.
-pub fn trial_data(
-    o: &Fig36Options,
-    trial: usize,
-    kind: NoiseKind,
-    level: f64,
-    set: &str,
-) -> Result<(Dataset, usize)> {
+pub fn trial_data(o: &Fig36Options, trial: usize, kind: NoiseKind, level: f64, set: &str) -> Result<(Dataset, usize)> {
     let ro = RecipeOptions {
         seed: trial_seed(o.seed, trial),
         noise: crate::sim::Noise::new(level, kind),
@@ -175,7 +170,13 @@ pub fn trial_data(
 
 /// Fits `estimator` with the true `S` on the samples `fit_on` of `data` (all when `None`) and
 /// scores it on all the data. The time is the fit's alone.
-fn fit_and_score(estimator: Estimator, o: &Fig36Options, data: &Dataset, fit_on: Option<&[usize]>, s: usize) -> Result<Outcome> {
+fn fit_and_score(
+    estimator: Estimator,
+    o: &Fig36Options,
+    data: &Dataset,
+    fit_on: Option<&[usize]>,
+    s: usize,
+) -> Result<Outcome> {
     let opts = ConstraintOptions { phi: PhiSource::Data, dim: Some(s), rule: o.rule, ..Default::default() };
     let sub;
     let train = match fit_on {
@@ -212,11 +213,7 @@ enum Unit {
     /// Noise-free data (level 0 of both kinds) and the observation-noise levels.
     CleanAndObservation { trial: usize, set: usize },
     /// Policy noise at `levels[level]` (> 0).
-    Policy {
-        trial: usize,
-        set: usize,
-        level: usize,
-    },
+    Policy { trial: usize, set: usize, level: usize },
 }
 
 /// Observation-noise actions at level `nu` from two simulations. Under observation noise the
@@ -224,24 +221,12 @@ enum Unit {
 /// and the simulator draws the same standard normals `z` at every level (one stream per rollout),
 /// so `u(ν) = Nπ + ν ‖Nπ‖ z / √Q` is linear in `ν`:
 /// `u(ν) = u(0) + (ν / ν_max) (u(ν_max) − u(0))` — the simulator's own data, to rounding.
-pub fn observation_actions(
-    clean: &Dataset,
-    at_max: &Dataset,
-    max: f64,
-    nu: f64,
-) -> Result<Vec<f64>> {
+pub fn observation_actions(clean: &Dataset, at_max: &Dataset, max: f64, nu: f64) -> Result<Vec<f64>> {
     if clean.len() != at_max.len() || clean.x != at_max.x {
-        return Err(Error::Invalid(
-            "observation-noise data do not follow the noise-free trajectory".into(),
-        ));
+        return Err(Error::Invalid("observation-noise data do not follow the noise-free trajectory".into()));
     }
     let f = if max > 0.0 { nu / max } else { 0.0 };
-    Ok(clean
-        .u
-        .iter()
-        .zip(&at_max.u)
-        .map(|(c, m)| c + f * (m - c))
-        .collect())
+    Ok(clean.u.iter().zip(&at_max.u).map(|(c, m)| c + f * (m - c)).collect())
 }
 
 /// Runs the experiment; `progress` is called with the number of fits after each unit of work.
@@ -251,16 +236,11 @@ pub fn run(o: &Fig36Options, progress: &(dyn Fn(u64) + Sync)) -> Result<Fig36Res
     }
     for s in &o.sets {
         if !FIG_3_6_SETS.contains(&s.as_str()) {
-            return Err(Error::Invalid(format!(
-                "'{s}' is not a fig-3.6 set (sets: {})",
-                FIG_3_6_SETS.join(" | ")
-            )));
+            return Err(Error::Invalid(format!("'{s}' is not a fig-3.6 set (sets: {})", FIG_3_6_SETS.join(" | "))));
         }
     }
     if let Some(l) = o.levels.iter().find(|l| !(l.is_finite() && **l >= 0.0)) {
-        return Err(Error::Invalid(format!(
-            "noise level {l} must be a non-negative fraction"
-        )));
+        return Err(Error::Invalid(format!("noise level {l} must be a non-negative fraction")));
     }
     let start = Instant::now();
     let policy = o.kinds.contains(&NoiseKind::Policy);
@@ -314,12 +294,7 @@ pub fn run(o: &Fig36Options, progress: &(dyn Fn(u64) + Sync)) -> Result<Fig36Res
             }
         }
     }
-    Ok(Fig36Results {
-        experiment: "fig-3.6".into(),
-        trials: o.trials,
-        seconds: start.elapsed().as_secs_f64(),
-        rows,
-    })
+    Ok(Fig36Results { experiment: "fig-3.6".into(), trials: o.trials, seconds: start.elapsed().as_secs_f64(), rows })
 }
 
 /// An outcome's key: (estimator, trial, kind, level index, set index).
@@ -329,8 +304,18 @@ type Key = (Estimator, usize, NoiseKind, usize, usize);
 fn run_unit(o: &Fig36Options, unit: Unit, max: f64, observation: bool) -> Result<Vec<(Key, Outcome)>> {
     let mut out = Vec::new();
     // Every estimator of the trial on one data set.
-    let fit_all = |data: &Dataset, s: usize, trial: usize, kind: NoiseKind, li: usize, set: usize, out: &mut Vec<(Key, Outcome)>| -> Result<()> {
-        out.push(((Estimator::ClosedForm, trial, kind, li, set), fit_and_score(Estimator::ClosedForm, o, data, None, s)?));
+    let fit_all = |data: &Dataset,
+                   s: usize,
+                   trial: usize,
+                   kind: NoiseKind,
+                   li: usize,
+                   set: usize,
+                   out: &mut Vec<(Key, Outcome)>|
+     -> Result<()> {
+        out.push((
+            (Estimator::ClosedForm, trial, kind, li, set),
+            fit_and_score(Estimator::ClosedForm, o, data, None, s)?,
+        ));
         if trial < o.baseline_trials {
             let idx = evenly_spaced(data.len(), o.baseline_samples.unwrap_or(data.len()));
             for e in [Estimator::ClosedFormSubsample, Estimator::Baseline] {
@@ -396,13 +381,7 @@ thread_local! {
         rayon::ThreadPoolBuilder::new().num_threads(1).build().map_err(|e| e.to_string());
 }
 
-fn summarise(
-    estimator: Estimator,
-    set: &str,
-    kind: NoiseKind,
-    level: f64,
-    cell: &[&Outcome],
-) -> Fig36Row {
+fn summarise(estimator: Estimator, set: &str, kind: NoiseKind, level: f64, cell: &[&Outcome]) -> Fig36Row {
     let get = |f: fn(&Outcome) -> f64| MeanStd::of(&cell.iter().map(|o| f(o)).collect::<Vec<_>>());
     Fig36Row {
         estimator,
@@ -415,7 +394,6 @@ fn summarise(
         trials: cell.len(),
         samples: cell.first().map_or(0, |o| o.samples),
         dim: cell.first().map_or(0, |o| o.dim),
-        dim_auto_correct: cell.iter().filter(|o| o.auto_ok).count() as f64
-            / cell.len().max(1) as f64,
+        dim_auto_correct: cell.iter().filter(|o| o.auto_ok).count() as f64 / cell.len().max(1) as f64,
     }
 }

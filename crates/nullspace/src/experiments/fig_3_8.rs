@@ -7,7 +7,10 @@
 //! neither pose nor set with it (3 sets × 9 poses × 10 trajectories); `Λ̃` per training set by the
 //! closed form, then LWCP; NCPE and NCCE on the test set.
 
-use super::tables::{fit_and_evaluate, CONSTRAINT_DIM, learnt_projections, trial_seed, ExperimentResult, MethodRow, Progress, Quiet, StageTimes, TrialErrors};
+use super::tables::{
+    fit_and_evaluate, learnt_projections, trial_seed, ExperimentResult, MethodRow, Progress, Quiet, StageTimes,
+    TrialErrors, CONSTRAINT_DIM,
+};
 use crate::data::split::hold_out;
 use crate::error::{Error, Result};
 use crate::policy::{FieldOptions, Method};
@@ -37,7 +40,8 @@ fn one_run(seed: u64, level: f64, poses: Option<usize>) -> Result<(TrialErrors, 
     let (c, p, t) = (last(&data.labels.constraint), last(&data.labels.pose), last(&data.labels.trajectory));
     let split = hold_out(&data.labels, &[c], Some(&[p]), Some(&[t]))?;
     let (train, test) = (data.subset(&split.train), data.subset(&split.test));
-    let fields = times.stage(q, "centres", 0, || FieldOptions { scale: SCALE, seed, ..Default::default() }.fit(&train.x, train.p))?;
+    let fields = times
+        .stage(q, "centres", 0, || FieldOptions { scale: SCALE, seed, ..Default::default() }.fit(&train.x, train.p))?;
     let (proj, dims) = times.stage(q, "constraints", 0, || learnt_projections(&train, Some(CONSTRAINT_DIM)))?;
     let covered = fields.covered_fraction(&test.x, FieldOptions::default().coverage);
     let e = fit_and_evaluate(&train, &test, &fields, &proj, &[Method::Lwcp], &mut times, q)?;
@@ -46,7 +50,13 @@ fn one_run(seed: u64, level: f64, poses: Option<usize>) -> Result<(TrialErrors, 
 
 /// Runs the figure's experiment: `trials` trials at every noise level of `levels`; `poses`
 /// reduces the start poses per set (tests), `None` keeps the thesis' 10.
-pub fn run_fig_3_8(trials: usize, seed: u64, levels: &[f64], poses: Option<usize>, progress: &dyn Progress) -> Result<ExperimentResult> {
+pub fn run_fig_3_8(
+    trials: usize,
+    seed: u64,
+    levels: &[f64],
+    poses: Option<usize>,
+    progress: &dyn Progress,
+) -> Result<ExperimentResult> {
     if trials == 0 || levels.is_empty() {
         return Err(Error::Invalid("at least one trial and one noise level are needed".into()));
     }
@@ -72,9 +82,18 @@ pub fn run_fig_3_8(trials: usize, seed: u64, levels: &[f64], poses: Option<usize
     }
     let rows = (0..levels.len())
         .map(|l| {
-            let e: Vec<TrialErrors> = runs.iter().zip(&out).filter(|((rl, _), _)| *rl == l).map(|(_, (e, _, _, _))| *e).collect();
+            let e: Vec<TrialErrors> =
+                runs.iter().zip(&out).filter(|((rl, _), _)| *rl == l).map(|(_, (e, _, _, _))| *e).collect();
             MethodRow::of(Method::Lwcp.name(), Some(levels[l]), &e)
         })
         .collect();
-    Ok(ExperimentResult { experiment: "fig-3.8".into(), trials, seconds: start.elapsed().as_secs_f64(), rows, stages, constraint_dims: dims, test_coverage: Some(crate::experiments::MeanStd::of(&coverage)) })
+    Ok(ExperimentResult {
+        experiment: "fig-3.8".into(),
+        trials,
+        seconds: start.elapsed().as_secs_f64(),
+        rows,
+        stages,
+        constraint_dims: dims,
+        test_coverage: Some(crate::experiments::MeanStd::of(&coverage)),
+    })
 }

@@ -158,7 +158,9 @@ impl Table {
             "table-3.1" => Ok(Table::T31),
             "table-3.2" => Ok(Table::T32),
             "table-3.3" => Ok(Table::T33),
-            other => Err(Error::Invalid(format!("unknown table '{other}' (expected table-3.1, table-3.2 or table-3.3)"))),
+            other => {
+                Err(Error::Invalid(format!("unknown table '{other}' (expected table-3.1, table-3.2 or table-3.3)")))
+            }
         }
     }
 
@@ -329,7 +331,13 @@ pub fn learnt_projections(train: &Dataset, dim: Option<usize>) -> Result<(Vec<DM
 }
 
 /// Runs one table for `trials` trials under master `seed`.
-pub fn run_table(table: Table, trials: usize, seed: u64, size: &TableSize, progress: &dyn Progress) -> Result<ExperimentResult> {
+pub fn run_table(
+    table: Table,
+    trials: usize,
+    seed: u64,
+    size: &TableSize,
+    progress: &dyn Progress,
+) -> Result<ExperimentResult> {
     if trials == 0 {
         return Err(Error::Invalid("at least one trial is needed".into()));
     }

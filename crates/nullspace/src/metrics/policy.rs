@@ -49,7 +49,9 @@ impl PolicyErrors {
         let Some(pi) = &data.pi else { return Ok(out) };
         let var = super::policy_variance(pi, q);
         if !(var > 0.0) {
-            return Err(Error::InsufficientData("the true policy does not vary over these samples (σ²_π = 0), so errors cannot be normalised".into()));
+            return Err(Error::InsufficientData(
+                "the true policy does not vary over these samples (σ²_π = 0), so errors cannot be normalised".into(),
+            ));
         }
         let norm = n as f64 * var;
         let nupe: f64 = pi.iter().zip(pi_hat).map(|(a, b)| (a - b).powi(2)).sum();

@@ -34,11 +34,7 @@ pub struct ProjectionErrors {
 
 fn check_len(data: &Dataset, n_est: &[DMatrix<f64>]) -> Result<()> {
     if n_est.len() != data.len() {
-        return Err(Error::Shape(format!(
-            "{} estimated projections for {} samples",
-            n_est.len(),
-            data.len()
-        )));
+        return Err(Error::Shape(format!("{} estimated projections for {} samples", n_est.len(), data.len())));
     }
     if let Some(k) = n_est.iter().position(|m| m.shape() != (data.q, data.q)) {
         return Err(Error::Shape(format!(
@@ -55,7 +51,9 @@ fn check_len(data: &Dataset, n_est: &[DMatrix<f64>]) -> Result<()> {
 
 fn normalise(sum: f64, n: usize, var: f64, what: &str) -> Result<f64> {
     if !(var > 0.0) {
-        return Err(Error::InsufficientData(format!("the {what} has zero variance over the evaluated samples, so the error cannot be normalised")));
+        return Err(Error::InsufficientData(format!(
+            "the {what} has zero variance over the evaluated samples, so the error cannot be normalised"
+        )));
     }
     Ok(sum / (n as f64 * var))
 }
@@ -63,29 +61,21 @@ fn normalise(sum: f64, n: usize, var: f64, what: &str) -> Result<f64> {
 /// NPPE `= Σ_n ‖N_n π_n − Ñ_n π_n‖² / (N σ²_π)` (thesis eq. 3.24); needs `Pi` and `N` in `data`.
 pub fn nppe(data: &Dataset, n_est: &[DMatrix<f64>]) -> Result<f64> {
     check_len(data, n_est)?;
-    let pi = data.pi.as_ref().ok_or_else(|| {
-        Error::Invalid("NPPE needs the true policy Pi, which the data do not hold".into())
-    })?;
+    let pi = data
+        .pi
+        .as_ref()
+        .ok_or_else(|| Error::Invalid("NPPE needs the true policy Pi, which the data do not hold".into()))?;
     if data.n.is_none() {
-        return Err(Error::Invalid(
-            "NPPE needs the true projections N, which the data do not hold".into(),
-        ));
+        return Err(Error::Invalid("NPPE needs the true projections N, which the data do not hold".into()));
     }
     let q = data.q;
     let mut sum = 0.0;
     for (i, ne) in n_est.iter().enumerate() {
         let p = DVectorView::from_slice(&pi[i * q..(i + 1) * q], q);
-        let nt = data
-            .projection(i)
-            .unwrap_or_else(|| DMatrix::identity(q, q));
+        let nt = data.projection(i).unwrap_or_else(|| DMatrix::identity(q, q));
         sum += (nt * p - ne * p).norm_squared();
     }
-    normalise(
-        sum,
-        data.len(),
-        super::policy_variance(pi, q),
-        "true policy Pi",
-    )
+    normalise(sum, data.len(), super::policy_variance(pi, q), "true policy Pi")
 }
 
 /// NPOE `= Σ_n ‖u_n − Ñ_n u_n‖² / (N σ²)` (thesis eq. 3.25), `σ²` from `Pi` when present, else
@@ -99,22 +89,11 @@ pub fn npoe(data: &Dataset, n_est: &[DMatrix<f64>]) -> Result<(f64, Normaliser)>
         sum += (u - ne * u).norm_squared();
     }
     match &data.pi {
-        Some(pi) => Ok((
-            normalise(
-                sum,
-                data.len(),
-                super::policy_variance(pi, q),
-                "true policy Pi",
-            )?,
-            Normaliser::Policy,
-        )),
+        Some(pi) => {
+            Ok((normalise(sum, data.len(), super::policy_variance(pi, q), "true policy Pi")?, Normaliser::Policy))
+        }
         None => Ok((
-            normalise(
-                sum,
-                data.len(),
-                super::policy_variance(&data.u, q),
-                "observed action U",
-            )?,
+            normalise(sum, data.len(), super::policy_variance(&data.u, q), "observed action U")?,
             Normaliser::Actions,
         )),
     }
@@ -123,16 +102,8 @@ pub fn npoe(data: &Dataset, n_est: &[DMatrix<f64>]) -> Result<(f64, Normaliser)>
 /// NPOE, and NPPE where the data hold `Pi` and `N`.
 pub fn projection_errors(data: &Dataset, n_est: &[DMatrix<f64>]) -> Result<ProjectionErrors> {
     let (npoe, normaliser) = npoe(data, n_est)?;
-    let nppe = if data.pi.is_some() && data.n.is_some() {
-        Some(nppe(data, n_est)?)
-    } else {
-        None
-    };
-    Ok(ProjectionErrors {
-        nppe,
-        npoe,
-        normaliser,
-    })
+    let nppe = if data.pi.is_some() && data.n.is_some() { Some(nppe(data, n_est)?) } else { None };
+    Ok(ProjectionErrors { nppe, npoe, normaliser })
 }
 
 /// NPOE, and NPPE where the data hold `Pi` and `N`, of a fitted model on `data`, through
@@ -145,20 +116,12 @@ pub fn model_errors(model: &ConstraintModel, data: &Dataset) -> Result<Projectio
     let q = data.q;
     if let Some(nn) = &data.n {
         if nn.len() != data.len() * q * q {
-            return Err(Error::Shape(format!(
-                "N holds {} values, not {} samples of {q}×{q}",
-                nn.len(),
-                data.len()
-            )));
+            return Err(Error::Shape(format!("N holds {} values, not {} samples of {q}×{q}", nn.len(), data.len())));
         }
     }
     if let Some(pi) = &data.pi {
         if pi.len() != data.len() * q {
-            return Err(Error::Shape(format!(
-                "Pi holds {} values, not {} samples of {q}",
-                pi.len(),
-                data.len()
-            )));
+            return Err(Error::Shape(format!("Pi holds {} values, not {} samples of {q}", pi.len(), data.len())));
         }
     }
     let with_truth = data.pi.is_some() && data.n.is_some();
@@ -167,12 +130,7 @@ pub fn model_errors(model: &ConstraintModel, data: &Dataset) -> Result<Projectio
         vectors.push(pi);
     }
     let projected = model.project(data, &vectors)?;
-    let obs: f64 = data
-        .u
-        .iter()
-        .zip(&projected[0])
-        .map(|(a, b)| (a - b) * (a - b))
-        .sum();
+    let obs: f64 = data.u.iter().zip(&projected[0]).map(|(a, b)| (a - b) * (a - b)).sum();
     let nppe = match (&data.pi, with_truth) {
         (Some(pi), true) => {
             let nn = data.n.as_deref().unwrap_or(&[]);
@@ -186,40 +144,17 @@ pub fn model_errors(model: &ConstraintModel, data: &Dataset) -> Result<Projectio
                     sum += (np - est[r]).powi(2);
                 }
             }
-            Some(normalise(
-                sum,
-                data.len(),
-                super::policy_variance(pi, q),
-                "true policy Pi",
-            )?)
+            Some(normalise(sum, data.len(), super::policy_variance(pi, q), "true policy Pi")?)
         }
         _ => None,
     };
     let (npoe, normaliser) = match &data.pi {
-        Some(pi) => (
-            normalise(
-                obs,
-                data.len(),
-                super::policy_variance(pi, q),
-                "true policy Pi",
-            )?,
-            Normaliser::Policy,
-        ),
-        None => (
-            normalise(
-                obs,
-                data.len(),
-                super::policy_variance(&data.u, q),
-                "observed action U",
-            )?,
-            Normaliser::Actions,
-        ),
+        Some(pi) => (normalise(obs, data.len(), super::policy_variance(pi, q), "true policy Pi")?, Normaliser::Policy),
+        None => {
+            (normalise(obs, data.len(), super::policy_variance(&data.u, q), "observed action U")?, Normaliser::Actions)
+        }
     };
-    Ok(ProjectionErrors {
-        nppe,
-        npoe,
-        normaliser,
-    })
+    Ok(ProjectionErrors { nppe, npoe, normaliser })
 }
 
 #[cfg(test)]
@@ -228,8 +163,7 @@ mod tests {
 
     /// Two samples in 2-D under the constraint "x-coordinate held": N = diag(0, 1).
     fn toy() -> Dataset {
-        let mut d =
-            Dataset::from_states_actions(1, 2, vec![0.0, 1.0], vec![0.0, 2.0, 0.0, -1.0]).unwrap();
+        let mut d = Dataset::from_states_actions(1, 2, vec![0.0, 1.0], vec![0.0, 2.0, 0.0, -1.0]).unwrap();
         d.pi = Some(vec![1.0, 2.0, 3.0, -1.0]);
         d.n = Some(vec![0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
         d

@@ -169,10 +169,15 @@ pub fn read_centres_csv(path: &std::path::Path, p: usize) -> Result<Vec<f64>> {
     for (row, rec) in rdr.records().enumerate() {
         let rec = rec.map_err(|e| Error::parse(path, Some(row + 1), e))?;
         if rec.len() != p {
-            return Err(Error::parse(path, Some(row + 1), format!("{} numbers, but states have P = {p} coordinates", rec.len())));
+            return Err(Error::parse(
+                path,
+                Some(row + 1),
+                format!("{} numbers, but states have P = {p} coordinates", rec.len()),
+            ));
         }
         for field in rec.iter() {
-            let v: f64 = field.parse().map_err(|_| Error::parse(path, Some(row + 1), format!("'{field}' is not a number")))?;
+            let v: f64 =
+                field.parse().map_err(|_| Error::parse(path, Some(row + 1), format!("'{field}' is not a number")))?;
             if !v.is_finite() {
                 return Err(Error::parse(path, Some(row + 1), format!("centre coordinate {v} is not finite")));
             }
@@ -205,7 +210,14 @@ pub struct FieldOptions {
 
 impl Default for FieldOptions {
     fn default() -> Self {
-        FieldOptions { scale: 1.0, coverage: 0.7, initial_centres: None, kmeans_iterations: 10, seed: 0, weighting: Weighting::Gaussian }
+        FieldOptions {
+            scale: 1.0,
+            coverage: 0.7,
+            initial_centres: None,
+            kmeans_iterations: 10,
+            seed: 0,
+            weighting: Weighting::Gaussian,
+        }
     }
 }
 
@@ -241,7 +253,9 @@ impl FieldOptions {
         }
         let spread = state_spread(x, p);
         if !(spread > 0.0) {
-            return Err(Error::InsufficientData("the training states do not vary, so σ(X) = 0 and no field width follows".into()));
+            return Err(Error::InsufficientData(
+                "the training states do not vary, so σ(X) = 0 and no field width follows".into(),
+            ));
         }
         let var = spread / self.scale;
         let r2 = -2.0 * var * self.coverage.ln();
@@ -340,8 +354,12 @@ mod tests {
         let f = ReceptiveFields::new(2, vec![0.5, 0.5, 1.0, 1.9, 0.0, 0.0], 0.05, Weighting::Gaussian).unwrap();
         let sw = f.sparse_weights(&x, 1e-3);
         for (m, list) in sw.iter().enumerate() {
-            let dense: Vec<(u32, f64)> =
-                x.chunks(2).enumerate().map(|(i, xi)| (i as u32, f.weight(m, xi))).filter(|&(_, w)| w >= 1e-3).collect();
+            let dense: Vec<(u32, f64)> = x
+                .chunks(2)
+                .enumerate()
+                .map(|(i, xi)| (i as u32, f.weight(m, xi)))
+                .filter(|&(_, w)| w >= 1e-3)
+                .collect();
             assert_eq!(list.len(), dense.len());
             for (a, b) in list.iter().zip(&dense) {
                 assert_eq!(a.0, b.0);

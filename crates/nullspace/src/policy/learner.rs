@@ -128,7 +128,9 @@ impl PolicyLearner {
         o.solver.validate()?;
         let projections = match (o.method, projections) {
             (Method::Lwcp, None) => {
-                return Err(Error::Invalid("LWCP needs the projection Ñ of every sample (a constraint model or the true N)".into()))
+                return Err(Error::Invalid(
+                    "LWCP needs the projection Ñ of every sample (a constraint model or the true N)".into(),
+                ))
             }
             (Method::Lwcp, Some(pr)) => {
                 if pr.len() != n {
@@ -136,7 +138,11 @@ impl PolicyLearner {
                 }
                 for (i, m) in pr.iter().enumerate() {
                     if m.shape() != (q, q) {
-                        return Err(Error::Shape(format!("projection {i} is {}×{} but actions have Q = {q}", m.nrows(), m.ncols())));
+                        return Err(Error::Shape(format!(
+                            "projection {i} is {}×{} but actions have Q = {q}",
+                            m.nrows(),
+                            m.ncols()
+                        )));
                     }
                     if m.iter().any(|v| !v.is_finite()) {
                         return Err(Error::NonFinite(format!("projection {i} holds NaN or infinite values")));
@@ -154,7 +160,10 @@ impl PolicyLearner {
         let fields = match &o.given_fields {
             Some(f) => {
                 if f.p != p {
-                    return Err(Error::Shape(format!("the given centres have {} coordinates but states have P = {p}", f.p)));
+                    return Err(Error::Shape(format!(
+                        "the given centres have {} coordinates but states have P = {p}",
+                        f.p
+                    )));
                 }
                 f.clone()
             }

@@ -161,14 +161,19 @@ impl LocalLinearPolicy {
 
     /// Parses a policy file's JSON text; `source` names it in errors.
     pub fn from_json(text: &str, source: &str) -> Result<Self> {
-        let f: PolicyFile = serde_json::from_str(text).map_err(|e| Error::parse(source, None, format!("not a policy file: {e}")))?;
+        let f: PolicyFile =
+            serde_json::from_str(text).map_err(|e| Error::parse(source, None, format!("not a policy file: {e}")))?;
         let m = f.centres.len();
         if m == 0 || f.b.len() != m {
             return Err(Error::parse(source, None, format!("{m} centres but {} models in 'B'", f.b.len())));
         }
         let p = f.centres[0].len();
         if let Some(k) = f.centres.iter().position(|c| c.len() != p) {
-            return Err(Error::parse(source, None, format!("centre {k} has {} values, centre 0 has {p}", f.centres[k].len())));
+            return Err(Error::parse(
+                source,
+                None,
+                format!("centre {k} has {} values, centre 0 has {p}", f.centres[k].len()),
+            ));
         }
         let q = f.b[0].len();
         for (k, bm) in f.b.iter().enumerate() {
@@ -176,7 +181,8 @@ impl LocalLinearPolicy {
                 return Err(Error::parse(source, None, format!("model {k} of 'B' is not {q}×{} (Q×(P+1))", p + 1)));
             }
         }
-        let fields = ReceptiveFields::new(p, f.centres.concat(), f.var, f.weights).map_err(|e| Error::parse(source, None, e))?;
+        let fields =
+            ReceptiveFields::new(p, f.centres.concat(), f.var, f.weights).map_err(|e| Error::parse(source, None, e))?;
         let b: Vec<f64> = f.b.into_iter().flatten().flatten().collect();
         LocalLinearPolicy::new(f.method, fields, q, b).map_err(|e| Error::parse(source, None, e))
     }
@@ -223,7 +229,9 @@ mod tests {
     fn json_round_trip_and_bad_files() {
         let pol = two_models();
         let text = pol.to_json();
-        assert!(text.contains("\"method\":\"lwcc\"") && text.contains("\"weights\":\"gaussian\"") && text.contains("\"B\""));
+        assert!(
+            text.contains("\"method\":\"lwcc\"") && text.contains("\"weights\":\"gaussian\"") && text.contains("\"B\"")
+        );
         assert_eq!(LocalLinearPolicy::from_json(&text, "t").unwrap(), pol);
         assert!(LocalLinearPolicy::from_json(&text.replace("[2.0,1.0]", "[2.0]"), "t").is_err());
         assert!(LocalLinearPolicy::from_json("{}", "t").is_err());

@@ -54,7 +54,9 @@ impl Method {
             "lwcc" => Ok(Method::Lwcc),
             "lwcp" => Ok(Method::Lwcp),
             "dpl" => Ok(Method::Dpl),
-            other => Err(Error::Invalid(format!("unknown policy-learning method '{other}' (expected lwcc, lwcp or dpl)"))),
+            other => {
+                Err(Error::Invalid(format!("unknown policy-learning method '{other}' (expected lwcc, lwcp or dpl)")))
+            }
         }
     }
 }
@@ -86,7 +88,13 @@ fn tri_index(k: usize, i: usize, j: usize) -> usize {
 impl SampleTerms {
     /// Terms of every sample. `u` is `N×Q`; `projections` the `Ñ_n` (LWCP only); a sample with
     /// `‖u‖ ≤ zero_tol` carries no direction and is inactive for LWCC.
-    pub fn new(method: Method, q: usize, u: &[f64], projections: Option<&[DMatrix<f64>]>, zero_tol: f64) -> Result<Self> {
+    pub fn new(
+        method: Method,
+        q: usize,
+        u: &[f64],
+        projections: Option<&[DMatrix<f64>]>,
+        zero_tol: f64,
+    ) -> Result<Self> {
         let n = u.len() / q;
         let t = tri(q);
         let mut s = vec![0.0; n * t];
@@ -118,7 +126,9 @@ impl SampleTerms {
                 }
                 Method::Lwcp => {
                     let proj = projections.ok_or_else(|| {
-                        Error::Invalid("LWCP needs the projection Ñ of every sample (a constraint model or the true N)".into())
+                        Error::Invalid(
+                            "LWCP needs the projection Ñ of every sample (a constraint model or the true N)".into(),
+                        )
                     })?;
                     let nm = &proj[i];
                     for a in 0..q {
@@ -192,7 +202,13 @@ impl Solver {
 /// regularised or minimum-norm solution then means "smallest slopes and offset at the centre"),
 /// solves them with `solver`, and returns `B` (`Q×(P+1)` row-major) in the uncentred convention
 /// `π_m(x) = B x̄` of thesis eq. (2.18).
-pub(crate) fn fit_local_model(c: &[f64], list: &[(u32, f64)], x: &[f64], terms: &SampleTerms, solver: &Solver) -> Vec<f64> {
+pub(crate) fn fit_local_model(
+    c: &[f64],
+    list: &[(u32, f64)],
+    x: &[f64],
+    terms: &SampleTerms,
+    solver: &Solver,
+) -> Vec<f64> {
     let p = c.len();
     let q = terms.q;
     let d = p + 1;

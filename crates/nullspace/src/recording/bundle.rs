@@ -205,7 +205,10 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
         return Err(Error::Invalid(format!("the receptive-field scale must be a positive number, got {}", opts.scale)));
     }
     if !matches!(opts.method, Method::Lwcp | Method::Lwcc) {
-        return Err(Error::Invalid(format!("a bundle's policy is learnt with lwcp or lwcc, not {}", opts.method.name())));
+        return Err(Error::Invalid(format!(
+            "a bundle's policy is learnt with lwcp or lwcc, not {}",
+            opts.method.name()
+        )));
     }
     let phi = match opts.phi {
         Some(phi) => phi,
@@ -227,7 +230,10 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
         }
     };
     if phi == BundlePhi::Data && owned.phi_a.is_none() {
-        return Err(Error::Invalid("Phi_A is to come from the data but the data hold no Phi_A (give a robot, or use rbf or identity features)".into()));
+        return Err(Error::Invalid(
+            "Phi_A is to come from the data but the data hold no Phi_A (give a robot, or use rbf or identity features)"
+                .into(),
+        ));
     }
     if phi != BundlePhi::Data {
         // Features computed from the state or the robot: Φ_A in the files plays no part (and
@@ -292,7 +298,15 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
             .sum::<f64>()
             / (idx.len().max(1) as f64 * var_or_one);
         let file = demos.groups.iter().find(|s| s.label == g.constraint).map_or_else(String::new, |s| s.file.clone());
-        groups.push(GroupReport { label: g.constraint, file, samples: idx.len(), dim: g.dim, dim_auto: g.dim_auto, spectrum: g.eigenvalues.clone(), npoe });
+        groups.push(GroupReport {
+            label: g.constraint,
+            file,
+            samples: idx.len(),
+            dim: g.dim,
+            dim_auto: g.dim_auto,
+            spectrum: g.eigenvalues.clone(),
+            npoe,
+        });
     }
     let n = data.len() as f64;
     let mut constrained = 0.0;
@@ -356,16 +370,29 @@ impl BundleReport {
         }
         s.push_str(&format!(
             "errors are normalised by {} = {}\n\n",
-            if self.normalised_by == "pi" { "σ²_π (variance of the true policy)" } else { "σ²_u (variance of the observed actions)" },
+            if self.normalised_by == "pi" {
+                "σ²_π (variance of the true policy)"
+            } else {
+                "σ²_u (variance of the observed actions)"
+            },
             num(self.variance)
         ));
         s.push_str("files\n");
         for f in &self.files {
             let dt = f.dt.map_or(String::new(), |d| format!(", dt {}–{} s (mean {})", num(d[0]), num(d[2]), num(d[1])));
-            s.push_str(&format!("  {}: {} rows, {} samples kept, {} glitches dropped{dt}\n", f.path, f.rows, f.samples, f.dropped()));
+            s.push_str(&format!(
+                "  {}: {} rows, {} samples kept, {} glitches dropped{dt}\n",
+                f.path,
+                f.rows,
+                f.samples,
+                f.dropped()
+            ));
         }
         s.push_str("\nconstraints (closed form, thesis §3.3.1)\n");
-        s.push_str(&format!("  {:>5}  {:>8}  {:>3}  {:>10}  spectrum (ascending)   file\n", "group", "samples", "S", "NPOE"));
+        s.push_str(&format!(
+            "  {:>5}  {:>8}  {:>3}  {:>10}  spectrum (ascending)   file\n",
+            "group", "samples", "S", "NPOE"
+        ));
         for g in &self.groups {
             let spec: Vec<String> = g.spectrum.iter().map(|&v| num(v)).collect();
             s.push_str(&format!(
@@ -454,7 +481,11 @@ impl Bundle {
         let text = std::fs::read_to_string(&meta_path).map_err(|e| Error::io(&meta_path, e))?;
         let meta: BundleMeta = serde_json::from_str(&text).map_err(|e| Error::parse(&meta_path, Some(e.line()), e))?;
         if meta.format != FORMAT || meta.version != VERSION {
-            return Err(Error::parse(&meta_path, None, format!("not a version-{VERSION} model bundle (format '{}', version {})", meta.format, meta.version)));
+            return Err(Error::parse(
+                &meta_path,
+                None,
+                format!("not a version-{VERSION} model bundle (format '{}', version {})", meta.format, meta.version),
+            ));
         }
         let constraint = ConstraintModel::load(&dir.join(CONSTRAINT))?;
         let policy = LocalLinearPolicy::load(&dir.join(POLICY))?;
@@ -472,13 +503,19 @@ impl Bundle {
     fn check(&self) -> Result<()> {
         let (p, q) = (self.meta.p, self.meta.q);
         if self.constraint.p != p || self.constraint.q != q {
-            return Err(Error::Shape(format!("the constraint model has P = {}, Q = {} but the bundle P = {p}, Q = {q}", self.constraint.p, self.constraint.q)));
+            return Err(Error::Shape(format!(
+                "the constraint model has P = {}, Q = {} but the bundle P = {p}, Q = {q}",
+                self.constraint.p, self.constraint.q
+            )));
         }
         self.policy.check_dimensions(p, q)?;
         match (self.meta.phi, &self.constraint.robot) {
             (BundlePhi::Jacobian | BundlePhi::Axes, Some(r)) => check_robot(r, p, q)?,
             (BundlePhi::Jacobian | BundlePhi::Axes, None) => {
-                return Err(Error::Invalid(format!("{} features but the constraint model holds no robot", self.meta.phi)))
+                return Err(Error::Invalid(format!(
+                    "{} features but the constraint model holds no robot",
+                    self.meta.phi
+                )))
             }
             _ => {}
         }
@@ -503,7 +540,11 @@ impl Bundle {
         let n = x.len() / p;
         if self.meta.phi == BundlePhi::Data {
             match phi_a {
-                None => return Err(Error::Invalid("this bundle's constraints use Phi_A from the data: the states must come with Phi_A".into())),
+                None => {
+                    return Err(Error::Invalid(
+                        "this bundle's constraints use Phi_A from the data: the states must come with Phi_A".into(),
+                    ))
+                }
                 Some((t, v)) if v.len() != n * t * q => {
                     return Err(Error::Shape(format!("Phi_A holds {} values, not {n} states × {t} × Q = {q}", v.len())))
                 }

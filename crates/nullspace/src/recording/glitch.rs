@@ -20,7 +20,13 @@ fn qdot(values: &[f64], p: usize, c: &[usize; 4], i: usize, j: usize) -> f64 {
 /// hemisphere switch and is made continuous by negating the rows after it, so the kept
 /// quaternions never change sign between consecutive rows; the number of such switches is
 /// returned second.
-pub fn quaternion_sign_flips(values: &mut [f64], p: usize, cols: &[usize; 4], max_flip_rows: usize, alive: &mut [bool]) -> (Vec<usize>, usize) {
+pub fn quaternion_sign_flips(
+    values: &mut [f64],
+    p: usize,
+    cols: &[usize; 4],
+    max_flip_rows: usize,
+    alive: &mut [bool],
+) -> (Vec<usize>, usize) {
     let rows: Vec<usize> = (0..alive.len()).filter(|&i| alive[i]).collect();
     if rows.len() < 2 {
         return (Vec::new(), 0);
@@ -119,7 +125,8 @@ pub fn step_scales(values: &[f64], p: usize, alive: &[bool]) -> Vec<f64> {
     let rows: Vec<usize> = (0..alive.len()).filter(|&i| alive[i]).collect();
     (0..p)
         .map(|c| {
-            let mut steps: Vec<f64> = rows.windows(2).map(|w| (values[w[1] * p + c] - values[w[0] * p + c]).abs()).collect();
+            let mut steps: Vec<f64> =
+                rows.windows(2).map(|w| (values[w[1] * p + c] - values[w[0] * p + c]).abs()).collect();
             let size = rows.iter().map(|&i| values[i * p + c].abs()).fold(0.0, f64::max);
             percentile90(&mut steps).max(1e-11 * (1.0 + size))
         })
@@ -141,7 +148,14 @@ pub fn step_scales(values: &[f64], p: usize, alive: &[bool]) -> Vec<f64> {
 /// the columns where it is a jump; the row with the largest score above 1 is dropped, the rows
 /// around it re-scored without it, and so on. Glitches must be isolated: one clean row between
 /// two glitches looks like a glitch itself. Returns the dropped rows in ascending order.
-pub fn isolated_jumps(t: &[f64], values: &[f64], p: usize, factor: f64, scales: &[f64], alive: &mut [bool]) -> Vec<usize> {
+pub fn isolated_jumps(
+    t: &[f64],
+    values: &[f64],
+    p: usize,
+    factor: f64,
+    scales: &[f64],
+    alive: &mut [bool],
+) -> Vec<usize> {
     let n = alive.len();
     // Doubly linked list over kept rows.
     let mut prev: Vec<Option<usize>> = vec![None; n];
@@ -206,7 +220,11 @@ pub fn isolated_jumps(t: &[f64], values: &[f64], p: usize, factor: f64, scales: 
                         ((x(i) - x(near)).abs() > end_thr && (x(beyond) - x(near)).abs() <= thr, end_thr)
                     }
                 };
-                if far { off_line / thr } else { 0.0 }
+                if far {
+                    off_line / thr
+                } else {
+                    0.0
+                }
             })
             .fold(0.0, f64::max)
     };
@@ -250,10 +268,12 @@ mod tests {
     fn isolated_quaternion_flip_is_dropped_and_hemisphere_switch_made_continuous() {
         // A slow rotation about z: q = (0, 0, sin(a/2), cos(a/2)).
         let n = 30;
-        let mut v: Vec<f64> = (0..n).flat_map(|i| {
-            let a = 0.05 * i as f64;
-            [0.0, 0.0, (a / 2.0).sin(), (a / 2.0).cos()]
-        }).collect();
+        let mut v: Vec<f64> = (0..n)
+            .flat_map(|i| {
+                let a = 0.05 * i as f64;
+                [0.0, 0.0, (a / 2.0).sin(), (a / 2.0).cos()]
+            })
+            .collect();
         for c in 0..4 {
             v[7 * 4 + c] = -v[7 * 4 + c]; // glitch: one row flipped
         }

@@ -45,7 +45,13 @@ pub struct RecordingOptions {
 
 impl Default for RecordingOptions {
     fn default() -> Self {
-        RecordingOptions { savgol: SavitzkyGolay::default(), velocity_at: VelocityAt::Sample, jump_factor: 8.0, max_flip_rows: 3, columns: ColumnSelection::default() }
+        RecordingOptions {
+            savgol: SavitzkyGolay::default(),
+            velocity_at: VelocityAt::Sample,
+            jump_factor: 8.0,
+            max_flip_rows: 3,
+            columns: ColumnSelection::default(),
+        }
     }
 }
 
@@ -139,12 +145,22 @@ impl FileReport {
         }
         let mut parts = Vec::new();
         if !self.sign_flips.is_empty() {
-            parts.push(format!("{} quaternion sign flip(s) at row(s) {}", self.sign_flips.len(), list_rows(&self.sign_flips)));
+            parts.push(format!(
+                "{} quaternion sign flip(s) at row(s) {}",
+                self.sign_flips.len(),
+                list_rows(&self.sign_flips)
+            ));
         }
         if !self.jumps.is_empty() {
             parts.push(format!("{} jump(s) at row(s) {}", self.jumps.len(), list_rows(&self.jumps)));
         }
-        Some(format!("{}: dropped {} of {} rows as glitches: {}", self.path, self.dropped(), self.rows, parts.join("; ")))
+        Some(format!(
+            "{}: dropped {} of {} rows as glitches: {}",
+            self.path,
+            self.dropped(),
+            self.rows,
+            parts.join("; ")
+        ))
     }
 }
 
@@ -156,7 +172,11 @@ pub fn read_ros_csv(path: &Path, opts: &RecordingOptions) -> Result<(Dataset, Fi
 }
 
 /// [`read_ros_csv`] on the content of a file (`path` for messages only).
-pub fn parse_ros_demonstration(bytes: &[u8], path: &Path, opts: &RecordingOptions) -> Result<(Dataset, FileReport, Vec<String>)> {
+pub fn parse_ros_demonstration(
+    bytes: &[u8],
+    path: &Path,
+    opts: &RecordingOptions,
+) -> Result<(Dataset, FileReport, Vec<String>)> {
     opts.check()?;
     let mut table = ros::parse_ros_csv(bytes, path, &opts.columns)?;
     let n = table.t.len();
@@ -278,7 +298,11 @@ pub fn read_demonstrations(paths: &[PathBuf], opts: &RecordingOptions) -> Result
                         return Err(Error::parse(
                             path,
                             Some(1),
-                            format!("state columns {} differ from the first file's {}", names.join(", "), first.join(", ")),
+                            format!(
+                                "state columns {} differ from the first file's {}",
+                                names.join(", "),
+                                first.join(", ")
+                            ),
                         ))
                     }
                     _ => state_names = Some(names),
@@ -306,7 +330,12 @@ pub fn read_demonstrations(paths: &[PathBuf], opts: &RecordingOptions) -> Result
             if f.p != d.p || f.q != d.q {
                 return Err(Error::Shape(format!(
                     "{}: states of {} and actions of {} values, but {} has {} and {}",
-                    path.display(), d.p, d.q, paths[0].display(), f.p, f.q
+                    path.display(),
+                    d.p,
+                    d.q,
+                    paths[0].display(),
+                    f.p,
+                    f.q
                 )));
             }
         }
@@ -328,7 +357,13 @@ pub fn read_demonstrations(paths: &[PathBuf], opts: &RecordingOptions) -> Result
     }
     // Optional arrays survive only when every file has them; Φ_A must agree to concatenate.
     let dataset = if parts.iter().any(|d| d.phi_rows() != parts[0].phi_rows()) {
-        let stripped: Vec<Dataset> = parts.into_iter().map(|mut d| { d.phi_a = None; d }).collect();
+        let stripped: Vec<Dataset> = parts
+            .into_iter()
+            .map(|mut d| {
+                d.phi_a = None;
+                d
+            })
+            .collect();
         Dataset::concat(&stripped)?
     } else {
         Dataset::concat(&parts)?

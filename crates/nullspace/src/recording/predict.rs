@@ -57,7 +57,11 @@ pub fn read_states(path: &Path) -> Result<States> {
             return Err(Error::parse(path, None, format!("Phi_A has shape {s:?}, expected [{}, T, Q]", xs[0])));
         }
         if let Some(k) = v.iter().position(|a| !a.is_finite()) {
-            return Err(Error::parse(path, None, format!("Phi_A of row {} holds {}: values must be finite", k / (s[1] * s[2]), v[k])));
+            return Err(Error::parse(
+                path,
+                None,
+                format!("Phi_A of row {} holds {}: values must be finite", k / (s[1] * s[2]), v[k]),
+            ));
         }
         Some((s[1], s[2], v))
     } else {
@@ -110,12 +114,20 @@ pub fn predict_files(model_dir: &Path, states: &Path, out: &Path) -> Result<Pred
     let bundle = Bundle::load(model_dir)?;
     let s = read_states(states)?;
     if s.p != bundle.meta.p {
-        return Err(Error::parse(states, None, format!("states have {} columns but the bundle was learnt on P = {}", s.p, bundle.meta.p)));
+        return Err(Error::parse(
+            states,
+            None,
+            format!("states have {} columns but the bundle was learnt on P = {}", s.p, bundle.meta.p),
+        ));
     }
     let phi = match s.phi_a {
         Some((t, q, v)) if q == bundle.meta.q => Some((t, v)),
         Some((_, q, _)) => {
-            return Err(Error::parse(states, None, format!("Phi_A has {q} columns but the bundle was learnt on Q = {}", bundle.meta.q)))
+            return Err(Error::parse(
+                states,
+                None,
+                format!("Phi_A has {q} columns but the bundle was learnt on Q = {}", bundle.meta.q),
+            ))
         }
         None => None,
     };

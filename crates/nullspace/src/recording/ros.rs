@@ -18,7 +18,8 @@ use crate::error::{Error, Result};
 use std::path::Path;
 
 /// Accepted names of the time stamp column (compared case-insensitively).
-pub const TIME_NAMES: [&str; 8] = ["%time", "time", "timestamp", "stamp", "time_ns", "timestamp_ns", "header.stamp", "field.header.stamp"];
+pub const TIME_NAMES: [&str; 8] =
+    ["%time", "time", "timestamp", "stamp", "time_ns", "timestamp_ns", "header.stamp", "field.header.stamp"];
 
 /// Last `.`-parts of ROS header columns that are ignored.
 const METADATA_SUFFIXES: [&str; 3] = ["seq", "frame_id", "child_frame_id"];
@@ -97,7 +98,10 @@ fn find_quaternions(names: &[String], path: &Path) -> Result<Vec<[usize; 4]>> {
                     Error::parse(
                         path,
                         Some(1),
-                        format!("quaternion columns '{prefix}{}…' lack the component '{prefix}{}'", QUATERNION_FAMILIES[f][0], QUATERNION_FAMILIES[f][k]),
+                        format!(
+                            "quaternion columns '{prefix}{}…' lack the component '{prefix}{}'",
+                            QUATERNION_FAMILIES[f][0], QUATERNION_FAMILIES[f][k]
+                        ),
                     )
                 })?;
             }
@@ -128,10 +132,9 @@ pub fn parse_ros_csv(bytes: &[u8], path: &Path, sel: &ColumnSelection) -> Result
     let mut table = CsvTable::open(bytes, path)?;
     let header = table.header.clone();
     let time_col = match &sel.time {
-        Some(name) => header
-            .iter()
-            .position(|h| h == name)
-            .ok_or_else(|| Error::parse(path, Some(1), format!("no time column named '{}' in the header", clip(name))))?,
+        Some(name) => header.iter().position(|h| h == name).ok_or_else(|| {
+            Error::parse(path, Some(1), format!("no time column named '{}' in the header", clip(name)))
+        })?,
         None => header.iter().position(|h| is_time_name(h)).ok_or_else(|| {
             Error::parse(path, Some(1), format!("no time stamp column: expected one named {}", TIME_NAMES.join(", ")))
         })?,
@@ -141,7 +144,11 @@ pub fn parse_ros_csv(bytes: &[u8], path: &Path, sel: &ColumnSelection) -> Result
             .iter()
             .map(|name| {
                 let k = header.iter().position(|h| h == name).ok_or_else(|| {
-                    Error::parse(path, Some(1), format!("unknown column '{}': the header has {}", clip(name), header.join(", ")))
+                    Error::parse(
+                        path,
+                        Some(1),
+                        format!("unknown column '{}': the header has {}", clip(name), header.join(", ")),
+                    )
                 })?;
                 if k == time_col {
                     return Err(Error::Invalid(format!("column '{name}' is the time column and cannot be a state")));
@@ -149,7 +156,9 @@ pub fn parse_ros_csv(bytes: &[u8], path: &Path, sel: &ColumnSelection) -> Result
                 Ok(k)
             })
             .collect::<Result<_>>()?,
-        None => (0..header.len()).filter(|&k| k != time_col && !is_time_name(&header[k]) && !is_metadata(&header[k])).collect(),
+        None => (0..header.len())
+            .filter(|&k| k != time_col && !is_time_name(&header[k]) && !is_metadata(&header[k]))
+            .collect(),
     };
     if state_cols.is_empty() {
         return Err(Error::parse(path, Some(1), "no position, joint or quaternion columns besides the time stamp"));
@@ -163,14 +172,24 @@ pub fn parse_ros_csv(bytes: &[u8], path: &Path, sel: &ColumnSelection) -> Result
     while let Some((row, rec)) = table.next_row()? {
         let cell = &rec[time_col];
         let stamp: i64 = cell.parse().map_err(|_| {
-            Error::parse(path, Some(row), format!("time stamp '{}' in column '{}' is not an integer number of nanoseconds", clip(cell), header[time_col]))
+            Error::parse(
+                path,
+                Some(row),
+                format!(
+                    "time stamp '{}' in column '{}' is not an integer number of nanoseconds",
+                    clip(cell),
+                    header[time_col]
+                ),
+            )
         })?;
         if let Some(&last) = stamps.last() {
             if stamp <= last {
                 return Err(Error::parse(
                     path,
                     Some(row),
-                    format!("time stamp {stamp} is not after the previous row's {last}: time stamps must strictly increase"),
+                    format!(
+                        "time stamp {stamp} is not after the previous row's {last}: time stamps must strictly increase"
+                    ),
                 ));
             }
         }
@@ -218,7 +237,8 @@ mod tests {
 
     #[test]
     fn incomplete_quaternion_is_an_error() {
-        let e = parse_ros_csv(b"time,qx,qy,qz\n1,0,0,1\n", Path::new("q.csv"), &ColumnSelection::default()).unwrap_err();
+        let e =
+            parse_ros_csv(b"time,qx,qy,qz\n1,0,0,1\n", Path::new("q.csv"), &ColumnSelection::default()).unwrap_err();
         assert!(e.to_string().contains("'qw'"), "{e}");
     }
 }

@@ -101,9 +101,9 @@ impl SavitzkyGolay {
             // Scaled times in [-2, 2] keep the Vandermonde matrix well conditioned.
             let v = DMatrix::from_fn(w, k + 1, |j, m| ((t[s + j] - te) / h).powi(m as i32));
             let gram = v.transpose() * &v;
-            let chol = gram
-                .cholesky()
-                .ok_or_else(|| Error::Invalid(format!("time stamps around sample {i} are too close to fit a polynomial")))?;
+            let chol = gram.cholesky().ok_or_else(|| {
+                Error::Invalid(format!("time stamps around sample {i} are too close to fit a polynomial"))
+            })?;
             // Row 1 of (VᵀV)⁻¹Vᵀ gives the slope coefficient as a weighted sum of the samples.
             let mut e1 = DVector::zeros(k + 1);
             e1[1] = 1.0;
@@ -130,7 +130,8 @@ mod tests {
         let mut rng = crate::rng::stream(3, &[1]);
         let t: Vec<f64> = (0..40).map(|i| i as f64 * 0.02 + rng.random_range(-0.004..0.004)).collect();
         // Two columns: a cubic and a line; order 3 must reproduce both derivatives.
-        let values: Vec<f64> = t.iter().flat_map(|&s| [1.0 - 2.0 * s + 0.5 * s * s - 3.0 * s * s * s, 4.0 * s]).collect();
+        let values: Vec<f64> =
+            t.iter().flat_map(|&s| [1.0 - 2.0 * s + 0.5 * s * s - 3.0 * s * s * s, 4.0 * s]).collect();
         let d = SavitzkyGolay::new(7, 3).unwrap().derivative(&t, &values, 2).unwrap();
         for (i, &s) in t.iter().enumerate() {
             assert!((d[2 * i] - (-2.0 + s - 9.0 * s * s)).abs() < 1e-9, "row {i}: {}", d[2 * i]);

@@ -45,12 +45,15 @@ fn field(t: &toml::Table, key: &str, angle: bool, required: bool, at: &str, src:
 
 /// Parses robot TOML `text`; `src` names the file in error messages.
 pub(super) fn parse(text: &str, src: &str) -> Result<Robot> {
-    let root: toml::Table = text
-        .parse()
-        .map_err(|e: toml::de::Error| Error::parse(src, None, one_line(&e.to_string())))?;
+    let root: toml::Table =
+        text.parse().map_err(|e: toml::de::Error| Error::parse(src, None, one_line(&e.to_string())))?;
     for k in root.keys() {
         if k != "name" && k != "joint" {
-            return Err(Error::parse(src, None, format!("unknown top-level key '{k}' (expected 'name' and [[joint]] tables)")));
+            return Err(Error::parse(
+                src,
+                None,
+                format!("unknown top-level key '{k}' (expected 'name' and [[joint]] tables)"),
+            ));
         }
     }
     let name = match root.get("name") {
@@ -70,7 +73,11 @@ pub(super) fn parse(text: &str, src: &str) -> Result<Robot> {
         let at = format!("joint {}", i + 1);
         let t = j.as_table().ok_or_else(|| Error::parse(src, None, format!("{at} is not a table")))?;
         if let Some(k) = t.keys().find(|k| !JOINT_KEYS.contains(&k.as_str())) {
-            return Err(Error::parse(src, None, format!("{at}: unknown field '{k}' (valid: {})", JOINT_KEYS.join(", "))));
+            return Err(Error::parse(
+                src,
+                None,
+                format!("{at}: unknown field '{k}' (valid: {})", JOINT_KEYS.join(", ")),
+            ));
         }
         let req = |key, angle| field(t, key, angle, true, &at, src).map(|v| v.unwrap_or(0.0));
         let joint = Joint {

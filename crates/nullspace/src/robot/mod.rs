@@ -70,10 +70,9 @@ impl Robot {
         match name.trim().to_ascii_lowercase().as_str() {
             "lwr3" | "lwr" | "lwr-iii" | "lwr3-iii" | "kuka-lwr" => Ok(Robot::lwr3()),
             "ur5" => Robot::from_toml_str(include_str!("../../../../presets/ur5.toml")),
-            other => Err(Error::Invalid(format!(
-                "unknown robot preset '{other}'; valid presets: {}",
-                PRESETS.join(", ")
-            ))),
+            other => {
+                Err(Error::Invalid(format!("unknown robot preset '{other}'; valid presets: {}", PRESETS.join(", "))))
+            }
         }
     }
 

@@ -60,7 +60,8 @@ pub enum Coordinate {
 
 impl Coordinate {
     /// All six, in Jacobian row order.
-    pub const ALL: [Coordinate; 6] = [Coordinate::X, Coordinate::Y, Coordinate::Z, Coordinate::Rx, Coordinate::Ry, Coordinate::Rz];
+    pub const ALL: [Coordinate; 6] =
+        [Coordinate::X, Coordinate::Y, Coordinate::Z, Coordinate::Rx, Coordinate::Ry, Coordinate::Rz];
 
     /// Row of the geometric Jacobian `[J_p; J_ω]` this coordinate selects.
     pub fn row(self) -> usize {
@@ -110,7 +111,8 @@ impl FromStr for CoordinateConstraint {
             if part.trim().is_empty() {
                 return Err(Error::Invalid(format!("constraint '{s}' has an empty coordinate; write e.g. \"x,y,rz\"")));
             }
-            let c: Coordinate = part.parse().map_err(|e: Error| Error::Invalid(format!("constraint '{s}': {}", strip(&e))))?;
+            let c: Coordinate =
+                part.parse().map_err(|e: Error| Error::Invalid(format!("constraint '{s}': {}", strip(&e))))?;
             if coordinates.contains(&c) {
                 return Err(Error::Invalid(format!("constraint '{s}' names '{c}' twice")));
             }

@@ -38,7 +38,10 @@ impl NullSpacePolicy for LearntPolicy<'_> {
 
     fn check(&self, dof: usize) -> Result<()> {
         if self.policy.q != dof {
-            return Err(Error::Shape(format!("the learnt policy has {} actions but the robot has {dof} joints", self.policy.q)));
+            return Err(Error::Shape(format!(
+                "the learnt policy has {} actions but the robot has {dof} joints",
+                self.policy.q
+            )));
         }
         Ok(())
     }
@@ -75,7 +78,10 @@ mod tests {
         let c: CoordinateConstraint = "x,y,z".parse().unwrap();
         let q0 = [0.3, -0.5, 0.2, 1.1, -0.4, 0.6, 0.1];
         let run = |p: &dyn NullSpacePolicy| {
-            Rollout::new(&robot, p, &c).steps(40).run(&q0, RolloutLabels::default(), &mut crate::rng::stream(0, &[])).unwrap()
+            Rollout::new(&robot, p, &c)
+                .steps(40)
+                .run(&q0, RolloutLabels::default(), &mut crate::rng::stream(0, &[]))
+                .unwrap()
         };
         let (a, b) = (run(&lp), run(&truth));
         for (u, v) in a.x.iter().zip(&b.x) {
@@ -94,7 +100,10 @@ mod tests {
         // under a wiping surface the state is (q, c_x, c_y), as for the true wiping policy
         let s = SurfaceConstraint::tilted(0.1, -0.2, [0.1, 0.05]);
         let q0 = crate::sim::recipe::Q0;
-        let d = Rollout::new(&robot, &lp, &s).steps(5).run(&q0, RolloutLabels::default(), &mut crate::rng::stream(0, &[])).unwrap();
+        let d = Rollout::new(&robot, &lp, &s)
+            .steps(5)
+            .run(&q0, RolloutLabels::default(), &mut crate::rng::stream(0, &[]))
+            .unwrap();
         assert_eq!(d.p, 9);
         assert_eq!(&d.x[4 * 9 + 7..], &[0.1, 0.05]);
         // π recorded is π̃(x)

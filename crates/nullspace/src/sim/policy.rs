@@ -42,7 +42,9 @@ impl Default for JointLimitAvoidance {
 impl NullSpacePolicy for JointLimitAvoidance {
     fn check(&self, _dof: usize) -> Result<()> {
         if !(self.exponent.is_finite() && self.exponent >= 1.0 && self.gain.is_finite()) {
-            return Err(Error::Invalid(format!("joint-limit avoidance needs a finite exponent ≥ 1 and gain: {self:?}")));
+            return Err(Error::Invalid(format!(
+                "joint-limit avoidance needs a finite exponent ≥ 1 and gain: {self:?}"
+            )));
         }
         Ok(())
     }
@@ -72,7 +74,10 @@ impl Default for LinearAttractor {
 impl NullSpacePolicy for LinearAttractor {
     fn check(&self, dof: usize) -> Result<()> {
         if !self.target.is_empty() && self.target.len() != dof {
-            return Err(Error::Shape(format!("attractor target has {} entries but the robot has {dof} joints", self.target.len())));
+            return Err(Error::Shape(format!(
+                "attractor target has {} entries but the robot has {dof} joints",
+                self.target.len()
+            )));
         }
         if !self.gain.is_finite() || self.target.iter().any(|v| !v.is_finite()) {
             return Err(Error::NonFinite(format!("attractor gain {} or target {:?}", self.gain, self.target)));
@@ -166,7 +171,8 @@ impl NullSpacePolicy for Wiping {
         let wd = self.omega * self.delta;
         let radial = self.radius * (1.0 - wd.cos()) - self.k_r * (self.radius - rho);
         let tangential = self.radius * wd.sin();
-        let (e1, e2) = if rho < 1e-9 { ((1.0, 0.0), (0.0, -1.0)) } else { ((p.x / rho, p.y / rho), (p.y / rho, -p.x / rho)) };
+        let (e1, e2) =
+            if rho < 1e-9 { ((1.0, 0.0), (0.0, -1.0)) } else { ((p.x / rho, p.y / rho), (p.y / rho, -p.x / rho)) };
         let dp = [(e1.0 * radial + e2.0 * tangential) / self.delta, (e1.1 * radial + e2.1 * tangential) / self.delta];
         // 3. Tool-frame x, y rows of the linear Jacobian, damped inverse (3.4).
         let jp = kin.jacobian.rows(0, 3);

@@ -183,7 +183,11 @@ fn same_arm(a: &Robot, b: &Robot) -> bool {
     let close = |x: f64, y: f64| (x - y).abs() <= 1e-12;
     a.dof() == b.dof()
         && a.joints.iter().zip(&b.joints).all(|(p, q)| {
-            close(p.d, q.d) && close(p.a, q.a) && close(p.alpha, q.alpha) && close(p.theta_offset, q.theta_offset) && close(p.limit, q.limit)
+            close(p.d, q.d)
+                && close(p.a, q.a)
+                && close(p.alpha, q.alpha)
+                && close(p.theta_offset, q.theta_offset)
+                && close(p.limit, q.limit)
         })
 }
 
@@ -201,46 +205,49 @@ impl Plan {
         let poses = positive("poses", o.poses, dp)?;
         let trajectories = positive("trajectories", o.trajectories, dt)?;
         let steps = positive("steps", o.steps, ds)?;
-        let (robot, policy, constraints): (Robot, Box<dyn NullSpacePolicy>, LabelledConstraints) =
-            if let Some(sets) = recipe.coordinate_sets() {
-                if o.constraints.is_some() {
-                    return Err(Error::Invalid(format!(
-                        "{recipe} uses fixed coordinate sets; pick one with --set instead of --constraints"
-                    )));
+        let (robot, policy, constraints): (Robot, Box<dyn NullSpacePolicy>, LabelledConstraints) = if let Some(sets) =
+            recipe.coordinate_sets()
+        {
+            if o.constraints.is_some() {
+                return Err(Error::Invalid(format!(
+                    "{recipe} uses fixed coordinate sets; pick one with --set instead of --constraints"
+                )));
+            }
+            let parsed: Vec<CoordinateConstraint> = sets.iter().map(|s| s.parse()).collect::<Result<_>>()?;
+            let chosen: Vec<(i64, CoordinateConstraint)> = match &o.set {
+                None => parsed.into_iter().enumerate().map(|(i, c)| (i as i64, c)).collect(),
+                Some(name) => {
+                    let c: CoordinateConstraint = name.parse()?;
+                    let label = parsed.iter().position(|p| same_coordinates(p, &c)).unwrap_or(parsed.len());
+                    let c = parsed.get(label).cloned().unwrap_or(c);
+                    vec![(label as i64, c)]
                 }
-                let parsed: Vec<CoordinateConstraint> = sets.iter().map(|s| s.parse()).collect::<Result<_>>()?;
-                let chosen: Vec<(i64, CoordinateConstraint)> = match &o.set {
-                    None => parsed.into_iter().enumerate().map(|(i, c)| (i as i64, c)).collect(),
-                    Some(name) => {
-                        let c: CoordinateConstraint = name.parse()?;
-                        let label = parsed.iter().position(|p| same_coordinates(p, &c)).unwrap_or(parsed.len());
-                        let c = parsed.get(label).cloned().unwrap_or(c);
-                        vec![(label as i64, c)]
-                    }
-                };
-                let robot = o.robot.clone().unwrap_or_else(Robot::lwr3);
-                let cs = chosen.into_iter().map(|(l, c)| (l, Box::new(c) as Box<dyn Constraint>)).collect();
-                (robot, Box::new(JointLimitAvoidance::default()), cs)
-            } else {
-                if o.set.is_some() {
+            };
+            let robot = o.robot.clone().unwrap_or_else(Robot::lwr3);
+            let cs = chosen.into_iter().map(|(l, c)| (l, Box::new(c) as Box<dyn Constraint>)).collect();
+            (robot, Box::new(JointLimitAvoidance::default()), cs)
+        } else {
+            if o.set.is_some() {
+                return Err(Error::Invalid(format!(
+                    "--set applies to fig-3.6 and fig-3.8; {recipe} draws random surfaces (use --constraints N)"
+                )));
+            }
+            if let Some(r) = &o.robot {
+                if !same_arm(r, &Robot::lwr3()) {
                     return Err(Error::Invalid(format!(
-                        "--set applies to fig-3.6 and fig-3.8; {recipe} draws random surfaces (use --constraints N)"
-                    )));
-                }
-                if let Some(r) = &o.robot {
-                    if !same_arm(r, &Robot::lwr3()) {
-                        return Err(Error::Invalid(format!(
                             "{recipe}'s wiping surfaces and start pose are defined for the LWR-III; --robot applies to fig-3.6 and fig-3.8"
                         )));
-                    }
                 }
-                if recipe == Recipe::Table32 && poses != 1 {
-                    return Err(Error::Invalid(format!("table-3.2 starts every rollout from the fixed pose q0; --poses must be 1, got {poses}")));
-                }
-                let k = positive("constraints", o.constraints, 8)?;
-                let cs = (0..k).map(|i| (i as i64, Box::new(random_surface(o.seed, i)) as Box<dyn Constraint>)).collect();
-                (Robot::lwr3(), Box::new(Wiping::default()), cs)
-            };
+            }
+            if recipe == Recipe::Table32 && poses != 1 {
+                return Err(Error::Invalid(format!(
+                    "table-3.2 starts every rollout from the fixed pose q0; --poses must be 1, got {poses}"
+                )));
+            }
+            let k = positive("constraints", o.constraints, 8)?;
+            let cs = (0..k).map(|i| (i as i64, Box::new(random_surface(o.seed, i)) as Box<dyn Constraint>)).collect();
+            (Robot::lwr3(), Box::new(Wiping::default()), cs)
+        };
         let start_poses = if recipe == Recipe::Table32 {
             vec![Q0.to_vec()]
         } else {
@@ -349,10 +356,16 @@ mod tests {
         assert!(bad(Recipe::Table33, RecipeOptions { set: Some("x".into()), ..Default::default() }));
         assert!(bad(Recipe::Table32, RecipeOptions { poses: Some(3), ..Default::default() }));
         assert!(bad(Recipe::Fig38, RecipeOptions { constraints: Some(3), ..Default::default() }));
-        assert!(bad(Recipe::Table31, RecipeOptions { robot: Some(Robot::preset("ur5").unwrap()), ..Default::default() }));
+        assert!(bad(
+            Recipe::Table31,
+            RecipeOptions { robot: Some(Robot::preset("ur5").unwrap()), ..Default::default() }
+        ));
         let lwr_file = Robot::from_toml_str(include_str!("../../../../presets/lwr3.toml")).unwrap();
         assert!(Recipe::Table32.plan(&RecipeOptions { robot: Some(lwr_file), ..Default::default() }).is_ok());
-        assert!(bad(Recipe::Fig36, RecipeOptions { noise: Noise::new(-0.1, Default::default()), ..Default::default() }));
+        assert!(bad(
+            Recipe::Fig36,
+            RecipeOptions { noise: Noise::new(-0.1, Default::default()), ..Default::default() }
+        ));
     }
 
     #[test]

@@ -71,7 +71,8 @@ pub fn tool_paths(path: &Path, title: &str, series: &[PathSeries<'_>], radius: f
             .legend(move |(x, y)| Cross::new((x + 12, y), 6, grey.stroke_width(2)));
         for s in series {
             let c = PALETTE[s.colour % PALETTE.len()];
-            let pts: Vec<(f64, f64)> = s.points.iter().filter(|p| p[0].is_finite() && p[1].is_finite()).map(|p| (p[0], p[1])).collect();
+            let pts: Vec<(f64, f64)> =
+                s.points.iter().filter(|p| p[0].is_finite() && p[1].is_finite()).map(|p| (p[0], p[1])).collect();
             let style = c.stroke_width(if s.dashed { 2 } else { 3 });
             let drawn = if s.dashed {
                 chart.draw_series(DashedLineSeries::new(pts.clone(), 8, 5, style))?
@@ -167,15 +168,32 @@ pub fn spectra(path: &Path, title: &str, groups: &[Spectrum<'_>], noise_floor: f
             .y_desc("μ_k / μ_max")
             .x_labels(t + 1)
             .y_labels(23)
-            .x_label_formatter(&|v| if (v - v.round()).abs() < 1e-9 && *v >= 1.0 { format!("{}", v.round()) } else { String::new() })
-            .y_label_formatter(&|v| if (v - v.round()).abs() < 1e-9 { format!("1e{}", v.round()) } else { String::new() })
+            .x_label_formatter(&|v| {
+                if (v - v.round()).abs() < 1e-9 && *v >= 1.0 {
+                    format!("{}", v.round())
+                } else {
+                    String::new()
+                }
+            })
+            .y_label_formatter(&|v| {
+                if (v - v.round()).abs() < 1e-9 {
+                    format!("1e{}", v.round())
+                } else {
+                    String::new()
+                }
+            })
             .label_style((FAMILY, 16))
             .axis_desc_style((FAMILY, 18))
             .light_line_style(RGBColor(235, 235, 235))
             .draw()?;
         let grey = RGBColor(150, 150, 150);
         chart
-            .draw_series(DashedLineSeries::new(vec![(0.5, noise_floor.log10()), (t as f64 + 0.5, noise_floor.log10())], 6, 6, grey.stroke_width(2)))?
+            .draw_series(DashedLineSeries::new(
+                vec![(0.5, noise_floor.log10()), (t as f64 + 0.5, noise_floor.log10())],
+                6,
+                6,
+                grey.stroke_width(2),
+            ))?
             .label(format!("noise floor of the S rule ({noise_floor:.0e})"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], grey.stroke_width(2)));
         let mut dims: Vec<usize> = groups.iter().map(|g| g.dim).collect();
@@ -184,9 +202,16 @@ pub fn spectra(path: &Path, title: &str, groups: &[Spectrum<'_>], noise_floor: f
         for (i, &s) in dims.iter().enumerate() {
             let x = s as f64 + 0.5;
             let red = RGBColor(200, 30, 30);
-            let drawn = chart.draw_series(DashedLineSeries::new(vec![(x, DISPLAY_FLOOR.log10() - 1.0), (x, 1.0)], 10, 6, red.stroke_width(2)))?;
+            let drawn = chart.draw_series(DashedLineSeries::new(
+                vec![(x, DISPLAY_FLOOR.log10() - 1.0), (x, 1.0)],
+                10,
+                6,
+                red.stroke_width(2),
+            ))?;
             if i == 0 {
-                drawn.label("chosen S (ringed: μ_S)").legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], red.stroke_width(2)));
+                drawn
+                    .label("chosen S (ringed: μ_S)")
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], red.stroke_width(2)));
             }
         }
         for (k, g) in groups.iter().enumerate() {

@@ -190,14 +190,15 @@ pub fn method_title(method: &str) -> &'static str {
 /// Prints the report as aligned tables.
 pub fn print(r: &Report, out_dir: &str) {
     let s = &r.setting;
-    let noise = if s.noise_percent == 0.0 { "none".to_string() } else { format!("{}% {}", s.noise_percent, s.noise_kind) };
+    let noise =
+        if s.noise_percent == 0.0 { "none".to_string() } else { format!("{}% {}", s.noise_percent, s.noise_kind) };
     let train: Vec<&SurfaceRow> = r.surfaces.iter().filter(|x| x.role == "train").collect();
     let n_train: usize = train.iter().map(|x| x.samples).sum();
+    println!("nullspace demo: learn to wipe from demonstrations under {} surfaces, then wipe a new one", train.len());
     println!(
-        "nullspace demo: learn to wipe from demonstrations under {} surfaces, then wipe a new one",
-        train.len()
+        "  (thesis Table 3.2 setting; seed {}, noise {noise}, {} steps of {} s; output {out_dir})",
+        s.seed, s.steps, s.dt
     );
-    println!("  (thesis Table 3.2 setting; seed {}, noise {noise}, {} steps of {} s; output {out_dir})", s.seed, s.steps, s.dt);
     println!();
     let total: usize = r.surfaces.iter().map(|x| x.samples).sum();
     println!(
@@ -260,11 +261,23 @@ pub fn print(r: &Report, out_dir: &str) {
     );
     println!("   {:<22}  {:>16}  {:>16}  {:>16}", "method (held out)", "NUPE", "NCPE", "NCCE");
     for p in &r.policies {
-        println!("   {:<22}  {:>16}  {:>16}  {:>16}", method_title(&p.method), fmt_num(p.nupe), fmt_num(p.ncpe), fmt_num(p.ncce));
+        println!(
+            "   {:<22}  {:>16}  {:>16}  {:>16}",
+            method_title(&p.method),
+            fmt_num(p.nupe),
+            fmt_num(p.ncpe),
+            fmt_num(p.ncce)
+        );
     }
     for t in &r.thesis_table_3_2 {
         let v = |k: usize| format!("{} ± {}", t.values[k].0, t.values[k].1);
-        println!("   {:<22}  {:>16}  {:>16}  {:>16}", format!("thesis {} (5 trials)", t.method.to_uppercase()), v(0), v(1), v(2));
+        println!(
+            "   {:<22}  {:>16}  {:>16}  {:>16}",
+            format!("thesis {} (5 trials)", t.method.to_uppercase()),
+            v(0),
+            v(1),
+            v(2)
+        );
     }
     println!();
     println!(
@@ -292,7 +305,9 @@ pub fn print(r: &Report, out_dir: &str) {
             (None, e) => println!("   {:<16}  failed: {}", method_title(&ro.policy), e.as_deref().unwrap_or("?")),
         }
     }
-    println!("   RMS, max: distance to the true tool position at the same step; end height: off the surface at the end.");
+    println!(
+        "   RMS, max: distance to the true tool position at the same step; end height: off the surface at the end."
+    );
     println!(
         "   Over the second half: radius, turns about the wiping target (r = {:.0} mm; sign = sense); circles: turns of the",
         held.wiping_radius_mm

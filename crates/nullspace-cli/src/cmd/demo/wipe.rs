@@ -53,7 +53,8 @@ pub struct ToolPath {
 /// The tool path of one rollout `data` (one trajectory, in step order) of `robot`, with time step `dt`.
 pub fn tool_path(robot: &Robot, data: &Dataset, dt: f64, frame: &SurfaceFrame) -> Result<ToolPath> {
     let qn = data.q;
-    let full = data.u_full.as_ref().ok_or_else(|| Error::Invalid("a rollout records its executed actions U_full".into()))?;
+    let full =
+        data.u_full.as_ref().ok_or_else(|| Error::Invalid("a rollout records its executed actions U_full".into()))?;
     let mut q: Vec<Vec<f64>> = (0..data.len()).map(|i| data.x(i)[..qn].to_vec()).collect();
     if let Some(last) = q.last() {
         let u = &full[(data.len() - 1) * qn..data.len() * qn];
@@ -104,37 +105,40 @@ fn circling(path: &ToolPath) -> (f64, f64) {
 /// Signed turns of the direction of motion, and the mean in-plane position, over the wiping phase.
 fn heading(path: &ToolPath) -> (f64, [f64; 2]) {
     let s = &path.surface[path.surface.len() / 2..];
-    let mean = [s.iter().map(|p| p[0]).sum::<f64>() / s.len() as f64, s.iter().map(|p| p[1]).sum::<f64>() / s.len() as f64];
+    let mean =
+        [s.iter().map(|p| p[0]).sum::<f64>() / s.len() as f64, s.iter().map(|p| p[1]).sum::<f64>() / s.len() as f64];
     // directions of the steps that move (a standing tool has no heading)
-    let dirs: Vec<f64> = s.windows(2).filter_map(|w| {
-        let (dx, dy) = (w[1][0] - w[0][0], w[1][1] - w[0][1]);
-        (dx.hypot(dy) > 1e-6).then(|| dy.atan2(dx))
-    }).collect();
+    let dirs: Vec<f64> = s
+        .windows(2)
+        .filter_map(|w| {
+            let (dx, dy) = (w[1][0] - w[0][0], w[1][1] - w[0][1]);
+            (dx.hypot(dy) > 1e-6).then(|| dy.atan2(dx))
+        })
+        .collect();
     (wrapped_sum(&dirs) / (2.0 * std::f64::consts::PI), mean)
 }
 
 /// Sum of the successive differences of angles, each wrapped into `(−π, π]`.
 fn wrapped_sum(angles: &[f64]) -> f64 {
-    angles.windows(2).map(|w| {
-        let mut d = w[1] - w[0];
-        while d > std::f64::consts::PI {
-            d -= 2.0 * std::f64::consts::PI;
-        }
-        while d <= -std::f64::consts::PI {
-            d += 2.0 * std::f64::consts::PI;
-        }
-        d
-    }).sum()
+    angles
+        .windows(2)
+        .map(|w| {
+            let mut d = w[1] - w[0];
+            while d > std::f64::consts::PI {
+                d -= 2.0 * std::f64::consts::PI;
+            }
+            while d <= -std::f64::consts::PI {
+                d += 2.0 * std::f64::consts::PI;
+            }
+            d
+        })
+        .sum()
 }
 
 /// Metrics of `path` against `truth` (same number of steps), for wiping radius `r` (m).
 pub fn path_metrics(path: &ToolPath, truth: &ToolPath, r: f64) -> PathMetrics {
-    let d: Vec<f64> = path
-        .world
-        .iter()
-        .zip(&truth.world)
-        .map(|(a, b)| (Vector3::from(*a) - Vector3::from(*b)).norm())
-        .collect();
+    let d: Vec<f64> =
+        path.world.iter().zip(&truth.world).map(|(a, b)| (Vector3::from(*a) - Vector3::from(*b)).norm()).collect();
     let rms = (d.iter().map(|v| v * v).sum::<f64>() / d.len() as f64).sqrt();
     let max = d.iter().copied().fold(0.0, f64::max);
     let off = path.surface.last().map_or(f64::NAN, |p| p[2].abs());

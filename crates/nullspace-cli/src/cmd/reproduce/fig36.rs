@@ -49,7 +49,9 @@ fn print(r: &Fig36Results, o: &Fig36Options) {
             "The baseline is slow: it fits {} evenly spaced samples per set (--baseline-samples); 'closed-form-subsample' is the",
             o.baseline_samples.map_or("all".into(), |n| n.to_string())
         );
-        println!("closed form on that same subsample, its like-for-like reference. Both are scored on all the set's data.");
+        println!(
+            "closed form on that same subsample, its like-for-like reference. Both are scored on all the set's data."
+        );
     }
     for e in [Estimator::ClosedForm, Estimator::ClosedFormSubsample, Estimator::Baseline] {
         for kind in ["policy", "observation"] {
@@ -57,9 +59,16 @@ fn print(r: &Fig36Results, o: &Fig36Options) {
             let Some(first) = rows.first() else { continue };
             let noisy_trials = rows.iter().map(|x| x.trials).min().unwrap_or(0);
             println!();
-            println!("{} — {kind} noise — {} trial(s) per noisy cell, {} samples per fit", e.name(), noisy_trials, first.samples);
+            println!(
+                "{} — {kind} noise — {} trial(s) per noisy cell, {} samples per fit",
+                e.name(),
+                noisy_trials,
+                first.samples
+            );
             if kind == "policy" {
-                println!("  policy-noise data stay exactly in the null space (SPEC §2.4): an exact estimator is unaffected,");
+                println!(
+                    "  policy-noise data stay exactly in the null space (SPEC §2.4): an exact estimator is unaffected,"
+                );
                 println!("  its errors are rounding-level at every level");
             }
             table("NPPE", &rows, |x| x.nppe.mean);
@@ -80,7 +89,12 @@ fn print(r: &Fig36Results, o: &Fig36Options) {
     };
     if let (Some(cf), Some(bl)) = (mean_time(Estimator::ClosedFormSubsample), mean_time(Estimator::Baseline)) {
         println!();
-        println!("on the same subsample the baseline took {:.0}x the closed form's time ({} s vs {} s per fit)", bl / cf, fmt_num(bl), fmt_num(cf));
+        println!(
+            "on the same subsample the baseline took {:.0}x the closed form's time ({} s vs {} s per fit)",
+            bl / cf,
+            fmt_num(bl),
+            fmt_num(cf)
+        );
     }
     println!();
     println!("total wall time {:.1} s", r.seconds);

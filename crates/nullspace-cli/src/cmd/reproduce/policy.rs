@@ -99,7 +99,9 @@ fn print_table(table: Table, r: &ExperimentResult) {
 }
 
 fn print_fig(r: &ExperimentResult) {
-    println!("fig-3.8: joint-limit avoidance under 4 coordinate sets, 10 poses × 10 trajectories × 60 steps, policy noise;");
+    println!(
+        "fig-3.8: joint-limit avoidance under 4 coordinate sets, 10 poses × 10 trajectories × 60 steps, policy noise;"
+    );
     println!("LWCP with Λ̃ learnt per training set, s = {SCALE}; test: last trajectory of the last pose under the last set (60 samples)");
     println!("{} trials per noise level, mean ± std", r.trials);
     println!();
@@ -130,7 +132,8 @@ pub fn run(args: &Args, experiment: &str) -> Result<()> {
         r
     } else {
         let table = Table::parse(experiment)?;
-        let r = run_table(table, args.trials.unwrap_or(table.default_trials()), args.seed, &TableSize::default(), &bars)?;
+        let r =
+            run_table(table, args.trials.unwrap_or(table.default_trials()), args.seed, &TableSize::default(), &bars)?;
         print_table(table, &r);
         r
     };
