@@ -54,12 +54,8 @@ impl Baseline {
     }
 
     fn map<'a>(&self, data: &Dataset, robot: &'a crate::robot::Robot) -> FeatureMap<'a> {
-        match &self.options.phi {
-            PhiSource::Data => FeatureMap::Data { t: data.phi_rows().unwrap_or(0) },
-            PhiSource::Jacobian => FeatureMap::Jacobian(robot),
-            PhiSource::Axes => FeatureMap::Axes(robot),
-            PhiSource::Identity | PhiSource::Rbf(_) => FeatureMap::Identity,
-        }
+        // RBF features make the angles state dependent; the rows then act on u itself.
+        self.options.feature_map(data, robot).unwrap_or(FeatureMap::Identity)
     }
 
     /// Fits every selected group (groups in parallel; the baseline parallelises its restarts).
@@ -71,9 +67,7 @@ impl Baseline {
         super::check_inputs(data)?;
         let fitted: Vec<ConstraintGroup> =
             groups.par_iter().map(|(label, idx)| self.fit_checked(data, *label, idx)).collect::<Result<_>>()?;
-        let robot =
-            matches!(self.options.phi, PhiSource::Jacobian | PhiSource::Axes).then(|| self.options.robot_or_default());
-        ConstraintModel::new(data.p, data.q, robot, fitted)
+        ConstraintModel::new(data.p, data.q, self.options.model_robot(), fitted)
     }
 
     /// Fits one group: the samples `idx` of `data`, labelled `label`.

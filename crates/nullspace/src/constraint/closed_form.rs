@@ -4,7 +4,7 @@
 //! interior-point method. By the Ky Fan theorem the global minimum is attained by the eigenvectors
 //! of `D` with the `S` smallest eigenvalues, so no iteration is needed.
 
-use super::features::{FeatureMap, PhiSource};
+use super::features::FeatureMap;
 use super::model::{ConstraintGroup, ConstraintModel, Method, Normalisation};
 use super::scatter::{ascending_eigen, scatter};
 use super::{check_group, select_groups, state_dependent, ConstraintOptions};
@@ -56,19 +56,16 @@ impl ClosedForm {
 
     /// The robot the model must carry: the options' (or the LWR-III) when `Φ_A` is a Jacobian.
     pub fn model_robot(&self) -> Option<Robot> {
-        matches!(self.options.phi, PhiSource::Jacobian | PhiSource::Axes).then(|| self.options.robot_or_default())
+        self.options.model_robot()
     }
 
     /// Checks one group's inputs (see [`super::check_group`]).
     pub fn check(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<()> {
         let o = &self.options;
         let robot = o.robot_or_default();
-        let map = match &o.phi {
-            PhiSource::Rbf(features) => return state_dependent::check(data, label, idx, features, o),
-            PhiSource::Data => FeatureMap::Data { t: data.phi_rows().unwrap_or(0) },
-            PhiSource::Jacobian => FeatureMap::Jacobian(&robot),
-            PhiSource::Axes => FeatureMap::Axes(&robot),
-            PhiSource::Identity => FeatureMap::Identity,
+        let map = match o.feature_map(data, &robot) {
+            Ok(map) => map,
+            Err(features) => return state_dependent::check(data, label, idx, features, o),
         };
         map.check_dims(data.p, data.q).map_err(|e| Error::Shape(format!("group {label}: {e}")))?;
         check_group(data, label, idx, &o.phi, map.rows(data.q), o.dim)
@@ -85,12 +82,9 @@ impl ClosedForm {
     fn fit_checked(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
         let o = &self.options;
         let robot = o.robot_or_default();
-        let map = match &o.phi {
-            PhiSource::Rbf(features) => return state_dependent::fit_group(data, label, idx, features, o),
-            PhiSource::Data => FeatureMap::Data { t: data.phi_rows().unwrap_or(0) },
-            PhiSource::Jacobian => FeatureMap::Jacobian(&robot),
-            PhiSource::Axes => FeatureMap::Axes(&robot),
-            PhiSource::Identity => FeatureMap::Identity,
+        let map = match o.feature_map(data, &robot) {
+            Ok(map) => map,
+            Err(features) => return state_dependent::fit_group(data, label, idx, features, o),
         };
         let t = map.rows(data.q);
         let d = group_scatter(data, idx, &map) / idx.len() as f64;

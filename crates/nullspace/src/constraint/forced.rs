@@ -5,7 +5,7 @@
 //! (the smallest eigenvectors of `Σ h_n h_nᵀ`) give `[Λ̃ W̃_b]`; their first `T` columns give `Λ̃`.
 
 use super::closed_form::smallest_rows;
-use super::features::{FeatureMap, PhiSource};
+use super::features::FeatureMap;
 use super::model::{ConstraintGroup, ConstraintModel, Method, Normalisation};
 use super::scatter::scatter;
 use super::{check_group, select_groups, ConstraintOptions};
@@ -47,17 +47,11 @@ impl ForcedAction {
         })?;
         let o = &self.options;
         let robot = o.robot_or_default();
-        let map = match o.phi {
-            PhiSource::Data => FeatureMap::Data { t: data.phi_rows().unwrap_or(0) },
-            PhiSource::Identity => FeatureMap::Identity,
-            PhiSource::Jacobian => FeatureMap::Jacobian(&robot),
-            PhiSource::Axes => FeatureMap::Axes(&robot),
-            PhiSource::Rbf(_) => {
-                return Err(Error::Invalid(
-                    "the forced-action estimator takes Phi_A from the data, a robot Jacobian or the identity".into(),
-                ))
-            }
-        };
+        let map = o.feature_map(data, &robot).map_err(|_| {
+            Error::Invalid(
+                "the forced-action estimator takes Phi_A from the data, a robot Jacobian or the identity".into(),
+            )
+        })?;
         map.check_dims(data.p, data.q)?;
         let (q, t) = (data.q, map.rows(data.q));
         // The checks see U_full as the observed actions.
@@ -117,7 +111,7 @@ impl ForcedAction {
                 })
             })
             .collect::<Result<_>>()?;
-        let model_robot = matches!(o.phi, PhiSource::Jacobian | PhiSource::Axes).then_some(robot.clone());
+        let model_robot = o.model_robot();
         ConstraintModel::new(data.p, data.q, model_robot, fitted)
     }
 }

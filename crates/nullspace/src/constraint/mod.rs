@@ -76,6 +76,29 @@ impl ConstraintOptions {
         self.robot.clone().unwrap_or_else(Robot::lwr3)
     }
 
+    /// The robot a fitted model must carry: [`ConstraintOptions::robot_or_default`] when `Φ_A` is
+    /// a Jacobian of it, otherwise none.
+    pub fn model_robot(&self) -> Option<Robot> {
+        matches!(self.phi, PhiSource::Jacobian | PhiSource::Axes).then(|| self.robot_or_default())
+    }
+
+    /// The fixed feature map `Φ_A(x)` the options ask for, with `robot` for the Jacobians; for RBF
+    /// features, which are fitted per group (see `state_dependent`), their settings instead.
+    pub fn feature_map<'s, 'r>(
+        &'s self,
+        data: &Dataset,
+        robot: &'r Robot,
+    ) -> std::result::Result<features::FeatureMap<'r>, &'s features::RbfFeatures> {
+        use features::FeatureMap;
+        match &self.phi {
+            PhiSource::Rbf(settings) => Err(settings),
+            PhiSource::Data => Ok(FeatureMap::Data { t: data.phi_rows().unwrap_or(0) }),
+            PhiSource::Jacobian => Ok(FeatureMap::Jacobian(robot)),
+            PhiSource::Axes => Ok(FeatureMap::Axes(robot)),
+            PhiSource::Identity => Ok(FeatureMap::Identity),
+        }
+    }
+
     /// Sets the constraint dimension `S` (`None`: choose from the spectrum).
     pub fn dim(mut self, dim: Option<usize>) -> Self {
         self.dim = dim;
