@@ -1,9 +1,11 @@
 //! Constraint learning on one 24 000-sample group (a fig-3.6 set, 20 poses × 20 trajectories × 60
 //! steps, 20 % observation noise): the closed form (target < 10 ms) against the baseline (expected
-//! ≥ 100× slower), plus the scatter alone and the projected metrics.
+//! ≥ 100× slower), plus the scatter alone, the fit with `S` chosen from the whitened spectrum, and
+//! the projected metrics.
 use criterion::{criterion_group, criterion_main, Criterion};
 use nullspace::constraint::{
-    closed_form::group_scatter, Baseline, BaselineOptions, ClosedForm, ConstraintOptions, FeatureMap,
+    closed_form::{group_scatter, noise_metric},
+    Baseline, BaselineOptions, ClosedForm, ConstraintOptions, FeatureMap,
 };
 use nullspace::metrics::projection::model_errors;
 use nullspace::sim::{simulate, Noise, NoiseKind, Recipe, RecipeOptions};
@@ -27,6 +29,11 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("constraint_24000");
     g.bench_function("scatter_D", |b| b.iter(|| black_box(group_scatter(&data, &idx, &FeatureMap::Data { t: 6 }))));
     g.bench_function("closed_form_fit", |b| b.iter(|| black_box(cf.fit(&data).expect("fit"))));
+    // S chosen from the noise-whitened spectrum: the noise metric M is one more scatter, of Q
+    // vectors per sample.
+    g.bench_function("noise_metric_M", |b| b.iter(|| black_box(noise_metric(&data, &idx, &FeatureMap::Data { t: 6 }))));
+    let cf_auto = ClosedForm::new(ConstraintOptions::default());
+    g.bench_function("closed_form_fit_auto_S", |b| b.iter(|| black_box(cf_auto.fit(&data).expect("fit"))));
     g.bench_function("npoe_nppe", |b| b.iter(|| black_box(model_errors(&model, &data).expect("metrics"))));
     g.sample_size(10).measurement_time(Duration::from_secs(20));
     let bl = Baseline::new(opts, BaselineOptions::default());

@@ -122,3 +122,35 @@ fn phi_sources_other_than_data_ignore_the_files_phi_a() {
         assert!(model_errors(&b, &d).unwrap().npoe.is_finite(), "{phi:?}");
     }
 }
+
+#[test]
+fn automatic_dimension_reads_the_noise_whitened_spectrum() {
+    // Fig. 3.8's sets under 10 % observation noise: the plain spectrum of D puts a Jacobian's
+    // larger angular noise eigenvalues beside weakly excited free directions (its largest gap
+    // was wrong for 8 of 12 sets over seeds 0–2); the whitened spectrum has the constrained
+    // values in one tight cluster.
+    let rule = ConstraintOptions::default().rule;
+    let mut plain_right = 0;
+    for seed in 0..2 {
+        let o = RecipeOptions { seed, noise: Noise::new(0.1, NoiseKind::Observation), ..Default::default() };
+        let d = simulate(Recipe::Fig38, &o).unwrap();
+        let model = ClosedForm::new(ConstraintOptions::default()).fit(&d).unwrap();
+        for g in &model.groups {
+            let w = g.dim_spectrum.as_ref().expect("the closed form keeps the whitened spectrum");
+            assert_eq!(g.dim, 3, "seed {seed}, set {}: whitened spectrum {w:?}", g.constraint);
+            // the constrained cluster: 3 values within a factor 3, then a jump of more than 5×
+            assert!(w[2] < 3.0 * w[0] && w[3] > 5.0 * w[2], "seed {seed}, set {}: {w:?}", g.constraint);
+            plain_right += usize::from(rule.choose(&g.eigenvalues).dim == 3);
+        }
+        // the whitened spectrum is the generalised one: D w = μ M w (checked on one group)
+        let (label, idx) = d.groups().into_iter().next().unwrap();
+        let map = FeatureMap::Data { t: 6 };
+        let dm = nullspace::constraint::closed_form::group_scatter(&d, &idx, &map) / idx.len() as f64;
+        let m = nullspace::constraint::closed_form::noise_metric(&d, &idx, &map) / idx.len() as f64;
+        for &mu in model.group(label).unwrap().dim_spectrum.as_ref().unwrap() {
+            let s = (&dm - &m * mu).svd(false, false).singular_values.min();
+            assert!(s < 1e-6 * dm.norm(), "μ = {mu}: σ_min(D − μM) = {s}");
+        }
+    }
+    assert!(plain_right < 8, "the plain rule was expected to fail here ({plain_right} of 8 right)");
+}

@@ -32,8 +32,9 @@ pub struct Args {
     /// ridge chosen by held-out NPOE). Default: `data` if the file holds Phi_A, else `identity`.
     #[arg(long, value_name = "SOURCE")]
     pub phi: Option<String>,
-    /// Constraint dimension S for every group (default: chosen from the spectrum of D by its
-    /// largest relative gap among the small eigenvalues).
+    /// Constraint dimension S for every group (default: chosen from the noise-whitened spectrum,
+    /// D w = μ M w with M = mean Φ_A Φ_Aᵀ, by its largest relative gap among the small values;
+    /// see docs/constraint.md).
     #[arg(long, value_name = "S")]
     pub dim: Option<usize>,
     /// Estimator: `closed-form` or `baseline`.
@@ -132,7 +133,7 @@ pub fn run(args: Args) -> Result<()> {
     // Metrics per group, each normalised over its own samples.
     let header = format!(
         "{:>8} {:>8} {:>4} {:>9} {:<50} {:>10} {:>10} {:>9}",
-        "group", "samples", "T", "S", "smallest eigenvalues (of D/N)", "NPOE", "NPPE", "time (s)"
+        "group", "samples", "T", "S", "spectrum S is read from (whitened)", "NPOE", "NPPE", "time (s)"
     );
     println!("{header}");
     let mut normaliser = None;

@@ -4,9 +4,10 @@
 //! interior-point method. By the Ky Fan theorem the global minimum is attained by the eigenvectors
 //! of `D` with the `S` smallest eigenvalues, so no iteration is needed.
 
+use super::dimension::whitened_spectrum;
 use super::features::FeatureMap;
 use super::model::{ConstraintGroup, ConstraintModel, Method, Normalisation};
-use super::scatter::{ascending_eigen, scatter};
+use super::scatter::{ascending_eigen, scatter, scatter_blocks};
 use super::{check_group, select_groups, state_dependent, ConstraintOptions};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
@@ -88,7 +89,11 @@ impl ClosedForm {
         };
         let t = map.rows(data.q);
         let d = group_scatter(data, idx, &map) / idx.len() as f64;
-        let (lambda, eigenvalues, dim) = smallest_rows(&d, o.dim, &o.rule);
+        // S is read from the noise-whitened spectrum (see `dimension`), which is kept for the
+        // report also when S is given.
+        let whitened = whitened_spectrum(&d, &(noise_metric(data, idx, &map) / idx.len() as f64));
+        let dim = o.dim.unwrap_or_else(|| o.rule.choose(&whitened).dim);
+        let (lambda, eigenvalues, dim) = smallest_rows(&d, Some(dim), &o.rule);
         Ok(ConstraintGroup {
             constraint: label,
             dim,
@@ -102,7 +107,7 @@ impl ClosedForm {
             normalisation: Normalisation::Orthonormal,
             rbf: None,
             ridge: None,
-            dim_spectrum: None,
+            dim_spectrum: Some(whitened),
             baseline: None,
             angle_rbf: None,
         })
@@ -119,5 +124,17 @@ pub fn group_scatter(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>) -> DMa
         let i = idx[j];
         let phi = given.map(|v| &v[i * tq..(i + 1) * tq]);
         map.apply(data.x(i), phi, data.u(i), out);
+    })
+}
+
+/// `Σ_n Φ_A(x_n) Φ_A(x_n)ᵀ` over the samples `idx`: what unit isotropic noise in the actions adds
+/// to [`group_scatter`]'s `D` (the noise metric of `dimension`).
+pub fn noise_metric(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>) -> DMatrix<f64> {
+    let (q, t) = (data.q, map.rows(data.q));
+    let tq = t * q;
+    let given = data.phi_a.as_ref().filter(|_| matches!(map, FeatureMap::Data { .. })).map(|(_, v)| v.as_slice());
+    scatter_blocks(idx.len(), t, q, |j, out| {
+        let i = idx[j];
+        map.fill_matrix(data.x(i), given.map(|v| &v[i * tq..(i + 1) * tq]), q, out);
     })
 }

@@ -175,6 +175,31 @@ impl FeatureMap<'_> {
         }
     }
 
+    /// `Φ_A(x)` written column-major into `out` (length `rows(q)·q`); `given` is the row-major
+    /// `T×Q` matrix for `Data`.
+    pub fn fill_matrix(&self, x: &[f64], given: Option<&[f64]>, q: usize, out: &mut [f64]) {
+        let t = self.rows(q);
+        match self {
+            FeatureMap::Data { .. } => {
+                let m = given.unwrap_or(&[]);
+                for (c, col) in out.chunks_mut(t).enumerate() {
+                    for (r, o) in col.iter_mut().enumerate() {
+                        *o = m[r * q + c];
+                    }
+                }
+            }
+            FeatureMap::Jacobian(_) | FeatureMap::Axes(_) => out.copy_from_slice(self.robot_matrix(x, q).as_slice()),
+            FeatureMap::Identity | FeatureMap::Rbf(_) => {
+                let mut e = vec![0.0; q];
+                for (c, col) in out.chunks_mut(t).enumerate() {
+                    e[c] = 1.0;
+                    self.apply(x, given, &e, col);
+                    e[c] = 0.0;
+                }
+            }
+        }
+    }
+
     /// `A(x) = Λ Φ_A(x)` (`S×Q`) for `Λ` (`S×T`); `given` is the row-major `T×Q` matrix for
     /// `Data` (read in place, no copy).
     pub fn constraint_matrix(
@@ -270,6 +295,9 @@ mod tests {
             let mut got = vec![0.0; map.rows(3)];
             map.apply(&x, Some(&given_rm), &u, &mut got);
             assert!((nalgebra::DVector::from_vec(got) - want).norm() < 1e-14);
+            let mut full = vec![0.0; m.len()];
+            map.fill_matrix(&x, Some(&given_rm), 3, &mut full);
+            assert_eq!(full, m.as_slice());
         }
         let robot = Robot::lwr3();
         let q7 = [0.1, -0.4, 0.3, 1.2, -0.2, 0.5, 0.05, 9.0];

@@ -82,8 +82,10 @@ pub struct ConstraintGroup {
     /// Ridge used with RBF features (relative to the mean eigenvalue of `D`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ridge: Option<f64>,
-    /// Spectrum the dimension was chosen from when it differs from `eigenvalues` (RBF features:
-    /// the mean normalised local action spectrum, `Q` values, ascending).
+    /// Spectrum the dimension was chosen from when it differs from `eigenvalues`, ascending: the
+    /// closed form's noise-whitened spectrum (`T` generalised eigenvalues of `D w = μ M w`,
+    /// `constraint::dimension`), also when `S` was given; with RBF features the mean
+    /// normalised local action spectrum (`Q` values).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dim_spectrum: Option<Vec<f64>>,
     /// The baseline's fitted angles (method `baseline`).

@@ -14,14 +14,21 @@ const CHUNK: usize = 2048;
 /// Each chunk gathers its vectors as the columns of a `t×chunk` matrix `V` and adds `V Vᵀ`
 /// (one matrix product instead of `chunk` rank-1 updates); the chunk sums are reduced serially.
 pub fn scatter(n: usize, t: usize, fill: impl Fn(usize, &mut [f64]) + Sync) -> DMatrix<f64> {
+    scatter_blocks(n, t, 1, fill)
+}
+
+/// `Σ_n V_n V_nᵀ` (`t×t`) over `n` samples of `t×w` blocks, where `fill(i, b)` writes `V_i`
+/// column-major (length `t·w`) into `b`; [`scatter`] is the case `w = 1`.
+pub fn scatter_blocks(n: usize, t: usize, w: usize, fill: impl Fn(usize, &mut [f64]) + Sync) -> DMatrix<f64> {
     let chunks: Vec<DMatrix<f64>> = (0..n.div_ceil(CHUNK))
         .into_par_iter()
         .map(|c| {
             let start = c * CHUNK;
             let end = (start + CHUNK).min(n);
-            let mut v = DMatrix::<f64>::zeros(t, end - start);
-            for (j, i) in (start..end).enumerate() {
-                fill(i, v.column_mut(j).as_mut_slice());
+            let mut v = DMatrix::<f64>::zeros(t, (end - start) * w);
+            // Column-major storage: sample j's block is one contiguous run of t·w values.
+            for (block, i) in v.as_mut_slice().chunks_mut(t * w).zip(start..end) {
+                fill(i, block);
             }
             let mut d = DMatrix::<f64>::zeros(t, t);
             // d = V Vᵀ; gemm with β = 0 avoids a temporary.
@@ -77,6 +84,12 @@ mod tests {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
         let serial = pool.install(|| scatter(n, t, vec_of));
         assert_eq!(d, serial);
+        // Blocks of two columns: the same as the vectors taken one by one.
+        let pairs = scatter_blocks(n / 2, t, 2, |i, b| {
+            vec_of(2 * i, &mut b[..t]);
+            vec_of(2 * i + 1, &mut b[t..]);
+        });
+        assert!((&pairs - &naive).norm() <= 1e-12 * naive.norm());
     }
 
     #[test]

@@ -19,8 +19,9 @@ use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::metrics::projection::model_errors;
 use crate::sim::{recipe::FIG_3_6_SETS, NoiseKind, Recipe, RecipeOptions};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
 use std::time::Instant;
 
 /// The constraint estimators compared.
@@ -193,7 +194,8 @@ fn fit_and_score(
     };
     let seconds = start.elapsed().as_secs_f64();
     let g = &model.groups[0];
-    let auto_ok = o.rule.choose(&g.eigenvalues).dim == s;
+    // The closed form's automatic S reads the whitened spectrum; the baseline's the plain one.
+    let auto_ok = o.rule.choose(g.dim_spectrum.as_ref().unwrap_or(&g.eigenvalues)).dim == s;
     let e = model_errors(&model, data)?;
     Ok(Outcome { nppe: e.nppe.unwrap_or(f64::NAN), npoe: e.npoe, seconds, samples: g.samples, dim: s, auto_ok })
 }
@@ -265,17 +267,11 @@ pub fn run(o: &Fig36Options, progress: &(dyn Fn(u64) + Sync)) -> Result<Fig36Res
         }
     }
     let max = o.levels.iter().copied().fold(0.0, f64::max);
-    let outcomes: Vec<Vec<(Key, Outcome)>> = units
-        .par_iter()
-        .map(|&unit| {
-            let out = UNIT_POOL.with(|pool| match pool {
-                Ok(pool) => pool.install(|| run_unit(o, unit, max, observation)),
-                Err(e) => Err(Error::Invalid(format!("cannot start a worker thread: {e}"))),
-            })?;
-            progress(out.len() as u64);
-            Ok(out)
-        })
-        .collect::<Result<_>>()?;
+    let outcomes = run_units(&units, |unit| {
+        let out = run_unit(o, unit, max, observation)?;
+        progress(out.len() as u64);
+        Ok(out)
+    })?;
     let outcomes: Vec<(Key, Outcome)> = outcomes.into_iter().flatten().collect();
     let mut rows = Vec::new();
     for estimator in [Estimator::ClosedForm, Estimator::ClosedFormSubsample, Estimator::Baseline] {
@@ -373,12 +369,49 @@ pub fn fits(o: &Fig36Options) -> usize {
     (0..o.trials).map(per_trial).sum()
 }
 
-thread_local! {
-    /// One single-thread pool per worker of the outer pool: a unit runs on it alone, so its fits
-    /// are timed without the work a thread waiting inside a shared pool would steal from other
-    /// units (and no thread is created per unit).
-    static UNIT_POOL: std::result::Result<rayon::ThreadPool, String> =
-        rayon::ThreadPoolBuilder::new().num_threads(1).build().map_err(|e| e.to_string());
+/// Runs every unit, results in unit order, on one worker thread per thread of the current rayon
+/// pool; each worker owns a single-thread rayon pool, so a unit (and the fits it times) runs on
+/// one thread alone, undisturbed by work stealing. (A shared pool's nested `install`s left one
+/// core idle: the run took as long with one thread as with two.) The first failing unit's error
+/// is returned.
+fn run_units<T: Send>(units: &[Unit], run: impl Fn(Unit) -> Result<T> + Sync) -> Result<Vec<T>> {
+    let workers = rayon::current_num_threads().clamp(1, units.len().max(1));
+    let next = AtomicUsize::new(0);
+    let slots: Vec<Mutex<Option<Result<T>>>> = units.iter().map(|_| Mutex::new(None)).collect();
+    std::thread::scope(|scope| {
+        for _ in 0..workers {
+            scope.spawn(|| {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build();
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    if i >= units.len() {
+                        break;
+                    }
+                    let out = match &pool {
+                        Ok(pool) => pool.install(|| run(units[i])),
+                        Err(e) => Err(Error::Invalid(format!("cannot start a worker thread: {e}"))),
+                    };
+                    let failed = out.is_err();
+                    *slots[i].lock().unwrap_or_else(|p| p.into_inner()) = Some(out);
+                    if failed {
+                        // No new units: the run fails anyway.
+                        next.store(units.len(), Ordering::Relaxed);
+                    }
+                }
+            });
+        }
+    });
+    let mut out = Vec::with_capacity(units.len());
+    for slot in slots {
+        match slot.into_inner().unwrap_or_else(|p| p.into_inner()) {
+            Some(r) => out.push(r?),
+            None => continue, // skipped after an earlier failure, reported below
+        }
+    }
+    if out.len() < units.len() {
+        return Err(Error::Invalid("fig-3.6 stopped after a failing unit".into()));
+    }
+    Ok(out)
 }
 
 fn summarise(estimator: Estimator, set: &str, kind: NoiseKind, level: f64, cell: &[&Outcome]) -> Fig36Row {

@@ -86,7 +86,7 @@ pub struct ConstraintRow {
     pub samples: usize,
     /// Constraint dimension `S` used (given, or chosen from the spectrum; the truth is 3).
     pub dim: usize,
-    /// The dimension the automatic rule (largest relative gap above a noise floor) picks.
+    /// The dimension the automatic rule (largest relative gap of the noise-whitened spectrum above a noise floor) picks.
     pub auto_dim: usize,
     /// Eigenvalues of `D / N`, ascending.
     pub eigenvalues: Vec<f64>,
@@ -245,7 +245,7 @@ pub fn print(r: &Report, out_dir: &str) {
     }
     let auto3 = r.constraints.iter().filter(|c| c.auto_dim == 3).count();
     println!(
-        "   (μ = eigenvalues of D/N ascending; true S = 3, auto rule picks 3 for {auto3} of {} surfaces; sin∠ = largest principal angle to the true Λ)",
+        "   (μ = eigenvalues of D/N ascending; true S = 3, the auto rule (on the noise-whitened spectrum) picks 3 for {auto3} of {} surfaces; sin∠ = largest principal angle to the true Λ)",
         r.constraints.len()
     );
     println!();
