@@ -7,8 +7,8 @@
 use super::closed_form::smallest_rows;
 use super::features::FeatureMap;
 use super::model::{ConstraintGroup, ConstraintModel, Method, Normalisation};
-use super::scatter::scatter;
-use super::{check_group, select_groups, ConstraintOptions};
+use super::scatter::{ascending_eigen, scatter};
+use super::{check_group_actions, select_groups, ConstraintOptions};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use nalgebra::DMatrix;
@@ -30,15 +30,42 @@ impl ForcedAction {
     /// Fits every selected group from `data.u_full` and the task features `phi_b` (`N×R`
     /// row-major, one row `Φ_b(x_n)` per sample).
     pub fn fit(&self, data: &Dataset, phi_b: &[f64], r: usize) -> Result<ConstraintModel> {
+        let groups = select_groups(data, self.options.groups.as_deref())?;
+        // Check every group in label order first, so the error names the first bad group
+        // whatever the scheduling.
+        for (label, idx) in &groups {
+            self.check(data, phi_b, r, *label, idx)?;
+        }
+        let fitted: Vec<ConstraintGroup> = groups
+            .par_iter()
+            .map(|(label, idx)| self.fit_checked(data, phi_b, r, *label, idx))
+            .collect::<Result<_>>()?;
+        ConstraintModel::new(data.p, data.q, self.options.model_robot(), fitted)
+    }
+
+    /// Fits one group: the samples `idx` of `data`, labelled `label` (see [`ForcedAction::fit`]).
+    pub fn fit_group(
+        &self,
+        data: &Dataset,
+        phi_b: &[f64],
+        r: usize,
+        label: i64,
+        idx: &[usize],
+    ) -> Result<ConstraintGroup> {
+        self.check(data, phi_b, r, label, idx)?;
+        self.fit_checked(data, phi_b, r, label, idx)
+    }
+
+    /// Checks one group's inputs: the task features' shape and values, `U_full` present and
+    /// finite, `Φ_A` usable, and at least `T + R` samples (the rows of `h_n`).
+    pub fn check(&self, data: &Dataset, phi_b: &[f64], r: usize, label: i64, idx: &[usize]) -> Result<()> {
+        super::check_inputs(data)?;
         if r == 0 || phi_b.len() != data.len() * r {
             return Err(Error::Shape(format!(
                 "task features hold {} values but {} samples × R = {r} are needed",
                 phi_b.len(),
                 data.len()
             )));
-        }
-        if let Some(k) = phi_b.iter().position(|v| !v.is_finite()) {
-            return Err(Error::NonFinite(format!("task features of sample {} hold {}", k / r, phi_b[k])));
         }
         let u_full = data.u_full.as_ref().ok_or_else(|| {
             Error::Invalid(
@@ -49,69 +76,116 @@ impl ForcedAction {
         let robot = o.robot_or_default();
         let map = o.feature_map(data, &robot).map_err(|_| {
             Error::Invalid(
-                "the forced-action estimator takes Phi_A from the data, a robot Jacobian or the identity".into(),
+                "the forced-action estimator takes Phi_A from the data, a robot Jacobian or the identity, not RBF features"
+                    .into(),
             )
         })?;
-        map.check_dims(data.p, data.q)?;
+        map.check_dims(data.p, data.q).map_err(|e| Error::Shape(format!("group {label}: {e}")))?;
+        let t = map.rows(data.q);
+        check_group_actions(data, ("U_full", u_full), label, idx, &o.phi, t, o.dim)?;
+        if let Some(i) = idx.iter().copied().find(|&i| phi_b[i * r..(i + 1) * r].iter().any(|v| !v.is_finite())) {
+            return Err(Error::NonFinite(format!("group {label}: the task features of sample {i} are not finite")));
+        }
+        if idx.len() < t + r {
+            return Err(Error::InsufficientData(format!(
+                "group {label} has {} samples but [Phi_A u_full; -Phi_b] has T + R = {t} + {r} = {} rows: \
+                 at least T + R samples are needed",
+                idx.len(),
+                t + r
+            )));
+        }
+        Ok(())
+    }
+
+    /// Fits one group whose inputs have been checked.
+    fn fit_checked(
+        &self,
+        data: &Dataset,
+        phi_b: &[f64],
+        r: usize,
+        label: i64,
+        idx: &[usize],
+    ) -> Result<ConstraintGroup> {
+        let o = &self.options;
+        let robot = o.robot_or_default();
+        let map =
+            o.feature_map(data, &robot).map_err(|_| Error::Invalid("RBF features in a forced-action fit".into()))?;
+        let u_full = data.u_full.as_deref().ok_or_else(|| Error::Invalid("no U_full".into()))?;
         let (q, t) = (data.q, map.rows(data.q));
-        // The checks see U_full as the observed actions.
-        let mut probe = data.clone();
-        probe.u = u_full.clone();
-        let groups = select_groups(data, o.groups.as_deref())?;
         // Only a data-Φ_A map reads the file's matrices (whose row count is that map's T).
         let given = data.phi_a.as_ref().filter(|_| matches!(map, FeatureMap::Data { .. })).map(|(_, v)| v.as_slice());
-        let fitted: Vec<ConstraintGroup> = groups
-            .par_iter()
-            .map(|(label, idx)| {
-                check_group(&probe, *label, idx, &o.phi, t, o.dim)?;
-                if idx.len() < t + r {
-                    return Err(Error::InsufficientData(format!(
-                        "group {label} has {} samples but [Phi_A u_full; -Phi_b] has T + R = {} rows",
-                        idx.len(),
-                        t + r
-                    )));
-                }
-                let d = scatter(idx.len(), t + r, |j, out| {
-                    let i = idx[j];
-                    let phi = given.map(|v| &v[i * t * q..(i + 1) * t * q]);
-                    map.apply(data.x(i), phi, &u_full[i * q..(i + 1) * q], &mut out[..t]);
-                    for (o, &b) in out[t..].iter_mut().zip(&phi_b[i * r..(i + 1) * r]) {
-                        *o = -b;
-                    }
-                }) / idx.len() as f64;
-                let (rows, eigenvalues, dim) = smallest_rows(&d, o.dim, &o.rule);
-                // Keep the first T columns and re-orthonormalise them: Ñ depends only on their row space.
-                let head = DMatrix::from_fn(dim, t, |a, c| rows[a][c]);
-                let svd = head.svd(false, true);
-                let smax = svd.singular_values.max();
-                if svd.singular_values.iter().any(|&s| s <= 1e-8 * smax.max(f64::MIN_POSITIVE)) || smax == 0.0 {
-                    return Err(Error::InsufficientData(format!(
-                        "group {label}: the task features explain the forced actions without any constraint; \
-                         the first T columns of the left singular vectors are rank deficient"
-                    )));
-                }
-                let vt = svd.v_t.as_ref().ok_or_else(|| Error::Invalid("SVD without V".into()))?;
-                let lambda = (0..dim).map(|a| vt.row(a).iter().copied().collect()).collect();
-                Ok(ConstraintGroup {
-                    constraint: *label,
-                    dim,
-                    lambda,
-                    eigenvalues,
-                    phi: map.kind(),
-                    t,
-                    samples: idx.len(),
-                    method: Method::ForcedAction,
-                    dim_auto: o.dim.is_none(),
-                    normalisation: Normalisation::Orthonormal,
-                    rbf: None,
-                    ridge: None,
-                    dim_spectrum: None,
-                    baseline: None,
-                    angle_rbf: None,
-                })
-            })
-            .collect::<Result<_>>()?;
-        let model_robot = o.model_robot();
-        ConstraintModel::new(data.p, data.q, model_robot, fitted)
+        let d = scatter(idx.len(), t + r, |j, out| {
+            let i = idx[j];
+            let phi = given.map(|v| &v[i * t * q..(i + 1) * t * q]);
+            map.apply(data.x(i), phi, &u_full[i * q..(i + 1) * q], &mut out[..t]);
+            for (o, &b) in out[t..].iter_mut().zip(&phi_b[i * r..(i + 1) * r]) {
+                *o = -b;
+            }
+        }) / idx.len() as f64;
+        let d = without_dependent_features(&d, t);
+        if let Some(s) = o.dim {
+            if s >= t {
+                return Err(Error::Invalid(format!(
+                    "group {label}: S = {s} must be smaller than the {t} rows T of Phi_A"
+                )));
+            }
+        }
+        let (rows, eigenvalues, dim) = smallest_rows(&d, o.dim, &o.rule);
+        if dim == 0 || dim >= t {
+            return Err(Error::InsufficientData(format!(
+                "group {label}: the spectrum of [Phi_A u_full; -Phi_b] gives S = {dim}, but 1 ≤ S < T = {t} is \
+                 needed; give --dim"
+            )));
+        }
+        // Keep the first T columns and re-orthonormalise them: Ñ depends only on their row space.
+        let head = DMatrix::from_fn(dim, t, |a, c| rows[a][c]);
+        let svd = head.svd(false, true);
+        let smax = svd.singular_values.max();
+        if svd.singular_values.iter().any(|&s| s <= 1e-8 * smax.max(f64::MIN_POSITIVE)) || smax == 0.0 {
+            return Err(Error::InsufficientData(format!(
+                "group {label}: the task features explain the forced actions without any constraint; \
+                 the first T columns of the left singular vectors are rank deficient"
+            )));
+        }
+        let vt = svd.v_t.as_ref().ok_or_else(|| Error::Invalid("SVD without V".into()))?;
+        let lambda = (0..dim).map(|a| vt.row(a).iter().copied().collect()).collect();
+        Ok(ConstraintGroup {
+            constraint: label,
+            dim,
+            lambda,
+            eigenvalues,
+            phi: map.kind(),
+            t,
+            samples: idx.len(),
+            method: Method::ForcedAction,
+            dim_auto: o.dim.is_none(),
+            normalisation: Normalisation::Orthonormal,
+            rbf: None,
+            ridge: None,
+            dim_spectrum: None,
+            baseline: None,
+            angle_rbf: None,
+        })
     }
+}
+
+/// Restricts the scatter of `h_n = [Φ_A u_full; −Φ_b]` to task features that are linearly
+/// independent on the group. A dependence `wᵀΦ_b(x_n) = 0` on every sample (a state entry that is
+/// constant in the group, beside the constant feature) adds a null direction `[0; w]` that holds
+/// no constraint; the block-diagonal basis `[I_T 0; 0 V]`, `V` the non-null eigenvectors of the
+/// features' own scatter, removes it and leaves the first `T` columns as they are.
+fn without_dependent_features(d: &DMatrix<f64>, t: usize) -> DMatrix<f64> {
+    let r = d.nrows() - t;
+    let (values, vectors) = ascending_eigen(&d.view((t, t), (r, r)).into_owned());
+    let top = values.last().copied().unwrap_or(0.0).max(f64::MIN_POSITIVE);
+    let keep: Vec<usize> = (0..r).filter(|&k| values[k] > 1e-12 * top).collect();
+    if keep.len() == r {
+        return d.clone();
+    }
+    let mut basis = DMatrix::zeros(t + r, t + keep.len());
+    basis.view_mut((0, 0), (t, t)).fill_with_identity();
+    for (j, &k) in keep.iter().enumerate() {
+        basis.view_mut((t, t + j), (r, 1)).copy_from(&vectors.column(k));
+    }
+    basis.transpose() * d * basis
 }

@@ -3,7 +3,8 @@
 //!
 //! - [`ClosedForm`]: the thesis' estimator (§3.3.1) solved exactly: the rows of `Λ̃` are the
 //!   eigenvectors of `D = Σ_n Φ_A u_n u_nᵀ Φ_Aᵀ` with the `S` smallest eigenvalues (Ky Fan).
-//! - [`ForcedAction`]: the same on full actions with a task-space part linear in known features.
+//! - [`ForcedAction`]: the same on full actions with a task-space part linear in known features
+//!   ([`TaskFeatures`]).
 //! - [`state_dependent`]: RBF features `φ(x) ⊗ I_Q` for a state-dependent constraint without a
 //!   known Jacobian, normalised over the data.
 //! - [`baseline`]: the literature's hyperspherical-angle estimator, for comparison.
@@ -19,6 +20,7 @@ pub mod forced;
 pub mod model;
 pub mod scatter;
 pub mod state_dependent;
+pub mod task_features;
 
 pub use baseline::BaselineOptions;
 pub use baseline_estimator::Baseline;
@@ -28,6 +30,7 @@ pub use features::{FeatureMap, PhiKind, PhiSource, RbfFeatures};
 pub use forced::ForcedAction;
 pub use model::{ConstraintGroup, ConstraintModel, GroupLambda, Method, Normalisation};
 pub use state_dependent::RbfOptions;
+pub use task_features::TaskFeatures;
 
 use crate::data::Dataset;
 use crate::error::{Error, Result};
@@ -160,6 +163,20 @@ pub(crate) fn check_group(
     t: usize,
     dim: Option<usize>,
 ) -> Result<()> {
+    check_group_actions(data, ("U", &data.u), label, idx, phi, t, dim)
+}
+
+/// [`check_group`] with the actions the estimator reads given as `(name, N×Q values)`: `U`, or
+/// `U_full` for the forced-action estimator.
+pub(crate) fn check_group_actions(
+    data: &Dataset,
+    (name, actions): (&str, &[f64]),
+    label: i64,
+    idx: &[usize],
+    phi: &PhiSource,
+    t: usize,
+    dim: Option<usize>,
+) -> Result<()> {
     if idx.is_empty() {
         return Err(Error::InsufficientData(format!("group {label} has no samples")));
     }
@@ -167,18 +184,18 @@ pub(crate) fn check_group(
     if let Some(&i) = idx.iter().find(|&&i| i >= data.len()) {
         return Err(Error::Shape(format!("group {label}: sample index {i} but the data have {} samples", data.len())));
     }
-    if data.u.len() != data.len() * q {
+    if actions.len() != data.len() * q {
         return Err(Error::Shape(format!(
-            "group {label}: U holds {} values, not {} samples × Q = {q}",
-            data.u.len(),
+            "group {label}: {name} holds {} values, not {} samples × Q = {q}",
+            actions.len(),
             data.len()
         )));
     }
     let mut any_nonzero = false;
     for &i in idx {
-        let u = data.u(i);
+        let u = &actions[i * q..(i + 1) * q];
         if let Some(k) = u.iter().position(|v| !v.is_finite()) {
-            return Err(Error::NonFinite(format!("group {label}: U of sample {i} holds {} in column {k}", u[k])));
+            return Err(Error::NonFinite(format!("group {label}: {name} of sample {i} holds {} in column {k}", u[k])));
         }
         any_nonzero |= u.iter().any(|&v| v != 0.0);
         if matches!(phi, PhiSource::Rbf(_) | PhiSource::Jacobian | PhiSource::Axes) {
@@ -192,7 +209,7 @@ pub(crate) fn check_group(
     }
     if !any_nonzero {
         return Err(Error::InsufficientData(format!(
-            "group {label}: every action U is zero, so the data show nothing of the constraint"
+            "group {label}: every action {name} is zero, so the data show nothing of the constraint"
         )));
     }
     if *phi == PhiSource::Data {
