@@ -24,12 +24,20 @@ policy π̃ is learnt on all groups with LWCP (using each sample's Ñ) or LWCC. 
 order: the robot's Jacobian (--robot), RBF features (--state-dependent), Phi_A from the data,
 or the identity (a constraint on the joint velocities themselves).
 
+Velocities of recorded positions are the full executed actions u_full = A⁺b + Nπ. Without
+--task-features they are taken as the null-space part u = Nπ, which holds only when the task
+part b is zero (e.g. coordinates held still). With --task-features F the recorded velocities are
+taken as u_full: Λ̃ is the forced-action estimate (SPEC §3.1) with the task b(x) = W_b Φ_b(x)
+linear in the features F, and the policy is learnt from u_n = Ñ(x_n) u_full,n, which is exactly
+N π when Ñ = N, since N A⁺ = 0.
+
 MODEL_DIR receives bundle.json, constraint.json (with the robot's DH table for --robot),
 policy.json, report.json and report.txt; it is built next to the target and renamed into place, so it
 appears complete or not at all. Formats: docs/recordings.md.
 
 Example:
   nullspace learn demo1.csv demo2.csv demo3.csv --robot lwr3 --out model/
+  nullspace learn wipe1.csv wipe2.csv --robot lwr3 --jacobian axes --task-features fk --out model/
   nullspace predict model/ states.csv --out pred.csv";
 
 /// Arguments of `learn` (the subcommand's summary is in main.rs, its manual in [`LONG_HELP`]).
@@ -54,6 +62,11 @@ pub struct Args {
     /// Gaussian RBFs on k-means centres of each group's states, written rbf:K.
     #[arg(long, value_name = "rbf:K")]
     pub state_dependent: Option<String>,
+    /// The recorded actions are full actions with a task part linear in these task features Φ_b:
+    /// `constant` (1), `state` ((x, 1)) or `fk` ((t, x_T, y_T, 1) of the end effector; needs
+    /// --robot). Λ̃ is then the forced-action estimate and the policy is learnt from Ñ u_full.
+    #[arg(long, value_name = "constant|state|fk")]
+    pub task_features: Option<String>,
     /// Constraint dimension S of every group (default: chosen from each group's spectrum).
     #[arg(long, value_name = "S")]
     pub dim: Option<usize>,
@@ -159,7 +172,8 @@ pub fn run(args: Args) -> Result<()> {
             eprintln!("warning: {w}");
         }
     }
-    let opts = LearnOptions { phi, robot, dim: args.dim, method, scale: args.scale, seed: args.seed };
+    let task_features = args.task_features.as_deref().map(str::parse).transpose()?;
+    let opts = LearnOptions { phi, robot, dim: args.dim, method, scale: args.scale, seed: args.seed, task_features };
     let bar = spinner("learn");
     bar.set_message("constraints, then policy");
     let (bundle, learn_secs) = timed(|| learn(&demos, &opts));
@@ -184,7 +198,20 @@ pub fn run(args: Args) -> Result<()> {
         d.q,
         bundle.meta.phi
     );
-    println!("  {:>5}  {:>7}  {:>3}  {:>10}  {:>10}  file", "group", "samples", "S", "NPOE", "λ_S/λ_max");
+    if let Some(f) = report.task_features {
+        println!(
+            "  recorded velocities taken as full actions u_full: Λ̃ by the forced action with task features {f};\n  \
+             the policy is learnt from u = Ñ u_full (exact when Ñ = N, as N A⁺ = 0); 'task part' = share of u_full outside Ñ"
+        );
+    }
+    println!(
+        "  {:>5}  {:>7}  {:>3}  {:>10}  {:>10}  file",
+        "group",
+        "samples",
+        "S",
+        if report.task_features.is_some() { "task part" } else { "NPOE" },
+        "λ_S/λ_max"
+    );
     for g in &report.groups {
         let top = g.spectrum.last().copied().unwrap_or(0.0);
         let at_s = g.spectrum.get(g.dim.saturating_sub(1)).copied().unwrap_or(0.0);

@@ -3,9 +3,10 @@
 
 use crate::common::{fmt_num, progress, timed};
 use nullspace::constraint::{
-    Baseline, BaselineOptions, ClosedForm, ConstraintGroup, ConstraintModel, ConstraintOptions, PhiSource,
+    Baseline, BaselineOptions, ClosedForm, ConstraintGroup, ConstraintModel, ConstraintOptions, ForcedAction,
+    PhiSource, TaskFeatures,
 };
-use nullspace::data::npz::read_npz;
+use nullspace::data::npz::{read_array, read_npz};
 use nullspace::metrics::projection::{model_errors, Normaliser};
 use nullspace::robot::Robot;
 use nullspace::{Error, Result};
@@ -16,7 +17,11 @@ use std::path::PathBuf;
 /// One constraint is learnt per group of samples sharing a `constraint` label. The closed form
 /// (default) takes the eigenvectors of D = Σ Φ_A u uᵀ Φ_Aᵀ with the S smallest eigenvalues (the
 /// exact minimum of the thesis' objective, eq. 3.16); the baseline fits hyperspherical angles by
-/// Levenberg–Marquardt (slow, for comparison).
+/// Levenberg–Marquardt (slow, for comparison). The forced-action method (SPEC §3.1) learns from the
+/// full actions U_full = A⁺b + Nπ when the task b(x) = W_b Φ_b(x) is linear in known task features
+/// (--task-features): the smallest eigenvectors of Σ h hᵀ, h = [Φ_A u_full; −Φ_b], whose first T
+/// columns give Λ̃. Example, the wiping data of table 3.3:
+///   nullspace learn-constraint t33.npz --method forced --task-features fk --phi axes --out m.json
 #[derive(clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct Args {
@@ -37,10 +42,18 @@ pub struct Args {
     /// see docs/constraint.md).
     #[arg(long, value_name = "S")]
     pub dim: Option<usize>,
-    /// Estimator: `closed-form` or `baseline`.
+    /// Estimator: `closed-form`, `baseline` or `forced` (forced action: reads U_full and needs
+    /// --task-features).
     #[arg(long, default_value = "closed-form", value_name = "METHOD")]
     pub method: String,
-    /// Robot for `--phi jacobian|axes`: a preset (lwr3, ur5) or a robot TOML file. Default: lwr3.
+    /// Task features Φ_b(x) of `--method forced`, in which the task is linear, b = W_b Φ_b:
+    /// `constant` (1), `state` ((x, 1)), `fk` ((t, x_T, y_T, 1) of the robot's end effector at
+    /// q = the first Q state entries; the wiping task of table 3.3 is exactly linear in it) or
+    /// `data` (the file's array Phi_b, N×R).
+    #[arg(long, value_name = "constant|state|fk|data")]
+    pub task_features: Option<String>,
+    /// Robot for `--phi jacobian|axes` and `--task-features fk`: a preset (lwr3, ur5) or a robot
+    /// TOML file. Default: lwr3.
     #[arg(long, value_name = "FILE.toml|PRESET")]
     pub robot: Option<String>,
     /// Only these groups (comma-separated labels), e.g. `--groups 0,3`.
@@ -55,6 +68,8 @@ pub struct Args {
 enum Estimator {
     ClosedForm(ClosedForm),
     Baseline(Baseline),
+    /// The forced-action estimator with the task features `(R, N×R)` of every sample.
+    Forced(ForcedAction, usize, Vec<f64>),
 }
 
 impl Estimator {
@@ -62,12 +77,14 @@ impl Estimator {
         match self {
             Estimator::ClosedForm(e) => e.fit_group(d, label, idx),
             Estimator::Baseline(e) => e.fit_group(d, label, idx),
+            Estimator::Forced(e, r, phi_b) => e.fit_group(d, phi_b, *r, label, idx),
         }
     }
     fn check(&self, d: &nullspace::Dataset, label: i64, idx: &[usize]) -> Result<()> {
         match self {
             Estimator::ClosedForm(e) => e.check(d, label, idx),
             Estimator::Baseline(e) => e.check(d, label, idx),
+            Estimator::Forced(e, r, phi_b) => e.check(d, phi_b, *r, label, idx),
         }
     }
 }
@@ -93,20 +110,52 @@ pub fn run(args: Args) -> Result<()> {
         ..Default::default()
     };
     options.rbf.seed = args.seed;
+    if args.task_features.is_some() && args.method != "forced" {
+        return Err(Error::Invalid(format!(
+            "--task-features is an option of --method forced, not of --method {}",
+            args.method
+        )));
+    }
     let estimator = match args.method.as_str() {
         "closed-form" => Estimator::ClosedForm(ClosedForm::new(options.clone())),
         "baseline" => Estimator::Baseline(Baseline::new(
             options.clone(),
             BaselineOptions { seed: args.seed, ..Default::default() },
         )),
-        other => return Err(Error::Invalid(format!("unknown method '{other}' (expected closed-form or baseline)"))),
+        "forced" => {
+            let features: TaskFeatures = args
+                .task_features
+                .as_deref()
+                .ok_or_else(|| Error::Invalid("--method forced needs --task-features constant|state|fk|data".into()))?
+                .parse()?;
+            if data.u_full.is_none() {
+                return Err(Error::Invalid(format!(
+                    "{}: --method forced learns from the full actions, but the file has no array 'U_full'",
+                    args.data.display()
+                )));
+            }
+            let given = match features {
+                TaskFeatures::Data => Some(read_array(&args.data, "Phi_b").map_err(|e| {
+                    Error::Invalid(format!(
+                        "--task-features data reads the task features from an array 'Phi_b' (N×R): {e}"
+                    ))
+                })?),
+                _ => None,
+            };
+            let robot = options.robot_or_default();
+            let (r, phi_b) = features.evaluate(&data.x, data.p, data.q, Some(&robot), given.as_ref())?;
+            Estimator::Forced(ForcedAction::new(options.clone()), r, phi_b)
+        }
+        other => {
+            return Err(Error::Invalid(format!("unknown method '{other}' (expected closed-form, baseline or forced)")))
+        }
     };
     let groups = nullspace::constraint::select_groups(&data, args.groups.as_deref())?;
     for (label, idx) in &groups {
         estimator.check(&data, *label, idx)?;
     }
     println!(
-        "{}: {} samples, {} group(s), P = {}, Q = {}, Phi_A = {}, method {} (read in {:.2} s)",
+        "{}: {} samples, {} group(s), P = {}, Q = {}, Phi_A = {}, method {}{} (read in {:.2} s)",
         args.data.display(),
         data.len(),
         groups.len(),
@@ -114,6 +163,11 @@ pub fn run(args: Args) -> Result<()> {
         data.q,
         args.phi.as_deref().unwrap_or(if matches!(phi, PhiSource::Data) { "data" } else { "identity" }),
         args.method,
+        match &estimator {
+            Estimator::Forced(_, r, _) =>
+                format!(" on U_full with task features {} (R = {r})", args.task_features.as_deref().unwrap_or_default()),
+            _ => String::new(),
+        },
         read_s
     );
     let pb = progress(groups.len() as u64, "groups");
@@ -133,7 +187,18 @@ pub fn run(args: Args) -> Result<()> {
     // Metrics per group, each normalised over its own samples.
     let header = format!(
         "{:>8} {:>8} {:>4} {:>9} {:<50} {:>10} {:>10} {:>9}",
-        "group", "samples", "T", "S", "spectrum S is read from (whitened)", "NPOE", "NPPE", "time (s)"
+        "group",
+        "samples",
+        "T",
+        "S",
+        if matches!(estimator, Estimator::Forced(..)) {
+            "spectrum of [Phi_A u_full; -Phi_b] (T + R)"
+        } else {
+            "spectrum S is read from (whitened)"
+        },
+        "NPOE",
+        "NPPE",
+        "time (s)"
     );
     println!("{header}");
     let mut normaliser = None;

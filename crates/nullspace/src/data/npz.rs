@@ -131,7 +131,8 @@ pub fn read_npz(path: &Path) -> Result<Dataset> {
     let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     let mut z = NpzReader::new(f).map_err(|e| Error::parse(path, None, format!("not an .npz file: {e}")))?;
     let names = z.names().map_err(|e| Error::parse(path, None, e))?;
-    let known = ["X", "U", "U_full", "Pi", "N", "Phi_A", "constraint", "pose", "trajectory", "step"];
+    // `Phi_b` (task features, N×R) is read on its own by the forced-action estimator.
+    let known = ["X", "U", "U_full", "Pi", "N", "Phi_A", "Phi_b", "constraint", "pose", "trajectory", "step"];
     if let Some(u) = names.iter().find(|n| !known.contains(&n.as_str())) {
         return Err(Error::parse(path, None, format!("unknown array '{u}' (expected some of {})", known.join(", "))));
     }

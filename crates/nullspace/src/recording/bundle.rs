@@ -14,7 +14,9 @@
 //! not at all.
 
 use super::{Demonstrations, FileReport, GroupSource};
-use crate::constraint::{ClosedForm, ConstraintModel, ConstraintOptions, PhiSource, RbfFeatures};
+use crate::constraint::{
+    ClosedForm, ConstraintModel, ConstraintOptions, ForcedAction, PhiSource, RbfFeatures, TaskFeatures,
+};
 use crate::data::atomic::write_string_atomic;
 use crate::data::Dataset;
 use crate::error::{Error, Result};
@@ -77,11 +79,23 @@ pub struct LearnOptions {
     pub scale: f64,
     /// Seed of k-means (receptive fields and RBF centres).
     pub seed: u64,
+    /// Task features `Φ_b`: when given, the recorded actions are taken as full actions
+    /// `u_full = A⁺b + Nπ`, each constraint is the forced-action estimate, and the policy is learnt
+    /// from `Ñ(x_n) u_full,n`. `None`: the recorded actions are the null-space part `u = Nπ`.
+    pub task_features: Option<TaskFeatures>,
 }
 
 impl Default for LearnOptions {
     fn default() -> Self {
-        LearnOptions { phi: None, robot: None, dim: None, method: Method::Lwcp, scale: 1.0, seed: 0 }
+        LearnOptions {
+            phi: None,
+            robot: None,
+            dim: None,
+            method: Method::Lwcp,
+            scale: 1.0,
+            seed: 0,
+            task_features: None,
+        }
     }
 }
 
@@ -119,7 +133,9 @@ pub struct GroupReport {
     pub dim_auto: bool,
     /// Spectrum of the group's scatter matrix, ascending.
     pub spectrum: Vec<f64>,
-    /// NPOE of the learnt `Ñ` on the group's own samples (thesis eq. 3.25).
+    /// NPOE of the learnt `Ñ` on the group's own recorded actions (thesis eq. 3.25). With task
+    /// features the recorded actions are full actions, and this is the share of them outside
+    /// `Ñ`: the task-space part `A⁺b` as learnt, not an error.
     pub npoe: f64,
 }
 
@@ -154,6 +170,10 @@ pub struct BundleReport {
     pub policy: PolicyReport,
     /// Seconds spent learning the constraints and the policy.
     pub seconds: [f64; 2],
+    /// The task features of the forced-action estimator, when the recorded actions were taken
+    /// as full actions (absent: the closed form on null-space actions).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task_features: Option<TaskFeatures>,
 }
 
 /// A learnt model bundle: constraints per group, the policy, and what produced them.
@@ -256,11 +276,20 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
         BundlePhi::Identity => q,
         BundlePhi::Rbf { k } => k * q,
     };
+    let task = match opts.task_features {
+        Some(f) => Some(task_features(f, data, phi, robot.as_ref())?),
+        None => None,
+    };
+    // The forced action's rows h_n = [Φ_A u_full; −Φ_b] need T + R samples.
+    let (need, rows) = match &task {
+        Some((r, _)) => (t + r, format!("[Φ_A u_full; −Φ_b] (Φ_A {phi}) has T + R = {t} + {r} rows")),
+        None => (t, format!("Φ_A ({phi}) has T = {t} rows")),
+    };
     for (label, idx) in data.groups() {
-        if idx.len() < t {
+        if idx.len() < need {
             let file = demos.groups.iter().find(|g| g.label == label).map_or("the data", |g| g.file.as_str());
             return Err(Error::InsufficientData(format!(
-                "{file}: group {label} has {} samples but Φ_A ({phi}) has T = {t} rows: a constraint needs at least T samples",
+                "{file}: group {label} has {} samples but {rows}: a constraint needs at least that many samples",
                 idx.len()
             )));
         }
@@ -269,9 +298,32 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
     copts.rbf.seed = opts.seed;
     copts.robot = robot;
     let t0 = std::time::Instant::now();
-    let constraint = ClosedForm::new(copts).fit(data)?;
-    let projections = constraint.projections(data)?;
+    let (constraint, projections) = match &task {
+        None => {
+            let constraint = ClosedForm::new(copts).fit(data)?;
+            let projections = constraint.projections(data)?;
+            (constraint, projections)
+        }
+        Some((r, phi_b)) => {
+            // The recorded actions are full actions; N A⁺ = 0, so Ñ(x_n) u_full,n is the
+            // null-space action the policy is learnt from (exact when Ñ = N).
+            owned.u_full = Some(owned.u.clone());
+            let constraint = ForcedAction::new(copts).fit(&owned, phi_b, *r)?;
+            let projections = constraint.projections(&owned)?;
+            (constraint, projections)
+        }
+    };
     let t_constraint = t0.elapsed().as_secs_f64();
+    // The recorded actions, kept for the report; the policy learns from the null-space part.
+    let recorded = owned.u.clone();
+    if task.is_some() {
+        for (i, n) in projections.iter().enumerate() {
+            let u = n * DVectorView::from_slice(&recorded[i * q..(i + 1) * q], q);
+            owned.u[i * q..(i + 1) * q].copy_from_slice(u.as_slice());
+        }
+        owned.u_full = None;
+    }
+    let data = &owned;
     let t1 = std::time::Instant::now();
     let mut learner = PolicyLearner::new(opts.method).scale(opts.scale);
     learner.options.fields.seed = opts.seed;
@@ -283,7 +335,7 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
     let pi_hat = policy.predict_all(&data.x)?;
     let (normalised_by, var) = match &data.pi {
         Some(pi) => ("pi", variance(pi, q)),
-        None => ("u", variance(&data.u, q)),
+        None => ("u", variance(&recorded, q)),
     };
     let var_or_one = if var > 0.0 { var } else { 1.0 };
     let mut groups = Vec::new();
@@ -292,7 +344,7 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
         let npoe = idx
             .iter()
             .map(|&i| {
-                let u = DVectorView::from_slice(data.u(i), q);
+                let u = DVectorView::from_slice(&recorded[i * q..(i + 1) * q], q);
                 (u - &projections[i] * u).norm_squared()
             })
             .sum::<f64>()
@@ -336,6 +388,7 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
             training_ncce: ncce / (n * var_or_one),
         },
         seconds: [t_constraint, t_policy],
+        task_features: opts.task_features,
     };
     let meta = BundleMeta {
         format: FORMAT.into(),
@@ -347,6 +400,29 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
         groups: demos.groups.clone(),
     };
     Ok(Bundle { meta, constraint, policy, report: Some(report) })
+}
+
+/// The task features `(R, N×R)` of `data` for the forced-action estimator, checked against the
+/// bundle's `Φ_A` and robot.
+fn task_features(f: TaskFeatures, data: &Dataset, phi: BundlePhi, robot: Option<&Robot>) -> Result<(usize, Vec<f64>)> {
+    if let BundlePhi::Rbf { .. } = phi {
+        return Err(Error::Invalid(
+            "task features (the forced-action estimator) take Phi_A from a robot, the data or the identity, not RBF \
+             features"
+                .into(),
+        ));
+    }
+    match f {
+        TaskFeatures::Data => Err(Error::Invalid(
+            "task features 'data' are read from a Dataset file's Phi_b by learn-constraint; learn takes constant, \
+             state or fk"
+                .into(),
+        )),
+        TaskFeatures::Fk if robot.is_none() => Err(Error::Invalid(
+            "task features 'fk' need the robot's forward kinematics: give --robot (and --jacobian)".into(),
+        )),
+        _ => f.evaluate(&data.x, data.p, data.q, robot, None),
+    }
 }
 
 /// Formats `v` compactly for the text report.
@@ -388,10 +464,19 @@ impl BundleReport {
                 f.dropped()
             ));
         }
-        s.push_str("\nconstraints (closed form, thesis §3.3.1)\n");
+        match self.task_features {
+            None => s.push_str("\nconstraints (closed form, thesis §3.3.1)\n"),
+            Some(f) => s.push_str(&format!(
+                "\nconstraints (forced action on the recorded actions as full actions, task features {f}, SPEC §3.1;\n  \
+                 the policy is learnt from Ñ u_full; 'task part' = share of the recorded actions outside Ñ)\n"
+            )),
+        }
         s.push_str(&format!(
             "  {:>5}  {:>8}  {:>3}  {:>10}  spectrum (ascending)   file\n",
-            "group", "samples", "S", "NPOE"
+            "group",
+            "samples",
+            "S",
+            if self.task_features.is_some() { "task part" } else { "NPOE" }
         ));
         for g in &self.groups {
             let spec: Vec<String> = g.spectrum.iter().map(|&v| num(v)).collect();
