@@ -59,7 +59,7 @@ impl TaskFeatures {
         robot: Option<&Robot>,
         given: Option<&(Vec<usize>, Vec<f64>)>,
     ) -> Result<(usize, Vec<f64>)> {
-        if p == 0 || x.len() % p != 0 {
+        if p == 0 || !x.len().is_multiple_of(p) {
             return Err(Error::Shape(format!("{} state values are not whole states of P = {p}", x.len())));
         }
         let n = x.len() / p;
