@@ -11,12 +11,11 @@ use super::baseline::{fit_group as fit_angles, BaselineOptions};
 use super::closed_form::{group_scatter, smallest_rows};
 use super::features::{FeatureMap, PhiSource, RbfFeatures};
 use super::model::{ConstraintGroup, ConstraintModel, Method, Normalisation};
-use super::{check_group, select_groups, ConstraintOptions};
+use super::{check_group, ConstraintOptions, GroupEstimator};
 use crate::cluster::Rbf;
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use nalgebra::DVector;
-use rayon::prelude::*;
 
 /// RBF features of the state-dependent angles under `rbf:auto`.
 pub const AUTO_ANGLE_FEATURES: usize = 10;
@@ -47,10 +46,7 @@ impl Baseline {
 
     /// Checks one group's inputs (as the closed form does).
     pub fn check(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<()> {
-        let robot = self.options.robot_or_default();
-        let map = self.map(data, &robot);
-        map.check_dims(data.p, data.q).map_err(|e| Error::Shape(format!("group {label}: {e}")))?;
-        check_group(data, label, idx, &self.options.phi, map.rows(data.q), self.options.dim)
+        GroupEstimator::check(self, data, label, idx)
     }
 
     fn map<'a>(&self, data: &Dataset, robot: &'a crate::robot::Robot) -> FeatureMap<'a> {
@@ -60,21 +56,25 @@ impl Baseline {
 
     /// Fits every selected group (groups in parallel; the baseline parallelises its restarts).
     pub fn fit(&self, data: &Dataset) -> Result<ConstraintModel> {
-        let groups = select_groups(data, self.options.groups.as_deref())?;
-        for (label, idx) in &groups {
-            self.check(data, *label, idx)?;
-        }
-        super::check_inputs(data)?;
-        let fitted: Vec<ConstraintGroup> =
-            groups.par_iter().map(|(label, idx)| self.fit_checked(data, *label, idx)).collect::<Result<_>>()?;
-        ConstraintModel::new(data.p, data.q, self.options.model_robot(), fitted)
+        self.fit_all(data)
     }
 
     /// Fits one group: the samples `idx` of `data`, labelled `label`.
     pub fn fit_group(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
-        self.check(data, label, idx)?;
-        super::check_inputs(data)?;
-        self.fit_checked(data, label, idx)
+        self.fit_one(data, label, idx)
+    }
+}
+
+impl GroupEstimator for Baseline {
+    fn options(&self) -> &ConstraintOptions {
+        &self.options
+    }
+
+    fn check(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<()> {
+        let robot = self.options.robot_or_default();
+        let map = self.map(data, &robot);
+        map.check_dims(data.p, data.q).map_err(|e| Error::Shape(format!("group {label}: {e}")))?;
+        check_group(data, label, idx, &self.options.phi, map.rows(data.q), self.options.dim)
     }
 
     fn fit_checked(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {

@@ -8,12 +8,11 @@ use super::dimension::whitened_spectrum;
 use super::features::FeatureMap;
 use super::model::{ConstraintGroup, ConstraintModel, Method, Normalisation};
 use super::scatter::{ascending_eigen, scatter, scatter_blocks};
-use super::{check_group, select_groups, state_dependent, ConstraintOptions};
+use super::{check_group, state_dependent, ConstraintOptions, GroupEstimator};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::robot::Robot;
 use nalgebra::DMatrix;
-use rayon::prelude::*;
 
 /// The closed-form estimator; `ClosedForm::new(options).fit(&data)` returns the model.
 #[derive(Debug, Clone, Default)]
@@ -43,16 +42,7 @@ impl ClosedForm {
 
     /// Fits every selected group (in parallel; the result does not depend on the thread count).
     pub fn fit(&self, data: &Dataset) -> Result<ConstraintModel> {
-        let groups = select_groups(data, self.options.groups.as_deref())?;
-        // Check every group in label order first, so the error names the first bad group
-        // whatever the scheduling.
-        for (label, idx) in &groups {
-            self.check(data, *label, idx)?;
-        }
-        super::check_inputs(data)?;
-        let fitted: Vec<ConstraintGroup> =
-            groups.par_iter().map(|(label, idx)| self.fit_checked(data, *label, idx)).collect::<Result<_>>()?;
-        ConstraintModel::new(data.p, data.q, self.model_robot(), fitted)
+        self.fit_all(data)
     }
 
     /// The robot the model must carry: the options' (or the LWR-III) when `Φ_A` is a Jacobian.
@@ -62,6 +52,21 @@ impl ClosedForm {
 
     /// Checks one group's inputs (see [`super::check_group`]).
     pub fn check(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<()> {
+        GroupEstimator::check(self, data, label, idx)
+    }
+
+    /// Fits one group: the samples `idx` of `data`, labelled `label`.
+    pub fn fit_group(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
+        self.fit_one(data, label, idx)
+    }
+}
+
+impl GroupEstimator for ClosedForm {
+    fn options(&self) -> &ConstraintOptions {
+        &self.options
+    }
+
+    fn check(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<()> {
         let o = &self.options;
         let robot = o.robot_or_default();
         let map = match o.feature_map(data, &robot) {
@@ -72,14 +77,6 @@ impl ClosedForm {
         check_group(data, label, idx, &o.phi, map.rows(data.q), o.dim)
     }
 
-    /// Fits one group: the samples `idx` of `data`, labelled `label`.
-    pub fn fit_group(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
-        self.check(data, label, idx)?;
-        super::check_inputs(data)?;
-        self.fit_checked(data, label, idx)
-    }
-
-    /// Fits one group whose inputs have been checked.
     fn fit_checked(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
         let o = &self.options;
         let robot = o.robot_or_default();

@@ -126,6 +126,40 @@ pub fn check_inputs(data: &Dataset) -> Result<()> {
     Ok(())
 }
 
+/// An estimator that learns each constraint group on its own (one `Λ̃` per constraint, thesis
+/// §3.3): it checks a group's inputs and fits a checked group; fitting a whole data set or one
+/// group is then the same for every such estimator.
+pub(crate) trait GroupEstimator: Sync {
+    /// Its shared options.
+    fn options(&self) -> &ConstraintOptions;
+    /// Checks one group's inputs; the message names the group.
+    fn check(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<()>;
+    /// Fits one group whose inputs have passed [`GroupEstimator::check`].
+    fn fit_checked(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup>;
+
+    /// Fits every selected group, in parallel (the result does not depend on the thread count).
+    /// Every group is checked first, in label order, so an error names the first bad group
+    /// whatever the scheduling.
+    fn fit_all(&self, data: &Dataset) -> Result<ConstraintModel> {
+        let groups = select_groups(data, self.options().groups.as_deref())?;
+        for (label, idx) in &groups {
+            self.check(data, *label, idx)?;
+        }
+        check_inputs(data)?;
+        use rayon::prelude::*;
+        let fitted: Vec<ConstraintGroup> =
+            groups.par_iter().map(|(label, idx)| self.fit_checked(data, *label, idx)).collect::<Result<_>>()?;
+        ConstraintModel::new(data.p, data.q, self.options().model_robot(), fitted)
+    }
+
+    /// Fits one group: the samples `idx` of `data`, labelled `label`.
+    fn fit_one(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
+        self.check(data, label, idx)?;
+        check_inputs(data)?;
+        self.fit_checked(data, label, idx)
+    }
+}
+
 /// The groups to fit: `(label, sample indices)` in ascending label order; a requested label with
 /// no samples is an error naming it.
 pub fn select_groups(data: &Dataset, wanted: Option<&[i64]>) -> Result<Vec<(i64, Vec<usize>)>> {
