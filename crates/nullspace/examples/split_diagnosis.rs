@@ -3,7 +3,9 @@
 //! seen (other poses under it are trained on), and the surface unseen but the poses seen.
 //! Also prints how much of LWCP's unconstrained error lies in the test constraint's null space.
 //!
-//! `cargo run --release -p nullspace --example split_diagnosis -- [TRIALS]`
+//! `cargo run --release -p nullspace --example split_diagnosis -- [TRIALS] [ridge:L|pinv:R] [spec]`
+//! (`spec`: SPEC's split only; environment `TAILS=1`: also how the NCPE sum is spread over the
+//! test samples). Each trial draws its own test surface and poses, not `reproduce`'s.
 use nullspace::data::Dataset;
 use nullspace::experiments::tables::{learnt_projections, trial_seed, Table, CONSTRAINT_DIM, EXPERIMENT_SOLVER};
 use nullspace::metrics::policy::PolicyErrors;
@@ -58,6 +60,9 @@ fn main() -> nullspace::error::Result<()> {
                 let pred = p.predict_all(&test_d.x)?;
                 let e = PolicyErrors::evaluate(&test_d, &pred)?;
                 let frac = null_fraction(&test_d, &pred);
+                if std::env::var("TAILS").is_ok() {
+                    print_tails(&test_d, &pred, m.name());
+                }
                 line += &format!(
                     " | {} NUPE {:.3} NCPE {:.4} NCCE {:.4} null-frac {:.3}",
                     m.name(),
@@ -84,4 +89,36 @@ fn null_fraction(d: &Dataset, pred: &[f64]) -> f64 {
         den += e.norm_squared();
     }
     num / den
+}
+
+/// The share of the NCPE sum carried by the worst 1 %, 5 % and 20 % of the samples, and by the
+/// samples with the largest ‖Nπ‖.
+fn print_tails(d: &Dataset, pred: &[f64], name: &str) {
+    let q = d.q;
+    let mut e: Vec<(f64, f64)> = (0..d.len())
+        .map(|i| {
+            let n = d.projection(i).unwrap();
+            let pi = nalgebra::DVector::from_column_slice(d.pi(i).unwrap());
+            let ph = nalgebra::DVector::from_column_slice(&pred[i * q..(i + 1) * q]);
+            ((&n * (&pi - &ph)).norm_squared(), (&n * &pi).norm())
+        })
+        .collect();
+    let total: f64 = e.iter().map(|v| v.0).sum();
+    e.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let share = |f: f64| e.iter().take(((d.len() as f64) * f).ceil() as usize).map(|v| v.0).sum::<f64>() / total;
+    let mut by_norm = e.clone();
+    by_norm.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let norm_share = by_norm.iter().take(d.len() / 20).map(|v| v.0).sum::<f64>() / total;
+    let mut norms: Vec<f64> = e.iter().map(|v| v.1).collect();
+    norms.sort_by(f64::total_cmp);
+    println!(
+        "    {name}: worst 1 % of samples carry {:.0} % of the NCPE sum, worst 5 % {:.0} %, worst 20 % {:.0} %; the 5 % with the largest ‖Nπ‖ carry {:.0} %; ‖Nπ‖ median {:.2}, 95th pct {:.2}, max {:.1}",
+        100.0 * share(0.01),
+        100.0 * share(0.05),
+        100.0 * share(0.2),
+        100.0 * norm_share,
+        norms[norms.len() / 2],
+        norms[norms.len() * 95 / 100],
+        norms[norms.len() - 1]
+    );
 }
