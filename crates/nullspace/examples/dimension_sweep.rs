@@ -1,9 +1,10 @@
 //! How often the automatic constraint dimension is right under observation noise: the closed
-//! form's rule on the noise-whitened spectrum (the default) against the same rule on the plain
-//! spectrum of `D`, per recipe and noise level, over seeds 0–2 (docs/constraint.md's table).
+//! form's rule on the noise-whitened spectrum (the default) against the earlier rule (the largest
+//! gap, no cluster bound) on the plain spectrum of `D`, per recipe and noise level, over seeds
+//! 0–2 (docs/constraint.md's table).
 //!
 //! `cargo run --release -p nullspace --example dimension_sweep`
-use nullspace::constraint::{ClosedForm, ConstraintOptions};
+use nullspace::constraint::{ClosedForm, ConstraintOptions, DimensionRule};
 use nullspace::sim::{simulate, Noise, NoiseKind, Recipe, RecipeOptions};
 
 fn main() -> nullspace::error::Result<()> {
@@ -14,7 +15,7 @@ fn main() -> nullspace::error::Result<()> {
         (Recipe::Table32, "table-3.2", vec![3; 8]),
     ];
     let levels = [0.0, 0.02, 0.05, 0.1, 0.2];
-    let rule = ConstraintOptions::default().rule;
+    let plain_rule = DimensionRule { cluster: f64::INFINITY, ..Default::default() };
     println!("{:<10} {:>6} {:>10} {:>10}", "data", "noise", "whitened", "plain");
     for (recipe, name, truth) in &recipes {
         for &nu in &levels {
@@ -27,7 +28,7 @@ fn main() -> nullspace::error::Result<()> {
                     let s = truth[g.constraint as usize];
                     fits += 1;
                     whitened += usize::from(g.dim == s);
-                    plain += usize::from(rule.choose(&g.eigenvalues).dim == s);
+                    plain += usize::from(plain_rule.choose(&g.eigenvalues).dim == s);
                 }
             }
             println!("{name:<10} {:>5.0}% {:>7}/{fits} {:>7}/{fits}", 100.0 * nu, whitened, plain);

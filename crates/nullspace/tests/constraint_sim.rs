@@ -129,7 +129,8 @@ fn automatic_dimension_reads_the_noise_whitened_spectrum() {
     // larger angular noise eigenvalues beside weakly excited free directions (its largest gap
     // was wrong for 8 of 12 sets over seeds 0–2); the whitened spectrum has the constrained
     // values in one tight cluster.
-    let rule = ConstraintOptions::default().rule;
+    // The earlier rule: the largest gap of the plain spectrum, no cluster bound.
+    let rule = nullspace::constraint::DimensionRule { cluster: f64::INFINITY, ..Default::default() };
     let mut plain_right = 0;
     for seed in 0..2 {
         let o = RecipeOptions { seed, noise: Noise::new(0.1, NoiseKind::Observation), ..Default::default() };

@@ -131,6 +131,13 @@ fn ros_csv_round_trip_recovers_constraint_and_policy() {
     for g in &from_csv.report.as_ref().unwrap().groups {
         assert_eq!(g.dim, 3, "group {}: every fig-3.8 set holds 3 coordinates", g.label);
     }
+    // Chosen from the spectrum, S is right for most of these short (60-sample) demonstrations
+    // whose constrained eigenvalues are differentiation error spread over orders of magnitude
+    // (19 of 27; a cluster bound without its floor got none right).
+    let auto = learn(&recorded, &LearnOptions { dim: None, ..lopts.clone() }).unwrap();
+    let right = auto.report.as_ref().unwrap().groups.iter().filter(|g| g.dim == 3).count();
+    println!("S chosen from the spectrum: right for {right} of {} demonstrations", demos.len());
+    assert!(right * 3 >= demos.len() * 2, "automatic S right for only {right} of {}", demos.len());
 
     // The same training samples straight from the simulator's data.
     let direct = Demonstrations {

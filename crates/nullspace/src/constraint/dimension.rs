@@ -13,8 +13,9 @@
 //! therefore reads the *noise-whitened* spectrum, the generalised eigenvalues of `D w = μ M w`
 //! ([`whitened_spectrum`]): there isotropic noise lifts every constrained eigenvalue to the same
 //! `σ²`, and the constrained part of the spectrum is a tight cluster, which the rule bounds to
-//! `cluster` times its smallest value. On noise-free or policy-noise data the constrained
-//! eigenvalues stay at rounding level either way.
+//! `cluster` times its smallest value (values below `cluster_floor · μ_max` counted as that
+//! floor). On noise-free or policy-noise data the constrained eigenvalues stay at rounding level
+//! either way.
 
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
@@ -31,15 +32,30 @@ pub struct DimensionRule {
     /// spectrum alike, so a direction this far above them carries signal.
     #[serde(default = "default_cluster")]
     pub cluster: f64,
+    /// The cluster bound counts values below `cluster_floor · μ_max` as that floor: so small a
+    /// value is rounding or differentiation error (velocities of recorded positions), which
+    /// spreads over orders of magnitude rather than filling a cluster, and the largest gap alone
+    /// decides.
+    #[serde(default = "default_cluster_floor")]
+    pub cluster_floor: f64,
 }
 
 fn default_cluster() -> f64 {
     10.0
 }
 
+fn default_cluster_floor() -> f64 {
+    1e-5
+}
+
 impl Default for DimensionRule {
     fn default() -> Self {
-        DimensionRule { noise_floor: 1e-9, small: 0.1, cluster: default_cluster() }
+        DimensionRule {
+            noise_floor: 1e-9,
+            small: 0.1,
+            cluster: default_cluster(),
+            cluster_floor: default_cluster_floor(),
+        }
     }
 }
 
@@ -62,9 +78,10 @@ impl DimensionRule {
         let max = ascending[t - 1].max(f64::MIN_POSITIVE);
         let floor = self.noise_floor * max;
         let at = |k: usize| ascending[k].max(floor);
+        let in_cluster = |k: usize| ascending[k].max(self.cluster_floor * max);
         let mut best = DimensionChoice { dim: 1, gap: at(1) / at(0) };
         for s in 2..t {
-            if ascending[s - 1] > self.small * max || at(s - 1) > self.cluster * at(0) {
+            if ascending[s - 1] > self.small * max || in_cluster(s - 1) > self.cluster * in_cluster(0) {
                 break;
             }
             let gap = at(s) / at(s - 1);
@@ -119,6 +136,9 @@ mod tests {
         // a noise cluster, then a weakly excited direction 12× above it, then signal: the weak
         // direction is not constrained although its gap is the smaller one
         assert_eq!(r.choose(&[3.5e-4, 3.8e-4, 4.3e-3, 7.2e-2, 0.12, 0.2]).dim, 2);
+        // differentiation error of recorded velocities: three tiny values spread over three
+        // orders of magnitude, then a jump of 10⁴ — the gap decides, not the cluster bound
+        assert_eq!(r.choose(&[2.6e-10, 1.1e-9, 2.9e-7, 2.7e-3, 7.1e-2, 1.3]).dim, 3);
     }
 
     #[test]
