@@ -8,11 +8,10 @@ use super::closed_form::smallest_rows;
 use super::features::FeatureMap;
 use super::model::{ConstraintGroup, ConstraintModel, Method, Normalisation};
 use super::scatter::{ascending_eigen, scatter};
-use super::{check_group_actions, select_groups, ConstraintOptions};
+use super::{check_group_actions, ConstraintOptions, GroupEstimator};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use nalgebra::DMatrix;
-use rayon::prelude::*;
 
 /// The forced-action estimator; `ForcedAction::new(options).fit(&data, phi_b, r)`.
 #[derive(Debug, Clone, Default)]
@@ -30,17 +29,7 @@ impl ForcedAction {
     /// Fits every selected group from `data.u_full` and the task features `phi_b` (`N×R`
     /// row-major, one row `Φ_b(x_n)` per sample).
     pub fn fit(&self, data: &Dataset, phi_b: &[f64], r: usize) -> Result<ConstraintModel> {
-        let groups = select_groups(data, self.options.groups.as_deref())?;
-        // Check every group in label order first, so the error names the first bad group
-        // whatever the scheduling.
-        for (label, idx) in &groups {
-            self.check(data, phi_b, r, *label, idx)?;
-        }
-        let fitted: Vec<ConstraintGroup> = groups
-            .par_iter()
-            .map(|(label, idx)| self.fit_checked(data, phi_b, r, *label, idx))
-            .collect::<Result<_>>()?;
-        ConstraintModel::new(data.p, data.q, self.options.model_robot(), fitted)
+        WithFeatures { estimator: self, phi_b, r }.fit_all(data)
     }
 
     /// Fits one group: the samples `idx` of `data`, labelled `label` (see [`ForcedAction::fit`]).
@@ -52,8 +41,7 @@ impl ForcedAction {
         label: i64,
         idx: &[usize],
     ) -> Result<ConstraintGroup> {
-        self.check(data, phi_b, r, label, idx)?;
-        self.fit_checked(data, phi_b, r, label, idx)
+        WithFeatures { estimator: self, phi_b, r }.fit_one(data, label, idx)
     }
 
     /// Checks one group's inputs: the task features' shape and values, `U_full` present and
@@ -188,4 +176,25 @@ fn without_dependent_features(d: &DMatrix<f64>, t: usize) -> DMatrix<f64> {
         basis.view_mut((t, t + j), (r, 1)).copy_from(&vectors.column(k));
     }
     basis.transpose() * d * basis
+}
+
+/// The estimator with its task features bound, so the shared per-group driver runs it.
+struct WithFeatures<'a> {
+    estimator: &'a ForcedAction,
+    phi_b: &'a [f64],
+    r: usize,
+}
+
+impl GroupEstimator for WithFeatures<'_> {
+    fn options(&self) -> &ConstraintOptions {
+        &self.estimator.options
+    }
+
+    fn check(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<()> {
+        self.estimator.check(data, self.phi_b, self.r, label, idx)
+    }
+
+    fn fit_checked(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
+        self.estimator.fit_checked(data, self.phi_b, self.r, label, idx)
+    }
 }
