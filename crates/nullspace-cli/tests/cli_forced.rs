@@ -69,7 +69,7 @@ fn learn_constraint_forced_recovers_every_surface_and_the_model_serves_learn_pol
     );
     let stdout = text(&o.stdout);
     assert!(o.status.success(), "{}", text(&o.stderr));
-    for word in ["forced on U_full with task features fk (R = 10)", "[Phi_A u_full; -Phi_b]", "NPPE", "(auto)"] {
+    for word in ["forced on U_full with task features fk (R = 10)", "(whitened, of h hᵀ)", "NPPE", "(auto)"] {
         assert!(stdout.contains(word), "missing '{word}' in\n{stdout}");
     }
     let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("m.json")).unwrap()).unwrap();

@@ -66,6 +66,22 @@ fn fk_features_recover_every_surface_where_the_plain_closed_form_on_full_actions
 }
 
 #[test]
+fn fk_features_stay_accurate_under_observation_noise() {
+    // Sensor noise on the recorded actions (U_full too): the estimate degrades gracefully, with S right.
+    let d = table33(Noise::new(0.1, NoiseKind::Observation));
+    let (r, phi_b) = features(&d, TaskFeatures::Fk);
+    let model = ForcedAction::new(ConstraintOptions::with_phi(PhiSource::Axes)).fit(&d, &phi_b, r).unwrap();
+    assert!(
+        model.groups.iter().all(|g| g.dim == 3),
+        "S per surface {:?}",
+        model.groups.iter().map(|g| g.dim).collect::<Vec<_>>()
+    );
+    let e = nppe_per_group(&model, &d);
+    eprintln!("forced fk, 10 % observation noise: NPPE {}", sci(&e));
+    assert!(e.iter().all(|&v| v < 1e-2), "NPPE per surface {e:?}");
+}
+
+#[test]
 fn state_and_constant_features_fail_or_are_poor_on_the_wiping_task() {
     let d = table33(Noise::none());
     for f in [TaskFeatures::State, TaskFeatures::Constant] {

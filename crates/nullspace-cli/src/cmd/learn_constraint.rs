@@ -192,7 +192,7 @@ pub fn run(args: Args) -> Result<()> {
         "T",
         "S",
         if matches!(estimator, Estimator::Forced(..)) {
-            "spectrum of [Phi_A u_full; -Phi_b] (T + R)"
+            "spectrum S is read from (whitened, of h hᵀ)"
         } else {
             "spectrum S is read from (whitened)"
         },

@@ -3,8 +3,11 @@
 //! `b(x) = W_b Φ_b(x)`, then `A u_full = b` gives `[Λ  W_b] h_n = 0` with
 //! `h_n = [Φ_A(x_n) u_full,n ; −Φ_b(x_n)]`. The smallest left singular vectors of `[h_1 … h_N]`
 //! (the smallest eigenvectors of `Σ h_n h_nᵀ`) give `[Λ̃ W̃_b]`; their first `T` columns give `Λ̃`.
+//! `S` is read from the noise-whitened spectrum, as in the closed form; the task features `Φ_b`
+//! come from [`super::TaskFeatures`] or the caller.
 
-use super::closed_form::smallest_rows;
+use super::closed_form::{noise_metric, smallest_rows};
+use super::dimension::whitened_spectrum;
 use super::features::FeatureMap;
 use super::model::{ConstraintGroup, ConstraintModel, Method, Normalisation};
 use super::scatter::{ascending_eigen, scatter};
@@ -118,7 +121,18 @@ impl ForcedAction {
                 )));
             }
         }
-        let (rows, eigenvalues, dim) = smallest_rows(&d, o.dim, &o.rule);
+        // S is read from the noise-whitened spectrum, as in the closed form (see `dimension`):
+        // noise in u_full enters only the Φ_A u_full block, with metric mean Φ_A Φ_Aᵀ; the task
+        // features are known exactly, so their block has none. Its R' directions then have
+        // values inflated by `whitened_spectrum`'s tiny regulariser; they hold no constraint and
+        // would swamp the rule's relative thresholds, so only the T smallest values are kept.
+        let metric = noise_metric(data, idx, &map) / idx.len() as f64;
+        let mut padded = DMatrix::zeros(d.nrows(), d.ncols());
+        padded.view_mut((0, 0), (t, t)).copy_from(&metric);
+        let mut whitened = whitened_spectrum(&d, &padded);
+        whitened.truncate(t);
+        let dim = o.dim.unwrap_or_else(|| o.rule.choose(&whitened).dim);
+        let (rows, eigenvalues, dim) = smallest_rows(&d, Some(dim), &o.rule);
         if dim == 0 || dim >= t {
             return Err(Error::InsufficientData(format!(
                 "group {label}: the spectrum of [Phi_A u_full; -Phi_b] gives S = {dim}, but 1 ≤ S < T = {t} is \
@@ -150,7 +164,7 @@ impl ForcedAction {
             normalisation: Normalisation::Orthonormal,
             rbf: None,
             ridge: None,
-            dim_spectrum: None,
+            dim_spectrum: Some(whitened),
             baseline: None,
             angle_rbf: None,
         })
