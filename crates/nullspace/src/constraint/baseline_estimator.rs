@@ -10,7 +10,7 @@
 use super::baseline::{fit_group as fit_angles, BaselineOptions};
 use super::closed_form::{group_scatter, smallest_rows};
 use super::features::{FeatureMap, PhiSource, RbfFeatures};
-use super::model::{ConstraintGroup, ConstraintModel, Method, Normalisation};
+use super::model::{ConstraintGroup, ConstraintModel, Method};
 use super::{check_group, ConstraintOptions, GroupEstimator};
 use crate::cluster::Rbf;
 use crate::data::Dataset;
@@ -118,21 +118,12 @@ impl GroupEstimator for Baseline {
             l.row_iter().map(|r| r.iter().copied().collect()).collect()
         };
         Ok(ConstraintGroup {
-            constraint: label,
             dim: fitted.dim(),
             lambda,
             eigenvalues,
-            phi: map.kind(),
-            t,
-            samples: idx.len(),
-            method: Method::Baseline,
-            dim_auto: o.dim.is_none(),
-            normalisation: Normalisation::Orthonormal,
-            rbf: None,
-            ridge: None,
-            dim_spectrum: None,
             baseline: Some(fitted),
             angle_rbf,
+            ..ConstraintGroup::base(label, Method::Baseline, map.kind(), t, idx.len(), o.dim.is_none())
         })
     }
 }

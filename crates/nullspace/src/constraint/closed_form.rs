@@ -6,7 +6,7 @@
 
 use super::dimension::whitened_spectrum;
 use super::features::FeatureMap;
-use super::model::{ConstraintGroup, ConstraintModel, Method, Normalisation};
+use super::model::{ConstraintGroup, ConstraintModel, Method};
 use super::scatter::{ascending_eigen, scatter, scatter_blocks};
 use super::{check_group, state_dependent, ConstraintOptions, GroupEstimator};
 use crate::data::Dataset;
@@ -92,21 +92,11 @@ impl GroupEstimator for ClosedForm {
         let dim = o.dim.unwrap_or_else(|| o.rule.choose(&whitened).dim);
         let (lambda, eigenvalues, dim) = smallest_rows(&d, Some(dim), &o.rule);
         Ok(ConstraintGroup {
-            constraint: label,
             dim,
             lambda,
             eigenvalues,
-            phi: map.kind(),
-            t,
-            samples: idx.len(),
-            method: Method::ClosedForm,
-            dim_auto: o.dim.is_none(),
-            normalisation: Normalisation::Orthonormal,
-            rbf: None,
-            ridge: None,
             dim_spectrum: Some(whitened),
-            baseline: None,
-            angle_rbf: None,
+            ..ConstraintGroup::base(label, Method::ClosedForm, map.kind(), t, idx.len(), o.dim.is_none())
         })
     }
 }

@@ -9,7 +9,7 @@
 use super::closed_form::{noise_metric, smallest_rows};
 use super::dimension::whitened_spectrum;
 use super::features::FeatureMap;
-use super::model::{ConstraintGroup, ConstraintModel, Method, Normalisation};
+use super::model::{ConstraintGroup, ConstraintModel, Method};
 use super::scatter::{ascending_eigen, scatter};
 use super::{check_group_actions, ConstraintOptions, GroupEstimator};
 use crate::data::Dataset;
@@ -152,21 +152,11 @@ impl ForcedAction {
         let vt = svd.v_t.as_ref().ok_or_else(|| Error::Invalid("SVD without V".into()))?;
         let lambda = (0..dim).map(|a| vt.row(a).iter().copied().collect()).collect();
         Ok(ConstraintGroup {
-            constraint: label,
             dim,
             lambda,
             eigenvalues,
-            phi: map.kind(),
-            t,
-            samples: idx.len(),
-            method: Method::ForcedAction,
-            dim_auto: o.dim.is_none(),
-            normalisation: Normalisation::Orthonormal,
-            rbf: None,
-            ridge: None,
             dim_spectrum: Some(whitened),
-            baseline: None,
-            angle_rbf: None,
+            ..ConstraintGroup::base(label, Method::ForcedAction, map.kind(), t, idx.len(), o.dim.is_none())
         })
     }
 }

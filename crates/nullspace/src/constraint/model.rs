@@ -124,6 +124,30 @@ impl GroupLambda<'_> {
 }
 
 impl ConstraintGroup {
+    /// A group of `samples` samples labelled `constraint`, fitted by `method` on `Φ_A` of kind
+    /// `phi` with `t` rows and `S` chosen automatically when `dim_auto`: orthonormal rows, no
+    /// `Λ̃` or spectrum yet, no RBF or baseline parts. Estimators fill in the rest with struct
+    /// update syntax.
+    pub fn base(constraint: i64, method: Method, phi: PhiKind, t: usize, samples: usize, dim_auto: bool) -> Self {
+        ConstraintGroup {
+            constraint,
+            dim: 0,
+            lambda: Vec::new(),
+            eigenvalues: Vec::new(),
+            phi,
+            t,
+            samples,
+            method,
+            dim_auto,
+            normalisation: Normalisation::Orthonormal,
+            rbf: None,
+            ridge: None,
+            dim_spectrum: None,
+            baseline: None,
+            angle_rbf: None,
+        }
+    }
+
     /// The feature map this group evaluates `Φ_A` with (`robot`: the model's, for Jacobians).
     pub fn feature_map<'a>(&'a self, robot: Option<&'a Robot>) -> Result<FeatureMap<'a>> {
         let g = self.constraint;

@@ -284,20 +284,13 @@ pub(crate) fn fit_group(
     let d = group_scatter(data, idx, &FeatureMap::Rbf(&rbf));
     let sol = solve(data, idx, &rbf, &d, ridge, dim, label)?;
     Ok(ConstraintGroup {
-        constraint: label,
         dim,
         lambda: sol.lambda.row_iter().map(|r| r.iter().copied().collect()).collect(),
         eigenvalues: sol.eigenvalues,
-        phi: super::PhiKind::Rbf,
-        t,
-        samples: idx.len(),
-        method: Method::ClosedForm,
-        dim_auto: o.dim.is_none(),
         normalisation: Normalisation::Data,
         rbf: Some(rbf),
         ridge: Some(ridge),
         dim_spectrum: Some(spectrum),
-        baseline: None,
-        angle_rbf: None,
+        ..ConstraintGroup::base(label, Method::ClosedForm, super::PhiKind::Rbf, t, idx.len(), o.dim.is_none())
     })
 }
