@@ -5,7 +5,7 @@ mod cmd;
 mod common;
 mod plot;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
 /// Learn how a redundant robot behaves from demonstrations recorded under constraints.
 ///
@@ -52,6 +52,42 @@ enum Command {
     Reproduce(cmd::reproduce::Args),
 }
 
+/// Parses the command line. Every option value may be negative (`--scale -1` reaches the option's
+/// own check and its message instead of "unexpected argument '-1'"), and usage errors print one
+/// line like every other error.
+fn parse_args() -> Cli {
+    let cmd = Cli::command().mut_subcommands(|sub| {
+        sub.mut_args(|a| if a.get_action().takes_values() { a.allow_negative_numbers(true) } else { a })
+    });
+    // The subcommand whose --help the one-line usage error points to.
+    let sub = std::env::args().nth(1).filter(|s| cmd.get_subcommands().any(|c| c.get_name() == s));
+    let parsed = cmd.try_get_matches().and_then(|m| Cli::from_arg_matches(&m));
+    match parsed {
+        Ok(cli) => cli,
+        Err(e) if !e.use_stderr() || e.kind() == clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            e.exit()
+        }
+        Err(e) => {
+            let help = match sub {
+                Some(s) => format!("nullspace {s} --help"),
+                None => "nullspace --help".into(),
+            };
+            eprintln!("error: {} (see '{help}')", one_line_usage_error(&e.render().to_string()));
+            std::process::exit(2);
+        }
+    }
+}
+
+/// clap's multi-line usage error as one line: the message with its continuation lines joined,
+/// without the `tip:`, `Usage:` and `For more information` paragraphs.
+fn one_line_usage_error(text: &str) -> String {
+    let text = text.trim();
+    let text = text.strip_prefix("error: ").unwrap_or(text);
+    let message = text.split("\n\n").next().unwrap_or(text);
+    let lines: Vec<&str> = message.lines().map(str::trim).filter(|l| !l.is_empty() && !l.starts_with("tip:")).collect();
+    lines.join(" ")
+}
+
 fn main() {
     // Rust ignores SIGPIPE, so printing into a closed pipe (`nullspace … | head`) would panic;
     // restore the default action: the process ends quietly like any other command-line tool.
@@ -60,7 +96,7 @@ fn main() {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
-    let cli = Cli::parse();
+    let cli = parse_args();
     let result = match cli.command {
         Command::Simulate(a) => cmd::simulate::run(a),
         Command::LearnConstraint(a) => cmd::learn_constraint::run(a),

@@ -43,6 +43,19 @@ impl Error {
     pub fn io(path: impl AsRef<std::path::Path>, e: impl fmt::Display) -> Self {
         Error::Io { path: path.as_ref().display().to_string(), message: e.to_string() }
     }
+    /// The same error with `what` (a group, a file) in front of its message, so that a wrapped
+    /// error keeps its kind and reads "shape mismatch: group 0: …", not "…: group 0: shape mismatch: …".
+    pub fn within(self, what: impl fmt::Display) -> Self {
+        let pre = |m: String| format!("{what}: {m}");
+        match self {
+            Error::Shape(m) => Error::Shape(pre(m)),
+            Error::NonFinite(m) => Error::NonFinite(pre(m)),
+            Error::Invalid(m) => Error::Invalid(pre(m)),
+            Error::InsufficientData(m) => Error::InsufficientData(pre(m)),
+            Error::Io { path, message } => Error::Io { path: format!("{what}: {path}"), message },
+            Error::Parse { path, row, message } => Error::Parse { path: format!("{what}: {path}"), row, message },
+        }
+    }
     /// A parse error in `path` at 1-based `row` (if known).
     pub fn parse(path: impl AsRef<std::path::Path>, row: Option<usize>, e: impl fmt::Display) -> Self {
         Error::Parse { path: path.as_ref().display().to_string(), row, message: e.to_string() }

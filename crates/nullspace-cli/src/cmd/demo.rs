@@ -195,8 +195,9 @@ pub fn run(args: Args) -> Result<()> {
     let start = Instant::now();
     let (kind, dim) = check(&args)?;
     let mut st = Stages { times: StageTimes::default() };
-    std::fs::create_dir_all(&args.out)
-        .map_err(|e| Error::io(&args.out, format!("cannot create the output directory: {e}")))?;
+    if args.out.exists() && !args.out.is_dir() {
+        return Err(Error::io(&args.out, "exists and is not a directory"));
+    }
 
     // 1. Demonstrations.
     let opts = RecipeOptions {
@@ -334,6 +335,9 @@ pub fn run(args: Args) -> Result<()> {
     // 5. Files.
     let out = |name: &str| args.out.join(name);
     let mut files: Vec<String> = Vec::new();
+    // Created only now, so that an error in the stages above leaves no empty directory behind.
+    std::fs::create_dir_all(&args.out)
+        .map_err(|e| Error::io(&args.out, format!("cannot create the output directory: {e}")))?;
     st.run("write", || -> Result<()> {
         write_npz(&data, &out("data.npz"))?;
         files.push("data.npz".into());

@@ -1,6 +1,7 @@
 //! `nullspace learn`: constraints per demonstration, then the policy, into one model bundle.
 
 use crate::common::{fmt_num, spinner, timed};
+use nullspace::data::atomic::check_not_input;
 use nullspace::policy::Method;
 use nullspace::recording::{
     learn, read_demonstrations, BundlePhi, ColumnSelection, LearnOptions, RecordingOptions, VelocityAt,
@@ -113,6 +114,9 @@ fn parse_rbf(s: &str) -> Result<BundlePhi> {
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> Result<()> {
+    if let Some(json) = &args.json {
+        check_not_input(json, &args.data.iter().map(PathBuf::as_path).collect::<Vec<_>>())?;
+    }
     let method = match args.method.as_str() {
         "lwcp" => Method::Lwcp,
         "lwcc" => Method::Lwcc,

@@ -5,11 +5,12 @@ use crate::common::{fmt_num, progress, timed};
 use nullspace::constraint::{
     Baseline, BaselineOptions, ClosedForm, ConstraintGroup, ConstraintModel, ConstraintOptions, PhiSource,
 };
+use nullspace::data::atomic::check_not_input;
 use nullspace::data::npz::read_npz;
 use nullspace::metrics::projection::{model_errors, Normaliser};
 use nullspace::robot::Robot;
 use nullspace::{Error, Result};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Arguments of `learn-constraint`.
 ///
@@ -74,6 +75,7 @@ impl Estimator {
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> Result<()> {
+    check_not_input(&args.out, &[&args.data, Path::new(args.robot.as_deref().unwrap_or(""))])?;
     let (data, read_s) = timed(|| read_npz(&args.data));
     let data = data?;
     let phi: PhiSource = match &args.phi {

@@ -3,6 +3,7 @@
 use crate::common::{fmt_num, progress, spinner, timed};
 use nalgebra::DMatrix;
 use nullspace::constraint::ConstraintModel;
+use nullspace::data::atomic::check_not_input;
 use nullspace::data::npz::read_npz;
 use nullspace::policy::fields::read_centres_csv;
 use nullspace::policy::{FieldOptions, Method, PolicyLearner, ReceptiveFields, Solver, Weighting};
@@ -91,13 +92,15 @@ fn projections(args: &Args, method: Method, data: &Dataset) -> Result<Option<Vec
 /// Ñ of every sample from a learnt constraint model.
 fn constraint_projections(path: &std::path::Path, data: &Dataset) -> Result<Option<Vec<DMatrix<f64>>>> {
     let model = ConstraintModel::load(path)?;
-    let proj = model.projections(data).map_err(|e| Error::Invalid(format!("{}: {e}", path.display())))?;
+    let proj = model.projections(data).map_err(|e| e.within(path.display()))?;
     Ok(Some(proj))
 }
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> Result<()> {
     let method = Method::parse(&args.method)?;
+    let inputs = [Some(&args.data), args.centres.as_ref(), args.constraint_model.as_ref()];
+    check_not_input(&args.out, &inputs.iter().flatten().map(|p| p.as_path()).collect::<Vec<_>>())?;
     let (data, t_read) = timed(|| read_npz(&args.data));
     let data = data?;
     let proj = projections(&args, method, &data)?;

@@ -14,7 +14,7 @@ use super::model::{ConstraintGroup, ConstraintModel, Method, Normalisation};
 use super::{check_group, select_groups, ConstraintOptions};
 use crate::cluster::Rbf;
 use crate::data::Dataset;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use nalgebra::DVector;
 use rayon::prelude::*;
 
@@ -49,7 +49,7 @@ impl Baseline {
     pub fn check(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<()> {
         let robot = self.options.robot_or_default();
         let map = self.map(data, &robot);
-        map.check_dims(data.p, data.q).map_err(|e| Error::Shape(format!("group {label}: {e}")))?;
+        map.check_dims(data.p, data.q).map_err(|e| e.within(format!("group {label}")))?;
         check_group(data, label, idx, &self.options.phi, map.rows(data.q), self.options.dim)
     }
 
@@ -96,7 +96,7 @@ impl Baseline {
         let angle_rbf = match self.angle_features() {
             Some(k) => {
                 let xs: Vec<f64> = idx.iter().flat_map(|&i| data.x(i).iter().copied()).collect();
-                Some(Rbf::fit(&xs, data.p, k, o.rbf.seed).map_err(|e| Error::Invalid(format!("group {label}: {e}")))?)
+                Some(Rbf::fit(&xs, data.p, k, o.rbf.seed).map_err(|e| e.within(format!("group {label}")))?)
             }
             None => None,
         };
@@ -106,15 +106,14 @@ impl Baseline {
         if o.dim.is_some() {
             bo.dim = o.dim;
         }
-        let fitted =
-            fit_angles(&v, features.as_deref(), &bo).map_err(|e| Error::Invalid(format!("group {label}: {e}")))?;
+        let fitted = fit_angles(&v, features.as_deref(), &bo).map_err(|e| e.within(format!("group {label}")))?;
         // The spectrum of D, reported beside the closed form's for comparison.
         let d = group_scatter(data, idx, &map) / idx.len() as f64;
         let (_, eigenvalues, _) = smallest_rows(&d, Some(1), &o.rule);
         let lambda = if angle_rbf.is_some() {
             Vec::new()
         } else {
-            let l = fitted.try_lambda(None).map_err(|e| Error::Invalid(format!("group {label}: {e}")))?;
+            let l = fitted.try_lambda(None).map_err(|e| e.within(format!("group {label}")))?;
             l.row_iter().map(|r| r.iter().copied().collect()).collect()
         };
         Ok(ConstraintGroup {

@@ -10,7 +10,7 @@ use super::model::{ConstraintGroup, ConstraintModel, Method, Normalisation};
 use super::scatter::{ascending_eigen, scatter, scatter_blocks};
 use super::{check_group, select_groups, state_dependent, ConstraintOptions};
 use crate::data::Dataset;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::robot::Robot;
 use nalgebra::DMatrix;
 use rayon::prelude::*;
@@ -68,7 +68,7 @@ impl ClosedForm {
             Ok(map) => map,
             Err(features) => return state_dependent::check(data, label, idx, features, o),
         };
-        map.check_dims(data.p, data.q).map_err(|e| Error::Shape(format!("group {label}: {e}")))?;
+        map.check_dims(data.p, data.q).map_err(|e| e.within(format!("group {label}")))?;
         check_group(data, label, idx, &o.phi, map.rows(data.q), o.dim)
     }
 

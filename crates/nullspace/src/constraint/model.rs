@@ -207,7 +207,7 @@ impl ConstraintGroup {
             PhiKind::Data => self.t,
             PhiKind::Jacobian | PhiKind::Axes => {
                 let map = self.feature_map(robot)?;
-                map.check_dims(p, q).map_err(|e| Error::Shape(format!("group {g}: {e}")))?;
+                map.check_dims(p, q).map_err(|e| e.within(format!("group {g}")))?;
                 map.rows(q)
             }
             PhiKind::Identity => q,
@@ -216,7 +216,7 @@ impl ConstraintGroup {
                     .rbf
                     .as_ref()
                     .ok_or_else(|| Error::Invalid(format!("group {g}: phi is rbf but no \"rbf\" centres are given")))?;
-                Rbf::new(r.p, r.centres.clone(), r.var).map_err(|e| Error::Invalid(format!("group {g}: {e}")))?;
+                Rbf::new(r.p, r.centres.clone(), r.var).map_err(|e| e.within(format!("group {g}")))?;
                 if r.p != p {
                     return Err(Error::Shape(format!(
                         "group {g}: RBF centres have dimension {} but the model's states have P = {p}",
@@ -322,7 +322,10 @@ impl ConstraintModel {
     pub fn group(&self, constraint: i64) -> Result<&ConstraintGroup> {
         self.groups.iter().find(|g| g.constraint == constraint).ok_or_else(|| {
             let have: Vec<String> = self.groups.iter().map(|g| g.constraint.to_string()).collect();
-            Error::Invalid(format!("the constraint model has no group {constraint} (it has {})", have.join(", ")))
+            Error::Invalid(format!(
+                "the constraint model has no group {constraint} (it has {})",
+                if have.is_empty() { "none".to_string() } else { have.join(", ") }
+            ))
         })
     }
 
@@ -335,7 +338,7 @@ impl ConstraintModel {
 
     /// Reads and checks a model written by [`ConstraintModel::save`].
     pub fn load(path: &Path) -> Result<ConstraintModel> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = crate::data::read_text(path, "a JSON constraint model")?;
         let m: ConstraintModel = serde_json::from_str(&text).map_err(|e| Error::parse(path, Some(e.line()), e))?;
         m.validate().map_err(|e| Error::parse(path, None, e))?;
         Ok(m)
@@ -358,7 +361,7 @@ impl ConstraintModel {
         let phi = g
             .feature_map(self.robot.as_ref())?
             .matrix(x, self.q, phi_a)
-            .map_err(|e| Error::Invalid(format!("group {group}: {e}")))?;
+            .map_err(|e| e.within(format!("group {group}")))?;
         Ok(ConstraintGroup::projection_from(&*g.lambda_at().at(x)?, &phi))
     }
 

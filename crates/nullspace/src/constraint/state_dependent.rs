@@ -227,8 +227,8 @@ pub(crate) fn fit_group(
     let candidates = candidates(idx.len(), q, features, ro);
     let xs = states(data, idx);
     let seed = ro.seed ^ (label as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    let spectrum = local_spectrum(data, idx, ro.samples_per_cluster * q, seed)
-        .map_err(|e| Error::Invalid(format!("group {label}: {e}")))?;
+    let spectrum =
+        local_spectrum(data, idx, ro.samples_per_cluster * q, seed).map_err(|e| e.within(format!("group {label}")))?;
     let dim = match o.dim {
         Some(s) => s,
         None => o.rule.choose(&spectrum).dim,
@@ -272,7 +272,7 @@ pub(crate) fn fit_group(
             (k, ridge)
         }
     };
-    let rbf = Rbf::fit(&xs, p, k, seed).map_err(|e| Error::Invalid(format!("group {label}: {e}")))?;
+    let rbf = Rbf::fit(&xs, p, k, seed).map_err(|e| e.within(format!("group {label}")))?;
     let t = rbf.len() * q;
     if idx.len() < t {
         return Err(Error::InsufficientData(format!(

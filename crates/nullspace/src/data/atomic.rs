@@ -17,6 +17,9 @@ pub fn write_atomic(
     if path.is_dir() {
         return Err(Error::io(path, "is a directory"));
     }
+    if !dir.is_dir() {
+        return Err(Error::io(path, format!("output directory '{}' does not exist", dir.display())));
+    }
     let mut tmp = tempfile::Builder::new()
         .prefix(".nullspace-")
         .suffix(".tmp")
@@ -35,6 +38,23 @@ pub fn write_atomic(
         let _ = tmp.as_file().set_permissions(std::fs::Permissions::from_mode(0o644));
     }
     tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
+    Ok(())
+}
+
+/// An error when the output `out` is one of the `inputs` (the same file by another name too): the
+/// atomic rename would replace the user's data with the result.
+pub fn check_not_input(out: &Path, inputs: &[&Path]) -> Result<()> {
+    let Ok(o) = std::fs::canonicalize(out) else {
+        return Ok(()); // does not exist yet, so it is no input
+    };
+    for input in inputs {
+        if std::fs::canonicalize(input).is_ok_and(|i| i == o) {
+            return Err(Error::io(
+                out,
+                format!("the output would overwrite the input '{}'; choose another output path", input.display()),
+            ));
+        }
+    }
     Ok(())
 }
 
@@ -62,6 +82,18 @@ mod tests {
             use std::os::unix::fs::PermissionsExt;
             assert_eq!(std::fs::metadata(&p).unwrap().permissions().mode() & 0o777, 0o644);
         }
-        assert!(write_string_atomic(&dir.path().join("missing/x.txt"), "x").is_err());
+        let e = write_string_atomic(&dir.path().join("missing/x.txt"), "x").unwrap_err().to_string();
+        assert!(e.contains("output directory") && e.contains("does not exist"), "{e}");
+    }
+
+    #[test]
+    fn an_output_may_not_be_an_input() {
+        let dir = tempfile::tempdir().unwrap();
+        let a = dir.path().join("a.npz");
+        std::fs::write(&a, "x").unwrap();
+        let again = dir.path().join(".").join("a.npz");
+        assert!(check_not_input(&again, &[Path::new("other"), &a]).is_err());
+        assert!(check_not_input(&dir.path().join("b.json"), &[&a]).is_ok());
+        assert!(check_not_input(&a, &[&dir.path().join("c.npz")]).is_ok());
     }
 }

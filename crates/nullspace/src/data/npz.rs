@@ -75,31 +75,75 @@ pub fn read_array(path: &Path, name: &str) -> Result<(Vec<usize>, Vec<f64>)> {
     read_float(&mut z, &names, name, path)?.ok_or_else(|| Error::parse(path, None, format!("no array '{name}'")))
 }
 
-/// Reads a float array by name as f64 (float32 is widened), with its shape; `None` if absent.
-fn read_float(
+/// The values of an `.npz` array in the widest type of its kind.
+enum Numbers {
+    Float(Vec<f64>),
+    Int(Vec<i64>),
+}
+
+/// Reads array `name` as the first element type of the list that it holds, in row-major order
+/// (Fortran-ordered arrays are transposed back); `None` if absent. numpy writes float64, but users
+/// save float32 and integer arrays too.
+fn read_numbers(
+    z: &mut NpzReader<std::fs::File>,
+    names: &[String],
+    name: &str,
+    path: &Path,
+) -> Result<Option<(Vec<usize>, Numbers)>> {
+    if !names.iter().any(|n| n == name) {
+        return Ok(None);
+    }
+    macro_rules! try_as {
+        ($t:ty, $kind:ident, $conv:expr) => {
+            if let Ok(a) = z.by_name::<ndarray::OwnedRepr<$t>, IxDyn>(name) {
+                let shape = a.shape().to_vec();
+                let v = a.as_standard_layout().iter().map(|&x| $conv(x)).collect::<Option<Vec<_>>>();
+                let v = v.ok_or_else(|| {
+                    Error::parse(path, None, format!("array '{name}' holds integers beyond the 64-bit signed range"))
+                })?;
+                return Ok(Some((shape, Numbers::$kind(v))));
+            }
+        };
+    }
+    try_as!(f64, Float, Some);
+    try_as!(f32, Float, |x| Some(f64::from(x)));
+    try_as!(i64, Int, Some);
+    try_as!(i32, Int, |x| Some(i64::from(x)));
+    try_as!(i16, Int, |x| Some(i64::from(x)));
+    try_as!(i8, Int, |x| Some(i64::from(x)));
+    try_as!(u32, Int, |x| Some(i64::from(x)));
+    try_as!(u16, Int, |x| Some(i64::from(x)));
+    try_as!(u8, Int, |x| Some(i64::from(x)));
+    try_as!(u64, Int, |x: u64| i64::try_from(x).ok());
+    // Not a number type ndarray-npy reads (complex, bool, object, text) or not an .npy member at all.
+    let e = z.by_name::<ndarray::OwnedRepr<f64>, IxDyn>(name).err().map(|e| e.to_string()).unwrap_or_default();
+    let what = match e.split_once("descriptor (").and_then(|(_, r)| r.split_once(')')) {
+        Some((d, _)) => format!("holds elements of type {d}"),
+        None => format!("cannot be read ({e})"),
+    };
+    Err(Error::parse(
+        path,
+        None,
+        format!("array '{name}' {what}: float64 expected (float32 and integers are converted)"),
+    ))
+}
+
+/// Reads a float array by name as f64 (float32 and integers are converted), with its shape;
+/// `None` if absent.
+pub(crate) fn read_float(
     z: &mut NpzReader<std::fs::File>,
     names: &[String],
     name: &str,
     path: &Path,
 ) -> Result<Option<(Vec<usize>, Vec<f64>)>> {
-    if !names.iter().any(|n| n == name) {
-        return Ok(None);
-    }
-    let a: std::result::Result<ArrayD<f64>, _> = z.by_name(name);
-    let a = match a {
-        Ok(a) => a,
-        Err(_) => {
-            let b: ArrayD<f32> = z
-                .by_name(name)
-                .map_err(|e| Error::parse(path, None, format!("array '{name}' is not float64 or float32: {e}")))?;
-            b.mapv(f64::from)
-        }
-    };
-    let shape = a.shape().to_vec();
-    let v: Vec<f64> = a.as_standard_layout().iter().copied().collect();
-    Ok(Some((shape, v)))
+    Ok(read_numbers(z, names, name, path)?.map(|(shape, v)| match v {
+        Numbers::Float(v) => (shape, v),
+        Numbers::Int(v) => (shape, v.into_iter().map(|x| x as f64).collect()),
+    }))
 }
 
+/// Reads a label array of `n` entries: any integer type, or floats that are whole numbers (as
+/// MATLAB and pandas often store them).
 fn read_labels(
     z: &mut NpzReader<std::fs::File>,
     names: &[String],
@@ -107,17 +151,16 @@ fn read_labels(
     n: usize,
     path: &Path,
 ) -> Result<Option<Vec<i64>>> {
-    if !names.iter().any(|x| x == name) {
-        return Ok(None);
-    }
-    let a: std::result::Result<ArrayD<i64>, _> = z.by_name(name);
-    let v: Vec<i64> = match a {
-        Ok(a) => a.iter().copied().collect(),
-        Err(_) => {
-            let b: ArrayD<i32> = z
-                .by_name(name)
-                .map_err(|e| Error::parse(path, None, format!("label '{name}' is not int64 or int32: {e}")))?;
-            b.iter().map(|&x| x as i64).collect()
+    let v = match read_numbers(z, names, name, path)? {
+        None => return Ok(None),
+        Some((_, Numbers::Int(v))) => v,
+        Some((_, Numbers::Float(v))) => {
+            // 2^63 is exactly representable, so `< 2^63` keeps every accepted value within i64.
+            let whole = |x: f64| x.fract() == 0.0 && x >= -(2f64.powi(63)) && x < 2f64.powi(63);
+            if let Some(k) = v.iter().position(|&x| !whole(x)) {
+                return Err(Error::parse(path, None, format!("label '{name}' entry {k} is {}, not an integer", v[k])));
+            }
+            v.into_iter().map(|x| x as i64).collect()
         }
     };
     if v.len() != n {

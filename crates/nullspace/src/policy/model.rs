@@ -122,7 +122,8 @@ impl LocalLinearPolicy {
         }
         const BLOCK: usize = 256;
         let q = self.q;
-        Ok(x.par_chunks(BLOCK * p)
+        let out: Vec<f64> = x
+            .par_chunks(BLOCK * p)
             .flat_map_iter(|block| {
                 let d = pairwise_dist2(block, &self.fields.centres, p);
                 let mut out = vec![0.0; block.len() / p * q];
@@ -132,7 +133,17 @@ impl LocalLinearPolicy {
                 }
                 out
             })
-            .collect())
+            .collect();
+        // Finite states can still overflow: ‖x − c‖² = inf for every centre (0/0 weights) or B x̄.
+        if let Some(k) = out.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NonFinite(format!(
+                "π̃ at state {} is {}: the state is too large to evaluate the policy at (its squared distance to \
+                 the receptive fields or the local models overflow)",
+                k / q,
+                out[k]
+            )));
+        }
+        Ok(out)
     }
 
     /// Checks that data of state dimension `p` and action dimension `q` suit this policy.
@@ -194,7 +205,7 @@ impl LocalLinearPolicy {
 
     /// Reads a policy file.
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = crate::data::read_text(path, "a JSON policy file")?;
         Self::from_json(&text, &path.display().to_string())
     }
 }
@@ -223,6 +234,7 @@ mod tests {
         // far away: the nearest model alone, no 0/0
         assert!((pol.predict(&[1e3])[0] + 1e3).abs() < 1e-9);
         assert!(pol.predict_all(&[f64::NAN]).is_err());
+        assert!(matches!(pol.predict_all(&[1e300]), Err(Error::NonFinite(_))));
     }
 
     #[test]

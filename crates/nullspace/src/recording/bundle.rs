@@ -478,7 +478,7 @@ impl Bundle {
             return Err(Error::io(dir, "is not a model bundle directory"));
         }
         let meta_path = dir.join(META);
-        let text = std::fs::read_to_string(&meta_path).map_err(|e| Error::io(&meta_path, e))?;
+        let text = crate::data::read_text(&meta_path, "the JSON bundle description")?;
         let meta: BundleMeta = serde_json::from_str(&text).map_err(|e| Error::parse(&meta_path, Some(e.line()), e))?;
         if meta.format != FORMAT || meta.version != VERSION {
             return Err(Error::parse(
@@ -509,6 +509,15 @@ impl Bundle {
             )));
         }
         self.policy.check_dimensions(p, q)?;
+        let mut listed: Vec<i64> = self.meta.groups.iter().map(|g| g.label).collect();
+        let mut held = self.group_labels();
+        listed.sort_unstable();
+        held.sort_unstable();
+        if listed != held {
+            return Err(Error::Invalid(format!(
+                "{META} lists the groups {listed:?} but {CONSTRAINT} holds the constraints of {held:?}"
+            )));
+        }
         match (self.meta.phi, &self.constraint.robot) {
             (BundlePhi::Jacobian | BundlePhi::Axes, Some(r)) => check_robot(r, p, q)?,
             (BundlePhi::Jacobian | BundlePhi::Axes, None) => {
@@ -562,6 +571,12 @@ impl Bundle {
             };
             for (g, &label) in labels.iter().enumerate() {
                 let m = self.constraint.projection(label, xi, phi.as_ref())?;
+                if m.iter().any(|v| !v.is_finite()) {
+                    return Err(Error::NonFinite(format!(
+                        "Ñ of group {label} at state {i} is not finite: the state is too large for the constraint's \
+                         features"
+                    )));
+                }
                 let base = (g * n + i) * q * q;
                 for r in 0..q {
                     for c in 0..q {

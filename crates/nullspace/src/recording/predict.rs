@@ -9,6 +9,7 @@
 use super::bundle::{Bundle, Prediction};
 use crate::data::atomic::write_atomic;
 use crate::data::csv::{parse_states_csv, States};
+use crate::data::npz::read_float;
 use crate::error::{Error, Result};
 use ndarray::{ArrayD, IxDyn};
 use ndarray_npy::{NpzReader, NpzWriter};
@@ -17,19 +18,6 @@ use std::path::Path;
 
 fn is_npz(path: &Path) -> bool {
     path.extension().is_some_and(|e| e.eq_ignore_ascii_case("npz"))
-}
-
-/// Reads a float64 (or float32) array by name from an open `.npz`.
-fn npz_floats(z: &mut NpzReader<std::fs::File>, name: &str, path: &Path) -> Result<(Vec<usize>, Vec<f64>)> {
-    let a: std::result::Result<ArrayD<f64>, _> = z.by_name(name);
-    let a = match a {
-        Ok(a) => a,
-        Err(_) => z
-            .by_name::<ndarray::OwnedRepr<f32>, IxDyn>(name)
-            .map_err(|e| Error::parse(path, None, format!("array '{name}' is not float64 or float32: {e}")))?
-            .mapv(f64::from),
-    };
-    Ok((a.shape().to_vec(), a.as_standard_layout().iter().copied().collect()))
 }
 
 /// Reads the states (and `Φ_A`, when present) of a `.npz` or CSV file.
@@ -41,18 +29,15 @@ pub fn read_states(path: &Path) -> Result<States> {
     let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     let mut z = NpzReader::new(f).map_err(|e| Error::parse(path, None, format!("not an .npz file: {e}")))?;
     let names = z.names().map_err(|e| Error::parse(path, None, e))?;
-    if !names.iter().any(|n| n == "X") {
-        return Err(Error::parse(path, None, "missing required array 'X' (the states, N×P)"));
-    }
-    let (xs, x) = npz_floats(&mut z, "X", path)?;
+    let (xs, x) = read_float(&mut z, &names, "X", path)?
+        .ok_or_else(|| Error::parse(path, None, "missing required array 'X' (the states, N×P)"))?;
     if xs.len() != 2 || xs[0] == 0 || xs[1] == 0 {
         return Err(Error::parse(path, None, format!("X must be a non-empty 2-D array, got shape {xs:?}")));
     }
     if let Some(k) = x.iter().position(|v| !v.is_finite()) {
         return Err(Error::parse(path, None, format!("X row {} holds {}: values must be finite", k / xs[1], x[k])));
     }
-    let phi_a = if names.iter().any(|n| n == "Phi_A") {
-        let (s, v) = npz_floats(&mut z, "Phi_A", path)?;
+    let phi_a = if let Some((s, v)) = read_float(&mut z, &names, "Phi_A", path)? {
         if s.len() != 3 || s[0] != xs[0] || s[1] == 0 || s[2] == 0 {
             return Err(Error::parse(path, None, format!("Phi_A has shape {s:?}, expected [{}, T, Q]", xs[0])));
         }

@@ -160,6 +160,12 @@ pub fn parse_ros_csv(bytes: &[u8], path: &Path, sel: &ColumnSelection) -> Result
             .filter(|&k| k != time_col && !is_time_name(&header[k]) && !is_metadata(&header[k]))
             .collect(),
     };
+    if let Some(k) = (1..state_cols.len()).find(|&k| state_cols[..k].contains(&state_cols[k])) {
+        return Err(Error::Invalid(format!(
+            "--columns names '{}' twice: every state column once",
+            header[state_cols[k]]
+        )));
+    }
     if state_cols.is_empty() {
         return Err(Error::parse(path, Some(1), "no position, joint or quaternion columns besides the time stamp"));
     }

@@ -84,7 +84,7 @@ impl Robot {
     /// Loads a robot from a TOML file holding its name and DH table; a missing or malformed field
     /// is an error naming the field, the joint and the file.
     pub fn from_toml_file(path: &std::path::Path) -> Result<Robot> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = crate::data::read_text(path, "a robot TOML file")?;
         file::parse(&text, &path.display().to_string())
     }
 

@@ -167,6 +167,23 @@ fn positive(name: &str, v: Option<usize>, default: usize) -> Result<usize> {
     }
 }
 
+/// Most samples one plan may make: at about 1 kB per sample (states, actions, N, Φ_A) more would
+/// not fit in memory, and counts near `usize::MAX` would overflow.
+pub const MAX_SAMPLES: usize = 10_000_000;
+
+/// Checks that `constraints × poses × trajectories × steps` samples stay within [`MAX_SAMPLES`],
+/// before anything is allocated.
+fn check_size(constraints: usize, poses: usize, trajectories: usize, steps: usize) -> Result<()> {
+    let n = [constraints, poses, trajectories, steps].iter().try_fold(1usize, |a, &b| a.checked_mul(b));
+    match n {
+        Some(n) if n <= MAX_SAMPLES => Ok(()),
+        _ => Err(Error::Invalid(format!(
+            "{constraints} constraint(s) × {poses} start pose(s) × {trajectories} trajectories × {steps} steps \
+             is more than {MAX_SAMPLES} samples; ask for fewer"
+        ))),
+    }
+}
+
 /// A uniform random start pose `q_i ~ U[−q_max,i / 2, +q_max,i / 2]` (SPEC §2.4) for pose `index`.
 pub fn random_start_pose(robot: &Robot, seed: u64, index: usize) -> Vec<f64> {
     let mut rng = stream(seed, &[TAG_POSE, index as u64]);
@@ -205,6 +222,13 @@ impl Plan {
         let poses = positive("poses", o.poses, dp)?;
         let trajectories = positive("trajectories", o.trajectories, dt)?;
         let steps = positive("steps", o.steps, ds)?;
+        let max_constraints = match recipe.coordinate_sets() {
+            Some(_) if o.set.is_some() => 1,
+            Some(sets) => sets.len(),
+            None => o.constraints.unwrap_or(8),
+        };
+        let start_poses = if recipe == Recipe::Table32 { 1 } else { poses };
+        check_size(max_constraints, start_poses, trajectories, steps)?;
         let (robot, policy, constraints): (Robot, Box<dyn NullSpacePolicy>, LabelledConstraints) = if let Some(sets) =
             recipe.coordinate_sets()
         {
