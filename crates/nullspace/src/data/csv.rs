@@ -22,6 +22,8 @@ pub(crate) struct CsvTable<'a> {
     /// The trimmed column names of the header row.
     pub header: Vec<String>,
     record: csv::StringRecord,
+    /// Every line ends in a comma (some exporters write one): one empty cell more than `header`.
+    trailing_comma: bool,
 }
 
 impl<'a> CsvTable<'a> {
@@ -36,11 +38,29 @@ impl<'a> CsvTable<'a> {
             .iter()
             .map(|s| s.trim_start_matches('\u{feff}').to_string())
             .collect();
+        let mut header = header;
         if header.is_empty() || header.iter().all(|h| h.is_empty()) {
             return Err(Error::parse(path, None, "empty file: expected a header row naming the columns"));
         }
+        let trailing_comma = header.len() > 1 && header.last().is_some_and(|h| h.is_empty());
+        if trailing_comma {
+            header.pop();
+        }
         if let Some(k) = header.iter().position(|h| h.is_empty()) {
-            return Err(Error::parse(path, Some(1), format!("column {} of the header has no name", k + 1)));
+            let hint = if k == 0 { " (a pandas index? write the file with index=False)" } else { "" };
+            return Err(Error::parse(path, Some(1), format!("column {} of the header has no name{hint}", k + 1)));
+        }
+        if let [only] = header.as_slice() {
+            if let Some(sep) = [';', '\t', '|'].into_iter().find(|&c| only.contains(c)) {
+                return Err(Error::parse(
+                    path,
+                    Some(1),
+                    format!(
+                        "the header is one column '{}': the file is separated by {sep:?}, not by commas",
+                        clip(only)
+                    ),
+                ));
+            }
         }
         let mut seen = HashMap::new();
         for (k, h) in header.iter().enumerate() {
@@ -52,7 +72,7 @@ impl<'a> CsvTable<'a> {
                 ));
             }
         }
-        Ok(CsvTable { reader, path, header, record: csv::StringRecord::new() })
+        Ok(CsvTable { reader, path, header, record: csv::StringRecord::new(), trailing_comma })
     }
 
     /// The next data row as (1-based file row, cells); a row whose cell count differs from the
@@ -62,6 +82,10 @@ impl<'a> CsvTable<'a> {
             Ok(false) => Ok(None),
             Ok(true) => {
                 let row = self.record.position().map_or(0, |p| p.line() as usize);
+                let n = self.header.len();
+                if self.trailing_comma && self.record.len() == n + 1 && self.record.get(n).is_some_and(str::is_empty) {
+                    self.record.truncate(n);
+                }
                 if self.record.len() != self.header.len() {
                     return Err(Error::parse(
                         self.path,

@@ -1,0 +1,313 @@
+//! Malformed user data and options, as found by `tests/fuzz/fuzz.py`: each class of defect it
+//! found has a case here. Every failure is one line `error: …` with exit code 2 (never a panic,
+//! 101), leaves no output behind and never overwrites an input; files as numpy, pandas and other
+//! tools write them are read like the float64 files `simulate` writes.
+
+use std::io::Write;
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn nullspace(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_nullspace")).args(args).current_dir(dir).output().unwrap()
+}
+
+/// Runs a command that must succeed.
+fn ok(args: &[&str], dir: &Path) -> String {
+    let o = nullspace(args, dir);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{args:?} failed: {err}");
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// Runs a command that must fail cleanly: exit code 2, one line `error: …` that contains every
+/// one of `words`; returns the line.
+fn fails(args: &[&str], dir: &Path, words: &[&str]) -> String {
+    let o = nullspace(args, dir);
+    let err = String::from_utf8_lossy(&o.stderr).trim_end().to_string();
+    assert_eq!(o.status.code(), Some(2), "{args:?}: exit {:?}, stderr: {err}", o.status.code());
+    let lines: Vec<&str> = err.lines().filter(|l| !l.starts_with("warning:")).collect();
+    assert!(lines.len() == 1 && lines[0].starts_with("error: "), "{args:?}: not one error line: {err}");
+    for w in words {
+        assert!(lines[0].contains(w), "{args:?}: '{w}' not in: {err}");
+    }
+    lines[0].to_string()
+}
+
+/// One `.npy` member as numpy writes it (format 1.0): the header dict padded to 64 bytes, then
+/// the raw element bytes (written by hand, so the readers are tested against the format itself).
+fn npy(descr: &str, fortran: bool, shape: &[usize], data: &[u8]) -> Vec<u8> {
+    let shape = match shape {
+        [n] => format!("({n},)"),
+        s => format!("({})", s.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", ")),
+    };
+    let order = if fortran { "True" } else { "False" };
+    let mut header = format!("{{'descr': '{descr}', 'fortran_order': {order}, 'shape': {shape}, }}");
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut out = b"\x93NUMPY\x01\x00".to_vec();
+    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    out.extend_from_slice(header.as_bytes());
+    out.extend_from_slice(data);
+    out
+}
+
+/// A zip of `.npy` members, stored or deflated (`np.savez` / `np.savez_compressed`).
+fn npz(path: &Path, members: &[(&str, Vec<u8>)], deflate: bool) {
+    let mut z = zip::ZipWriter::new(std::fs::File::create(path).unwrap());
+    let method = if deflate { zip::CompressionMethod::Deflated } else { zip::CompressionMethod::Stored };
+    let opts = zip::write::SimpleFileOptions::default().compression_method(method);
+    for (name, bytes) in members {
+        z.start_file(format!("{name}.npy"), opts).unwrap();
+        z.write_all(bytes).unwrap();
+    }
+    z.finish().unwrap();
+}
+
+/// Two demonstrations of three joints, each constrained along one axis (u_k = 0 for joint k),
+/// 20 samples each, all values small integers: exact in float32 and in every integer type.
+/// Returns (X, U, labels), row-major, N = 40, P = Q = 3.
+fn integer_data() -> (Vec<f64>, Vec<f64>, Vec<i64>) {
+    let (mut x, mut u, mut labels) = (Vec::new(), Vec::new(), Vec::new());
+    for i in 0..40usize {
+        let g = i / 20;
+        let w = [(i % 5) as f64 - 2.0, ((3 * i) % 7) as f64 - 3.0, ((2 * i + 1) % 5) as f64 - 2.0];
+        let mut ui = w;
+        ui[g] = 0.0;
+        x.extend_from_slice(&[i as f64, (i % 3) as f64, 2.0]);
+        u.extend_from_slice(&ui);
+        labels.push(g as i64);
+    }
+    (x, u, labels)
+}
+
+/// Values as raw bytes of type `descr` in C or Fortran order of a `rows × cols` matrix.
+fn encode(v: &[f64], rows: usize, cols: usize, descr: &str, fortran: bool) -> Vec<u8> {
+    let order: Vec<f64> =
+        if fortran { (0..cols).flat_map(|c| (0..rows).map(move |r| v[r * cols + c])).collect() } else { v.to_vec() };
+    order
+        .iter()
+        .flat_map(|&a| match descr {
+            "<f8" => a.to_le_bytes().to_vec(),
+            ">f8" => a.to_be_bytes().to_vec(),
+            "<f4" => (a as f32).to_le_bytes().to_vec(),
+            "<i8" => (a as i64).to_le_bytes().to_vec(),
+            "<i4" => (a as i32).to_le_bytes().to_vec(),
+            "|u1" => vec![a as u8],
+            "|i1" => vec![a as i8 as u8],
+            "<c16" => [a.to_le_bytes(), 0f64.to_le_bytes()].concat(),
+            "|b1" => vec![(a != 0.0) as u8],
+            d => panic!("no encoder for {d}"),
+        })
+        .collect()
+}
+
+#[test]
+fn npz_files_from_numpy_read_like_float64() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (x, u, labels) = integer_data();
+    let l: Vec<f64> = labels.iter().map(|&v| v as f64).collect();
+    let file = |name: &str, xd: &str, ud: &str, ld: &str, fortran: bool, deflate: bool| {
+        let members = vec![
+            ("X", npy(xd, fortran, &[40, 3], &encode(&x, 40, 3, xd, fortran))),
+            ("U", npy(ud, fortran, &[40, 3], &encode(&u, 40, 3, ud, fortran))),
+            ("constraint", npy(ld, false, &[40], &encode(&l, 40, 1, ld, false))),
+        ];
+        npz(&d.join(name), &members, deflate);
+    };
+    let learn = |data: &str| {
+        let out = format!("{data}.json");
+        ok(&["learn-constraint", data, "--phi", "identity", "--dim", "1", "--out", &out], d);
+        std::fs::read_to_string(d.join(out)).unwrap()
+    };
+    file("ref.npz", "<f8", "<f8", "<i8", false, false);
+    let reference = learn("ref.npz");
+    assert!(reference.contains("\"constraint\": 1"), "both groups are learnt: {reference}");
+    // savez_compressed, Fortran order, big-endian, float32, integers, int32 / uint8 / float labels
+    for (name, xd, ud, ld, fortran, deflate) in [
+        ("compressed.npz", "<f8", "<f8", "<i8", false, true),
+        ("fortran.npz", "<f8", "<f8", "<i8", true, false),
+        ("bigendian.npz", ">f8", ">f8", "<i8", false, false),
+        ("float32.npz", "<f4", "<f4", "<i4", false, false),
+        ("integers.npz", "<i8", "<i4", "|u1", true, true),
+        ("int8.npz", "|i1", "|i1", "<f8", false, false),
+    ] {
+        file(name, xd, ud, ld, fortran, deflate);
+        assert_eq!(learn(name), reference, "{name} is not read as the same data");
+    }
+    // what cannot be converted is named, with its type
+    file("complex.npz", "<c16", "<f8", "<i8", false, false);
+    fails(&["learn-constraint", "complex.npz", "--out", "c.json"], d, &["complex.npz", "'X'", "<c16", "float64"]);
+    file("bool.npz", "<f8", "<f8", "|b1", false, false);
+    fails(&["learn-constraint", "bool.npz", "--out", "b.json"], d, &["'constraint'", "b1"]);
+    let mut half = l.clone();
+    half[7] = 0.5;
+    let members = vec![
+        ("X", npy("<f8", false, &[40, 3], &encode(&x, 40, 3, "<f8", false))),
+        ("U", npy("<f8", false, &[40, 3], &encode(&u, 40, 3, "<f8", false))),
+        ("constraint", npy("<f8", false, &[40], &encode(&half, 40, 1, "<f8", false))),
+    ];
+    npz(&d.join("half.npz"), &members, false);
+    fails(&["learn-constraint", "half.npz", "--out", "h.json"], d, &["label 'constraint'", "entry 7", "0.5"]);
+    for out in ["c.json", "b.json", "h.json"] {
+        assert!(!d.join(out).exists(), "{out} left behind");
+    }
+}
+
+/// A Dataset file and a policy learnt from it, in `d`.
+fn data_and_policy(d: &Path) {
+    let (x, u, labels) = integer_data();
+    let mut data = nullspace::Dataset::from_states_actions(3, 3, x, u).unwrap();
+    data.labels.constraint = labels;
+    nullspace::data::npz::write_npz(&data, &d.join("data.npz")).unwrap();
+    ok(&["learn-policy", "data.npz", "--method", "lwcc", "--out", "policy.json"], d);
+}
+
+#[test]
+fn an_output_never_overwrites_an_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    data_and_policy(d);
+    let data = std::fs::read(d.join("data.npz")).unwrap();
+    let policy = std::fs::read(d.join("policy.json")).unwrap();
+    let same = ["would overwrite the input", "choose another output path"];
+    fails(&["learn-policy", "data.npz", "--method", "lwcc", "--out", "data.npz"], d, &same);
+    fails(&["learn-policy", "data.npz", "--method", "lwcc", "--out", "./data.npz"], d, &same);
+    fails(&["learn-constraint", "data.npz", "--out", "data.npz"], d, &same);
+    fails(&["predict", "policy.json", "data.npz", "--out", "policy.json"], d, &same);
+    fails(&["evaluate", "policy.json", "data.npz", "--json", "data.npz"], d, &same);
+    fails(&["learn", "data.npz", "--out", "m", "--json", "data.npz"], d, &same);
+    assert_eq!(std::fs::read(d.join("data.npz")).unwrap(), data);
+    assert_eq!(std::fs::read(d.join("policy.json")).unwrap(), policy);
+    assert!(!d.join("m").exists());
+}
+
+#[test]
+fn huge_counts_are_errors_not_panics() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let max = u64::MAX.to_string();
+    for (recipe, opt) in [
+        ("fig-3.8", "--steps"),
+        ("fig-3.8", "--poses"),
+        ("fig-3.8", "--trajectories"),
+        ("table-3.1", "--poses"),
+        ("table-3.2", "--constraints"),
+    ] {
+        fails(&["simulate", recipe, opt, &max, "--out", "s.npz"], d, &["samples", "ask for fewer"]);
+    }
+    // a plan just over the cap is refused too, before any simulation
+    fails(&["simulate", "table-3.2", "--constraints", "1000", "--steps", "10001", "--out", "s.npz"], d, &["10000000"]);
+    fails(&["demo", "--surfaces", "100000000", "--no-plots", "--out", "demo"], d, &["samples"]);
+    assert!(!d.join("s.npz").exists());
+    assert!(!d.join("demo").exists(), "a failed demo leaves its directory behind");
+}
+
+#[test]
+fn states_too_large_to_evaluate_are_an_error_not_nan() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    data_and_policy(d);
+    let far = nullspace::Dataset::from_states_actions(3, 3, vec![1e300, 0.0, 0.0], vec![0.0; 3]).unwrap();
+    nullspace::data::npz::write_npz(&far, &d.join("far.npz")).unwrap();
+    fails(&["predict", "policy.json", "far.npz", "--out", "pred.npz"], d, &["π̃ at state 0", "too large"]);
+    ok(&["learn", "data.npz", "--out", "model"], d);
+    std::fs::write(d.join("far.csv"), "x0,x1,x2\n0,1,2\n1e300,-1e300,1e300\n").unwrap();
+    fails(&["predict", "model", "far.csv", "--out", "pred.csv"], d, &["state 1", "too large"]);
+    assert!(!d.join("pred.npz").exists() && !d.join("pred.csv").exists());
+}
+
+/// A Dataset CSV of the integer data with `sep` between cells and `end` at the end of each line.
+fn dataset_csv(sep: &str, end: &str) -> String {
+    let (x, u, labels) = integer_data();
+    let mut s = ["x0", "x1", "x2", "u0", "u1", "u2", "constraint"].join(sep) + end + "\n";
+    for i in 0..40 {
+        let cells: Vec<String> =
+            x[3 * i..3 * i + 3].iter().chain(&u[3 * i..3 * i + 3]).map(|v| v.to_string()).collect();
+        s += &(cells.join(sep) + sep + &labels[i].to_string() + end + "\n");
+    }
+    s
+}
+
+#[test]
+fn csv_as_spreadsheets_and_pandas_write_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("plain.csv"), dataset_csv(",", "")).unwrap();
+    std::fs::write(d.join("trailing.csv"), dataset_csv(",", ",")).unwrap();
+    ok(&["learn", "plain.csv", "--dim", "1", "--out", "a"], d);
+    ok(&["learn", "trailing.csv", "--dim", "1", "--out", "b"], d);
+    for f in ["constraint.json", "policy.json"] {
+        let a = std::fs::read_to_string(d.join("a").join(f)).unwrap();
+        assert_eq!(a, std::fs::read_to_string(d.join("b").join(f)).unwrap(), "a trailing comma changes {f}");
+    }
+    std::fs::write(d.join("semicolon.csv"), dataset_csv(";", "")).unwrap();
+    fails(&["learn", "semicolon.csv", "--out", "c"], d, &["semicolon.csv", "row 1", "';'", "not by commas"]);
+    let pandas: String = dataset_csv(",", "")
+        .lines()
+        .enumerate()
+        .map(|(i, l)| if i == 0 { format!(",{l}\n") } else { format!("{},{l}\n", i - 1) })
+        .collect();
+    std::fs::write(d.join("pandas.csv"), pandas).unwrap();
+    fails(&["learn", "pandas.csv", "--out", "c"], d, &["column 1 of the header has no name", "index=False"]);
+    assert!(!d.join("c").exists());
+}
+
+#[test]
+fn usage_errors_are_one_line_and_negative_values_reach_their_checks() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    data_and_policy(d);
+    let lp = ["learn-policy", "data.npz", "--method", "lwcc", "--out", "p.json"];
+    for (opt, words) in [
+        ("--scale", &["scale", "-1"][..]),
+        ("--min-weight", &["minimum weight", "-1"][..]),
+        ("--rtol", &["cut-off", "-1"][..]),
+        ("--ridge", &["ridge", "-1"][..]),
+    ] {
+        let args: Vec<&str> = lp.iter().copied().chain([opt, "-1"]).collect();
+        fails(&args, d, words);
+    }
+    fails(&["learn", "data.npz", "--out", "m", "--scale", "-2"], d, &["scale", "-2"]);
+    fails(&["simulate", "fig-3.8", "--bogus", "--out", "s.npz"], d, &["'--bogus'", "nullspace simulate --help"]);
+    fails(
+        &["learn-constraint", "data.npz", "--out", "c.json", "--groups", "a"],
+        d,
+        &["--groups", "learn-constraint --help"],
+    );
+    fails(&["learn", "data.npz", "--out", "m", "--jacobian", "axes"], d, &["--robot", "nullspace learn --help"]);
+    assert!(!d.join("p.json").exists() && !d.join("m").exists() && !d.join("c.json").exists());
+}
+
+#[test]
+fn inconsistent_or_mistaken_files_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    data_and_policy(d);
+    // a bundle whose constraint model lost a group that bundle.json lists
+    ok(&["learn", "data.npz", "--out", "model"], d);
+    let path = d.join("model/constraint.json");
+    let mut c: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    c["groups"].as_array_mut().unwrap().pop();
+    std::fs::write(&path, c.to_string()).unwrap();
+    std::fs::write(d.join("states.csv"), "x0,x1,x2\n0,1,2\n").unwrap();
+    fails(&["predict", "model", "states.csv", "--out", "pred.csv"], d, &["bundle.json", "constraint.json", "[0, 1]"]);
+    // a binary file where a JSON policy belongs
+    fails(&["predict", "data.npz", "data.npz", "--out", "pred.npz"], d, &["data.npz", "not a text file", "policy"]);
+    // a state column selected twice
+    let mut ros = String::from("%time,j1,j2\n");
+    for i in 0..30 {
+        ros += &format!("{},{},{}\n", i * 10_000_000, (i as f64 * 0.1).sin(), (i as f64 * 0.1).cos());
+    }
+    std::fs::write(d.join("ros.csv"), ros).unwrap();
+    fails(&["learn", "ros.csv", "--columns", "j1,j1", "--out", "m2"], d, &["'j1' twice"]);
+    // an output directory that does not exist is named as such
+    fails(
+        &["learn-policy", "data.npz", "--method", "lwcc", "--out", "no/such/p.json"],
+        d,
+        &["'no/such' does not exist"],
+    );
+    assert!(!d.join("pred.csv").exists() && !d.join("pred.npz").exists() && !d.join("m2").exists());
+}
