@@ -206,6 +206,24 @@ fn huge_counts_are_errors_not_panics() {
 }
 
 #[test]
+fn values_whose_squares_overflow_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (x, u, labels) = integer_data();
+    let scaled = |v: &[f64], s: f64| v.iter().map(|a| a * s).collect::<Vec<f64>>();
+    let mut big_u = nullspace::Dataset::from_states_actions(3, 3, x.clone(), scaled(&u, 1e200)).unwrap();
+    big_u.labels.constraint = labels.clone();
+    nullspace::data::npz::write_npz(&big_u, &d.join("big_u.npz")).unwrap();
+    fails(&["learn-constraint", "big_u.npz", "--phi", "identity", "--out", "c.json"], d, &["group 0", "overflows"]);
+    fails(&["learn", "big_u.npz", "--out", "m"], d, &["overflows", "rescale"]);
+    let big_x = nullspace::Dataset::from_states_actions(3, 3, scaled(&x, 1e200), u).unwrap();
+    nullspace::data::npz::write_npz(&big_x, &d.join("big_x.npz")).unwrap();
+    fails(&["learn-policy", "big_x.npz", "--method", "lwcc", "--out", "p.json"], d, &["σ(X) overflows"]);
+    fails(&["learn-constraint", "big_x.npz", "--phi", "rbf:3", "--out", "c.json"], d, &["states are too large"]);
+    assert!(!d.join("c.json").exists() && !d.join("m").exists() && !d.join("p.json").exists());
+}
+
+#[test]
 fn states_too_large_to_evaluate_are_an_error_not_nan() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();

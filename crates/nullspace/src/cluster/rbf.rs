@@ -55,6 +55,11 @@ impl Rbf {
             }
             (total / m as f64).max(1e-12)
         };
+        if var.is_infinite() {
+            return Err(Error::NonFinite(
+                "the states are too large: the squared distances between RBF centres overflow; rescale X".into(),
+            ));
+        }
         Rbf::new(p, centres, var)
     }
 

@@ -89,6 +89,7 @@ impl ClosedForm {
         };
         let t = map.rows(data.q);
         let d = group_scatter(data, idx, &map) / idx.len() as f64;
+        super::scatter::check_finite(&d, label)?;
         // S is read from the noise-whitened spectrum (see `dimension`), which is kept for the
         // report also when S is given.
         let whitened = whitened_spectrum(&d, &(noise_metric(data, idx, &map) / idx.len() as f64));

@@ -2,6 +2,7 @@
 //! as rank-1 updates in fixed-size chunks: chunks run in parallel, their partial sums are added in
 //! chunk order, so the result is the same bit for bit whatever the thread count.
 
+use crate::error::{Error, Result};
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 
@@ -43,6 +44,17 @@ pub fn scatter_blocks(n: usize, t: usize, w: usize, fill: impl Fn(usize, &mut [f
     // Exactly symmetric, whatever the product's rounding.
     let dt = d.transpose();
     (d + dt) * 0.5
+}
+
+/// An error when the scatter `d` of group `label` overflowed: finite data of magnitude ~1e154 or
+/// more give an infinite `D`, whose eigenvectors would be NaN.
+pub fn check_finite(d: &DMatrix<f64>, label: i64) -> Result<()> {
+    if d.iter().all(|v| v.is_finite()) {
+        return Ok(());
+    }
+    Err(Error::NonFinite(format!(
+        "group {label}: D = Σ Φ_A u uᵀ Φ_Aᵀ overflows: the actions U or the features Φ_A are too large; rescale them"
+    )))
 }
 
 /// Eigen-decomposition of a symmetric matrix with eigenvalues in ascending order; the columns of

@@ -282,6 +282,7 @@ pub(crate) fn fit_group(
         )));
     }
     let d = group_scatter(data, idx, &FeatureMap::Rbf(&rbf));
+    super::scatter::check_finite(&d, label)?;
     let sol = solve(data, idx, &rbf, &d, ridge, dim, label)?;
     Ok(ConstraintGroup {
         constraint: label,

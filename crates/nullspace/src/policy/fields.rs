@@ -252,6 +252,9 @@ impl FieldOptions {
             return Err(Error::Invalid(format!("the coverage weight must lie in (0, 1), got {}", self.coverage)));
         }
         let spread = state_spread(x, p);
+        if spread.is_infinite() {
+            return Err(Error::NonFinite("the states are too large: their spread σ(X) overflows; rescale X".into()));
+        }
         if !(spread > 0.0) {
             return Err(Error::InsufficientData(
                 "the training states do not vary, so σ(X) = 0 and no field width follows".into(),
