@@ -321,6 +321,10 @@ fn inconsistent_or_mistaken_files_are_named() {
     }
     std::fs::write(d.join("ros.csv"), ros).unwrap();
     fails(&["learn", "ros.csv", "--columns", "j1,j1", "--out", "m2"], d, &["'j1' twice"]);
+    // receptive fields given by hand that miss every training state
+    std::fs::write(d.join("far.csv"), "1e6,1e6,1e6\n").unwrap();
+    let far = ["learn-policy", "data.npz", "--method", "lwcc", "--centres", "far.csv", "--var", "1", "--out", "p.json"];
+    fails(&far, d, &["given receptive fields", "miss the data"]);
     // an output directory that does not exist is named as such
     fails(
         &["learn-policy", "data.npz", "--method", "lwcc", "--out", "no/such/p.json"],

@@ -165,6 +165,17 @@ impl PolicyLearner {
                         f.p
                     )));
                 }
+                // Fields given by hand can miss the data; every model would then be fitted on
+                // nothing and the policy be zero everywhere.
+                let reach = data.x.par_chunks(p).map(|x| f.max_weight(x)).reduce(|| 0.0, f64::max);
+                if reach < o.min_weight {
+                    return Err(Error::InsufficientData(format!(
+                        "no training state weighs {} or more in any of the {} given receptive fields (largest \
+                         weight {reach:.3e}): the centres and var miss the data",
+                        o.min_weight,
+                        f.len()
+                    )));
+                }
                 f.clone()
             }
             None => o.fields.fit(&data.x, p)?,
