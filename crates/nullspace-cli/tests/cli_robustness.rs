@@ -321,6 +321,13 @@ fn inconsistent_or_mistaken_files_are_named() {
     }
     std::fs::write(d.join("ros.csv"), ros).unwrap();
     fails(&["learn", "ros.csv", "--columns", "j1,j1", "--out", "m2"], d, &["'j1' twice"]);
+    // time stamps in seconds or with an exponent, as bagpy and spreadsheets write them
+    for (stamp, hint) in
+        [("1600000000.020000", "seconds? multiply by 10^9"), ("1.60000000002e18", "without an exponent")]
+    {
+        std::fs::write(d.join("sec.csv"), format!("time,j1\n{stamp},0.5\n")).unwrap();
+        fails(&["learn", "sec.csv", "--out", "m3"], d, &["sec.csv", "row 2", "nanoseconds", hint]);
+    }
     // receptive fields given by hand that miss every training state
     std::fs::write(d.join("far.csv"), "1e6,1e6,1e6\n").unwrap();
     let far = ["learn-policy", "data.npz", "--method", "lwcc", "--centres", "far.csv", "--var", "1", "--out", "p.json"];

@@ -178,11 +178,17 @@ pub fn parse_ros_csv(bytes: &[u8], path: &Path, sel: &ColumnSelection) -> Result
     while let Some((row, rec)) = table.next_row()? {
         let cell = &rec[time_col];
         let stamp: i64 = cell.parse().map_err(|_| {
+            // Tools such as bagpy write seconds, spreadsheets write 1.6e18: say what to change.
+            let hint = match cell.parse::<f64>() {
+                Ok(_) if cell.contains(['e', 'E']) => " (write it as a plain integer, without an exponent)",
+                Ok(_) if cell.contains('.') => " (seconds? multiply by 10^9)",
+                _ => "",
+            };
             Error::parse(
                 path,
                 Some(row),
                 format!(
-                    "time stamp '{}' in column '{}' is not an integer number of nanoseconds",
+                    "time stamp '{}' in column '{}' is not an integer number of nanoseconds{hint}",
                     clip(cell),
                     header[time_col]
                 ),
