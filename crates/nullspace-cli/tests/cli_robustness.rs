@@ -328,6 +328,15 @@ fn inconsistent_or_mistaken_files_are_named() {
         std::fs::write(d.join("sec.csv"), format!("time,j1\n{stamp},0.5\n")).unwrap();
         fails(&["learn", "sec.csv", "--out", "m3"], d, &["sec.csv", "row 2", "nanoseconds", hint]);
     }
+    // files of other tools, named for what they are
+    std::fs::write(d.join("arm.mat"), b"MATLAB 5.0 MAT-file, Platform: GLNXA64\x00\x01\xff").unwrap();
+    fails(&["learn", "arm.mat", "--out", "m4"], d, &["arm.mat", "MATLAB", "numpy.savez"]);
+    fails(&["learn-constraint", "arm.mat", "--out", "c.json"], d, &["not an .npz file", "MATLAB"]);
+    std::fs::write(d.join("numbers.csv"), "0.1,0.2,0.3\n0.4,0.5,0.6\n").unwrap();
+    fails(&["learn-constraint", "numbers.csv", "--out", "c.json"], d, &["not an .npz file", "it is text"]);
+    fails(&["learn", "numbers.csv", "--out", "m4"], d, &["row 1", "header row"]);
+    std::fs::copy(d.join("data.npz"), d.join("data.zip")).unwrap();
+    ok(&["learn", "data.zip", "--out", "m5"], d);
     // receptive fields given by hand that miss every training state
     std::fs::write(d.join("far.csv"), "1e6,1e6,1e6\n").unwrap();
     let far = ["learn-policy", "data.npz", "--method", "lwcc", "--centres", "far.csv", "--var", "1", "--out", "p.json"];

@@ -180,6 +180,9 @@ npz_files["truncated"] = write("truncated.npz", raw[: len(raw) // 2], "wb")
 npz_files["directory"] = p("adir.npz")
 os.makedirs(p("adir.npz"), exist_ok=True)
 npz_files["nonexistent"] = p("nope.npz")
+npz_files["matlab"] = write("arm.mat", "MATLAB 5.0 MAT-file, Platform: GLNXA64\x00\x01\x02")
+npz_files["hdf5"] = write("arm.h5", b"\x89HDF\r\n\x1a\n\x00\x00", "wb")
+npz_files["csv_text"] = write("text.npz", "0.1,0.2\n0.3,0.4\n")
 # npy header lying about the shape
 import io
 
@@ -288,6 +291,7 @@ csvs["latin1"] = (good[0] + ",\xe9\n" + "\n".join(l + ",1" for l in good[1:]) + 
 csvs["invalid_utf8"] = None  # bytes, below
 csvs["nul_bytes"] = "\n".join(good[:3]) + "\n\x00\x00\x00\n" + "\n".join(good[3:]) + "\n"
 csvs["only_newlines"] = "\n\n\n"
+csvs["no_header"] = "\n".join(good[1:]) + "\n"
 csvs["whitespace_header"] = " , , \n1,2,3\n"
 csvs["unclosed_quote"] = "\n".join(good[:5] + ['"' + good[5]] + good[6:]) + "\n"
 csvs["hex_float"] = "\n".join(good[:5] + [good[5].replace(good[5].split(",")[2], "0x1p3", 1)] + good[6:]) + "\n"

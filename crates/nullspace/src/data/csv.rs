@@ -50,6 +50,13 @@ impl<'a> CsvTable<'a> {
             let hint = if k == 0 { " (a pandas index? write the file with index=False)" } else { "" };
             return Err(Error::parse(path, Some(1), format!("column {} of the header has no name{hint}", k + 1)));
         }
+        if header.iter().all(|h| h.parse::<f64>().is_ok()) {
+            return Err(Error::parse(
+                path,
+                Some(1),
+                "the first row holds numbers, not column names: the file needs a header row (see docs/recordings.md)",
+            ));
+        }
         if let [only] = header.as_slice() {
             if let Some(sep) = [';', '\t', '|'].into_iter().find(|&c| only.contains(c)) {
                 return Err(Error::parse(

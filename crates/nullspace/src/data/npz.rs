@@ -66,12 +66,31 @@ pub fn write_arrays(path: &Path, arrays: &[(&str, Vec<usize>, &[f64])]) -> Resul
     })
 }
 
+/// Opens an `.npz` archive and lists its arrays; a file that is no zip archive is an error that
+/// says what it looks like instead (a MATLAB or HDF5 file, text).
+pub(crate) fn open_npz(path: &Path) -> Result<(NpzReader<std::fs::File>, Vec<String>)> {
+    let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut z = NpzReader::new(f).map_err(|e| {
+        let head: Vec<u8> = std::fs::read(path).unwrap_or_default().into_iter().take(512).collect();
+        let what = if head.starts_with(b"MATLAB") {
+            " (it is a MATLAB .mat file: save the arrays with numpy.savez, e.g. after scipy.io.loadmat)"
+        } else if head.starts_with(b"\x89HDF") {
+            " (it is an HDF5 file, e.g. MATLAB -v7.3: save the arrays with numpy.savez)"
+        } else if !head.is_empty() && std::str::from_utf8(&head).is_ok() {
+            " (it is text: a CSV file? `learn` reads CSV; the other commands read Dataset .npz)"
+        } else {
+            ""
+        };
+        Error::parse(path, None, format!("not an .npz file: {e}{what}"))
+    })?;
+    let names = z.names().map_err(|e| Error::parse(path, None, e))?;
+    Ok((z, names))
+}
+
 /// Reads one float array by name from an `.npz` file: its shape and row-major values
 /// (float32 widened to f64); an error naming the array when it is absent.
 pub fn read_array(path: &Path, name: &str) -> Result<(Vec<usize>, Vec<f64>)> {
-    let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    let mut z = NpzReader::new(f).map_err(|e| Error::parse(path, None, format!("not an .npz file: {e}")))?;
-    let names = z.names().map_err(|e| Error::parse(path, None, e))?;
+    let (mut z, names) = open_npz(path)?;
     read_float(&mut z, &names, name, path)?.ok_or_else(|| Error::parse(path, None, format!("no array '{name}'")))
 }
 
@@ -171,9 +190,7 @@ fn read_labels(
 
 /// Reads a Dataset `.npz`; only `X` and `U` are required.
 pub fn read_npz(path: &Path) -> Result<Dataset> {
-    let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    let mut z = NpzReader::new(f).map_err(|e| Error::parse(path, None, format!("not an .npz file: {e}")))?;
-    let names = z.names().map_err(|e| Error::parse(path, None, e))?;
+    let (mut z, names) = open_npz(path)?;
     let known = ["X", "U", "U_full", "Pi", "N", "Phi_A", "constraint", "pose", "trajectory", "step"];
     if let Some(u) = names.iter().find(|n| !known.contains(&n.as_str())) {
         return Err(Error::parse(path, None, format!("unknown array '{u}' (expected some of {})", known.join(", "))));

@@ -234,6 +234,16 @@ pub fn detect_format(path: &Path) -> Result<FileFormat> {
         return Ok(FileFormat::Npz);
     }
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    if bytes.starts_with(b"PK\x03\x04") {
+        return Ok(FileFormat::Npz); // a zip archive: an .npz under another name
+    }
+    if bytes.starts_with(b"MATLAB") || bytes.starts_with(b"\x89HDF") {
+        return Err(Error::parse(
+            path,
+            None,
+            "a MATLAB .mat (or HDF5) file: save the arrays as a Dataset .npz (numpy.savez) or as CSV",
+        ));
+    }
     Ok(format_of_csv(&bytes))
 }
 

@@ -9,10 +9,10 @@
 use super::bundle::{Bundle, Prediction};
 use crate::data::atomic::write_atomic;
 use crate::data::csv::{parse_states_csv, States};
-use crate::data::npz::read_float;
+use crate::data::npz::{open_npz, read_float};
 use crate::error::{Error, Result};
 use ndarray::{ArrayD, IxDyn};
-use ndarray_npy::{NpzReader, NpzWriter};
+use ndarray_npy::NpzWriter;
 use std::io::Write;
 use std::path::Path;
 
@@ -26,9 +26,7 @@ pub fn read_states(path: &Path) -> Result<States> {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
         return parse_states_csv(&bytes, path);
     }
-    let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    let mut z = NpzReader::new(f).map_err(|e| Error::parse(path, None, format!("not an .npz file: {e}")))?;
-    let names = z.names().map_err(|e| Error::parse(path, None, e))?;
+    let (mut z, names) = open_npz(path)?;
     let (xs, x) = read_float(&mut z, &names, "X", path)?
         .ok_or_else(|| Error::parse(path, None, "missing required array 'X' (the states, N×P)"))?;
     if xs.len() != 2 || xs[0] == 0 || xs[1] == 0 {
