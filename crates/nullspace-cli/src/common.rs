@@ -40,6 +40,21 @@ pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
     nullspace::data::atomic::write_string_atomic(path, &(s + "\n"))
 }
 
+/// Fails early, before minutes of computation, when the output cannot be written there.
+pub fn check_output(path: &Path) -> Result<()> {
+    if path.is_dir() {
+        return Err(Error::io(path, "output path is a directory"));
+    }
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        return Err(Error::io(path, format!("output directory '{}' does not exist", dir.display())));
+    }
+    Ok(())
+}
+
 /// Formats a number for tables: fixed for ordinary magnitudes, scientific otherwise.
 pub fn fmt_num(v: f64) -> String {
     if v == 0.0 {

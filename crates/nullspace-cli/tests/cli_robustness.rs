@@ -201,6 +201,8 @@ fn huge_counts_are_errors_not_panics() {
     // a plan just over the cap is refused too, before any simulation
     fails(&["simulate", "table-3.2", "--constraints", "1000", "--steps", "10001", "--out", "s.npz"], d, &["10000000"]);
     fails(&["demo", "--surfaces", "100000000", "--no-plots", "--out", "demo"], d, &["samples"]);
+    // an experiment of minutes whose report could not be written fails at once
+    fails(&["reproduce", "table-3.3", "--json", "no/such/r.json"], d, &["'no/such' does not exist"]);
     assert!(!d.join("s.npz").exists());
     assert!(!d.join("demo").exists(), "a failed demo leaves its directory behind");
 }

@@ -1,10 +1,10 @@
 //! `nullspace simulate`: the data of one of the thesis' experiments as a Dataset `.npz`.
 
-use crate::common::{progress, timed};
+use crate::common::{check_output, progress, timed};
 use nullspace::robot::Robot;
 use nullspace::sim::{NoiseKind, Recipe, RecipeOptions};
-use nullspace::{Error, Result};
-use std::path::{Path, PathBuf};
+use nullspace::Result;
+use std::path::PathBuf;
 
 /// Simulate the data of one of the thesis' experiments (SPEC §5) and write a Dataset .npz.
 ///
@@ -58,21 +58,6 @@ pub struct Args {
     /// joint limits, format in docs/simulate.md). Default: the LWR-III.
     #[arg(long, value_name = "FILE.toml|PRESET")]
     pub robot: Option<String>,
-}
-
-/// Fails early, before minutes of simulation, when the output cannot be written there.
-fn check_output(path: &Path) -> Result<()> {
-    if path.is_dir() {
-        return Err(Error::io(path, "output path is a directory"));
-    }
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    if !dir.is_dir() {
-        return Err(Error::io(path, format!("output directory '{}' does not exist", dir.display())));
-    }
-    Ok(())
 }
 
 /// Runs the subcommand.
