@@ -259,9 +259,15 @@ fn csv_as_spreadsheets_and_pandas_write_it() {
     std::fs::write(d.join("trailing.csv"), dataset_csv(",", ",")).unwrap();
     ok(&["learn", "plain.csv", "--dim", "1", "--out", "a"], d);
     ok(&["learn", "trailing.csv", "--dim", "1", "--out", "b"], d);
-    for f in ["constraint.json", "policy.json"] {
-        let a = std::fs::read_to_string(d.join("a").join(f)).unwrap();
-        assert_eq!(a, std::fs::read_to_string(d.join("b").join(f)).unwrap(), "a trailing comma changes {f}");
+    // labels written as floats, as MATLAB and pandas (with missing values) do
+    let float_labels: String = dataset_csv(",", "").lines().map(|l| l.to_string() + ".0\n").collect();
+    std::fs::write(d.join("floats.csv"), float_labels.replacen("constraint.0", "constraint", 1)).unwrap();
+    ok(&["learn", "floats.csv", "--dim", "1", "--out", "e"], d);
+    for (other, what) in [("b", "a trailing comma"), ("e", "labels written as floats")] {
+        for f in ["constraint.json", "policy.json"] {
+            let a = std::fs::read_to_string(d.join("a").join(f)).unwrap();
+            assert_eq!(a, std::fs::read_to_string(d.join(other).join(f)).unwrap(), "{what} change {f}");
+        }
     }
     std::fs::write(d.join("semicolon.csv"), dataset_csv(";", "")).unwrap();
     fails(&["learn", "semicolon.csv", "--out", "c"], d, &["semicolon.csv", "row 1", "';'", "not by commas"]);

@@ -8,7 +8,7 @@
 //! Row numbers in errors are line numbers of the file: the header is row 1.
 
 use super::atomic::write_atomic;
-use super::dataset::{Dataset, Labels};
+use super::dataset::{label_from_float, Dataset, Labels};
 use crate::error::{Error, Result};
 use std::collections::HashMap;
 use std::io::Write;
@@ -392,7 +392,8 @@ fn parse_table(bytes: &[u8], path: &Path, need_u: bool) -> Result<Dataset> {
         for (k, (cell, col)) in rec.iter().zip(&layout.columns).enumerate() {
             let name = &header[k];
             if let Column::Label(l) = col {
-                let v: i64 = cell.parse().map_err(|_| {
+                let whole = || cell.parse::<f64>().ok().and_then(label_from_float);
+                let v: i64 = cell.parse().ok().or_else(whole).ok_or_else(|| {
                     Error::parse(path, Some(row), format!("label '{name}' holds '{}', not an integer", clip(cell)))
                 })?;
                 labels[*l].push(v);

@@ -26,6 +26,12 @@ impl Labels {
     }
 }
 
+/// A label stored as a float (MATLAB and pandas write them so), when it is a whole number within
+/// the i64 range; 2^63 is exact in f64, so `< 2^63` keeps every accepted value representable.
+pub(crate) fn label_from_float(x: f64) -> Option<i64> {
+    (x.fract() == 0.0 && x >= -(2f64.powi(63)) && x < 2f64.powi(63)).then_some(x as i64)
+}
+
 /// A set of demonstrations: `N` samples with states `x ∈ R^P` and observed actions
 /// `u = N(x)π(x) ∈ R^Q` (thesis eq. 2.2, null-space part), stored row-major, sample after sample.
 ///

@@ -3,7 +3,7 @@
 //! `constraint`, `pose`, `trajectory`, `step` (N).
 
 use super::atomic::write_atomic;
-use super::dataset::{Dataset, Labels};
+use super::dataset::{label_from_float, Dataset, Labels};
 use crate::error::{Error, Result};
 use ndarray::{ArrayD, IxDyn};
 use ndarray_npy::{NpzReader, NpzWriter};
@@ -174,12 +174,10 @@ fn read_labels(
         None => return Ok(None),
         Some((_, Numbers::Int(v))) => v,
         Some((_, Numbers::Float(v))) => {
-            // 2^63 is exactly representable, so `< 2^63` keeps every accepted value within i64.
-            let whole = |x: f64| x.fract() == 0.0 && x >= -(2f64.powi(63)) && x < 2f64.powi(63);
-            if let Some(k) = v.iter().position(|&x| !whole(x)) {
+            if let Some(k) = v.iter().position(|&x| label_from_float(x).is_none()) {
                 return Err(Error::parse(path, None, format!("label '{name}' entry {k} is {}, not an integer", v[k])));
             }
-            v.into_iter().map(|x| x as i64).collect()
+            v.into_iter().filter_map(label_from_float).collect()
         }
     };
     if v.len() != n {
