@@ -3,7 +3,8 @@
 //!
 //! - [`ClosedForm`]: the thesis' estimator (§3.3.1) solved exactly: the rows of `Λ̃` are the
 //!   eigenvectors of `D = Σ_n Φ_A u_n u_nᵀ Φ_Aᵀ` with the `S` smallest eigenvalues (Ky Fan).
-//! - [`ForcedAction`]: the same on full actions with a task-space part linear in known features.
+//! - [`ForcedAction`]: the same on full actions with a task-space part linear in known features
+//!   ([`TaskFeatures`]).
 //! - [`state_dependent`]: RBF features `φ(x) ⊗ I_Q` for a state-dependent constraint without a
 //!   known Jacobian, normalised over the data.
 //! - [`baseline`]: the literature's hyperspherical-angle estimator, for comparison.
@@ -19,6 +20,7 @@ pub mod forced;
 pub mod model;
 pub mod scatter;
 pub mod state_dependent;
+pub mod task_features;
 
 pub use baseline::BaselineOptions;
 pub use baseline_estimator::Baseline;
@@ -28,6 +30,7 @@ pub use features::{FeatureMap, PhiKind, PhiSource, RbfFeatures};
 pub use forced::ForcedAction;
 pub use model::{ConstraintGroup, ConstraintModel, GroupLambda, Method, Normalisation};
 pub use state_dependent::RbfOptions;
+pub use task_features::TaskFeatures;
 
 use crate::data::Dataset;
 use crate::error::{Error, Result};
@@ -126,6 +129,40 @@ pub fn check_inputs(data: &Dataset) -> Result<()> {
     Ok(())
 }
 
+/// An estimator that learns each constraint group on its own (one `Λ̃` per constraint, thesis
+/// §3.3): it checks a group's inputs and fits a checked group; fitting a whole data set or one
+/// group is then the same for every such estimator.
+pub(crate) trait GroupEstimator: Sync {
+    /// Its shared options.
+    fn options(&self) -> &ConstraintOptions;
+    /// Checks one group's inputs; the message names the group.
+    fn check(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<()>;
+    /// Fits one group whose inputs have passed [`GroupEstimator::check`].
+    fn fit_checked(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup>;
+
+    /// Fits every selected group, in parallel (the result does not depend on the thread count).
+    /// Every group is checked first, in label order, so an error names the first bad group
+    /// whatever the scheduling.
+    fn fit_all(&self, data: &Dataset) -> Result<ConstraintModel> {
+        let groups = select_groups(data, self.options().groups.as_deref())?;
+        for (label, idx) in &groups {
+            self.check(data, *label, idx)?;
+        }
+        check_inputs(data)?;
+        use rayon::prelude::*;
+        let fitted: Vec<ConstraintGroup> =
+            groups.par_iter().map(|(label, idx)| self.fit_checked(data, *label, idx)).collect::<Result<_>>()?;
+        ConstraintModel::new(data.p, data.q, self.options().model_robot(), fitted)
+    }
+
+    /// Fits one group: the samples `idx` of `data`, labelled `label`.
+    fn fit_one(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
+        self.check(data, label, idx)?;
+        check_inputs(data)?;
+        self.fit_checked(data, label, idx)
+    }
+}
+
 /// The groups to fit: `(label, sample indices)` in ascending label order; a requested label with
 /// no samples is an error naming it.
 pub fn select_groups(data: &Dataset, wanted: Option<&[i64]>) -> Result<Vec<(i64, Vec<usize>)>> {
@@ -160,6 +197,20 @@ pub(crate) fn check_group(
     t: usize,
     dim: Option<usize>,
 ) -> Result<()> {
+    check_group_actions(data, ("U", &data.u), label, idx, phi, t, dim)
+}
+
+/// [`check_group`] with the actions the estimator reads given as `(name, N×Q values)`: `U`, or
+/// `U_full` for the forced-action estimator.
+pub(crate) fn check_group_actions(
+    data: &Dataset,
+    (name, actions): (&str, &[f64]),
+    label: i64,
+    idx: &[usize],
+    phi: &PhiSource,
+    t: usize,
+    dim: Option<usize>,
+) -> Result<()> {
     if idx.is_empty() {
         return Err(Error::InsufficientData(format!("group {label} has no samples")));
     }
@@ -167,18 +218,18 @@ pub(crate) fn check_group(
     if let Some(&i) = idx.iter().find(|&&i| i >= data.len()) {
         return Err(Error::Shape(format!("group {label}: sample index {i} but the data have {} samples", data.len())));
     }
-    if data.u.len() != data.len() * q {
+    if actions.len() != data.len() * q {
         return Err(Error::Shape(format!(
-            "group {label}: U holds {} values, not {} samples × Q = {q}",
-            data.u.len(),
+            "group {label}: {name} holds {} values, not {} samples × Q = {q}",
+            actions.len(),
             data.len()
         )));
     }
     let mut any_nonzero = false;
     for &i in idx {
-        let u = data.u(i);
+        let u = &actions[i * q..(i + 1) * q];
         if let Some(k) = u.iter().position(|v| !v.is_finite()) {
-            return Err(Error::NonFinite(format!("group {label}: U of sample {i} holds {} in column {k}", u[k])));
+            return Err(Error::NonFinite(format!("group {label}: {name} of sample {i} holds {} in column {k}", u[k])));
         }
         any_nonzero |= u.iter().any(|&v| v != 0.0);
         if matches!(phi, PhiSource::Rbf(_) | PhiSource::Jacobian | PhiSource::Axes) {
@@ -192,7 +243,7 @@ pub(crate) fn check_group(
     }
     if !any_nonzero {
         return Err(Error::InsufficientData(format!(
-            "group {label}: every action U is zero, so the data show nothing of the constraint"
+            "group {label}: every action {name} is zero, so the data show nothing of the constraint"
         )));
     }
     if *phi == PhiSource::Data {

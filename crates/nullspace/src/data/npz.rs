@@ -189,7 +189,8 @@ fn read_labels(
 /// Reads a Dataset `.npz`; only `X` and `U` are required.
 pub fn read_npz(path: &Path) -> Result<Dataset> {
     let (mut z, names) = open_npz(path)?;
-    let known = ["X", "U", "U_full", "Pi", "N", "Phi_A", "constraint", "pose", "trajectory", "step"];
+    // `Phi_b` (task features, N×R) is read on its own by the forced-action estimator.
+    let known = ["X", "U", "U_full", "Pi", "N", "Phi_A", "Phi_b", "constraint", "pose", "trajectory", "step"];
     if let Some(u) = names.iter().find(|n| !known.contains(&n.as_str())) {
         return Err(Error::parse(path, None, format!("unknown array '{u}' (expected some of {})", known.join(", "))));
     }
