@@ -160,6 +160,18 @@ bad_npz["only_XU"] = {"X": BASE["X"], "U": BASE["U"]}
 bad_npz["xu_other_P"] = {"X": BASE["X"][:, :5].copy(), "U": BASE["U"]}
 bad_npz["xu_other_Q"] = {"X": BASE["X"], "U": BASE["U"][:, :3].copy(), "constraint": BASE["constraint"]}
 
+phib = np.concatenate([BASE["X"], np.ones((N, 1))], axis=1)
+bad_npz["phib_ok"] = mod(Phi_b=phib)
+bad_npz["phib_nan"] = mod(Phi_b=with_nan(phib, np.nan, (4, 1)))
+bad_npz["phib_rows"] = mod(Phi_b=phib[:-2].copy())
+bad_npz["phib_1d"] = mod(Phi_b=phib[:, 0].copy())
+bad_npz["phib_3d"] = mod(Phi_b=phib[:, :, None].copy())
+bad_npz["phib_empty"] = mod(Phi_b=np.zeros((N, 0)))
+bad_npz["phib_f32"] = mod(Phi_b=phib.astype(np.float32))
+bad_npz["phib_huge"] = mod(Phi_b=phib * 1e300)
+bad_npz["no_ufull"] = mod(U_full=None)
+bad_npz["ufull_nan"] = mod(U_full=with_nan(BASE["U_full"], np.nan, (2, 2)))
+
 npz_files = {k: npz(k, v) for k, v in bad_npz.items()}
 
 # non-zip, zip with junk members, truncated zip
@@ -217,6 +229,11 @@ for k, f in npz_files.items():
     case(f"learn-rbf/{k}", ["learn", f, "--state-dependent", "rbf:3", "--out", o + "-bundle-rbf"],
          [o + "-bundle-rbf"])
     case(f"lc-rbf/{k}", ["learn-constraint", f, "--phi", "rbf:3", "--out", o + "-rbf.json"], [o + "-rbf.json"])
+    for tf in ["data", "constant", "state", "fk"]:
+        case(f"lc-forced-{tf}/{k}", ["learn-constraint", f, "--method", "forced", "--task-features", tf, "--phi", "axes",
+                                     "--out", o + f"-forced-{tf}.json"], [o + f"-forced-{tf}.json"])
+    case(f"learn-forced/{k}", ["learn", f, "--robot", "lwr3", "--jacobian", "axes", "--task-features", "fk", "--out",
+                               o + "-bundle-forced"], [o + "-bundle-forced"])
     case(f"lc-base/{k}", ["learn-constraint", f, "--method", "baseline", "--phi", "identity", "--out",
                           o + "-bl.json"], [o + "-bl.json"])
 
@@ -395,7 +412,10 @@ for k in ["ros_ok", "ros_quat_ok"]:
                         ("rbf_huge", ["--state-dependent", "rbf:100000"]), ("rbf_noprefix", ["--state-dependent", "3"]),
                         ("robot_and_rbf", ["--robot", "lwr3", "--state-dependent", "rbf:2"]),
                         ("robot_bad", ["--robot", "nope"]), ("jac_bad", ["--robot", "lwr3", "--jacobian", "x"]),
-                        ("jac_norobot", ["--jacobian", "axes"])]:
+                        ("jac_norobot", ["--jacobian", "axes"]), ("tf_bad", ["--task-features", "x"]),
+                        ("tf_const", ["--task-features", "constant"]), ("tf_state", ["--task-features", "state"]),
+                        ("tf_fk_norobot", ["--task-features", "fk"]),
+                        ("tf_fk", ["--task-features", "fk", "--robot", "lwr3"])]:
         case(f"learn-opt/{k}/{name}", ["learn", f, "--out", o + name] + extra, [o + name])
 
 # mixing files
@@ -655,7 +675,12 @@ for name, extra in [("dim0", ["--dim", "0"]), ("dimT", ["--dim", str(T)]), ("dim
                     ("phi_jac_q9", ["--phi", "jacobian"]), ("phi_axes_q9", ["--phi", "axes"]),
                     ("groups_missing", ["--groups", "42"]), ("groups_bad", ["--groups", "a,b"]),
                     ("groups_empty", ["--groups", ""]), ("groups_dup", ["--groups", "0,0"]),
-                    ("method_bad", ["--method", "x"]), ("baseline_dimT", ["--method", "baseline", "--dim", str(T)]),
+                    ("method_bad", ["--method", "x"]), ("forced_no_tf", ["--method", "forced"]),
+                    ("tf_without_forced", ["--task-features", "constant"]),
+                    ("forced_tf_bad", ["--method", "forced", "--task-features", "x"]),
+                    ("forced_data_no_phib", ["--method", "forced", "--task-features", "data"]),
+                    ("forced_dimT", ["--method", "forced", "--task-features", "constant", "--dim", str(T)]),
+                    ("baseline_dimT", ["--method", "baseline", "--dim", str(T)]),
                     ("seed_huge", ["--seed", "18446744073709551615"]),
                     ("out_missing_dir", ["--out", p("no/such/x.json")]), ("out_is_input", ["--out", victim]),
                     ("out_is_dir", ["--out", p("adir.npz")])]:

@@ -137,14 +137,10 @@ fn read_numbers(
     // Not a number type ndarray-npy reads (complex, bool, object, text) or not an .npy member at all.
     let e = z.by_name::<ndarray::OwnedRepr<f64>, IxDyn>(name).err().map(|e| e.to_string()).unwrap_or_default();
     let what = match e.split_once("descriptor (").and_then(|(_, r)| r.split_once(')')) {
-        Some((d, _)) => format!("holds elements of type {d}"),
-        None => format!("cannot be read ({e})"),
+        Some((d, _)) => format!("holds elements of type {d}: float64 expected (float32 and integers are converted)"),
+        None => format!("is not a readable .npy array: {e}"),
     };
-    Err(Error::parse(
-        path,
-        None,
-        format!("array '{name}' {what}: float64 expected (float32 and integers are converted)"),
-    ))
+    Err(Error::parse(path, None, format!("array '{name}' {what}")))
 }
 
 /// Reads a float array by name as f64 (float32 and integers are converted), with its shape;
