@@ -1,6 +1,8 @@
 //! The Dataset file as `.npz` (SPEC / README "Dataset file"): `X` (N×P), `U` (N×Q), optional
 //! `U_full`, `Pi` (N×Q), `N` (N×Q×Q), `Phi_A` (N×T×Q) as float64, and int64 labels
-//! `constraint`, `pose`, `trajectory`, `step` (N).
+//! `constraint`, `pose`, `trajectory`, `step` (N). Files from elsewhere are read too: compressed
+//! archives, Fortran order, either byte order, float32 and integer arrays, float labels that are
+//! whole numbers.
 
 use super::atomic::write_atomic;
 use super::dataset::{label_from_float, Dataset, Labels};
@@ -88,7 +90,7 @@ pub(crate) fn open_npz(path: &Path) -> Result<(NpzReader<std::fs::File>, Vec<Str
 }
 
 /// Reads one float array by name from an `.npz` file: its shape and row-major values
-/// (float32 widened to f64); an error naming the array when it is absent.
+/// (float32 and integers converted to f64); an error naming the array when it is absent.
 pub fn read_array(path: &Path, name: &str) -> Result<(Vec<usize>, Vec<f64>)> {
     let (mut z, names) = open_npz(path)?;
     read_float(&mut z, &names, name, path)?.ok_or_else(|| Error::parse(path, None, format!("no array '{name}'")))
