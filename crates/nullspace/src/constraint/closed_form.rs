@@ -10,7 +10,7 @@ use super::model::{ConstraintGroup, ConstraintModel, Method};
 use super::scatter::{ascending_eigen, scatter, scatter_blocks};
 use super::{check_group, state_dependent, ConstraintOptions, GroupEstimator};
 use crate::data::Dataset;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::robot::Robot;
 use nalgebra::DMatrix;
 
@@ -73,7 +73,7 @@ impl GroupEstimator for ClosedForm {
             Ok(map) => map,
             Err(features) => return state_dependent::check(data, label, idx, features, o),
         };
-        map.check_dims(data.p, data.q).map_err(|e| Error::Shape(format!("group {label}: {e}")))?;
+        map.check_dims(data.p, data.q).map_err(|e| e.within(format!("group {label}")))?;
         check_group(data, label, idx, &o.phi, map.rows(data.q), o.dim)
     }
 
@@ -86,6 +86,7 @@ impl GroupEstimator for ClosedForm {
         };
         let t = map.rows(data.q);
         let d = group_scatter(data, idx, &map) / idx.len() as f64;
+        super::scatter::check_finite(&d, label)?;
         // S is read from the noise-whitened spectrum (see `dimension`), which is kept for the
         // report also when S is given.
         let whitened = whitened_spectrum(&d, &(noise_metric(data, idx, &map) / idx.len() as f64));

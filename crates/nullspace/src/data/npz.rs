@@ -1,9 +1,11 @@
 //! The Dataset file as `.npz` (SPEC / README "Dataset file"): `X` (N×P), `U` (N×Q), optional
 //! `U_full`, `Pi` (N×Q), `N` (N×Q×Q), `Phi_A` (N×T×Q) as float64, and int64 labels
-//! `constraint`, `pose`, `trajectory`, `step` (N).
+//! `constraint`, `pose`, `trajectory`, `step` (N). Files from elsewhere are read too: compressed
+//! archives, Fortran order, either byte order, float32 and integer arrays, float labels that are
+//! whole numbers.
 
 use super::atomic::write_atomic;
-use super::dataset::{Dataset, Labels};
+use super::dataset::{label_from_float, Dataset, Labels};
 use crate::error::{Error, Result};
 use ndarray::{ArrayD, IxDyn};
 use ndarray_npy::{NpzReader, NpzWriter};
@@ -66,40 +68,99 @@ pub fn write_arrays(path: &Path, arrays: &[(&str, Vec<usize>, &[f64])]) -> Resul
     })
 }
 
-/// Reads one float array by name from an `.npz` file: its shape and row-major values
-/// (float32 widened to f64); an error naming the array when it is absent.
-pub fn read_array(path: &Path, name: &str) -> Result<(Vec<usize>, Vec<f64>)> {
+/// Opens an `.npz` archive and lists its arrays; a file that is no zip archive is an error that
+/// says what it looks like instead (a MATLAB or HDF5 file, text).
+pub(crate) fn open_npz(path: &Path) -> Result<(NpzReader<std::fs::File>, Vec<String>)> {
     let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    let mut z = NpzReader::new(f).map_err(|e| Error::parse(path, None, format!("not an .npz file: {e}")))?;
+    let mut z = NpzReader::new(f).map_err(|e| {
+        let head: Vec<u8> = std::fs::read(path).unwrap_or_default().into_iter().take(512).collect();
+        let what = if head.starts_with(b"MATLAB") {
+            " (it is a MATLAB .mat file: save the arrays with numpy.savez, e.g. after scipy.io.loadmat)"
+        } else if head.starts_with(b"\x89HDF") {
+            " (it is an HDF5 file, e.g. MATLAB -v7.3: save the arrays with numpy.savez)"
+        } else if !head.is_empty() && std::str::from_utf8(&head).is_ok() {
+            " (it is text: a CSV file? `learn` reads CSV; the other commands read Dataset .npz)"
+        } else {
+            ""
+        };
+        Error::parse(path, None, format!("not an .npz file: {e}{what}"))
+    })?;
     let names = z.names().map_err(|e| Error::parse(path, None, e))?;
+    Ok((z, names))
+}
+
+/// Reads one float array by name from an `.npz` file: its shape and row-major values
+/// (float32 and integers converted to f64); an error naming the array when it is absent.
+pub fn read_array(path: &Path, name: &str) -> Result<(Vec<usize>, Vec<f64>)> {
+    let (mut z, names) = open_npz(path)?;
     read_float(&mut z, &names, name, path)?.ok_or_else(|| Error::parse(path, None, format!("no array '{name}'")))
 }
 
-/// Reads a float array by name as f64 (float32 is widened), with its shape; `None` if absent.
-fn read_float(
+/// The values of an `.npz` array in the widest type of its kind.
+enum Numbers {
+    Float(Vec<f64>),
+    Int(Vec<i64>),
+}
+
+/// Reads array `name` as the first element type of the list that it holds, in row-major order
+/// (Fortran-ordered arrays are transposed back); `None` if absent. numpy writes float64, but users
+/// save float32 and integer arrays too.
+fn read_numbers(
+    z: &mut NpzReader<std::fs::File>,
+    names: &[String],
+    name: &str,
+    path: &Path,
+) -> Result<Option<(Vec<usize>, Numbers)>> {
+    if !names.iter().any(|n| n == name) {
+        return Ok(None);
+    }
+    macro_rules! try_as {
+        ($t:ty, $kind:ident, $conv:expr) => {
+            if let Ok(a) = z.by_name::<ndarray::OwnedRepr<$t>, IxDyn>(name) {
+                let shape = a.shape().to_vec();
+                let v = a.as_standard_layout().iter().map(|&x| $conv(x)).collect::<Option<Vec<_>>>();
+                let v = v.ok_or_else(|| {
+                    Error::parse(path, None, format!("array '{name}' holds integers beyond the 64-bit signed range"))
+                })?;
+                return Ok(Some((shape, Numbers::$kind(v))));
+            }
+        };
+    }
+    try_as!(f64, Float, Some);
+    try_as!(f32, Float, |x| Some(f64::from(x)));
+    try_as!(i64, Int, Some);
+    try_as!(i32, Int, |x| Some(i64::from(x)));
+    try_as!(i16, Int, |x| Some(i64::from(x)));
+    try_as!(i8, Int, |x| Some(i64::from(x)));
+    try_as!(u32, Int, |x| Some(i64::from(x)));
+    try_as!(u16, Int, |x| Some(i64::from(x)));
+    try_as!(u8, Int, |x| Some(i64::from(x)));
+    try_as!(u64, Int, |x: u64| i64::try_from(x).ok());
+    // Not a number type ndarray-npy reads (complex, bool, object, text) or not an .npy member at all.
+    let e = z.by_name::<ndarray::OwnedRepr<f64>, IxDyn>(name).err().map(|e| e.to_string()).unwrap_or_default();
+    let what = match e.split_once("descriptor (").and_then(|(_, r)| r.split_once(')')) {
+        Some((d, _)) => format!("holds elements of type {d}: float64 expected (float32 and integers are converted)"),
+        None => format!("is not a readable .npy array: {e}"),
+    };
+    Err(Error::parse(path, None, format!("array '{name}' {what}")))
+}
+
+/// Reads a float array by name as f64 (float32 and integers are converted), with its shape;
+/// `None` if absent.
+pub(crate) fn read_float(
     z: &mut NpzReader<std::fs::File>,
     names: &[String],
     name: &str,
     path: &Path,
 ) -> Result<Option<(Vec<usize>, Vec<f64>)>> {
-    if !names.iter().any(|n| n == name) {
-        return Ok(None);
-    }
-    let a: std::result::Result<ArrayD<f64>, _> = z.by_name(name);
-    let a = match a {
-        Ok(a) => a,
-        Err(_) => {
-            let b: ArrayD<f32> = z
-                .by_name(name)
-                .map_err(|e| Error::parse(path, None, format!("array '{name}' is not float64 or float32: {e}")))?;
-            b.mapv(f64::from)
-        }
-    };
-    let shape = a.shape().to_vec();
-    let v: Vec<f64> = a.as_standard_layout().iter().copied().collect();
-    Ok(Some((shape, v)))
+    Ok(read_numbers(z, names, name, path)?.map(|(shape, v)| match v {
+        Numbers::Float(v) => (shape, v),
+        Numbers::Int(v) => (shape, v.into_iter().map(|x| x as f64).collect()),
+    }))
 }
 
+/// Reads a label array of `n` entries: any integer type, or floats that are whole numbers (as
+/// MATLAB and pandas often store them).
 fn read_labels(
     z: &mut NpzReader<std::fs::File>,
     names: &[String],
@@ -107,17 +168,14 @@ fn read_labels(
     n: usize,
     path: &Path,
 ) -> Result<Option<Vec<i64>>> {
-    if !names.iter().any(|x| x == name) {
-        return Ok(None);
-    }
-    let a: std::result::Result<ArrayD<i64>, _> = z.by_name(name);
-    let v: Vec<i64> = match a {
-        Ok(a) => a.iter().copied().collect(),
-        Err(_) => {
-            let b: ArrayD<i32> = z
-                .by_name(name)
-                .map_err(|e| Error::parse(path, None, format!("label '{name}' is not int64 or int32: {e}")))?;
-            b.iter().map(|&x| x as i64).collect()
+    let v = match read_numbers(z, names, name, path)? {
+        None => return Ok(None),
+        Some((_, Numbers::Int(v))) => v,
+        Some((_, Numbers::Float(v))) => {
+            if let Some(k) = v.iter().position(|&x| label_from_float(x).is_none()) {
+                return Err(Error::parse(path, None, format!("label '{name}' entry {k} is {}, not an integer", v[k])));
+            }
+            v.into_iter().filter_map(label_from_float).collect()
         }
     };
     if v.len() != n {
@@ -128,9 +186,7 @@ fn read_labels(
 
 /// Reads a Dataset `.npz`; only `X` and `U` are required.
 pub fn read_npz(path: &Path) -> Result<Dataset> {
-    let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    let mut z = NpzReader::new(f).map_err(|e| Error::parse(path, None, format!("not an .npz file: {e}")))?;
-    let names = z.names().map_err(|e| Error::parse(path, None, e))?;
+    let (mut z, names) = open_npz(path)?;
     // `Phi_b` (task features, N×R) is read on its own by the forced-action estimator.
     let known = ["X", "U", "U_full", "Pi", "N", "Phi_A", "Phi_b", "constraint", "pose", "trajectory", "step"];
     if let Some(u) = names.iter().find(|n| !known.contains(&n.as_str())) {
