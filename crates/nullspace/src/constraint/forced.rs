@@ -71,7 +71,7 @@ impl ForcedAction {
                     .into(),
             )
         })?;
-        map.check_dims(data.p, data.q).map_err(|e| Error::Shape(format!("group {label}: {e}")))?;
+        map.check_dims(data.p, data.q).map_err(|e| e.within(format!("group {label}")))?;
         let t = map.rows(data.q);
         check_group_actions(data, ("U_full", u_full), label, idx, &o.phi, t, o.dim)?;
         if let Some(i) = idx.iter().copied().find(|&i| phi_b[i * r..(i + 1) * r].iter().any(|v| !v.is_finite())) {
@@ -113,6 +113,7 @@ impl ForcedAction {
                 *o = -b;
             }
         }) / idx.len() as f64;
+        super::scatter::check_finite(&d, label)?;
         let d = without_dependent_features(&d, t);
         if let Some(s) = o.dim {
             if s >= t {

@@ -53,7 +53,7 @@ pub fn check_finite(d: &DMatrix<f64>, label: i64) -> Result<()> {
         return Ok(());
     }
     Err(Error::NonFinite(format!(
-        "group {label}: D = Σ Φ_A u uᵀ Φ_Aᵀ overflows: the actions U or the features Φ_A are too large; rescale them"
+        "group {label}: the scatter D of the constraint objective overflows: the actions (U, U_full) or the features (Φ_A, Φ_b) are too large; rescale them"
     )))
 }
 
