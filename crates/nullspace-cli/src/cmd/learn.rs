@@ -33,8 +33,8 @@ linear in the features F, and the policy is learnt from u_n = Ñ(x_n) u_full,n, 
 N π when Ñ = N, since N A⁺ = 0.
 
 MODEL_DIR receives bundle.json, constraint.json (with the robot's DH table for --robot),
-policy.json, report.json and report.txt; it is built next to the target and renamed into place, so it
-appears complete or not at all. Formats: docs/recordings.md.
+policy.json, report.json and report.txt; it is built next to the target and renamed into place,
+so it appears complete or not at all. Formats: docs/recordings.md.
 
 Example:
   nullspace learn demo1.csv demo2.csv demo3.csv --robot lwr3 --out model/
