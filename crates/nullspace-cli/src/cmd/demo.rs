@@ -166,7 +166,7 @@ fn constraint_row(
         surface: label,
         samples: g.samples,
         dim: g.dim,
-        auto_dim: rule.choose(g.dim_spectrum.as_ref().unwrap_or(mu)).dim,
+        auto_dim: ClosedForm::new(ConstraintOptions::default()).auto_dimension(train, label, idx)?.0,
         eigenvalues: mu.clone(),
         gap: at(g.dim) / at(g.dim - 1),
         nppe: e.nppe.unwrap_or(f64::NAN),

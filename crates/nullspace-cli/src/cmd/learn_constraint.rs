@@ -193,10 +193,10 @@ pub fn run(args: Args) -> Result<()> {
         "samples",
         "T",
         "S",
-        if matches!(estimator, Estimator::Forced(..)) {
-            "spectrum S is read from (whitened, of h hᵀ)"
-        } else {
-            "spectrum S is read from (whitened)"
+        match (&estimator, args.dim) {
+            (Estimator::Forced(..), _) => "spectrum S is read from (whitened, of h hᵀ)",
+            (Estimator::ClosedForm(_), None) => "spectrum S is read from (whitened; RBF: local)",
+            _ => "smallest eigenvalues (of D/N; RBF: local)",
         },
         "NPOE",
         "NPPE",

@@ -10,7 +10,7 @@ use super::model::{ConstraintGroup, ConstraintModel, Method};
 use super::scatter::{ascending_eigen, scatter, scatter_blocks};
 use super::{check_group, state_dependent, ConstraintOptions, GroupEstimator};
 use crate::data::Dataset;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::robot::Robot;
 use nalgebra::DMatrix;
 
@@ -59,6 +59,22 @@ impl ClosedForm {
     pub fn fit_group(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
         self.fit_one(data, label, idx)
     }
+
+    /// The `S` a fit would choose for the samples `idx` (labelled `label`) if `S` were not
+    /// given, and the noise-whitened spectrum it reads it from (see `dimension`); for reports
+    /// beside a fit with `S` given. Not for RBF features, whose `S` comes from a local spectrum.
+    pub fn auto_dimension(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<(usize, Vec<f64>)> {
+        GroupEstimator::check(self, data, label, idx)?;
+        let o = &self.options;
+        let robot = o.robot_or_default();
+        let map = o.feature_map(data, &robot).map_err(|_| {
+            Error::Invalid(format!("group {label}: with RBF features S is read from the local action spectrum"))
+        })?;
+        let d = group_scatter(data, idx, &map) / idx.len() as f64;
+        super::scatter::check_finite(&d, label)?;
+        let w = whitened_spectrum(&d, &(noise_metric(data, idx, &map) / idx.len() as f64));
+        Ok((o.rule.choose(&w).dim, w))
+    }
 }
 
 impl GroupEstimator for ClosedForm {
@@ -87,16 +103,17 @@ impl GroupEstimator for ClosedForm {
         let t = map.rows(data.q);
         let d = group_scatter(data, idx, &map) / idx.len() as f64;
         super::scatter::check_finite(&d, label)?;
-        // S is read from the noise-whitened spectrum (see `dimension`), which is kept for the
-        // report also when S is given.
-        let whitened = whitened_spectrum(&d, &(noise_metric(data, idx, &map) / idx.len() as f64));
-        let dim = o.dim.unwrap_or_else(|| o.rule.choose(&whitened).dim);
-        let (lambda, eigenvalues, dim) = smallest_rows(&d, Some(dim), &o.rule);
+        // S not given: read from the noise-whitened spectrum (see `dimension`), kept for the
+        // report. (Given, the metric is not computed: it would double the fit's time.)
+        let whitened =
+            o.dim.is_none().then(|| whitened_spectrum(&d, &(noise_metric(data, idx, &map) / idx.len() as f64)));
+        let dim = o.dim.or_else(|| whitened.as_ref().map(|w| o.rule.choose(w).dim));
+        let (lambda, eigenvalues, dim) = smallest_rows(&d, dim, &o.rule);
         Ok(ConstraintGroup {
             dim,
             lambda,
             eigenvalues,
-            dim_spectrum: Some(whitened),
+            dim_spectrum: whitened,
             ..ConstraintGroup::base(label, Method::ClosedForm, map.kind(), t, idx.len(), o.dim.is_none())
         })
     }

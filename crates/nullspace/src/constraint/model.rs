@@ -84,7 +84,7 @@ pub struct ConstraintGroup {
     pub ridge: Option<f64>,
     /// Spectrum the dimension was chosen from when it differs from `eigenvalues`, ascending: the
     /// closed form's noise-whitened spectrum (`T` generalised eigenvalues of `D w = μ M w`,
-    /// `constraint::dimension`), also when `S` was given; with RBF features the mean
+    /// `constraint::dimension`) when `S` was chosen (the forced action's always); with RBF features the mean
     /// normalised local action spectrum (`Q` values).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dim_spectrum: Option<Vec<f64>>,

@@ -189,13 +189,14 @@ fn fit_and_score(
     };
     let start = Instant::now();
     let model: ConstraintModel = match estimator {
-        Estimator::ClosedForm | Estimator::ClosedFormSubsample => ClosedForm::new(opts).fit(train)?,
-        Estimator::Baseline => Baseline::new(opts, o.baseline.clone()).fit(train)?,
+        Estimator::ClosedForm | Estimator::ClosedFormSubsample => ClosedForm::new(opts.clone()).fit(train)?,
+        Estimator::Baseline => Baseline::new(opts.clone(), o.baseline.clone()).fit(train)?,
     };
     let seconds = start.elapsed().as_secs_f64();
     let g = &model.groups[0];
-    // The closed form's automatic S reads the whitened spectrum; the baseline's the plain one.
-    let auto_ok = o.rule.choose(g.dim_spectrum.as_ref().unwrap_or(&g.eigenvalues)).dim == s;
+    // What the closed form would choose for S (from the whitened spectrum), outside the timing.
+    let all: Vec<usize> = (0..train.len()).collect();
+    let auto_ok = ClosedForm::new(opts).auto_dimension(train, g.constraint, &all)?.0 == s;
     let e = model_errors(&model, data)?;
     Ok(Outcome { nppe: e.nppe.unwrap_or(f64::NAN), npoe: e.npoe, seconds, samples: g.samples, dim: s, auto_ok })
 }
