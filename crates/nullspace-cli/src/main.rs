@@ -1,5 +1,7 @@
 //! `nullspace`: learn constrained null-space policies from demonstrations, reproduce the thesis'
 //! experiments, and run the learnt models on new data. A thin binary over the `nullspace` library.
+// `!(x > 0.0)` is how a check says "positive, and not NaN": the negated comparisons are meant.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 mod cmd;
 mod common;

@@ -7,6 +7,9 @@
 //!
 //! Data flow: robot → sim → [`data::Dataset`] → constraint → policy → [`metrics`] → report.
 
+// `!(x > 0.0)` is how a check says "positive, and not NaN": the negated comparisons are meant.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod cluster;
 pub mod constraint;
 pub mod data;

@@ -9,7 +9,7 @@ use rand::Rng;
 
 /// π(x) = W x + w0, the answer every consistent learner should find.
 fn true_policy(x: &[f64]) -> [f64; 2] {
-    [-1.0 * x[0] + 0.5 * x[1] + 0.3, 0.2 * x[0] - 0.8 * x[1] - 0.1]
+    [-x[0] + 0.5 * x[1] + 0.3, 0.2 * x[0] - 0.8 * x[1] - 0.1]
 }
 
 /// `n` states in [−1, 1]², each observed under its own random 1-D constraint `a_nᵀ u = 0`;

@@ -71,7 +71,7 @@ impl KMeans {
     /// Clusters the `N×P` row-major points `x`; returns the centres, `K×P` row-major.
     /// With fewer distinct points than `k`, fewer centres are returned.
     pub fn fit(&self, x: &[f64], p: usize) -> Result<Vec<f64>> {
-        if p == 0 || x.len() % p != 0 {
+        if p == 0 || !x.len().is_multiple_of(p) {
             return Err(Error::Shape(format!("{} values cannot be points of dimension {p}", x.len())));
         }
         let n = x.len() / p;

@@ -21,7 +21,7 @@ pub struct Rbf {
 impl Rbf {
     /// Features on given centres and variance.
     pub fn new(p: usize, centres: Vec<f64>, var: f64) -> Result<Self> {
-        if p == 0 || centres.is_empty() || centres.len() % p != 0 {
+        if p == 0 || centres.is_empty() || !centres.len().is_multiple_of(p) {
             return Err(Error::Shape(format!(
                 "{} centre values are not whole centres of dimension {p}",
                 centres.len()

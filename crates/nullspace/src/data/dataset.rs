@@ -65,7 +65,7 @@ impl Dataset {
         if p == 0 || q == 0 {
             return Err(Error::Shape(format!("state dimension {p} and action dimension {q} must be positive")));
         }
-        if x.len() % p != 0 || u.len() % q != 0 || x.len() / p != u.len() / q {
+        if !x.len().is_multiple_of(p) || !u.len().is_multiple_of(q) || x.len() / p != u.len() / q {
             return Err(Error::Shape(format!(
                 "X holds {} values ({} per state) but U holds {} ({} per action): sample counts differ",
                 x.len(),

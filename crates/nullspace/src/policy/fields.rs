@@ -63,7 +63,7 @@ pub fn state_spread(x: &[f64], p: usize) -> f64 {
 impl ReceptiveFields {
     /// Fields on given centres (`M×P` row-major) and `var`.
     pub fn new(p: usize, centres: Vec<f64>, var: f64, weighting: Weighting) -> Result<Self> {
-        if p == 0 || centres.is_empty() || centres.len() % p != 0 {
+        if p == 0 || centres.is_empty() || !centres.len().is_multiple_of(p) {
             return Err(Error::Shape(format!(
                 "{} centre values are not a whole number of centres of dimension {p}",
                 centres.len()
@@ -235,7 +235,7 @@ impl FieldOptions {
     /// bulk of the data and leaves stragglers uncovered, and the coverage rule then makes every
     /// state still below the coverage weight, in order, a further centre.
     pub fn fit(&self, x: &[f64], p: usize) -> Result<ReceptiveFields> {
-        if p == 0 || x.len() % p != 0 {
+        if p == 0 || !x.len().is_multiple_of(p) {
             return Err(Error::Shape(format!("{} state values are not whole states of dimension {p}", x.len())));
         }
         let n = x.len() / p;

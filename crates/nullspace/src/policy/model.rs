@@ -114,7 +114,7 @@ impl LocalLinearPolicy {
     /// one at a time.
     pub fn predict_all(&self, x: &[f64]) -> Result<Vec<f64>> {
         let p = self.fields.p;
-        if x.len() % p != 0 {
+        if !x.len().is_multiple_of(p) {
             return Err(Error::Shape(format!("{} state values are not whole states of dimension {p}", x.len())));
         }
         if let Some(k) = x.iter().position(|v| !v.is_finite()) {

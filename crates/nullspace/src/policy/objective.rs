@@ -168,7 +168,7 @@ impl Solver {
             Solver::Pinv { rtol } => ("pseudo-inverse cut-off", rtol),
             Solver::Ridge { lambda } => ("ridge", lambda),
         };
-        if !(v >= 0.0 && v < 1.0) {
+        if !(0.0..1.0).contains(&v) {
             return Err(Error::Invalid(format!("the {name} must lie in [0, 1), got {v}")));
         }
         Ok(())

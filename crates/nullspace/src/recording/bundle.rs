@@ -625,7 +625,7 @@ impl Bundle {
     /// (`T` and `N×T×Q` values) is needed when the bundle's `Φ_A` comes from the data.
     pub fn predict(&self, x: &[f64], phi_a: Option<&(usize, Vec<f64>)>) -> Result<Prediction> {
         let (p, q) = (self.meta.p, self.meta.q);
-        if x.len() % p != 0 {
+        if !x.len().is_multiple_of(p) {
             return Err(Error::Shape(format!("{} state values are not whole states of P = {p}", x.len())));
         }
         if let Some(i) = x.iter().position(|v| !v.is_finite()) {

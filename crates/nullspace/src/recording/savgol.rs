@@ -50,7 +50,7 @@ impl SavitzkyGolay {
         if self.order == 0 {
             return Err(Error::Invalid("Savitzky–Golay order must be at least 1 to give a derivative".into()));
         }
-        if self.window % 2 == 0 || self.window <= self.order {
+        if self.window.is_multiple_of(2) || self.window <= self.order {
             return Err(Error::Invalid(format!(
                 "Savitzky–Golay window must be odd and larger than the order (window {}, order {})",
                 self.window, self.order

@@ -76,7 +76,7 @@ fn print_table(table: Table, r: &ExperimentResult) {
     println!("{}: {}", table.name(), table.description());
     println!("{} trials, mean ± std{unit}", r.trials);
     println!();
-    println!("{:<14}{:<24}{:<24}{:<24}{}", "method", "NUPE", "NCPE", "NCCE", "local models");
+    println!("{:<14}{:<24}{:<24}{:<24}local models", "method", "NUPE", "NCPE", "NCCE");
     for (row, th) in r.rows.iter().zip(table.thesis()) {
         let name = row.method.to_uppercase();
         println!(
@@ -105,7 +105,7 @@ fn print_fig(r: &ExperimentResult) {
     println!("LWCP with Λ̃ learnt per training set, s = {SCALE}; test: last trajectory of the last pose under the last set (60 samples)");
     println!("{} trials per noise level, mean ± std", r.trials);
     println!();
-    println!("{:<8}{:<24}{:<24}{:<24}{}", "noise", "NCPE", "NCCE", "NUPE", "local models");
+    println!("{:<8}{:<24}{:<24}{:<24}local models", "noise", "NCPE", "NCCE", "NUPE");
     for row in &r.rows {
         println!(
             "{:<8}{}{}{}{}",
