@@ -81,15 +81,12 @@ impl GroupEstimator for Baseline {
         let o = &self.options;
         let robot = o.robot_or_default();
         let map = self.map(data, &robot);
-        let (q, t) = (data.q, map.rows(data.q));
-        let tq = t * q;
-        // Only a data-Φ_A map reads the file's matrices (whose row count is that map's T).
-        let given = data.phi_a.as_ref().filter(|_| matches!(map, FeatureMap::Data { .. })).map(|(_, v)| v.as_slice());
+        let t = map.rows(data.q);
         let v: Vec<DVector<f64>> = idx
             .iter()
             .map(|&i| {
                 let mut out = DVector::zeros(t);
-                map.apply(data.x(i), given.map(|g| &g[i * tq..(i + 1) * tq]), data.u(i), out.as_mut_slice());
+                map.apply(data.x(i), map.given(data, i), data.u(i), out.as_mut_slice());
                 out
             })
             .collect();

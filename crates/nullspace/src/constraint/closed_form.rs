@@ -72,7 +72,7 @@ impl ClosedForm {
         })?;
         let d = group_scatter(data, idx, &map) / idx.len() as f64;
         super::scatter::check_finite(&d, label)?;
-        let w = whitened_spectrum(&d, &(noise_metric(data, idx, &map) / idx.len() as f64));
+        let w = group_whitened_spectrum(data, idx, &map, &d);
         Ok((o.rule.choose(&w).dim, w))
     }
 }
@@ -105,8 +105,7 @@ impl GroupEstimator for ClosedForm {
         super::scatter::check_finite(&d, label)?;
         // S not given: read from the noise-whitened spectrum (see `dimension`), kept for the
         // report. (Given, the metric is not computed: it would double the fit's time.)
-        let whitened =
-            o.dim.is_none().then(|| whitened_spectrum(&d, &(noise_metric(data, idx, &map) / idx.len() as f64)));
+        let whitened = o.dim.is_none().then(|| group_whitened_spectrum(data, idx, &map, &d));
         let dim = o.dim.or_else(|| whitened.as_ref().map(|w| o.rule.choose(w).dim));
         let (lambda, eigenvalues, dim) = smallest_rows(&d, dim, &o.rule);
         Ok(ConstraintGroup {
@@ -121,25 +120,23 @@ impl GroupEstimator for ClosedForm {
 
 /// `D = Σ_n Φ_A(x_n) u_n u_nᵀ Φ_A(x_n)ᵀ` over the samples `idx` (thesis eq. 3.16).
 pub fn group_scatter(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>) -> DMatrix<f64> {
-    let (q, t) = (data.q, map.rows(data.q));
-    let tq = t * q;
-    // Only a data-Φ_A map reads the file's matrices (whose row count is that map's T).
-    let given = data.phi_a.as_ref().filter(|_| matches!(map, FeatureMap::Data { .. })).map(|(_, v)| v.as_slice());
-    scatter(idx.len(), t, |j, out| {
+    scatter(idx.len(), map.rows(data.q), |j, out| {
         let i = idx[j];
-        let phi = given.map(|v| &v[i * tq..(i + 1) * tq]);
-        map.apply(data.x(i), phi, data.u(i), out);
+        map.apply(data.x(i), map.given(data, i), data.u(i), out);
     })
+}
+
+/// The noise-whitened spectrum (see `dimension`) of the samples `idx`, whose `D/N` is `d`.
+fn group_whitened_spectrum(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>, d: &DMatrix<f64>) -> Vec<f64> {
+    whitened_spectrum(d, &(noise_metric(data, idx, map) / idx.len() as f64))
 }
 
 /// `Σ_n Φ_A(x_n) Φ_A(x_n)ᵀ` over the samples `idx`: what unit isotropic noise in the actions adds
 /// to [`group_scatter`]'s `D` (the noise metric of `dimension`).
 pub fn noise_metric(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>) -> DMatrix<f64> {
-    let (q, t) = (data.q, map.rows(data.q));
-    let tq = t * q;
-    let given = data.phi_a.as_ref().filter(|_| matches!(map, FeatureMap::Data { .. })).map(|(_, v)| v.as_slice());
-    scatter_blocks(idx.len(), t, q, |j, out| {
+    let q = data.q;
+    scatter_blocks(idx.len(), map.rows(q), q, |j, out| {
         let i = idx[j];
-        map.fill_matrix(data.x(i), given.map(|v| &v[i * tq..(i + 1) * tq]), q, out);
+        map.fill_matrix(data.x(i), map.given(data, i), q, out);
     })
 }

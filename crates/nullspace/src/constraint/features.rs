@@ -145,6 +145,15 @@ impl FeatureMap<'_> {
         }
     }
 
+    /// The file's `Φ_A` of sample `i` of `data` (row-major `T×Q`, read in place) when this map
+    /// reads the data's matrices (`Data`); `None` for every other map, which computes its own.
+    pub fn given<'d>(&self, data: &'d crate::data::Dataset, i: usize) -> Option<&'d [f64]> {
+        match (self, &data.phi_a) {
+            (FeatureMap::Data { .. }, Some((t, v))) => Some(&v[i * t * data.q..(i + 1) * t * data.q]),
+            _ => None,
+        }
+    }
+
     /// `v = Φ_A(x) u` written into `out` (length `rows(q)`); `given` is the row-major `T×Q`
     /// matrix for `Data`.
     pub fn apply(&self, x: &[f64], given: Option<&[f64]>, u: &[f64], out: &mut [f64]) {

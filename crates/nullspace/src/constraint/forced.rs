@@ -8,7 +8,6 @@
 
 use super::closed_form::{noise_metric, smallest_rows};
 use super::dimension::whitened_spectrum;
-use super::features::FeatureMap;
 use super::model::{ConstraintGroup, ConstraintModel, Method};
 use super::scatter::{ascending_eigen, scatter};
 use super::{check_group_actions, ConstraintOptions, GroupEstimator};
@@ -103,12 +102,9 @@ impl ForcedAction {
             o.feature_map(data, &robot).map_err(|_| Error::Invalid("RBF features in a forced-action fit".into()))?;
         let u_full = data.u_full.as_deref().ok_or_else(|| Error::Invalid("no U_full".into()))?;
         let (q, t) = (data.q, map.rows(data.q));
-        // Only a data-Φ_A map reads the file's matrices (whose row count is that map's T).
-        let given = data.phi_a.as_ref().filter(|_| matches!(map, FeatureMap::Data { .. })).map(|(_, v)| v.as_slice());
         let d = scatter(idx.len(), t + r, |j, out| {
             let i = idx[j];
-            let phi = given.map(|v| &v[i * t * q..(i + 1) * t * q]);
-            map.apply(data.x(i), phi, &u_full[i * q..(i + 1) * q], &mut out[..t]);
+            map.apply(data.x(i), map.given(data, i), &u_full[i * q..(i + 1) * q], &mut out[..t]);
             for (o, &b) in out[t..].iter_mut().zip(&phi_b[i * r..(i + 1) * r]) {
                 *o = -b;
             }

@@ -250,9 +250,6 @@ pub fn run(o: &Fig36Options, progress: &(dyn Fn(u64) + Sync)) -> Result<Fig36Res
     if o.baseline_trials > o.trials {
         return Err(Error::Invalid(format!("{} baseline trials but only {} trials", o.baseline_trials, o.trials)));
     }
-    if o.baseline_trials > o.trials {
-        return Err(Error::Invalid(format!("{} baseline trials but only {} trials", o.baseline_trials, o.trials)));
-    }
     let observation = o.kinds.contains(&NoiseKind::Observation);
     let mut units = Vec::new();
     for trial in 0..o.trials {
@@ -402,17 +399,15 @@ fn run_units<T: Send>(units: &[Unit], run: impl Fn(Unit) -> Result<T> + Sync) ->
             });
         }
     });
-    let mut out = Vec::with_capacity(units.len());
-    for slot in slots {
-        match slot.into_inner().unwrap_or_else(|p| p.into_inner()) {
-            Some(r) => out.push(r?),
-            None => continue, // skipped after an earlier failure, reported below
-        }
-    }
-    if out.len() < units.len() {
-        return Err(Error::Invalid("fig-3.6 stopped after a failing unit".into()));
-    }
-    Ok(out)
+    // Units are taken in order, so every unit before the first failure ran: its error comes first.
+    slots
+        .into_iter()
+        .map(|slot| {
+            slot.into_inner()
+                .unwrap_or_else(|p| p.into_inner())
+                .unwrap_or_else(|| Err(Error::Invalid("fig-3.6 stopped after a failing unit".into())))
+        })
+        .collect()
 }
 
 fn summarise(estimator: Estimator, set: &str, kind: NoiseKind, level: f64, cell: &[&Outcome]) -> Fig36Row {
