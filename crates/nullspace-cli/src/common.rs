@@ -40,19 +40,18 @@ pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
     nullspace::data::atomic::write_string_atomic(path, &(s + "\n"))
 }
 
-/// Fails early, before minutes of computation, when the output cannot be written there.
-pub fn check_output(path: &Path) -> Result<()> {
-    if path.is_dir() {
-        return Err(Error::io(path, "output path is a directory"));
+/// Fails early, before minutes of computation, when the output file cannot be written there:
+/// a missing directory, an existing path that is not a regular file, or an output that is, or
+/// is inside, one of the command's `inputs` (the library's one output check).
+pub fn check_output(path: &Path, inputs: &[&Path]) -> Result<()> {
+    nullspace::data::atomic::check_output(path, inputs)
+}
+
+/// Prints a `note:` line on stderr for every existing output the command replaced.
+pub fn note_replaced() {
+    for p in nullspace::data::atomic::take_replaced() {
+        eprintln!("note: replaced the existing '{}'", p.display());
     }
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    if !dir.is_dir() {
-        return Err(Error::io(path, format!("output directory '{}' does not exist", dir.display())));
-    }
-    Ok(())
 }
 
 /// Formats a number for tables: fixed for ordinary magnitudes, scientific otherwise.

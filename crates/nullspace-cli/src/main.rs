@@ -113,4 +113,5 @@ fn main() {
         eprintln!("error: {e}");
         std::process::exit(2);
     }
+    common::note_replaced();
 }

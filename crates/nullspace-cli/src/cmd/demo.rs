@@ -39,12 +39,13 @@ use wipe::{path_metrics, tool_path, SurfaceFrame, ToolPath};
 ///      the same under the demonstrated surfaces as a control.
 /// Writes into DIR: data.npz (the demonstrations), constraint.json, policy-{lwcp,lwcc,dpl}.json,
 /// rollouts.npz (joint and tool paths of the reproductions), report.json (every number),
-/// tool-path.png and spectrum.png. Only these files are replaced; the directory may exist.
+/// tool-path.png and spectrum.png. The directory is built aside and swapped into place; an
+/// existing DIR is replaced only when it is a demo directory holding no other files.
 /// One seed gives the same numbers every time (timings aside). See docs/demo.md.
 #[derive(clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct Args {
-    /// Output directory (created if missing).
+    /// Output directory (created; an existing demo directory there is replaced, with a note).
     #[arg(long, default_value = "nullspace-demo", value_name = "DIR")]
     pub out: PathBuf,
     /// Master seed of the surfaces, the noise, the held-out choice and the k-means draws.
@@ -117,9 +118,7 @@ fn check(args: &Args) -> Result<(NoiseKind, Option<usize>)> {
     if !(args.scale.is_finite() && args.scale > 0.0) {
         return Err(Error::Invalid(format!("--scale must be positive, got {}", args.scale)));
     }
-    if args.out.exists() && !args.out.is_dir() {
-        return Err(Error::io(&args.out, "exists and is not a directory"));
-    }
+    nullspace::data::atomic::check_output_dir(&args.out, &report::DIR_FORMAT, &[])?;
     let dim = match args.dim.trim() {
         "auto" => None,
         d => match d.parse::<usize>() {
@@ -195,9 +194,7 @@ pub fn run(args: Args) -> Result<()> {
     let start = Instant::now();
     let (kind, dim) = check(&args)?;
     let mut st = Stages { times: StageTimes::default() };
-    if args.out.exists() && !args.out.is_dir() {
-        return Err(Error::io(&args.out, "exists and is not a directory"));
-    }
+    nullspace::data::atomic::check_output_dir(&args.out, &report::DIR_FORMAT, &[])?;
 
     // 1. Demonstrations.
     let opts = RecipeOptions {
@@ -333,11 +330,10 @@ pub fn run(args: Args) -> Result<()> {
     }
 
     // 5. Files.
-    let out = |name: &str| args.out.join(name);
+    // Built aside and swapped into place at the end: an error leaves no partial directory.
+    let build = nullspace::data::atomic::DirBuild::begin(&args.out, &report::DIR_FORMAT)?;
+    let out = |name: &str| build.path().join(name);
     let mut files: Vec<String> = Vec::new();
-    // Created only now, so that an error in the stages above leaves no empty directory behind.
-    std::fs::create_dir_all(&args.out)
-        .map_err(|e| Error::io(&args.out, format!("cannot create the output directory: {e}")))?;
     st.run("write", || -> Result<()> {
         write_npz(&data, &out("data.npz"))?;
         files.push("data.npz".into());
@@ -452,6 +448,7 @@ pub fn run(args: Args) -> Result<()> {
         write_json(&out("report.json"), &report)
     });
     written?;
+    build.commit()?;
     report.timings = st.times;
     report.timings.add("report", t);
     report.total_seconds = start.elapsed().as_secs_f64();

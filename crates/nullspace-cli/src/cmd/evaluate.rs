@@ -1,7 +1,6 @@
 //! `nullspace evaluate`: the policy errors NUPE, NCPE, NCCE of a learnt policy on a dataset.
 
 use crate::common::{fmt_num, write_json};
-use nullspace::data::atomic::check_not_input;
 use nullspace::data::npz::read_npz;
 use nullspace::metrics::policy::PolicyErrors;
 use nullspace::policy::LocalLinearPolicy;
@@ -31,7 +30,7 @@ pub struct Args {
 /// Runs the subcommand.
 pub fn run(args: Args) -> Result<()> {
     if let Some(json) = &args.json {
-        check_not_input(json, &[&args.model, &args.data])?;
+        crate::common::check_output(json, &[&args.model, &args.data])?;
     }
     let policy = LocalLinearPolicy::load(&args.model)?;
     let data = read_npz(&args.data)?;

@@ -1,14 +1,14 @@
 //! `nullspace learn`: constraints per demonstration, then the policy, into one model bundle.
 
 use crate::common::{fmt_num, spinner, timed};
-use nullspace::data::atomic::check_not_input;
+use nullspace::data::atomic::{check_distinct, check_output, check_output_dir};
 use nullspace::policy::Method;
 use nullspace::recording::{
-    learn, read_demonstrations, BundlePhi, ColumnSelection, LearnOptions, RecordingOptions, VelocityAt,
+    learn, read_demonstrations, BundlePhi, ColumnSelection, LearnOptions, RecordingOptions, VelocityAt, DIR_FORMAT,
 };
 use nullspace::robot::Robot;
 use nullspace::{Error, Result};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// The manual part of `learn --help`, after the options.
 const LONG_HELP: &str = "\
@@ -48,7 +48,8 @@ pub struct Args {
     /// Demonstration files: .npz, Dataset CSV or ROS-bag CSV (one file per demonstration).
     #[arg(required = true, value_name = "DATA")]
     pub data: Vec<PathBuf>,
-    /// The model bundle directory to write (an existing bundle there is replaced).
+    /// The model bundle directory to write. An existing bundle there is replaced (with a note);
+    /// any other existing path, or a bundle holding files of its own, is refused.
     #[arg(long, value_name = "MODEL_DIR")]
     pub out: PathBuf,
     /// Robot whose Jacobian at the joint angles (the first Q state entries) gives Φ_A: a preset
@@ -127,8 +128,13 @@ fn parse_rbf(s: &str) -> Result<BundlePhi> {
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> Result<()> {
+    // Every output is checked before any work: nothing is written when one of them cannot be.
+    let inputs: Vec<&Path> =
+        args.data.iter().map(PathBuf::as_path).chain(args.robot.as_deref().map(Path::new)).collect();
+    check_output_dir(&args.out, &DIR_FORMAT, &inputs)?;
     if let Some(json) = &args.json {
-        check_not_input(json, &args.data.iter().map(PathBuf::as_path).collect::<Vec<_>>())?;
+        check_output(json, &inputs)?;
+        check_distinct(&[&args.out, json])?;
     }
     let method = match args.method.as_str() {
         "lwcp" => Method::Lwcp,
@@ -157,17 +163,6 @@ pub fn run(args: Args) -> Result<()> {
         .max_flip_rows(args.max_flip_rows)
         .columns(ColumnSelection { time: args.time_column.clone(), states: args.columns.clone() });
     ropts.check()?;
-    // Fail before any work when an output cannot be written there.
-    for out in std::iter::once(&args.out).chain(args.json.as_ref()) {
-        if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
-            if !parent.is_dir() {
-                return Err(Error::io(out, format!("output directory '{}' does not exist", parent.display())));
-            }
-        }
-    }
-    if args.json.as_ref().is_some_and(|j| j.is_dir()) {
-        return Err(Error::io(args.json.as_ref().map_or(&args.out, |j| j), "the --json path is a directory"));
-    }
 
     let (demos, read_secs) = timed(|| read_demonstrations(&args.data, &ropts));
     let demos = demos?;

@@ -6,7 +6,6 @@ use nullspace::constraint::{
     Baseline, BaselineOptions, ClosedForm, ConstraintGroup, ConstraintModel, ConstraintOptions, ForcedAction,
     PhiSource, TaskFeatures,
 };
-use nullspace::data::atomic::check_not_input;
 use nullspace::data::npz::{read_array, read_npz};
 use nullspace::metrics::projection::{model_errors, Normaliser};
 use nullspace::robot::Robot;
@@ -92,7 +91,7 @@ impl Estimator {
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> Result<()> {
-    check_not_input(&args.out, &[&args.data, Path::new(args.robot.as_deref().unwrap_or(""))])?;
+    crate::common::check_output(&args.out, &[&args.data, Path::new(args.robot.as_deref().unwrap_or(""))])?;
     let (data, read_s) = timed(|| read_npz(&args.data));
     let data = data?;
     let phi: PhiSource = match &args.phi {

@@ -3,7 +3,6 @@
 use crate::common::{fmt_num, progress, spinner, timed};
 use nalgebra::DMatrix;
 use nullspace::constraint::ConstraintModel;
-use nullspace::data::atomic::check_not_input;
 use nullspace::data::npz::read_npz;
 use nullspace::policy::fields::read_centres_csv;
 use nullspace::policy::{FieldOptions, Method, PolicyLearner, ReceptiveFields, Solver, Weighting};
@@ -100,7 +99,7 @@ fn constraint_projections(path: &std::path::Path, data: &Dataset) -> Result<Opti
 pub fn run(args: Args) -> Result<()> {
     let method = Method::parse(&args.method)?;
     let inputs = [Some(&args.data), args.centres.as_ref(), args.constraint_model.as_ref()];
-    check_not_input(&args.out, &inputs.iter().flatten().map(|p| p.as_path()).collect::<Vec<_>>())?;
+    crate::common::check_output(&args.out, &inputs.iter().flatten().map(|p| p.as_path()).collect::<Vec<_>>())?;
     let (data, t_read) = timed(|| read_npz(&args.data));
     let data = data?;
     let proj = projections(&args, method, &data)?;

@@ -1,7 +1,6 @@
 //! `nullspace predict`: the learnt policy π̃(x) for the states of a dataset.
 
 use crate::common::timed;
-use nullspace::data::atomic::check_not_input;
 use nullspace::data::npz::{read_npz, write_arrays};
 use nullspace::policy::LocalLinearPolicy;
 use nullspace::{Error, Result};
@@ -49,7 +48,7 @@ pub fn predict_policy(model: &Path, data: &Path, out: &Path) -> Result<usize> {
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> Result<()> {
-    check_not_input(&args.out, &[&args.model, &args.data])?;
+    crate::common::check_output(&args.out, &[&args.model, &args.data])?;
     if args.model.is_dir() {
         // A model bundle from `learn`: π̃ and Ñ per group (docs/recordings.md).
         return super::predict_bundle::run(&args.model, &args.data, &args.out);

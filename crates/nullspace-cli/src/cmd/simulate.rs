@@ -4,7 +4,7 @@ use crate::common::{check_output, progress, timed};
 use nullspace::robot::Robot;
 use nullspace::sim::{NoiseKind, Recipe, RecipeOptions};
 use nullspace::Result;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Simulate the data of one of the thesis' experiments (SPEC §5) and write a Dataset .npz.
 ///
@@ -77,7 +77,7 @@ pub fn run(args: Args) -> Result<()> {
         robot,
     };
     let plan = recipe.plan(&opts)?;
-    check_output(&args.out)?;
+    check_output(&args.out, &[Path::new(args.robot.as_deref().unwrap_or(""))])?;
 
     let bar = progress(plan.rollouts() as u64, "simulate");
     let (data, secs) = timed(|| plan.run(&|k| bar.inc(k)));

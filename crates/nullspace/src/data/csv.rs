@@ -30,6 +30,7 @@ impl<'a> CsvTable<'a> {
     /// Opens `bytes` (the content of `path`) and reads its header; an empty file or an empty or
     /// duplicated column name is an error.
     pub fn open(bytes: &'a [u8], path: &'a Path) -> Result<Self> {
+        super::input::check_csv(bytes, path)?;
         let mut reader =
             csv::ReaderBuilder::new().has_headers(true).flexible(true).trim(csv::Trim::All).from_reader(bytes);
         let header: Vec<String> = reader
@@ -320,7 +321,7 @@ fn matrix_complete(cells: &[(usize, usize)], q: usize, rows: Option<usize>, what
 
 /// Reads a Dataset CSV file (see the module documentation for its columns).
 pub fn read_csv(path: &Path) -> Result<Dataset> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = super::input::read_bytes(path)?;
     parse_csv(&bytes, path)
 }
 

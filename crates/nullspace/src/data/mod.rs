@@ -3,6 +3,7 @@
 pub mod atomic;
 pub mod csv;
 pub mod dataset;
+pub mod input;
 pub mod npz;
 pub mod split;
 
@@ -12,6 +13,6 @@ pub use dataset::{Dataset, Labels};
 /// file such as an `.npz` passed by mistake is an error saying so, not "stream did not contain
 /// valid UTF-8".
 pub fn read_text(path: &std::path::Path, what: &str) -> crate::Result<String> {
-    let bytes = std::fs::read(path).map_err(|e| crate::Error::io(path, e))?;
+    let bytes = input::read_bytes(path)?;
     String::from_utf8(bytes).map_err(|_| crate::Error::parse(path, None, format!("not a text file: expected {what}")))
 }

@@ -71,9 +71,10 @@ pub fn write_arrays(path: &Path, arrays: &[(&str, Vec<usize>, &[f64])]) -> Resul
 /// Opens an `.npz` archive and lists its arrays; a file that is no zip archive is an error that
 /// says what it looks like instead (a MATLAB or HDF5 file, text).
 pub(crate) fn open_npz(path: &Path) -> Result<(NpzReader<std::fs::File>, Vec<String>)> {
-    let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    super::input::check_npz(path)?;
+    let f = super::input::open(path)?;
     let mut z = NpzReader::new(f).map_err(|e| {
-        let head: Vec<u8> = std::fs::read(path).unwrap_or_default().into_iter().take(512).collect();
+        let head = super::input::read_head(path, 512);
         let what = if head.starts_with(b"MATLAB") {
             " (it is a MATLAB .mat file: save the arrays with numpy.savez, e.g. after scipy.io.loadmat)"
         } else if head.starts_with(b"\x89HDF") {

@@ -163,8 +163,7 @@ pub fn read_centres_csv(path: &std::path::Path, p: usize) -> Result<Vec<f64>> {
         .has_headers(false)
         .flexible(true)
         .trim(csv::Trim::All)
-        .from_path(path)
-        .map_err(|e| Error::io(path, e))?;
+        .from_reader(std::io::Cursor::new(crate::data::input::read_bytes(path)?));
     let mut out = Vec::new();
     for (row, rec) in rdr.records().enumerate() {
         let rec = rec.map_err(|e| Error::parse(path, Some(row + 1), e))?;

@@ -10,14 +10,14 @@
 //! - `report.json`, `report.txt`: per group samples, `S`, spectrum and NPOE; the policy's models
 //!   and training errors; the glitches dropped from each file.
 //!
-//! The directory is built next to its target and renamed into place, so it appears complete or
-//! not at all.
+//! The directory is built next to its target and swapped into place, so it appears complete or
+//! not at all; an existing directory is replaced only when it is a bundle holding nothing else.
 
 use super::{Demonstrations, FileReport, GroupSource};
 use crate::constraint::{
     ClosedForm, ConstraintModel, ConstraintOptions, ForcedAction, PhiSource, RbfFeatures, TaskFeatures,
 };
-use crate::data::atomic::write_string_atomic;
+use crate::data::atomic::{write_dir_atomic, write_string_atomic, DirFormat};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::policy::{LocalLinearPolicy, Method, PolicyLearner};
@@ -274,7 +274,9 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
         BundlePhi::Jacobian => 6,
         BundlePhi::Axes => 9,
         BundlePhi::Identity => q,
-        BundlePhi::Rbf { k } => k * q,
+        BundlePhi::Rbf { k } => k.checked_mul(q).ok_or_else(|| {
+            Error::Invalid(format!("rbf:{k}: T = K × Q overflows; K must be below the samples of every group"))
+        })?,
     };
     let task = match opts.task_features {
         Some(f) => Some(task_features(f, data, phi, robot.as_ref())?),
@@ -508,53 +510,35 @@ const POLICY: &str = "policy.json";
 const REPORT_JSON: &str = "report.json";
 const REPORT_TXT: &str = "report.txt";
 
+/// A bundle directory: recognised by [`FORMAT`] in `bundle.json`, holding only its five files.
+pub const DIR_FORMAT: DirFormat = DirFormat {
+    name: "model bundle",
+    marker: META,
+    tag: FORMAT,
+    files: &[META, CONSTRAINT, POLICY, REPORT_JSON, REPORT_TXT],
+};
+
 fn to_json<T: Serialize>(v: &T, path: &Path) -> Result<String> {
     serde_json::to_string_pretty(v).map(|s| s + "\n").map_err(|e| Error::io(path, e))
 }
 
 impl Bundle {
     /// Writes the bundle to the directory `dir`, atomically: built in a temporary directory next
-    /// to it, then renamed into place. An existing bundle at `dir` is replaced; any other
-    /// existing file or directory is left alone and is an error.
+    /// to it, then swapped into place ([`write_dir_atomic`]). An existing bundle at `dir` is
+    /// replaced; any other existing file or directory, or a bundle directory holding files of
+    /// its own, is left alone and is an error.
     pub fn save(&self, dir: &Path) -> Result<()> {
         self.check()?;
-        if dir.exists() && !dir.join(META).is_file() {
-            return Err(Error::io(dir, "exists and is not a model bundle; not overwriting it"));
-        }
-        let parent = match dir.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-            _ => std::path::PathBuf::from("."),
-        };
-        let tmp = tempfile::Builder::new()
-            .prefix(".nullspace-bundle-")
-            .tempdir_in(&parent)
-            .map_err(|e| Error::io(dir, format!("cannot create the bundle directory: {e}")))?;
-        let t = tmp.path();
-        write_string_atomic(&t.join(META), &to_json(&self.meta, dir)?)?;
-        self.constraint.save(&t.join(CONSTRAINT))?;
-        self.policy.save(&t.join(POLICY))?;
-        if let Some(rep) = &self.report {
-            write_string_atomic(&t.join(REPORT_JSON), &to_json(rep, dir)?)?;
-            write_string_atomic(&t.join(REPORT_TXT), &rep.to_text(&self.meta))?;
-        }
-        if dir.exists() {
-            // Replace an old bundle: move it aside, move the new one in, then delete the old.
-            let old = tempfile::Builder::new()
-                .prefix(".nullspace-old-bundle-")
-                .tempdir_in(&parent)
-                .map_err(|e| Error::io(dir, e))?;
-            let aside = old.path().join("bundle");
-            std::fs::rename(dir, &aside).map_err(|e| Error::io(dir, e))?;
-            if let Err(e) = std::fs::rename(t, dir) {
-                let _ = std::fs::rename(&aside, dir);
-                return Err(Error::io(dir, e));
+        write_dir_atomic(dir, &DIR_FORMAT, |t| {
+            write_string_atomic(&t.join(META), &to_json(&self.meta, dir)?)?;
+            self.constraint.save(&t.join(CONSTRAINT))?;
+            self.policy.save(&t.join(POLICY))?;
+            if let Some(rep) = &self.report {
+                write_string_atomic(&t.join(REPORT_JSON), &to_json(rep, dir)?)?;
+                write_string_atomic(&t.join(REPORT_TXT), &rep.to_text(&self.meta))?;
             }
-        } else {
-            std::fs::rename(t, dir).map_err(|e| Error::io(dir, e))?;
-        }
-        // The temporary directory has been renamed; nothing is left to clean up.
-        let _ = tmp.keep();
-        Ok(())
+            Ok(())
+        })
     }
 
     /// Reads a bundle written by [`Bundle::save`].
@@ -575,9 +559,11 @@ impl Bundle {
         let constraint = ConstraintModel::load(&dir.join(CONSTRAINT))?;
         let policy = LocalLinearPolicy::load(&dir.join(POLICY))?;
         let report_path = dir.join(REPORT_JSON);
-        let report = match std::fs::read_to_string(&report_path) {
-            Ok(t) => Some(serde_json::from_str(&t).map_err(|e| Error::parse(&report_path, Some(e.line()), e))?),
-            Err(_) => None,
+        let report = if report_path.exists() {
+            let t = crate::data::read_text(&report_path, "a JSON report")?;
+            Some(serde_json::from_str(&t).map_err(|e| Error::parse(&report_path, Some(e.line()), e))?)
+        } else {
+            None
         };
         let b = Bundle { meta, constraint, policy, report };
         b.check().map_err(|e| Error::parse(dir, None, e))?;

@@ -17,7 +17,7 @@ pub mod predict;
 pub mod ros;
 pub mod savgol;
 
-pub use bundle::{learn, Bundle, BundlePhi, LearnOptions, Prediction};
+pub use bundle::{learn, Bundle, BundlePhi, LearnOptions, Prediction, DIR_FORMAT};
 pub use predict::{predict_files, read_states, write_prediction};
 pub use ros::ColumnSelection;
 pub use savgol::{SavitzkyGolay, VelocityAt};
@@ -167,7 +167,7 @@ impl FileReport {
 /// One ROS-bag CSV file as states and velocity actions (one constraint group, label 0), with
 /// its report and the names of the state columns.
 pub fn read_ros_csv(path: &Path, opts: &RecordingOptions) -> Result<(Dataset, FileReport, Vec<String>)> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = crate::data::input::read_bytes(path)?;
     parse_ros_demonstration(&bytes, path, opts)
 }
 
@@ -233,7 +233,9 @@ pub fn detect_format(path: &Path) -> Result<FileFormat> {
     if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("npz")) {
         return Ok(FileFormat::Npz);
     }
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    crate::data::input::check_file(path)?;
+    // The first line is all that is looked at: never more than the longest line allowed.
+    let bytes = crate::data::input::read_head(path, 4 << 20);
     if bytes.starts_with(b"PK\x03\x04") {
         return Ok(FileFormat::Npz); // a zip archive: an .npz under another name
     }

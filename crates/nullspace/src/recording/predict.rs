@@ -23,7 +23,7 @@ fn is_npz(path: &Path) -> bool {
 /// Reads the states (and `Φ_A`, when present) of a `.npz` or CSV file.
 pub fn read_states(path: &Path) -> Result<States> {
     if !is_npz(path) {
-        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        let bytes = crate::data::input::read_bytes(path)?;
         return parse_states_csv(&bytes, path);
     }
     let (mut z, names) = open_npz(path)?;

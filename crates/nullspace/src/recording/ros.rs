@@ -15,6 +15,7 @@
 
 use crate::data::csv::{clip, parse_f64, CsvTable};
 use crate::error::{Error, Result};
+use std::collections::HashMap;
 use std::path::Path;
 
 /// Accepted names of the time stamp column (compared case-insensitively).
@@ -127,10 +128,23 @@ pub fn has_time_column(names: &[String], sel: &ColumnSelection) -> bool {
     }
 }
 
+/// The header's column names for a message: the first few and how many there are.
+fn list_columns(header: &[String]) -> String {
+    const SHOWN: usize = 8;
+    let names: Vec<String> = header.iter().take(SHOWN).map(|h| clip(h)).collect();
+    if header.len() > SHOWN {
+        format!("{}, … ({} columns)", names.join(", "), header.len())
+    } else {
+        names.join(", ")
+    }
+}
+
 /// Parses the content of a ROS-bag CSV file (`path` for messages only).
 pub fn parse_ros_csv(bytes: &[u8], path: &Path, sel: &ColumnSelection) -> Result<RosTable> {
     let mut table = CsvTable::open(bytes, path)?;
     let header = table.header.clone();
+    // The header's names are distinct (checked by CsvTable::open).
+    let column: HashMap<&str, usize> = header.iter().enumerate().map(|(k, h)| (h.as_str(), k)).collect();
     let time_col = match &sel.time {
         Some(name) => header.iter().position(|h| h == name).ok_or_else(|| {
             Error::parse(path, Some(1), format!("no time column named '{}' in the header", clip(name)))
@@ -143,11 +157,11 @@ pub fn parse_ros_csv(bytes: &[u8], path: &Path, sel: &ColumnSelection) -> Result
         Some(names) => names
             .iter()
             .map(|name| {
-                let k = header.iter().position(|h| h == name).ok_or_else(|| {
+                let k = *column.get(name.as_str()).ok_or_else(|| {
                     Error::parse(
                         path,
                         Some(1),
-                        format!("unknown column '{}': the header has {}", clip(name), header.join(", ")),
+                        format!("unknown column '{}': the header has {}", clip(name), list_columns(&header)),
                     )
                 })?;
                 if k == time_col {
@@ -160,7 +174,8 @@ pub fn parse_ros_csv(bytes: &[u8], path: &Path, sel: &ColumnSelection) -> Result
             .filter(|&k| k != time_col && !is_time_name(&header[k]) && !is_metadata(&header[k]))
             .collect(),
     };
-    if let Some(k) = (1..state_cols.len()).find(|&k| state_cols[..k].contains(&state_cols[k])) {
+    let mut seen = std::collections::HashSet::new();
+    if let Some(k) = state_cols.iter().position(|&c| !seen.insert(c)) {
         return Err(Error::Invalid(format!(
             "--columns names '{}' twice: every state column once",
             header[state_cols[k]]
@@ -212,7 +227,9 @@ pub fn parse_ros_csv(bytes: &[u8], path: &Path, sel: &ColumnSelection) -> Result
         }
         let base = values.len() - p;
         for q in &quaternions {
-            let norm = q.iter().map(|&c| values[base + c].powi(2)).sum::<f64>().sqrt();
+            // Scaled by the largest component first, so that 1e300 does not overflow to inf.
+            let big = q.iter().map(|&c| values[base + c].abs()).fold(0.0, f64::max);
+            let norm = big * q.iter().map(|&c| (values[base + c] / big).powi(2)).sum::<f64>().sqrt();
             if !(norm > 1e-6) {
                 return Err(Error::parse(path, Some(row), format!("quaternion '{}'… has zero length", names[q[0]])));
             }

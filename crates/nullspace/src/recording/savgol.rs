@@ -102,7 +102,14 @@ impl SavitzkyGolay {
             let v = DMatrix::from_fn(w, k + 1, |j, m| ((t[s + j] - te) / h).powi(m as i32));
             let gram = v.transpose() * &v;
             let chol = gram.cholesky().ok_or_else(|| {
-                Error::Invalid(format!("time stamps around sample {i} are too close to fit a polynomial"))
+                // The scaled times cluster: some steps are tiny beside the window's span.
+                let steps = t[s..s + w].windows(2).map(|p| p[1] - p[0]);
+                let (lo, hi) = steps.fold((f64::INFINITY, 0.0f64), |(lo, hi), d| (lo.min(d), hi.max(d)));
+                Error::Invalid(format!(
+                    "the time stamps of samples {s} to {} are too unevenly spaced to fit a polynomial (steps from \
+                     {lo:.3e} s to {hi:.3e} s): a gap in the recording? split the file at the gap",
+                    s + w - 1
+                ))
             })?;
             // Row 1 of (VᵀV)⁻¹Vᵀ gives the slope coefficient as a weighted sum of the samples.
             let mut e1 = DVector::zeros(k + 1);

@@ -8,6 +8,24 @@ use serde::Serialize;
 /// The tag written as `"format"` in report.json.
 pub const FORMAT: &str = "nullspace-demo-report";
 
+/// The demo directory: recognised by [`FORMAT`] in report.json, holding only these files.
+pub const DIR_FORMAT: nullspace::data::atomic::DirFormat = nullspace::data::atomic::DirFormat {
+    name: "demo directory",
+    marker: "report.json",
+    tag: FORMAT,
+    files: &[
+        "data.npz",
+        "constraint.json",
+        "policy-lwcp.json",
+        "policy-lwcc.json",
+        "policy-dpl.json",
+        "rollouts.npz",
+        "report.json",
+        "tool-path.png",
+        "spectrum.png",
+    ],
+};
+
 /// The whole report (report.json).
 #[derive(Debug, Clone, Serialize)]
 pub struct Report {

@@ -47,7 +47,7 @@ fn for_experiment(args: &Args, experiment: &str) -> Args {
 /// Runs the named experiment(s).
 pub fn run(args: Args) -> Result<()> {
     if let Some(json) = &args.json {
-        crate::common::check_output(json)?;
+        crate::common::check_output(json, &[])?;
     }
     match args.experiment.as_str() {
         "fig-3.6" => fig36::run(&args),
