@@ -78,6 +78,18 @@ fn the_demo_writes_every_file_and_its_numbers_hold() {
     std::fs::create_dir(&dir).unwrap();
     std::fs::write(dir.join("notes.txt"), "mine").unwrap();
     let d = dir.to_str().unwrap();
+    // A directory holding the user's own files is not replaced: refused before any work.
+    let o = nullspace(&["demo", "--out", d, "--seed", "1"]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.trim().lines().count() == 1
+            && err.contains("holds files that are not part of a demo directory (notes.txt)"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read_to_string(dir.join("notes.txt")).unwrap(), "mine");
+    std::fs::remove_file(dir.join("notes.txt")).unwrap();
+    // An empty directory is filled.
     let o = nullspace(&["demo", "--out", d, "--seed", "1"]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     let stdout = text(&o.stdout);
@@ -94,8 +106,6 @@ fn the_demo_writes_every_file_and_its_numbers_hold() {
     ] {
         assert!(stdout.contains(part), "missing '{part}' in:\n{stdout}");
     }
-    // the user's own file in the directory is left alone
-    assert_eq!(std::fs::read_to_string(dir.join("notes.txt")).unwrap(), "mine");
 
     let r = report(&dir);
     assert_finite(&r, "report");
@@ -214,7 +224,7 @@ fn the_demo_writes_every_file_and_its_numbers_hold() {
 #[test]
 fn small_noisy_runs_and_options_work() {
     let tmp = tempfile::tempdir().unwrap();
-    let d = tmp.path().join("fresh/sub");
+    let d = tmp.path().join("fresh");
     let o = nullspace(&[
         "demo",
         "--out",

@@ -245,7 +245,7 @@ fn every_bad_input_is_one_line_exit_2_and_nothing_written() {
     std::fs::write(d.join("ok.csv"), demo_csv(2, None)).unwrap();
     let o = nullspace(&["learn", "ok.csv", "--out", "keep"], d);
     assert_eq!(o.status.code(), Some(2));
-    assert!(text(&o).1.contains("not a model bundle"));
+    assert!(text(&o).1.contains("not part of a model bundle (notes.txt)"), "{}", text(&o).1);
     assert_eq!(std::fs::read_to_string(d.join("keep/notes.txt")).unwrap(), "mine");
 }
 

@@ -62,7 +62,8 @@ impl DirFormat {
                 .is_some_and(|v| v.get("format").and_then(|f| f.as_str()) == Some(self.tag))
     }
 
-    /// An error unless the existing `dir` is a directory of this format holding only its files.
+    /// An error unless the existing `dir` is empty or a directory of this format holding only its
+    /// files.
     fn check_replaceable(&self, dir: &Path) -> Result<()> {
         let meta = std::fs::symlink_metadata(dir).map_err(|e| Error::io(dir, e))?;
         if !meta.is_dir() {
@@ -71,20 +72,11 @@ impl DirFormat {
                 format!("exists and is not a directory: not replacing it with a {}", self.name),
             ));
         }
-        if !self.recognises(dir) {
-            return Err(Error::io(
-                dir,
-                format!(
-                    "exists and is not a {} written by nullspace (no {} with format '{}'): not replacing it; choose \
-                     another output directory",
-                    self.name, self.marker, self.tag
-                ),
-            ));
-        }
         let entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
-        let mut foreign: Vec<String> = Vec::new();
+        let (mut foreign, mut count) = (Vec::new(), 0usize);
         for e in entries {
             let e = e.map_err(|e| Error::io(dir, e))?;
+            count += 1;
             let name = e.file_name().to_string_lossy().into_owned();
             let own = self.files.contains(&name.as_str()) && e.file_type().is_ok_and(|t| t.is_file());
             if !own {
@@ -102,6 +94,16 @@ impl DirFormat {
                      them or choose another output directory",
                     self.name,
                     foreign.join(", ")
+                ),
+            ));
+        }
+        if count > 0 && !self.recognises(dir) {
+            return Err(Error::io(
+                dir,
+                format!(
+                    "exists and is not a {} written by nullspace (no {} with format '{}'): not replacing it; choose \
+                     another output directory",
+                    self.name, self.marker, self.tag
                 ),
             ));
         }
