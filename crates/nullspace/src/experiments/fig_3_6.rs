@@ -234,9 +234,7 @@ pub fn observation_actions(clean: &Dataset, at_max: &Dataset, max: f64, nu: f64)
 
 /// Runs the experiment; `progress` is called with the number of fits after each unit of work.
 pub fn run(o: &Fig36Options, progress: &(dyn Fn(u64) + Sync)) -> Result<Fig36Results> {
-    if o.trials == 0 {
-        return Err(Error::Invalid("fig-3.6 needs at least one trial".into()));
-    }
+    super::check_trials(o.trials, "the number of fig-3.6 trials")?;
     for s in &o.sets {
         if !FIG_3_6_SETS.contains(&s.as_str()) {
             return Err(Error::Invalid(format!("'{s}' is not a fig-3.6 set (sets: {})", FIG_3_6_SETS.join(" | "))));

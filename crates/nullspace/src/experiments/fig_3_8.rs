@@ -57,8 +57,9 @@ pub fn run_fig_3_8(
     poses: Option<usize>,
     progress: &dyn Progress,
 ) -> Result<ExperimentResult> {
-    if trials == 0 || levels.is_empty() {
-        return Err(Error::Invalid("at least one trial and one noise level are needed".into()));
+    super::check_trials(trials, "the number of trials")?;
+    if levels.is_empty() {
+        return Err(Error::Invalid("at least one noise level is needed".into()));
     }
     let start = Instant::now();
     let runs: Vec<(usize, usize)> = (0..levels.len()).flat_map(|l| (0..trials).map(move |t| (l, t))).collect();

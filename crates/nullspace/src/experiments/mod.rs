@@ -8,6 +8,19 @@ pub mod tables;
 
 use serde::{Deserialize, Serialize};
 
+/// Most trials an experiment runs (each is a full simulate-and-learn run: a thousand take hours).
+pub const MAX_TRIALS: usize = 1000;
+
+/// An error unless `1 ≤ trials ≤` [`MAX_TRIALS`]; `what` names the count (e.g. "--trials").
+pub fn check_trials(trials: usize, what: &str) -> crate::Result<()> {
+    if trials == 0 || trials > MAX_TRIALS {
+        return Err(crate::Error::Invalid(format!(
+            "{what} must be from 1 to {MAX_TRIALS} (each trial simulates and learns afresh), got {trials}"
+        )));
+    }
+    Ok(())
+}
+
 /// Mean and (population) standard deviation over trials.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MeanStd {

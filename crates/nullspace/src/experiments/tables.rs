@@ -338,9 +338,7 @@ pub fn run_table(
     size: &TableSize,
     progress: &dyn Progress,
 ) -> Result<ExperimentResult> {
-    if trials == 0 {
-        return Err(Error::Invalid("at least one trial is needed".into()));
-    }
+    super::check_trials(trials, "the number of trials")?;
     let start = Instant::now();
     let mut times = StageTimes::default();
     let mut per: Vec<Vec<TrialErrors>> = vec![Vec::new(); 2];

@@ -11,7 +11,7 @@ use std::path::PathBuf;
 pub struct Args {
     /// Experiment: fig-3.6, fig-3.8, table-3.1, table-3.2, table-3.3, or all.
     pub experiment: String,
-    /// Number of trials (default: the thesis' number for the experiment).
+    /// Number of trials (default: the thesis' number for the experiment; at most 1000).
     #[arg(long)]
     pub trials: Option<usize>,
     /// Also write the results as JSON to this file (with `all`: one file per experiment, named
@@ -48,6 +48,17 @@ fn for_experiment(args: &Args, experiment: &str) -> Args {
 pub fn run(args: Args) -> Result<()> {
     if let Some(json) = &args.json {
         crate::common::check_output(json, &[])?;
+    }
+    // Bounded before any work (0 policy or baseline trials skips those runs).
+    let counts = [
+        (args.trials, "--trials"),
+        (args.policy_trials, "--policy-trials"),
+        (args.baseline_trials, "--baseline-trials"),
+    ];
+    for (count, what) in counts {
+        if let Some(t) = count.filter(|&t| what == "--trials" || t > 0) {
+            nullspace::experiments::check_trials(t, what)?;
+        }
     }
     match args.experiment.as_str() {
         "fig-3.6" => fig36::run(&args),
