@@ -227,6 +227,18 @@ impl ConstraintGroup {
         if self.lambda.iter().flatten().any(|v| !v.is_finite()) {
             return Err(Error::NonFinite(format!("group {g}: lambda holds NaN or infinite values")));
         }
+        if !self.lambda.is_empty() {
+            // Ñ = I − (ΛΦ_A)⁺ΛΦ_A needs dim independent rows: a zero or dependent row is no constraint.
+            let sv = self.lambda_matrix().singular_values();
+            let (lo, hi) = (sv.min(), sv.max());
+            if !(hi > 0.0 && lo > 1e-10 * hi) {
+                return Err(Error::Invalid(format!(
+                    "group {g}: lambda is rank-deficient (singular values from {lo:.3e} to {hi:.3e}): its {} rows must \
+                     be independent; relearn the constraint or lower dim",
+                    self.dim
+                )));
+            }
+        }
         let want_t = match self.phi {
             PhiKind::Data => self.t,
             PhiKind::Jacobian | PhiKind::Axes => {

@@ -46,10 +46,22 @@ pub fn scatter_blocks(n: usize, t: usize, w: usize, fill: impl Fn(usize, &mut [f
     (d + dt) * 0.5
 }
 
-/// An error when the scatter `d` of group `label` overflowed: finite data of magnitude ~1e154 or
-/// more give an infinite `D`, whose eigenvectors would be NaN.
+/// Below this the entries of a scatter lose precision to gradual underflow (subnormals start at
+/// 2.2e-308), and its spectrum, hence `S`, is no longer that of the data.
+pub const UNDERFLOW: f64 = 1e-250;
+
+/// An error when the scatter `d` of group `label` overflowed (finite data of magnitude ~1e154 or
+/// more give an infinite `D`, whose eigenvectors would be NaN) or nearly underflows (data of
+/// magnitude ~1e-125 or less: the largest `|D_ij|` below [`UNDERFLOW`]).
 pub fn check_finite(d: &DMatrix<f64>, label: i64) -> Result<()> {
     if d.iter().all(|v| v.is_finite()) {
+        let big = d.amax();
+        if big > 0.0 && big < UNDERFLOW {
+            return Err(Error::NonFinite(format!(
+                "group {label}: the scatter D of the constraint objective underflows (largest entry {big:.1e}): the \
+                 actions (U, U_full) or the features (Φ_A, Φ_b) are too small for floating point; rescale them"
+            )));
+        }
         return Ok(());
     }
     Err(Error::NonFinite(format!(

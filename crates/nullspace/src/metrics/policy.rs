@@ -35,6 +35,20 @@ fn consistency_sum(u: &[f64], pi_hat: &[f64], q: usize) -> f64 {
 }
 
 impl PolicyErrors {
+    /// An error when an error overflowed (finite predictions whose squares are infinite): the
+    /// result would print as `inf` and be written as JSON `null`.
+    fn check_finite(&self) -> Result<()> {
+        let all = [Some(self.cce), self.nupe, self.ncpe, self.ncce];
+        if all.iter().flatten().all(|v| v.is_finite()) {
+            return Ok(());
+        }
+        Err(Error::NonFinite(
+            "the policy errors overflow: the predictions π̃ are too large beside the data (their squares are \
+             infinite); rescale the data and relearn the policy"
+                .into(),
+        ))
+    }
+
     /// Errors of the predictions `pi_hat` (`N×Q` row-major) on `data`.
     pub fn evaluate(data: &Dataset, pi_hat: &[f64]) -> Result<Self> {
         let (n, q) = (data.len(), data.q);
@@ -46,7 +60,7 @@ impl PolicyErrors {
         }
         let cce_sum = consistency_sum(&data.u, pi_hat, q);
         let mut out = PolicyErrors { nupe: None, ncpe: None, ncce: None, cce: cce_sum / n as f64 };
-        let Some(pi) = &data.pi else { return Ok(out) };
+        let Some(pi) = &data.pi else { return out.check_finite().map(|()| out) };
         let var = super::policy_variance(pi, q);
         if !(var > 0.0) {
             return Err(Error::InsufficientData(
@@ -68,6 +82,7 @@ impl PolicyErrors {
             }
             out.ncpe = Some(s / norm);
         }
+        out.check_finite()?;
         Ok(out)
     }
 }

@@ -207,6 +207,25 @@ fn check_robot(robot: &Robot, p: usize, q: usize) -> Result<()> {
     Ok(())
 }
 
+/// Largest magnitude of `learn`'s data: beyond it squares overflow (`1e154²` is infinite).
+const HUGE: f64 = 1e125;
+/// Smallest non-zero magnitude: below it squares approach the subnormal range (`1e-154²`).
+const TINY: f64 = 1e-125;
+
+/// An error when the largest magnitude of `v` (the `what` of the data) is non-zero but below
+/// [`TINY`] or above [`HUGE`]: distances and scatters of such values leave floating point's
+/// normal range, and what is learnt from them is rounding.
+fn check_magnitude(what: &str, v: &[f64]) -> Result<()> {
+    let big = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    if big > 0.0 && !(TINY..=HUGE).contains(&big) {
+        return Err(Error::Invalid(format!(
+            "the {what} are of magnitude {big:.1e}, outside {TINY:.0e} to {HUGE:.0e}: their squares leave floating \
+             point's range; rescale them (e.g. to SI units)"
+        )));
+    }
+    Ok(())
+}
+
 /// `Σ_d Var_d(v)` of `N×Q` rows, the normaliser of the reported errors.
 fn variance(v: &[f64], q: usize) -> f64 {
     crate::metrics::policy_variance(v, q)
@@ -220,6 +239,17 @@ fn variance(v: &[f64], q: usize) -> f64 {
 pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
     let mut owned: Dataset = demos.dataset.clone();
     owned.validate()?;
+    check_magnitude("states X", &owned.x)?;
+    check_magnitude("actions U", &owned.u)?;
+    for (label, idx) in owned.groups() {
+        if idx.iter().all(|&i| owned.u(i).iter().all(|&v| v == 0.0)) {
+            let file = demos.groups.iter().find(|g| g.label == label).map_or("the data", |g| g.file.as_str());
+            return Err(Error::InsufficientData(format!(
+                "{file}: every action of group {label} is zero: the demonstration never moves, there is nothing to \
+                 learn a constraint from"
+            )));
+        }
+    }
     let (p, q) = (owned.p, owned.q);
     if !(opts.scale > 0.0 && opts.scale.is_finite()) {
         return Err(Error::Invalid(format!("the receptive-field scale must be a positive number, got {}", opts.scale)));
@@ -335,11 +365,17 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
     };
     let t_policy = t1.elapsed().as_secs_f64();
     let pi_hat = policy.predict_all(&data.x)?;
+    // σ²_π when the data hold a policy that varies, else σ²_u (Pi all zero normalises nothing).
     let (normalised_by, var) = match &data.pi {
-        Some(pi) => ("pi", variance(pi, q)),
-        None => ("u", variance(&recorded, q)),
+        Some(pi) if variance(pi, q) > 0.0 => ("pi", variance(pi, q)),
+        _ => ("u", variance(&recorded, q)),
     };
-    let var_or_one = if var > 0.0 { var } else { 1.0 };
+    if !(var > 0.0 && var.is_finite()) {
+        return Err(Error::InsufficientData(format!(
+            "the recorded actions do not vary (σ²_u = {var}): there is no motion to learn from"
+        )));
+    }
+    let var_or_one = var;
     let mut groups = Vec::new();
     for g in &constraint.groups {
         let idx: Vec<usize> = (0..data.len()).filter(|&i| data.labels.constraint[i] == g.constraint).collect();

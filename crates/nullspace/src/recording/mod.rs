@@ -203,6 +203,7 @@ pub fn parse_ros_demonstration(
     }
     let t: Vec<f64> = kept.iter().map(|&i| table.t[i]).collect();
     let x: Vec<f64> = kept.iter().flat_map(|&i| table.values[i * p..(i + 1) * p].iter().copied()).collect();
+    check_moves(&x, p, path)?;
     let u = opts.savgol.derivative_at(&t, &x, p, opts.velocity_at).map_err(|e| Error::parse(path, None, e))?;
     let steps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
     let dt = [
@@ -225,6 +226,25 @@ pub fn parse_ros_demonstration(
         dt: Some(dt),
     };
     Ok((d, report, table.names))
+}
+
+/// An error when no state column of the `n×p` positions `x` changes by more than `1e-12` of the
+/// positions' size: the velocities would be rounding noise of the Savitzky–Golay fit.
+fn check_moves(x: &[f64], p: usize, path: &Path) -> Result<()> {
+    let size = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let moves = (0..p).any(|c| {
+        let col = x.iter().skip(c).step_by(p);
+        let (lo, hi) = col.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+        hi - lo > 1e-12 * size
+    });
+    if moves {
+        return Ok(());
+    }
+    Err(Error::InsufficientData(format!(
+        "{}: the recording never moves (every state column is constant): its velocities would be rounding noise; \
+         record a demonstration with motion",
+        path.display()
+    )))
 }
 
 /// The file format of `path`: `.npz` by extension; a CSV whose header has `x0` and `u0` columns
