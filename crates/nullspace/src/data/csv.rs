@@ -439,6 +439,7 @@ fn parse_table(bytes: &[u8], path: &Path, need_u: bool) -> Result<Dataset> {
         n: layout.has_n.then_some(nn),
         phi_a: layout.t.map(|t| (t, phi)),
         labels: l,
+        task_points: None,
     };
     d.validate().map_err(|e| Error::parse(path, None, e))?;
     Ok(d)

@@ -1,6 +1,7 @@
 //! The `Dataset`: samples of state, observed null-space action and, when simulated, the ground
 //! truth (clean policy `π`, true projection `N`, constraint features `Φ_A`) with their labels.
 
+use super::task_points::TaskPoints;
 use crate::error::{Error, Result};
 use nalgebra::{DMatrix, DVectorView};
 use std::collections::BTreeMap;
@@ -57,6 +58,9 @@ pub struct Dataset {
     pub phi_a: Option<(usize, Vec<f64>)>,
     /// Labels of every sample.
     pub labels: Labels,
+    /// Which state columns are a task point and how they map to the base frame, when known
+    /// (the wiping recipes record it, SPEC §2.4).
+    pub task_points: Option<TaskPoints>,
 }
 
 impl Dataset {
@@ -75,7 +79,7 @@ impl Dataset {
             )));
         }
         let n = x.len() / p;
-        let d = Dataset { p, q, x, u, u_full: None, pi: None, n: None, phi_a: None, labels: Labels::single_group(n) };
+        let d = Dataset { p, q, x, u, u_full: None, pi: None, n: None, phi_a: None, labels: Labels::single_group(n), task_points: None };
         d.validate()?;
         Ok(d)
     }
@@ -172,6 +176,7 @@ impl Dataset {
                 trajectory: pick(&self.labels.trajectory, 1, idx),
                 step: pick(&self.labels.step, 1, idx),
             },
+            task_points: self.task_points.clone(),
         }
     }
 
@@ -214,6 +219,8 @@ impl Dataset {
             n: cat(parts, |d| d.n.as_ref()),
             phi_a: first.phi_rows().and_then(|t| cat(parts, |d| d.phi_a.as_ref().map(|(_, v)| v)).map(|v| (t, v))),
             labels,
+            // kept only when every part maps its task points the same way
+            task_points: first.task_points.clone().filter(|t| parts.iter().all(|d| d.task_points.as_ref() == Some(t))),
         })
     }
 
@@ -264,6 +271,9 @@ impl Dataset {
             if l.len() != n {
                 return Err(Error::Shape(format!("label '{name}' has {} entries but X has {n} samples", l.len())));
             }
+        }
+        if let Some(t) = &self.task_points {
+            t.check(self.p)?;
         }
         Ok(())
     }

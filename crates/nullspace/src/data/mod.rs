@@ -5,8 +5,10 @@ pub mod csv;
 pub mod dataset;
 pub mod npz;
 pub mod split;
+pub mod task_points;
 
 pub use dataset::{Dataset, Labels};
+pub use task_points::TaskPoints;
 
 /// Reads a text file the user gives (`what` names its kind, e.g. "a JSON policy file"); a binary
 /// file such as an `.npz` passed by mistake is an error saying so, not "stream did not contain

@@ -36,6 +36,12 @@ pub fn write_npz(d: &Dataset, path: &Path) -> Result<()> {
         if let Some((t, v)) = &d.phi_a {
             z.add_array("Phi_A", &f64_array(&[n, *t, d.q], v)).map_err(e)?;
         }
+        if let Some(t) = &d.task_points {
+            let cols: Vec<f64> = t.columns.iter().map(|&c| c as f64).collect();
+            z.add_array("task_point_columns", &f64_array(&[cols.len()], &cols)).map_err(e)?;
+            z.add_array("task_point_origin", &f64_array(&[3], &t.origin)).map_err(e)?;
+            z.add_array("task_point_axes", &f64_array(&[t.axes.len(), 3], &t.axes.concat())).map_err(e)?;
+        }
         for (name, l) in [
             ("constraint", &d.labels.constraint),
             ("pose", &d.labels.pose),
@@ -184,11 +190,58 @@ fn read_labels(
     Ok(Some(v))
 }
 
+/// The task-point map (`task_point_columns` (K), `task_point_origin` (3), `task_point_axes`
+/// (K×3)), when the file has it: all three members or none.
+fn read_task_points(
+    z: &mut NpzReader<std::fs::File>,
+    names: &[String],
+    path: &Path,
+) -> Result<Option<crate::data::TaskPoints>> {
+    let cols = read_float(z, names, "task_point_columns", path)?;
+    let origin = read_float(z, names, "task_point_origin", path)?;
+    let axes = read_float(z, names, "task_point_axes", path)?;
+    let bad = |m: String| Err(Error::parse(path, None, m));
+    match (cols, origin, axes) {
+        (None, None, None) => Ok(None),
+        (Some((cs, c)), Some((os, o)), Some((as_, a))) => {
+            if cs.len() != 1 || os != [3] || as_ != [c.len(), 3] {
+                return bad(format!(
+                    "task point arrays have shapes {cs:?}, {os:?}, {as_:?}; expected [K], [3], [K, 3]"
+                ));
+            }
+            if let Some(v) = c.iter().find(|v| !(v.fract() == 0.0 && **v >= 0.0 && **v < 1e9)) {
+                return bad(format!("task_point_columns holds {v}, not a column index"));
+            }
+            Ok(Some(crate::data::TaskPoints {
+                columns: c.iter().map(|&v| v as usize).collect(),
+                origin: [o[0], o[1], o[2]],
+                axes: a.chunks_exact(3).map(|r| [r[0], r[1], r[2]]).collect(),
+            }))
+        }
+        _ => bad("task_point_columns, task_point_origin and task_point_axes come together: some are missing".into()),
+    }
+}
+
 /// Reads a Dataset `.npz`; only `X` and `U` are required.
 pub fn read_npz(path: &Path) -> Result<Dataset> {
     let (mut z, names) = open_npz(path)?;
     // `Phi_b` (task features, N×R) is read on its own by the forced-action estimator.
-    let known = ["X", "U", "U_full", "Pi", "N", "Phi_A", "Phi_b", "constraint", "pose", "trajectory", "step"];
+    let known = [
+        "X",
+        "U",
+        "U_full",
+        "Pi",
+        "N",
+        "Phi_A",
+        "Phi_b",
+        "constraint",
+        "pose",
+        "trajectory",
+        "step",
+        "task_point_columns",
+        "task_point_origin",
+        "task_point_axes",
+    ];
     if let Some(u) = names.iter().find(|n| !known.contains(&n.as_str())) {
         return Err(Error::parse(path, None, format!("unknown array '{u}' (expected some of {})", known.join(", "))));
     }
@@ -223,6 +276,7 @@ pub fn read_npz(path: &Path) -> Result<Dataset> {
             return Err(Error::parse(path, None, format!("array 'Phi_A' has shape {s:?}, expected [{n}, T, {q}]")))
         }
     };
+    let task_points = read_task_points(&mut z, &names, path)?;
     let mut labels = Labels::single_group(n);
     if let Some(v) = read_labels(&mut z, &names, "constraint", n, path)? {
         labels.constraint = v;
@@ -236,7 +290,7 @@ pub fn read_npz(path: &Path) -> Result<Dataset> {
     if let Some(v) = read_labels(&mut z, &names, "step", n, path)? {
         labels.step = v;
     }
-    let d = Dataset { p, q, x, u, u_full, pi, n: nn, phi_a, labels };
+    let d = Dataset { p, q, x, u, u_full, pi, n: nn, phi_a, labels, task_points };
     d.validate().map_err(|e| Error::parse(path, None, e))?;
     Ok(d)
 }

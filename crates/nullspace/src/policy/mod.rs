@@ -1,16 +1,27 @@
-//! Learning the unconstrained policy π̃ (SPEC §4): receptive fields, LWCC, LWCP, DPL.
+//! Learning the unconstrained policy π̃ (SPEC §4): objectives (LWCC, LWCP, DPL) and model classes.
 //!
-//! A policy is a set of local linear models `π_m(x) = B_m x̄`, `x̄ = (x, 1)`, each fitted by
-//! weighted least squares with one of three objectives ([`Method`]), combined by their Gaussian
-//! weights (thesis eq. 2.18). Configure a [`PolicyLearner`], `fit` it on a [`crate::Dataset`], and
-//! ask the returned [`LocalLinearPolicy`] to `predict`.
+//! Objectives ([`Method`]) are separate from model classes: local linear models on receptive
+//! fields ([`LocalLinearPolicy`], thesis eq. 2.18, fitted per model by [`PolicyLearner`]), and
+//! models linear in their parameters `π̃(x) = G(x) θ` ([`linear::LinearModel`]: the global RBF
+//! model and the task-space family, SPEC §4.4), where every objective is one least-squares
+//! problem. [`select`] picks a model by cross-validated constrained error; [`Policy`] is any
+//! fitted policy, with `predict_into` and a tagged, versioned file.
 
 pub mod fields;
+pub mod file;
+pub mod global_rbf;
 pub mod learner;
+pub mod linear;
 pub mod model;
 pub mod objective;
+pub mod parametric;
+pub mod select;
+pub mod task_space;
 
 pub use fields::{FieldOptions, ReceptiveFields, Weighting};
+pub use file::Policy;
 pub use learner::{PolicyLearner, PolicyOptions};
 pub use model::LocalLinearPolicy;
 pub use objective::{Method, Solver};
+pub use parametric::{ParametricModel, ParametricPolicy, ParametricSpec};
+pub use task_space::{TaskSpaceModel, TaskSpaceSpec};

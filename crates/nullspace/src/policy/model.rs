@@ -1,7 +1,7 @@
 //! A learnt policy: local linear models on receptive fields, prediction (thesis eq. 2.18), and the
 //! policy file.
 //!
-//! Policy file (JSON): `{"method": "lwcc"|"lwcp"|"dpl", "centres": [[…]] (M×P), "var": v,
+//! Policy file (JSON): `{"format": "local-linear", "version": 2, "method": "lwcc"|"lwcp"|"dpl", "centres": [[…]] (M×P), "var": v,
 //! "weights": "gaussian"|"normalised", "B": [[[…]]] (M×Q×(P+1), B_m row by row, last column the
 //! bias)}`.
 
@@ -35,6 +35,12 @@ pub struct LocalLinearPolicy {
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PolicyFile {
+    /// `"local-linear"` (files written before the tag have none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    format: Option<String>,
+    /// File version ([`super::file::VERSION`]; absent in version-1 files).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    version: Option<u32>,
     method: Method,
     centres: Vec<Vec<f64>>,
     var: f64,
@@ -161,6 +167,8 @@ impl LocalLinearPolicy {
     pub fn to_json(&self) -> String {
         let p = self.fields.p;
         let file = PolicyFile {
+            format: Some(super::file::LOCAL_LINEAR.to_string()),
+            version: Some(super::file::VERSION),
             method: self.method,
             centres: self.fields.centres.chunks_exact(p).map(|c| c.to_vec()).collect(),
             var: self.fields.var,

@@ -3,6 +3,7 @@
 
 use super::rollout::Kinematics;
 use super::DT;
+use crate::data::TaskPoints;
 use crate::error::{Error, Result};
 use crate::linalg::damped_pinv;
 use nalgebra::{DMatrix, DVector, Vector3};
@@ -21,6 +22,11 @@ pub trait NullSpacePolicy: Send + Sync {
     }
     /// `π(x)` (Q entries) at state `x`, given the robot's kinematics at `q = x[..Q]`.
     fn action(&self, x: &[f64], kin: &Kinematics) -> DVector<f64>;
+    /// Which state columns of an arm with `dof` joints hold a task point, and where it is in the
+    /// base frame (recorded in the data, SPEC §2.4); `None` when the policy reads none.
+    fn task_points(&self, _dof: usize) -> Option<TaskPoints> {
+        None
+    }
 }
 
 /// Joint-limit avoidance, thesis eq. (3.26): `π = −∇φ`, `φ(q) = gain · Σ_i |q_i|^p`, so
@@ -154,6 +160,11 @@ impl Wiping {
 impl NullSpacePolicy for Wiping {
     fn context_dim(&self) -> usize {
         2
+    }
+
+    /// `(c_x, c_y)` after the joints, `c_w = o + c_x e_x + c_y e_y` ([`Wiping::centre_world`]).
+    fn task_points(&self, dof: usize) -> Option<TaskPoints> {
+        Some(TaskPoints::planar(dof, self.origin))
     }
 
     fn check(&self, dof: usize) -> Result<()> {

@@ -133,6 +133,39 @@ pub struct RecipeOptions {
     pub constraints: Option<usize>,
     /// The arm of a coordinate recipe (default the LWR-III; the wiping recipes need the LWR-III).
     pub robot: Option<Robot>,
+    /// How random start poses are drawn (default: [`StartPoses::Ready`] for the wiping recipes,
+    /// [`StartPoses::Uniform`] for the joint-limit ones; SPEC §2.4).
+    pub start_poses: Option<StartPoses>,
+}
+
+/// The distribution of random start poses (SPEC §2.4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum StartPoses {
+    /// `q_i ~ U[−q_max,i / 2, +q_max,i / 2]` (thesis §3.5.1; v1's wiping draw).
+    Uniform,
+    /// Around the ready pose `q0` ([`Q0`]): `q_i ~ q0_i + U[−q_max,i / 4, +q_max,i / 4]`, clamped
+    /// to the limits (v2's wiping draw: a wiping robot starts near a ready posture).
+    Ready,
+}
+
+impl FromStr for StartPoses {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "uniform" => Ok(StartPoses::Uniform),
+            "ready" => Ok(StartPoses::Ready),
+            other => Err(Error::Invalid(format!("unknown start-pose draw '{other}' (expected uniform or ready)"))),
+        }
+    }
+}
+
+impl fmt::Display for StartPoses {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            StartPoses::Uniform => "uniform",
+            StartPoses::Ready => "ready",
+        })
+    }
 }
 
 /// Constraints with their `constraint` labels, in sample order.
@@ -188,6 +221,13 @@ fn check_size(constraints: usize, poses: usize, trajectories: usize, steps: usiz
 pub fn random_start_pose(robot: &Robot, seed: u64, index: usize) -> Vec<f64> {
     let mut rng = stream(seed, &[TAG_POSE, index as u64]);
     robot.limits().iter().map(|&l| rng.random_range(-l / 2.0..=l / 2.0)).collect()
+}
+
+/// A start pose around the ready pose, `q0_i + U[−q_max,i / 4, +q_max,i / 4]` clamped to the
+/// limits (SPEC §2.4, v2), for pose `index`; `q0` must have one entry per joint.
+pub fn ready_start_pose(robot: &Robot, q0: &[f64], seed: u64, index: usize) -> Vec<f64> {
+    let mut rng = stream(seed, &[TAG_POSE, index as u64]);
+    robot.limits().iter().zip(q0).map(|(&l, &c)| (c + rng.random_range(-l / 4.0..=l / 4.0)).clamp(-l, l)).collect()
 }
 
 /// The `index`-th random surface constraint of a wiping data set under `seed`.
@@ -275,7 +315,21 @@ impl Plan {
         let start_poses = if recipe == Recipe::Table32 {
             vec![Q0.to_vec()]
         } else {
-            (0..poses).map(|p| random_start_pose(&robot, o.seed, p)).collect()
+            let draw = o.start_poses.unwrap_or(if recipe.is_wiping() { StartPoses::Ready } else { StartPoses::Uniform });
+            match draw {
+                StartPoses::Uniform => (0..poses).map(|p| random_start_pose(&robot, o.seed, p)).collect(),
+                StartPoses::Ready => {
+                    if robot.dof() != Q0.len() {
+                        return Err(Error::Invalid(format!(
+                            "start poses around the ready pose need a {}-joint arm; robot '{}' has {} (use uniform)",
+                            Q0.len(),
+                            robot.name,
+                            robot.dof()
+                        )));
+                    }
+                    (0..poses).map(|p| ready_start_pose(&robot, &Q0, o.seed, p)).collect()
+                }
+            }
         };
         Ok(Plan { recipe, robot, constraints, start_poses, trajectories, steps, noise: o.noise, seed: o.seed, policy })
     }

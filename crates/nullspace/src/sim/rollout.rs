@@ -64,6 +64,10 @@ pub fn pinv_and_projection(a: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
     (pinv, (n + nt) * 0.5)
 }
 
+/// Euler substeps per recorded step (SPEC §2.4, v2): from near-singular random poses far from
+/// the surface a single explicit step `dt · A⁺b` jumped joints by up to 100 rad.
+pub const SUBSTEPS: usize = 10;
+
 /// The labels a rollout stamps on its samples (its step label counts from 0).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct RolloutLabels {
@@ -90,12 +94,20 @@ pub struct Rollout<'a> {
     pub dt: f64,
     /// Number of recorded steps.
     pub steps: usize,
+    /// Euler substeps per recorded step (SPEC §2.4 v2: 10).
+    pub substeps: usize,
 }
 
 impl<'a> Rollout<'a> {
     /// A noise-free rollout of 60 steps at `dt` = [`DT`].
     pub fn new(robot: &'a Robot, policy: &'a dyn NullSpacePolicy, constraint: &'a dyn Constraint) -> Self {
-        Rollout { robot, policy, constraint, noise: Noise::none(), dt: DT, steps: 60 }
+        Rollout { robot, policy, constraint, noise: Noise::none(), dt: DT, steps: 60, substeps: SUBSTEPS }
+    }
+
+    /// With `n` Euler substeps per recorded step (at least 1).
+    pub fn substeps(mut self, n: usize) -> Self {
+        self.substeps = n;
+        self
     }
 
     /// With noise `noise`.
@@ -116,6 +128,15 @@ impl<'a> Rollout<'a> {
         self
     }
 
+    /// `u_full = A⁺b + N(π + ε)` at `state` with the noise `eps` held (SPEC §2.4).
+    fn full_action(&self, state: &[f64], eps: &DVector<f64>) -> DVector<f64> {
+        let kin = Kinematics::at(self.robot, &state[..self.robot.dof()]);
+        let clean = self.policy.action(state, &kin);
+        let a = self.constraint.matrix(&kin);
+        let (a_pinv, n) = pinv_and_projection(&a);
+        a_pinv * self.constraint.task(&kin) + n * (clean + eps)
+    }
+
     /// Runs from `q0`, drawing noise from `rng`, and records one sample per step: the state
     /// `x = (q, context)` before the step, `u`, `u_full`, `π`, `N`, `Φ_A` and the labels.
     ///
@@ -126,6 +147,9 @@ impl<'a> Rollout<'a> {
         self.noise.validate()?;
         if self.steps == 0 {
             return Err(Error::Invalid("a rollout needs at least one step".into()));
+        }
+        if self.substeps == 0 {
+            return Err(Error::Invalid("a rollout needs at least one substep per step".into()));
         }
         if !(self.dt.is_finite() && self.dt > 0.0) {
             return Err(Error::Invalid(format!("time step must be positive, got {}", self.dt)));
@@ -166,18 +190,20 @@ impl<'a> Rollout<'a> {
                 let sigma = self.noise.level * scale / sqrt_q;
                 DVector::from_iterator(qn, (0..qn).map(|_| sigma * rng.sample::<f64, _>(StandardNormal)))
             };
-            let (observed, executed, observed_full) = match self.noise.kind {
+            // `held`: the policy noise executed over every substep of this step (zero for
+            // observation noise, which the robot does not execute)
+            let (observed, executed, observed_full, held) = match self.noise.kind {
                 NoiseKind::Policy => {
                     let eps = gauss(clean.norm());
-                    let ns = &n * (&clean + eps);
+                    let ns = &n * (&clean + &eps);
                     let full = &task + &ns;
-                    (ns, full.clone(), full)
+                    (ns, full.clone(), full, eps)
                 }
                 NoiseKind::Observation => {
                     let ns = &n * &clean;
                     let eps = gauss(ns.norm());
                     let full = &task + &ns;
-                    (&ns + &eps, full.clone(), full + eps)
+                    (&ns + &eps, full.clone(), full + eps, DVector::zeros(qn))
                 }
             };
             x.extend_from_slice(&state);
@@ -186,8 +212,15 @@ impl<'a> Rollout<'a> {
             pi.extend_from_slice(clean.as_slice());
             push_row_major(&mut nn, &n);
             push_row_major(&mut phi, &phi_a);
-            for (qi, v) in state[..qn].iter_mut().zip(executed.iter()) {
-                *qi += self.dt * v;
+            let h = self.dt / self.substeps as f64;
+            let mut executed = executed;
+            for sub in 0..self.substeps {
+                if sub > 0 {
+                    executed = self.full_action(&state, &held);
+                }
+                for (qi, v) in state[..qn].iter_mut().zip(executed.iter()) {
+                    *qi += h * v;
+                }
             }
             if let Some(i) = state[..qn].iter().position(|v| !v.is_finite()) {
                 return Err(Error::NonFinite(format!(
@@ -214,6 +247,7 @@ impl<'a> Rollout<'a> {
                 trajectory: vec![labels.trajectory; n_steps as usize],
                 step: (0..n_steps).collect(),
             },
+            task_points: self.policy.task_points(qn),
         })
     }
 }

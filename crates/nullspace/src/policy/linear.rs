@@ -1,0 +1,282 @@
+//! Policy models linear in their parameters, `π̃(x) = G(x) θ` (SPEC §4.4), and the objectives
+//! (LWCC, LWCP, DPL) as one least-squares problem over every sample.
+//!
+//! Each objective is a sum of per-sample squared residuals `‖t_n − R_n G(x_n) θ‖²`:
+//!
+//! | objective | rows `R_n` | target `t_n` | thesis |
+//! |---|---|---|---|
+//! | LWCC | `ûᵀ` (one row; `‖u‖ ≈ 0` skipped) | `‖u‖` | (2.14) |
+//! | LWCP | `Ñ_n` | `u_n` | (3.11) |
+//! | DPL  | `I` | `u_n` | (2.8) |
+//!
+//! so the normal equations are `H θ = g`, `H = Σ_n (R_n G_n)ᵀ(R_n G_n)`, `g = Σ_n (R_n G_n)ᵀ t_n`.
+//! They are accumulated per constraint group ([`GroupScatter`]): the sums over the groups of a
+//! cross-validation fold are then differences of totals, and a left-out group's residual
+//! `θᵀH_kθ − 2θᵀg_k + c_k` needs no pass over its samples (the selection in
+//! [`super::select`] scores every fold and ridge from one scatter).
+
+use super::objective::Method;
+use crate::data::Dataset;
+use crate::error::{Error, Result};
+use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
+use std::collections::BTreeMap;
+
+/// A model class linear in its parameters: `π̃(x) = G(x) θ`, `G(x) ∈ R^{Q×D}` (SPEC §4.4).
+pub trait LinearModel: Send + Sync {
+    /// State dimension `P`.
+    fn p(&self) -> usize;
+    /// Action dimension `Q`.
+    fn q(&self) -> usize;
+    /// Number of parameters `D`.
+    fn dim(&self) -> usize;
+    /// Writes `G(x)` (`Q×D`, row-major) into `g` (`g.len() == Q·D`, `x.len() == P`).
+    fn design(&self, x: &[f64], g: &mut [f64]);
+}
+
+/// Samples per block of the scatter: big enough for an efficient matrix product, small enough to
+/// keep one block's rows (`block · Q × D`) in cache-friendly memory.
+const BLOCK: usize = 256;
+
+/// The normal equations of one constraint group: `H = Σ AᵀA`, `g = Σ Aᵀt`, `c = Σ tᵀt`.
+#[derive(Debug, Clone)]
+pub struct GroupScatter {
+    /// The group's `constraint` label.
+    pub label: i64,
+    /// `H` (`D×D`).
+    pub h: DMatrix<f64>,
+    /// `g` (`D`).
+    pub g: DVector<f64>,
+    /// `Σ ‖t_n‖²`, the residual of `θ = 0`.
+    pub c: f64,
+}
+
+impl GroupScatter {
+    fn zeros(label: i64, d: usize) -> Self {
+        GroupScatter { label, h: DMatrix::zeros(d, d), g: DVector::zeros(d), c: 0.0 }
+    }
+
+    fn add(&mut self, o: &GroupScatter) {
+        self.h += &o.h;
+        self.g += &o.g;
+        self.c += o.c;
+    }
+
+    /// Residual `Σ ‖t_n − R_n G_n θ‖² = θᵀHθ − 2θᵀg + c` of the group's samples at `θ`.
+    pub fn residual(&self, theta: &DVector<f64>) -> f64 {
+        ((&self.h * theta).dot(theta) - 2.0 * self.g.dot(theta) + self.c).max(0.0)
+    }
+}
+
+/// Checks the per-sample projections LWCP needs (`Q×Q`, finite, one per sample).
+pub(crate) fn check_projections(
+    method: Method,
+    n: usize,
+    q: usize,
+    projections: Option<&[DMatrix<f64>]>,
+) -> Result<Option<&[DMatrix<f64>]>> {
+    match (method, projections) {
+        (Method::Lwcp, None) => Err(Error::Invalid(
+            "LWCP needs the projection Ñ of every sample (a constraint model or the true N)".into(),
+        )),
+        (Method::Lwcp, Some(pr)) => {
+            if pr.len() != n {
+                return Err(Error::Shape(format!("{} projections for {n} samples", pr.len())));
+            }
+            for (i, m) in pr.iter().enumerate() {
+                if m.shape() != (q, q) {
+                    return Err(Error::Shape(format!(
+                        "projection {i} is {}×{} but actions have Q = {q}",
+                        m.nrows(),
+                        m.ncols()
+                    )));
+                }
+                if m.iter().any(|v| !v.is_finite()) {
+                    return Err(Error::NonFinite(format!("projection {i} holds NaN or infinite values")));
+                }
+            }
+            Ok(Some(pr))
+        }
+        _ => Ok(None),
+    }
+}
+
+/// Accumulates the normal equations of `method` for `model` per constraint group of `data`
+/// (groups in label order). `projections` are the `Ñ_n` (LWCP only); LWCC skips samples with
+/// `‖u‖ ≤ zero_action · max_n ‖u_n‖`.
+pub fn scatter(
+    model: &dyn LinearModel,
+    method: Method,
+    data: &Dataset,
+    projections: Option<&[DMatrix<f64>]>,
+    zero_action: f64,
+) -> Result<Vec<GroupScatter>> {
+    let (n, p, q, d) = (data.len(), data.p, data.q, model.dim());
+    if model.p() != p || model.q() != q {
+        return Err(Error::Shape(format!(
+            "the model maps states of dimension {} to actions of dimension {}, but the data have P = {p}, Q = {q}",
+            model.p(),
+            model.q()
+        )));
+    }
+    if n == 0 {
+        return Err(Error::InsufficientData("no samples to learn a policy from".into()));
+    }
+    let projections = check_projections(method, n, q, projections)?;
+    let umax = data.u.chunks_exact(q).map(|u| u.iter().map(|v| v * v).sum::<f64>().sqrt()).fold(0.0, f64::max);
+    if umax == 0.0 {
+        return Err(Error::InsufficientData("every action is zero: the data say nothing about the policy".into()));
+    }
+    let zero_tol = zero_action * umax;
+    let groups = data.groups();
+    // (group index, block of sample indices), processed in parallel and summed in this order
+    let units: Vec<(usize, &[usize])> =
+        groups.values().enumerate().flat_map(|(gi, idx)| idx.chunks(BLOCK).map(move |b| (gi, b))).collect();
+    let rows_per = if method == Method::Lwcc { 1 } else { q };
+    let parts: Vec<(usize, GroupScatter)> = units
+        .par_iter()
+        .map(|&(gi, block)| {
+            let mut a = DMatrix::<f64>::zeros(block.len() * rows_per, d);
+            let mut t = DVector::<f64>::zeros(block.len() * rows_per);
+            let mut gx = vec![0.0; q * d];
+            let mut row = 0;
+            for &i in block {
+                let ui = &data.u[i * q..(i + 1) * q];
+                model.design(&data.x[i * p..(i + 1) * p], &mut gx);
+                match method {
+                    Method::Lwcc => {
+                        let norm = ui.iter().map(|v| v * v).sum::<f64>().sqrt();
+                        if norm <= zero_tol {
+                            continue;
+                        }
+                        for c in 0..d {
+                            a[(row, c)] = (0..q).map(|k| ui[k] * gx[k * d + c]).sum::<f64>() / norm;
+                        }
+                        t[row] = norm;
+                        row += 1;
+                    }
+                    Method::Dpl => {
+                        for k in 0..q {
+                            for c in 0..d {
+                                a[(row, c)] = gx[k * d + c];
+                            }
+                            t[row] = ui[k];
+                            row += 1;
+                        }
+                    }
+                    Method::Lwcp => {
+                        let nm = &projections.expect("checked above")[i];
+                        for k in 0..q {
+                            for c in 0..d {
+                                a[(row, c)] = (0..q).map(|j| nm[(k, j)] * gx[j * d + c]).sum();
+                            }
+                            t[row] = ui[k];
+                            row += 1;
+                        }
+                    }
+                }
+            }
+            let a = a.rows(0, row).into_owned();
+            let t = t.rows(0, row).into_owned();
+            let at = a.transpose();
+            let h = &at * &a;
+            let g = &at * &t;
+            (gi, GroupScatter { label: 0, h, g, c: t.norm_squared() })
+        })
+        .collect();
+    let mut out: Vec<GroupScatter> = groups.keys().map(|&l| GroupScatter::zeros(l, d)).collect();
+    for (gi, s) in parts {
+        out[gi].add(&s);
+    }
+    Ok(out)
+}
+
+/// Sum of the scatters of `groups`, leaving out the one at index `skip` (if any).
+pub fn total(groups: &[GroupScatter], skip: Option<usize>) -> GroupScatter {
+    let d = groups.first().map(|g| g.g.len()).unwrap_or(0);
+    let mut t = GroupScatter::zeros(-1, d);
+    for (k, g) in groups.iter().enumerate() {
+        if Some(k) != skip {
+            t.add(g);
+        }
+    }
+    t
+}
+
+/// Solves `(H + λ diag(H) + ε I) θ = g`: a ridge relative to each parameter's own curvature
+/// (invariant to the scale of the columns of `G`), `ε = 1e-12 · mean diag(H)` keeping unexcited
+/// parameters at zero. `λ ≥ 0`.
+pub fn ridge_solve(h: &DMatrix<f64>, g: &DVector<f64>, lambda: f64) -> DVector<f64> {
+    let d = g.len();
+    let mean = h.trace() / d.max(1) as f64;
+    if !(mean > 0.0) {
+        return DVector::zeros(d);
+    }
+    let mut hr = h.clone();
+    for e in 0..d {
+        hr[(e, e)] += lambda * h[(e, e)] + 1e-12 * mean;
+    }
+    match hr.clone().cholesky() {
+        Some(c) => c.solve(g),
+        None => super::objective::pinv_solve(hr, g, 1e-14),
+    }
+}
+
+/// Fits `θ` of `model` with `method` on `data` (ridge `lambda`, see [`ridge_solve`]).
+pub fn fit(
+    model: &dyn LinearModel,
+    method: Method,
+    data: &Dataset,
+    projections: Option<&[DMatrix<f64>]>,
+    lambda: f64,
+) -> Result<DVector<f64>> {
+    check_ridge(lambda)?;
+    let groups = scatter(model, method, data, projections, 1e-9)?;
+    let t = total(&groups, None);
+    Ok(ridge_solve(&t.h, &t.g, lambda))
+}
+
+/// Checks a ridge value: finite and non-negative.
+pub fn check_ridge(lambda: f64) -> Result<()> {
+    if !(lambda >= 0.0 && lambda.is_finite()) {
+        return Err(Error::Invalid(format!("the ridge must be finite and non-negative, got {lambda}")));
+    }
+    Ok(())
+}
+
+/// `π̃ = G(x) θ` for every row of `x` (`N×P` row-major) into `out` (`N×Q`), checking shapes and
+/// finiteness.
+pub fn predict_into(model: &dyn LinearModel, theta: &[f64], x: &[f64], out: &mut [f64]) -> Result<()> {
+    let (p, q, d) = (model.p(), model.q(), model.dim());
+    if !x.len().is_multiple_of(p) {
+        return Err(Error::Shape(format!("{} state values are not whole states of dimension {p}", x.len())));
+    }
+    if out.len() != x.len() / p * q {
+        return Err(Error::Shape(format!("an output of {} values for {} states of Q = {q}", out.len(), x.len() / p)));
+    }
+    if theta.len() != d {
+        return Err(Error::Shape(format!("{} parameters for a model of {d}", theta.len())));
+    }
+    if let Some(k) = x.iter().position(|v| !v.is_finite()) {
+        return Err(Error::NonFinite(format!("state {} holds {}", k / p, x[k])));
+    }
+    out.par_chunks_mut(q).zip(x.par_chunks(p)).for_each_init(
+        || vec![0.0; q * d],
+        |gx, (o, xi)| {
+            model.design(xi, gx);
+            for (k, ok) in o.iter_mut().enumerate() {
+                *ok = gx[k * d..(k + 1) * d].iter().zip(theta).map(|(a, b)| a * b).sum();
+            }
+        },
+    );
+    if let Some(k) = out.iter().position(|v| !v.is_finite()) {
+        return Err(Error::NonFinite(format!("π̃ at state {} is {}: the state is too large", k / q, out[k])));
+    }
+    Ok(())
+}
+
+/// Group labels of `data` in label order (the order of [`scatter`]'s result).
+pub fn group_labels(data: &Dataset) -> Vec<i64> {
+    let g: BTreeMap<i64, Vec<usize>> = data.groups();
+    g.keys().copied().collect()
+}
