@@ -9,14 +9,16 @@ use std::time::Instant;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let table = Table::parse(&args[1]).unwrap();
+    let fig = args[1] == "fig-3.8";
+    let table = if fig { Table::T32 } else { Table::parse(&args[1]).unwrap() };
     let trials: usize = args.get(2).map(|s| s.parse().unwrap()).unwrap_or(1);
     let method = Method::parse(args.get(3).map(|s| s.as_str()).unwrap_or("lwcp")).unwrap();
     let robot = Robot::lwr3();
     for t in 0..trials {
         let seed = trial_seed(1, t);
-        let data = table.recipe().plan(&RecipeOptions { seed, ..Default::default() }).unwrap().run(&|_| {}).unwrap();
-        let split = random_split(&data, table.test_poses(), seed).unwrap();
+        let recipe = if fig { nullspace::sim::recipe::Recipe::Fig38 } else { table.recipe() };
+        let data = recipe.plan(&RecipeOptions { seed, ..Default::default() }).unwrap().run(&|_| {}).unwrap();
+        let split = random_split(&data, if fig { Some(1) } else { table.test_poses() }, seed).unwrap();
         let (train, test) = (data.subset(&split.train), data.subset(&split.test));
         let (mut proj, _) = learnt_projections(&train, Some(CONSTRAINT_DIM)).unwrap();
         if std::env::var("TRUE_N").is_ok() {

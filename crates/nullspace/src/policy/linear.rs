@@ -132,6 +132,33 @@ pub fn scatter(
     // (group index, block of sample indices), processed in parallel and summed in this order
     let units: Vec<(usize, &[usize])> =
         groups.values().enumerate().flat_map(|(gi, idx)| idx.chunks(BLOCK).map(move |b| (gi, b))).collect();
+    // LWCP: ‖u − ÑGθ‖² = ‖t − R G θ‖² + (‖u‖² − ‖t‖²) with ÑᵀÑ = Σ_k λ_k v_k v_kᵀ (λ_k > 0),
+    // rows R = (√λ_k v_kᵀ) and targets t_k = v_kᵀÑᵀu / √λ_k: Q − S rows for a projection of rank
+    // Q − S instead of Q.
+    let factors: Option<Vec<(DMatrix<f64>, DVector<f64>, f64)>> = projections.map(|pr| {
+        pr.par_iter()
+            .zip(data.u.par_chunks(q))
+            .map(|(nm, ui)| {
+                let s = nm.transpose() * nm;
+                let eig = nalgebra::SymmetricEigen::new(s);
+                let lmax = eig.eigenvalues.iter().fold(0.0f64, |m, &l| m.max(l));
+                let keep: Vec<usize> = (0..q).filter(|&k| eig.eigenvalues[k] > 1e-12 * lmax.max(1e-300)).collect();
+                let ntu = nm.transpose() * DVector::from_column_slice(ui);
+                let mut r = DMatrix::zeros(keep.len(), q);
+                let mut t = DVector::zeros(keep.len());
+                for (row, &k) in keep.iter().enumerate() {
+                    let v = eig.eigenvectors.column(k);
+                    let sl = eig.eigenvalues[k].sqrt();
+                    for c in 0..q {
+                        r[(row, c)] = sl * v[c];
+                    }
+                    t[row] = v.dot(&ntu) / sl;
+                }
+                let extra = (ui.iter().map(|v| v * v).sum::<f64>() - t.norm_squared()).max(0.0);
+                (r, t, extra)
+            })
+            .collect()
+    });
     let rows_per = if method == Method::Lwcc { 1 } else { q };
     let parts: Vec<(usize, GroupScatter)> = units
         .par_iter()
@@ -140,6 +167,7 @@ pub fn scatter(
             let mut t = DVector::<f64>::zeros(block.len() * rows_per);
             let mut gx = vec![0.0; q * d];
             let mut row = 0;
+            let mut extra = 0.0;
             for &i in block {
                 let ui = &data.u[i * q..(i + 1) * q];
                 model.design(&data.x[i * p..(i + 1) * p], &mut gx);
@@ -165,14 +193,15 @@ pub fn scatter(
                         }
                     }
                     Method::Lwcp => {
-                        let nm = &projections.expect("checked above")[i];
-                        for k in 0..q {
+                        let (r, tn, e) = &factors.as_ref().expect("checked above")[i];
+                        for k in 0..r.nrows() {
                             for c in 0..d {
-                                a[(row, c)] = (0..q).map(|j| nm[(k, j)] * gx[j * d + c]).sum();
+                                a[(row, c)] = (0..q).map(|j| r[(k, j)] * gx[j * d + c]).sum();
                             }
-                            t[row] = ui[k];
+                            t[row] = tn[k];
                             row += 1;
                         }
+                        extra += e;
                     }
                 }
             }
@@ -181,7 +210,7 @@ pub fn scatter(
             let at = a.transpose();
             let h = &at * &a;
             let g = &at * &t;
-            (gi, GroupScatter { label: 0, h, g, c: t.norm_squared() })
+            (gi, GroupScatter { label: 0, h, g, c: t.norm_squared() + extra })
         })
         .collect();
     let mut out: Vec<GroupScatter> = groups.keys().map(|&l| GroupScatter::zeros(l, d)).collect();
@@ -203,9 +232,9 @@ pub fn total(groups: &[GroupScatter], skip: Option<usize>) -> GroupScatter {
     t
 }
 
-/// Solves `(H + λ diag(H) + ε I) θ = g`: a ridge relative to each parameter's own curvature
-/// (invariant to the scale of the columns of `G`), `ε = 1e-12 · mean diag(H)` keeping unexcited
-/// parameters at zero. `λ ≥ 0`.
+/// Solves `(H + (λ + 1e-14) m I) θ = g`, `m = tr(H)/D` the mean eigenvalue: a ridge relative to
+/// the data's scale that pulls every parameter the data barely determine to zero (a parameter
+/// only a left-out group excites must not be set by rounding), `λ ≥ 0`.
 pub fn ridge_solve(h: &DMatrix<f64>, g: &DVector<f64>, lambda: f64) -> DVector<f64> {
     let d = g.len();
     let mean = h.trace() / d.max(1) as f64;
@@ -214,7 +243,7 @@ pub fn ridge_solve(h: &DMatrix<f64>, g: &DVector<f64>, lambda: f64) -> DVector<f
     }
     let mut hr = h.clone();
     for e in 0..d {
-        hr[(e, e)] += lambda * h[(e, e)] + 1e-12 * mean;
+        hr[(e, e)] += (lambda + 1e-14) * mean;
     }
     match hr.clone().cholesky() {
         Some(c) => c.solve(g),

@@ -21,7 +21,7 @@ use crate::robot::Robot;
 use nalgebra::DMatrix;
 
 /// Relative ridges every candidate is scored with.
-pub const RIDGES: [f64; 6] = [1e-8, 1e-6, 1e-4, 1e-2, 1e-1, 1.0];
+pub const RIDGES: [f64; 5] = [1e-9, 1e-7, 1e-5, 1e-3, 1e-1];
 
 /// Candidates scoring within this fraction of the best are ties, decided for the simplest.
 pub const TIE: f64 = 0.02;
@@ -29,15 +29,15 @@ pub const TIE: f64 = 0.02;
 /// The candidate family, the same for every data set; members that need task points are left
 /// out when the data have none, and task-space members when `robot` does not match the actions.
 pub fn family(data: &Dataset, robot: &Robot) -> Vec<ParametricSpec> {
-    let mut specs: Vec<&str> = vec!["rbf:20", "rbf:50"];
+    let mut specs: Vec<&str> = vec!["rbf:20"];
     if robot.dof() == data.q && data.p >= data.q {
         specs.extend(["task:J=joint,y=q,v=linear", "task:J=joint,y=q,v=rbf:20", "task:J=tool.xyz,y=tool-pose,v=rbf:20"]);
         if data.task_points.is_some() {
             specs.extend([
-                "task:J=tool.xy,y=point.tool,v=rbf:10",
-                "task:J=tool.xy,y=point.tool,v=rbf:30",
-                "task:J=tool.xyz,y=point.tool,v=rbf:30",
-                "task:J=base.xyz,y=point.base,v=rbf:30",
+                "task:J=tool.xy,y=point.tool.xy,v=rbf:50",
+                "task:J=tool.xy,y=point.tool.xy,v=rbf:200",
+                "task:J=tool.xyz,y=point.tool,v=rbf:100",
+                "task:J=base.xy,y=point.base.xy,v=rbf:100",
             ]);
         }
     }
@@ -102,9 +102,6 @@ pub fn select(
                 let theta = ridge_solve(&rest.h, &rest.g, ridge);
                 res += sc[k].residual(&theta);
                 base += sc[k].c;
-                if std::env::var("NS_DEBUG").is_ok() {
-                    eprintln!("{spec} ridge {ridge:.0e} fold {k}: {:.3e}", sc[k].residual(&theta) / sc[k].c);
-                }
             }
             let score = if base > 0.0 { res / base } else { f64::NAN };
             table.push(Scored { spec: spec.clone(), ridge, parameters: model.dim(), score });
