@@ -127,6 +127,25 @@ impl ReceptiveFields {
         self.blocks(16).into_par_iter().flat_map_iter(|r| self.block_weights(r, x, min_weight)).collect()
     }
 
+    /// Fill of the weights: the fraction of (state, field) pairs of `x` (`N×P`) whose weight
+    /// (thesis eq. 3.29) is at least `min_weight`, i.e. the share of the dense `N×M` weight matrix
+    /// that the sparse lists of [`ReceptiveFields::sparse_weights`] hold; measured on at most
+    /// 2 048 evenly spaced states.
+    pub fn fill(&self, x: &[f64], min_weight: f64) -> f64 {
+        let n = x.len() / self.p;
+        if n == 0 {
+            return 0.0;
+        }
+        let step = n.div_ceil(2048);
+        let picked: Vec<f64> = x.chunks_exact(self.p).step_by(step).flatten().copied().collect();
+        let r2 = self.radius2(min_weight);
+        let inside: usize = picked
+            .par_chunks(256 * self.p)
+            .map(|xs| pairwise_dist2(&self.centres, xs, self.p).iter().filter(|&&v| v <= r2).count())
+            .sum();
+        inside as f64 / (picked.len() / self.p * self.len()) as f64
+    }
+
     /// The fields `0..M` in consecutive ranges of `size`.
     pub fn blocks(&self, size: usize) -> Vec<std::ops::Range<usize>> {
         let m = self.len();

@@ -1,6 +1,7 @@
 //! Fitting a local linear policy: receptive fields, then one weighted least-squares problem per
 //! local model (SPEC §4.2), in parallel across models.
 
+use super::dense::{self, Assembly, DENSE_FILL};
 use super::fields::{FieldOptions, ReceptiveFields, Weighting};
 use super::model::LocalLinearPolicy;
 use super::objective::{fit_local_model, Method, SampleTerms, Solver};
@@ -26,6 +27,10 @@ pub struct PolicyOptions {
     pub solver: Solver,
     /// LWCC skips samples with `‖u‖ ≤ zero_action · max_n ‖u_n‖`.
     pub zero_action: f64,
+    /// Dense (all models as one matrix product) or per-model sparse assembly of the normal
+    /// equations; by default chosen from the fill of the weights.
+    #[serde(default)]
+    pub assembly: Assembly,
 }
 
 impl PolicyOptions {
@@ -41,6 +46,7 @@ impl PolicyOptions {
             min_weight: 1e-4,
             solver: Solver::Pinv { rtol: 1e-3 },
             zero_action: 1e-9,
+            assembly: Assembly::Auto,
         }
     }
 }
@@ -94,6 +100,12 @@ impl PolicyLearner {
     /// Weight below which a sample is left out of a model's fit.
     pub fn min_weight(mut self, w: f64) -> Self {
         self.options.min_weight = w;
+        self
+    }
+
+    /// How the normal equations are assembled (dense, sparse, or chosen from the fill).
+    pub fn assembly(mut self, a: Assembly) -> Self {
+        self.options.assembly = a;
         self
     }
 
@@ -205,6 +217,16 @@ impl PolicyLearner {
             }
             total
         });
+        let dense = match o.assembly {
+            Assembly::Auto => fields.fill(&data.x, o.min_weight) >= DENSE_FILL,
+            Assembly::Dense => true,
+            Assembly::Sparse => false,
+        };
+        if dense {
+            let identity = o.method == Method::Dpl;
+            let b = dense::fit_all(&fields, &data.x, &terms, identity, o.min_weight, sums.as_deref(), &o.solver, tick);
+            return LocalLinearPolicy::new(o.method, fields, q, b);
+        }
         let b: Vec<f64> = fields
             .blocks(8)
             .into_par_iter()

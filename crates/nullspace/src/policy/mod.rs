@@ -5,11 +5,13 @@
 //! weights (thesis eq. 2.18). Configure a [`PolicyLearner`], `fit` it on a [`crate::Dataset`], and
 //! ask the returned [`LocalLinearPolicy`] to `predict`.
 
+pub mod dense;
 pub mod fields;
 pub mod learner;
 pub mod model;
 pub mod objective;
 
+pub use dense::Assembly;
 pub use fields::{FieldOptions, ReceptiveFields, Weighting};
 pub use learner::{PolicyLearner, PolicyOptions};
 pub use model::LocalLinearPolicy;

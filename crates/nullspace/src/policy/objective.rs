@@ -243,6 +243,22 @@ pub(crate) fn fit_local_model(
     }
     let hs = &cm * am.transpose(); // nt × nx
     let gm = &rm * xm.transpose(); // q × d
+    solve_centred(c, q, |e, f| hs[(e, f)], |i, a| gm[(i, a)], solver)
+}
+
+/// Solves one model's normal equations from their Kronecker blocks in coordinates centred at `c`:
+/// `hs(e, f) = Σ w S^{ab} x̃_i x̃_j` for the `e`-th pair `a ≤ b` and the `f`-th pair `i ≤ j`, and
+/// `gm(a, i) = Σ w r^a x̃_i`; returns `B` (`Q×(P+1)` row-major) in the uncentred convention
+/// `π_m(x) = B x̄` of thesis eq. (2.18).
+pub(crate) fn solve_centred(
+    c: &[f64],
+    q: usize,
+    hs: impl Fn(usize, usize) -> f64,
+    gm: impl Fn(usize, usize) -> f64,
+    solver: &Solver,
+) -> Vec<f64> {
+    let p = c.len();
+    let d = p + 1;
     let dim = q * d;
     let mut h = DMatrix::<f64>::zeros(dim, dim);
     for i in 0..q {
@@ -250,12 +266,12 @@ pub(crate) fn fit_local_model(
             let sij = tri_index(q, i, j);
             for a in 0..d {
                 for b in 0..d {
-                    h[(i * d + a, j * d + b)] = hs[(sij, tri_index(d, a, b))];
+                    h[(i * d + a, j * d + b)] = hs(sij, tri_index(d, a, b));
                 }
             }
         }
     }
-    let g = DVector::from_fn(dim, |e, _| gm[(e / d, e % d)]);
+    let g = DVector::from_fn(dim, |e, _| gm(e / d, e % d));
     let bc = solver.solve(h, &g);
     // back to x̄ = (x, 1): B_x = B'_x, bias = b'_0 − B'_x c
     let mut out = vec![0.0; q * d];
