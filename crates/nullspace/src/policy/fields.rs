@@ -225,6 +225,14 @@ pub struct FieldOptions {
     pub seed: u64,
     /// Raw or normalised weights when fitting.
     pub weighting: Weighting,
+    /// Drop redundant centres after placement: a centre all of whose covered states are also
+    /// covered by another kept centre (see [`FieldOptions::fit`]).
+    #[serde(default = "default_prune")]
+    pub prune: bool,
+}
+
+fn default_prune() -> bool {
+    true
 }
 
 impl Default for FieldOptions {
@@ -236,6 +244,7 @@ impl Default for FieldOptions {
             kmeans_iterations: 10,
             seed: 0,
             weighting: Weighting::Gaussian,
+            prune: true,
         }
     }
 }
@@ -252,7 +261,11 @@ impl FieldOptions {
     /// half the number of centres a greedy cover of the data needs (the greedy cover visits states
     /// in order and makes every state not yet covered a centre); k-means moves centres towards the
     /// bulk of the data and leaves stragglers uncovered, and the coverage rule then makes every
-    /// state still below the coverage weight, in order, a further centre.
+    /// state still below the coverage weight, in order, a further centre. With `prune`, centres
+    /// are then dropped that the coverage rule does not need: visiting centres from the one
+    /// covering fewest states to the one covering most, a centre goes if every state it covers
+    /// (weight ≥ `coverage`) is covered by another centre still kept, so the rule still holds for
+    /// every training state ([`prune_redundant`]).
     pub fn fit(&self, x: &[f64], p: usize) -> Result<ReceptiveFields> {
         if p == 0 || !x.len().is_multiple_of(p) {
             return Err(Error::Shape(format!("{} state values are not whole states of dimension {p}", x.len())));
@@ -288,8 +301,48 @@ impl FieldOptions {
         let mut centres = KMeans::new(k0.min(n)).seed(self.seed).max_iterations(self.kmeans_iterations).fit(x, p)?;
         let extra = greedy_cover(x, p, r2, &centres);
         centres.extend_from_slice(&extra);
+        if self.prune {
+            centres = prune_redundant(x, p, r2, &centres);
+        }
         ReceptiveFields::new(p, centres, var, self.weighting)
     }
+}
+
+/// The centres (row-major) of `centres` that a cover of the states `x` at squared radius `r2` needs:
+/// visiting centres by ascending number of covered states (ties in order), each is dropped when every
+/// state within `r2` of it is within `r2` of another centre not dropped. States no centre covers
+/// keep nothing alive. Deterministic, whatever the thread count.
+pub fn prune_redundant(x: &[f64], p: usize, r2: f64, centres: &[f64]) -> Vec<f64> {
+    let m = centres.len() / p;
+    // covered states of every centre, in blocks of centres
+    let lists: Vec<Vec<u32>> = centres
+        .par_chunks(64 * p)
+        .flat_map_iter(|cb| {
+            let k = cb.len() / p;
+            let mut out: Vec<Vec<u32>> = vec![Vec::new(); k];
+            for (s, xs) in x.chunks(4096 * p).enumerate() {
+                let d = pairwise_dist2(cb, xs, p);
+                for (j, o) in out.iter_mut().enumerate() {
+                    o.extend((0..d.ncols()).filter(|&i| d[(j, i)] <= r2).map(|i| (s * 4096 + i) as u32));
+                }
+            }
+            out
+        })
+        .collect();
+    let mut count = vec![0u32; x.len() / p];
+    for l in &lists {
+        l.iter().for_each(|&i| count[i as usize] += 1);
+    }
+    let mut order: Vec<usize> = (0..m).collect();
+    order.sort_by_key(|&j| (lists[j].len(), j));
+    let mut keep = vec![true; m];
+    for j in order {
+        if lists[j].iter().all(|&i| count[i as usize] >= 2) {
+            keep[j] = false;
+            lists[j].iter().for_each(|&i| count[i as usize] -= 1);
+        }
+    }
+    centres.chunks_exact(p).zip(&keep).filter(|(_, &k)| k).flat_map(|(c, _)| c.iter().copied()).collect()
 }
 
 /// New centres (row-major) such that every state of `x` lies within squared distance `r2` of a
@@ -350,6 +403,30 @@ mod tests {
         let wide = FieldOptions::with_scale(1.0).fit(&x, 2).unwrap().len();
         let thin = FieldOptions::with_scale(25.0).fit(&x, 2).unwrap().len();
         assert!(thin > wide, "{thin} thin vs {wide} wide fields");
+    }
+
+    #[test]
+    fn pruning_keeps_the_cover_and_only_needed_centres() {
+        // on a line, radius 1: states at 0..=10; centres at every state cover each state 2–3 times
+        let x: Vec<f64> = (0..=10).map(f64::from).collect();
+        let kept = prune_redundant(&x, 1, 1.0, &x);
+        let covered = |c: &[f64], xi: f64| c.iter().any(|&cj| (cj - xi) * (cj - xi) <= 1.0);
+        assert!(x.iter().all(|&xi| covered(&kept, xi)), "a state lost its cover: {kept:?}");
+        for j in 0..kept.len() {
+            let mut without = kept.clone();
+            without.remove(j);
+            assert!(x.iter().any(|&xi| !covered(&without, xi)), "centre {} of {kept:?} is redundant", kept[j]);
+        }
+        // 11 states, each centre covers at most 3: at least 4 centres are needed
+        assert!((4..=6).contains(&kept.len()), "{kept:?}");
+        // placed fields: pruning never loses coverage and never adds models
+        let g = grid();
+        for s in [1.0, 9.0] {
+            let pruned = FieldOptions::with_scale(s).fit(&g, 2).unwrap();
+            let full = FieldOptions { prune: false, ..FieldOptions::with_scale(s) }.fit(&g, 2).unwrap();
+            assert!(pruned.len() <= full.len());
+            assert!(pruned.covered_fraction(&g, 0.7 - 1e-12) == 1.0);
+        }
     }
 
     #[test]
