@@ -119,7 +119,9 @@ fn reproduce_fig_3_6_prints_tables_and_writes_the_json() {
         "closed-form",
         "baseline",
         "unaffected",
-        "total wall time",
+        "time: closed-form fits",
+        "baseline fits",
+        "(total ",
         "x the closed form's time",
     ] {
         assert!(stdout.contains(word), "missing '{word}' in\n{stdout}");

@@ -4,7 +4,9 @@
 //! states, and the fit on the training data of 25 instead of 50 start poses (21 000 samples) for
 //! the same field width, and on every other training sample with the same fields (the same
 //! models over the same region with half the data): fitting cost should grow linearly with the
-//! samples.
+//! samples. And one LWCP fit on Table 3.1's training data (47 250 samples, `s = 1`: about 80 % of
+//! all (sample, model) weights above the minimum, so the dense assembly), with the experiment's
+//! fields and ridge solve; its data are simulated only when that benchmark is selected.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::DMatrix;
@@ -13,12 +15,15 @@ use nullspace::policy::{FieldOptions, Method, PolicyLearner, ReceptiveFields};
 use nullspace::sim::recipe::{simulate, RecipeOptions};
 use nullspace::Dataset;
 
-fn training_data(poses: usize) -> Dataset {
+fn table_data(table: Table, poses: Option<usize>) -> Dataset {
     let seed = trial_seed(1, 0);
-    let data = simulate(Table::T33.recipe(), &RecipeOptions { seed, poses: Some(poses), ..Default::default() })
-        .expect("simulate");
-    let split = random_split(&data, Table::T33.test_poses(), seed).expect("split");
+    let data = simulate(table.recipe(), &RecipeOptions { seed, poses, ..Default::default() }).expect("simulate");
+    let split = random_split(&data, table.test_poses(), seed).expect("split");
     data.subset(&split.train)
+}
+
+fn training_data(poses: usize) -> Dataset {
+    table_data(Table::T33, Some(poses))
 }
 
 fn true_n(d: &Dataset) -> Vec<DMatrix<f64>> {
@@ -78,5 +83,31 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench);
+fn bench_wide(c: &mut Criterion) {
+    let mut g = c.benchmark_group("policy_wide");
+    g.sample_size(10);
+    // criterion calls the closure once per batch: simulate and place the fields on the first call only
+    let mut setup: Option<(Dataset, Vec<DMatrix<f64>>, PolicyLearner)> = None;
+    g.bench_function("lwcp_fit_table_3_1", |b| {
+        let (data, n, learner) = setup.get_or_insert_with(|| {
+            let data = table_data(Table::T31, None);
+            let seed = trial_seed(1, 0);
+            let fields = FieldOptions { scale: Table::T31.scale(), seed, ..Default::default() }
+                .fit(&data.x, data.p)
+                .expect("fields");
+            eprintln!(
+                "table-3.1 training data: {} samples, {} models, fill {:.2}",
+                data.len(),
+                fields.len(),
+                fields.fill(&data.x, 1e-4)
+            );
+            let n = true_n(&data);
+            (data, n, PolicyLearner::new(Method::Lwcp).fields(fields).solver(EXPERIMENT_SOLVER))
+        });
+        b.iter(|| learner.fit(data, Some(n)).expect("fit"))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench, bench_wide);
 criterion_main!(benches);

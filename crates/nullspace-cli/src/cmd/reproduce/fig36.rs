@@ -13,8 +13,8 @@ const BASELINE_TRIALS: usize = 1;
 /// Default samples per set of the baseline.
 const BASELINE_SAMPLES: usize = 2400;
 
-/// Runs Figure 3.6's experiment and prints it.
-pub fn run(args: &Args) -> Result<()> {
+/// Runs Figure 3.6's experiment and prints it; returns its wall-clock seconds.
+pub fn run(args: &Args) -> Result<f64> {
     let mut o = Fig36Options { seed: args.seed, ..Default::default() };
     if let Some(t) = args.trials {
         o.trials = t;
@@ -30,7 +30,7 @@ pub fn run(args: &Args) -> Result<()> {
         write_json(path, &r)?;
         println!("wrote {}", path.display());
     }
-    Ok(())
+    Ok(r.seconds)
 }
 
 fn print(r: &Fig36Results, o: &Fig36Options) {
@@ -97,7 +97,17 @@ fn print(r: &Fig36Results, o: &Fig36Options) {
         );
     }
     println!();
-    println!("total wall time {:.1} s", r.seconds);
+    // stage times: each estimator's fits, summed over fits (they run in parallel)
+    let parts: Vec<String> = [Estimator::ClosedForm, Estimator::ClosedFormSubsample, Estimator::Baseline]
+        .iter()
+        .filter_map(|&e| {
+            let rows = r.rows.iter().filter(|x| x.estimator == e);
+            let total: f64 = rows.clone().map(|x| x.seconds.mean * x.trials as f64).sum();
+            (rows.count() > 0).then(|| format!("{} fits {total:.1} s", e.name()))
+        })
+        .collect();
+    println!("time: {}, simulation and scoring the rest (total {:.1} s)", parts.join(", "), r.seconds);
+    println!("note: fit times are summed over fits, which run in parallel.");
 }
 
 fn table(metric: &str, rows: &[&Fig36Row], value: impl Fn(&Fig36Row) -> f64) {

@@ -50,13 +50,17 @@ pub fn run(args: Args) -> Result<()> {
         crate::common::check_output(json)?;
     }
     match args.experiment.as_str() {
-        "fig-3.6" => fig36::run(&args),
-        "fig-3.8" | "table-3.1" | "table-3.2" | "table-3.3" => policy::run(&args, &args.experiment),
+        "fig-3.6" => fig36::run(&args).map(drop),
+        "fig-3.8" | "table-3.1" | "table-3.2" | "table-3.3" => policy::run(&args, &args.experiment).map(drop),
         "all" => {
-            fig36::run(&for_experiment(&args, "fig-3.6"))?;
+            let mut times = vec![("fig-3.6", fig36::run(&for_experiment(&args, "fig-3.6"))?)];
             for e in ["fig-3.8", "table-3.1", "table-3.2", "table-3.3"] {
-                policy::run(&for_experiment(&args, e), e)?;
+                println!();
+                times.push((e, policy::run(&for_experiment(&args, e), e)?));
             }
+            let parts: Vec<String> = times.iter().map(|(e, s)| format!("{e} {s:.1} s")).collect();
+            println!();
+            println!("reproduce all: {} (total {:.1} s)", parts.join(", "), times.iter().map(|t| t.1).sum::<f64>());
             Ok(())
         }
         other => Err(Error::Invalid(format!(

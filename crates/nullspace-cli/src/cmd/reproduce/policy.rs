@@ -123,8 +123,8 @@ fn print_fig(r: &ExperimentResult) {
     println!("note: stage times are summed over runs, which run in parallel.");
 }
 
-/// Runs one of the policy-learning experiments and prints it.
-pub fn run(args: &Args, experiment: &str) -> Result<()> {
+/// Runs one of the policy-learning experiments and prints it; returns its wall-clock seconds.
+pub fn run(args: &Args, experiment: &str) -> Result<f64> {
     let bars = Bars(Mutex::new(None));
     let result = if experiment == "fig-3.8" {
         let r = run_fig_3_8(args.trials.unwrap_or(10), args.seed, &NOISE_LEVELS, None, &bars)?;
@@ -140,5 +140,5 @@ pub fn run(args: &Args, experiment: &str) -> Result<()> {
     if let Some(path) = &args.json {
         write_json(path, &result)?;
     }
-    Ok(())
+    Ok(result.seconds)
 }
