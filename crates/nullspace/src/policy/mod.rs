@@ -7,6 +7,7 @@
 //! problem. [`select`] picks a model by cross-validated constrained error; [`Policy`] is any
 //! fitted policy, with `predict_into` and a tagged, versioned file.
 
+pub mod dense;
 pub mod fields;
 pub mod file;
 pub mod global_rbf;
@@ -18,6 +19,7 @@ pub mod parametric;
 pub mod select;
 pub mod task_space;
 
+pub use dense::Assembly;
 pub use fields::{FieldOptions, ReceptiveFields, Weighting};
 pub use file::Policy;
 pub use learner::{PolicyLearner, PolicyOptions};
