@@ -115,16 +115,6 @@ pub struct Args {
     pub json: Option<PathBuf>,
 }
 
-/// Parses `rbf:K`.
-fn parse_rbf(s: &str) -> Result<BundlePhi> {
-    match s.strip_prefix("rbf:").map(str::parse::<usize>) {
-        Some(Ok(k)) if k >= 1 => Ok(BundlePhi::Rbf { k }),
-        _ => Err(Error::Invalid(format!(
-            "--state-dependent '{s}': expected rbf:K with K a positive integer, e.g. rbf:10"
-        ))),
-    }
-}
-
 /// Runs the subcommand.
 pub fn run(args: Args) -> Result<()> {
     if let Some(json) = &args.json {
@@ -142,7 +132,7 @@ pub fn run(args: Args) -> Result<()> {
             "axes" => BundlePhi::Axes,
             j => return Err(Error::Invalid(format!("--jacobian '{j}': expected geometric or axes"))),
         }),
-        (None, Some(s)) => Some(parse_rbf(s)?),
+        (None, Some(s)) => Some(BundlePhi::parse_rbf(s).map_err(|e| e.within("--state-dependent"))?),
         (None, None) => None,
     };
     let velocity_at = match args.velocity_at.as_str() {

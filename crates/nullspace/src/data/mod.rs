@@ -15,3 +15,35 @@ pub fn read_text(path: &std::path::Path, what: &str) -> crate::Result<String> {
     let bytes = std::fs::read(path).map_err(|e| crate::Error::io(path, e))?;
     String::from_utf8(bytes).map_err(|_| crate::Error::parse(path, None, format!("not a text file: expected {what}")))
 }
+
+/// True when `path` is to be read or written as `.npz`: by its extension, or (for reading) by
+/// the zip signature of an `.npz` saved under another name.
+fn is_npz(path: &std::path::Path, read: bool) -> bool {
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("npz")) {
+        return true;
+    }
+    read && {
+        use std::io::Read;
+        let mut magic = [0u8; 4];
+        std::fs::File::open(path).and_then(|mut f| f.read_exact(&mut magic)).is_ok() && &magic == b"PK\x03\x04"
+    }
+}
+
+/// Reads a Dataset file, `.npz` ([`npz::read_npz`]) or CSV ([`csv::read_csv`]); a zip archive
+/// is read as `.npz` whatever its extension.
+pub fn read_dataset(path: &std::path::Path) -> crate::Result<Dataset> {
+    if is_npz(path, true) {
+        npz::read_npz(path)
+    } else {
+        csv::read_csv(path)
+    }
+}
+
+/// Writes a Dataset file, atomically: `.npz` when the extension says so, CSV otherwise.
+pub fn write_dataset(d: &Dataset, path: &std::path::Path) -> crate::Result<()> {
+    if is_npz(path, false) {
+        npz::write_npz(d, path)
+    } else {
+        csv::write_csv(d, path)
+    }
+}

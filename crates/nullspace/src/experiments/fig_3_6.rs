@@ -93,6 +93,29 @@ impl Default for Fig36Options {
     }
 }
 
+impl Fig36Options {
+    /// The options of `reproduce fig-3.6` (CLI and Python alike): `trials` (default 50) with the
+    /// closed form, of which `policy_trials` (default 10) with policy noise, which leaves the exact
+    /// estimator unaffected, and `baseline_trials` (default 1) with the slow baseline on
+    /// `baseline_samples` (default 2400) evenly spaced samples per set.
+    pub fn reproduce(
+        trials: Option<usize>,
+        seed: u64,
+        policy_trials: Option<usize>,
+        baseline_trials: Option<usize>,
+        baseline_samples: Option<usize>,
+    ) -> Self {
+        let mut o = Fig36Options { seed, ..Default::default() };
+        if let Some(t) = trials {
+            o.trials = t;
+        }
+        o.policy_trials = Some(policy_trials.unwrap_or(10).min(o.trials));
+        o.baseline_trials = baseline_trials.unwrap_or(1).min(o.trials);
+        o.baseline_samples = Some(baseline_samples.unwrap_or(2400));
+        o
+    }
+}
+
 /// One cell of the figure: an estimator on one set at one noise level and kind, over trials.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Fig36Row {

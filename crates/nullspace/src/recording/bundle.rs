@@ -51,6 +51,18 @@ pub enum BundlePhi {
     },
 }
 
+impl BundlePhi {
+    /// Parses `rbf:K` (K a positive integer): the features of a state-dependent constraint.
+    pub fn parse_rbf(s: &str) -> Result<BundlePhi> {
+        match s.strip_prefix("rbf:").map(str::parse::<usize>) {
+            Some(Ok(k)) if k >= 1 => Ok(BundlePhi::Rbf { k }),
+            _ => Err(Error::Invalid(format!(
+                "'{s}': expected rbf:K with K a positive integer, e.g. rbf:10"
+            ))),
+        }
+    }
+}
+
 impl std::fmt::Display for BundlePhi {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {

@@ -6,22 +6,10 @@ use crate::common::{fmt_num, progress, write_json};
 use nullspace::experiments::fig_3_6::{fits, run as run_experiment, Estimator, Fig36Options, Fig36Results, Fig36Row};
 use nullspace::Result;
 
-/// Default trials with policy noise (see `--policy-trials`).
-const POLICY_TRIALS: usize = 10;
-/// Default trials of the baseline.
-const BASELINE_TRIALS: usize = 1;
-/// Default samples per set of the baseline.
-const BASELINE_SAMPLES: usize = 2400;
-
 /// Runs Figure 3.6's experiment and prints it.
 pub fn run(args: &Args) -> Result<()> {
-    let mut o = Fig36Options { seed: args.seed, ..Default::default() };
-    if let Some(t) = args.trials {
-        o.trials = t;
-    }
-    o.policy_trials = Some(args.policy_trials.unwrap_or(POLICY_TRIALS).min(o.trials));
-    o.baseline_trials = args.baseline_trials.unwrap_or(BASELINE_TRIALS).min(o.trials);
-    o.baseline_samples = Some(args.baseline_samples.unwrap_or(BASELINE_SAMPLES));
+    let o =
+        Fig36Options::reproduce(args.trials, args.seed, args.policy_trials, args.baseline_trials, args.baseline_samples);
     let pb = progress(fits(&o) as u64, "fig-3.6");
     let r = run_experiment(&o, &|k| pb.inc(k))?;
     pb.finish_and_clear();

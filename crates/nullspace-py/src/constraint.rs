@@ -1,0 +1,341 @@
+//! `ConstraintLearner`: the constraint `Λ̃` (hence `Ñ`) of every constraint group, as
+//! `nullspace learn-constraint`.
+
+use crate::convert::{array, dataset, labels, matrix, stack, to_py, value_error, OrPy};
+use nullspace::constraint::{
+    Baseline, BaselineOptions, ClosedForm, ConstraintModel, ConstraintOptions, ForcedAction, PhiSource, TaskFeatures,
+};
+use nullspace::metrics::projection::model_errors;
+use nullspace::robot::Robot;
+use nullspace::Dataset;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::path::PathBuf;
+
+/// Learn the constraint Λ̃ (hence the null-space projection Ñ) of every constraint group.
+///
+/// One constraint is learnt per group of samples sharing a label (``groups``). The closed form
+/// (default) takes the eigenvectors of D = Σ Φ_A u uᵀ Φ_Aᵀ with the S smallest eigenvalues (the
+/// exact minimum of the thesis' objective, eq. 3.16); the baseline fits hyperspherical angles by
+/// Levenberg–Marquardt (slow, for comparison); the forced action learns from full actions
+/// U_full = A⁺b + Nπ whose task b(x) = W_b Φ_b(x) is linear in known task features.
+/// Then Ñ(x) = I − (Λ̃ Φ_A(x))⁺ (Λ̃ Φ_A(x)). The same estimators as
+/// ``nullspace learn-constraint``, the same JSON model file.
+///
+/// Parameters
+/// ----------
+/// features : str, optional
+///     Where Φ_A comes from: "data" (the ``Phi_A`` given to ``fit``), "jacobian" (the robot's 6×Q
+///     geometric Jacobian at q = the first Q state coordinates), "axes" (its 9×Q frame-axes
+///     Jacobian), "identity" (a constraint in joint space), "rbf:K" (K normalised RBF features
+///     φ(x) ⊗ I_Q for a state-dependent constraint) or "rbf:auto". Default: "data" when ``fit``
+///     gets ``Phi_A``, else "identity" (as the CLI's --phi).
+/// dim : int, optional
+///     Constraint dimension S of every group (default: chosen from the noise-whitened spectrum by
+///     its largest relative gap among the small values).
+/// method : str
+///     "closed-form" (default), "baseline" or "forced" (needs ``task_features`` and ``U_full``).
+/// robot : str
+///     Robot for "jacobian"/"axes" features and "fk" task features: a preset (lwr3, ur5) or a robot
+///     TOML file. Default "lwr3".
+/// task_features : str, optional
+///     Task features Φ_b of method "forced": "constant", "state", "fk" or "data" (``Phi_b``).
+/// seed : int
+///     Seed of k-means (RBF features) and of the held-out split / baseline restarts.
+///
+/// Attributes (after ``fit`` or ``load``)
+/// --------------------------------------
+/// groups_ : list of int — the group labels, ascending.
+/// dims_ : dict — S per group label.
+/// spectrum_ : dict — per group, the ascending spectrum S was read from (eigenvalues of D/N, or
+///     the noise-whitened spectrum when S was chosen).
+#[pyclass(module = "nullspace")]
+#[derive(Clone)]
+pub struct ConstraintLearner {
+    features: Option<String>,
+    dim: Option<usize>,
+    method: String,
+    robot: String,
+    task_features: Option<String>,
+    seed: u64,
+    /// The fitted model.
+    pub model: Option<ConstraintModel>,
+}
+
+impl ConstraintLearner {
+    /// A learner holding an already fitted `model` (from a file or a bundle).
+    pub fn fitted(model: ConstraintModel) -> Self {
+        let robot = model.robot.as_ref().map_or("lwr3".to_string(), |r| r.name.clone());
+        ConstraintLearner {
+            features: None,
+            dim: None,
+            method: "closed-form".into(),
+            robot,
+            task_features: None,
+            seed: 0,
+            model: Some(model),
+        }
+    }
+
+    /// The fitted model, or a `ValueError` naming what to call first.
+    pub fn model(&self) -> PyResult<&ConstraintModel> {
+        self.model.as_ref().ok_or_else(|| value_error("this ConstraintLearner is not fitted yet: call fit(X, U) first"))
+    }
+
+    /// The estimator's options for data that do (not) hold `Phi_A`.
+    fn options(&self, has_phi: bool) -> PyResult<ConstraintOptions> {
+        let phi: PhiSource = match &self.features {
+            Some(s) => s.parse().or_py()?,
+            None if has_phi => PhiSource::Data,
+            None => PhiSource::Identity,
+        };
+        let robot = Robot::from_name_or_file(&self.robot).or_py()?;
+        let mut o = ConstraintOptions { phi, dim: self.dim, robot: Some(robot), ..Default::default() };
+        o.rbf.seed = self.seed;
+        Ok(o)
+    }
+
+    /// Fits with the configured estimator; `phi_b` is the file's task features for "data".
+    fn fit_data(&self, data: &Dataset, phi_b: Option<(Vec<usize>, Vec<f64>)>) -> nullspace::Result<ConstraintModel> {
+        let options = self.options(data.phi_a.is_some()).map_err(|e| nullspace::Error::Invalid(e.to_string()))?;
+        if self.task_features.is_some() && self.method != "forced" {
+            return Err(nullspace::Error::Invalid(format!(
+                "task_features is an option of method 'forced', not of method '{}'",
+                self.method
+            )));
+        }
+        match self.method.as_str() {
+            "closed-form" => ClosedForm::new(options).fit(data),
+            "baseline" => Baseline::new(options, BaselineOptions { seed: self.seed, ..Default::default() }).fit(data),
+            "forced" => {
+                let features: TaskFeatures = self
+                    .task_features
+                    .as_deref()
+                    .ok_or_else(|| {
+                        nullspace::Error::Invalid("method 'forced' needs task_features (constant, state, fk or data)".into())
+                    })?
+                    .parse()?;
+                if data.u_full.is_none() {
+                    return Err(nullspace::Error::Invalid(
+                        "method 'forced' learns from the full actions: give U_full".into(),
+                    ));
+                }
+                let robot = options.robot_or_default();
+                let (r, phi_b) = features.evaluate(&data.x, data.p, data.q, Some(&robot), phi_b.as_ref())?;
+                ForcedAction::new(options).fit(data, &phi_b, r)
+            }
+            other => Err(nullspace::Error::Invalid(format!(
+                "unknown method '{other}' (expected closed-form, baseline or forced)"
+            ))),
+        }
+    }
+}
+
+/// A Dataset of `X`, `U` and the optional arrays a constraint call takes.
+pub fn constraint_data<'py>(
+    x: &Bound<'py, PyAny>,
+    u: &Bound<'py, PyAny>,
+    groups: Option<&Bound<'py, PyAny>>,
+    phi_a: Option<&Bound<'py, PyAny>>,
+    u_full: Option<&Bound<'py, PyAny>>,
+    pi: Option<&Bound<'py, PyAny>>,
+    n_true: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Dataset> {
+    dataset(x, u, u_full, pi, n_true, phi_a, |name| Ok((name == "constraint").then(|| groups.cloned()).flatten()))
+}
+
+#[pymethods]
+impl ConstraintLearner {
+    #[new]
+    #[pyo3(signature = (features=None, *, dim=None, method="closed-form", robot="lwr3", task_features=None, seed=0))]
+    fn new(
+        features: Option<String>,
+        dim: Option<usize>,
+        method: &str,
+        robot: &str,
+        task_features: Option<String>,
+        seed: u64,
+    ) -> PyResult<Self> {
+        if let Some(f) = &features {
+            f.parse::<PhiSource>().or_py()?;
+        }
+        if let Some(t) = &task_features {
+            t.parse::<TaskFeatures>().or_py()?;
+        }
+        if !["closed-form", "baseline", "forced"].contains(&method) {
+            return Err(value_error(format!("unknown method '{method}' (expected closed-form, baseline or forced)")));
+        }
+        Ok(ConstraintLearner {
+            features,
+            dim,
+            method: method.into(),
+            robot: robot.into(),
+            task_features,
+            seed,
+            model: None,
+        })
+    }
+
+    /// fit(X, U, groups=None, Phi_A=None, U_full=None, Phi_b=None)
+    ///
+    /// Learn one constraint per group. X: states N×P; U: observed actions N×Q; groups: a label
+    /// per sample (default: one group); Phi_A: N×T×Q features (for features "data"); U_full: full
+    /// actions N×Q (method "forced"); Phi_b: task features N×R (task_features "data").
+    /// Returns self.
+    #[pyo3(signature = (X, U, groups=None, Phi_A=None, U_full=None, Phi_b=None))]
+    #[allow(non_snake_case)]
+    fn fit<'py>(
+        mut slf: PyRefMut<'py, Self>,
+        X: &Bound<'py, PyAny>,
+        U: &Bound<'py, PyAny>,
+        groups: Option<&Bound<'py, PyAny>>,
+        Phi_A: Option<&Bound<'py, PyAny>>,
+        U_full: Option<&Bound<'py, PyAny>>,
+        Phi_b: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<PyRefMut<'py, Self>> {
+        let data = constraint_data(X, U, groups, Phi_A, U_full, None, None)?;
+        let phi_b = match Phi_b {
+            Some(a) => {
+                let (n, r, v) = matrix(a, "Phi_b", None)?;
+                Some((vec![n, r], v.into_vec()))
+            }
+            None => None,
+        };
+        let learner = slf.clone();
+        let model = crate::interrupt::run(slf.py(), |_| learner.fit_data(&data, phi_b))?.or_py()?;
+        slf.model = Some(model);
+        Ok(slf)
+    }
+
+    /// projection(X, group=None, Phi_A=None) -> ndarray N×Q×Q
+    ///
+    /// Ñ(x) = I − (Λ̃Φ_A(x))⁺(Λ̃Φ_A(x)) at every state of X under the constraint of ``group``: one
+    /// label for every state, or an array with a label per state. Default: the only group.
+    #[pyo3(signature = (X, group=None, Phi_A=None))]
+    #[allow(non_snake_case)]
+    fn projection<'py>(
+        &self,
+        py: Python<'py>,
+        X: &Bound<'py, PyAny>,
+        group: Option<&Bound<'py, PyAny>>,
+        Phi_A: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let model = self.model()?;
+        let (n, p, x) = matrix(X, "X", Some(model.p))?;
+        let q = model.q;
+        let labels: Vec<i64> = match group {
+            None if model.groups.len() == 1 => vec![model.groups[0].constraint; n],
+            None => {
+                return Err(value_error(format!(
+                    "the model has {} groups: say which with group=LABEL (or a label per state)",
+                    model.groups.len()
+                )))
+            }
+            Some(g) => match g.extract::<i64>() {
+                Ok(l) => vec![l; n],
+                Err(_) => labels(g, "group", n)?,
+            },
+        };
+        let phi = Phi_A.map(|a| stack(a, "Phi_A", n, None, Some(q))).transpose()?;
+        let x = x.as_slice();
+        let out = py
+            .detach(|| -> nullspace::Result<Vec<f64>> {
+                let mut out = Vec::with_capacity(n * q * q);
+                for (i, &label) in labels.iter().enumerate() {
+                    let phi_i = phi
+                        .as_ref()
+                        .map(|(t, _, v)| nalgebra::DMatrix::from_row_slice(*t, q, &v[i * t * q..(i + 1) * t * q]));
+                    let m = model.projection(label, &x[i * p..(i + 1) * p], phi_i.as_ref())?;
+                    out.extend(m.transpose().iter());
+                }
+                Ok(out)
+            })
+            .or_py()?;
+        array(py, out, &[n, q, q])
+    }
+
+    /// score(X, U, groups=None, Phi_A=None, Pi=None) -> float
+    ///
+    /// NPOE = Σ‖u − Ñu‖² / (N σ²) (thesis eq. 3.25) of the learnt Ñ on these samples: an error,
+    /// lower is better. σ² is the variance of the true policy Pi when given, else that of U.
+    #[pyo3(signature = (X, U, groups=None, Phi_A=None, Pi=None))]
+    #[allow(non_snake_case)]
+    fn score<'py>(
+        &self,
+        py: Python<'py>,
+        X: &Bound<'py, PyAny>,
+        U: &Bound<'py, PyAny>,
+        groups: Option<&Bound<'py, PyAny>>,
+        Phi_A: Option<&Bound<'py, PyAny>>,
+        Pi: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<f64> {
+        let model = self.model()?;
+        let data = constraint_data(X, U, groups, Phi_A, None, Pi, None)?;
+        let e = py.detach(|| model_errors(model, &data)).or_py()?;
+        Ok(e.npoe)
+    }
+
+    /// The group labels, ascending.
+    #[getter]
+    fn groups_(&self) -> PyResult<Vec<i64>> {
+        Ok(self.model()?.groups.iter().map(|g| g.constraint).collect())
+    }
+
+    /// The constraint dimension S of every group, {label: S}.
+    #[getter]
+    fn dims_<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for g in &self.model()?.groups {
+            d.set_item(g.constraint, g.dim)?;
+        }
+        Ok(d)
+    }
+
+    /// The spectrum S was read from, per group, {label: ascending array}.
+    #[getter]
+    fn spectrum_<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for g in &self.model()?.groups {
+            let s = g.dim_spectrum.clone().unwrap_or_else(|| g.eigenvalues.clone());
+            let n = s.len();
+            d.set_item(g.constraint, array(py, s, &[n])?)?;
+        }
+        Ok(d)
+    }
+
+    /// save(path): write the model as the JSON file ``nullspace learn-constraint`` writes.
+    fn save(&self, path: PathBuf) -> PyResult<()> {
+        self.model()?.save(&path).or_py()
+    }
+
+    /// ConstraintLearner.load(path): a fitted learner from a constraint model JSON file.
+    #[staticmethod]
+    fn load(path: PathBuf) -> PyResult<Self> {
+        Ok(ConstraintLearner::fitted(ConstraintModel::load(&path).map_err(to_py)?))
+    }
+
+    /// The hyper-parameters, as scikit-learn's ``get_params``.
+    #[pyo3(signature = (deep=true))]
+    fn get_params<'py>(&self, py: Python<'py>, deep: bool) -> PyResult<Bound<'py, PyDict>> {
+        let _ = deep;
+        let d = PyDict::new(py);
+        d.set_item("features", &self.features)?;
+        d.set_item("dim", self.dim)?;
+        d.set_item("method", &self.method)?;
+        d.set_item("robot", &self.robot)?;
+        d.set_item("task_features", &self.task_features)?;
+        d.set_item("seed", self.seed)?;
+        Ok(d)
+    }
+
+    fn __repr__(&self) -> String {
+        let fitted = match &self.model {
+            Some(m) => format!(", fitted: {} group(s), S = {:?}", m.groups.len(), m.groups.iter().map(|g| g.dim).collect::<Vec<_>>()),
+            None => String::new(),
+        };
+        format!(
+            "ConstraintLearner(features={:?}, dim={:?}, method={:?}, robot={:?}, task_features={:?}, seed={}{fitted})",
+            self.features, self.dim, self.method, self.robot, self.task_features, self.seed
+        )
+    }
+}

@@ -1,0 +1,120 @@
+//! `import nullspace`: the Python front of the nullspace library (pyo3 + numpy), numpy in,
+//! numpy out. Every number comes from the Rust library; this crate only converts arrays,
+//! releases the GIL around long work and turns the library's errors into `ValueError`s.
+
+mod bundle;
+mod constraint;
+mod convert;
+mod data;
+mod interrupt;
+mod policy;
+
+use convert::OrPy;
+use ::nullspace::experiments::fig_3_6::{self, Fig36Options};
+use ::nullspace::experiments::fig_3_8::{run_fig_3_8, NOISE_LEVELS};
+use ::nullspace::experiments::tables::{run_table, Progress, Table, TableSize};
+use pyo3::prelude::*;
+
+/// Parses JSON text into Python objects with the standard `json` module.
+pub(crate) fn json_to_py<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>> {
+    py.import("json")?.call_method1("loads", (text,))
+}
+
+/// Progress of a table experiment: every tick is a point where Ctrl-C can stop it.
+struct Ticks<'a>(&'a interrupt::Cancel);
+
+impl Progress for Ticks<'_> {
+    fn inc(&self, _n: u64) {
+        self.0.tick();
+    }
+}
+
+/// Reproduce one of the thesis' experiments (as ``nullspace reproduce NAME --json FILE``).
+///
+/// Parameters
+/// ----------
+/// name : str
+///     fig-3.6, fig-3.8, table-3.1, table-3.2 or table-3.3.
+/// trials : int, optional
+///     Number of trials (default: the thesis' number for the experiment).
+/// seed : int
+///     Master seed; every trial derives its own stream from it. Default 1.
+/// policy_trials, baseline_trials, baseline_samples : int, optional
+///     fig-3.6 only, as the CLI's options (defaults 10, 1, 2400).
+///
+/// Returns
+/// -------
+/// dict
+///     What ``--json`` writes: the result rows (``["rows"]``, mean ± std per method and setting)
+///     with the trial count, timings and, for the policy experiments, model counts and coverage.
+#[pyfunction]
+#[pyo3(signature = (name, *, trials=None, seed=1, policy_trials=None, baseline_trials=None, baseline_samples=None))]
+fn reproduce<'py>(
+    py: Python<'py>,
+    name: &str,
+    trials: Option<usize>,
+    seed: u64,
+    policy_trials: Option<usize>,
+    baseline_trials: Option<usize>,
+    baseline_samples: Option<usize>,
+) -> PyResult<Bound<'py, PyAny>> {
+    if name != "fig-3.6" && (policy_trials.is_some() || baseline_trials.is_some() || baseline_samples.is_some()) {
+        return Err(convert::value_error("policy_trials, baseline_trials and baseline_samples are options of fig-3.6"));
+    }
+    let json = |r: nullspace::Result<String>| r.or_py();
+    let text = match name {
+        "fig-3.6" => {
+            let o = Fig36Options::reproduce(trials, seed, policy_trials, baseline_trials, baseline_samples);
+            json(interrupt::run(py, |c| fig_3_6::run(&o, &|_| c.tick()).map(|r| to_json(&r)))?)?
+        }
+        "fig-3.8" => json(interrupt::run(py, |c| {
+            run_fig_3_8(trials.unwrap_or(10), seed, &NOISE_LEVELS, None, &Ticks(c)).map(|r| to_json(&r))
+        })?)?,
+        other => {
+            let table = Table::parse(other).or_py()?;
+            let trials = trials.unwrap_or(table.default_trials());
+            json(interrupt::run(py, |c| {
+                run_table(table, trials, seed, &TableSize::default(), &Ticks(c)).map(|r| to_json(&r))
+            })?)?
+        }
+    };
+    json_to_py(py, &text)
+}
+
+fn to_json<T: serde::Serialize>(v: &T) -> String {
+    serde_json::to_string(v).expect("experiment results serialise")
+}
+
+/// nullspace: learn constrained null-space policies from demonstrations.
+///
+/// A demonstrated action is u = A(x)⁺b(x) + N(x)π(x). nullspace learns the constraint (Λ̃, hence
+/// the null-space projection Ñ) and the unconstrained policy π̃ from data, so that a behaviour
+/// shown under a few constraints can be reproduced under a new one (Constraint Consistent
+/// Learning and Constrained Policy Learning, Bosga 2016). The same Rust core, models and files
+/// as the ``nullspace`` command-line tool.
+///
+/// Typical session::
+///
+///     import nullspace as ns
+///     d = ns.simulate("table-3.2", seed=1)
+///     c = ns.ConstraintLearner("axes").fit(d["X"], d["U"], groups=d["constraint"])
+///     p = ns.PolicyLearner("lwcp", scale=25).fit(d["X"], d["U"], constraint_model=c, groups=d["constraint"])
+///     pi_hat = p.predict(d["X"])
+///
+/// Functions: simulate, load, save, learn, reproduce. Classes: ConstraintLearner,
+/// PolicyLearner, Bundle. Bad input raises ValueError with a one-line message; files that cannot
+/// be read or written raise OSError.
+#[pymodule]
+#[pyo3(name = "nullspace")]
+fn nullspace_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_function(wrap_pyfunction!(data::simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(data::load, m)?)?;
+    m.add_function(wrap_pyfunction!(data::save, m)?)?;
+    m.add_function(wrap_pyfunction!(bundle::learn, m)?)?;
+    m.add_function(wrap_pyfunction!(reproduce, m)?)?;
+    m.add_class::<constraint::ConstraintLearner>()?;
+    m.add_class::<policy::PolicyLearner>()?;
+    m.add_class::<bundle::Bundle>()?;
+    Ok(())
+}
