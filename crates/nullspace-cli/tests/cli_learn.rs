@@ -103,7 +103,7 @@ fn predict_with_a_bundle_gives_policy_and_projections_per_group() {
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     assert_eq!(header.len(), 3 + 3 + 3 * 9);
-    assert_eq!(&header[..7], ["x0", "x1", "x2", "pi0", "pi1", "pi2", "N_g0_0_0"]);
+    assert_eq!(&header[..7], ["x0", "x1", "x2", "pi_hat0", "pi_hat1", "pi_hat2", "N_g0_0_0"]);
     // Each group's Ñ is the projection onto the plane orthogonal to its a_k: symmetric,
     // idempotent, and it annihilates a_k.
     let a = [[1.0, 0.0, 0.0], [0.0, 0.6, 0.8], [0.48, 0.6, 0.64]];

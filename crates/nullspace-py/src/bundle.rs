@@ -30,7 +30,11 @@ pub struct Bundle {
 }
 
 /// `Phi_A` for a bundle's prediction: `(T, N×T×Q values)`.
-fn bundle_phi(b: &LibBundle, x: &Bound<'_, PyAny>, phi_a: Option<&Bound<'_, PyAny>>) -> PyResult<Option<(usize, Vec<f64>)>> {
+fn bundle_phi(
+    b: &LibBundle,
+    x: &Bound<'_, PyAny>,
+    phi_a: Option<&Bound<'_, PyAny>>,
+) -> PyResult<Option<(usize, Vec<f64>)>> {
     let (shape, _) = floats(x, "X")?;
     let n = if shape.len() == 2 { shape[0] } else { 1 };
     phi_a.map(|a| stack(a, "Phi_A", n, None, Some(b.meta.q)).map(|(t, _, v)| (t, v))).transpose()
@@ -97,7 +101,9 @@ impl Bundle {
     fn report<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
         match &self.inner.report {
             None => Ok(None),
-            Some(r) => Ok(Some(crate::json_to_py(py, &serde_json::to_string(r).map_err(|e| value_error(e.to_string()))?)?)),
+            Some(r) => {
+                Ok(Some(crate::json_to_py(py, &serde_json::to_string(r).map_err(|e| value_error(e.to_string()))?)?))
+            }
         }
     }
 

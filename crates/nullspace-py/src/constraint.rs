@@ -112,7 +112,9 @@ impl ConstraintLearner {
                     .task_features
                     .as_deref()
                     .ok_or_else(|| {
-                        nullspace::Error::Invalid("method 'forced' needs task_features (constant, state, fk or data)".into())
+                        nullspace::Error::Invalid(
+                            "method 'forced' needs task_features (constant, state, fk or data)".into(),
+                        )
                     })?
                     .parse()?;
                 if data.u_full.is_none() {
@@ -330,7 +332,11 @@ impl ConstraintLearner {
 
     fn __repr__(&self) -> String {
         let fitted = match &self.model {
-            Some(m) => format!(", fitted: {} group(s), S = {:?}", m.groups.len(), m.groups.iter().map(|g| g.dim).collect::<Vec<_>>()),
+            Some(m) => format!(
+                ", fitted: {} group(s), S = {:?}",
+                m.groups.len(),
+                m.groups.iter().map(|g| g.dim).collect::<Vec<_>>()
+            ),
             None => String::new(),
         };
         format!(

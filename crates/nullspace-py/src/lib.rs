@@ -9,10 +9,10 @@ mod data;
 mod interrupt;
 mod policy;
 
-use convert::OrPy;
 use ::nullspace::experiments::fig_3_6::{self, Fig36Options};
 use ::nullspace::experiments::fig_3_8::{run_fig_3_8, NOISE_LEVELS};
 use ::nullspace::experiments::tables::{run_table, Progress, Table, TableSize};
+use convert::OrPy;
 use pyo3::prelude::*;
 
 /// Parses JSON text into Python objects with the standard `json` module.

@@ -99,7 +99,9 @@ impl PolicyLearner {
 
     /// The fitted policy, or a `ValueError` naming what to call first.
     pub fn policy(&self) -> PyResult<&LocalLinearPolicy> {
-        self.policy.as_ref().ok_or_else(|| value_error("this PolicyLearner is not fitted yet: call fit(X, U, ...) first"))
+        self.policy
+            .as_ref()
+            .ok_or_else(|| value_error("this PolicyLearner is not fitted yet: call fit(X, U, ...) first"))
     }
 
     /// The library's learner for these hyper-parameters and states of dimension `p`.
@@ -228,23 +230,23 @@ impl PolicyLearner {
                     Ok(l) => l.model()?.clone(),
                     Err(_) => {
                         let path: PathBuf = c.extract().map_err(|_| {
-                            value_error("constraint_model must be a fitted ConstraintLearner or the path of its JSON file")
+                            value_error(
+                                "constraint_model must be a fitted ConstraintLearner or the path of its JSON file",
+                            )
                         })?;
                         ConstraintModel::load(&path).map_err(to_py)?
                     }
                 };
                 Some(py.detach(|| model.projections(&data)).or_py()?)
             }
-            (None, None) if method == Method::Lwcp => {
-                return Err(value_error(
-                    "lwcp needs the projections: give constraint_model=ConstraintLearner(...).fit(...) or projections=N",
-                ))
-            }
+            (None, None) if method == Method::Lwcp => return Err(value_error(
+                "lwcp needs the projections: give constraint_model=ConstraintLearner(...).fit(...) or projections=N",
+            )),
             (None, None) => None,
         };
         let learner = slf.learner(data.p).or_py()?;
-        let policy = crate::interrupt::run(py, |c| learner.fit_with_progress(&data, proj.as_deref(), &|| c.tick()))?
-            .or_py()?;
+        let policy =
+            crate::interrupt::run(py, |c| learner.fit_with_progress(&data, proj.as_deref(), &|| c.tick()))?.or_py()?;
         slf.policy = Some(policy);
         Ok(slf)
     }
@@ -340,6 +342,9 @@ impl PolicyLearner {
 
     fn __repr__(&self) -> String {
         let fitted = self.policy.as_ref().map_or(String::new(), |p| format!(", fitted: {} local models", p.models()));
-        format!("PolicyLearner({:?}, model={:?}, scale={}, seed={}{fitted})", self.objective, self.model, self.scale, self.seed)
+        format!(
+            "PolicyLearner({:?}, model={:?}, scale={}, seed={}{fitted})",
+            self.objective, self.model, self.scale, self.seed
+        )
     }
 }

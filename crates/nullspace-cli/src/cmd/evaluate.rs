@@ -2,9 +2,10 @@
 
 use crate::common::{fmt_num, write_json};
 use nullspace::data::atomic::check_not_input;
-use nullspace::data::npz::read_npz;
+use nullspace::data::read_dataset;
 use nullspace::metrics::policy::PolicyErrors;
 use nullspace::policy::LocalLinearPolicy;
+use nullspace::recording::Bundle;
 use nullspace::Result;
 use std::path::PathBuf;
 
@@ -16,12 +17,13 @@ use std::path::PathBuf;
 ///   NCPE  Σ‖Nπ − Nπ̃‖² / (N σ²_π)         needs Pi and N
 ///   NCCE  Σ‖u − ûûᵀπ̃‖² / (N σ²_π)        needs Pi
 /// and CCE = Σ‖u − ûûᵀπ̃‖² / N (unnormalised), which needs only X and U (real recordings).
+/// MODEL is a policy file or a model bundle directory (from `learn`), whose policy is evaluated.
 #[derive(clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct Args {
-    /// Policy file (JSON, from `learn-policy`).
+    /// Policy file (JSON, from `learn-policy`) or model bundle directory (from `learn`).
     pub model: PathBuf,
-    /// Dataset .npz to evaluate on.
+    /// Dataset to evaluate on (.npz, or CSV with x0…, u0… columns).
     pub data: PathBuf,
     /// Also write the errors as JSON ({"nupe", "ncpe", "ncce", "cce"}, null where not computable).
     #[arg(long)]
@@ -33,8 +35,9 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(json) = &args.json {
         check_not_input(json, &[&args.model, &args.data])?;
     }
-    let policy = LocalLinearPolicy::load(&args.model)?;
-    let data = read_npz(&args.data)?;
+    let policy =
+        if args.model.is_dir() { Bundle::load(&args.model)?.policy } else { LocalLinearPolicy::load(&args.model)? };
+    let data = read_dataset(&args.data)?;
     policy.check_dimensions(data.p, data.q)?;
     let pi_hat = policy.predict_all(&data.x)?;
     let e = PolicyErrors::evaluate(&data, &pi_hat)?;

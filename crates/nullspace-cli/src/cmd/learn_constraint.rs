@@ -7,7 +7,8 @@ use nullspace::constraint::{
     PhiSource, TaskFeatures,
 };
 use nullspace::data::atomic::check_not_input;
-use nullspace::data::npz::{read_array, read_npz};
+use nullspace::data::npz::read_array;
+use nullspace::data::read_dataset;
 use nullspace::metrics::projection::{model_errors, Normaliser};
 use nullspace::robot::Robot;
 use nullspace::{Error, Result};
@@ -26,7 +27,8 @@ use std::path::{Path, PathBuf};
 #[derive(clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct Args {
-    /// Dataset file (.npz) with X, U and optionally Phi_A, Pi, N and the constraint labels.
+    /// Dataset file (.npz, or CSV with x0…, u0… columns) with X, U and optionally Phi_A, Pi, N and
+    /// the constraint labels.
     pub data: PathBuf,
     /// Output model file (JSON, written atomically).
     #[arg(long, value_name = "MODEL.json")]
@@ -93,7 +95,7 @@ impl Estimator {
 /// Runs the subcommand.
 pub fn run(args: Args) -> Result<()> {
     check_not_input(&args.out, &[&args.data, Path::new(args.robot.as_deref().unwrap_or(""))])?;
-    let (data, read_s) = timed(|| read_npz(&args.data));
+    let (data, read_s) = timed(|| read_dataset(&args.data));
     let data = data?;
     let phi: PhiSource = match &args.phi {
         Some(s) => s.parse()?,

@@ -4,7 +4,7 @@ use crate::common::{fmt_num, progress, spinner, timed};
 use nalgebra::DMatrix;
 use nullspace::constraint::ConstraintModel;
 use nullspace::data::atomic::check_not_input;
-use nullspace::data::npz::read_npz;
+use nullspace::data::read_dataset;
 use nullspace::policy::fields::read_centres_csv;
 use nullspace::policy::{FieldOptions, Method, PolicyLearner, ReceptiveFields, Solver, Weighting};
 use nullspace::{Dataset, Error, Result};
@@ -19,7 +19,7 @@ use std::path::PathBuf;
 #[derive(clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct Args {
-    /// Training data (Dataset .npz: X, U, and for --true-n also N; labels `constraint` for
+    /// Training data (Dataset .npz or CSV: X, U, and for --true-n also N; labels `constraint` for
     /// --constraint-model).
     pub data: PathBuf,
     /// Objective: lwcc (constraint-consistent learning, thesis eq. 2.14), lwcp (constrained
@@ -101,7 +101,7 @@ pub fn run(args: Args) -> Result<()> {
     let method = Method::parse(&args.method)?;
     let inputs = [Some(&args.data), args.centres.as_ref(), args.constraint_model.as_ref()];
     check_not_input(&args.out, &inputs.iter().flatten().map(|p| p.as_path()).collect::<Vec<_>>())?;
-    let (data, t_read) = timed(|| read_npz(&args.data));
+    let (data, t_read) = timed(|| read_dataset(&args.data));
     let data = data?;
     let proj = projections(&args, method, &data)?;
     let weighting = if args.normalised_weights { Weighting::Normalised } else { Weighting::Gaussian };

@@ -2,29 +2,31 @@
 
 use crate::common::timed;
 use nullspace::data::atomic::check_not_input;
-use nullspace::data::npz::{read_npz, write_arrays};
+use nullspace::data::npz::write_arrays;
 use nullspace::policy::LocalLinearPolicy;
+use nullspace::recording::{read_states, write_prediction, Prediction};
 use nullspace::{Error, Result};
 use std::path::{Path, PathBuf};
 
 /// Arguments of `predict`.
 ///
-/// Writes PRED.npz holding one array, Pi_hat (N×Q): π̃ at every state X of the data, by the
-/// weighted mean of the local models (thesis eq. 2.18).
+/// Writes π̃ at every state X of the data, by the weighted mean of the local models (thesis
+/// eq. 2.18): PRED.npz holds one array, Pi_hat (N×Q); any other extension gives CSV with the
+/// columns x…, pi_hat…. The states come from a .npz with X or a CSV with x0… columns.
 ///
 /// With a model bundle directory (from `learn`) instead of a policy file:
 ///   nullspace predict MODEL_DIR STATES --out FILE
-/// STATES is a .npz with X (or a CSV with x0… columns); FILE (.npz: X, Pi, N as G×N×Q×Q,
-/// constraint; otherwise CSV: x…, pi…, N_g<label>_i_j) holds π̃(x) and, per group, Ñ(x).
+/// STATES is a .npz with X (or a CSV with x0… columns); FILE (.npz: X, Pi_hat, N as G×N×Q×Q,
+/// constraint; otherwise CSV: x…, pi_hat…, N_g<label>_i_j) holds π̃(x) and, per group, Ñ(x).
 #[derive(clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct Args {
     /// Policy file (JSON, from `learn-policy`), or a model bundle directory from `learn`, for
-    /// which DATA may be a .npz or CSV of states and the output holds π̃ and Ñ per group.
+    /// which the output holds π̃ and Ñ per group.
     pub model: PathBuf,
-    /// Dataset .npz whose states X are predicted at.
+    /// States to predict at: a .npz with X (a Dataset file will do) or a CSV with x0… columns.
     pub data: PathBuf,
-    /// Output .npz with the array Pi_hat (N×Q), written atomically.
+    /// Output: .npz with the array Pi_hat (N×Q), or CSV (x…, pi_hat…); written atomically.
     #[arg(long)]
     pub out: PathBuf,
 }
@@ -33,7 +35,7 @@ pub struct Args {
 /// the number of samples.
 pub fn predict_policy(model: &Path, data: &Path, out: &Path) -> Result<usize> {
     let policy = LocalLinearPolicy::load(model)?;
-    let d = read_npz(data)?;
+    let d = read_states(data)?;
     if d.p != policy.p() {
         return Err(Error::Shape(format!(
             "the policy expects states of dimension {} but {} has P = {}",
@@ -43,8 +45,14 @@ pub fn predict_policy(model: &Path, data: &Path, out: &Path) -> Result<usize> {
         )));
     }
     let pi_hat = policy.predict_all(&d.x)?;
-    write_arrays(out, &[("Pi_hat", vec![d.len(), policy.q], &pi_hat)])?;
-    Ok(d.len())
+    let n = d.x.len() / d.p;
+    if out.extension().is_some_and(|e| e.eq_ignore_ascii_case("npz")) {
+        write_arrays(out, &[("Pi_hat", vec![n, policy.q], &pi_hat)])?;
+    } else {
+        let pred = Prediction { p: d.p, q: policy.q, x: d.x, pi: pi_hat, groups: Vec::new(), projections: Vec::new() };
+        write_prediction(&pred, out)?;
+    }
+    Ok(n)
 }
 
 /// Runs the subcommand.

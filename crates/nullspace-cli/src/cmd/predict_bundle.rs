@@ -8,7 +8,7 @@ use std::path::Path;
 
 /// Predicts with the bundle in `model_dir` at the states of `states` (.npz with `X`, or CSV
 /// with `x0…` columns; plus `Phi_A` when the bundle's features come from the data) and writes
-/// `out` (.npz: `X`, `Pi`, `N` G×N×Q×Q, `constraint`; otherwise CSV: `x…`, `pi…`,
+/// `out` (.npz: `X`, `Pi_hat`, `N` G×N×Q×Q, `constraint`; otherwise CSV: `x…`, `pi_hat…`,
 /// `N_g{label}_{i}_{j}`), atomically.
 pub fn run(model_dir: &Path, states: &Path, out: &Path) -> Result<()> {
     let (pred, secs) = timed(|| predict_files(model_dir, states, out));

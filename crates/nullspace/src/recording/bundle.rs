@@ -56,9 +56,7 @@ impl BundlePhi {
     pub fn parse_rbf(s: &str) -> Result<BundlePhi> {
         match s.strip_prefix("rbf:").map(str::parse::<usize>) {
             Some(Ok(k)) if k >= 1 => Ok(BundlePhi::Rbf { k }),
-            _ => Err(Error::Invalid(format!(
-                "'{s}': expected rbf:K with K a positive integer, e.g. rbf:10"
-            ))),
+            _ => Err(Error::Invalid(format!("'{s}': expected rbf:K with K a positive integer, e.g. rbf:10"))),
         }
     }
 }

@@ -2,8 +2,8 @@
 //!
 //! STATES is a `.npz` with `X` (N×P, and `Phi_A` when the bundle needs it; other arrays are
 //! ignored, so a Dataset file will do) or a CSV with `x0…` columns (and `Phi_A_t_j`; other
-//! Dataset columns are allowed). FILE is written as `.npz` (`X` N×P, `Pi` N×Q, `N` G×N×Q×Q,
-//! `constraint` G labels) or, for any other extension, CSV with columns `x…`, `pi…` and
+//! Dataset columns are allowed). FILE is written as `.npz` (`X` N×P, `Pi_hat` N×Q, `N` G×N×Q×Q,
+//! `constraint` G labels) or, for any other extension, CSV with columns `x…`, `pi_hat…` and
 //! `N_g{label}_{i}_{j}` for every group.
 
 use super::bundle::{Bundle, Prediction};
@@ -64,7 +64,7 @@ pub fn write_prediction(pred: &Prediction, path: &Path) -> Result<()> {
             };
             let mut z = NpzWriter::new(w);
             z.add_array("X", &arr(&[n, p], &pred.x)?).map_err(e)?;
-            z.add_array("Pi", &arr(&[n, q], &pred.pi)?).map_err(e)?;
+            z.add_array("Pi_hat", &arr(&[n, q], &pred.pi)?).map_err(e)?;
             z.add_array("N", &arr(&[g, n, q, q], &pred.projections)?).map_err(e)?;
             z.add_array("constraint", &ndarray::Array1::from(pred.groups.clone())).map_err(e)?;
             z.finish().map_err(e)?;
@@ -74,7 +74,7 @@ pub fn write_prediction(pred: &Prediction, path: &Path) -> Result<()> {
     write_atomic(path, |w| {
         let e = |e: std::io::Error| Error::io(path, e);
         let mut header: Vec<String> = (0..p).map(|i| format!("x{i}")).collect();
-        header.extend((0..q).map(|i| format!("pi{i}")));
+        header.extend((0..q).map(|i| format!("pi_hat{i}")));
         for label in &pred.groups {
             header.extend((0..q * q).map(|k| format!("N_g{label}_{}_{}", k / q, k % q)));
         }

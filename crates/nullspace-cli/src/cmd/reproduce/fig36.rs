@@ -8,8 +8,13 @@ use nullspace::Result;
 
 /// Runs Figure 3.6's experiment and prints it.
 pub fn run(args: &Args) -> Result<()> {
-    let o =
-        Fig36Options::reproduce(args.trials, args.seed, args.policy_trials, args.baseline_trials, args.baseline_samples);
+    let o = Fig36Options::reproduce(
+        args.trials,
+        args.seed,
+        args.policy_trials,
+        args.baseline_trials,
+        args.baseline_samples,
+    );
     let pb = progress(fits(&o) as u64, "fig-3.6");
     let r = run_experiment(&o, &|k| pb.inc(k))?;
     pb.finish_and_clear();
