@@ -222,7 +222,7 @@ pub fn learn(
         .columns(ColumnSelection { time: time_column, states: columns });
     let task_features = task_features.map(str::parse).transpose().or_py()?;
     let opts = LearnOptions { phi, robot, dim, method, scale, seed, task_features };
-    let bundle = crate::interrupt::run(py, |_| -> nullspace::Result<LibBundle> {
+    let bundle = crate::interrupt::run(py, move |_| -> nullspace::Result<LibBundle> {
         let demos = read_demonstrations(&recordings, &ropts)?;
         let b = learn_bundle(&demos, &opts)?;
         if let Some(dir) = &out {

@@ -83,13 +83,13 @@ impl ConstraintLearner {
     }
 
     /// The estimator's options for data that do (not) hold `Phi_A`.
-    fn options(&self, has_phi: bool) -> PyResult<ConstraintOptions> {
+    fn options(&self, has_phi: bool) -> nullspace::Result<ConstraintOptions> {
         let phi: PhiSource = match &self.features {
-            Some(s) => s.parse().or_py()?,
+            Some(s) => s.parse()?,
             None if has_phi => PhiSource::Data,
             None => PhiSource::Identity,
         };
-        let robot = Robot::from_name_or_file(&self.robot).or_py()?;
+        let robot = Robot::from_name_or_file(&self.robot)?;
         let mut o = ConstraintOptions { phi, dim: self.dim, robot: Some(robot), ..Default::default() };
         o.rbf.seed = self.seed;
         Ok(o)
@@ -97,7 +97,7 @@ impl ConstraintLearner {
 
     /// Fits with the configured estimator; `phi_b` is the file's task features for "data".
     fn fit_data(&self, data: &Dataset, phi_b: Option<(Vec<usize>, Vec<f64>)>) -> nullspace::Result<ConstraintModel> {
-        let options = self.options(data.phi_a.is_some()).map_err(|e| nullspace::Error::Invalid(e.to_string()))?;
+        let options = self.options(data.phi_a.is_some())?;
         if self.task_features.is_some() && self.method != "forced" {
             return Err(nullspace::Error::Invalid(format!(
                 "task_features is an option of method 'forced', not of method '{}'",
@@ -204,7 +204,7 @@ impl ConstraintLearner {
             None => None,
         };
         let learner = slf.clone();
-        let model = crate::interrupt::run(slf.py(), |_| learner.fit_data(&data, phi_b))?.or_py()?;
+        let model = crate::interrupt::run(slf.py(), move |_| learner.fit_data(&data, phi_b))?.or_py()?;
         slf.model = Some(model);
         Ok(slf)
     }

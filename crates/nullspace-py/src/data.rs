@@ -55,7 +55,7 @@ pub fn simulate<'py>(
     let robot = robot.map(Robot::from_name_or_file).transpose().or_py()?;
     let opts = RecipeOptions { seed, noise, set, poses, trajectories, steps, constraints, robot };
     let plan = recipe.plan(&opts).or_py()?;
-    let data = interrupt::run(py, |c| plan.run(&|_| c.tick()))?.or_py()?;
+    let data = interrupt::run(py, move |c| plan.run(&|_| c.tick()))?.or_py()?;
     dataset_to_dict(py, data)
 }
 

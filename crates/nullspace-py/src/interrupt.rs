@@ -1,14 +1,16 @@
 //! Long computations without the GIL, interruptible with Ctrl-C.
 //!
-//! The work runs on a scoped thread while the calling (main) thread waits without the GIL and
+//! The work runs on its own thread while the calling (main) thread waits without the GIL and
 //! checks for signals every 50 ms; Python runs its signal handlers only on the main thread, so
-//! this is where a `KeyboardInterrupt` is seen. On one, the work is told to stop: its next progress
-//! tick unwinds (with `resume_unwind`, which prints nothing) and the call raises the interrupt.
+//! this is where a `KeyboardInterrupt` is seen. On one, the call raises it at once, and the work
+//! is told to stop: at its next progress tick it unwinds (with `resume_unwind`, which prints
+//! nothing) and its thread ends. Stages without ticks (placing receptive fields) run to their
+//! end in the background first, so the work owns its inputs (`'static`).
 
 use pyo3::prelude::*;
 use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc;
+use std::sync::{mpsc, Arc};
 use std::time::Duration;
 
 /// The payload a cancelled computation unwinds with.
@@ -27,36 +29,38 @@ impl Cancel {
     }
 }
 
-/// Runs `work` without the GIL; Ctrl-C (or any signal handler that raises) interrupts it at its
-/// next `Cancel::tick` and the handler's exception is returned.
-pub fn run<T: Send>(py: Python<'_>, work: impl FnOnce(&Cancel) -> T + Send) -> PyResult<T> {
-    let cancel = Cancel::default();
-    std::thread::scope(|s| {
-        let (tx, rx) = mpsc::channel();
-        let cancel = &cancel;
-        s.spawn(move || {
-            let _ = tx.send(catch_unwind(AssertUnwindSafe(|| work(cancel))));
-        });
-        let mut rx = rx;
-        loop {
-            // The receiver is Send but not Sync: it travels into the GIL-free closure and back.
-            let (got, back) = py.detach(move || (rx.recv_timeout(Duration::from_millis(50)), rx));
-            rx = back;
-            match got {
-                Ok(Ok(v)) => return Ok(v),
-                Ok(Err(payload)) if payload.is::<Cancelled>() => {
-                    unreachable!("cancelled without a pending signal")
-                }
-                Ok(Err(payload)) => resume_unwind(payload),
-                Err(mpsc::RecvTimeoutError::Disconnected) => unreachable!("the worker always sends"),
-                Err(mpsc::RecvTimeoutError::Timeout) => {}
+/// Runs `work` on its own thread without the GIL; Ctrl-C (or any signal handler that raises)
+/// returns the handler's exception at once and stops the work at its next `Cancel::tick`.
+pub fn run<T: Send + 'static>(py: Python<'_>, work: impl FnOnce(&Cancel) -> T + Send + 'static) -> PyResult<T> {
+    let cancel = Arc::new(Cancel::default());
+    let (tx, mut rx) = mpsc::channel();
+    let flag = Arc::clone(&cancel);
+    std::thread::Builder::new()
+        .name("nullspace-work".into())
+        .spawn(move || {
+            let r = catch_unwind(AssertUnwindSafe(|| work(&flag)));
+            // A cancelled caller has gone: nobody receives, and that is fine.
+            let _ = tx.send(r);
+        })
+        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(format!("cannot start a worker thread: {e}")))?;
+    loop {
+        // The receiver is Send but not Sync: it travels into the GIL-free closure and back.
+        let (got, back) = py.detach(move || (rx.recv_timeout(Duration::from_millis(50)), rx));
+        rx = back;
+        match got {
+            Ok(Ok(v)) => return Ok(v),
+            Ok(Err(payload)) if payload.is::<Cancelled>() => {
+                return Err(pyo3::exceptions::PyKeyboardInterrupt::new_err("cancelled"))
             }
-            if let Err(e) = py.check_signals() {
-                cancel.0.store(true, Ordering::Relaxed);
-                // Wait for the work to notice (its next tick) so nothing runs on after the raise.
-                let _ = py.detach(move || rx.recv());
-                return Err(e);
+            Ok(Err(payload)) => resume_unwind(payload),
+            Err(mpsc::RecvTimeoutError::Disconnected) => {
+                return Err(pyo3::exceptions::PyRuntimeError::new_err("the worker thread ended without a result"))
             }
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
         }
-    })
+        if let Err(e) = py.check_signals() {
+            cancel.0.store(true, Ordering::Relaxed);
+            return Err(e);
+        }
+    }
 }

@@ -65,15 +65,15 @@ fn reproduce<'py>(
     let text = match name {
         "fig-3.6" => {
             let o = Fig36Options::reproduce(trials, seed, policy_trials, baseline_trials, baseline_samples);
-            json(interrupt::run(py, |c| fig_3_6::run(&o, &|_| c.tick()).map(|r| to_json(&r)))?)?
+            json(interrupt::run(py, move |c| fig_3_6::run(&o, &|_| c.tick()).map(|r| to_json(&r)))?)?
         }
-        "fig-3.8" => json(interrupt::run(py, |c| {
+        "fig-3.8" => json(interrupt::run(py, move |c| {
             run_fig_3_8(trials.unwrap_or(10), seed, &NOISE_LEVELS, None, &Ticks(c)).map(|r| to_json(&r))
         })?)?,
         other => {
             let table = Table::parse(other).or_py()?;
             let trials = trials.unwrap_or(table.default_trials());
-            json(interrupt::run(py, |c| {
+            json(interrupt::run(py, move |c| {
                 run_table(table, trials, seed, &TableSize::default(), &Ticks(c)).map(|r| to_json(&r))
             })?)?
         }

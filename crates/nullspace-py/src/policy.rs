@@ -246,7 +246,8 @@ impl PolicyLearner {
         };
         let learner = slf.learner(data.p).or_py()?;
         let policy =
-            crate::interrupt::run(py, |c| learner.fit_with_progress(&data, proj.as_deref(), &|| c.tick()))?.or_py()?;
+            crate::interrupt::run(py, move |c| learner.fit_with_progress(&data, proj.as_deref(), &|| c.tick()))?
+                .or_py()?;
         slf.policy = Some(policy);
         Ok(slf)
     }
