@@ -143,7 +143,9 @@ pub fn constraint_data<'py>(
     pi: Option<&Bound<'py, PyAny>>,
     n_true: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Dataset> {
-    dataset(x, u, u_full, pi, n_true, phi_a, |name| Ok((name == "constraint").then(|| groups.cloned()).flatten()))
+    dataset(x, u, u_full, pi, n_true, phi_a, "groups", |name| {
+        Ok((name == "constraint").then(|| groups.cloned()).flatten())
+    })
 }
 
 #[pymethods]
@@ -332,16 +334,22 @@ impl ConstraintLearner {
 
     fn __repr__(&self) -> String {
         let fitted = match &self.model {
-            Some(m) => format!(
-                ", fitted: {} group(s), S = {:?}",
-                m.groups.len(),
-                m.groups.iter().map(|g| g.dim).collect::<Vec<_>>()
-            ),
+            Some(m) => format!(", fitted: S = {:?}", m.groups.iter().map(|g| g.dim).collect::<Vec<_>>()),
             None => String::new(),
         };
         format!(
-            "ConstraintLearner(features={:?}, dim={:?}, method={:?}, robot={:?}, task_features={:?}, seed={}{fitted})",
-            self.features, self.dim, self.method, self.robot, self.task_features, self.seed
+            "ConstraintLearner({}, dim={}, method='{}', robot='{}', task_features={}, seed={}{fitted})",
+            py_str(&self.features),
+            self.dim.map_or("None".into(), |d| d.to_string()),
+            self.method,
+            self.robot,
+            py_str(&self.task_features),
+            self.seed
         )
     }
+}
+
+/// An optional string as Python writes it: `'text'` or `None`.
+fn py_str(s: &Option<String>) -> String {
+    s.as_ref().map_or("None".into(), |s| format!("'{s}'"))
 }

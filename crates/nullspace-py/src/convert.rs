@@ -186,12 +186,12 @@ pub fn dataset_from_dict(d: &Bound<'_, PyDict>) -> PyResult<nullspace::Dataset> 
     let x = get("X")?.ok_or_else(|| value_error("the dataset has no 'X' (states, N×P)"))?;
     let u = get("U")?.ok_or_else(|| value_error("the dataset has no 'U' (actions, N×Q)"))?;
     let opt = |k: &str| -> PyResult<Option<Bound<'_, PyAny>>> { Ok(get(k)?.filter(|v| !v.is_none())) };
-    dataset(&x, &u, opt("U_full")?.as_ref(), opt("Pi")?.as_ref(), opt("N")?.as_ref(), opt("Phi_A")?.as_ref(), |name| {
-        opt(name)
-    })
+    let (u_full, pi, n, phi_a) = (opt("U_full")?, opt("Pi")?, opt("N")?, opt("Phi_A")?);
+    dataset(&x, &u, u_full.as_ref(), pi.as_ref(), n.as_ref(), phi_a.as_ref(), "constraint", opt)
 }
 
-/// A `Dataset` from its arrays; `label(name)` gives the label array `name` when there is one.
+/// A `Dataset` from its arrays; `label(name)` gives the label array `name` when there is one, and
+/// `groups` is what the caller calls the constraint labels (in messages).
 pub fn dataset<'py>(
     x: &Bound<'py, PyAny>,
     u: &Bound<'py, PyAny>,
@@ -199,6 +199,7 @@ pub fn dataset<'py>(
     pi: Option<&Bound<'py, PyAny>>,
     n_true: Option<&Bound<'py, PyAny>>,
     phi_a: Option<&Bound<'py, PyAny>>,
+    groups: &str,
     label: impl Fn(&str) -> PyResult<Option<Bound<'py, PyAny>>>,
 ) -> PyResult<nullspace::Dataset> {
     let (n, p, x) = matrix(x, "X", None)?;
@@ -228,7 +229,7 @@ pub fn dataset<'py>(
         ("step", &mut labels.step),
     ] {
         if let Some(a) = label(name)? {
-            *slot = self::labels(&a, name, n)?;
+            *slot = self::labels(&a, if name == "constraint" { groups } else { name }, n)?;
         }
     }
     let d = nullspace::Dataset { p, q, x: x.into_vec(), u: u.into_vec(), u_full, pi, n: n_true, phi_a, labels };

@@ -281,7 +281,7 @@ impl PolicyLearner {
         if N.is_some() && Pi.is_none() {
             return Err(value_error("NCPE needs the true policy Pi beside N"));
         }
-        let data = dataset(X, U, None, Pi, N, None, |_| Ok(None))?;
+        let data = dataset(X, U, None, Pi, N, None, "groups", |_| Ok(None))?;
         policy.check_dimensions(data.p, data.q).or_py()?;
         let e = py
             .detach(|| {
@@ -344,7 +344,7 @@ impl PolicyLearner {
     fn __repr__(&self) -> String {
         let fitted = self.policy.as_ref().map_or(String::new(), |p| format!(", fitted: {} local models", p.models()));
         format!(
-            "PolicyLearner({:?}, model={:?}, scale={}, seed={}{fitted})",
+            "PolicyLearner('{}', model='{}', scale={}, seed={}{fitted})",
             self.objective, self.model, self.scale, self.seed
         )
     }

@@ -84,7 +84,7 @@ print("done", flush=True)
 
 
 def test_a_long_fit_releases_the_gil():
-    d = ns.simulate("table-3.3", seed=1)
+    d = ns.simulate("table-3.3", seed=1, poses=10)
     thread = threading.Thread(target=lambda: ns.PolicyLearner("lwcc", scale=9).fit(d["X"], d["U"]))
     start = time.perf_counter()
     thread.start()

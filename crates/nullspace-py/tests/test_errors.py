@@ -97,7 +97,7 @@ def test_files(tmp_path):
     (tmp_path / "bad.csv").write_text("a,b\n1,2\n")
     raises(lambda: ns.load(tmp_path / "bad.csv"), "bad.csv")
     raises(lambda: ns.PolicyLearner.load(tmp_path / "bad.csv"), "bad.csv")
-    raises(lambda: ns.Bundle.load(tmp_path), "bundle")
+    raises(lambda: ns.Bundle.load(tmp_path), "bundle.json", OSError)
     raises(lambda: ns.save(tmp_path / "x.npz", {"X": np.zeros((2, 2))}), "'U'")
     raises(lambda: ns.save(tmp_path / "x.npz", {"X": np.zeros((2, 2)), "U": np.zeros((2, 2)), "V": 1}), "'V'")
     assert not (tmp_path / "x.npz").exists()

@@ -61,7 +61,7 @@ def test_true_projections_and_given_centres_equal_the_cli(cli, tmp_path, t32, t3
     cli("learn-policy", t32_file, "--method", "lwcp", "--true-n", "--scale", 25, "--out", tmp_path / "cli.json")
     assert (tmp_path / "py.json").read_text() == (tmp_path / "cli.json").read_text()
     centres = p.centres_[:30]
-    np.savetxt(tmp_path / "c.csv", centres, delimiter=",", fmt="%r")
+    (tmp_path / "c.csv").write_text("".join(",".join(repr(float(v)) for v in row) + "\n" for row in centres))
     g = ns.PolicyLearner("lwcp", centres=centres, var=p.var_).fit(t32["X"], t32["U"], projections=t32["N"])
     g.save(tmp_path / "pyc.json")
     cli("learn-policy", t32_file, "--method", "lwcp", "--true-n", "--centres", tmp_path / "c.csv",
