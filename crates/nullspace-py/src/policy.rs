@@ -144,8 +144,22 @@ pub fn predict_states<'py>(
         }
     };
     let x = v.as_slice();
-    // A few states (a control loop) are cheaper than releasing the GIL.
-    let pi = if x.len() <= 64 * p { policy.predict_all(x) } else { py.detach(|| policy.predict_all(x)) }.or_py()?;
+    let pi = match n {
+        // One state (a control loop): the library's single-state evaluation of eq. 2.18, which
+        // reads the centres in place; equal to the batch path to rounding. Non-finite input or
+        // output goes through the checked batch path for its error.
+        None if x.iter().all(|v| v.is_finite()) => {
+            let pi = policy.predict(x);
+            match pi.iter().all(|v| v.is_finite()) {
+                true => Ok(pi.as_slice().to_vec()),
+                false => policy.predict_all(x),
+            }
+        }
+        // A few states are cheaper than releasing the GIL.
+        _ if x.len() <= 64 * p => policy.predict_all(x),
+        _ => py.detach(|| policy.predict_all(x)),
+    }
+    .or_py()?;
     match n {
         None => array(py, pi, &[policy.q]),
         Some(n) => array(py, pi, &[n, policy.q]),
@@ -255,7 +269,8 @@ impl PolicyLearner {
     /// predict(X) -> ndarray N×Q
     ///
     /// π̃(x) at every state of X (N×P), or at one state (P values, giving Q values): the weighted
-    /// mean of the local models, thesis eq. 2.18.
+    /// mean of the local models, thesis eq. 2.18. One state (a 1-D X, as in a control loop) takes
+    /// the library's single-state path, equal to the batch prediction to rounding.
     #[allow(non_snake_case)]
     fn predict<'py>(&self, py: Python<'py>, X: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         predict_states(py, self.policy()?, X)

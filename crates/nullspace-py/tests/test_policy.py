@@ -91,7 +91,7 @@ def test_saved_policy_loads_back_and_one_state_predicts(tmp_path, t32):
     np.testing.assert_array_equal(back.predict(t32["X"]), p.predict(t32["X"]))
     one = p.predict(t32["X"][5])
     assert one.shape == (7,)
-    np.testing.assert_array_equal(one, p.predict(t32["X"][5:6])[0])
+    np.testing.assert_allclose(one, p.predict(t32["X"][5:6])[0], rtol=1e-12, atol=1e-15)
 
 
 def test_float32_and_fortran_order_are_accepted(t32):
