@@ -192,6 +192,8 @@ pub fn dataset_from_dict(d: &Bound<'_, PyDict>) -> PyResult<nullspace::Dataset> 
 
 /// A `Dataset` from its arrays; `label(name)` gives the label array `name` when there is one, and
 /// `groups` is what the caller calls the constraint labels (in messages).
+// One argument per array of the Dataset, as Python passes them.
+#[allow(clippy::too_many_arguments)]
 pub fn dataset<'py>(
     x: &Bound<'py, PyAny>,
     u: &Bound<'py, PyAny>,

@@ -134,9 +134,9 @@ pub fn predict_states<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     let (shape, v) = crate::convert::floats(x, "X")?;
     let p = policy.p();
-    let n = match shape.as_slice() {
-        &[m] if m == p => None,
-        &[n, c] if c == p => Some(n),
+    let n = match *shape.as_slice() {
+        [m] if m == p => None,
+        [n, c] if c == p => Some(n),
         _ => {
             return Err(value_error(format!(
                 "X has shape {shape:?} but the policy takes states of P = {p} (an N×{p} array, or one state of {p})"
