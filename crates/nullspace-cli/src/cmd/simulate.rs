@@ -75,6 +75,7 @@ pub fn run(args: Args) -> Result<()> {
         steps: args.steps,
         constraints: args.constraints,
         robot,
+        start_poses: None,
     };
     let plan = recipe.plan(&opts)?;
     check_output(&args.out, &[Path::new(args.robot.as_deref().unwrap_or(""))])?;
