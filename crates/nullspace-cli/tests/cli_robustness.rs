@@ -357,3 +357,260 @@ fn inconsistent_or_mistaken_files_are_named() {
     );
     assert!(!d.join("pred.csv").exists() && !d.join("pred.npz").exists() && !d.join("m2").exists());
 }
+
+/// The names in `d` of what the tool leaves behind when interrupted: `.nullspace-*` entries.
+fn temporaries(d: &Path) -> Vec<String> {
+    std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with(".nullspace-"))
+        .collect()
+}
+
+/// Every file under `d` with its content, to show that nothing was changed.
+fn snapshot(d: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v = Vec::new();
+    for e in std::fs::read_dir(d).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            v.extend(snapshot(&p).into_iter().map(|(n, b)| (format!("{}/{n}", p.display()), b)));
+        } else if p.is_file() {
+            v.push((p.display().to_string(), std::fs::read(&p).unwrap()));
+        }
+    }
+    v.sort();
+    v
+}
+
+#[test]
+fn outputs_replace_only_what_the_tool_owns() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    data_and_policy(d);
+    ok(&["learn", "data.npz", "--out", "model"], d);
+    // A demonstration kept inside a bundle: neither deleted nor learnt into its own directory.
+    std::fs::copy(d.join("data.npz"), d.join("model/mydemo.npz")).unwrap();
+    let before = snapshot(d);
+    fails(&["learn", "model/mydemo.npz", "--out", "model"], d, &["not part of a model bundle (mydemo.npz)"]);
+    fails(&["learn", "data.npz", "--out", "model"], d, &["not part of a model bundle (mydemo.npz)", "would be lost"]);
+    std::fs::remove_file(d.join("model/mydemo.npz")).unwrap();
+    fails(&["learn", "model/bundle.json", "--out", "model"], d, &["contains the input"]);
+    std::fs::copy(d.join("data.npz"), d.join("model/mydemo.npz")).unwrap();
+    assert_eq!(snapshot(d), before);
+    std::fs::remove_file(d.join("model/mydemo.npz")).unwrap();
+    // A directory with a bundle.json the tool did not write, with and without other files.
+    std::fs::create_dir(d.join("u")).unwrap();
+    std::fs::write(d.join("u/bundle.json"), "{}").unwrap();
+    fails(&["learn", "data.npz", "--out", "u"], d, &["not a model bundle written by nullspace"]);
+    std::fs::write(d.join("u/notes.txt"), "x").unwrap();
+    fails(&["learn", "data.npz", "--out", "u"], d, &["not part of a model bundle (notes.txt)"]);
+    assert_eq!(std::fs::read_to_string(d.join("u/notes.txt")).unwrap(), "x");
+    // A file inside an input bundle is refused as an output: the bundle stays whole.
+    let policy = std::fs::read(d.join("model/policy.json")).unwrap();
+    fails(&["predict", "model", "data.npz", "--out", "model/policy.json"], d, &["inside the input 'model'"]);
+    fails(&["predict", "model", "data.npz", "--out", "model/extra.csv"], d, &["inside the input 'model'"]);
+    assert_eq!(std::fs::read(d.join("model/policy.json")).unwrap(), policy);
+    assert!(!d.join("model/extra.csv").exists());
+    // Two outputs on one path: refused before anything is written.
+    fails(&["learn", "data.npz", "--out", "b3", "--json", "b3"], d, &["same output path"]);
+    fails(&["learn", "data.npz", "--out", "b3", "--json", "b3/r.json"], d, &["same output path"]);
+    assert!(!d.join("b3").exists());
+    // Replacing an own bundle is allowed, and said.
+    let o = nullspace(&["learn", "data.npz", "--out", "model"], d);
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("note: replaced the existing 'model'"));
+    assert!(temporaries(d).is_empty(), "{:?}", temporaries(d));
+}
+
+#[cfg(unix)]
+#[test]
+fn special_files_are_refused_as_outputs_and_inputs() {
+    use std::os::unix::fs::{FileTypeExt, PermissionsExt};
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    data_and_policy(d);
+    assert!(Command::new("mkfifo").arg(d.join("fifo")).status().unwrap().success());
+    fails(&["predict", "policy.json", "data.npz", "--out", "fifo"], d, &["is a FIFO, not a regular file"]);
+    fails(&["learn-constraint", "data.npz", "--out", "/dev/null"], d, &["is a device, not a regular file"]);
+    fails(&["simulate", "table-3.2", "--steps", "20", "--constraints", "1", "--out", "."], d, &["is a directory"]);
+    assert!(std::fs::metadata(d.join("fifo")).unwrap().file_type().is_fifo());
+    assert!(std::fs::metadata("/dev/null").unwrap().file_type().is_char_device());
+    // Inputs: a device or FIFO would be read forever (or block).
+    let not_file = ["not a regular file"];
+    fails(&["learn", "/dev/zero", "--out", "m"], d, &not_file);
+    fails(&["learn", "fifo", "--out", "m"], d, &not_file);
+    fails(&["learn-constraint", "/dev/zero", "--out", "c.json"], d, &not_file);
+    fails(&["evaluate", "/dev/zero", "data.npz"], d, &not_file);
+    fails(
+        &["learn-policy", "data.npz", "--method", "lwcc", "--centres", "/dev/zero", "--var", "1", "--out", "p.json"],
+        d,
+        &not_file,
+    );
+    fails(&["simulate", "fig-3.8", "--robot", "/dev/zero", "--out", "s.npz"], d, &not_file);
+    // An overwritten output keeps its mode; stale temporaries of dead runs are removed.
+    std::fs::set_permissions(d.join("policy.json"), std::fs::Permissions::from_mode(0o640)).unwrap();
+    std::fs::write(d.join(".nullspace-2000000000-x.tmp"), "stale").unwrap();
+    std::fs::create_dir(d.join(".nullspace-2000000000-y.tmpdir")).unwrap();
+    let o = nullspace(&["learn-policy", "data.npz", "--method", "lwcc", "--out", "policy.json"], d);
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("note: replaced the existing 'policy.json'"));
+    assert_eq!(std::fs::metadata(d.join("policy.json")).unwrap().permissions().mode() & 0o777, 0o640);
+    assert!(temporaries(d).is_empty(), "{:?}", temporaries(d));
+}
+
+/// Runs `nullspace ARGS` with files limited to `kib` KiB (SIGXFSZ ignored, so a write fails
+/// with EFBIG as on a full disk).
+#[cfg(unix)]
+fn with_small_disk(args: &[&str], dir: &Path, kib: u32) -> Output {
+    let script = format!("trap '' XFSZ; ulimit -f {}; exec \"$0\" \"$@\"", kib * 2);
+    Command::new("sh")
+        .arg("-c")
+        .arg(script)
+        .arg(env!("CARGO_BIN_EXE_nullspace"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap()
+}
+
+#[cfg(unix)]
+#[test]
+fn a_full_disk_leaves_nothing_partial() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for args in [
+        &["demo", "--steps", "20", "--surfaces", "2", "--no-plots", "--out", "demo"][..],
+        &["simulate", "table-3.2", "--steps", "40", "--constraints", "2", "--out", "s.npz"][..],
+    ] {
+        let o = with_small_disk(args, d, 16);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+        assert!(err.starts_with("error: ") && !err.contains("ZipWriter"), "{err}");
+        let left: Vec<_> = std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert!(left.is_empty(), "{args:?} left {left:?}");
+    }
+}
+
+#[test]
+fn crafted_sizes_are_refused_before_allocation() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let u = npy("<f8", false, &[2, 2], &[0; 32]);
+    // A header declaring 216 GB in a 64-byte member.
+    npz(&d.join("huge.npz"), &[("X", npy("<f8", false, &[100_000, 270_000], &[0; 64])), ("U", u.clone())], false);
+    fails(&["learn", "huge.npz", "--out", "m"], d, &["declares shape (100000, 270000)", "holds 64 bytes"]);
+    fails(&["learn-constraint", "huge.npz", "--out", "c.json"], d, &["declares shape"]);
+    // A shape that is no tuple of integers: one line, not the parser's six.
+    let mut star = npy("<f8", false, &[9], &[0; 72]);
+    let at = star.windows(6).position(|w| w == b"(9,), ").unwrap();
+    star[at..at + 6].copy_from_slice(b"(3*3),");
+    npz(&d.join("star.npz"), &[("X", star), ("U", u.clone())], false);
+    fails(&["learn-constraint", "star.npz", "--out", "c.json"], d, &["shape (3*3) is not a tuple"]);
+    // 24 MiB of zeros deflate to a few KiB: beyond 100× the file size.
+    let n = 3 << 20;
+    npz(&d.join("bomb.npz"), &[("X", npy("<f8", false, &[n, 1], &vec![0; 8 * n])), ("U", u)], true);
+    fails(&["learn", "bomb.npz", "--out", "m"], d, &["inflates to 24.0 MiB", "NULLSPACE_MAX_INFLATION"]);
+    // Wide CSV: a 1 M-column header, and a line beyond the limit.
+    let wide: String = (0..1_000_000).map(|i| format!("x{i},")).collect::<String>() + "u0\n";
+    std::fs::write(d.join("wide.csv"), &wide).unwrap();
+    fails(&["learn", "wide.csv", "--out", "m"], d, &["NULLSPACE_MAX_LINE_KB"]);
+    let wide: String = (0..20_000).map(|i| format!("c{i},")).collect::<String>() + "time\n";
+    std::fs::write(d.join("ros.csv"), &wide).unwrap();
+    fails(&["learn", "ros.csv", "--out", "m"], d, &["20001 columns", "NULLSPACE_MAX_COLUMNS"]);
+    // A bad --columns on a wide file: a short message, found without quadratic search.
+    let header: String = (0..5000).map(|i| format!("c{i},")).collect::<String>() + "time\n";
+    let row: String = (0..5000).map(|_| "0,").collect::<String>() + "1\n";
+    std::fs::write(d.join("ros.csv"), header + &row).unwrap();
+    let line = fails(
+        &["learn", "ros.csv", "--columns", "nope", "--out", "m"],
+        d,
+        &["unknown column 'nope'", "(5001 columns)"],
+    );
+    assert!(line.len() < 300, "{line}");
+    assert!(!d.join("m").exists());
+    // Counts: bounded with a message, never a capacity-overflow panic.
+    let max = u64::MAX.to_string();
+    fails(&["reproduce", "fig-3.8", "--trials", &max], d, &["--trials must be from 1 to 1000"]);
+    fails(&["reproduce", "table-3.2", "--trials", "1001"], d, &["--trials must be from 1 to 1000"]);
+    fails(&["reproduce", "fig-3.6", "--baseline-trials", &max], d, &["--baseline-trials"]);
+}
+
+#[test]
+fn meaningless_numbers_are_refused_with_what_to_do() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    data_and_policy(d);
+    let stamps = |i: usize| 1_000_000_000i64 + 10_000_000 * i as i64;
+    // A recording that never moves.
+    let still: String = (0..40).map(|i| format!("{},0.5,0.2\n", stamps(i))).collect();
+    std::fs::write(d.join("still.csv"), format!("time,j0,j1\n{still}")).unwrap();
+    fails(&["learn", "still.csv", "--out", "m"], d, &["never moves", "record a demonstration with motion"]);
+    // A gap of 1e18 ns is a gap, not stamps "too close".
+    let gap: String = (0..40)
+        .map(|i| {
+            format!(
+                "{},{},{}\n",
+                stamps(i) + if i >= 20 { 1_000_000_000_000_000_000 } else { 0 },
+                (i as f64 / 5.0).sin(),
+                i
+            )
+        })
+        .collect();
+    std::fs::write(d.join("gap.csv"), format!("time,j0,j1\n{gap}")).unwrap();
+    fails(&["learn", "gap.csv", "--out", "m"], d, &["too unevenly spaced", "1.000e9 s", "split the file at the gap"]);
+    // Quaternions of 1e300 are normalised, not zeroed.
+    let quat: String = (0..40)
+        .map(|i| {
+            format!("{},{:e},0,0,{:e}\n", stamps(i), 1e300 * (i as f64 / 9.0).sin(), 1e300 * (i as f64 / 9.0).cos())
+        })
+        .collect();
+    std::fs::write(d.join("quat.csv"), format!("time,qx,qy,qz,qw\n{quat}")).unwrap();
+    ok(&["learn", "quat.csv", "--out", "mq"], d);
+    // Data scaled by 1e-160: refused rather than learnt from subnormal squares.
+    let (x, u, labels) = integer_data();
+    let scaled = |v: &[f64]| v.iter().map(|a| a * 1e-160).collect::<Vec<_>>();
+    let mut tiny = nullspace::Dataset::from_states_actions(3, 3, scaled(&x), scaled(&u)).unwrap();
+    tiny.labels.constraint = labels.clone();
+    nullspace::data::npz::write_npz(&tiny, &d.join("tiny.npz")).unwrap();
+    fails(&["learn", "tiny.npz", "--out", "m"], d, &["magnitude 3.9e-159", "rescale them"]);
+    fails(
+        &["learn-constraint", "tiny.npz", "--phi", "identity", "--out", "c.json"],
+        d,
+        &["underflows", "rescale them"],
+    );
+    // Pi all zero: the report is not normalised by a zero σ²_π.
+    let mut zero_pi = nullspace::Dataset::from_states_actions(3, 3, x.clone(), u.clone()).unwrap();
+    zero_pi.labels.constraint = labels;
+    zero_pi.pi = Some(vec![0.0; u.len()]);
+    nullspace::data::npz::write_npz(&zero_pi, &d.join("zpi.npz")).unwrap();
+    ok(&["learn", "zpi.npz", "--out", "mz"], d);
+    let report = std::fs::read_to_string(d.join("mz/report.json")).unwrap();
+    assert!(report.contains("\"normalised_by\": \"u\""), "{report}");
+    fails(&["evaluate", "policy.json", "zpi.npz"], d, &["σ²_π = 0", "cannot be normalised"]);
+    // A policy coefficient of 1e308: the errors overflow; an error, not `inf` and `null`.
+    let policy = std::fs::read_to_string(d.join("policy.json")).unwrap();
+    let at = policy.find("\"B\":[[[").unwrap() + 7;
+    let end = at + policy[at..].find(',').unwrap();
+    for (b, message) in [("1e308", "π̃ at state 2 is inf"), ("1e200", "the policy errors overflow")] {
+        std::fs::write(d.join("big.json"), format!("{}{b}{}", &policy[..at], &policy[end..])).unwrap();
+        fails(&["evaluate", "big.json", "data.npz", "--json", "e.json"], d, &[message, "overflow"]);
+        assert!(!d.join("e.json").exists());
+    }
+    // A constraint model whose Λ is all zero or has dependent rows.
+    ok(&["learn-constraint", "data.npz", "--phi", "identity", "--dim", "2", "--out", "c.json"], d);
+    let model: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("c.json")).unwrap()).unwrap();
+    for (name, rows) in [("zero.json", vec![vec![0.0; 3], vec![0.0; 3]]), ("twice.json", vec![vec![1.0, 0.0, 0.0]; 2])]
+    {
+        let mut m = model.clone();
+        m["groups"][0]["lambda"] = serde_json::json!(rows);
+        std::fs::write(d.join(name), m.to_string()).unwrap();
+        let args = ["learn-policy", "data.npz", "--method", "lwcp", "--constraint-model", name, "--out", "p.json"];
+        fails(&args, d, &["rank-deficient", "independent"]);
+    }
+    // rbf:K with K near 2^64: no wrapped T.
+    let line =
+        fails(&["learn", "data.npz", "--state-dependent", "rbf:18446744073709551615", "--out", "m"], d, &["overflows"]);
+    assert!(!line.contains("T = 1"), "{line}");
+    assert!(!d.join("m").exists() && !d.join("p.json").exists());
+}

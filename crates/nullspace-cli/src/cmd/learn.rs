@@ -131,11 +131,11 @@ pub fn run(args: Args) -> Result<()> {
     // Every output is checked before any work: nothing is written when one of them cannot be.
     let inputs: Vec<&Path> =
         args.data.iter().map(PathBuf::as_path).chain(args.robot.as_deref().map(Path::new)).collect();
-    check_output_dir(&args.out, &DIR_FORMAT, &inputs)?;
     if let Some(json) = &args.json {
-        check_output(json, &inputs)?;
         check_distinct(&[&args.out, json])?;
+        check_output(json, &inputs)?;
     }
+    check_output_dir(&args.out, &DIR_FORMAT, &inputs)?;
     let method = match args.method.as_str() {
         "lwcp" => Method::Lwcp,
         "lwcc" => Method::Lwcc,

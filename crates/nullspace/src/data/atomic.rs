@@ -143,13 +143,17 @@ fn kind_of(meta: &std::fs::Metadata) -> &'static str {
 }
 
 /// `path` made absolute with symbolic links resolved, also when it does not exist yet (its
-/// directory is resolved and the name appended).
+/// directory is resolved and the name appended; or, when that is missing too, made absolute as
+/// written).
 fn resolved(path: &Path) -> Option<PathBuf> {
     if let Ok(p) = std::fs::canonicalize(path) {
         return Some(p);
     }
     let name = path.file_name()?;
-    std::fs::canonicalize(parent_of(path)).ok().map(|d| d.join(name))
+    match std::fs::canonicalize(parent_of(path)) {
+        Ok(d) => Some(d.join(name)),
+        Err(_) => std::path::absolute(path).ok(),
+    }
 }
 
 /// Checks, before any work, that `out` can be written as a file: its directory exists, an

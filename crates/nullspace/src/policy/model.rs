@@ -137,8 +137,8 @@ impl LocalLinearPolicy {
         // Finite states can still overflow: ‖x − c‖² = inf for every centre (0/0 weights) or B x̄.
         if let Some(k) = out.iter().position(|v| !v.is_finite()) {
             return Err(Error::NonFinite(format!(
-                "π̃ at state {} is {}: the state is too large to evaluate the policy at (its squared distance to \
-                 the receptive fields or the local models overflow)",
+                "π̃ at state {} is {}: the policy overflows there (the state is too large for its receptive fields, \
+                 or its local models' coefficients are too large)",
                 k / q,
                 out[k]
             )));

@@ -218,9 +218,10 @@ const TINY: f64 = 1e-125;
 fn check_magnitude(what: &str, v: &[f64]) -> Result<()> {
     let big = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     if big > 0.0 && !(TINY..=HUGE).contains(&big) {
+        let how = if big > HUGE { "overflow" } else { "underflow" };
         return Err(Error::Invalid(format!(
-            "the {what} are of magnitude {big:.1e}, outside {TINY:.0e} to {HUGE:.0e}: their squares leave floating \
-             point's range; rescale them (e.g. to SI units)"
+            "the {what} are of magnitude {big:.1e}, outside {TINY:.0e} to {HUGE:.0e}: its square {how}s floating \
+             point; rescale them (e.g. to SI units)"
         )));
     }
     Ok(())
