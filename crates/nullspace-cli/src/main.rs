@@ -24,6 +24,8 @@ use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 ///   nullspace reproduce all
 ///
 /// Errors on user input print one line on stderr and exit with code 2; no partial output files.
+/// An existing output file is replaced, with a `note:` line on stderr; an existing directory only
+/// when it holds nothing but what nullspace wrote there (docs/robustness.md).
 #[derive(Parser)]
 #[command(name = "nullspace", version, about, long_about, verbatim_doc_comment)]
 struct Cli {

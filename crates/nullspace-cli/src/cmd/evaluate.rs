@@ -22,7 +22,8 @@ pub struct Args {
     pub model: PathBuf,
     /// Dataset .npz to evaluate on.
     pub data: PathBuf,
-    /// Also write the errors as JSON ({"nupe", "ncpe", "ncce", "cce"}, null where not computable).
+    /// Also write the errors as JSON ({"nupe", "ncpe", "ncce", "cce"}, null where not computable);
+    /// an existing file is replaced, with a note.
     #[arg(long)]
     pub json: Option<PathBuf>,
 }

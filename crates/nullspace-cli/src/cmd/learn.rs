@@ -33,8 +33,10 @@ linear in the features F, and the policy is learnt from u_n = Ñ(x_n) u_full,n, 
 N π when Ñ = N, since N A⁺ = 0.
 
 MODEL_DIR receives bundle.json, constraint.json (with the robot's DH table for --robot),
-policy.json, report.json and report.txt; it is built next to the target and renamed into place,
-so it appears complete or not at all. Formats: docs/recordings.md.
+policy.json, report.json and report.txt; it is built next to the target and swapped into place,
+so it appears complete or not at all. An existing MODEL_DIR is replaced only when it is empty or a
+bundle holding nothing else (a note says so); otherwise it is refused and left alone. Formats:
+docs/recordings.md; outputs and input limits: docs/robustness.md.
 
 Example:
   nullspace learn demo1.csv demo2.csv demo3.csv --robot lwr3 --out model/
@@ -111,7 +113,7 @@ pub struct Args {
     /// stamp, time_ns, timestamp_ns, header.stamp or field.header.stamp).
     #[arg(long, value_name = "NAME")]
     pub time_column: Option<String>,
-    /// Also write the report as JSON to this file.
+    /// Also write the report as JSON to this file (an existing file is replaced, with a note).
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
 }

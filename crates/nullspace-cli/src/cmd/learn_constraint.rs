@@ -27,7 +27,7 @@ use std::path::{Path, PathBuf};
 pub struct Args {
     /// Dataset file (.npz) with X, U and optionally Phi_A, Pi, N and the constraint labels.
     pub data: PathBuf,
-    /// Output model file (JSON, written atomically).
+    /// Output model file (JSON, written atomically; an existing file is replaced, with a note).
     #[arg(long, value_name = "MODEL.json")]
     pub out: PathBuf,
     /// Where Phi_A comes from: `data` (the file's Phi_A), `jacobian` (the robot's 6×Q geometric

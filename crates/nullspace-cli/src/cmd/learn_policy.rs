@@ -25,7 +25,7 @@ pub struct Args {
     /// policy learning with the projections Ñ, eq. 3.11) or dpl (direct regression of U, eq. 2.8).
     #[arg(long)]
     pub method: String,
-    /// Output policy file (JSON), written atomically.
+    /// Output policy file (JSON), written atomically; an existing file is replaced, with a note.
     #[arg(long)]
     pub out: PathBuf,
     /// Scale factor s of the field width var = σ(X)/s (thesis eq. 3.28); larger s, thinner fields

@@ -23,7 +23,8 @@ pub struct Args {
     pub model: PathBuf,
     /// Dataset .npz whose states X are predicted at.
     pub data: PathBuf,
-    /// Output .npz with the array Pi_hat (N×Q), written atomically.
+    /// Output .npz with the array Pi_hat (N×Q), written atomically; an existing file is replaced,
+    /// with a note.
     #[arg(long)]
     pub out: PathBuf,
 }

@@ -30,7 +30,8 @@ use std::path::{Path, PathBuf};
 pub struct Args {
     /// Recipe: fig-3.6, fig-3.8, table-3.1, table-3.2 or table-3.3.
     pub recipe: String,
-    /// Output Dataset file (.npz); written atomically, nothing is left on error.
+    /// Output Dataset file (.npz); written atomically, nothing is left on error; an existing file is
+    /// replaced, with a note.
     #[arg(long, value_name = "FILE.npz")]
     pub out: PathBuf,
     /// Master seed: one seed gives the same file bit for bit, whatever the thread count.

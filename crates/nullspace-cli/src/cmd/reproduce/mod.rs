@@ -14,7 +14,8 @@ pub struct Args {
     /// Number of trials (default: the thesis' number for the experiment; at most 1000).
     #[arg(long)]
     pub trials: Option<usize>,
-    /// Also write the results as JSON to this file (with `all`: one file per experiment, named
+    /// Also write the results as JSON to this file, replacing an existing one with a note (with
+    /// `all`: one file per experiment, named
     /// FILE's stem plus the experiment, e.g. results-table-3.3.json).
     #[arg(long)]
     pub json: Option<PathBuf>,
