@@ -309,6 +309,15 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
             Error::Invalid(format!("rbf:{k}: T = K × Q overflows; K must be below the samples of every group"))
         })?,
     };
+    // The T×T scatter of every group is held in memory (one per thread while it is summed).
+    let limit = crate::data::input::Limits::from_env()?.max_bytes;
+    if t.checked_mul(t).and_then(|tt| tt.checked_mul(8)).is_none_or(|b| b as u64 > limit) {
+        return Err(Error::Invalid(format!(
+            "Φ_A ({phi}) has T = {t} rows: its T×T scatter would not fit the memory limit of {} MiB (raise it with \
+             NULLSPACE_MAX_INPUT_MB); use fewer features",
+            limit >> 20
+        )));
+    }
     let task = match opts.task_features {
         Some(f) => Some(task_features(f, data, phi, robot.as_ref())?),
         None => None,
