@@ -24,7 +24,8 @@ pub struct Args {
     pub model: PathBuf,
     /// Dataset to evaluate on (.npz, or CSV with x0…, u0… columns).
     pub data: PathBuf,
-    /// Also write the errors as JSON ({"nupe", "ncpe", "ncce", "cce"}, null where not computable).
+    /// Also write the errors as JSON ({"nupe", "ncpe", "ncce", "cce"}, null where not computable);
+    /// an existing file is replaced, with a note.
     #[arg(long)]
     pub json: Option<PathBuf>,
 }

@@ -29,7 +29,7 @@ pub struct Args {
     /// Dataset file (.npz, or CSV with x0…, u0… columns) with X, U and optionally Phi_A, Pi, N and
     /// the constraint labels.
     pub data: PathBuf,
-    /// Output model file (JSON, written atomically).
+    /// Output model file (JSON, written atomically; an existing file is replaced, with a note).
     #[arg(long, value_name = "MODEL.json")]
     pub out: PathBuf,
     /// Where Phi_A comes from: `data` (the file's Phi_A), `jacobian` (the robot's 6×Q geometric

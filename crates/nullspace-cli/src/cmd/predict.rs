@@ -25,7 +25,8 @@ pub struct Args {
     pub model: PathBuf,
     /// States to predict at: a .npz with X (a Dataset file will do) or a CSV with x0… columns.
     pub data: PathBuf,
-    /// Output: .npz with the array Pi_hat (N×Q), or CSV (x…, pi_hat…); written atomically.
+    /// Output: .npz with the array Pi_hat (N×Q), or CSV (x…, pi_hat…); written atomically; an
+    /// existing file is replaced, with a note.
     #[arg(long)]
     pub out: PathBuf,
 }
