@@ -4,7 +4,7 @@
 //!
 //! `cargo run --release -p nullspace --example fit_cost -- [TABLE] [METHOD] [ASSEMBLY] [--scaling]`
 //! with TABLE `table-3.1` | `table-3.3` (default), METHOD `lwcp` (default) | `lwcc` | `dpl`,
-//! ASSEMBLY `auto` (default) | `dense` | `sparse`.
+//! ASSEMBLY `auto` (default) | `dense` | `sparse`; `--scale=S` replaces the table's field scale.
 
 use nalgebra::DMatrix;
 use nullspace::experiments::tables::{random_split, trial_seed, Table, EXPERIMENT_SOLVER};
@@ -45,12 +45,13 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let scaling = args.iter().any(|a| a == "--scaling");
     let pos: Vec<&String> = args.iter().filter(|a| !a.starts_with("--")).collect();
+    let scale: Option<f64> = args.iter().find_map(|a| a.strip_prefix("--scale=")).map(|s| s.parse().expect("scale"));
     let table = Table::parse(pos.first().map_or("table-3.3", |s| s.as_str())).expect("table");
     let method = Method::parse(pos.get(1).map_or("lwcp", |s| s.as_str())).expect("method");
     let assembly = Assembly::parse(pos.get(2).map_or("auto", |s| s.as_str())).expect("assembly");
     let data = training_data(table, None);
     let t = Instant::now();
-    let fields = FieldOptions { scale: table.scale(), seed: trial_seed(1, 0), ..Default::default() }
+    let fields = FieldOptions { scale: scale.unwrap_or(table.scale()), seed: trial_seed(1, 0), ..Default::default() }
         .fit(&data.x, data.p)
         .expect("fields");
     let place = t.elapsed().as_secs_f64();
@@ -69,9 +70,19 @@ fn main() {
     }
     let poses = table.recipe().defaults().0;
     println!(
-        "{:>6} {:>8} {:>7} {:>8} {:>8} {:>16} {:>6}",
-        "poses", "samples", "models", "wall s", "CPU s", "CPU µs / sample", "ratio"
+        "{:>6} {:>8} {:>7} {:>8} {:>8} {:>8} {:>16} {:>6} {:>14} {:>6}",
+        "poses",
+        "samples",
+        "models",
+        "pairs M",
+        "wall s",
+        "CPU s",
+        "CPU µs / sample",
+        "ratio",
+        "CPU ns / pair",
+        "ratio"
     );
+    let mut first_pair = None;
     let mut first = None;
     for k in [1usize, 2, 4] {
         let d = if k == 1 { data.clone() } else { training_data(table, Some(k * poses)) };
@@ -83,13 +94,20 @@ fn main() {
         let (s, c) = fit_seconds(&d, &f, method, assembly);
         let per = c / d.len() as f64;
         let base = *first.get_or_insert(per);
+        // (sample, model) pairs above the minimum weight: the work of the sparse assembly
+        let pairs = f.fill(&d.x, 1e-4) * d.len() as f64 * f.len() as f64;
+        let per_pair = c / pairs;
+        let base_pair = *first_pair.get_or_insert(per_pair);
         println!(
-            "{:>6} {:>8} {:>7} {s:>8.2} {c:>8.2} {:>16.1} {:>6.2}",
+            "{:>6} {:>8} {:>7} {:>8.1} {s:>8.2} {c:>8.2} {:>16.1} {:>6.2} {:>14.1} {:>6.2}",
             k * poses,
             d.len(),
             f.len(),
+            pairs / 1e6,
             per * 1e6,
-            per / base
+            per / base,
+            per_pair * 1e9,
+            per_pair / base_pair
         );
     }
 }

@@ -61,10 +61,11 @@ impl Assembly {
     }
 }
 
-/// Fill of the weights from which [`Assembly::Auto`] assembles densely. The GEMM runs about
-/// 1/DENSE_FILL times as many multiply–adds per second as the per-model sparse assembly, so dense
-/// pays from roughly the inverse of that fill (measured: see docs/policy.md, "Cost").
-pub const DENSE_FILL: f64 = 0.25;
+/// Fill of the weights from which [`Assembly::Auto`] assembles densely: the measured crossover.
+/// The dense product does `M·N·F` multiply–adds at GEMM speed, the sparse lists `fill·M·N·F` at
+/// about a sixth of it; on Table 3.1's data with `s = 3` (fill 0.112) one LWCP fit took 75.5 CPU
+/// seconds dense against 61.5 sparse, so the two cost the same near fill 0.14 (docs/policy.md).
+pub const DENSE_FILL: f64 = 0.15;
 
 /// Samples per slab of `K` (a slab of `F = 1 610` columns for Q = 7, P = 9 is 13 MB).
 const SLAB: usize = 1024;
