@@ -55,18 +55,12 @@ pub fn check_output(path: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Formats a number for tables: fixed for ordinary magnitudes, scientific otherwise.
-pub fn fmt_num(v: f64) -> String {
-    if v == 0.0 {
-        "0".into()
-    } else if !v.is_finite() {
-        format!("{v}")
-    } else if (1e-3..1e4).contains(&v.abs()) {
-        format!("{v:.4}")
-    } else {
-        format!("{v:.3e}")
-    }
+/// The command-line name of a clap value enum's variant (`closed-form`).
+pub fn value_name<T: clap::ValueEnum>(v: &T) -> String {
+    v.to_possible_value().map(|p| p.get_name().to_string()).unwrap_or_default()
 }
+
+pub use nullspace::format::fmt_num;
 
 /// `--noise PERCENT --noise-kind policy|observation`, shared by every command that simulates.
 #[derive(clap::Args, Clone, Debug)]
@@ -77,13 +71,13 @@ pub struct NoiseArgs {
     /// Where the noise enters: `policy` (before projection: u = N(π + ε), the thesis' setting) or
     /// `observation` (sensor noise on the observed action: u = Nπ + ε).
     #[arg(long, default_value = "policy", value_name = "policy|observation")]
-    pub noise_kind: String,
+    pub noise_kind: nullspace::sim::NoiseKind,
 }
 
 impl NoiseArgs {
     /// The simulator's noise (level as a fraction), or an error for a bad level or kind.
     pub fn noise(&self) -> Result<nullspace::sim::Noise> {
-        let kind: nullspace::sim::NoiseKind = self.noise_kind.parse()?;
+        let kind = self.noise_kind;
         if !self.noise.is_finite() || self.noise < 0.0 {
             return Err(Error::Invalid(format!("--noise must be a non-negative percentage, got {}", self.noise)));
         }

@@ -168,7 +168,7 @@ fn bad_input_gives_one_line_errors_and_no_output() {
 
 #[test]
 fn lwcp_with_a_constraint_model_and_one_missing_a_group() {
-    use nullspace::constraint::{ClosedForm, ConstraintOptions};
+    use nullspace::constraint::{ClosedForm, ConstraintEstimator, ConstraintOptions};
     use nullspace::sim::recipe::{simulate, Recipe, RecipeOptions};
     let dir = tempfile::tempdir().unwrap();
     let data = simulate(Recipe::Table32, &RecipeOptions { seed: 2, steps: Some(30), ..Default::default() }).unwrap();

@@ -5,7 +5,7 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use nullspace::constraint::{
     closed_form::{group_scatter, noise_metric},
-    Baseline, BaselineOptions, ClosedForm, ConstraintOptions, FeatureMap,
+    Baseline, BaselineOptions, ClosedForm, ConstraintEstimator, ConstraintOptions, FeatureMap,
 };
 use nullspace::metrics::projection::model_errors;
 use nullspace::sim::{simulate, Noise, NoiseKind, Recipe, RecipeOptions};

@@ -8,7 +8,8 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::DMatrix;
-use nullspace::experiments::tables::{random_split, trial_seed, Table, EXPERIMENT_SOLVER};
+use nullspace::experiments::tables::{random_split, Table, EXPERIMENT_SOLVER};
+use nullspace::experiments::trial_seed;
 use nullspace::policy::{FieldOptions, Method, PolicyLearner, ReceptiveFields};
 use nullspace::sim::recipe::{simulate, RecipeOptions};
 use nullspace::Dataset;

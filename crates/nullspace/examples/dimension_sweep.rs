@@ -4,7 +4,7 @@
 //! 0–2 (docs/constraint.md's table).
 //!
 //! `cargo run --release -p nullspace --example dimension_sweep`
-use nullspace::constraint::{ClosedForm, ConstraintOptions, DimensionRule};
+use nullspace::constraint::{ClosedForm, ConstraintEstimator, ConstraintOptions, DimensionRule};
 use nullspace::sim::{simulate, Noise, NoiseKind, Recipe, RecipeOptions};
 
 fn main() -> nullspace::error::Result<()> {

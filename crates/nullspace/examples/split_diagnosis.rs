@@ -7,7 +7,8 @@
 //! (`spec`: SPEC's split only; environment `TAILS=1`: also how the NCPE sum is spread over the
 //! test samples). Each trial draws its own test surface and poses, not `reproduce`'s.
 use nullspace::data::Dataset;
-use nullspace::experiments::tables::{learnt_projections, trial_seed, Table, CONSTRAINT_DIM, EXPERIMENT_SOLVER};
+use nullspace::experiments::tables::{learnt_projections, Table, CONSTRAINT_DIM, EXPERIMENT_SOLVER};
+use nullspace::experiments::trial_seed;
 use nullspace::metrics::policy::PolicyErrors;
 use nullspace::policy::{FieldOptions, Method, PolicyLearner, Solver};
 use nullspace::sim::recipe::RecipeOptions;

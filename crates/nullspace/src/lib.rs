@@ -15,6 +15,7 @@ pub mod constraint;
 pub mod data;
 pub mod error;
 pub mod experiments;
+pub mod format;
 pub mod linalg;
 pub mod metrics;
 pub mod policy;

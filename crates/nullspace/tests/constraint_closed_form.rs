@@ -3,7 +3,9 @@
 //! random policies, `u = N π` (or with noise).
 
 use nalgebra::DMatrix;
-use nullspace::constraint::{ClosedForm, ConstraintModel, ConstraintOptions, ForcedAction, PhiSource};
+use nullspace::constraint::{
+    ClosedForm, ConstraintEstimator, ConstraintModel, ConstraintOptions, ForcedAction, PhiSpec,
+};
 use nullspace::data::{Dataset, Labels};
 use nullspace::linalg::{null_space_projection, pinv, PINV_RTOL};
 use nullspace::metrics::projection::{nppe, projection_errors};
@@ -125,7 +127,7 @@ fn identity_features_learn_a_joint_space_constraint() {
     let mut d = Dataset::from_states_actions(q, q, pi.clone(), u).unwrap();
     d.pi = Some(pi);
     d.n = Some((0..n).flat_map(|_| n_true.transpose().iter().copied().collect::<Vec<_>>()).collect());
-    let model = ClosedForm::new(ConstraintOptions::with_phi(PhiSource::Identity)).fit(&d).unwrap();
+    let model = ClosedForm::new(ConstraintOptions::with_phi(PhiSpec::Identity)).fit(&d).unwrap();
     assert_eq!(model.groups[0].dim, 2);
     assert!(nppe(&d, &model.projections(&d).unwrap()).unwrap() < 1e-12);
     let one = model.projection(0, d.x(0), None).unwrap();
@@ -188,7 +190,7 @@ fn forced_action_recovers_the_constraint_from_full_actions() {
     d.n = Some(nn);
     d.phi_a = Some((t, phi));
     let opts = ConstraintOptions::default();
-    let forced = ForcedAction::new(opts.clone()).fit(&d, &phib, r).unwrap();
+    let forced = ForcedAction::new(opts.clone(), phib.to_vec(), r).fit(&d).unwrap();
     assert_eq!(forced.groups[0].dim, s);
     assert!(row_space_distance(&forced.groups[0].lambda_matrix(), &lambda) < 1e-9);
     let e = nppe(&d, &forced.projections(&d).unwrap()).unwrap();
@@ -196,5 +198,5 @@ fn forced_action_recovers_the_constraint_from_full_actions() {
     let plain = ClosedForm::new(opts.dim(Some(s))).fit(&d).unwrap();
     let e_plain = nppe(&d, &plain.projections(&d).unwrap()).unwrap();
     assert!(e_plain > 1e-3, "the plain estimator should not see through the task part: NPPE {e_plain}");
-    assert!(ForcedAction::new(ConstraintOptions::default()).fit(&d, &phib[..10], r).is_err());
+    assert!(ForcedAction::new(ConstraintOptions::default(), phib[..10].to_vec(), r).fit(&d).is_err());
 }

@@ -1,7 +1,9 @@
 //! Bad input to the constraint estimators and the model gives a clear error naming the group,
 //! never a panic (issue 3, "How it is checked").
 
-use nullspace::constraint::{ClosedForm, ConstraintModel, ConstraintOptions, PhiSource, RbfFeatures};
+use nullspace::constraint::{
+    exact, ClosedForm, ConstraintEstimator, ConstraintModel, ConstraintOptions, PhiSpec, RbfFeatures,
+};
 use nullspace::data::Dataset;
 use nullspace::Error;
 
@@ -18,7 +20,7 @@ fn base() -> Dataset {
 }
 
 fn fit(d: &Dataset, opts: ConstraintOptions) -> Error {
-    match ClosedForm::new(opts).fit(d) {
+    match exact(opts).fit(d) {
         Ok(_) => panic!("expected an error"),
         Err(e) => e,
     }
@@ -77,7 +79,7 @@ fn zero_or_non_finite_actions_are_rejected() {
     assert_names(&e, &["group 9", "sample 35"]);
     let mut d = base();
     d.u[2] = f64::INFINITY;
-    assert_names(&fit(&d, ConstraintOptions::with_phi(PhiSource::Identity)), &["group 4", "inf"]);
+    assert_names(&fit(&d, ConstraintOptions::with_phi(PhiSpec::Identity)), &["group 4", "inf"]);
 }
 
 #[test]
@@ -125,10 +127,10 @@ fn the_model_names_groups_it_lacks_and_checks_its_inputs() {
 fn rbf_variant_rejects_bad_input_too() {
     let mut d = base();
     d.x[31 * 2] = f64::NAN;
-    let e = fit(&d, ConstraintOptions::with_phi(PhiSource::Rbf(RbfFeatures::Fixed(3))));
+    let e = fit(&d, ConstraintOptions::with_phi(PhiSpec::Rbf(RbfFeatures::Fixed(3))));
     assert_names(&e, &["group 9", "X", "sample 31"]);
-    let e = fit(&base(), ConstraintOptions::with_phi(PhiSource::Rbf(RbfFeatures::Fixed(3))).dim(Some(3)));
+    let e = fit(&base(), ConstraintOptions::with_phi(PhiSpec::Rbf(RbfFeatures::Fixed(3))).dim(Some(3)));
     assert_names(&e, &["group 4", "S = 3"]);
-    let e = fit(&base(), ConstraintOptions::with_phi(PhiSource::Rbf(RbfFeatures::Fixed(20))));
+    let e = fit(&base(), ConstraintOptions::with_phi(PhiSpec::Rbf(RbfFeatures::Fixed(20))));
     assert_names(&e, &["group 4", "30 samples"]);
 }

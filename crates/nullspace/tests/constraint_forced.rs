@@ -3,7 +3,9 @@
 //! (SPEC §2.3): checked against the simulator's true `N`, beside the plain closed form on the same
 //! full actions and the forced action with task features the task is not linear in.
 
-use nullspace::constraint::{ClosedForm, ConstraintModel, ConstraintOptions, ForcedAction, PhiSource, TaskFeatures};
+use nullspace::constraint::{
+    ClosedForm, ConstraintEstimator, ConstraintModel, ConstraintOptions, ForcedAction, PhiSpec, TaskFeatures,
+};
 use nullspace::data::Dataset;
 use nullspace::metrics::projection::model_errors;
 use nullspace::robot::Robot;
@@ -33,10 +35,10 @@ fn fk_features_recover_every_surface_where_the_plain_closed_form_on_full_actions
         let d = table33(noise);
         let (r, phi_b) = features(&d, TaskFeatures::Fk);
         assert_eq!(r, 10);
-        for phi in [PhiSource::Axes, PhiSource::Data] {
+        for phi in [PhiSpec::Axes, PhiSpec::Data] {
             for dim in [None, Some(3)] {
                 let opts = ConstraintOptions::with_phi(phi.clone()).dim(dim);
-                let model = ForcedAction::new(opts).fit(&d, &phi_b, r).unwrap();
+                let model = ForcedAction::new(opts, phi_b.to_vec(), r).fit(&d).unwrap();
                 assert_eq!(model.groups.len(), 8);
                 for g in &model.groups {
                     assert_eq!(g.dim, 3, "surface {}, {phi:?}: S from {:?}", g.constraint, g.eigenvalues);
@@ -50,14 +52,15 @@ fn fk_features_recover_every_surface_where_the_plain_closed_form_on_full_actions
         }
         // A feature repeated (linearly dependent on every sample) changes nothing.
         let doubled: Vec<f64> = phi_b.chunks(r).flat_map(|row| row.iter().chain(&row[..2]).copied()).collect();
-        let model = ForcedAction::new(ConstraintOptions::with_phi(PhiSource::Axes)).fit(&d, &doubled, r + 2).unwrap();
+        let model =
+            ForcedAction::new(ConstraintOptions::with_phi(PhiSpec::Axes), doubled.to_vec(), r + 2).fit(&d).unwrap();
         assert!(model.groups.iter().all(|g| g.dim == 3 && g.eigenvalues.len() == 9 + r));
         let e = nppe_per_group(&model, &d);
         assert!(e.iter().all(|&v| v < 1e-10), "with repeated features: {e:?}");
         // The plain closed form on the same full actions mistakes the task part for null-space motion.
         let mut full = d.clone();
         full.u = d.u_full.clone().unwrap();
-        let plain = ClosedForm::new(ConstraintOptions::with_phi(PhiSource::Axes).dim(Some(3))).fit(&full).unwrap();
+        let plain = ClosedForm::new(ConstraintOptions::with_phi(PhiSpec::Axes).dim(Some(3))).fit(&full).unwrap();
         let e = nppe_per_group(&plain, &full);
         let best = e.iter().cloned().fold(f64::INFINITY, f64::min);
         eprintln!("plain closed form on U_full, {noise:?}: NPPE per surface {}", sci(&e));
@@ -70,7 +73,7 @@ fn fk_features_stay_accurate_under_observation_noise() {
     // Sensor noise on the recorded actions (U_full too): the estimate degrades gracefully, with S right.
     let d = table33(Noise::new(0.1, NoiseKind::Observation));
     let (r, phi_b) = features(&d, TaskFeatures::Fk);
-    let model = ForcedAction::new(ConstraintOptions::with_phi(PhiSource::Axes)).fit(&d, &phi_b, r).unwrap();
+    let model = ForcedAction::new(ConstraintOptions::with_phi(PhiSpec::Axes), phi_b.to_vec(), r).fit(&d).unwrap();
     assert!(
         model.groups.iter().all(|g| g.dim == 3),
         "S per surface {:?}",
@@ -87,8 +90,8 @@ fn state_and_constant_features_fail_or_are_poor_on_the_wiping_task() {
     for f in [TaskFeatures::State, TaskFeatures::Constant] {
         let (r, phi_b) = features(&d, f);
         for dim in [None, Some(3)] {
-            let opts = ConstraintOptions::with_phi(PhiSource::Axes).dim(dim);
-            match ForcedAction::new(opts).fit(&d, &phi_b, r) {
+            let opts = ConstraintOptions::with_phi(PhiSpec::Axes).dim(dim);
+            match ForcedAction::new(opts, phi_b.to_vec(), r).fit(&d) {
                 Ok(model) => {
                     let e = nppe_per_group(&model, &d);
                     let dims: Vec<usize> = model.groups.iter().map(|g| g.dim).collect();
@@ -130,7 +133,7 @@ fn the_projection_removes_the_task_part_of_full_actions() {
         assert!(task > 0.1, "the data should hold a task-space part");
         // The learnt Ñ does the same: Ñ u_full = N π.
         let (r, phi_b) = features(&d, TaskFeatures::Fk);
-        let model = ForcedAction::new(ConstraintOptions::with_phi(PhiSource::Axes)).fit(&d, &phi_b, r).unwrap();
+        let model = ForcedAction::new(ConstraintOptions::with_phi(PhiSpec::Axes), phi_b.to_vec(), r).fit(&d).unwrap();
         let proj = model.projections(&d).unwrap();
         let mut learnt = 0.0f64;
         for (i, nt) in proj.iter().enumerate() {
@@ -146,8 +149,8 @@ fn the_projection_removes_the_task_part_of_full_actions() {
 fn bad_inputs_are_errors_naming_what_is_wrong() {
     let d = table33(Noise::none());
     let (r, phi_b) = features(&d, TaskFeatures::Fk);
-    let opts = ConstraintOptions::with_phi(PhiSource::Axes);
-    let fit = |d: &Dataset, phi_b: &[f64], r: usize| ForcedAction::new(opts.clone()).fit(d, phi_b, r);
+    let opts = ConstraintOptions::with_phi(PhiSpec::Axes);
+    let fit = |d: &Dataset, phi_b: &[f64], r: usize| ForcedAction::new(opts.clone(), phi_b.to_vec(), r).fit(d);
     let mut no_full = d.clone();
     no_full.u_full = None;
     assert!(fit(&no_full, &phi_b, r).unwrap_err().to_string().contains("U_full"));
@@ -163,9 +166,9 @@ fn bad_inputs_are_errors_naming_what_is_wrong() {
     let e = fit(&few, &phi_b[..15 * r], r).unwrap_err().to_string();
     assert!(e.contains("T + R"), "{e}");
     // RBF features for Φ_A are not supported.
-    let rbf = ForcedAction::new(ConstraintOptions::with_phi("rbf:5".parse().unwrap())).fit(&d, &phi_b, r);
+    let rbf = ForcedAction::new(ConstraintOptions::with_phi("rbf:5".parse().unwrap()), phi_b.to_vec(), r).fit(&d);
     assert!(rbf.unwrap_err().to_string().contains("RBF"));
     // S ≥ T.
-    let big = ForcedAction::new(opts.clone().dim(Some(9))).fit(&d, &phi_b, r);
+    let big = ForcedAction::new(opts.clone().dim(Some(9)), phi_b.to_vec(), r).fit(&d);
     assert!(big.unwrap_err().to_string().contains("S = 9"));
 }

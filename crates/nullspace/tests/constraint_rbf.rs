@@ -3,7 +3,9 @@
 //! (`N(x) = I − n(x) n(x)ᵀ`), so held-out NPOE and NPPE are checked against it.
 
 use nalgebra::{DMatrix, Vector3};
-use nullspace::constraint::{ClosedForm, ConstraintOptions, PhiSource, RbfFeatures};
+use nullspace::constraint::{
+    ConstraintEstimator, ConstraintOptions, GroupEstimate, PhiSpec, RbfFeatures, StateDependent,
+};
 use nullspace::data::Dataset;
 use nullspace::metrics::projection::projection_errors;
 use rand::Rng;
@@ -64,17 +66,18 @@ fn surface_data(surface: Surface, n: usize, nu: f64, seed: u64) -> Dataset {
     d
 }
 
-fn held_out_errors(surface: Surface, nu: f64, phi: PhiSource) -> (f64, f64, usize) {
+fn held_out_errors(surface: Surface, nu: f64, phi: PhiSpec) -> (f64, f64, usize) {
     let train = surface_data(surface, 2000, nu, 1);
     let test = surface_data(surface, 1000, nu, 2);
-    let model = ClosedForm::new(ConstraintOptions::with_phi(phi)).fit(&train).unwrap();
+    let model = StateDependent::new(ConstraintOptions::with_phi(phi)).fit(&train).unwrap();
     let g = &model.groups[0];
+    let GroupEstimate::Rbf { rbf, ridge } = &g.estimate else { panic!("an RBF group") };
     let e = projection_errors(&test, &model.projections(&test).unwrap()).unwrap();
     eprintln!(
         "{:?} nu={nu}: K={} ridge={:?} S={} spectrum {:?}: NPOE {:.3e} NPPE {:.3e}",
         phi_name(&g.phi),
-        g.rbf.as_ref().unwrap().len(),
-        g.ridge,
+        rbf.len(),
+        ridge,
         g.dim,
         g.dim_spectrum,
         e.npoe,
@@ -83,17 +86,17 @@ fn held_out_errors(surface: Surface, nu: f64, phi: PhiSource) -> (f64, f64, usiz
     (e.npoe, e.nppe.unwrap(), g.dim)
 }
 
-fn phi_name(p: &nullspace::constraint::PhiKind) -> String {
+fn phi_name(p: &nullspace::constraint::PhiSpec) -> String {
     p.to_string()
 }
 
 #[test]
 fn rbf_auto_learns_a_sphere_cap_and_a_paraboloid() {
     for surface in [Surface::SphereCap, Surface::Paraboloid] {
-        let (npoe, _, s) = held_out_errors(surface, 0.0, PhiSource::Rbf(RbfFeatures::Auto));
+        let (npoe, _, s) = held_out_errors(surface, 0.0, PhiSpec::Rbf(RbfFeatures::Auto));
         assert_eq!(s, 1, "one constraint: the surface normal");
         assert!(npoe < 1e-3, "noise-free held-out NPOE {npoe}");
-        let (npoe, _, s) = held_out_errors(surface, 0.05, PhiSource::Rbf(RbfFeatures::Auto));
+        let (npoe, _, s) = held_out_errors(surface, 0.05, PhiSpec::Rbf(RbfFeatures::Auto));
         assert_eq!(s, 1);
         assert!(npoe < 1e-2, "5% observation noise: held-out NPOE {npoe}");
     }
@@ -103,6 +106,6 @@ fn rbf_auto_learns_a_sphere_cap_and_a_paraboloid() {
 fn a_single_feature_cannot_follow_the_curvature() {
     // K = 1 is the state-independent estimate: a plane cannot fit a sphere cap, which shows the
     // held-out check above has teeth.
-    let (npoe, _, _) = held_out_errors(Surface::SphereCap, 0.0, PhiSource::Rbf(RbfFeatures::Fixed(1)));
+    let (npoe, _, _) = held_out_errors(Surface::SphereCap, 0.0, PhiSpec::Rbf(RbfFeatures::Fixed(1)));
     assert!(npoe > 1e-2, "state-independent NPOE {npoe}");
 }

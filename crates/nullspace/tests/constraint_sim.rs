@@ -3,7 +3,9 @@
 //! observation noise, against the true projections the simulator records. Data are smaller than
 //! the thesis' (fewer poses and trajectories) to keep the test quick; the estimator is the same.
 
-use nullspace::constraint::{Baseline, BaselineOptions, ClosedForm, ConstraintOptions, FeatureMap, PhiSource};
+use nullspace::constraint::{
+    exact, Baseline, BaselineOptions, ClosedForm, ConstraintEstimator, ConstraintOptions, FeatureMap, PhiSpec,
+};
 use nullspace::data::Dataset;
 use nullspace::metrics::projection::{model_errors, projection_errors};
 use nullspace::sim::{recipe::FIG_3_6_SETS, simulate, Noise, NoiseKind, Recipe, RecipeOptions};
@@ -36,7 +38,7 @@ fn fig_3_6_sets_are_recovered_exactly_without_noise_and_with_policy_noise() {
             let e = nppe(&model, &d);
             assert!(e < 1e-12, "set {{{set}}}, {noise:?}: NPPE {e}");
             // the robot's Jacobian as Phi_A gives the same constraint as the recorded Phi_A
-            let jac = ClosedForm::new(ConstraintOptions::with_phi(PhiSource::Jacobian)).fit(&d).unwrap();
+            let jac = ClosedForm::new(ConstraintOptions::with_phi(PhiSpec::Jacobian)).fit(&d).unwrap();
             assert_eq!(jac.groups[0].dim, k + 1);
             assert!(nppe(&jac, &d) < 1e-12);
         }
@@ -48,7 +50,7 @@ fn table_3_3_surfaces_are_recovered_exactly() {
     let o = RecipeOptions { seed: 5, poses: Some(4), ..Default::default() };
     for noise in [Noise::none(), Noise::new(0.2, NoiseKind::Policy)] {
         let d = simulate(Recipe::Table33, &RecipeOptions { noise, ..o.clone() }).unwrap();
-        for phi in [PhiSource::Data, PhiSource::Axes] {
+        for phi in [PhiSpec::Data, PhiSpec::Axes] {
             let model = ClosedForm::new(ConstraintOptions::with_phi(phi.clone())).fit(&d).unwrap();
             assert_eq!(model.groups.len(), 8);
             for g in &model.groups {
@@ -109,8 +111,8 @@ fn phi_sources_other_than_data_ignore_the_files_phi_a() {
     // Regression: the file's Phi_A (T = 9 here) must not be read by an identity, RBF or baseline map.
     let o = RecipeOptions { seed: 2, poses: Some(2), constraints: Some(2), ..Default::default() };
     let d = simulate(Recipe::Table33, &o).unwrap();
-    for phi in [PhiSource::Identity, PhiSource::Rbf(nullspace::constraint::RbfFeatures::Fixed(3))] {
-        let m = ClosedForm::new(ConstraintOptions::with_phi(phi.clone()).dim(Some(3))).fit(&d).unwrap();
+    for phi in [PhiSpec::Identity, PhiSpec::Rbf(nullspace::constraint::RbfFeatures::Fixed(3))] {
+        let m = exact(ConstraintOptions::with_phi(phi).dim(Some(3))).fit(&d).unwrap();
         assert_eq!(m.groups.len(), 2, "{phi:?}");
         assert!(model_errors(&m, &d).unwrap().npoe.is_finite());
         let b = Baseline::new(

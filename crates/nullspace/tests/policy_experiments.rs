@@ -2,7 +2,7 @@
 //! predicts as with the true projections on noise-free data, and reduced versions of Tables 3.2
 //! and 3.3 order the methods as the thesis does (LWCP's NCPE below LWCC's).
 
-use nullspace::constraint::{ClosedForm, ConstraintOptions};
+use nullspace::constraint::{ClosedForm, ConstraintEstimator, ConstraintOptions};
 use nullspace::experiments::tables::{run_table, Quiet, Table, TableSize};
 use nullspace::policy::{FieldOptions, Method, PolicyLearner};
 use nullspace::sim::recipe::{simulate, Recipe, RecipeOptions};

@@ -12,8 +12,7 @@
 use nullspace::data::Dataset;
 use nullspace::metrics::policy::PolicyErrors;
 use nullspace::recording::{
-    learn, read_demonstrations, Bundle, BundlePhi, ColumnSelection, Demonstrations, LearnOptions, RecordingOptions,
-    VelocityAt,
+    learn, read_demonstrations, Bundle, ColumnSelection, Demonstrations, LearnOptions, RecordingOptions, VelocityAt,
 };
 use nullspace::robot::Robot;
 use nullspace::sim::{simulate, Recipe, RecipeOptions};
@@ -115,8 +114,12 @@ fn ros_csv_round_trip_recovers_constraint_and_policy() {
     }
     assert_eq!(recorded.dataset.len(), train.len());
 
-    let lopts =
-        LearnOptions { phi: Some(BundlePhi::Jacobian), robot: Some(Robot::lwr3()), dim: Some(3), ..Default::default() };
+    let lopts = LearnOptions {
+        phi: Some(nullspace::constraint::PhiSpec::Jacobian),
+        robot: Some(Robot::lwr3()),
+        dim: Some(3),
+        ..Default::default()
+    };
     let from_csv = learn(&recorded, &lopts).unwrap();
 
     // The constraint of every demonstration, checked on the simulator's true actions.

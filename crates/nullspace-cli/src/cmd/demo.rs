@@ -9,7 +9,7 @@ mod wipe;
 
 use crate::common::{progress, spinner, timed, write_json};
 use nalgebra::DMatrix;
-use nullspace::constraint::{ClosedForm, ConstraintModel, ConstraintOptions};
+use nullspace::constraint::{ClosedForm, ConstraintEstimator, ConstraintModel, ConstraintOptions};
 use nullspace::data::npz::{write_arrays, write_npz};
 use nullspace::data::split::hold_out;
 use nullspace::experiments::tables::{random_split, StageTimes, Table};
@@ -419,7 +419,7 @@ pub fn run(args: Args) -> Result<()> {
             recipe: Recipe::Table32.name().into(),
             seed: args.seed,
             noise_percent: args.noise.noise,
-            noise_kind: kind.to_string(),
+            noise_kind: kind,
             steps: args.steps,
             dt: DT,
             start_pose: Q0.to_vec(),

@@ -1,11 +1,10 @@
 //! `nullspace learn`: constraints per demonstration, then the policy, into one model bundle.
 
 use crate::common::{fmt_num, spinner, timed};
+use nullspace::constraint::{PhiSpec, RbfFeatures, TaskFeatures};
 use nullspace::data::atomic::check_not_input;
 use nullspace::policy::Method;
-use nullspace::recording::{
-    learn, read_demonstrations, BundlePhi, ColumnSelection, LearnOptions, RecordingOptions, VelocityAt,
-};
+use nullspace::recording::{learn, read_demonstrations, ColumnSelection, LearnOptions, RecordingOptions, VelocityAt};
 use nullspace::robot::Robot;
 use nullspace::{Error, Result};
 use std::path::PathBuf;
@@ -57,24 +56,24 @@ pub struct Args {
     pub robot: Option<String>,
     /// With --robot: the geometric Jacobian (6×Q, end-effector coordinate constraints) or the
     /// frame-axes Jacobian (9×Q, position and tool axes, e.g. surface constraints).
-    #[arg(long, default_value = "geometric", value_name = "geometric|axes", requires = "robot")]
-    pub jacobian: String,
+    #[arg(long, value_enum, default_value_t = JacobianArg::Geometric, value_name = "geometric|axes", requires = "robot")]
+    pub jacobian: JacobianArg,
     /// A state-dependent constraint with unknown Jacobian: Φ_A = φ(x) ⊗ I_Q with K normalised
     /// Gaussian RBFs on k-means centres of each group's states, written rbf:K.
-    #[arg(long, value_name = "rbf:K")]
-    pub state_dependent: Option<String>,
+    #[arg(long, value_name = "rbf:K", value_parser = parse_rbf)]
+    pub state_dependent: Option<PhiSpec>,
     /// The recorded actions are full actions with a task part linear in these task features Φ_b:
     /// `constant` (1), `state` ((x, 1)) or `fk` ((t, x_T, y_T, 1) of the end effector; needs
     /// --robot). Λ̃ is then the forced-action estimate and the policy is learnt from Ñ u_full.
     #[arg(long, value_name = "constant|state|fk")]
-    pub task_features: Option<String>,
+    pub task_features: Option<TaskFeatures>,
     /// Constraint dimension S of every group (default: chosen from each group's spectrum).
     #[arg(long, value_name = "S")]
     pub dim: Option<usize>,
     /// Policy objective: lwcp (constrained policy learning with the learnt Ñ, thesis eq. 3.11)
     /// or lwcc (constraint-consistent learning, eq. 2.14).
-    #[arg(long, default_value = "lwcp", value_name = "lwcp|lwcc")]
-    pub method: String,
+    #[arg(long, default_value = "lwcp", value_name = "lwcp|lwcc", value_parser = parse_method)]
+    pub method: Method,
     /// Receptive-field scale factor s: var = σ(X)/s (thesis eq. 3.28); larger s, thinner fields
     /// and more local models.
     #[arg(long, default_value_t = 1.0, value_name = "S")]
@@ -92,8 +91,8 @@ pub struct Args {
     /// velocity of the smooth path through the positions) or `interval` (over the interval after
     /// it, the action taken in that state: a controller log, or Euler-integrated simulation; the
     /// window is then the N+1 samples centred on the interval).
-    #[arg(long, default_value = "sample", value_name = "sample|interval")]
-    pub velocity_at: String,
+    #[arg(long, value_enum, default_value_t = VelocityArg::Sample, value_name = "sample|interval")]
+    pub velocity_at: VelocityArg,
     /// ROS-bag CSV: a row is a jump when it lies more than this many local steps off the line
     /// through its neighbours and from both of them.
     #[arg(long, default_value_t = 8.0, value_name = "F")]
@@ -115,13 +114,38 @@ pub struct Args {
     pub json: Option<PathBuf>,
 }
 
-/// Parses `rbf:K`.
-fn parse_rbf(s: &str) -> Result<BundlePhi> {
-    match s.strip_prefix("rbf:").map(str::parse::<usize>) {
-        Some(Ok(k)) if k >= 1 => Ok(BundlePhi::Rbf { k }),
-        _ => Err(Error::Invalid(format!(
-            "--state-dependent '{s}': expected rbf:K with K a positive integer, e.g. rbf:10"
-        ))),
+/// `--jacobian`: which of the robot's Jacobians gives `Φ_A`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JacobianArg {
+    /// The geometric Jacobian `J(q)`, 6×Q.
+    Geometric,
+    /// The frame-axes Jacobian `J_axes(q)`, 9×Q.
+    Axes,
+}
+
+/// `--velocity-at`: where a ROS-bag sample's velocity is taken.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VelocityArg {
+    /// At the sample's time stamp.
+    Sample,
+    /// Over the interval after it.
+    Interval,
+}
+
+/// Parses `--state-dependent rbf:K` (a bundle needs the number of features).
+fn parse_rbf(s: &str) -> Result<PhiSpec> {
+    match RbfFeatures::parse(s) {
+        Some(Ok(f @ RbfFeatures::Fixed(_))) => Ok(PhiSpec::Rbf(f)),
+        _ => Err(Error::Invalid("expected rbf:K with K a positive integer, e.g. rbf:10".into())),
+    }
+}
+
+/// Parses `--method lwcp|lwcc`, the objectives a bundle's policy is learnt with.
+fn parse_method(s: &str) -> Result<Method> {
+    match s {
+        "lwcp" => Ok(Method::Lwcp),
+        "lwcc" => Ok(Method::Lwcc),
+        _ => Err(Error::Invalid("expected lwcp or lwcc".into())),
     }
 }
 
@@ -130,25 +154,19 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(json) = &args.json {
         check_not_input(json, &args.data.iter().map(PathBuf::as_path).collect::<Vec<_>>())?;
     }
-    let method = match args.method.as_str() {
-        "lwcp" => Method::Lwcp,
-        "lwcc" => Method::Lwcc,
-        m => return Err(Error::Invalid(format!("--method '{m}': expected lwcp or lwcc"))),
-    };
+    let method = args.method;
     let robot = args.robot.as_deref().map(Robot::from_name_or_file).transpose()?;
-    let phi = match (&robot, &args.state_dependent) {
-        (Some(_), _) => Some(match args.jacobian.as_str() {
-            "geometric" => BundlePhi::Jacobian,
-            "axes" => BundlePhi::Axes,
-            j => return Err(Error::Invalid(format!("--jacobian '{j}': expected geometric or axes"))),
+    let phi = match (&robot, args.state_dependent) {
+        (Some(_), _) => Some(match args.jacobian {
+            JacobianArg::Geometric => PhiSpec::Jacobian,
+            JacobianArg::Axes => PhiSpec::Axes,
         }),
-        (None, Some(s)) => Some(parse_rbf(s)?),
+        (None, Some(s)) => Some(s),
         (None, None) => None,
     };
-    let velocity_at = match args.velocity_at.as_str() {
-        "sample" => VelocityAt::Sample,
-        "interval" => VelocityAt::Interval,
-        v => return Err(Error::Invalid(format!("--velocity-at '{v}': expected sample or interval"))),
+    let velocity_at = match args.velocity_at {
+        VelocityArg::Sample => VelocityAt::Sample,
+        VelocityArg::Interval => VelocityAt::Interval,
     };
     let ropts = RecordingOptions::default()
         .savgol(args.window, args.order)
@@ -176,7 +194,7 @@ pub fn run(args: Args) -> Result<()> {
             eprintln!("warning: {w}");
         }
     }
-    let task_features = args.task_features.as_deref().map(str::parse).transpose()?;
+    let task_features = args.task_features;
     let opts = LearnOptions { phi, robot, dim: args.dim, method, scale: args.scale, seed: args.seed, task_features };
     let bar = spinner("learn");
     bar.set_message("constraints, then policy");
@@ -200,7 +218,7 @@ pub fn run(args: Args) -> Result<()> {
         demos.files.len(),
         d.p,
         d.q,
-        bundle.meta.phi
+        bundle.meta.phi.describe()
     );
     if let Some(f) = report.task_features {
         println!(

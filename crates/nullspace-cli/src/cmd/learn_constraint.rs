@@ -3,8 +3,8 @@
 
 use crate::common::{fmt_num, progress, timed};
 use nullspace::constraint::{
-    Baseline, BaselineOptions, ClosedForm, ConstraintGroup, ConstraintModel, ConstraintOptions, ForcedAction,
-    PhiSource, TaskFeatures,
+    exact, Baseline, BaselineOptions, ConstraintEstimator, ConstraintModel, ConstraintOptions, ForcedAction,
+    GroupEstimate, PhiSpec, TaskFeatures,
 };
 use nullspace::data::atomic::check_not_input;
 use nullspace::data::npz::{read_array, read_npz};
@@ -37,22 +37,22 @@ pub struct Args {
     /// φ(x) ⊗ I_Q, for a state-dependent constraint with no known Jacobian) or `rbf:auto` (K and a
     /// ridge chosen by held-out NPOE). Default: `data` if the file holds Phi_A, else `identity`.
     #[arg(long, value_name = "SOURCE")]
-    pub phi: Option<String>,
+    pub phi: Option<PhiSpec>,
     /// Constraint dimension S for every group (default: chosen from the noise-whitened spectrum,
     /// D w = μ M w with M = mean Φ_A Φ_Aᵀ, by its largest relative gap among the small values;
     /// see docs/constraint.md).
     #[arg(long, value_name = "S")]
     pub dim: Option<usize>,
-    /// Estimator: `closed-form`, `baseline` or `forced` (forced action: reads U_full and needs
-    /// --task-features).
-    #[arg(long, default_value = "closed-form", value_name = "METHOD")]
-    pub method: String,
+    /// Estimator: `closed-form` (with `--phi rbf:K` the state-dependent estimator), `baseline` or
+    /// `forced` (forced action: reads U_full and needs --task-features).
+    #[arg(long, value_enum, default_value_t = EstimatorArg::ClosedForm, value_name = "METHOD")]
+    pub method: EstimatorArg,
     /// Task features Φ_b(x) of `--method forced`, in which the task is linear, b = W_b Φ_b:
     /// `constant` (1), `state` ((x, 1)), `fk` ((t, x_T, y_T, 1) of the robot's end effector at
     /// q = the first Q state entries; the wiping task of table 3.3 is exactly linear in it) or
     /// `data` (the file's array Phi_b, N×R).
     #[arg(long, value_name = "constant|state|fk|data")]
-    pub task_features: Option<String>,
+    pub task_features: Option<TaskFeatures>,
     /// Robot for `--phi jacobian|axes` and `--task-features fk`: a preset (lwr3, ur5) or a robot
     /// TOML file. Default: lwr3.
     #[arg(long, value_name = "FILE.toml|PRESET")]
@@ -65,29 +65,15 @@ pub struct Args {
     pub seed: u64,
 }
 
-/// The estimator chosen on the command line.
-enum Estimator {
-    ClosedForm(ClosedForm),
-    Baseline(Baseline),
-    /// The forced-action estimator with the task features `(R, N×R)` of every sample.
-    Forced(ForcedAction, usize, Vec<f64>),
-}
-
-impl Estimator {
-    fn fit_group(&self, d: &nullspace::Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
-        match self {
-            Estimator::ClosedForm(e) => e.fit_group(d, label, idx),
-            Estimator::Baseline(e) => e.fit_group(d, label, idx),
-            Estimator::Forced(e, r, phi_b) => e.fit_group(d, phi_b, *r, label, idx),
-        }
-    }
-    fn check(&self, d: &nullspace::Dataset, label: i64, idx: &[usize]) -> Result<()> {
-        match self {
-            Estimator::ClosedForm(e) => e.check(d, label, idx),
-            Estimator::Baseline(e) => e.check(d, label, idx),
-            Estimator::Forced(e, r, phi_b) => e.check(d, phi_b, *r, label, idx),
-        }
-    }
+/// The estimators `--method` names.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EstimatorArg {
+    /// The exact closed form (RBF features: the state-dependent estimator).
+    ClosedForm,
+    /// The literature's hyperspherical angles, by Levenberg–Marquardt.
+    Baseline,
+    /// The closed form on forced actions U_full with task features.
+    Forced,
 }
 
 /// Runs the subcommand.
@@ -95,41 +81,39 @@ pub fn run(args: Args) -> Result<()> {
     check_not_input(&args.out, &[&args.data, Path::new(args.robot.as_deref().unwrap_or(""))])?;
     let (data, read_s) = timed(|| read_npz(&args.data));
     let data = data?;
-    let phi: PhiSource = match &args.phi {
-        Some(s) => s.parse()?,
-        None if data.phi_a.is_some() => PhiSource::Data,
-        None => PhiSource::Identity,
+    let phi = match args.phi {
+        Some(phi) => phi,
+        None if data.phi_a.is_some() => PhiSpec::Data,
+        None => PhiSpec::Identity,
     };
     let robot = match &args.robot {
         Some(r) => Some(Robot::from_name_or_file(r)?),
         None => None,
     };
     let mut options = ConstraintOptions {
-        phi: phi.clone(),
+        phi,
         dim: args.dim,
         groups: args.groups.clone(),
         robot: robot.clone(),
         ..Default::default()
     };
     options.rbf.seed = args.seed;
-    if args.task_features.is_some() && args.method != "forced" {
+    let method = crate::common::value_name(&args.method);
+    if args.task_features.is_some() && args.method != EstimatorArg::Forced {
         return Err(Error::Invalid(format!(
-            "--task-features is an option of --method forced, not of --method {}",
-            args.method
+            "--task-features is an option of --method forced, not of --method {method}"
         )));
     }
-    let estimator = match args.method.as_str() {
-        "closed-form" => Estimator::ClosedForm(ClosedForm::new(options.clone())),
-        "baseline" => Estimator::Baseline(Baseline::new(
-            options.clone(),
-            BaselineOptions { seed: args.seed, ..Default::default() },
-        )),
-        "forced" => {
-            let features: TaskFeatures = args
+    let mut task = String::new();
+    let estimator: Box<dyn ConstraintEstimator> = match args.method {
+        EstimatorArg::ClosedForm => exact(options),
+        EstimatorArg::Baseline => {
+            Box::new(Baseline::new(options, BaselineOptions { seed: args.seed, ..Default::default() }))
+        }
+        EstimatorArg::Forced => {
+            let features = args
                 .task_features
-                .as_deref()
-                .ok_or_else(|| Error::Invalid("--method forced needs --task-features constant|state|fk|data".into()))?
-                .parse()?;
+                .ok_or_else(|| Error::Invalid("--method forced needs --task-features constant|state|fk|data".into()))?;
             if data.u_full.is_none() {
                 return Err(Error::Invalid(format!(
                     "{}: --method forced learns from the full actions, but the file has no array 'U_full'",
@@ -146,44 +130,35 @@ pub fn run(args: Args) -> Result<()> {
             };
             let robot = options.robot_or_default();
             let (r, phi_b) = features.evaluate(&data.x, data.p, data.q, Some(&robot), given.as_ref())?;
-            Estimator::Forced(ForcedAction::new(options.clone()), r, phi_b)
-        }
-        other => {
-            return Err(Error::Invalid(format!("unknown method '{other}' (expected closed-form, baseline or forced)")))
+            task = format!(" on U_full with task features {features} (R = {r})");
+            Box::new(ForcedAction::new(options, phi_b, r))
         }
     };
+    estimator.check_options()?;
     let groups = nullspace::constraint::select_groups(&data, args.groups.as_deref())?;
     for (label, idx) in &groups {
-        estimator.check(&data, *label, idx)?;
+        estimator.check_group(&data, *label, idx)?;
     }
     println!(
-        "{}: {} samples, {} group(s), P = {}, Q = {}, Phi_A = {}, method {}{} (read in {:.2} s)",
+        "{}: {} samples, {} group(s), P = {}, Q = {}, Phi_A = {phi}, method {method}{task} (read in {:.2} s)",
         args.data.display(),
         data.len(),
         groups.len(),
         data.p,
         data.q,
-        args.phi.as_deref().unwrap_or(if matches!(phi, PhiSource::Data) { "data" } else { "identity" }),
-        args.method,
-        match &estimator {
-            Estimator::Forced(_, r, _) =>
-                format!(" on U_full with task features {} (R = {r})", args.task_features.as_deref().unwrap_or_default()),
-            _ => String::new(),
-        },
         read_s
     );
     let pb = progress(groups.len() as u64, "groups");
     let mut fitted = Vec::new();
     let mut times = Vec::new();
     for (label, idx) in &groups {
-        let (g, secs) = timed(|| estimator.fit_group(&data, *label, idx));
+        let (g, secs) = timed(|| estimator.fit_checked(&data, *label, idx));
         fitted.push(g?);
         times.push(secs);
         pb.inc(1);
     }
     pb.finish_and_clear();
-    let model_robot = matches!(phi, PhiSource::Jacobian | PhiSource::Axes).then(|| robot.unwrap_or_else(Robot::lwr3));
-    let model = ConstraintModel::new(data.p, data.q, model_robot, fitted)?;
+    let model = ConstraintModel::new(data.p, data.q, estimator.model_robot(), fitted)?;
     // Saved before the report is printed, so a closed stdout cannot lose the model.
     model.save(&args.out)?;
     // Metrics per group, each normalised over its own samples.
@@ -193,9 +168,9 @@ pub fn run(args: Args) -> Result<()> {
         "samples",
         "T",
         "S",
-        match (&estimator, args.dim) {
-            (Estimator::Forced(..), _) => "spectrum S is read from (whitened, of h hᵀ)",
-            (Estimator::ClosedForm(_), None) => "spectrum S is read from (whitened; RBF: local)",
+        match (args.method, args.dim) {
+            (EstimatorArg::Forced, _) => "spectrum S is read from (whitened, of h hᵀ)",
+            (EstimatorArg::ClosedForm, None) => "spectrum S is read from (whitened; RBF: local)",
             _ => "smallest eigenvalues (of D/N; RBF: local)",
         },
         "NPOE",
@@ -223,7 +198,7 @@ pub fn run(args: Args) -> Result<()> {
             e.nppe.map_or("-".to_string(), fmt_num),
             format!("{secs:.4}")
         );
-        if let (Some(r), Some(k)) = (&g.rbf, g.ridge) {
+        if let GroupEstimate::Rbf { rbf: r, ridge: k } = &g.estimate {
             println!(
                 "{:>8} RBF: K = {} features, ridge {k:.0e}; S read from the local action spectrum above",
                 "",

@@ -9,9 +9,9 @@
 
 use super::baseline::{fit_group as fit_angles, BaselineOptions};
 use super::closed_form::{group_scatter, smallest_rows};
-use super::features::{FeatureMap, PhiSource, RbfFeatures};
-use super::model::{ConstraintGroup, ConstraintModel, Method};
-use super::{check_group, ConstraintOptions, GroupEstimator};
+use super::features::{FeatureMap, PhiSpec, RbfFeatures};
+use super::model::{ConstraintGroup, GroupEstimate, Method};
+use super::{check_group, ConstraintEstimator, ConstraintOptions};
 use crate::cluster::Rbf;
 use crate::data::Dataset;
 use crate::error::Result;
@@ -38,39 +38,24 @@ impl Baseline {
     /// Angle features for `rbf:K` sources.
     fn angle_features(&self) -> Option<usize> {
         match &self.options.phi {
-            PhiSource::Rbf(RbfFeatures::Fixed(k)) => Some(*k),
-            PhiSource::Rbf(RbfFeatures::Auto) => Some(AUTO_ANGLE_FEATURES),
+            PhiSpec::Rbf(RbfFeatures::Fixed(k)) => Some(*k),
+            PhiSpec::Rbf(RbfFeatures::Auto) => Some(AUTO_ANGLE_FEATURES),
             _ => None,
         }
     }
 
-    /// Checks one group's inputs (as the closed form does).
-    pub fn check(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<()> {
-        GroupEstimator::check(self, data, label, idx)
-    }
-
     fn map<'a>(&self, data: &Dataset, robot: &'a crate::robot::Robot) -> FeatureMap<'a> {
         // RBF features make the angles state dependent; the rows then act on u itself.
-        self.options.feature_map(data, robot).unwrap_or(FeatureMap::Identity)
-    }
-
-    /// Fits every selected group (groups in parallel; the baseline parallelises its restarts).
-    pub fn fit(&self, data: &Dataset) -> Result<ConstraintModel> {
-        self.fit_all(data)
-    }
-
-    /// Fits one group: the samples `idx` of `data`, labelled `label`.
-    pub fn fit_group(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
-        self.fit_one(data, label, idx)
+        self.options.phi.fixed_map(data.phi_rows().unwrap_or(0), robot).unwrap_or(FeatureMap::Identity)
     }
 }
 
-impl GroupEstimator for Baseline {
+impl ConstraintEstimator for Baseline {
     fn options(&self) -> &ConstraintOptions {
         &self.options
     }
 
-    fn check(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<()> {
+    fn check_group(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<()> {
         let robot = self.options.robot_or_default();
         let map = self.map(data, &robot);
         map.check_dims(data.p, data.q).map_err(|e| e.within(format!("group {label}")))?;
@@ -117,9 +102,8 @@ impl GroupEstimator for Baseline {
             dim: fitted.dim(),
             lambda,
             eigenvalues,
-            baseline: Some(fitted),
-            angle_rbf,
-            ..ConstraintGroup::base(label, Method::Baseline, map.kind(), t, idx.len(), o.dim.is_none())
+            estimate: GroupEstimate::Angles { angles: fitted, rbf: angle_rbf },
+            ..ConstraintGroup::base(label, Method::Baseline, map.spec(), t, idx.len(), o.dim.is_none())
         })
     }
 }

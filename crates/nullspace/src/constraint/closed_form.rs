@@ -6,15 +6,15 @@
 
 use super::dimension::whitened_spectrum;
 use super::features::FeatureMap;
-use super::model::{ConstraintGroup, ConstraintModel, Method};
+use super::model::{ConstraintGroup, Method};
 use super::scatter::{ascending_eigen, scatter, scatter_blocks};
-use super::{check_group, state_dependent, ConstraintOptions, GroupEstimator};
+use super::{check_group, ConstraintEstimator, ConstraintOptions};
 use crate::data::Dataset;
-use crate::error::{Error, Result};
-use crate::robot::Robot;
+use crate::error::Result;
 use nalgebra::DMatrix;
 
-/// The closed-form estimator; `ClosedForm::new(options).fit(&data)` returns the model.
+/// The closed-form estimator (thesis eqs. 3.16–3.17, solved exactly); `ClosedForm::new(options).fit(&data)`
+/// ([`ConstraintEstimator::fit`]) returns the model.
 #[derive(Debug, Clone, Default)]
 pub struct ClosedForm {
     /// Its options.
@@ -35,41 +35,21 @@ pub fn smallest_rows(
 }
 
 impl ClosedForm {
-    /// An estimator with these options.
+    /// An estimator with these options (`phi` a fixed `Φ_A`: not RBF features, which are the
+    /// [`super::StateDependent`] estimator's).
     pub fn new(options: ConstraintOptions) -> Self {
         ClosedForm { options }
     }
 
-    /// Fits every selected group (in parallel; the result does not depend on the thread count).
-    pub fn fit(&self, data: &Dataset) -> Result<ConstraintModel> {
-        self.fit_all(data)
-    }
-
-    /// The robot the model must carry: the options' (or the LWR-III) when `Φ_A` is a Jacobian.
-    pub fn model_robot(&self) -> Option<Robot> {
-        self.options.model_robot()
-    }
-
-    /// Checks one group's inputs (see [`super::check_group`]).
-    pub fn check(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<()> {
-        GroupEstimator::check(self, data, label, idx)
-    }
-
-    /// Fits one group: the samples `idx` of `data`, labelled `label`.
-    pub fn fit_group(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
-        self.fit_one(data, label, idx)
-    }
-
     /// The `S` a fit would choose for the samples `idx` (labelled `label`) if `S` were not
     /// given, and the noise-whitened spectrum it reads it from (see `dimension`); for reports
-    /// beside a fit with `S` given. Not for RBF features, whose `S` comes from a local spectrum.
+    /// beside a fit with `S` given.
     pub fn auto_dimension(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<(usize, Vec<f64>)> {
-        GroupEstimator::check(self, data, label, idx)?;
+        self.check_options()?;
+        self.check_group(data, label, idx)?;
         let o = &self.options;
         let robot = o.robot_or_default();
-        let map = o.feature_map(data, &robot).map_err(|_| {
-            Error::Invalid(format!("group {label}: with RBF features S is read from the local action spectrum"))
-        })?;
+        let map = o.fixed_map(data, &robot, "closed form")?;
         let d = group_scatter(data, idx, &map) / idx.len() as f64;
         super::scatter::check_finite(&d, label)?;
         let w = group_whitened_spectrum(data, idx, &map, &d);
@@ -77,18 +57,19 @@ impl ClosedForm {
     }
 }
 
-impl GroupEstimator for ClosedForm {
+impl ConstraintEstimator for ClosedForm {
     fn options(&self) -> &ConstraintOptions {
         &self.options
     }
 
-    fn check(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<()> {
+    fn check_options(&self) -> Result<()> {
+        self.options.require_fixed("closed form")
+    }
+
+    fn check_group(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<()> {
         let o = &self.options;
         let robot = o.robot_or_default();
-        let map = match o.feature_map(data, &robot) {
-            Ok(map) => map,
-            Err(features) => return state_dependent::check(data, label, idx, features, o),
-        };
+        let map = o.fixed_map(data, &robot, "closed form")?;
         map.check_dims(data.p, data.q).map_err(|e| e.within(format!("group {label}")))?;
         check_group(data, label, idx, &o.phi, map.rows(data.q), o.dim)
     }
@@ -96,10 +77,7 @@ impl GroupEstimator for ClosedForm {
     fn fit_checked(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
         let o = &self.options;
         let robot = o.robot_or_default();
-        let map = match o.feature_map(data, &robot) {
-            Ok(map) => map,
-            Err(features) => return state_dependent::fit_group(data, label, idx, features, o),
-        };
+        let map = o.fixed_map(data, &robot, "closed form")?;
         let t = map.rows(data.q);
         let d = group_scatter(data, idx, &map) / idx.len() as f64;
         super::scatter::check_finite(&d, label)?;
@@ -113,7 +91,7 @@ impl GroupEstimator for ClosedForm {
             lambda,
             eigenvalues,
             dim_spectrum: whitened,
-            ..ConstraintGroup::base(label, Method::ClosedForm, map.kind(), t, idx.len(), o.dim.is_none())
+            ..ConstraintGroup::base(label, Method::ClosedForm, map.spec(), t, idx.len(), o.dim.is_none())
         })
     }
 }

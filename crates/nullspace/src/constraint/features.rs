@@ -1,5 +1,5 @@
 //! The known constraint features `Φ_A(x)` of `A(x) = Λ Φ_A(x)` (thesis eq. 3.12, SPEC §3.1): where
-//! they come from (the user's choice, [`PhiSource`]) and how one group evaluates them ([`FeatureMap`]).
+//! they come from (the user's choice, [`PhiSpec`]) and how one group evaluates them ([`FeatureMap`]).
 
 use crate::cluster::Rbf;
 use crate::error::{Error, Result};
@@ -9,10 +9,34 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
 
-/// What `Φ_A` a fitted group expects, as written in the model file (`"phi"`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum PhiKind {
+/// How the RBF variant chooses its number of features `K` and its ridge.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RbfFeatures {
+    /// `K` features with the default ridge.
+    Fixed(usize),
+    /// `K` and the ridge chosen by held-out NPOE over a small grid (`rbf:auto`).
+    Auto,
+}
+
+impl RbfFeatures {
+    /// The one parser of `rbf:K` (`K ≥ 1`) and `rbf:auto` (also bare `rbf`); `None` when `s` does
+    /// not start with `rbf`, an error naming `s` when it does but `K` is not a positive integer.
+    pub fn parse(s: &str) -> Option<Result<Self>> {
+        match s {
+            "rbf" | "rbf:auto" => Some(Ok(RbfFeatures::Auto)),
+            _ => s.strip_prefix("rbf:").map(|k| match k.parse::<usize>() {
+                Ok(k) if k >= 1 => Ok(RbfFeatures::Fixed(k)),
+                _ => Err(Error::Invalid(format!("'{s}': K in rbf:K must be a positive integer (or 'auto')"))),
+            }),
+        }
+    }
+}
+
+/// The one specification of `Φ_A` (thesis eq. 3.12): the user's choice (`--phi`), the
+/// estimator's option and what a fitted group records in the model file (`"phi"`). Parsed from
+/// and printed as `data`, `jacobian`, `axes`, `identity`, `rbf:K` or `rbf:auto`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PhiSpec {
     /// A per-sample `T×Q` matrix supplied with the data (`Phi_A` in the Dataset file).
     Data,
     /// The robot's geometric Jacobian `J(q)` (6×Q), `q` the first `Q` state coordinates.
@@ -21,71 +45,104 @@ pub enum PhiKind {
     Axes,
     /// The identity `I_Q`: a state-independent constraint in joint (action) space.
     Identity,
-    /// Normalised Gaussian RBF features `φ(x) ⊗ I_Q` (`T = K·Q`) on the group's own centres.
-    Rbf,
-}
-
-impl fmt::Display for PhiKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            PhiKind::Data => "data",
-            PhiKind::Jacobian => "jacobian",
-            PhiKind::Axes => "axes",
-            PhiKind::Identity => "identity",
-            PhiKind::Rbf => "rbf",
-        })
-    }
-}
-
-/// How the RBF variant chooses its number of features `K` and its ridge.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub enum RbfFeatures {
-    /// `K` features with the default ridge.
-    Fixed(usize),
-    /// `K` and the ridge chosen by held-out NPOE over a small grid (`rbf:auto`).
-    Auto,
-}
-
-/// The user's choice of `Φ_A` (`--phi`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub enum PhiSource {
-    /// The per-sample matrices in the data (`Phi_A`).
-    Data,
-    /// The robot's geometric Jacobian.
-    Jacobian,
-    /// The robot's frame-axes Jacobian.
-    Axes,
-    /// The identity.
-    Identity,
-    /// RBF features `φ(x) ⊗ I_Q` on k-means centres of the group's states.
+    /// Normalised Gaussian RBF features `φ(x) ⊗ I_Q` (`T = K·Q`) on k-means centres of the
+    /// group's states (a fitted group stores its centres).
     Rbf(RbfFeatures),
 }
 
-impl FromStr for PhiSource {
+impl PhiSpec {
+    /// Every name [`PhiSpec::from_str`] accepts, for help texts and messages.
+    pub const NAMES: &'static str = "data, jacobian, axes, identity, rbf:K or rbf:auto";
+
+    /// True for the robot's Jacobians, which need a robot (carried by the model).
+    pub fn uses_robot(&self) -> bool {
+        matches!(self, PhiSpec::Jacobian | PhiSpec::Axes)
+    }
+
+    /// True when `Φ_A` is computed from the state (so states must be finite).
+    pub fn reads_state(&self) -> bool {
+        matches!(self, PhiSpec::Jacobian | PhiSpec::Axes | PhiSpec::Rbf(_))
+    }
+
+    /// The fixed map `Φ_A(x)` this spec evaluates with `robot` for the Jacobians and `t` rows for
+    /// `Data`; `None` for RBF features, whose centres are fitted per group.
+    pub fn fixed_map<'r>(&self, t: usize, robot: &'r Robot) -> Option<FeatureMap<'r>> {
+        match self {
+            PhiSpec::Data => Some(FeatureMap::Data { t }),
+            PhiSpec::Jacobian => Some(FeatureMap::Jacobian(robot)),
+            PhiSpec::Axes => Some(FeatureMap::Axes(robot)),
+            PhiSpec::Identity => Some(FeatureMap::Identity),
+            PhiSpec::Rbf(_) => None,
+        }
+    }
+
+    /// A phrase for reports ("robot Jacobian", "rbf:10").
+    pub fn describe(&self) -> String {
+        match self {
+            PhiSpec::Data => "Phi_A from the data".into(),
+            PhiSpec::Jacobian => "robot Jacobian".into(),
+            PhiSpec::Axes => "robot frame-axes Jacobian".into(),
+            PhiSpec::Identity => "identity".into(),
+            PhiSpec::Rbf(_) => self.to_string(),
+        }
+    }
+}
+
+impl fmt::Display for PhiSpec {
+    /// The name [`PhiSpec::from_str`] parses back.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            PhiSpec::Data => f.write_str("data"),
+            PhiSpec::Jacobian => f.write_str("jacobian"),
+            PhiSpec::Axes => f.write_str("axes"),
+            PhiSpec::Identity => f.write_str("identity"),
+            PhiSpec::Rbf(RbfFeatures::Fixed(k)) => write!(f, "rbf:{k}"),
+            PhiSpec::Rbf(RbfFeatures::Auto) => f.write_str("rbf:auto"),
+        }
+    }
+}
+
+impl FromStr for PhiSpec {
     type Err = Error;
-    /// Parses `data`, `identity`, `rbf:K` or `rbf:auto`.
+    /// Parses `data`, `jacobian`, `axes`, `identity`, `rbf:K` or `rbf:auto` (bare `rbf` too).
     fn from_str(s: &str) -> Result<Self> {
         match s {
-            "data" => Ok(PhiSource::Data),
-            "jacobian" => Ok(PhiSource::Jacobian),
-            "axes" => Ok(PhiSource::Axes),
-            "identity" => Ok(PhiSource::Identity),
-            "rbf:auto" | "rbf" => Ok(PhiSource::Rbf(RbfFeatures::Auto)),
-            _ => {
-                if let Some(k) = s.strip_prefix("rbf:") {
-                    match k.parse::<usize>() {
-                        Ok(k) if k >= 1 => Ok(PhiSource::Rbf(RbfFeatures::Fixed(k))),
-                        _ => Err(Error::Invalid(format!(
-                            "'--phi {s}': K in rbf:K must be a positive integer (or 'auto')"
-                        ))),
-                    }
-                } else {
-                    Err(Error::Invalid(format!(
-                        "unknown Phi_A source '{s}' (expected data, jacobian, axes, identity, rbf:K or rbf:auto)"
-                    )))
-                }
-            }
+            "data" => Ok(PhiSpec::Data),
+            "jacobian" => Ok(PhiSpec::Jacobian),
+            "axes" => Ok(PhiSpec::Axes),
+            "identity" => Ok(PhiSpec::Identity),
+            _ => match RbfFeatures::parse(s) {
+                Some(r) => r.map(PhiSpec::Rbf),
+                None => Err(Error::Invalid(format!("unknown Phi_A source '{s}' (expected {})", PhiSpec::NAMES))),
+            },
         }
+    }
+}
+
+impl Serialize for PhiSpec {
+    /// Written as its name (`"jacobian"`, `"rbf:10"`).
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+/// The layouts a `PhiSpec` is read from: its name, or the tagged object bundles of version 1
+/// wrote (`{"kind": "rbf", "k": 10}`).
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum PhiSpecFile {
+    Name(String),
+    Tagged { kind: String, k: Option<usize> },
+}
+
+impl<'de> Deserialize<'de> for PhiSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        let name = match PhiSpecFile::deserialize(d)? {
+            PhiSpecFile::Name(s) => s,
+            PhiSpecFile::Tagged { kind, k: Some(k) } if kind == "rbf" => format!("rbf:{k}"),
+            PhiSpecFile::Tagged { kind, .. } => kind,
+        };
+        name.parse().map_err(serde::de::Error::custom)
     }
 }
 
@@ -108,14 +165,14 @@ pub enum FeatureMap<'a> {
 }
 
 impl FeatureMap<'_> {
-    /// The kind written in the model file.
-    pub fn kind(&self) -> PhiKind {
+    /// The spec written in the model file (`rbf:K` with this map's `K`).
+    pub fn spec(&self) -> PhiSpec {
         match self {
-            FeatureMap::Data { .. } => PhiKind::Data,
-            FeatureMap::Jacobian(_) => PhiKind::Jacobian,
-            FeatureMap::Axes(_) => PhiKind::Axes,
-            FeatureMap::Identity => PhiKind::Identity,
-            FeatureMap::Rbf(_) => PhiKind::Rbf,
+            FeatureMap::Data { .. } => PhiSpec::Data,
+            FeatureMap::Jacobian(_) => PhiSpec::Jacobian,
+            FeatureMap::Axes(_) => PhiSpec::Axes,
+            FeatureMap::Identity => PhiSpec::Identity,
+            FeatureMap::Rbf(r) => PhiSpec::Rbf(RbfFeatures::Fixed(r.len())),
         }
     }
 
@@ -326,9 +383,24 @@ mod tests {
 
     #[test]
     fn parses_sources() {
-        assert_eq!("rbf:12".parse::<PhiSource>().unwrap(), PhiSource::Rbf(RbfFeatures::Fixed(12)));
-        assert_eq!("rbf:auto".parse::<PhiSource>().unwrap(), PhiSource::Rbf(RbfFeatures::Auto));
-        assert!("rbf:0".parse::<PhiSource>().is_err());
-        assert!("bogus".parse::<PhiSource>().is_err());
+        assert_eq!("rbf:12".parse::<PhiSpec>().unwrap(), PhiSpec::Rbf(RbfFeatures::Fixed(12)));
+        assert_eq!("rbf:auto".parse::<PhiSpec>().unwrap(), PhiSpec::Rbf(RbfFeatures::Auto));
+        assert!("rbf:0".parse::<PhiSpec>().is_err());
+        assert!("bogus".parse::<PhiSpec>().is_err());
+    }
+
+    #[test]
+    fn spec_round_trips_through_its_name_and_json() {
+        for s in ["data", "jacobian", "axes", "identity", "rbf:7", "rbf:auto"] {
+            let spec: PhiSpec = s.parse().unwrap();
+            assert_eq!(spec.to_string(), s);
+            let json = serde_json::to_string(&spec).unwrap();
+            assert_eq!(serde_json::from_str::<PhiSpec>(&json).unwrap(), spec);
+        }
+        // Bundles of version 1 wrote a tagged object.
+        let old: PhiSpec = serde_json::from_str(r#"{"kind": "rbf", "k": 4}"#).unwrap();
+        assert_eq!(old, PhiSpec::Rbf(RbfFeatures::Fixed(4)));
+        assert_eq!(serde_json::from_str::<PhiSpec>(r#"{"kind": "axes"}"#).unwrap(), PhiSpec::Axes);
+        assert!(serde_json::from_str::<PhiSpec>(r#""rbf:0""#).is_err());
     }
 }

@@ -8,47 +8,51 @@
 
 use super::closed_form::{noise_metric, smallest_rows};
 use super::dimension::whitened_spectrum;
-use super::model::{ConstraintGroup, ConstraintModel, Method};
+use super::model::{ConstraintGroup, Method};
 use super::scatter::{ascending_eigen, scatter};
-use super::{check_group_actions, ConstraintOptions, GroupEstimator};
+use super::{check_group_actions, ConstraintEstimator, ConstraintOptions};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use nalgebra::DMatrix;
 
-/// The forced-action estimator; `ForcedAction::new(options).fit(&data, phi_b, r)`.
+/// The forced-action estimator; `ForcedAction::new(options, phi_b, r).fit(&data)`. Its task
+/// features `Φ_b(x_n)` are its parameters, evaluated once for the data it is fitted on (e.g. by
+/// [`super::TaskFeatures::evaluate`]).
 #[derive(Debug, Clone, Default)]
 pub struct ForcedAction {
-    /// Its options (`phi` must be `Data` or `Identity`).
+    /// Its options (`phi` must be a fixed `Φ_A`: data, a robot Jacobian or the identity).
     pub options: ConstraintOptions,
+    /// Task features of every sample of the data, `N×R` row-major, one row `Φ_b(x_n)` per sample.
+    pub phi_b: Vec<f64>,
+    /// Number of task features `R`.
+    pub r: usize,
 }
 
 impl ForcedAction {
-    /// An estimator with these options.
-    pub fn new(options: ConstraintOptions) -> Self {
-        ForcedAction { options }
+    /// An estimator with these options and the task features `phi_b` (`N×R` row-major) of the
+    /// data it will be fitted on.
+    pub fn new(options: ConstraintOptions, phi_b: Vec<f64>, r: usize) -> Self {
+        ForcedAction { options, phi_b, r }
+    }
+}
+
+impl ConstraintEstimator for ForcedAction {
+    fn options(&self) -> &ConstraintOptions {
+        &self.options
     }
 
-    /// Fits every selected group from `data.u_full` and the task features `phi_b` (`N×R`
-    /// row-major, one row `Φ_b(x_n)` per sample).
-    pub fn fit(&self, data: &Dataset, phi_b: &[f64], r: usize) -> Result<ConstraintModel> {
-        WithFeatures { estimator: self, phi_b, r }.fit_all(data)
-    }
-
-    /// Fits one group: the samples `idx` of `data`, labelled `label` (see [`ForcedAction::fit`]).
-    pub fn fit_group(
-        &self,
-        data: &Dataset,
-        phi_b: &[f64],
-        r: usize,
-        label: i64,
-        idx: &[usize],
-    ) -> Result<ConstraintGroup> {
-        WithFeatures { estimator: self, phi_b, r }.fit_one(data, label, idx)
+    fn check_options(&self) -> Result<()> {
+        self.options.require_fixed("forced-action estimator")?;
+        if self.r == 0 {
+            return Err(Error::Shape("the forced-action estimator needs at least one task feature (R ≥ 1)".into()));
+        }
+        Ok(())
     }
 
     /// Checks one group's inputs: the task features' shape and values, `U_full` present and
     /// finite, `Φ_A` usable, and at least `T + R` samples (the rows of `h_n`).
-    pub fn check(&self, data: &Dataset, phi_b: &[f64], r: usize, label: i64, idx: &[usize]) -> Result<()> {
+    fn check_group(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<()> {
+        let (phi_b, r) = (&self.phi_b, self.r);
         super::check_inputs(data)?;
         if r == 0 || phi_b.len() != data.len() * r {
             return Err(Error::Shape(format!(
@@ -64,12 +68,7 @@ impl ForcedAction {
         })?;
         let o = &self.options;
         let robot = o.robot_or_default();
-        let map = o.feature_map(data, &robot).map_err(|_| {
-            Error::Invalid(
-                "the forced-action estimator takes Phi_A from the data, a robot Jacobian or the identity, not RBF features"
-                    .into(),
-            )
-        })?;
+        let map = o.fixed_map(data, &robot, "forced-action estimator")?;
         map.check_dims(data.p, data.q).map_err(|e| e.within(format!("group {label}")))?;
         let t = map.rows(data.q);
         check_group_actions(data, ("U_full", u_full), label, idx, &o.phi, t, o.dim)?;
@@ -87,19 +86,11 @@ impl ForcedAction {
         Ok(())
     }
 
-    /// Fits one group whose inputs have been checked.
-    fn fit_checked(
-        &self,
-        data: &Dataset,
-        phi_b: &[f64],
-        r: usize,
-        label: i64,
-        idx: &[usize],
-    ) -> Result<ConstraintGroup> {
+    fn fit_checked(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
+        let (phi_b, r) = (&self.phi_b, self.r);
         let o = &self.options;
         let robot = o.robot_or_default();
-        let map =
-            o.feature_map(data, &robot).map_err(|_| Error::Invalid("RBF features in a forced-action fit".into()))?;
+        let map = o.fixed_map(data, &robot, "forced-action estimator")?;
         let u_full = data.u_full.as_deref().ok_or_else(|| Error::Invalid("no U_full".into()))?;
         let (q, t) = (data.q, map.rows(data.q));
         let d = scatter(idx.len(), t + r, |j, out| {
@@ -153,7 +144,7 @@ impl ForcedAction {
             lambda,
             eigenvalues,
             dim_spectrum: Some(whitened),
-            ..ConstraintGroup::base(label, Method::ForcedAction, map.kind(), t, idx.len(), o.dim.is_none())
+            ..ConstraintGroup::base(label, Method::ForcedAction, map.spec(), t, idx.len(), o.dim.is_none())
         })
     }
 }
@@ -177,25 +168,4 @@ fn without_dependent_features(d: &DMatrix<f64>, t: usize) -> DMatrix<f64> {
         basis.view_mut((t, t + j), (r, 1)).copy_from(&vectors.column(k));
     }
     basis.transpose() * d * basis
-}
-
-/// The estimator with its task features bound, so the shared per-group driver runs it.
-struct WithFeatures<'a> {
-    estimator: &'a ForcedAction,
-    phi_b: &'a [f64],
-    r: usize,
-}
-
-impl GroupEstimator for WithFeatures<'_> {
-    fn options(&self) -> &ConstraintOptions {
-        &self.estimator.options
-    }
-
-    fn check(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<()> {
-        self.estimator.check(data, self.phi_b, self.r, label, idx)
-    }
-
-    fn fit_checked(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
-        self.estimator.fit_checked(data, self.phi_b, self.r, label, idx)
-    }
 }

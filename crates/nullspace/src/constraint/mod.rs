@@ -5,11 +5,13 @@
 //!   eigenvectors of `D = Σ_n Φ_A u_n u_nᵀ Φ_Aᵀ` with the `S` smallest eigenvalues (Ky Fan).
 //! - [`ForcedAction`]: the same on full actions with a task-space part linear in known features
 //!   ([`TaskFeatures`]).
-//! - [`state_dependent`]: RBF features `φ(x) ⊗ I_Q` for a state-dependent constraint without a
+//! - [`StateDependent`]: RBF features `φ(x) ⊗ I_Q` for a state-dependent constraint without a
 //!   known Jacobian, normalised over the data.
-//! - [`baseline`]: the literature's hyperspherical-angle estimator, for comparison.
+//! - [`Baseline`]: the literature's hyperspherical-angle estimator, for comparison.
 //!
-//! Every estimator is configured, then fitted, and returns a [`ConstraintModel`].
+//! Every estimator implements [`ConstraintEstimator`]: configured once, then
+//! `fit(&data) -> ConstraintModel`. [`exact`] picks the closed form or, for RBF features, the
+//! state-dependent estimator.
 
 pub mod baseline;
 pub mod baseline_estimator;
@@ -26,10 +28,10 @@ pub use baseline::BaselineOptions;
 pub use baseline_estimator::Baseline;
 pub use closed_form::ClosedForm;
 pub use dimension::{DimensionChoice, DimensionRule};
-pub use features::{FeatureMap, PhiKind, PhiSource, RbfFeatures};
+pub use features::{FeatureMap, PhiSpec, RbfFeatures};
 pub use forced::ForcedAction;
-pub use model::{ConstraintGroup, ConstraintModel, GroupLambda, Method, Normalisation};
-pub use state_dependent::RbfOptions;
+pub use model::{ConstraintGroup, ConstraintModel, GroupEstimate, GroupLambda, Method, Normalisation};
+pub use state_dependent::{RbfOptions, StateDependent};
 pub use task_features::TaskFeatures;
 
 use crate::data::Dataset;
@@ -41,7 +43,7 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ConstraintOptions {
     /// Where `Φ_A` comes from.
-    pub phi: PhiSource,
+    pub phi: PhiSpec,
     /// The constraint dimension `S`; `None` chooses it from the spectrum with `rule`.
     pub dim: Option<usize>,
     /// Rule for the automatic choice of `S`.
@@ -50,7 +52,7 @@ pub struct ConstraintOptions {
     pub rbf: RbfOptions,
     /// Fit only these groups (labels); `None` fits every group of the data.
     pub groups: Option<Vec<i64>>,
-    /// The robot whose Jacobians `PhiSource::Jacobian` and `Axes` use; `None`: the LWR-III.
+    /// The robot whose Jacobians `PhiSpec::Jacobian` and `Axes` use; `None`: the LWR-III.
     pub robot: Option<Robot>,
 }
 
@@ -58,7 +60,7 @@ impl Default for ConstraintOptions {
     /// `Φ_A` from the data, `S` chosen from the spectrum, every group.
     fn default() -> Self {
         ConstraintOptions {
-            phi: PhiSource::Data,
+            phi: PhiSpec::Data,
             dim: None,
             rule: DimensionRule::default(),
             rbf: RbfOptions::default(),
@@ -70,7 +72,7 @@ impl Default for ConstraintOptions {
 
 impl ConstraintOptions {
     /// Options with `Φ_A` from `phi` and everything else default.
-    pub fn with_phi(phi: PhiSource) -> Self {
+    pub fn with_phi(phi: PhiSpec) -> Self {
         ConstraintOptions { phi, ..Default::default() }
     }
 
@@ -82,24 +84,31 @@ impl ConstraintOptions {
     /// The robot a fitted model must carry: [`ConstraintOptions::robot_or_default`] when `Φ_A` is
     /// a Jacobian of it, otherwise none.
     pub fn model_robot(&self) -> Option<Robot> {
-        matches!(self.phi, PhiSource::Jacobian | PhiSource::Axes).then(|| self.robot_or_default())
+        self.phi.uses_robot().then(|| self.robot_or_default())
     }
 
-    /// The fixed feature map `Φ_A(x)` the options ask for, with `robot` for the Jacobians; for RBF
-    /// features, which are fitted per group (see `state_dependent`), their settings instead.
-    pub fn feature_map<'s, 'r>(
-        &'s self,
-        data: &Dataset,
-        robot: &'r Robot,
-    ) -> std::result::Result<features::FeatureMap<'r>, &'s features::RbfFeatures> {
-        use features::FeatureMap;
-        match &self.phi {
-            PhiSource::Rbf(settings) => Err(settings),
-            PhiSource::Data => Ok(FeatureMap::Data { t: data.phi_rows().unwrap_or(0) }),
-            PhiSource::Jacobian => Ok(FeatureMap::Jacobian(robot)),
-            PhiSource::Axes => Ok(FeatureMap::Axes(robot)),
-            PhiSource::Identity => Ok(FeatureMap::Identity),
+    /// The fixed feature map `Φ_A(x)` the options ask for on `data`, with `robot` for the
+    /// Jacobians; for RBF features, which are fitted per group by [`StateDependent`], the error
+    /// of [`ConstraintOptions::require_fixed`].
+    pub fn fixed_map<'r>(&self, data: &Dataset, robot: &'r Robot, estimator: &str) -> Result<FeatureMap<'r>> {
+        self.phi.fixed_map(data.phi_rows().unwrap_or(0), robot).ok_or_else(|| self.not_fixed(estimator))
+    }
+
+    /// Checks that `phi` is a fixed `Φ_A` (data, a robot Jacobian or the identity), as
+    /// `estimator` needs; the message names it.
+    pub fn require_fixed(&self, estimator: &str) -> Result<()> {
+        match self.phi {
+            PhiSpec::Rbf(_) => Err(self.not_fixed(estimator)),
+            _ => Ok(()),
         }
+    }
+
+    fn not_fixed(&self, estimator: &str) -> Error {
+        Error::Invalid(format!(
+            "the {estimator} takes Phi_A from the data, a robot Jacobian or the identity; \
+             RBF features ({}) are the state-dependent estimator's",
+            self.phi
+        ))
     }
 
     /// Sets the constraint dimension `S` (`None`: choose from the spectrum).
@@ -129,37 +138,62 @@ pub fn check_inputs(data: &Dataset) -> Result<()> {
     Ok(())
 }
 
-/// An estimator that learns each constraint group on its own (one `Λ̃` per constraint, thesis
-/// §3.3): it checks a group's inputs and fits a checked group; fitting a whole data set or one
-/// group is then the same for every such estimator.
-pub(crate) trait GroupEstimator: Sync {
+/// A constraint estimator (thesis §3.3): configured once, then fitted on a [`Dataset`], one
+/// estimate `Λ̃` per constraint group. `fit` checks the options once, then every group's inputs
+/// (in label order, so an error names the first bad group), then fits the groups in parallel (the
+/// result does not depend on the thread count). A front end that reports per group calls
+/// [`ConstraintEstimator::check_options`], [`ConstraintEstimator::check_group`] and
+/// [`ConstraintEstimator::fit_checked`] itself.
+pub trait ConstraintEstimator: Sync {
     /// Its shared options.
     fn options(&self) -> &ConstraintOptions;
-    /// Checks one group's inputs; the message names the group.
-    fn check(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<()>;
-    /// Fits one group whose inputs have passed [`GroupEstimator::check`].
+
+    /// Checks the options, independent of any data (e.g. the closed form refuses RBF features).
+    fn check_options(&self) -> Result<()> {
+        Ok(())
+    }
+
+    /// Checks one group's inputs (the samples `idx` labelled `label`); the message names the group.
+    fn check_group(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<()>;
+
+    /// Fits one group whose inputs have passed [`ConstraintEstimator::check_group`].
     fn fit_checked(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup>;
 
-    /// Fits every selected group, in parallel (the result does not depend on the thread count).
-    /// Every group is checked first, in label order, so an error names the first bad group
-    /// whatever the scheduling.
-    fn fit_all(&self, data: &Dataset) -> Result<ConstraintModel> {
+    /// The robot the fitted model carries: the options' (or the LWR-III) when `Φ_A` is one of
+    /// its Jacobians, otherwise none.
+    fn model_robot(&self) -> Option<Robot> {
+        self.options().model_robot()
+    }
+
+    /// Fits every selected group ([`ConstraintOptions::groups`]) of `data`.
+    fn fit(&self, data: &Dataset) -> Result<ConstraintModel> {
+        self.check_options()?;
         let groups = select_groups(data, self.options().groups.as_deref())?;
         for (label, idx) in &groups {
-            self.check(data, *label, idx)?;
+            self.check_group(data, *label, idx)?;
         }
         check_inputs(data)?;
         use rayon::prelude::*;
         let fitted: Vec<ConstraintGroup> =
             groups.par_iter().map(|(label, idx)| self.fit_checked(data, *label, idx)).collect::<Result<_>>()?;
-        ConstraintModel::new(data.p, data.q, self.options().model_robot(), fitted)
+        ConstraintModel::new(data.p, data.q, self.model_robot(), fitted)
     }
 
     /// Fits one group: the samples `idx` of `data`, labelled `label`.
-    fn fit_one(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
-        self.check(data, label, idx)?;
+    fn fit_group(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
+        self.check_options()?;
+        self.check_group(data, label, idx)?;
         check_inputs(data)?;
         self.fit_checked(data, label, idx)
+    }
+}
+
+/// The exact estimator for `options`: the [`ClosedForm`] on a fixed `Φ_A`, the
+/// [`StateDependent`] estimator on RBF features (`--phi rbf:K`).
+pub fn exact(options: ConstraintOptions) -> Box<dyn ConstraintEstimator> {
+    match options.phi {
+        PhiSpec::Rbf(_) => Box::new(StateDependent::new(options)),
+        _ => Box::new(ClosedForm::new(options)),
     }
 }
 
@@ -193,7 +227,7 @@ pub(crate) fn check_group(
     data: &Dataset,
     label: i64,
     idx: &[usize],
-    phi: &PhiSource,
+    phi: &PhiSpec,
     t: usize,
     dim: Option<usize>,
 ) -> Result<()> {
@@ -207,7 +241,7 @@ pub(crate) fn check_group_actions(
     (name, actions): (&str, &[f64]),
     label: i64,
     idx: &[usize],
-    phi: &PhiSource,
+    phi: &PhiSpec,
     t: usize,
     dim: Option<usize>,
 ) -> Result<()> {
@@ -232,7 +266,7 @@ pub(crate) fn check_group_actions(
             return Err(Error::NonFinite(format!("group {label}: {name} of sample {i} holds {} in column {k}", u[k])));
         }
         any_nonzero |= u.iter().any(|&v| v != 0.0);
-        if matches!(phi, PhiSource::Rbf(_) | PhiSource::Jacobian | PhiSource::Axes) {
+        if phi.reads_state() {
             if let Some(k) = data.x(i).iter().position(|v| !v.is_finite()) {
                 return Err(Error::NonFinite(format!(
                     "group {label}: X of sample {i} holds {} in column {k}",
@@ -246,7 +280,7 @@ pub(crate) fn check_group_actions(
             "group {label}: every action {name} is zero, so the data show nothing of the constraint"
         )));
     }
-    if *phi == PhiSource::Data {
+    if *phi == PhiSpec::Data {
         match &data.phi_a {
             None => {
                 return Err(Error::Invalid(format!(

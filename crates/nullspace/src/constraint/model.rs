@@ -3,7 +3,7 @@
 //! (format in docs/constraint.md).
 
 use super::baseline::BaselineGroup;
-use super::features::{FeatureMap, PhiKind};
+use super::features::{FeatureMap, PhiSpec};
 use crate::cluster::Rbf;
 use crate::data::Dataset;
 use crate::error::{Error, Result};
@@ -52,8 +52,34 @@ pub enum Normalisation {
     Data,
 }
 
+/// What a group's estimate consists of beyond `Λ̃`: the one place that says which parts a group
+/// carries, so that no reader checks optional fields by hand.
+#[derive(Debug, Clone, PartialEq)]
+pub enum GroupEstimate {
+    /// A fixed `Λ̃` on a fixed `Φ_A` (closed form, forced action).
+    Fixed,
+    /// A fixed `Λ̃` on RBF features `φ(x) ⊗ I_Q` of the group's own centres (state-dependent
+    /// estimator, [`super::state_dependent`]).
+    Rbf {
+        /// The feature map (centres, width).
+        rbf: Rbf,
+        /// Ridge of the fit (relative to the mean eigenvalue of `D`).
+        ridge: f64,
+    },
+    /// The baseline's hyperspherical angles (SPEC §3.2): constant (`rbf` is `None`, `lambda`
+    /// holds the `Λ̃` they give), or linear in RBF features of the state (`lambda` empty, as `Λ`
+    /// changes with the state).
+    Angles {
+        /// The fitted angles.
+        angles: BaselineGroup,
+        /// RBF features of the state the angles depend on.
+        rbf: Option<Rbf>,
+    },
+}
+
 /// One constraint group's estimate.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "GroupFile", into = "GroupFile")]
 pub struct ConstraintGroup {
     /// The group's `constraint` label.
     pub constraint: i64,
@@ -65,7 +91,7 @@ pub struct ConstraintGroup {
     /// the number of samples, or the generalised ones for RBF features).
     pub eigenvalues: Vec<f64>,
     /// The `Φ_A` the group expects.
-    pub phi: PhiKind,
+    pub phi: PhiSpec,
     /// Rows `T` of `Φ_A`.
     pub t: usize,
     /// Samples the group was fitted on.
@@ -76,25 +102,94 @@ pub struct ConstraintGroup {
     pub dim_auto: bool,
     /// Row normalisation of `lambda`.
     pub normalisation: Normalisation,
-    /// RBF feature map (centres, width) when `phi` is `rbf`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub rbf: Option<Rbf>,
-    /// Ridge used with RBF features (relative to the mean eigenvalue of `D`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub ridge: Option<f64>,
     /// Spectrum the dimension was chosen from when it differs from `eigenvalues`, ascending: the
     /// closed form's noise-whitened spectrum (`T` generalised eigenvalues of `D w = μ M w`,
     /// `constraint::dimension`) when `S` was chosen (the forced action's always); with RBF features the mean
     /// normalised local action spectrum (`Q` values).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dim_spectrum: Option<Vec<f64>>,
-    /// The baseline's fitted angles (method `baseline`).
+    /// The parts of the estimate beside `Λ̃`.
+    pub estimate: GroupEstimate,
+}
+
+/// The file layout of a [`ConstraintGroup`] (docs/constraint.md): the estimate's parts as
+/// optional fields, as version 1 has always written them.
+#[derive(Serialize, Deserialize)]
+struct GroupFile {
+    constraint: i64,
+    dim: usize,
+    lambda: Vec<Vec<f64>>,
+    eigenvalues: Vec<f64>,
+    phi: PhiSpec,
+    t: usize,
+    samples: usize,
+    method: Method,
+    dim_auto: bool,
+    normalisation: Normalisation,
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub baseline: Option<BaselineGroup>,
-    /// RBF features of the state the baseline's angles depend on (state-dependent angles); `lambda`
-    /// is then empty, as `Λ` changes with the state.
+    rbf: Option<Rbf>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub angle_rbf: Option<Rbf>,
+    ridge: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    dim_spectrum: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    baseline: Option<BaselineGroup>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    angle_rbf: Option<Rbf>,
+}
+
+impl TryFrom<GroupFile> for ConstraintGroup {
+    type Error = String;
+    fn try_from(f: GroupFile) -> std::result::Result<Self, String> {
+        let g = f.constraint;
+        let estimate = match (f.rbf, f.baseline, f.angle_rbf) {
+            (None, None, None) => GroupEstimate::Fixed,
+            (Some(rbf), None, None) => GroupEstimate::Rbf { rbf, ridge: f.ridge.unwrap_or(0.0) },
+            (None, Some(angles), rbf) => GroupEstimate::Angles { angles, rbf },
+            (_, None, Some(_)) => return Err(format!("group {g}: \"angle_rbf\" without \"baseline\" angles")),
+            (Some(_), Some(_), _) => return Err(format!("group {g}: both \"rbf\" features and \"baseline\" angles")),
+        };
+        Ok(ConstraintGroup {
+            constraint: f.constraint,
+            dim: f.dim,
+            lambda: f.lambda,
+            eigenvalues: f.eigenvalues,
+            phi: f.phi,
+            t: f.t,
+            samples: f.samples,
+            method: f.method,
+            dim_auto: f.dim_auto,
+            normalisation: f.normalisation,
+            dim_spectrum: f.dim_spectrum,
+            estimate,
+        })
+    }
+}
+
+impl From<ConstraintGroup> for GroupFile {
+    fn from(g: ConstraintGroup) -> Self {
+        let (rbf, ridge, baseline, angle_rbf) = match g.estimate {
+            GroupEstimate::Fixed => (None, None, None, None),
+            GroupEstimate::Rbf { rbf, ridge } => (Some(rbf), Some(ridge), None, None),
+            GroupEstimate::Angles { angles, rbf } => (None, None, Some(angles), rbf),
+        };
+        GroupFile {
+            constraint: g.constraint,
+            dim: g.dim,
+            lambda: g.lambda,
+            eigenvalues: g.eigenvalues,
+            phi: g.phi,
+            t: g.t,
+            samples: g.samples,
+            method: g.method,
+            dim_auto: g.dim_auto,
+            normalisation: g.normalisation,
+            rbf,
+            ridge,
+            dim_spectrum: g.dim_spectrum,
+            baseline,
+            angle_rbf,
+        }
+    }
 }
 
 /// A group's `Λ̃`: fixed, or depending on the state through the baseline's angles.
@@ -128,7 +223,7 @@ impl ConstraintGroup {
     /// `phi` with `t` rows and `S` chosen automatically when `dim_auto`: orthonormal rows, no
     /// `Λ̃` or spectrum yet, no RBF or baseline parts. Estimators fill in the rest with struct
     /// update syntax.
-    pub fn base(constraint: i64, method: Method, phi: PhiKind, t: usize, samples: usize, dim_auto: bool) -> Self {
+    pub fn base(constraint: i64, method: Method, phi: PhiSpec, t: usize, samples: usize, dim_auto: bool) -> Self {
         ConstraintGroup {
             constraint,
             dim: 0,
@@ -140,11 +235,8 @@ impl ConstraintGroup {
             method,
             dim_auto,
             normalisation: Normalisation::Orthonormal,
-            rbf: None,
-            ridge: None,
             dim_spectrum: None,
-            baseline: None,
-            angle_rbf: None,
+            estimate: GroupEstimate::Fixed,
         }
     }
 
@@ -152,16 +244,15 @@ impl ConstraintGroup {
     pub fn feature_map<'a>(&'a self, robot: Option<&'a Robot>) -> Result<FeatureMap<'a>> {
         let g = self.constraint;
         let need_robot = || Error::Invalid(format!("group {g}: phi is {} but the model holds no robot", self.phi));
-        Ok(match self.phi {
-            PhiKind::Data => FeatureMap::Data { t: self.t },
-            PhiKind::Jacobian => FeatureMap::Jacobian(robot.ok_or_else(need_robot)?),
-            PhiKind::Axes => FeatureMap::Axes(robot.ok_or_else(need_robot)?),
-            PhiKind::Identity => FeatureMap::Identity,
-            PhiKind::Rbf => FeatureMap::Rbf(
-                self.rbf
-                    .as_ref()
-                    .ok_or_else(|| Error::Invalid(format!("group {g}: phi is rbf but no \"rbf\" centres are given")))?,
-            ),
+        Ok(match (self.phi, &self.estimate) {
+            (PhiSpec::Data, _) => FeatureMap::Data { t: self.t },
+            (PhiSpec::Jacobian, _) => FeatureMap::Jacobian(robot.ok_or_else(need_robot)?),
+            (PhiSpec::Axes, _) => FeatureMap::Axes(robot.ok_or_else(need_robot)?),
+            (PhiSpec::Identity, _) => FeatureMap::Identity,
+            (PhiSpec::Rbf(_), GroupEstimate::Rbf { rbf, .. }) => FeatureMap::Rbf(rbf),
+            (PhiSpec::Rbf(_), _) => {
+                return Err(Error::Invalid(format!("group {g}: phi is rbf but no \"rbf\" centres are given")))
+            }
         })
     }
 
@@ -173,8 +264,8 @@ impl ConstraintGroup {
 
     /// `Λ̃`, fixed or as a function of the state.
     pub fn lambda_at(&self) -> GroupLambda<'_> {
-        match (&self.baseline, &self.angle_rbf) {
-            (Some(group), Some(rbf)) => GroupLambda::Angles { group, rbf },
+        match &self.estimate {
+            GroupEstimate::Angles { angles, rbf: Some(rbf) } => GroupLambda::Angles { group: angles, rbf },
             _ => GroupLambda::Fixed(self.lambda_matrix()),
         }
     }
@@ -193,8 +284,8 @@ impl ConstraintGroup {
                 self.dim, self.t, self.t
             )));
         }
-        let state_dependent = self.baseline.is_some() && self.angle_rbf.is_some();
-        if let Some(b) = &self.baseline {
+        let state_dependent = matches!(self.estimate, GroupEstimate::Angles { rbf: Some(_), .. });
+        if let GroupEstimate::Angles { angles: b, rbf } = &self.estimate {
             if b.dim() != self.dim || b.t != self.t {
                 return Err(Error::Shape(format!(
                     "group {g}: the baseline angles describe {}×{} but the group is {}×{}",
@@ -204,7 +295,7 @@ impl ConstraintGroup {
                     self.t
                 )));
             }
-            if let Some(r) = &self.angle_rbf {
+            if let Some(r) = rbf {
                 if b.features != Some(r.len()) || r.p != p {
                     return Err(Error::Shape(format!(
                         "group {g}: the baseline angles expect {:?} features but angle_rbf has {} on P = {}",
@@ -227,19 +318,21 @@ impl ConstraintGroup {
         if self.lambda.iter().flatten().any(|v| !v.is_finite()) {
             return Err(Error::NonFinite(format!("group {g}: lambda holds NaN or infinite values")));
         }
+        if let (GroupEstimate::Rbf { .. }, false) = (&self.estimate, matches!(self.phi, PhiSpec::Rbf(_))) {
+            return Err(Error::Invalid(format!("group {g}: \"rbf\" centres are given but phi is {}", self.phi)));
+        }
         let want_t = match self.phi {
-            PhiKind::Data => self.t,
-            PhiKind::Jacobian | PhiKind::Axes => {
+            PhiSpec::Data => self.t,
+            PhiSpec::Jacobian | PhiSpec::Axes => {
                 let map = self.feature_map(robot)?;
                 map.check_dims(p, q).map_err(|e| e.within(format!("group {g}")))?;
                 map.rows(q)
             }
-            PhiKind::Identity => q,
-            PhiKind::Rbf => {
-                let r = self
-                    .rbf
-                    .as_ref()
-                    .ok_or_else(|| Error::Invalid(format!("group {g}: phi is rbf but no \"rbf\" centres are given")))?;
+            PhiSpec::Identity => q,
+            PhiSpec::Rbf(_) => {
+                let GroupEstimate::Rbf { rbf: r, .. } = &self.estimate else {
+                    return Err(Error::Invalid(format!("group {g}: phi is rbf but no \"rbf\" centres are given")));
+                };
                 Rbf::new(r.p, r.centres.clone(), r.var).map_err(|e| e.within(format!("group {g}")))?;
                 if r.p != p {
                     return Err(Error::Shape(format!(
@@ -442,10 +535,7 @@ impl ConstraintModel {
                     }
                     _ => {
                         let (map, lambda) = &lambdas[&label];
-                        let given = match (&data.phi_a, map.kind()) {
-                            (Some((t, v)), PhiKind::Data) => Some(&v[i * t * q..(i + 1) * t * q]),
-                            _ => None,
-                        };
+                        let given = map.given(data, i);
                         let m = map.constraint_matrix(&*lambda.at(data.x(i))?, data.x(i), q, given)?;
                         for r in 0..m.nrows() {
                             a.extend((0..q).map(|col| m[(r, col)]));
@@ -494,7 +584,7 @@ impl ConstraintModel {
         let mut lambdas = std::collections::BTreeMap::new();
         for (label, _) in data.groups() {
             let g = self.group(label)?;
-            if g.phi == PhiKind::Data && data.phi_rows() != Some(g.t) {
+            if g.phi == PhiSpec::Data && data.phi_rows() != Some(g.t) {
                 return Err(Error::Shape(format!(
                     "group {label} expects Phi_A with {} rows per sample but the data hold {}",
                     g.t,
@@ -513,7 +603,7 @@ impl ConstraintModel {
             .into_par_iter()
             .map(|i| {
                 let (map, lambda) = &lambdas[&data.labels.constraint[i]];
-                let given = if map.kind() == PhiKind::Data { data.phi_a(i) } else { None };
+                let given = if matches!(map, FeatureMap::Data { .. }) { data.phi_a(i) } else { None };
                 let phi = map.matrix(data.x(i), self.q, given.as_ref())?;
                 Ok(ConstraintGroup::projection_from(&*lambda.at(data.x(i))?, &phi))
             })

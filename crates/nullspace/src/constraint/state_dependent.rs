@@ -16,10 +16,10 @@
 //! actions span `Q − S` directions. The global spectrum of `D` cannot be used here because the
 //! near-null family above gives it about `K·S` small eigenvalues.
 
-use super::features::{FeatureMap, PhiSource, RbfFeatures};
-use super::model::{ConstraintGroup, Method, Normalisation};
+use super::features::{FeatureMap, PhiSpec, RbfFeatures};
+use super::model::{ConstraintGroup, GroupEstimate, Method, Normalisation};
 use super::scatter::{ascending_eigen, scatter};
-use super::{check_group, closed_form::group_scatter, ConstraintOptions};
+use super::{check_group, closed_form::group_scatter, ConstraintEstimator, ConstraintOptions};
 use crate::cluster::Rbf;
 use crate::data::Dataset;
 use crate::error::{Error, Result};
@@ -192,30 +192,74 @@ fn candidates(n: usize, q: usize, features: &RbfFeatures, ro: &RbfOptions) -> Ve
     }
 }
 
-/// Checks one group's inputs for the RBF variant, with the largest candidate `T`.
-pub(crate) fn check(
-    data: &Dataset,
-    label: i64,
-    idx: &[usize],
-    features: &RbfFeatures,
-    o: &ConstraintOptions,
-) -> Result<()> {
-    let q = data.q;
-    let t_max = candidates(idx.len(), q, features, &o.rbf).into_iter().max().unwrap_or(1) * q;
-    check_group(data, label, idx, &PhiSource::Rbf(features.clone()), t_max, o.dim.map(|s| s.min(q)))?;
-    if let Some(s) = o.dim {
-        if s >= q {
-            return Err(Error::Invalid(format!(
-                "group {label}: S = {s} must be smaller than Q = {q} (the constraint acts on {q}-dimensional actions)"
-            )));
+/// The state-dependent estimator: RBF features `Φ_A(x) = φ(x) ⊗ I_Q` on each group's own k-means
+/// centres, `Λ̃` from the generalised eigenproblem `D̄ λ = μ M λ` (see the module docs);
+/// `StateDependent::new(options).fit(&data)` with `options.phi` = `rbf:K` or `rbf:auto`.
+#[derive(Debug, Clone)]
+pub struct StateDependent {
+    /// Its options (`phi` must be RBF features; `rbf` holds their settings).
+    pub options: ConstraintOptions,
+}
+
+impl StateDependent {
+    /// An estimator with these options.
+    pub fn new(options: ConstraintOptions) -> Self {
+        StateDependent { options }
+    }
+
+    /// The RBF settings of `phi`, or an error for any other `Φ_A`.
+    fn features(&self) -> Result<RbfFeatures> {
+        match self.options.phi {
+            PhiSpec::Rbf(f) => Ok(f),
+            other => Err(Error::Invalid(format!(
+                "the state-dependent estimator learns on RBF features (rbf:K or rbf:auto), not on Phi_A = {other}"
+            ))),
         }
     }
-    Ok(())
+}
+
+impl ConstraintEstimator for StateDependent {
+    fn options(&self) -> &ConstraintOptions {
+        &self.options
+    }
+
+    fn check_options(&self) -> Result<()> {
+        self.features()?;
+        let ro = &self.options.rbf;
+        if !(ro.holdout > 0.0 && ro.holdout < 1.0) {
+            return Err(Error::Invalid(format!("the RBF held-out fraction {} must lie in (0, 1)", ro.holdout)));
+        }
+        if ro.k_grid.is_empty() || ro.ridge_grid.is_empty() {
+            return Err(Error::Invalid("rbf:auto needs at least one feature count and one ridge to try".into()));
+        }
+        Ok(())
+    }
+
+    /// Checks one group's inputs with the largest candidate `T`.
+    fn check_group(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<()> {
+        let (o, features) = (&self.options, self.features()?);
+        let q = data.q;
+        let t_max = candidates(idx.len(), q, &features, &o.rbf).into_iter().max().unwrap_or(1) * q;
+        check_group(data, label, idx, &o.phi, t_max, o.dim.map(|s| s.min(q)))?;
+        if let Some(s) = o.dim {
+            if s >= q {
+                return Err(Error::Invalid(format!(
+                    "group {label}: S = {s} must be smaller than Q = {q} (the constraint acts on {q}-dimensional actions)"
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// Fits one group with RBF features (fixed `K`, or `K` and ridge by held-out NPOE).
+    fn fit_checked(&self, data: &Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
+        fit_group(data, label, idx, &self.features()?, &self.options)
+    }
 }
 
 /// Fits one group with RBF features (fixed `K`, or `K` and ridge by held-out NPOE); the inputs
-/// have passed [`check`].
-pub(crate) fn fit_group(
+/// have passed [`StateDependent::check_group`].
+fn fit_group(
     data: &Dataset,
     label: i64,
     idx: &[usize],
@@ -284,14 +328,14 @@ pub(crate) fn fit_group(
     let d = group_scatter(data, idx, &FeatureMap::Rbf(&rbf));
     super::scatter::check_finite(&d, label)?;
     let sol = solve(data, idx, &rbf, &d, ridge, dim, label)?;
+    let phi = FeatureMap::Rbf(&rbf).spec();
     Ok(ConstraintGroup {
         dim,
         lambda: sol.lambda.row_iter().map(|r| r.iter().copied().collect()).collect(),
         eigenvalues: sol.eigenvalues,
         normalisation: Normalisation::Data,
-        rbf: Some(rbf),
-        ridge: Some(ridge),
         dim_spectrum: Some(spectrum),
-        ..ConstraintGroup::base(label, Method::ClosedForm, super::PhiKind::Rbf, t, idx.len(), o.dim.is_none())
+        estimate: GroupEstimate::Rbf { rbf, ridge },
+        ..ConstraintGroup::base(label, Method::ClosedForm, phi, t, idx.len(), o.dim.is_none())
     })
 }

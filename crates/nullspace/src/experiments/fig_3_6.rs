@@ -13,7 +13,8 @@
 
 use super::MeanStd;
 use crate::constraint::{
-    Baseline, BaselineOptions, ClosedForm, ConstraintModel, ConstraintOptions, DimensionRule, PhiSource,
+    Baseline, BaselineOptions, ClosedForm, ConstraintEstimator, ConstraintModel, ConstraintOptions, DimensionRule,
+    PhiSpec,
 };
 use crate::data::Dataset;
 use crate::error::{Error, Result};
@@ -100,8 +101,8 @@ pub struct Fig36Row {
     pub estimator: Estimator,
     /// Constraint set, e.g. "x,y,z".
     pub set: String,
-    /// "policy" or "observation".
-    pub noise_kind: String,
+    /// Where the noise entered.
+    pub noise_kind: NoiseKind,
     /// Noise level as a fraction.
     pub noise: f64,
     /// NPPE over trials.
@@ -144,15 +145,10 @@ struct Outcome {
     auto_ok: bool,
 }
 
-/// The seed of trial `trial`'s data.
-pub fn trial_seed(seed: u64, trial: usize) -> u64 {
-    seed.wrapping_mul(0x0000_0100_0000_01b3).wrapping_add(trial as u64)
-}
-
 /// Data of one (trial, kind, level, set), with the true `S`.
 pub fn trial_data(o: &Fig36Options, trial: usize, kind: NoiseKind, level: f64, set: &str) -> Result<(Dataset, usize)> {
     let ro = RecipeOptions {
-        seed: trial_seed(o.seed, trial),
+        seed: super::trial_seed(o.seed, trial),
         noise: crate::sim::Noise::new(level, kind),
         set: Some(set.to_string()),
         poses: o.size.0,
@@ -178,7 +174,7 @@ fn fit_and_score(
     fit_on: Option<&[usize]>,
     s: usize,
 ) -> Result<Outcome> {
-    let opts = ConstraintOptions { phi: PhiSource::Data, dim: Some(s), rule: o.rule, ..Default::default() };
+    let opts = ConstraintOptions { phi: PhiSpec::Data, dim: Some(s), rule: o.rule, ..Default::default() };
     let sub;
     let train = match fit_on {
         Some(idx) => {
@@ -415,7 +411,7 @@ fn summarise(estimator: Estimator, set: &str, kind: NoiseKind, level: f64, cell:
     Fig36Row {
         estimator,
         set: set.to_string(),
-        noise_kind: kind.to_string(),
+        noise_kind: kind,
         noise: level,
         nppe: get(|o| o.nppe),
         npoe: get(|o| o.npoe),

@@ -8,8 +8,8 @@
 //! closed form, then LWCP; NCPE and NCCE on the test set.
 
 use super::tables::{
-    fit_and_evaluate, learnt_projections, trial_seed, ExperimentResult, MethodRow, Progress, Quiet, StageTimes,
-    TrialErrors, CONSTRAINT_DIM,
+    fit_and_evaluate, learnt_projections, ExperimentResult, MethodRow, Progress, Quiet, StageTimes, TrialErrors,
+    CONSTRAINT_DIM,
 };
 use crate::data::split::hold_out;
 use crate::error::{Error, Result};
@@ -66,7 +66,7 @@ pub fn run_fig_3_8(
     let out: Vec<(TrialErrors, StageTimes, Vec<usize>, f64)> = runs
         .par_iter()
         .map(|&(l, t)| {
-            let r = one_run(trial_seed(seed, t), levels[l], poses);
+            let r = one_run(super::trial_seed(seed, t), levels[l], poses);
             progress.inc(1);
             r
         })

@@ -8,6 +8,15 @@ pub mod tables;
 
 use serde::{Deserialize, Serialize};
 
+/// Stream tag of the per-trial seeds.
+const TAG_TRIAL: u64 = 0x7431;
+
+/// The seed of trial `trial` under master `seed`, shared by every experiment: one draw from the
+/// seeded stream `(seed, trial)`, so trials get unrelated seeds.
+pub fn trial_seed(seed: u64, trial: usize) -> u64 {
+    rand::Rng::random(&mut crate::rng::stream(seed, &[TAG_TRIAL, trial as u64]))
+}
+
 /// Mean and (population) standard deviation over trials.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MeanStd {

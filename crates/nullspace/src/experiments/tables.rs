@@ -5,8 +5,8 @@
 //! Also the pieces every policy experiment shares: the [`Progress`] observer, stage timings and
 //! the result rows.
 
-use super::MeanStd;
-use crate::constraint::{ClosedForm, ConstraintOptions};
+use super::{trial_seed, MeanStd};
+use crate::constraint::{ClosedForm, ConstraintEstimator, ConstraintOptions};
 use crate::data::split::{hold_out, Split};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
@@ -266,7 +266,6 @@ pub const CONSTRAINT_DIM: usize = 3;
 pub const EXPERIMENT_SOLVER: Solver = Solver::Ridge { lambda: 1e-2 };
 
 /// Seed stream tags of a trial's draws.
-const TAG_TRIAL: u64 = 0x7431;
 const TAG_SPLIT: u64 = 0x5350;
 
 /// Draws the test constraint (and poses) of a trial and splits `data` without overlap.
@@ -375,9 +374,4 @@ pub fn run_table(
         constraint_dims: dims,
         test_coverage: Some(MeanStd::of(&coverage)),
     })
-}
-
-/// The simulator seed of trial `trial` under master `seed` (unrelated seeds for every trial).
-pub fn trial_seed(seed: u64, trial: usize) -> u64 {
-    rand::Rng::random(&mut crate::rng::stream(seed, &[TAG_TRIAL, trial as u64]))
 }

@@ -15,11 +15,12 @@
 
 use super::{Demonstrations, FileReport, GroupSource};
 use crate::constraint::{
-    ClosedForm, ConstraintModel, ConstraintOptions, ForcedAction, PhiSource, RbfFeatures, TaskFeatures,
+    exact, ConstraintEstimator, ConstraintModel, ConstraintOptions, ForcedAction, PhiSpec, RbfFeatures, TaskFeatures,
 };
 use crate::data::atomic::write_string_atomic;
 use crate::data::Dataset;
 use crate::error::{Error, Result};
+use crate::format::fmt_num;
 use crate::policy::{LocalLinearPolicy, Method, PolicyLearner};
 use crate::robot::Robot;
 use nalgebra::{DMatrix, DVectorView};
@@ -31,44 +32,12 @@ pub const FORMAT: &str = "nullspace-model-bundle";
 /// Version of the bundle layout.
 pub const VERSION: u32 = 1;
 
-/// Where the constraint features `Φ_A(x)` of a bundle come from (thesis eq. 3.12).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case", tag = "kind")]
-pub enum BundlePhi {
-    /// Per-sample `Phi_A` supplied with the data, and with the states at prediction.
-    Data,
-    /// `I_Q`: a state-independent constraint on the actions.
-    Identity,
-    /// The robot's geometric Jacobian `J(q)` (6×Q) of the first `Q` state entries.
-    Jacobian,
-    /// The robot's frame-axes Jacobian `J_axes(q)` (9×Q) of the first `Q` state entries.
-    Axes,
-    /// Normalised Gaussian RBF features `φ(x) ⊗ I_Q` on `k` k-means centres per group: a
-    /// state-dependent constraint whose Jacobian is unknown.
-    Rbf {
-        /// Number of RBF centres `K`.
-        k: usize,
-    },
-}
-
-impl std::fmt::Display for BundlePhi {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            BundlePhi::Data => write!(f, "Phi_A from the data"),
-            BundlePhi::Identity => write!(f, "identity"),
-            BundlePhi::Jacobian => write!(f, "robot Jacobian"),
-            BundlePhi::Axes => write!(f, "robot frame-axes Jacobian"),
-            BundlePhi::Rbf { k } => write!(f, "rbf:{k}"),
-        }
-    }
-}
-
 /// Hyper-parameters of [`learn`].
 #[derive(Debug, Clone)]
 pub struct LearnOptions {
     /// `Φ_A`; `None`: `Data` when the data hold `Phi_A`, else `Jacobian` when a robot is given,
     /// else `Identity`.
-    pub phi: Option<BundlePhi>,
+    pub phi: Option<PhiSpec>,
     /// The arm for `Jacobian` and `Axes`.
     pub robot: Option<Robot>,
     /// Constraint dimension `S` of every group; `None` chooses it from each group's spectrum.
@@ -111,7 +80,7 @@ pub struct BundleMeta {
     /// Action dimension `Q`.
     pub q: usize,
     /// Where `Φ_A` comes from.
-    pub phi: BundlePhi,
+    pub phi: PhiSpec,
     /// Names of the state columns, when the demonstrations were ROS-bag CSV.
     pub state_names: Option<Vec<String>>,
     /// Source of every constraint group, in label order.
@@ -232,49 +201,51 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
     }
     let phi = match opts.phi {
         Some(phi) => phi,
-        None if owned.phi_a.is_some() && opts.robot.is_none() => BundlePhi::Data,
-        None if opts.robot.is_some() => BundlePhi::Jacobian,
-        None => BundlePhi::Identity,
+        None if owned.phi_a.is_some() && opts.robot.is_none() => PhiSpec::Data,
+        None if opts.robot.is_some() => PhiSpec::Jacobian,
+        None => PhiSpec::Identity,
     };
     let robot = match phi {
-        BundlePhi::Jacobian | BundlePhi::Axes => {
-            let robot = opts.robot.clone().ok_or_else(|| Error::Invalid(format!("{phi} features need a robot")))?;
+        PhiSpec::Jacobian | PhiSpec::Axes => {
+            let robot = opts
+                .robot
+                .clone()
+                .ok_or_else(|| Error::Invalid(format!("{} features need a robot", phi.describe())))?;
             check_robot(&robot, p, q)?;
             Some(robot)
         }
         _ => {
             if opts.robot.is_some() {
-                return Err(Error::Invalid(format!("a robot was given but the constraint features are {phi}")));
+                return Err(Error::Invalid(format!(
+                    "a robot was given but the constraint features are {}",
+                    phi.describe()
+                )));
             }
             None
         }
     };
-    if phi == BundlePhi::Data && owned.phi_a.is_none() {
+    if phi == PhiSpec::Data && owned.phi_a.is_none() {
         return Err(Error::Invalid(
             "Phi_A is to come from the data but the data hold no Phi_A (give a robot, or use rbf or identity features)"
                 .into(),
         ));
     }
-    if phi != BundlePhi::Data {
+    if phi != PhiSpec::Data {
         // Features computed from the state or the robot: Φ_A in the files plays no part (and
         // its T need not match the features').
         owned.phi_a = None;
     }
     let data = &owned;
-    let source = match phi {
-        BundlePhi::Data => PhiSource::Data,
-        BundlePhi::Jacobian => PhiSource::Jacobian,
-        BundlePhi::Axes => PhiSource::Axes,
-        BundlePhi::Identity => PhiSource::Identity,
-        BundlePhi::Rbf { k } => PhiSource::Rbf(RbfFeatures::Fixed(k)),
-    };
     // Every group needs at least T samples (the rows of Φ_A); say which file falls short.
     let t = match phi {
-        BundlePhi::Data => data.phi_rows().unwrap_or(0),
-        BundlePhi::Jacobian => 6,
-        BundlePhi::Axes => 9,
-        BundlePhi::Identity => q,
-        BundlePhi::Rbf { k } => k * q,
+        PhiSpec::Data => data.phi_rows().unwrap_or(0),
+        PhiSpec::Jacobian => 6,
+        PhiSpec::Axes => 9,
+        PhiSpec::Identity => q,
+        PhiSpec::Rbf(RbfFeatures::Fixed(k)) => k * q,
+        PhiSpec::Rbf(RbfFeatures::Auto) => {
+            return Err(Error::Invalid("a bundle's RBF features need their number: rbf:K, not rbf:auto".into()))
+        }
     };
     let task = match opts.task_features {
         Some(f) => Some(task_features(f, data, phi, robot.as_ref())?),
@@ -282,8 +253,8 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
     };
     // The forced action's rows h_n = [Φ_A u_full; −Φ_b] need T + R samples.
     let (need, rows) = match &task {
-        Some((r, _)) => (t + r, format!("[Φ_A u_full; −Φ_b] (Φ_A {phi}) has T + R = {t} + {r} rows")),
-        None => (t, format!("Φ_A ({phi}) has T = {t} rows")),
+        Some((r, _)) => (t + r, format!("[Φ_A u_full; −Φ_b] (Φ_A {}) has T + R = {t} + {r} rows", phi.describe())),
+        None => (t, format!("Φ_A ({}) has T = {t} rows", phi.describe())),
     };
     for (label, idx) in data.groups() {
         if idx.len() < need {
@@ -294,13 +265,13 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
             )));
         }
     }
-    let mut copts = ConstraintOptions::with_phi(source).dim(opts.dim);
+    let mut copts = ConstraintOptions::with_phi(phi).dim(opts.dim);
     copts.rbf.seed = opts.seed;
     copts.robot = robot;
     let t0 = std::time::Instant::now();
     let (constraint, projections) = match &task {
         None => {
-            let constraint = ClosedForm::new(copts).fit(data)?;
+            let constraint = exact(copts).fit(data)?;
             let projections = constraint.projections(data)?;
             (constraint, projections)
         }
@@ -308,7 +279,7 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
             // The recorded actions are full actions; N A⁺ = 0, so Ñ(x_n) u_full,n is the
             // null-space action the policy is learnt from (exact when Ñ = N).
             owned.u_full = Some(owned.u.clone());
-            let constraint = ForcedAction::new(copts).fit(&owned, phi_b, *r)?;
+            let constraint = ForcedAction::new(copts, phi_b.clone(), *r).fit(&owned)?;
             let projections = constraint.projections(&owned)?;
             (constraint, projections)
         }
@@ -404,8 +375,8 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
 
 /// The task features `(R, N×R)` of `data` for the forced-action estimator, checked against the
 /// bundle's `Φ_A` and robot.
-fn task_features(f: TaskFeatures, data: &Dataset, phi: BundlePhi, robot: Option<&Robot>) -> Result<(usize, Vec<f64>)> {
-    if let BundlePhi::Rbf { .. } = phi {
+fn task_features(f: TaskFeatures, data: &Dataset, phi: PhiSpec, robot: Option<&Robot>) -> Result<(usize, Vec<f64>)> {
+    if let PhiSpec::Rbf(_) = phi {
         return Err(Error::Invalid(
             "task features (the forced-action estimator) take Phi_A from a robot, the data or the identity, not RBF \
              features"
@@ -425,22 +396,16 @@ fn task_features(f: TaskFeatures, data: &Dataset, phi: BundlePhi, robot: Option<
     }
 }
 
-/// Formats `v` compactly for the text report.
-fn num(v: f64) -> String {
-    if v == 0.0 {
-        "0".into()
-    } else if (1e-3..1e4).contains(&v.abs()) {
-        format!("{v:.4}")
-    } else {
-        format!("{v:.3e}")
-    }
-}
-
 impl BundleReport {
     /// The human-readable report (`report.txt`).
     pub fn to_text(&self, meta: &BundleMeta) -> String {
         let mut s = String::new();
-        s.push_str(&format!("nullspace model bundle: P = {}, Q = {}, Phi_A: {}\n", meta.p, meta.q, meta.phi));
+        s.push_str(&format!(
+            "nullspace model bundle: P = {}, Q = {}, Phi_A: {}\n",
+            meta.p,
+            meta.q,
+            meta.phi.describe()
+        ));
         if let Some(names) = &meta.state_names {
             s.push_str(&format!("state columns: {}\n", names.join(", ")));
         }
@@ -451,11 +416,13 @@ impl BundleReport {
             } else {
                 "σ²_u (variance of the observed actions)"
             },
-            num(self.variance)
+            fmt_num(self.variance)
         ));
         s.push_str("files\n");
         for f in &self.files {
-            let dt = f.dt.map_or(String::new(), |d| format!(", dt {}–{} s (mean {})", num(d[0]), num(d[2]), num(d[1])));
+            let dt = f.dt.map_or(String::new(), |d| {
+                format!(", dt {}–{} s (mean {})", fmt_num(d[0]), fmt_num(d[2]), fmt_num(d[1]))
+            });
             s.push_str(&format!(
                 "  {}: {} rows, {} samples kept, {} glitches dropped{dt}\n",
                 f.path,
@@ -479,14 +446,14 @@ impl BundleReport {
             if self.task_features.is_some() { "task part" } else { "NPOE" }
         ));
         for g in &self.groups {
-            let spec: Vec<String> = g.spectrum.iter().map(|&v| num(v)).collect();
+            let spec: Vec<String> = g.spectrum.iter().map(|&v| fmt_num(v)).collect();
             s.push_str(&format!(
                 "  {:>5}  {:>8}  {:>3}{}  {:>10}  [{}]   {}\n",
                 g.label,
                 g.samples,
                 g.dim,
                 if g.dim_auto { "*" } else { " " },
-                num(g.npoe),
+                fmt_num(g.npoe),
                 spec.join(", "),
                 g.file
             ));
@@ -495,8 +462,8 @@ impl BundleReport {
         let p = &self.policy;
         s.push_str(&format!("policy ({}, scale s = {})\n", p.method, p.scale));
         s.push_str(&format!("  local models                      {}\n", p.models));
-        s.push_str(&format!("  training error ‖u − Ñπ̃‖²/(Nσ²)    {}\n", num(p.training_constrained_error)));
-        s.push_str(&format!("  training NCCE ‖u − ûûᵀπ̃‖²/(Nσ²)  {}\n", num(p.training_ncce)));
+        s.push_str(&format!("  training error ‖u − Ñπ̃‖²/(Nσ²)    {}\n", fmt_num(p.training_constrained_error)));
+        s.push_str(&format!("  training NCCE ‖u − ûûᵀπ̃‖²/(Nσ²)  {}\n", fmt_num(p.training_ncce)));
         s.push_str(&format!("\ntime: constraints {:.3} s, policy {:.3} s\n", self.seconds[0], self.seconds[1]));
         s
     }
@@ -604,11 +571,11 @@ impl Bundle {
             )));
         }
         match (self.meta.phi, &self.constraint.robot) {
-            (BundlePhi::Jacobian | BundlePhi::Axes, Some(r)) => check_robot(r, p, q)?,
-            (BundlePhi::Jacobian | BundlePhi::Axes, None) => {
+            (PhiSpec::Jacobian | PhiSpec::Axes, Some(r)) => check_robot(r, p, q)?,
+            (PhiSpec::Jacobian | PhiSpec::Axes, None) => {
                 return Err(Error::Invalid(format!(
                     "{} features but the constraint model holds no robot",
-                    self.meta.phi
+                    self.meta.phi.describe()
                 )))
             }
             _ => {}
@@ -632,7 +599,7 @@ impl Bundle {
             return Err(Error::NonFinite(format!("state {} holds {}", i / p, x[i])));
         }
         let n = x.len() / p;
-        if self.meta.phi == BundlePhi::Data {
+        if self.meta.phi == PhiSpec::Data {
             match phi_a {
                 None => {
                     return Err(Error::Invalid(
@@ -651,7 +618,7 @@ impl Bundle {
         for i in 0..n {
             let xi = &x[i * p..(i + 1) * p];
             let phi = match (self.meta.phi, phi_a) {
-                (BundlePhi::Data, Some((t, v))) => Some(DMatrix::from_row_slice(*t, q, &v[i * t * q..(i + 1) * t * q])),
+                (PhiSpec::Data, Some((t, v))) => Some(DMatrix::from_row_slice(*t, q, &v[i * t * q..(i + 1) * t * q])),
                 _ => None,
             };
             for (g, &label) in labels.iter().enumerate() {

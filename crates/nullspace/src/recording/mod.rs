@@ -17,7 +17,7 @@ pub mod predict;
 pub mod ros;
 pub mod savgol;
 
-pub use bundle::{learn, Bundle, BundlePhi, LearnOptions, Prediction};
+pub use bundle::{learn, Bundle, LearnOptions, Prediction};
 pub use predict::{predict_files, read_states, write_prediction};
 pub use ros::ColumnSelection;
 pub use savgol::{SavitzkyGolay, VelocityAt};

@@ -26,7 +26,8 @@ use std::str::FromStr;
 pub const DT: f64 = 0.05;
 
 /// Where the noise enters (SPEC §2.4).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum NoiseKind {
     /// The policy is contaminated before projection: the robot executes `A⁺b + N(π + ε)` and we
     /// observe `u = N(π + ε)`, which stays exactly in the null space (the thesis' setting).

@@ -46,8 +46,8 @@ pub struct Setting {
     pub seed: u64,
     /// Noise level (per cent).
     pub noise_percent: f64,
-    /// "policy" or "observation".
-    pub noise_kind: String,
+    /// Where the noise entered.
+    pub noise_kind: nullspace::sim::NoiseKind,
     /// Steps per demonstration (and per reproduction).
     pub steps: usize,
     /// Time step (s).

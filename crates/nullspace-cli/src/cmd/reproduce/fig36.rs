@@ -4,6 +4,7 @@
 use super::Args;
 use crate::common::{fmt_num, progress, write_json};
 use nullspace::experiments::fig_3_6::{fits, run as run_experiment, Estimator, Fig36Options, Fig36Results, Fig36Row};
+use nullspace::sim::NoiseKind;
 use nullspace::Result;
 
 /// Default trials with policy noise (see `--policy-trials`).
@@ -54,7 +55,7 @@ fn print(r: &Fig36Results, o: &Fig36Options) {
         );
     }
     for e in [Estimator::ClosedForm, Estimator::ClosedFormSubsample, Estimator::Baseline] {
-        for kind in ["policy", "observation"] {
+        for kind in [NoiseKind::Policy, NoiseKind::Observation] {
             let rows: Vec<&Fig36Row> = r.rows.iter().filter(|x| x.estimator == e && x.noise_kind == kind).collect();
             let Some(first) = rows.first() else { continue };
             let noisy_trials = rows.iter().map(|x| x.trials).min().unwrap_or(0);
@@ -65,7 +66,7 @@ fn print(r: &Fig36Results, o: &Fig36Options) {
                 noisy_trials,
                 first.samples
             );
-            if kind == "policy" {
+            if kind == NoiseKind::Policy {
                 println!(
                     "  policy-noise data stay exactly in the null space (SPEC §2.4): an exact estimator is unaffected,"
                 );
