@@ -4,7 +4,6 @@
 
 use nullspace::constraint::{ConstraintModel, TaskFeatures};
 use nullspace::data::npz::{read_npz, write_arrays, write_npz};
-use nullspace::metrics::projection::model_errors;
 use nullspace::Dataset;
 use std::path::Path;
 use std::process::{Command, Output};
@@ -27,7 +26,7 @@ fn simulate(dir: &Path) -> Dataset {
 /// The worst per-surface NPPE of the model file `model` against the true `N` of `d`.
 fn worst_nppe(model: &Path, d: &Dataset) -> f64 {
     let m = ConstraintModel::load(model).unwrap();
-    d.groups().values().map(|idx| model_errors(&m, &d.subset(idx)).unwrap().nppe.unwrap()).fold(0.0, f64::max)
+    d.groups().values().map(|idx| m.errors(&d.subset(idx)).unwrap().nppe.unwrap()).fold(0.0, f64::max)
 }
 
 /// Writes one surface's samples with the given extra arrays as a Dataset file (one group).

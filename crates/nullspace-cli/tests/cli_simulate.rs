@@ -63,7 +63,7 @@ fn options_shape_the_data() {
     let stdout = text(&o.stdout);
     assert!(stdout.contains("robot ur5") && stdout.contains("10% observation"), "{stdout}");
     // A robot file.
-    let arm = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../presets/lwr3.toml");
+    let arm = Path::new(env!("CARGO_MANIFEST_DIR")).join("../nullspace/presets/lwr3.toml");
     let out2 = dir.path().join("t.npz");
     let o = nullspace(&[
         "simulate",

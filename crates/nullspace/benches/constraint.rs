@@ -4,10 +4,9 @@
 //! the projected metrics.
 use criterion::{criterion_group, criterion_main, Criterion};
 use nullspace::constraint::{
-    closed_form::{group_scatter, noise_metric},
+    scatter::{group_scatter, noise_metric},
     Baseline, BaselineOptions, ClosedForm, ConstraintEstimator, ConstraintOptions, FeatureMap,
 };
-use nullspace::metrics::projection::model_errors;
 use nullspace::sim::{simulate, Noise, NoiseKind, Recipe, RecipeOptions};
 use std::hint::black_box;
 use std::time::Duration;
@@ -34,7 +33,7 @@ fn bench(c: &mut Criterion) {
     g.bench_function("noise_metric_M", |b| b.iter(|| black_box(noise_metric(&data, &idx, &FeatureMap::Data { t: 6 }))));
     let cf_auto = ClosedForm::new(ConstraintOptions::default());
     g.bench_function("closed_form_fit_auto_S", |b| b.iter(|| black_box(cf_auto.fit(&data).expect("fit"))));
-    g.bench_function("npoe_nppe", |b| b.iter(|| black_box(model_errors(&model, &data).expect("metrics"))));
+    g.bench_function("npoe_nppe", |b| b.iter(|| black_box(model.errors(&data).expect("metrics"))));
     g.sample_size(10).measurement_time(Duration::from_secs(20));
     let bl = Baseline::new(opts, BaselineOptions::default());
     g.bench_function("baseline_fit", |b| b.iter(|| black_box(bl.fit(&data).expect("fit"))));

@@ -1,4 +1,4 @@
-//! Times one baseline constraint fit (SPEC §3.2) on a fig-3.6-sized group: 24 000 samples, T = 6,
+//! Times one baseline constraint fit (docs/methods.md §3.2) on a fig-3.6-sized group: 24 000 samples, T = 6,
 //! S = 3, `v = (I − ΛᵀΛ) w` for a random orthonormal Λ, optionally with observation noise.
 //!
 //! `cargo run --release -p nullspace --example baseline_timing [NOISE] [REPEATS] [LM_TOL]`

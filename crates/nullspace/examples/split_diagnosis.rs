@@ -1,10 +1,10 @@
 //! Diagnosis of Table 3.3: how LWCC and LWCP score on held-out samples under three splits of the
-//! same data: SPEC's (test poses and test surface both unseen), poses unseen but the surface
+//! same data: the split of docs/methods.md §5 (test poses and test surface both unseen), poses unseen but the surface
 //! seen (other poses under it are trained on), and the surface unseen but the poses seen.
 //! Also prints how much of LWCP's unconstrained error lies in the test constraint's null space.
 //!
 //! `cargo run --release -p nullspace --example split_diagnosis -- [TRIALS] [ridge:L|pinv:R] [spec]`
-//! (`spec`: SPEC's split only; environment `TAILS=1`: also how the NCPE sum is spread over the
+//! (`spec`: the split of docs/methods.md §5 only; environment `TAILS=1`: also how the NCPE sum is spread over the
 //! test samples). Each trial draws its own test surface and poses, not `reproduce`'s.
 use nullspace::data::Dataset;
 use nullspace::experiments::tables::{learnt_projections, Table, CONSTRAINT_DIM, EXPERIMENT_SOLVER};

@@ -49,7 +49,7 @@ pub fn null_space_projection(a: &DMatrix<f64>) -> DMatrix<f64> {
     (n + nt) * 0.5
 }
 
-/// Damped least-squares inverse `Jᵀ(JJᵀ + λ²I)⁻¹` (SPEC §2.2, wiping step 3).
+/// Damped least-squares inverse `Jᵀ(JJᵀ + λ²I)⁻¹` (docs/methods.md §2.2, wiping step 3).
 pub fn damped_pinv(j: &DMatrix<f64>, lambda: f64) -> DMatrix<f64> {
     let jjt = j * j.transpose() + DMatrix::identity(j.nrows(), j.nrows()) * (lambda * lambda);
     match jjt.cholesky() {

@@ -1,4 +1,4 @@
-//! Independent checks of the baseline constraint estimator (SPEC §3.2): the hyperspherical
+//! Independent checks of the baseline constraint estimator (docs/methods.md §3.2): the hyperspherical
 //! parametrisation against its defining formula and finite differences, recovery of known
 //! constraints, the dimension criterion, and bad input.
 

@@ -1,4 +1,4 @@
-//! The closed-form estimator recovers a known constraint from its own data (SPEC §3.1), on
+//! The closed-form estimator recovers a known constraint from its own data (docs/methods.md §3.1), on
 //! synthetic data independent of the simulator: random orthonormal `Λ`, random `Φ_A(x_n)`,
 //! random policies, `u = N π` (or with noise).
 

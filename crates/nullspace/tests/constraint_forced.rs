@@ -1,13 +1,12 @@
-//! The forced-action estimator (SPEC §3.1) on the simulator's wiping data (table-3.3), which
+//! The forced-action estimator (docs/methods.md §3.1) on the simulator's wiping data (table-3.3), which
 //! record the full actions `u_full = A⁺b + Nπ` with the task `b = −K_t[nᵀ(t − p_s); nᵀx_T; nᵀy_T]`
-//! (SPEC §2.3): checked against the simulator's true `N`, beside the plain closed form on the same
+//! (docs/methods.md §2.3): checked against the simulator's true `N`, beside the plain closed form on the same
 //! full actions and the forced action with task features the task is not linear in.
 
 use nullspace::constraint::{
     ClosedForm, ConstraintEstimator, ConstraintModel, ConstraintOptions, ForcedAction, PhiSpec, TaskFeatures,
 };
 use nullspace::data::Dataset;
-use nullspace::metrics::projection::model_errors;
 use nullspace::robot::Robot;
 use nullspace::sim::{simulate, Noise, NoiseKind, Recipe, RecipeOptions};
 
@@ -18,7 +17,7 @@ fn table33(noise: Noise) -> Dataset {
 
 /// NPPE of `model` on each surface's own samples.
 fn nppe_per_group(model: &ConstraintModel, d: &Dataset) -> Vec<f64> {
-    d.groups().values().map(|idx| model_errors(model, &d.subset(idx)).unwrap().nppe.unwrap()).collect()
+    d.groups().values().map(|idx| model.errors(&d.subset(idx)).unwrap().nppe.unwrap()).collect()
 }
 
 fn sci(v: &[f64]) -> String {

@@ -1,4 +1,4 @@
-//! RBF features for a state-dependent constraint without a Jacobian (SPEC §3.1): points moving on
+//! RBF features for a state-dependent constraint without a Jacobian (docs/methods.md §3.1): points moving on
 //! a curved surface in 3-D, velocities tangent to it. The true projection is known in closed form
 //! (`N(x) = I − n(x) n(x)ᵀ`), so held-out NPOE and NPPE are checked against it.
 

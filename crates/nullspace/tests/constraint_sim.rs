@@ -7,7 +7,7 @@ use nullspace::constraint::{
     exact, Baseline, BaselineOptions, ClosedForm, ConstraintEstimator, ConstraintOptions, FeatureMap, PhiSpec,
 };
 use nullspace::data::Dataset;
-use nullspace::metrics::projection::{model_errors, projection_errors};
+use nullspace::metrics::projection::projection_errors;
 use nullspace::sim::{recipe::FIG_3_6_SETS, simulate, Noise, NoiseKind, Recipe, RecipeOptions};
 
 /// One fig-3.6 set with `poses × trajectories × 60` samples.
@@ -24,7 +24,7 @@ fn fig36(set: &str, noise: Noise, seed: u64, poses: usize, trajectories: usize) 
 }
 
 fn nppe(model: &nullspace::constraint::ConstraintModel, d: &Dataset) -> f64 {
-    model_errors(model, d).unwrap().nppe.unwrap()
+    model.errors(d).unwrap().nppe.unwrap()
 }
 
 #[test]
@@ -75,7 +75,7 @@ fn observation_noise_20_percent_closed_form_accurate_and_no_worse_than_baseline(
         let opts = ConstraintOptions::default().dim(Some(k + 1));
         let cf = ClosedForm::new(opts.clone()).fit(&d).unwrap();
         let e_cf = projection_errors(&d, &cf.projections(&d).unwrap()).unwrap();
-        let fast = model_errors(&cf, &d).unwrap();
+        let fast = cf.errors(&d).unwrap();
         assert!((fast.nppe.unwrap() - e_cf.nppe.unwrap()).abs() <= 1e-9 * e_cf.nppe.unwrap());
         assert!((fast.npoe - e_cf.npoe).abs() <= 1e-9 * e_cf.npoe);
         let nppe_cf = e_cf.nppe.unwrap();
@@ -84,7 +84,7 @@ fn observation_noise_20_percent_closed_form_accurate_and_no_worse_than_baseline(
         let bl = Baseline::new(opts, bo.clone()).fit(&d).unwrap();
         eprintln!("baseline {:.2} s", t0.elapsed().as_secs_f64());
         let nppe_bl = nppe(&bl, &d);
-        let npoe_bl = model_errors(&bl, &d).unwrap().npoe;
+        let npoe_bl = bl.errors(&d).unwrap().npoe;
         eprintln!(
             "{{{set}}}: NPPE closed form {nppe_cf:.6e}, baseline {nppe_bl:.6e}; NPOE {:.9e} vs {npoe_bl:.9e}",
             e_cf.npoe
@@ -93,7 +93,7 @@ fn observation_noise_20_percent_closed_form_accurate_and_no_worse_than_baseline(
         // E(Λ) = ½ tr(Λ D Λᵀ) (eq. 3.16, Ky Fan); the baseline minimises the same objective by
         // local search, so it cannot beat it there.
         let idx: Vec<usize> = (0..d.len()).collect();
-        let dm = nullspace::constraint::closed_form::group_scatter(&d, &idx, &FeatureMap::Data { t: 6 });
+        let dm = nullspace::constraint::scatter::group_scatter(&d, &idx, &FeatureMap::Data { t: 6 });
         let objective = |l: nalgebra::DMatrix<f64>| (&l * &dm * l.transpose()).trace();
         let (e_cf_obj, e_bl_obj) = (objective(cf.groups[0].lambda_matrix()), objective(bl.groups[0].lambda_matrix()));
         assert!(e_cf_obj <= e_bl_obj * (1.0 + 1e-12), "set {{{set}}}: E(Λ) {e_cf_obj} vs baseline {e_bl_obj}");
@@ -114,14 +114,14 @@ fn phi_sources_other_than_data_ignore_the_files_phi_a() {
     for phi in [PhiSpec::Identity, PhiSpec::Rbf(nullspace::constraint::RbfFeatures::Fixed(3))] {
         let m = exact(ConstraintOptions::with_phi(phi).dim(Some(3))).fit(&d).unwrap();
         assert_eq!(m.groups.len(), 2, "{phi:?}");
-        assert!(model_errors(&m, &d).unwrap().npoe.is_finite());
+        assert!(m.errors(&d).unwrap().npoe.is_finite());
         let b = Baseline::new(
             ConstraintOptions::with_phi(phi.clone()).dim(Some(3)),
             BaselineOptions { restarts: 1, ..Default::default() },
         )
         .fit(&d)
         .unwrap();
-        assert!(model_errors(&b, &d).unwrap().npoe.is_finite(), "{phi:?}");
+        assert!(b.errors(&d).unwrap().npoe.is_finite(), "{phi:?}");
     }
 }
 
@@ -148,8 +148,8 @@ fn automatic_dimension_reads_the_noise_whitened_spectrum() {
         // the whitened spectrum is the generalised one: D w = μ M w (checked on one group)
         let (label, idx) = d.groups().into_iter().next().unwrap();
         let map = FeatureMap::Data { t: 6 };
-        let dm = nullspace::constraint::closed_form::group_scatter(&d, &idx, &map) / idx.len() as f64;
-        let m = nullspace::constraint::closed_form::noise_metric(&d, &idx, &map) / idx.len() as f64;
+        let dm = nullspace::constraint::scatter::group_scatter(&d, &idx, &map) / idx.len() as f64;
+        let m = nullspace::constraint::scatter::noise_metric(&d, &idx, &map) / idx.len() as f64;
         for &mu in model.group(label).unwrap().dim_spectrum.as_ref().unwrap() {
             let s = (&dm - &m * mu).svd(false, false).singular_values.min();
             assert!(s < 1e-6 * dm.norm(), "μ = {mu}: σ_min(D − μM) = {s}");

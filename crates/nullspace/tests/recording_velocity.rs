@@ -6,7 +6,7 @@ use rand::Rng;
 use std::path::Path;
 
 const R: f64 = 0.1;
-const OMEGA: f64 = 2.0 * std::f64::consts::PI / 3.0; // the wiping circle's rate (SPEC §2.2)
+const OMEGA: f64 = 2.0 * std::f64::consts::PI / 3.0; // the wiping circle's rate (docs/methods.md §2.2)
 const CX: f64 = 0.5;
 const CY: f64 = 0.2;
 

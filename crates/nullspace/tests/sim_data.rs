@@ -1,4 +1,4 @@
-//! Every simulated sample obeys the model of SPEC §1–2 (N symmetric and idempotent, N·u = u,
+//! Every simulated sample obeys the model of docs/methods.md §1–2 (N symmetric and idempotent, N·u = u,
 //! A·u = 0 with the true A = ΛΦ_A), recipes have the thesis' sizes, noise has the stated scale,
 //! and one seed gives the same bytes (twice, and with 1 or 2 threads).
 

@@ -69,7 +69,7 @@ fn lwr_jacobians_match_finite_differences() {
 
 #[test]
 fn arm_from_file_jacobians_match_finite_differences() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../presets/ur5.toml");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/ur5.toml");
     let ur5 = Robot::from_toml_file(&path).unwrap();
     assert_eq!(ur5.dof(), 6);
     check(&ur5, 2);

@@ -1,4 +1,4 @@
-//! The wiping rollout (thesis §3.2, SPEC §2.2–2.4) reaches its surface and wipes along it.
+//! The wiping rollout (thesis §3.2, docs/methods.md §2.2–2.4) reaches its surface and wipes along it.
 
 use nalgebra::Vector3;
 use nullspace::robot::Robot;

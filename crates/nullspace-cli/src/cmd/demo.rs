@@ -65,7 +65,7 @@ pub struct Args {
     #[arg(long, value_name = "LABEL")]
     pub held_out: Option<i64>,
     /// Constraint dimension S given to the closed-form estimator, or `auto` to choose it from the
-    /// spectrum of D. Default 3, what a surface contact constrains (SPEC §2.3), as in the thesis'
+    /// spectrum of D. Default 3, what a surface contact constrains (docs/methods.md §2.3), as in the thesis'
     /// experiments: one trajectory per surface need not excite every direction, so D can have more
     /// than S (near) zero eigenvalues and the automatic choice can overshoot; the report shows both.
     #[arg(long, default_value = "3", value_name = "S|auto")]

@@ -11,7 +11,7 @@ use std::path::PathBuf;
 /// Arguments of `evaluate`.
 ///
 /// Prints, on held-out data, the errors of thesis eqs. (3.21)–(3.23), normalised by the variance
-/// of the true policy σ²_π (SPEC §4.3):
+/// of the true policy σ²_π (docs/methods.md §4.3):
 ///   NUPE  Σ‖π − π̃‖² / (N σ²_π)           needs Pi
 ///   NCPE  Σ‖Nπ − Nπ̃‖² / (N σ²_π)         needs Pi and N
 ///   NCCE  Σ‖u − ûûᵀπ̃‖² / (N σ²_π)        needs Pi

@@ -27,7 +27,7 @@ or the identity (a constraint on the joint velocities themselves).
 Velocities of recorded positions are the full executed actions u_full = A⁺b + Nπ. Without
 --task-features they are taken as the null-space part u = Nπ, which holds only when the task
 part b is zero (e.g. coordinates held still). With --task-features F the recorded velocities are
-taken as u_full: Λ̃ is the forced-action estimate (SPEC §3.1) with the task b(x) = W_b Φ_b(x)
+taken as u_full: Λ̃ is the forced-action estimate (docs/methods.md §3.1) with the task b(x) = W_b Φ_b(x)
 linear in the features F, and the policy is learnt from u_n = Ñ(x_n) u_full,n, which is exactly
 N π when Ñ = N, since N A⁺ = 0.
 

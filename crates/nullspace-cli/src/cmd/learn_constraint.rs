@@ -8,7 +8,7 @@ use nullspace::constraint::{
 };
 use nullspace::data::atomic::check_not_input;
 use nullspace::data::npz::{read_array, read_npz};
-use nullspace::metrics::projection::{model_errors, Normaliser};
+use nullspace::metrics::projection::Normaliser;
 use nullspace::robot::Robot;
 use nullspace::{Error, Result};
 use std::path::{Path, PathBuf};
@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 /// One constraint is learnt per group of samples sharing a `constraint` label. The closed form
 /// (default) takes the eigenvectors of D = Σ Φ_A u uᵀ Φ_Aᵀ with the S smallest eigenvalues (the
 /// exact minimum of the thesis' objective, eq. 3.16); the baseline fits hyperspherical angles by
-/// Levenberg–Marquardt (slow, for comparison). The forced-action method (SPEC §3.1) learns from the
+/// Levenberg–Marquardt (slow, for comparison). The forced-action method (docs/methods.md §3.1) learns from the
 /// full actions U_full = A⁺b + Nπ when the task b(x) = W_b Φ_b(x) is linear in known task features
 /// (--task-features): the smallest eigenvectors of Σ h hᵀ, h = [Φ_A u_full; −Φ_b], whose first T
 /// columns give Λ̃. Example, the wiping data of table 3.3:
@@ -182,7 +182,7 @@ pub fn run(args: Args) -> Result<()> {
     for (g, secs) in model.groups.iter().zip(&times) {
         let idx = &groups.iter().find(|(l, _)| *l == g.constraint).map(|(_, i)| i.clone()).unwrap_or_default();
         let sub = data.subset(idx);
-        let e = model_errors(&model, &sub)?;
+        let e = model.errors(&sub)?;
         normaliser = Some(e.normaliser);
         let spectrum = g.dim_spectrum.as_ref().unwrap_or(&g.eigenvalues);
         let shown: Vec<String> =

@@ -1,4 +1,4 @@
-//! `nullspace learn-policy`: learn the unconstrained policy π̃ with LWCC, LWCP or DPL (SPEC §4).
+//! `nullspace learn-policy`: learn the unconstrained policy π̃ with LWCC, LWCP or DPL (docs/methods.md §4).
 
 use crate::common::{fmt_num, progress, spinner, timed};
 use nalgebra::DMatrix;

@@ -6,7 +6,7 @@ use nullspace::sim::{NoiseKind, Recipe, RecipeOptions};
 use nullspace::Result;
 use std::path::PathBuf;
 
-/// Simulate the data of one of the thesis' experiments (SPEC §5) and write a Dataset .npz.
+/// Simulate the data of one of the thesis' experiments (docs/methods.md §5) and write a Dataset .npz.
 ///
 /// Recipes:
 ///   fig-3.6    joint-limit avoidance (3.26) of the LWR-III under 5 end-effector coordinate sets

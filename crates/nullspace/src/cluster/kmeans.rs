@@ -1,5 +1,5 @@
-//! k-means with k-means++ seeding and Lloyd iterations (used for receptive-field centres, SPEC
-//! §4.1, and RBF feature centres, SPEC §3.1). Deterministic for a seed, whatever the thread count.
+//! k-means with k-means++ seeding and Lloyd iterations (used for receptive-field centres, docs/methods.md
+//! §4.1, and RBF feature centres, docs/methods.md §3.1). Deterministic for a seed, whatever the thread count.
 
 use crate::error::{Error, Result};
 use crate::linalg::dist2;

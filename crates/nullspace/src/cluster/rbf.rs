@@ -1,5 +1,5 @@
 //! Normalised Gaussian radial-basis features `φ(x)`, `φ_k = g_k / Σ_j g_j`,
-//! `g_k = exp(−‖x − c_k‖² / (2 var))` (SPEC §3.1, RBF features for state-dependent constraints).
+//! `g_k = exp(−‖x − c_k‖² / (2 var))` (docs/methods.md §3.1, RBF features for state-dependent constraints).
 
 use super::kmeans::KMeans;
 use crate::error::{Error, Result};

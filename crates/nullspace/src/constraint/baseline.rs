@@ -1,4 +1,4 @@
-//! The literature's constraint estimator (SPEC §3.2): hyperspherical angles fitted by Levenberg–Marquardt.
+//! The literature's constraint estimator (docs/methods.md §3.2): hyperspherical angles fitted by Levenberg–Marquardt.
 //!
 //! This is the method of the thesis' §2.3 (Howard et al., Lin et al.), kept to be compared against
 //! the exact closed form on accuracy and time. Each constraint row `a_k` is a unit vector written
@@ -231,7 +231,7 @@ fn row_angles(w: &[f64], phi: Option<&[f64]>, m: usize, n_angles: usize, out: &m
     }
 }
 
-/// Fits the baseline constraint of one group (SPEC §3.2): `v_n = Φ_A(x_n) u_n` (length `T`) and,
+/// Fits the baseline constraint of one group (docs/methods.md §3.2): `v_n = Φ_A(x_n) u_n` (length `T`) and,
 /// for state-dependent angles, the features `φ(x_n)` of each sample.
 pub fn fit_group(
     v: &[DVector<f64>],

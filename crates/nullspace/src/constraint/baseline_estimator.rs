@@ -1,4 +1,4 @@
-//! The baseline estimator ([`super::baseline`], SPEC §3.2) behind the same interface as the
+//! The baseline estimator ([`super::baseline`], docs/methods.md §3.2) behind the same interface as the
 //! closed form: `Baseline::new(options, baseline_options).fit(&data)` returns a
 //! [`ConstraintModel`] whose groups carry the fitted angles.
 //!
@@ -8,9 +8,9 @@
 //! [`AUTO_ANGLE_FEATURES`]).
 
 use super::baseline::{fit_group as fit_angles, BaselineOptions};
-use super::closed_form::{group_scatter, smallest_rows};
 use super::features::{FeatureMap, PhiSpec, RbfFeatures};
 use super::model::{ConstraintGroup, GroupEstimate, Method};
+use super::scatter::{group_scatter, smallest_rows};
 use super::{check_group, ConstraintEstimator, ConstraintOptions};
 use crate::cluster::Rbf;
 use crate::data::Dataset;
@@ -91,7 +91,7 @@ impl ConstraintEstimator for Baseline {
         let fitted = fit_angles(&v, features.as_deref(), &bo).map_err(|e| e.within(format!("group {label}")))?;
         // The spectrum of D, reported beside the closed form's for comparison.
         let d = group_scatter(data, idx, &map) / idx.len() as f64;
-        let (_, eigenvalues, _) = smallest_rows(&d, Some(1), &o.rule);
+        let (_, eigenvalues) = smallest_rows(&d, 1);
         let lambda = if angle_rbf.is_some() {
             Vec::new()
         } else {

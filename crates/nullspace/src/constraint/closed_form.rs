@@ -1,17 +1,15 @@
-//! The closed-form constraint estimator (SPEC §3.1; the thesis' §3.3.1 solved exactly).
+//! The closed-form constraint estimator (docs/methods.md §3.1; the thesis' §3.3.1 solved exactly).
 //!
 //! The thesis minimises `E(Λ) = ½ tr(Λ D Λᵀ)` (eq. 3.16) subject to `ΛΛᵀ = I` (eq. 3.17) by an
 //! interior-point method. By the Ky Fan theorem the global minimum is attained by the eigenvectors
 //! of `D` with the `S` smallest eigenvalues, so no iteration is needed.
 
-use super::dimension::whitened_spectrum;
-use super::features::FeatureMap;
+use super::dimension::group_whitened_spectrum;
 use super::model::{ConstraintGroup, Method};
-use super::scatter::{ascending_eigen, scatter, scatter_blocks};
+use super::scatter::{group_scatter, smallest_rows};
 use super::{check_group, ConstraintEstimator, ConstraintOptions};
 use crate::data::Dataset;
 use crate::error::Result;
-use nalgebra::DMatrix;
 
 /// The closed-form estimator (thesis eqs. 3.16–3.17, solved exactly); `ClosedForm::new(options).fit(&data)`
 /// ([`ConstraintEstimator::fit`]) returns the model.
@@ -19,19 +17,6 @@ use nalgebra::DMatrix;
 pub struct ClosedForm {
     /// Its options.
     pub options: ConstraintOptions,
-}
-
-/// `Λ̃` from a scatter matrix: the `dim` (given, or chosen by `rule`) eigenvectors of the smallest
-/// eigenvalues, as rows; returns `(Λ̃, ascending eigenvalues, dim)`.
-pub fn smallest_rows(
-    d: &DMatrix<f64>,
-    dim: Option<usize>,
-    rule: &super::DimensionRule,
-) -> (Vec<Vec<f64>>, Vec<f64>, usize) {
-    let (values, vectors) = ascending_eigen(d);
-    let s = dim.unwrap_or_else(|| rule.choose(&values).dim);
-    let rows = (0..s).map(|k| vectors.column(k).iter().copied().collect()).collect();
-    (rows, values, s)
 }
 
 impl ClosedForm {
@@ -83,9 +68,14 @@ impl ConstraintEstimator for ClosedForm {
         super::scatter::check_finite(&d, label)?;
         // S not given: read from the noise-whitened spectrum (see `dimension`), kept for the
         // report. (Given, the metric is not computed: it would double the fit's time.)
-        let whitened = o.dim.is_none().then(|| group_whitened_spectrum(data, idx, &map, &d));
-        let dim = o.dim.or_else(|| whitened.as_ref().map(|w| o.rule.choose(w).dim));
-        let (lambda, eigenvalues, dim) = smallest_rows(&d, dim, &o.rule);
+        let (dim, whitened) = match o.dim {
+            Some(s) => (s, None),
+            None => {
+                let w = group_whitened_spectrum(data, idx, &map, &d);
+                (o.rule.choose(&w).dim, Some(w))
+            }
+        };
+        let (lambda, eigenvalues) = smallest_rows(&d, dim);
         Ok(ConstraintGroup {
             dim,
             lambda,
@@ -94,27 +84,4 @@ impl ConstraintEstimator for ClosedForm {
             ..ConstraintGroup::base(label, Method::ClosedForm, map.spec(), t, idx.len(), o.dim.is_none())
         })
     }
-}
-
-/// `D = Σ_n Φ_A(x_n) u_n u_nᵀ Φ_A(x_n)ᵀ` over the samples `idx` (thesis eq. 3.16).
-pub fn group_scatter(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>) -> DMatrix<f64> {
-    scatter(idx.len(), map.rows(data.q), |j, out| {
-        let i = idx[j];
-        map.apply(data.x(i), map.given(data, i), data.u(i), out);
-    })
-}
-
-/// The noise-whitened spectrum (see `dimension`) of the samples `idx`, whose `D/N` is `d`.
-fn group_whitened_spectrum(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>, d: &DMatrix<f64>) -> Vec<f64> {
-    whitened_spectrum(d, &(noise_metric(data, idx, map) / idx.len() as f64))
-}
-
-/// `Σ_n Φ_A(x_n) Φ_A(x_n)ᵀ` over the samples `idx`: what unit isotropic noise in the actions adds
-/// to [`group_scatter`]'s `D` (the noise metric of `dimension`).
-pub fn noise_metric(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>) -> DMatrix<f64> {
-    let q = data.q;
-    scatter_blocks(idx.len(), map.rows(q), q, |j, out| {
-        let i = idx[j];
-        map.fill_matrix(data.x(i), map.given(data, i), q, out);
-    })
 }

@@ -1,4 +1,4 @@
-//! The known constraint features `Φ_A(x)` of `A(x) = Λ Φ_A(x)` (thesis eq. 3.12, SPEC §3.1): where
+//! The known constraint features `Φ_A(x)` of `A(x) = Λ Φ_A(x)` (thesis eq. 3.12, docs/methods.md §3.1): where
 //! they come from (the user's choice, [`PhiSpec`]) and how one group evaluates them ([`FeatureMap`]).
 
 use crate::cluster::Rbf;

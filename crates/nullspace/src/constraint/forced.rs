@@ -1,4 +1,4 @@
-//! The closed form on forced actions (SPEC §3.1, "forced action"): when the observed action holds a
+//! The closed form on forced actions (docs/methods.md §3.1, "forced action"): when the observed action holds a
 //! task-space part, `u_full = A⁺b + Nπ`, and the task is linear in known features,
 //! `b(x) = W_b Φ_b(x)`, then `A u_full = b` gives `[Λ  W_b] h_n = 0` with
 //! `h_n = [Φ_A(x_n) u_full,n ; −Φ_b(x_n)]`. The smallest left singular vectors of `[h_1 … h_N]`
@@ -6,10 +6,10 @@
 //! `S` is read from the noise-whitened spectrum, as in the closed form; the task features `Φ_b`
 //! come from [`super::TaskFeatures`] or the caller.
 
-use super::closed_form::{noise_metric, smallest_rows};
 use super::dimension::whitened_spectrum;
 use super::model::{ConstraintGroup, Method};
 use super::scatter::{ascending_eigen, scatter};
+use super::scatter::{noise_metric, smallest_rows};
 use super::{check_group_actions, ConstraintEstimator, ConstraintOptions};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
@@ -120,7 +120,7 @@ impl ConstraintEstimator for ForcedAction {
         let mut whitened = whitened_spectrum(&d, &padded);
         whitened.truncate(t);
         let dim = o.dim.unwrap_or_else(|| o.rule.choose(&whitened).dim);
-        let (rows, eigenvalues, dim) = smallest_rows(&d, Some(dim), &o.rule);
+        let (rows, eigenvalues) = smallest_rows(&d, dim);
         if dim == 0 || dim >= t {
             return Err(Error::InsufficientData(format!(
                 "group {label}: the spectrum of [Phi_A u_full; -Phi_b] gives S = {dim}, but 1 ≤ S < T = {t} is \

@@ -1,4 +1,4 @@
-//! Learning the constraint `Λ̃` (SPEC §3), one estimate per constraint group, and the projection
+//! Learning the constraint `Λ̃` (docs/methods.md §3), one estimate per constraint group, and the projection
 //! `Ñ(x)` it implies.
 //!
 //! - [`ClosedForm`]: the thesis' estimator (§3.3.1) solved exactly: the rows of `Λ̃` are the

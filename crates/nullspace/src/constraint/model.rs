@@ -1,5 +1,5 @@
 //! The fitted constraint model: one estimate `Λ̃` per constraint group, and the projection
-//! `Ñ(x) = I − (Λ̃Φ_A(x))⁺(Λ̃Φ_A(x))` (SPEC §3.1) it answers for any state. Saved as JSON
+//! `Ñ(x) = I − (Λ̃Φ_A(x))⁺(Λ̃Φ_A(x))` (docs/methods.md §3.1) it answers for any state. Saved as JSON
 //! (format in docs/constraint.md).
 
 use super::baseline::BaselineGroup;
@@ -8,6 +8,7 @@ use crate::cluster::Rbf;
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::linalg::null_space_projection;
+use crate::metrics::projection::{self, ProjectionErrors};
 use crate::robot::Robot;
 use nalgebra::DMatrix;
 use rayon::prelude::*;
@@ -23,11 +24,11 @@ pub const VERSION: u32 = 1;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
-    /// The exact closed form (SPEC §3.1).
+    /// The exact closed form (docs/methods.md §3.1).
     ClosedForm,
-    /// The closed form on forced actions `u_full` with task features (SPEC §3.1, forced action).
+    /// The closed form on forced actions `u_full` with task features (docs/methods.md §3.1, forced action).
     ForcedAction,
-    /// The literature's hyperspherical-angle estimator (SPEC §3.2).
+    /// The literature's hyperspherical-angle estimator (docs/methods.md §3.2).
     Baseline,
 }
 
@@ -66,7 +67,7 @@ pub enum GroupEstimate {
         /// Ridge of the fit (relative to the mean eigenvalue of `D`).
         ridge: f64,
     },
-    /// The baseline's hyperspherical angles (SPEC §3.2): constant (`rbf` is `None`, `lambda`
+    /// The baseline's hyperspherical angles (docs/methods.md §3.2): constant (`rbf` is `None`, `lambda`
     /// holds the `Λ̃` they give), or linear in RBF features of the state (`lambda` empty, as `Λ`
     /// changes with the state).
     Angles {
@@ -594,6 +595,19 @@ impl ConstraintModel {
             lambdas.insert(label, (g.feature_map(self.robot.as_ref())?, g.lambda_at()));
         }
         Ok(lambdas)
+    }
+
+    /// NPOE, and NPPE where the data hold `Pi` and `N` (thesis eqs. 3.24, 3.25), of this model on
+    /// `data`, through [`ConstraintModel::project`] (no `Q×Q` matrix per sample; the same values to
+    /// rounding as `metrics::projection::projection_errors` on [`ConstraintModel::projections`]).
+    pub fn errors(&self, data: &Dataset) -> Result<ProjectionErrors> {
+        let with_truth = projection::check_truth(data)?;
+        let mut vectors: Vec<&[f64]> = vec![&data.u];
+        if let (true, Some(pi)) = (with_truth, &data.pi) {
+            vectors.push(pi);
+        }
+        let projected = self.project(data, &vectors)?;
+        projection::projected_errors(data, &projected[0], projected.get(1).map(Vec::as_slice))
     }
 
     /// `Ñ_n` for every sample of `data`, each by its `constraint` label (thesis eq. 3.11's `Ñ_n`).

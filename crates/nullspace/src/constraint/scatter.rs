@@ -1,7 +1,11 @@
 //! The scatter matrix `D = Σ_n v_n v_nᵀ` of the constraint objective (thesis eq. 3.16), accumulated
 //! as rank-1 updates in fixed-size chunks: chunks run in parallel, their partial sums are added in
-//! chunk order, so the result is the same bit for bit whatever the thread count.
+//! chunk order, so the result is the same bit for bit whatever the thread count. Beside the
+//! accumulators, the helpers every estimator takes its scatter, noise metric and smallest
+//! eigenvectors from.
 
+use super::features::FeatureMap;
+use crate::data::Dataset;
 use crate::error::{Error, Result};
 use nalgebra::DMatrix;
 use rayon::prelude::*;
@@ -69,6 +73,32 @@ pub fn ascending_eigen(d: &DMatrix<f64>) -> (Vec<f64>, DMatrix<f64>) {
         vectors.set_column(j, &e.eigenvectors.column(k));
     }
     (values, vectors)
+}
+
+/// `Λ̃` from a scatter matrix (thesis eq. 3.16 minimised under eq. 3.17, Ky Fan): the eigenvectors
+/// of the `s` smallest eigenvalues, as rows; returns `(Λ̃, ascending eigenvalues)`.
+pub fn smallest_rows(d: &DMatrix<f64>, s: usize) -> (Vec<Vec<f64>>, Vec<f64>) {
+    let (values, vectors) = ascending_eigen(d);
+    let rows = (0..s.min(values.len())).map(|k| vectors.column(k).iter().copied().collect()).collect();
+    (rows, values)
+}
+
+/// `D = Σ_n Φ_A(x_n) u_n u_nᵀ Φ_A(x_n)ᵀ` over the samples `idx` (thesis eq. 3.16).
+pub fn group_scatter(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>) -> DMatrix<f64> {
+    scatter(idx.len(), map.rows(data.q), |j, out| {
+        let i = idx[j];
+        map.apply(data.x(i), map.given(data, i), data.u(i), out);
+    })
+}
+
+/// `Σ_n Φ_A(x_n) Φ_A(x_n)ᵀ` over the samples `idx`: what unit isotropic noise in the actions adds
+/// to [`group_scatter`]'s `D` (the noise metric of `dimension`).
+pub fn noise_metric(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>) -> DMatrix<f64> {
+    let q = data.q;
+    scatter_blocks(idx.len(), map.rows(q), q, |j, out| {
+        let i = idx[j];
+        map.fill_matrix(data.x(i), map.given(data, i), q, out);
+    })
 }
 
 #[cfg(test)]

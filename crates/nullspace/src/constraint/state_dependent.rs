@@ -1,4 +1,4 @@
-//! A state-dependent constraint with no known Jacobian (SPEC §3.1): `Φ_A(x) = φ(x) ⊗ I_Q`, with
+//! A state-dependent constraint with no known Jacobian (docs/methods.md §3.1): `Φ_A(x) = φ(x) ⊗ I_Q`, with
 //! `φ` normalised Gaussian RBFs on k-means centres, so that `A(x) = Σ_k φ_k(x) Λ_k` blends one
 //! `S×Q` constraint per centre.
 //!
@@ -18,8 +18,9 @@
 
 use super::features::{FeatureMap, PhiSpec, RbfFeatures};
 use super::model::{ConstraintGroup, GroupEstimate, Method, Normalisation};
+use super::scatter::group_scatter;
 use super::scatter::{ascending_eigen, scatter};
-use super::{check_group, closed_form::group_scatter, ConstraintEstimator, ConstraintOptions};
+use super::{check_group, ConstraintEstimator, ConstraintOptions};
 use crate::cluster::Rbf;
 use crate::data::Dataset;
 use crate::error::{Error, Result};

@@ -1,10 +1,10 @@
-//! Task features `Φ_b(x)` of the forced-action estimator (SPEC §3.1, "forced action"): the
+//! Task features `Φ_b(x)` of the forced-action estimator (docs/methods.md §3.1, "forced action"): the
 //! known functions of the state in which the task-space policy is linear, `b(x) = W_b Φ_b(x)`.
 //!
 //! - `constant`: `Φ_b = 1`, a constant task `b`;
 //! - `state`: `Φ_b = (x, 1)`, a task affine in the state;
 //! - `fk`: `Φ_b = (t, x_T, y_T, 1)` from the robot's forward kinematics at `q` = the first `Q`
-//!   state entries (`R = 10`). The wiping task of SPEC §2.3,
+//!   state entries (`R = 10`). The wiping task of docs/methods.md §2.3,
 //!   `b = −K_t [nᵀ(t − p_s); nᵀx_T; nᵀy_T]` (thesis eq. 3.9), is exactly linear in it, because
 //!   `nᵀp_s = nᵀo` is the same for every centre on the plane;
 //! - `data`: an array `Phi_b` (`N×R`) supplied with the data.

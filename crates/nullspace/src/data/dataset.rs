@@ -5,7 +5,7 @@ use crate::error::{Error, Result};
 use nalgebra::{DMatrix, DVectorView};
 use std::collections::BTreeMap;
 
-/// Per-sample labels (SPEC §2.4); all four have one entry per sample.
+/// Per-sample labels (docs/methods.md §2.4); all four have one entry per sample.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Labels {
     /// Constraint group: samples recorded under the same constraint share it.

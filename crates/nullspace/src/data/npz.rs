@@ -1,4 +1,4 @@
-//! The Dataset file as `.npz` (SPEC / README "Dataset file"): `X` (N×P), `U` (N×Q), optional
+//! The Dataset file as `.npz` (docs/methods.md §2.4 / README "Dataset file"): `X` (N×P), `U` (N×Q), optional
 //! `U_full`, `Pi` (N×Q), `N` (N×Q×Q), `Phi_A` (N×T×Q) as float64, and int64 labels
 //! `constraint`, `pose`, `trajectory`, `step` (N). Files from elsewhere are read too: compressed
 //! archives, Fortran order, either byte order, float32 and integer arrays, float labels that are

@@ -1,4 +1,4 @@
-//! The no-overlap train/test split of thesis Fig. 3.7 (SPEC §5): a test sample never shares its
+//! The no-overlap train/test split of thesis Fig. 3.7 (docs/methods.md §5): a test sample never shares its
 //! start pose or its constraint with any training sample.
 
 use super::dataset::Labels;

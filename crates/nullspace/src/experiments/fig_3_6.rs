@@ -1,4 +1,4 @@
-//! Figure 3.6 (thesis §3.5.1, SPEC §5): learning the constraint of joint-limit-avoidance data under
+//! Figure 3.6 (thesis §3.5.1, docs/methods.md §5): learning the constraint of joint-limit-avoidance data under
 //! five end-effector coordinate sets, at noise levels 0, 2, …, 20 % of each kind, with the closed
 //! form (and the baseline, on fewer trials), scored by NPPE and NPOE over all the data of the set.
 //!
@@ -8,7 +8,7 @@
 //! are derived exactly from two simulations ([`observation_actions`]); each policy-noise level is
 //! its own simulation (the noise changes the motion).
 //!
-//! Policy-noise observations stay exactly in the null space (SPEC §2.4), so the exact estimator is
+//! Policy-noise observations stay exactly in the null space (docs/methods.md §2.4), so the exact estimator is
 //! unaffected by them: its policy-noise errors are rounding-level at every level.
 
 use super::MeanStd;
@@ -18,7 +18,6 @@ use crate::constraint::{
 };
 use crate::data::Dataset;
 use crate::error::{Error, Result};
-use crate::metrics::projection::model_errors;
 use crate::sim::{recipe::FIG_3_6_SETS, NoiseKind, Recipe, RecipeOptions};
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -29,11 +28,11 @@ use std::time::Instant;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Hash, PartialOrd, Ord)]
 #[serde(rename_all = "kebab-case")]
 pub enum Estimator {
-    /// The exact closed form (SPEC §3.1) on all the data of the set.
+    /// The exact closed form (docs/methods.md §3.1) on all the data of the set.
     ClosedForm,
     /// The closed form on the baseline's subsample (a like-for-like reference for it).
     ClosedFormSubsample,
-    /// The literature's baseline (SPEC §3.2) on a subsample.
+    /// The literature's baseline (docs/methods.md §3.2) on a subsample.
     Baseline,
 }
 
@@ -193,7 +192,7 @@ fn fit_and_score(
     // What the closed form would choose for S (from the whitened spectrum), outside the timing.
     let all: Vec<usize> = (0..train.len()).collect();
     let auto_ok = ClosedForm::new(opts).auto_dimension(train, g.constraint, &all)?.0 == s;
-    let e = model_errors(&model, data)?;
+    let e = model.errors(data)?;
     Ok(Outcome { nppe: e.nppe.unwrap_or(f64::NAN), npoe: e.npoe, seconds, samples: g.samples, dim: s, auto_ok })
 }
 

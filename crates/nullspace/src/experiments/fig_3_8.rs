@@ -1,4 +1,4 @@
-//! Figure 3.8 of the thesis (§3.5.2, SPEC §5): constrained policy learning on joint-limit
+//! Figure 3.8 of the thesis (§3.5.2, docs/methods.md §5): constrained policy learning on joint-limit
 //! avoidance under 4 sets of end-effector coordinate constraints, at noise levels 0–20 %.
 //!
 //! Per trial and noise level: 4 sets × 10 poses × 10 trajectories × 60 steps (policy noise); the

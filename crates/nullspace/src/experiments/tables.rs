@@ -1,4 +1,4 @@
-//! Tables 3.1–3.3 of the thesis (§3.5.3–3.5.5, SPEC §5): LWCC and LWCP on the wiping data, each
+//! Tables 3.1–3.3 of the thesis (§3.5.3–3.5.5, docs/methods.md §5): LWCC and LWCP on the wiping data, each
 //! trial with its own data, its own no-overlap split, its own receptive fields (shared by both
 //! methods) and its own learnt constraints; NUPE, NCPE, NCCE on the held-out samples.
 //!
@@ -209,7 +209,7 @@ impl Table {
         }
     }
 
-    /// The thesis' numbers (SPEC §5 table); Table 3.1's are ×10⁻³.
+    /// The thesis' numbers (docs/methods.md §5 table); Table 3.1's are ×10⁻³.
     pub fn thesis(self) -> [ThesisRow; 2] {
         match self {
             Table::T31 => [
@@ -254,7 +254,7 @@ pub struct TableSize {
 }
 
 /// Dimension `S` of every constraint of the policy experiments: a wiping surface holds 3
-/// (SPEC §2.3), every set of Fig. 3.8 three coordinates. It is given to the closed-form
+/// (docs/methods.md §2.3), every set of Fig. 3.8 three coordinates. It is given to the closed-form
 /// estimator rather than chosen from the spectrum: one trajectory under one surface need not
 /// excite every direction, so more than `S` eigenvalues of `D` can be (near) zero.
 pub const CONSTRAINT_DIM: usize = 3;

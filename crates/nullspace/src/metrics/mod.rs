@@ -4,7 +4,7 @@ pub mod policy;
 pub mod projection;
 
 /// `σ²_π = Σ_d Var_d(π)`: population variance of the true policy over the evaluated samples,
-/// summed over dimensions (SPEC §3.3); `pi` is `N×Q` row-major.
+/// summed over dimensions (docs/methods.md §3.3); `pi` is `N×Q` row-major.
 pub fn policy_variance(pi: &[f64], q: usize) -> f64 {
     let n = pi.len() / q;
     if n == 0 {

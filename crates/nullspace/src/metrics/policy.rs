@@ -1,4 +1,4 @@
-//! Policy metrics NUPE, NCPE, NCCE (thesis eqs. 3.21–3.23, SPEC §4.3), each normalised by the
+//! Policy metrics NUPE, NCPE, NCCE (thesis eqs. 3.21–3.23, docs/methods.md §4.3), each normalised by the
 //! variance `σ²_π` of the true policy over the evaluated samples ([`super::policy_variance`]).
 
 use crate::data::Dataset;

@@ -1,11 +1,10 @@
-//! Projection metrics NPPE and NPOE (thesis eqs. 3.24, 3.25; SPEC §3.3).
+//! Projection metrics NPPE and NPOE (thesis eqs. 3.24, 3.25; docs/methods.md §3.3).
 //!
 //! Both are normalised by `σ²_π` ([`super::policy_variance`]) of the evaluated samples. NPOE needs
 //! only observations, but its normaliser needs the true policy: when the data hold no `Pi` (real
 //! recordings), `σ²` is the same statistic computed on the observed actions `U` instead
 //! (`Σ_d Var_d(u)`), reported as such ([`Normaliser::Actions`]).
 
-use crate::constraint::ConstraintModel;
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use nalgebra::{DMatrix, DVectorView};
@@ -106,10 +105,9 @@ pub fn projection_errors(data: &Dataset, n_est: &[DMatrix<f64>]) -> Result<Proje
     Ok(ProjectionErrors { nppe, npoe, normaliser })
 }
 
-/// NPOE, and NPPE where the data hold `Pi` and `N`, of a fitted model on `data`, through
-/// [`ConstraintModel::project`] (no `Q×Q` matrix per sample; same values to rounding as
-/// [`projection_errors`] on [`ConstraintModel::projections`]).
-pub fn model_errors(model: &ConstraintModel, data: &Dataset) -> Result<ProjectionErrors> {
+/// Whether `data` hold the truth NPPE needs (`Pi` and `N`), after checking their shapes; the
+/// vectors to project for [`projected_errors`] are then `U` and `Pi`, else `U` alone.
+pub fn check_truth(data: &Dataset) -> Result<bool> {
     if data.is_empty() {
         return Err(Error::InsufficientData("no samples to evaluate".into()));
     }
@@ -124,20 +122,26 @@ pub fn model_errors(model: &ConstraintModel, data: &Dataset) -> Result<Projectio
             return Err(Error::Shape(format!("Pi holds {} values, not {} samples of {q}", pi.len(), data.len())));
         }
     }
-    let with_truth = data.pi.is_some() && data.n.is_some();
-    let mut vectors: Vec<&[f64]> = vec![&data.u];
-    if let (true, Some(pi)) = (with_truth, &data.pi) {
-        vectors.push(pi);
+    Ok(data.pi.is_some() && data.n.is_some())
+}
+
+/// NPOE (eq. 3.25) from the projected actions `Ñ_n u_n` (`nu`, `N×Q` row-major), and NPPE
+/// (eq. 3.24) from the projected true policy `Ñ_n π_n` (`npi`) where given and the data hold
+/// `Pi` and `N` (see [`check_truth`]): the metrics of an estimate that projects vectors without
+/// forming `Ñ_n` (e.g. `ConstraintModel::project`).
+pub fn projected_errors(data: &Dataset, nu: &[f64], npi: Option<&[f64]>) -> Result<ProjectionErrors> {
+    let with_truth = check_truth(data)?;
+    let q = data.q;
+    if nu.len() != data.u.len() || npi.is_some_and(|v| v.len() != data.u.len()) {
+        return Err(Error::Shape(format!("projected vectors do not describe the {} samples of Q = {q}", data.len())));
     }
-    let projected = model.project(data, &vectors)?;
-    let obs: f64 = data.u.iter().zip(&projected[0]).map(|(a, b)| (a - b) * (a - b)).sum();
-    let nppe = match (&data.pi, with_truth) {
-        (Some(pi), true) => {
-            let nn = data.n.as_deref().unwrap_or(&[]);
+    let obs: f64 = data.u.iter().zip(nu).map(|(a, b)| (a - b) * (a - b)).sum();
+    let nppe = match (&data.pi, &data.n, npi, with_truth) {
+        (Some(pi), Some(nn), Some(npi), true) => {
             let mut sum = 0.0;
             for i in 0..data.len() {
                 let p = &pi[i * q..(i + 1) * q];
-                let est = &projected[1][i * q..(i + 1) * q];
+                let est = &npi[i * q..(i + 1) * q];
                 for r in 0..q {
                     let row = &nn[(i * q + r) * q..(i * q + r + 1) * q];
                     let np: f64 = row.iter().zip(p).map(|(a, b)| a * b).sum();

@@ -1,4 +1,4 @@
-//! Receptive fields of the local linear models (SPEC §4.1): Gaussian weights
+//! Receptive fields of the local linear models (docs/methods.md §4.1): Gaussian weights
 //! `w_nm = exp(−‖x_n − c_m‖² / (2 var))` (thesis eq. 3.29) with one shared width
 //! `var = σ(X) / s` (thesis eq. 3.28), centres placed by k-means and then completed until every
 //! training state is covered with a weight of at least 0.7 (thesis §3.5.3).

@@ -1,5 +1,5 @@
 //! Fitting a local linear policy: receptive fields, then one weighted least-squares problem per
-//! local model (SPEC §4.2), in parallel across models.
+//! local model (docs/methods.md §4.2), in parallel across models.
 
 use super::fields::{FieldOptions, ReceptiveFields, Weighting};
 use super::model::LocalLinearPolicy;

@@ -1,4 +1,4 @@
-//! Learning the unconstrained policy π̃ (SPEC §4): receptive fields, LWCC, LWCP, DPL.
+//! Learning the unconstrained policy π̃ (docs/methods.md §4): receptive fields, LWCC, LWCP, DPL.
 //!
 //! A policy is a set of local linear models `π_m(x) = B_m x̄`, `x̄ = (x, 1)`, each fitted by
 //! weighted least squares with one of three objectives ([`Method`]), combined by their Gaussian

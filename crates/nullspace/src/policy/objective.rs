@@ -1,4 +1,4 @@
-//! The three weighted least-squares objectives of a local model (SPEC §4.2) and their normal
+//! The three weighted least-squares objectives of a local model (docs/methods.md §4.2) and their normal
 //! equations.
 //!
 //! All three are quadratic in `b = vec(B)` (row by row, `B ∈ R^{Q×(P+1)}`) with the same
@@ -16,7 +16,7 @@
 //! | LWCP | `ÑᵀÑ` (`= Ñ` for a projection) | `Ñᵀ u` | (3.11) |
 //! | DPL  | `I` | `u` | (2.8) |
 //!
-//! (With column-major `vec` the LWCP Hessian reads `Σ w (x̄x̄ᵀ ⊗ Ñ)`, as SPEC writes it.) The
+//! (With column-major `vec` the LWCP Hessian reads `Σ w (x̄x̄ᵀ ⊗ Ñ)`, as docs/methods.md §4.2 writes it.) The
 //! Kronecker form is accumulated as one matrix product of the `w S_n` entries (upper triangle,
 //! `Q(Q+1)/2`) with the `x̄x̄ᵀ` entries (`(P+1)(P+2)/2`) over the model's samples: 1 540 multiply–adds
 //! per sample for Q = 7, P = 9, against 9 940 for rank-`Q−S` updates `(Z ⊗ x̄)(Z ⊗ x̄)ᵀ`

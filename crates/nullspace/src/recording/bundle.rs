@@ -181,7 +181,7 @@ fn variance(v: &[f64], q: usize) -> f64 {
     crate::metrics::policy_variance(v, q)
 }
 
-/// Learns constraints per group and then the policy from `demos` (SPEC §3.1, §4).
+/// Learns constraints per group and then the policy from `demos` (docs/methods.md §3.1, §4).
 ///
 /// The constraint of every group is the closed-form estimate; the policy is LWCP with the learnt
 /// `Ñ` of each sample's group, or LWCC. With a robot, `Φ_A` is its Jacobian at the first `Q`
@@ -434,7 +434,7 @@ impl BundleReport {
         match self.task_features {
             None => s.push_str("\nconstraints (closed form, thesis §3.3.1)\n"),
             Some(f) => s.push_str(&format!(
-                "\nconstraints (forced action on the recorded actions as full actions, task features {f}, SPEC §3.1;\n  \
+                "\nconstraints (forced action on the recorded actions as full actions, task features {f}, docs/methods.md §3.1;\n  \
                  the policy is learnt from Ñ u_full; 'task part' = share of the recorded actions outside Ñ)\n"
             )),
         }

@@ -17,7 +17,7 @@ pub enum VelocityAt {
     Sample,
     /// In the middle of the interval after the sample: the action taken in that state when a
     /// controller reads the state and then commands a velocity for one period, which is also
-    /// what explicit Euler integration (the simulator, SPEC §2.4) does. At the sample itself such
+    /// what explicit Euler integration (the simulator, docs/methods.md §2.4) does. At the sample itself such
     /// a polyline path has two slopes, and their mean violates the constraint by `O(dt)`.
     Interval,
 }

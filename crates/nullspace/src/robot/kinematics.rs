@@ -1,4 +1,4 @@
-//! Forward kinematics, the geometric Jacobian and the frame-axes Jacobian (SPEC §2.1), computed
+//! Forward kinematics, the geometric Jacobian and the frame-axes Jacobian (docs/methods.md §2.1), computed
 //! in one pass over the chain.
 
 use super::Robot;
@@ -70,7 +70,7 @@ impl Robot {
         Frames { pose: Pose { rotation: r, translation: t }, axes, origins }
     }
 
-    /// Forward kinematics: the end-effector pose at `q` (SPEC §2.1).
+    /// Forward kinematics: the end-effector pose at `q` (docs/methods.md §2.1).
     pub fn fk(&self, q: &[f64]) -> Pose {
         self.frames(q).pose
     }
@@ -80,7 +80,7 @@ impl Robot {
         self.frames(q).jacobian()
     }
 
-    /// Frame-axes Jacobian `J_axes(q)` (9×Q), the Jacobian of `(t, x_T, y_T)` (SPEC §2.1).
+    /// Frame-axes Jacobian `J_axes(q)` (9×Q), the Jacobian of `(t, x_T, y_T)` (docs/methods.md §2.1).
     pub fn axes_jacobian(&self, q: &[f64]) -> DMatrix<f64> {
         let f = self.frames(q);
         f.axes_jacobian(&f.jacobian())

@@ -1,4 +1,4 @@
-//! Serial-arm kinematics from a DH table: forward kinematics and Jacobians (SPEC §2.1).
+//! Serial-arm kinematics from a DH table: forward kinematics and Jacobians (docs/methods.md §2.1).
 //!
 //! A robot is data, not code: a list of joints in the standard Denavit–Hartenberg convention
 //! `T_i = Rz(q_i + θ_offset,i) · Tz(d_i) · Tx(a_i) · Rx(α_i)` plus symmetric joint limits. The
@@ -49,7 +49,7 @@ pub struct Robot {
 pub const PRESETS: &[&str] = &["lwr3", "ur5"];
 
 impl Robot {
-    /// The 7-DOF DLR LWR-III / KUKA LWR of the thesis (SPEC §2.1 DH table).
+    /// The 7-DOF DLR LWR-III / KUKA LWR of the thesis (docs/methods.md §2.1 DH table).
     pub fn lwr3() -> Robot {
         let deg = |x: f64| x.to_radians();
         let joints = vec![
@@ -69,7 +69,7 @@ impl Robot {
     pub fn preset(name: &str) -> Result<Robot> {
         match name.trim().to_ascii_lowercase().as_str() {
             "lwr3" | "lwr" | "lwr-iii" | "lwr3-iii" | "kuka-lwr" => Ok(Robot::lwr3()),
-            "ur5" => Robot::from_toml_str(include_str!("../../../../presets/ur5.toml")),
+            "ur5" => Robot::from_toml_str(include_str!("../../presets/ur5.toml")),
             other => {
                 Err(Error::Invalid(format!("unknown robot preset '{other}'; valid presets: {}", PRESETS.join(", "))))
             }
@@ -135,7 +135,7 @@ mod tests {
 
     #[test]
     fn lwr_matches_its_preset_file() {
-        let f = Robot::from_toml_str(include_str!("../../../../presets/lwr3.toml")).unwrap();
+        let f = Robot::from_toml_str(include_str!("../../presets/lwr3.toml")).unwrap();
         assert_eq!(f.name, "lwr3");
         assert_eq!(f.dof(), 7);
         for (a, b) in f.joints.iter().zip(&Robot::lwr3().joints) {

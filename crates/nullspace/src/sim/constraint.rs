@@ -1,5 +1,5 @@
 //! Constraints `A(x) = Λ Φ_A(x)` (thesis eq. 3.12) with their task-space policies `b(x)`
-//! (SPEC §2.3): end-effector coordinate constraints and the planar wiping surface.
+//! (docs/methods.md §2.3): end-effector coordinate constraints and the planar wiping surface.
 
 use super::rollout::Kinematics;
 use crate::error::{Error, Result};
@@ -9,11 +9,11 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
 
-/// Origin `o` of the wiping surfaces, in the LWR-III base frame (m) (SPEC §2.3).
+/// Origin `o` of the wiping surfaces, in the LWR-III base frame (m) (docs/methods.md §2.3).
 pub const SURFACE_ORIGIN: [f64; 3] = [0.40, 0.00, 0.20];
-/// Largest tilt of a random surface about the base `x` and `y` axes (SPEC §2.3: 20°).
+/// Largest tilt of a random surface about the base `x` and `y` axes (docs/methods.md §2.3: 20°).
 pub const SURFACE_MAX_TILT_DEG: f64 = 20.0;
-/// Half-width of the square the wiping centre `(c_x, c_y)` is drawn from (m) (SPEC §2.3).
+/// Half-width of the square the wiping centre `(c_x, c_y)` is drawn from (m) (docs/methods.md §2.3).
 pub const CENTRE_RANGE: f64 = 0.3;
 /// Gain `K_t` of the surface task-space policy (3.9) (1/s).
 pub const SURFACE_GAIN: f64 = 2.0;
@@ -166,7 +166,7 @@ impl Constraint for CoordinateConstraint {
     }
 }
 
-/// A planar wiping surface with its wiping centre (§3.2, Fig. 3.4; SPEC §2.3): the end effector
+/// A planar wiping surface with its wiping centre (§3.2, Fig. 3.4; docs/methods.md §2.3): the end effector
 /// must touch the plane through `origin` with unit `normal` and keep its tool `x` and `y` axes
 /// perpendicular to `normal`. `Φ_A = J_axes` (9×Q), `Λ = blkdiag(nᵀ, nᵀ, nᵀ)`, `S = 3`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

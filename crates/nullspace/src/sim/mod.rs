@@ -1,4 +1,4 @@
-//! The simulator of constrained motion (SPEC §2): null-space policies ([`policy`]), constraints
+//! The simulator of constrained motion (docs/methods.md §2): null-space policies ([`policy`]), constraints
 //! with their task-space policies ([`constraint`]), explicit-Euler rollout with noise
 //! ([`rollout`]) and the data sets of the thesis' experiments ([`recipe`]).
 //!
@@ -22,10 +22,10 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
 
-/// Simulation time step `dt` (s), also the wiping policy's sampling time `Δ` (SPEC §2.2, §2.4).
+/// Simulation time step `dt` (s), also the wiping policy's sampling time `Δ` (docs/methods.md §2.2, §2.4).
 pub const DT: f64 = 0.05;
 
-/// Where the noise enters (SPEC §2.4).
+/// Where the noise enters (docs/methods.md §2.4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum NoiseKind {
@@ -57,7 +57,7 @@ impl fmt::Display for NoiseKind {
     }
 }
 
-/// Gaussian noise of relative level `level` (0.02 = 2 %) and kind `kind` (SPEC §2.4): per sample
+/// Gaussian noise of relative level `level` (0.02 = 2 %) and kind `kind` (docs/methods.md §2.4): per sample
 /// `ε ~ N(0, (level · ‖v‖ / √Q)² I_Q)` with `v = π` (policy kind) or `v = Nπ` (observation kind).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Noise {

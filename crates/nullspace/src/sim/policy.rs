@@ -1,4 +1,4 @@
-//! Unconstrained null-space policies `π(x)` (SPEC §2.2): joint-limit avoidance, a linear
+//! Unconstrained null-space policies `π(x)` (docs/methods.md §2.2): joint-limit avoidance, a linear
 //! attractor and the thesis' surface-wiping policy.
 
 use super::rollout::Kinematics;
@@ -27,9 +27,9 @@ pub trait NullSpacePolicy: Send + Sync {
 /// `π_i = −gain · p · sign(q_i) |q_i|^(p−1)`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct JointLimitAvoidance {
-    /// Exponent `p` of the potential (SPEC: 1.8).
+    /// Exponent `p` of the potential (docs/methods.md §2.2: 1.8).
     pub exponent: f64,
-    /// Scale of the potential (SPEC: 1).
+    /// Scale of the potential (docs/methods.md §2.2: 1).
     pub gain: f64,
 }
 
@@ -56,7 +56,7 @@ impl NullSpacePolicy for JointLimitAvoidance {
     }
 }
 
-/// Linear attractor `π(q) = K (q* − q)` (SPEC §2.2: `q* = 0`, `K = 1`).
+/// Linear attractor `π(q) = K (q* − q)` (docs/methods.md §2.2: `q* = 0`, `K = 1`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LinearAttractor {
     /// Target `q*`; empty means the zero vector.
@@ -94,7 +94,7 @@ impl NullSpacePolicy for LinearAttractor {
     }
 }
 
-/// The thesis' circular wiping policy, eqs. (3.1)–(3.7) as made exact in SPEC §2.2. The state is
+/// The thesis' circular wiping policy, eqs. (3.1)–(3.7) as made exact in docs/methods.md §2.2. The state is
 /// `x = (q, c_x, c_y)`: joint angles and the wiping centre in the surface's nominal frame, whose
 /// world position is `c_w = origin + c_x e_x + c_y e_y`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

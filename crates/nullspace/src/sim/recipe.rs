@@ -1,4 +1,4 @@
-//! The data sets of the thesis' experiments (SPEC §5, "data" column) as recipes.
+//! The data sets of the thesis' experiments (docs/methods.md §5, "data" column) as recipes.
 //!
 //! A recipe resolves its options into a [`Plan`]: the robot, the policy, the list of constraints
 //! (indexed by their `constraint` label), the start poses and the number of trajectories and
@@ -27,7 +27,7 @@ const TAG_SURFACE: u64 = 2;
 /// Stream tag of noise draws: `stream(seed, [NOISE, constraint, pose, trajectory])`.
 const TAG_NOISE: u64 = 3;
 
-/// The fixed start pose of Table 3.2, `q0 = (0, 0, 0, π/2, 0, −π/2, 0)` (SPEC §5).
+/// The fixed start pose of Table 3.2, `q0 = (0, 0, 0, π/2, 0, −π/2, 0)` (docs/methods.md §5).
 pub const Q0: [f64; 7] = [0.0, 0.0, 0.0, std::f64::consts::FRAC_PI_2, 0.0, -std::f64::consts::FRAC_PI_2, 0.0];
 
 /// Constraint sets of Fig. 3.6 (§3.5.1), labels 0–4 in this order.
@@ -35,7 +35,7 @@ pub const FIG_3_6_SETS: [&str; 5] = ["x", "x,y", "x,y,z", "x,y,z,rx", "x,y,z,rx,
 /// Constraint sets of Fig. 3.8 (§3.5.2), labels 0–3 in this order.
 pub const FIG_3_8_SETS: [&str; 4] = ["x,y,z", "rx,ry,rz", "x,z,ry", "y,rx,rz"];
 
-/// One of the thesis' data sets (SPEC §5).
+/// One of the thesis' data sets (docs/methods.md §5).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Recipe {
     /// Joint-limit avoidance under 5 coordinate sets, 20 poses × 20 trajectories × 60 steps each.
@@ -113,7 +113,7 @@ impl fmt::Display for Recipe {
     }
 }
 
-/// Options of a recipe; `None` means the recipe's default (SPEC §5).
+/// Options of a recipe; `None` means the recipe's default (docs/methods.md §5).
 #[derive(Debug, Clone, Default)]
 pub struct RecipeOptions {
     /// Master seed of every random draw.
@@ -184,7 +184,7 @@ fn check_size(constraints: usize, poses: usize, trajectories: usize, steps: usiz
     }
 }
 
-/// A uniform random start pose `q_i ~ U[−q_max,i / 2, +q_max,i / 2]` (SPEC §2.4) for pose `index`.
+/// A uniform random start pose `q_i ~ U[−q_max,i / 2, +q_max,i / 2]` (docs/methods.md §2.4) for pose `index`.
 pub fn random_start_pose(robot: &Robot, seed: u64, index: usize) -> Vec<f64> {
     let mut rng = stream(seed, &[TAG_POSE, index as u64]);
     robot.limits().iter().map(|&l| rng.random_range(-l / 2.0..=l / 2.0)).collect()
@@ -339,7 +339,7 @@ impl Plan {
     }
 }
 
-/// Simulates the data of `recipe` (SPEC §5) with `opts`.
+/// Simulates the data of `recipe` (docs/methods.md §5) with `opts`.
 pub fn simulate(recipe: Recipe, opts: &RecipeOptions) -> Result<Dataset> {
     recipe.plan(opts)?.run(&|_| {})
 }
@@ -384,7 +384,7 @@ mod tests {
             Recipe::Table31,
             RecipeOptions { robot: Some(Robot::preset("ur5").unwrap()), ..Default::default() }
         ));
-        let lwr_file = Robot::from_toml_str(include_str!("../../../../presets/lwr3.toml")).unwrap();
+        let lwr_file = Robot::from_toml_str(include_str!("../../presets/lwr3.toml")).unwrap();
         assert!(Recipe::Table32.plan(&RecipeOptions { robot: Some(lwr_file), ..Default::default() }).is_ok());
         assert!(bad(
             Recipe::Fig36,

@@ -1,5 +1,5 @@
 //! Explicit-Euler rollout of a policy under a constraint, with noise, recording every sample
-//! (SPEC §2.4).
+//! (docs/methods.md §2.4).
 
 use super::constraint::Constraint;
 use super::policy::NullSpacePolicy;
@@ -75,7 +75,7 @@ pub struct RolloutLabels {
     pub trajectory: i64,
 }
 
-/// A configured rollout: `q ← q + dt · u_full`, `u_full = A⁺b + N(π + ε)` (SPEC §2.4).
+/// A configured rollout: `q ← q + dt · u_full`, `u_full = A⁺b + N(π + ε)` (docs/methods.md §2.4).
 #[derive(Clone, Copy)]
 pub struct Rollout<'a> {
     /// The arm.

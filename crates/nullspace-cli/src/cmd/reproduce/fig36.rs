@@ -1,4 +1,4 @@
-//! `reproduce fig-3.6`: the constraint-learning experiment of the thesis' §3.5.1 (SPEC §5),
+//! `reproduce fig-3.6`: the constraint-learning experiment of the thesis' §3.5.1 (docs/methods.md §5),
 //! printed as NPPE and NPOE tables (constraint sets × noise levels) per noise kind and estimator.
 
 use super::Args;
@@ -68,7 +68,7 @@ fn print(r: &Fig36Results, o: &Fig36Options) {
             );
             if kind == NoiseKind::Policy {
                 println!(
-                    "  policy-noise data stay exactly in the null space (SPEC §2.4): an exact estimator is unaffected,"
+                    "  policy-noise data stay exactly in the null space (docs/methods.md §2.4): an exact estimator is unaffected,"
                 );
                 println!("  its errors are rounding-level at every level");
             }

@@ -1,4 +1,4 @@
-//! `nullspace reproduce`: the thesis' experiments (SPEC §5), printed beside the thesis' numbers.
+//! `nullspace reproduce`: the thesis' experiments (docs/methods.md §5), printed beside the thesis' numbers.
 
 mod fig36;
 mod policy;

@@ -1,5 +1,5 @@
 //! `reproduce fig-3.8 | table-3.1 | table-3.2 | table-3.3`: the policy-learning experiments
-//! (SPEC §5), printed beside the thesis' numbers, with model counts and stage timings.
+//! (docs/methods.md §5), printed beside the thesis' numbers, with model counts and stage timings.
 
 use super::Args;
 use crate::common::{progress, spinner, write_json};
