@@ -7,7 +7,8 @@
 //! ASSEMBLY `auto` (default) | `dense` | `sparse`; `--scale=S` replaces the table's field scale.
 
 use nalgebra::DMatrix;
-use nullspace::experiments::tables::{random_split, trial_seed, Table, EXPERIMENT_SOLVER};
+use nullspace::experiments::tables::{random_split, Table, EXPERIMENT_SOLVER};
+use nullspace::experiments::trial_seed;
 use nullspace::policy::{Assembly, FieldOptions, Method, PolicyLearner, ReceptiveFields};
 use nullspace::sim::recipe::{simulate, RecipeOptions};
 use nullspace::Dataset;

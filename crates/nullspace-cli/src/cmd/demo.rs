@@ -9,7 +9,7 @@ mod wipe;
 
 use crate::common::{progress, spinner, timed, write_json};
 use nalgebra::DMatrix;
-use nullspace::constraint::{ClosedForm, ConstraintModel, ConstraintOptions};
+use nullspace::constraint::{ClosedForm, ConstraintEstimator, ConstraintModel, ConstraintOptions};
 use nullspace::data::npz::{write_arrays, write_npz};
 use nullspace::data::split::hold_out;
 use nullspace::experiments::tables::{random_split, StageTimes, Table};
@@ -66,7 +66,7 @@ pub struct Args {
     #[arg(long, value_name = "LABEL")]
     pub held_out: Option<i64>,
     /// Constraint dimension S given to the closed-form estimator, or `auto` to choose it from the
-    /// spectrum of D. Default 3, what a surface contact constrains (SPEC §2.3), as in the thesis'
+    /// spectrum of D. Default 3, what a surface contact constrains (docs/methods.md §2.3), as in the thesis'
     /// experiments: one trajectory per surface need not excite every direction, so D can have more
     /// than S (near) zero eigenvalues and the automatic choice can overshoot; the report shows both.
     #[arg(long, default_value = "3", value_name = "S|auto")]
@@ -415,7 +415,7 @@ pub fn run(args: Args) -> Result<()> {
             recipe: Recipe::Table32.name().into(),
             seed: args.seed,
             noise_percent: args.noise.noise,
-            noise_kind: kind.to_string(),
+            noise_kind: kind,
             steps: args.steps,
             dt: DT,
             start_pose: Q0.to_vec(),

@@ -1,4 +1,4 @@
-//! Figure 3.6 (thesis §3.5.1, SPEC §5): learning the constraint of joint-limit-avoidance data under
+//! Figure 3.6 (thesis §3.5.1, docs/methods.md §5): learning the constraint of joint-limit-avoidance data under
 //! five end-effector coordinate sets, at noise levels 0, 2, …, 20 % of each kind, with the closed
 //! form (and the baseline, on fewer trials), scored by NPPE and NPOE over all the data of the set.
 //!
@@ -8,16 +8,16 @@
 //! are derived exactly from two simulations ([`observation_actions`]); each policy-noise level is
 //! its own simulation (the noise changes the motion).
 //!
-//! Policy-noise observations stay exactly in the null space (SPEC §2.4), so the exact estimator is
+//! Policy-noise observations stay exactly in the null space (docs/methods.md §2.4), so the exact estimator is
 //! unaffected by them: its policy-noise errors are rounding-level at every level.
 
 use super::MeanStd;
 use crate::constraint::{
-    Baseline, BaselineOptions, ClosedForm, ConstraintModel, ConstraintOptions, DimensionRule, PhiSource,
+    Baseline, BaselineOptions, ClosedForm, ConstraintEstimator, ConstraintModel, ConstraintOptions, DimensionRule,
+    PhiSpec,
 };
 use crate::data::Dataset;
 use crate::error::{Error, Result};
-use crate::metrics::projection::model_errors;
 use crate::sim::{recipe::FIG_3_6_SETS, NoiseKind, Recipe, RecipeOptions};
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -28,11 +28,11 @@ use std::time::Instant;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Hash, PartialOrd, Ord)]
 #[serde(rename_all = "kebab-case")]
 pub enum Estimator {
-    /// The exact closed form (SPEC §3.1) on all the data of the set.
+    /// The exact closed form (docs/methods.md §3.1) on all the data of the set.
     ClosedForm,
     /// The closed form on the baseline's subsample (a like-for-like reference for it).
     ClosedFormSubsample,
-    /// The literature's baseline (SPEC §3.2) on a subsample.
+    /// The literature's baseline (docs/methods.md §3.2) on a subsample.
     Baseline,
 }
 
@@ -123,8 +123,8 @@ pub struct Fig36Row {
     pub estimator: Estimator,
     /// Constraint set, e.g. "x,y,z".
     pub set: String,
-    /// "policy" or "observation".
-    pub noise_kind: String,
+    /// Where the noise entered.
+    pub noise_kind: NoiseKind,
     /// Noise level as a fraction.
     pub noise: f64,
     /// NPPE over trials.
@@ -167,15 +167,10 @@ struct Outcome {
     auto_ok: bool,
 }
 
-/// The seed of trial `trial`'s data.
-pub fn trial_seed(seed: u64, trial: usize) -> u64 {
-    seed.wrapping_mul(0x0000_0100_0000_01b3).wrapping_add(trial as u64)
-}
-
 /// Data of one (trial, kind, level, set), with the true `S`.
 pub fn trial_data(o: &Fig36Options, trial: usize, kind: NoiseKind, level: f64, set: &str) -> Result<(Dataset, usize)> {
     let ro = RecipeOptions {
-        seed: trial_seed(o.seed, trial),
+        seed: super::trial_seed(o.seed, trial),
         noise: crate::sim::Noise::new(level, kind),
         set: Some(set.to_string()),
         poses: o.size.0,
@@ -201,7 +196,7 @@ fn fit_and_score(
     fit_on: Option<&[usize]>,
     s: usize,
 ) -> Result<Outcome> {
-    let opts = ConstraintOptions { phi: PhiSource::Data, dim: Some(s), rule: o.rule, ..Default::default() };
+    let opts = ConstraintOptions { phi: PhiSpec::Data, dim: Some(s), rule: o.rule, ..Default::default() };
     let sub;
     let train = match fit_on {
         Some(idx) => {
@@ -220,7 +215,7 @@ fn fit_and_score(
     // What the closed form would choose for S (from the whitened spectrum), outside the timing.
     let all: Vec<usize> = (0..train.len()).collect();
     let auto_ok = ClosedForm::new(opts).auto_dimension(train, g.constraint, &all)?.0 == s;
-    let e = model_errors(&model, data)?;
+    let e = model.errors(data)?;
     Ok(Outcome { nppe: e.nppe.unwrap_or(f64::NAN), npoe: e.npoe, seconds, samples: g.samples, dim: s, auto_ok })
 }
 
@@ -436,7 +431,7 @@ fn summarise(estimator: Estimator, set: &str, kind: NoiseKind, level: f64, cell:
     Fig36Row {
         estimator,
         set: set.to_string(),
-        noise_kind: kind.to_string(),
+        noise_kind: kind,
         noise: level,
         nppe: get(|o| o.nppe),
         npoe: get(|o| o.npoe),

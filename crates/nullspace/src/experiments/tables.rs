@@ -1,12 +1,12 @@
-//! Tables 3.1–3.3 of the thesis (§3.5.3–3.5.5, SPEC §5): LWCC and LWCP on the wiping data, each
+//! Tables 3.1–3.3 of the thesis (§3.5.3–3.5.5, docs/methods.md §5): LWCC and LWCP on the wiping data, each
 //! trial with its own data, its own no-overlap split, its own receptive fields (shared by both
 //! methods) and its own learnt constraints; NUPE, NCPE, NCCE on the held-out samples.
 //!
 //! Also the pieces every policy experiment shares: the [`Progress`] observer, stage timings and
 //! the result rows.
 
-use super::MeanStd;
-use crate::constraint::{ClosedForm, ConstraintOptions};
+use super::{trial_seed, MeanStd};
+use crate::constraint::{ClosedForm, ConstraintEstimator, ConstraintOptions};
 use crate::data::split::{hold_out, Split};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
@@ -209,7 +209,7 @@ impl Table {
         }
     }
 
-    /// The thesis' numbers (SPEC §5 table); Table 3.1's are ×10⁻³.
+    /// The thesis' numbers (docs/methods.md §5 table); Table 3.1's are ×10⁻³.
     pub fn thesis(self) -> [ThesisRow; 2] {
         match self {
             Table::T31 => [
@@ -254,7 +254,7 @@ pub struct TableSize {
 }
 
 /// Dimension `S` of every constraint of the policy experiments: a wiping surface holds 3
-/// (SPEC §2.3), every set of Fig. 3.8 three coordinates. It is given to the closed-form
+/// (docs/methods.md §2.3), every set of Fig. 3.8 three coordinates. It is given to the closed-form
 /// estimator rather than chosen from the spectrum: one trajectory under one surface need not
 /// excite every direction, so more than `S` eigenvalues of `D` can be (near) zero.
 pub const CONSTRAINT_DIM: usize = 3;
@@ -266,7 +266,6 @@ pub const CONSTRAINT_DIM: usize = 3;
 pub const EXPERIMENT_SOLVER: Solver = Solver::Ridge { lambda: 1e-2 };
 
 /// Seed stream tags of a trial's draws.
-const TAG_TRIAL: u64 = 0x7431;
 const TAG_SPLIT: u64 = 0x5350;
 
 /// Draws the test constraint (and poses) of a trial and splits `data` without overlap.
@@ -373,9 +372,4 @@ pub fn run_table(
         constraint_dims: dims,
         test_coverage: Some(MeanStd::of(&coverage)),
     })
-}
-
-/// The simulator seed of trial `trial` under master `seed` (unrelated seeds for every trial).
-pub fn trial_seed(seed: u64, trial: usize) -> u64 {
-    rand::Rng::random(&mut crate::rng::stream(seed, &[TAG_TRIAL, trial as u64]))
 }

@@ -1,4 +1,4 @@
-//! Learning the unconstrained policy π̃ (SPEC §4): objectives (LWCC, LWCP, DPL) and model classes.
+//! Learning the unconstrained policy π̃ (docs/methods.md §4): objectives (LWCC, LWCP, DPL) and model classes.
 //!
 //! Objectives ([`Method`]) are separate from model classes: local linear models on receptive
 //! fields ([`LocalLinearPolicy`], thesis eq. 2.18, fitted per model by [`PolicyLearner`]), and
