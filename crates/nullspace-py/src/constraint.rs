@@ -3,7 +3,8 @@
 
 use crate::convert::{array, dataset, labels, matrix, stack, to_py, value_error, OrPy};
 use nullspace::constraint::{
-    Baseline, BaselineOptions, ClosedForm, ConstraintModel, ConstraintOptions, ForcedAction, PhiSource, TaskFeatures,
+    exact, Baseline, BaselineOptions, ConstraintEstimator, ConstraintModel, ConstraintOptions, ForcedAction, PhiSpec,
+    TaskFeatures,
 };
 use nullspace::metrics::projection::model_errors;
 use nullspace::robot::Robot;
@@ -84,10 +85,10 @@ impl ConstraintLearner {
 
     /// The estimator's options for data that do (not) hold `Phi_A`.
     fn options(&self, has_phi: bool) -> nullspace::Result<ConstraintOptions> {
-        let phi: PhiSource = match &self.features {
+        let phi: PhiSpec = match &self.features {
             Some(s) => s.parse()?,
-            None if has_phi => PhiSource::Data,
-            None => PhiSource::Identity,
+            None if has_phi => PhiSpec::Data,
+            None => PhiSpec::Identity,
         };
         let robot = Robot::from_name_or_file(&self.robot)?;
         let mut o = ConstraintOptions { phi, dim: self.dim, robot: Some(robot), ..Default::default() };
@@ -105,7 +106,7 @@ impl ConstraintLearner {
             )));
         }
         match self.method.as_str() {
-            "closed-form" => ClosedForm::new(options).fit(data),
+            "closed-form" => exact(options).fit(data),
             "baseline" => Baseline::new(options, BaselineOptions { seed: self.seed, ..Default::default() }).fit(data),
             "forced" => {
                 let features: TaskFeatures = self
@@ -124,7 +125,7 @@ impl ConstraintLearner {
                 }
                 let robot = options.robot_or_default();
                 let (r, phi_b) = features.evaluate(&data.x, data.p, data.q, Some(&robot), phi_b.as_ref())?;
-                ForcedAction::new(options).fit(data, &phi_b, r)
+                ForcedAction::new(options, phi_b, r).fit(data)
             }
             other => Err(nullspace::Error::Invalid(format!(
                 "unknown method '{other}' (expected closed-form, baseline or forced)"
@@ -161,7 +162,7 @@ impl ConstraintLearner {
         seed: u64,
     ) -> PyResult<Self> {
         if let Some(f) = &features {
-            f.parse::<PhiSource>().or_py()?;
+            f.parse::<PhiSpec>().or_py()?;
         }
         if let Some(t) = &task_features {
             t.parse::<TaskFeatures>().or_py()?;
