@@ -105,7 +105,7 @@ class PolicyLearner:
         self,
         objective: str = "lwcp",
         *,
-        model: str = "local-linear",
+        model: str = "local",
         scale: float = 1.0,
         centres: Optional[Floats] = None,
         var: Optional[float] = None,

@@ -341,7 +341,8 @@ fn inconsistent_or_mistaken_files_are_named() {
     fails(&["learn", "arm.mat", "--out", "m4"], d, &["arm.mat", "MATLAB", "numpy.savez"]);
     fails(&["learn-constraint", "arm.mat", "--out", "c.json"], d, &["not an .npz file", "MATLAB"]);
     std::fs::write(d.join("numbers.csv"), "0.1,0.2,0.3\n0.4,0.5,0.6\n").unwrap();
-    fails(&["learn-constraint", "numbers.csv", "--out", "c.json"], d, &["not an .npz file", "it is text"]);
+    // every command reads Dataset CSV: a CSV without a header row is named as such
+    fails(&["learn-constraint", "numbers.csv", "--out", "c.json"], d, &["row 1", "header row"]);
     fails(&["learn", "numbers.csv", "--out", "m4"], d, &["row 1", "header row"]);
     std::fs::copy(d.join("data.npz"), d.join("data.zip")).unwrap();
     ok(&["learn", "data.zip", "--out", "m5"], d);

@@ -27,7 +27,8 @@ use std::path::PathBuf;
 ///     "lwcp" (constrained policy learning with the projections Ñ, eq. 3.11; default), "lwcc"
 ///     (constraint-consistent learning, eq. 2.14) or "dpl" (direct regression of U, eq. 2.8).
 /// model : str
-///     Policy model class: "local-linear" (the only one in this version).
+///     Policy model class: "local" (local linear models on receptive fields, the thesis'; the
+///     only class in this version; the CLI's --model).
 /// scale : float
 ///     Scale factor s of the field width var = σ(X)/s (eq. 3.28); larger s, thinner fields and
 ///     more models. Thesis: 1 (Table 3.1), 25 (Table 3.2), 9 (Table 3.3). Default 1.
@@ -83,7 +84,7 @@ impl PolicyLearner {
     fn with_defaults() -> Self {
         PolicyLearner {
             objective: "lwcp".into(),
-            model: "local-linear".into(),
+            model: "local".into(),
             scale: 1.0,
             centres: None,
             var: None,
@@ -169,7 +170,7 @@ pub fn predict_states<'py>(
 #[pymethods]
 impl PolicyLearner {
     #[new]
-    #[pyo3(signature = (objective="lwcp", *, model="local-linear", scale=1.0, centres=None, var=None, normalised_weights=false, initial_centres=None, min_weight=1e-4, rtol=1e-3, ridge=None, seed=0))]
+    #[pyo3(signature = (objective="lwcp", *, model="local", scale=1.0, centres=None, var=None, normalised_weights=false, initial_centres=None, min_weight=1e-4, rtol=1e-3, ridge=None, seed=0))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         objective: &str,
@@ -185,8 +186,8 @@ impl PolicyLearner {
         seed: u64,
     ) -> PyResult<Self> {
         Method::parse(objective).or_py()?;
-        if model != "local-linear" {
-            return Err(value_error(format!("unknown policy model '{model}' (expected local-linear)")));
+        if model != "local" {
+            return Err(value_error(format!("unknown policy model '{model}' (expected local)")));
         }
         if centres.is_some() != var.is_some() {
             return Err(value_error("centres and var go together: give both or neither"));

@@ -17,15 +17,18 @@ pub fn read_text(path: &std::path::Path, what: &str) -> crate::Result<String> {
 }
 
 /// True when `path` is to be read or written as `.npz`: by its extension, or (for reading) by
-/// the zip signature of an `.npz` saved under another name.
+/// the zip signature of an `.npz` saved under another name, or the signature of a MATLAB / HDF5
+/// file, which the `.npz` reader names as such.
 fn is_npz(path: &std::path::Path, read: bool) -> bool {
     if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("npz")) {
         return true;
     }
     read && {
         use std::io::Read;
-        let mut magic = [0u8; 4];
-        std::fs::File::open(path).and_then(|mut f| f.read_exact(&mut magic)).is_ok() && &magic == b"PK\x03\x04"
+        let mut magic = [0u8; 6];
+        let n = std::fs::File::open(path).and_then(|mut f| f.read(&mut magic)).unwrap_or(0);
+        let magic = &magic[..n];
+        magic.starts_with(b"PK\x03\x04") || magic.starts_with(b"MATLAB") || magic.starts_with(b"\x89HDF")
     }
 }
 
