@@ -3,10 +3,11 @@
 use crate::constraint::ConstraintLearner;
 use crate::convert::{array, floats, stack, value_error, OrPy};
 use crate::policy::{predict_states, PolicyLearner};
+use nullspace::constraint::PhiSpec;
 use nullspace::policy::Method;
 use nullspace::recording::{
-    learn as learn_bundle, read_demonstrations, Bundle as LibBundle, BundlePhi, ColumnSelection, LearnOptions,
-    RecordingOptions, VelocityAt,
+    learn as learn_bundle, read_demonstrations, Bundle as LibBundle, ColumnSelection, LearnOptions, RecordingOptions,
+    VelocityAt,
 };
 use nullspace::robot::Robot;
 use pyo3::prelude::*;
@@ -202,11 +203,11 @@ pub fn learn(
     let robot = robot.map(Robot::from_name_or_file).transpose().or_py()?;
     let phi = match (&robot, state_dependent) {
         (Some(_), _) => Some(match jacobian {
-            "geometric" => BundlePhi::Jacobian,
-            "axes" => BundlePhi::Axes,
+            "geometric" => PhiSpec::Jacobian,
+            "axes" => PhiSpec::Axes,
             j => return Err(value_error(format!("jacobian '{j}': expected geometric or axes"))),
         }),
-        (None, Some(s)) => Some(BundlePhi::parse_rbf(s).map_err(|e| e.within("state_dependent")).or_py()?),
+        (None, Some(s)) => Some(PhiSpec::fixed_rbf(s).map_err(|e| e.within("state_dependent")).or_py()?),
         (None, None) => None,
     };
     let velocity_at = match velocity_at {

@@ -5,9 +5,8 @@
 //! `cargo run --release -p nullspace --example prune_effect -- [TABLE] [TRIALS] [SEED]`
 //! (defaults `table-3.3 5 1`).
 
-use nullspace::experiments::tables::{
-    learnt_projections, random_split, trial_seed, Table, CONSTRAINT_DIM, EXPERIMENT_SOLVER,
-};
+use nullspace::experiments::tables::{learnt_projections, random_split, Table, CONSTRAINT_DIM, EXPERIMENT_SOLVER};
+use nullspace::experiments::trial_seed;
 use nullspace::metrics::policy::PolicyErrors;
 use nullspace::policy::{FieldOptions, Method, PolicyLearner};
 use nullspace::sim::recipe::RecipeOptions;

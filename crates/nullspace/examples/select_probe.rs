@@ -1,5 +1,6 @@
 //! Probe: model selection on a table's data (trial 0..n), held-out errors of the choice.
-use nullspace::experiments::tables::{learnt_projections, random_split, trial_seed, Table, CONSTRAINT_DIM};
+use nullspace::experiments::tables::{learnt_projections, random_split, Table, CONSTRAINT_DIM};
+use nullspace::experiments::trial_seed;
 use nullspace::metrics::policy::PolicyErrors;
 use nullspace::policy::select::{family, select};
 use nullspace::policy::Method;

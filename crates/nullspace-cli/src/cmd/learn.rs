@@ -1,7 +1,7 @@
 //! `nullspace learn`: constraints per demonstration, then the policy, into one model bundle.
 
 use crate::common::{fmt_num, spinner, timed};
-use nullspace::constraint::{PhiSpec, RbfFeatures, TaskFeatures};
+use nullspace::constraint::{PhiSpec, TaskFeatures};
 use nullspace::data::atomic::{check_distinct, check_output, check_output_dir};
 use nullspace::policy::Method;
 use nullspace::recording::{learn, read_demonstrations, ColumnSelection, LearnOptions, RecordingOptions, VelocityAt, DIR_FORMAT};
@@ -137,10 +137,7 @@ pub enum VelocityArg {
 
 /// Parses `--state-dependent rbf:K` (a bundle needs the number of features).
 fn parse_rbf(s: &str) -> Result<PhiSpec> {
-    match RbfFeatures::parse(s) {
-        Some(Ok(f @ RbfFeatures::Fixed(_))) => Ok(PhiSpec::Rbf(f)),
-        _ => Err(Error::Invalid("expected rbf:K with K a positive integer, e.g. rbf:10".into())),
-    }
+    PhiSpec::fixed_rbf(s)
 }
 
 /// Parses `--method lwcp|lwcc`, the objectives a bundle's policy is learnt with.

@@ -51,6 +51,14 @@ pub enum PhiSpec {
 }
 
 impl PhiSpec {
+    /// Parses `rbf:K` with a fixed K ≥ 1 (a model bundle needs the number of features).
+    pub fn fixed_rbf(s: &str) -> Result<PhiSpec> {
+        match RbfFeatures::parse(s) {
+            Some(Ok(f @ RbfFeatures::Fixed(_))) => Ok(PhiSpec::Rbf(f)),
+            _ => Err(Error::Invalid("expected rbf:K with K a positive integer, e.g. rbf:10".into())),
+        }
+    }
+
     /// Every name [`PhiSpec::from_str`] accepts, for help texts and messages.
     pub const NAMES: &'static str = "data, jacobian, axes, identity, rbf:K or rbf:auto";
 
