@@ -4,7 +4,7 @@ use crate::common::{fmt_num, write_json};
 use nullspace::data::atomic::check_not_input;
 use nullspace::data::npz::read_npz;
 use nullspace::metrics::policy::PolicyErrors;
-use nullspace::policy::LocalLinearPolicy;
+use nullspace::policy::Policy;
 use nullspace::Result;
 use std::path::PathBuf;
 
@@ -33,7 +33,7 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(json) = &args.json {
         check_not_input(json, &[&args.model, &args.data])?;
     }
-    let policy = LocalLinearPolicy::load(&args.model)?;
+    let policy = Policy::load(&args.model)?;
     let data = read_npz(&args.data)?;
     policy.check_dimensions(data.p, data.q)?;
     let pi_hat = policy.predict_all(&data.x)?;

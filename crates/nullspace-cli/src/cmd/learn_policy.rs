@@ -6,7 +6,11 @@ use nullspace::constraint::ConstraintModel;
 use nullspace::data::atomic::check_not_input;
 use nullspace::data::npz::read_npz;
 use nullspace::policy::fields::read_centres_csv;
-use nullspace::policy::{FieldOptions, Method, PolicyLearner, ReceptiveFields, Solver, Weighting};
+use nullspace::policy::select::{family, select, Selection};
+use nullspace::policy::{
+    FieldOptions, Method, ParametricPolicy, ParametricSpec, Policy, PolicyLearner, ReceptiveFields, Solver, Weighting,
+};
+use nullspace::robot::Robot;
 use nullspace::{Dataset, Error, Result};
 use std::path::PathBuf;
 
@@ -65,7 +69,55 @@ pub struct Args {
     /// Seed of the k-means draws.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Model class (docs/policy.md, "Model classes"): `local` (local linear models, the thesis'),
+    /// `auto` (the family of docs/policy.md scored by leave-one-constraint-group-out
+    /// cross-validation; prints every candidate and the choice), `rbf:K` (global RBF model) or a
+    /// task-space member `task:J=<joint|base.ROWS|tool.ROWS>,y=<q|tool-pose|point.tool[.xy]|
+    /// point.base[.xy]>,v=<linear|rbf:K>`, e.g. task:J=tool.xy,y=point.tool.xy,v=rbf:200.
+    #[arg(long, default_value = "local")]
+    pub model: String,
+    /// The arm whose kinematics task-space models use (preset name or TOML file).
+    #[arg(long, default_value = "lwr3")]
+    pub robot: String,
 }
+
+/// Fits a parametric model (`auto`, `rbf:K`, `task:…`), prints what it chose, writes the file.
+fn run_parametric(args: &Args, method: Method, data: &Dataset, proj: Option<&[DMatrix<f64>]>) -> Result<()> {
+    let robot = Robot::from_name_or_file(&args.robot)?;
+    let sp = spinner("fit");
+    let (fitted, t_fit) = timed(|| -> Result<(ParametricPolicy, Option<Selection>)> {
+        if args.model.trim() == "auto" {
+            let s = select(data, proj, method, &robot, &family(data, &robot), args.seed)?;
+            Ok((s.policy.clone(), Some(s)))
+        } else {
+            let spec: ParametricSpec = args.model.parse()?;
+            let ridge = args.ridge.unwrap_or(DEFAULT_RIDGE);
+            let model = spec.build(data, &robot, args.seed)?;
+            Ok((ParametricPolicy::fit(model, method, ridge, data, proj)?, None))
+        }
+    });
+    sp.finish_and_clear();
+    let (policy, selection) = fitted?;
+    if let Some(s) = &selection {
+        println!("candidates (score: held-out residual / Σ‖t‖², leave-one-constraint-group-out)");
+        for (i, c) in s.table.iter().enumerate() {
+            let mark = if i == s.chosen { "*" } else { " " };
+            println!("{mark} {:44} ridge {:<6} parameters {:4} score {}", c.spec.to_string(), fmt_num(c.ridge), c.parameters, fmt_num(c.score));
+        }
+    }
+    let spec = policy.model.spec();
+    let ridge = policy.ridge;
+    Policy::Parametric(policy).save(&args.out)?;
+    println!("method          {}", method.name());
+    println!("samples         {} (P = {}, Q = {})", data.len(), data.p, data.q);
+    println!("model           {spec} (ridge {})", fmt_num(ridge));
+    println!("time            fit {t_fit:.2} s");
+    println!("wrote           {}", args.out.display());
+    Ok(())
+}
+
+/// Ridge of a named parametric model when `--ridge` is not given.
+const DEFAULT_RIDGE: f64 = 1e-7;
 
 /// The projections LWCP needs, from the flags (None for the other methods).
 fn projections(args: &Args, method: Method, data: &Dataset) -> Result<Option<Vec<DMatrix<f64>>>> {
@@ -104,6 +156,9 @@ pub fn run(args: Args) -> Result<()> {
     let (data, t_read) = timed(|| read_npz(&args.data));
     let data = data?;
     let proj = projections(&args, method, &data)?;
+    if args.model.trim() != "local" {
+        return run_parametric(&args, method, &data, proj.as_deref());
+    }
     let weighting = if args.normalised_weights { Weighting::Normalised } else { Weighting::Gaussian };
     let solver = match args.ridge {
         Some(lambda) => Solver::Ridge { lambda },

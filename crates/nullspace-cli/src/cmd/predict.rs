@@ -3,7 +3,7 @@
 use crate::common::timed;
 use nullspace::data::atomic::check_not_input;
 use nullspace::data::npz::{read_npz, write_arrays};
-use nullspace::policy::LocalLinearPolicy;
+use nullspace::policy::Policy;
 use nullspace::{Error, Result};
 use std::path::{Path, PathBuf};
 
@@ -32,7 +32,7 @@ pub struct Args {
 /// Predicts with a policy file at the states of `data` and writes `Pi_hat` to `out`; returns
 /// the number of samples.
 pub fn predict_policy(model: &Path, data: &Path, out: &Path) -> Result<usize> {
-    let policy = LocalLinearPolicy::load(model)?;
+    let policy = Policy::load(model)?;
     let d = read_npz(data)?;
     if d.p != policy.p() {
         return Err(Error::Shape(format!(
@@ -43,7 +43,7 @@ pub fn predict_policy(model: &Path, data: &Path, out: &Path) -> Result<usize> {
         )));
     }
     let pi_hat = policy.predict_all(&d.x)?;
-    write_arrays(out, &[("Pi_hat", vec![d.len(), policy.q], &pi_hat)])?;
+    write_arrays(out, &[("Pi_hat", vec![d.len(), policy.q()], &pi_hat)])?;
     Ok(d.len())
 }
 

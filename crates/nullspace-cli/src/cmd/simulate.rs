@@ -58,6 +58,11 @@ pub struct Args {
     /// joint limits, format in docs/simulate.md). Default: the LWR-III.
     #[arg(long, value_name = "FILE.toml|PRESET")]
     pub robot: Option<String>,
+    /// Random start poses: `ready` draws q0 + U[−q_max/4, +q_max/4] around the ready pose
+    /// q0 = (0, 0, 0, π/2, 0, −π/2, 0) (the wiping recipes' default), `uniform` draws
+    /// U[−q_max/2, +q_max/2] (the joint-limit recipes' default; the harder v1 wiping draw).
+    #[arg(long, value_name = "uniform|ready")]
+    pub start_poses: Option<String>,
 }
 
 /// Runs the subcommand.
@@ -75,6 +80,7 @@ pub fn run(args: Args) -> Result<()> {
         steps: args.steps,
         constraints: args.constraints,
         robot,
+        start_poses: args.start_poses.as_deref().map(str::parse).transpose()?,
     };
     let plan = recipe.plan(&opts)?;
     check_output(&args.out)?;

@@ -95,5 +95,6 @@ pub fn run_fig_3_8(
         stages,
         constraint_dims: dims,
         test_coverage: Some(crate::experiments::MeanStd::of(&coverage)),
+        selected: Vec::new(),
     })
 }

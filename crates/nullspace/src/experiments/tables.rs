@@ -138,6 +138,10 @@ pub struct ExperimentResult {
     /// level every training state meets), mean ± std over trials; the rest is extrapolation.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub test_coverage: Option<MeanStd>,
+    /// The model `--model auto` chose in every trial, for the rows `auto-lwcc`, `auto-lwcp`
+    /// (`"<objective>: <spec> ridge <λ>"`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub selected: Vec<String>,
 }
 
 /// One of the thesis' policy tables.
@@ -343,7 +347,8 @@ pub fn run_table(
     }
     let start = Instant::now();
     let mut times = StageTimes::default();
-    let mut per: Vec<Vec<TrialErrors>> = vec![Vec::new(); 2];
+    let mut per: Vec<Vec<TrialErrors>> = vec![Vec::new(); 4];
+    let mut selected = Vec::new();
     let mut dims = Vec::new();
     let mut coverage = Vec::new();
     let methods = [Method::Lwcc, Method::Lwcp];
@@ -364,8 +369,16 @@ pub fn run_table(
         for (k, e) in errs.into_iter().enumerate() {
             per[k].push(e);
         }
+        for (k, &m) in methods.iter().enumerate() {
+            let (e, chosen) = times.stage(progress, &format!("select {}", m.name()), 0, || {
+                selected_model(&train, &test, (m == Method::Lwcp).then_some(&proj[..]), m, &plan.robot, tseed)
+            })?;
+            per[2 + k].push(e);
+            selected.push(format!("{}: {chosen}", m.name()));
+        }
     }
-    let rows = methods.iter().zip(&per).map(|(m, e)| MethodRow::of(m.name(), None, e)).collect();
+    let names = ["lwcc", "lwcp", "auto-lwcc", "auto-lwcp"];
+    let rows = names.iter().zip(&per).map(|(m, e)| MethodRow::of(m, None, e)).collect();
     Ok(ExperimentResult {
         experiment: table.name().to_string(),
         trials,
@@ -374,7 +387,35 @@ pub fn run_table(
         stages: times,
         constraint_dims: dims,
         test_coverage: Some(MeanStd::of(&coverage)),
+        selected,
     })
+}
+
+/// `--model auto` on `train` (SPEC §4.4: the documented family, leave-one-constraint-group-out
+/// cross-validation, no true π or N) and the chosen model's errors on `test`; `models` counts
+/// its parameters. Returns the errors and `"<spec> ridge <λ>"`.
+pub fn selected_model(
+    train: &Dataset,
+    test: &Dataset,
+    proj: Option<&[DMatrix<f64>]>,
+    method: Method,
+    robot: &crate::robot::Robot,
+    seed: u64,
+) -> Result<(TrialErrors, String)> {
+    use crate::policy::linear::LinearModel;
+    let s = crate::policy::select::select(train, proj, method, robot, &crate::policy::select::family(train, robot), seed)?;
+    let chosen = format!("{} ridge {:e}", s.table[s.chosen].spec, s.policy.ridge);
+    let parameters = s.policy.model.dim();
+    let e = PolicyErrors::evaluate(test, &crate::policy::Policy::Parametric(s.policy).predict_all(&test.x)?)?;
+    Ok((
+        TrialErrors {
+            nupe: e.nupe.unwrap_or(f64::NAN),
+            ncpe: e.ncpe.unwrap_or(f64::NAN),
+            ncce: e.ncce.unwrap_or(f64::NAN),
+            models: parameters,
+        },
+        chosen,
+    ))
 }
 
 /// The simulator seed of trial `trial` under master `seed` (unrelated seeds for every trial).

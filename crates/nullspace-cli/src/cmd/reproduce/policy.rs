@@ -90,6 +90,23 @@ fn print_table(table: Table, r: &ExperimentResult) {
         let t: Vec<String> = th.values.iter().map(|(m, s)| format!("{:<24}", format!("{m} ± {s}"))).collect();
         println!("{:<14}{}{}", format!("{name} thesis"), t.concat(), table.thesis_models().unwrap_or("-"));
     }
+    for row in r.rows.iter().skip(2) {
+        let name = row.method.trim_start_matches("auto-").to_uppercase();
+        println!(
+            "{:<14}{}{}{}{}",
+            format!("{name} auto"),
+            ms(&row.nupe, f),
+            ms(&row.ncpe, f),
+            ms(&row.ncce, f),
+            format!("{:.0} parameters", row.models.mean)
+        );
+    }
+    if !r.selected.is_empty() {
+        println!("auto: --model auto per trial and objective (docs/policy.md, \"Model classes\"):");
+        for s in &r.selected {
+            println!("  {s}");
+        }
+    }
     println!();
     print_coverage(r);
     print_stages(r);
