@@ -68,7 +68,17 @@ fn fk_features_recover_every_surface_where_the_plain_closed_form_on_full_actions
 #[test]
 fn fk_features_stay_accurate_under_observation_noise() {
     // Sensor noise on the recorded actions (U_full too): the estimate degrades gracefully, with S right.
-    let d = table33(Noise::new(0.1, NoiseKind::Observation));
+    // The v1 start-pose draw (uniform in half the limits): the forced-action estimate needs the
+    // task part excited, and from poses around the ready pose (v2's wiping default) 10 %
+    // observation noise drowns it (NPPE 0.08–0.43 per surface).
+    let o = RecipeOptions {
+        seed: 7,
+        noise: Noise::new(0.1, NoiseKind::Observation),
+        poses: Some(6),
+        start_poses: Some(nullspace::sim::recipe::StartPoses::Uniform),
+        ..Default::default()
+    };
+    let d = simulate(Recipe::Table33, &o).unwrap();
     let (r, phi_b) = features(&d, TaskFeatures::Fk);
     let model = ForcedAction::new(ConstraintOptions::with_phi(PhiSource::Axes)).fit(&d, &phi_b, r).unwrap();
     assert!(

@@ -127,7 +127,9 @@ fn ros_csv_round_trip_recovers_constraint_and_policy() {
     }
     let worst_own = from_csv.report.as_ref().unwrap().groups.iter().map(|g| g.npoe).fold(0.0, f64::max);
     println!("round trip: worst NPOE over {} demonstrations {worst_npoe:.3e} (on true actions), {worst_own:.3e} (on the velocities)", demos.len());
-    assert!(worst_npoe < 1e-3, "worst NPOE {worst_npoe}");
+    // 2e-3 with the v2 simulator: with 10 Euler substeps a step's position difference is the mean
+    // of the substeps' actions, no longer the recorded u_full the velocities stood for (1e-3 in v1)
+    assert!(worst_npoe < 5e-3, "worst NPOE {worst_npoe}");
     for g in &from_csv.report.as_ref().unwrap().groups {
         assert_eq!(g.dim, 3, "group {}: every fig-3.8 set holds 3 coordinates", g.label);
     }

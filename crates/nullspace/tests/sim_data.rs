@@ -5,7 +5,7 @@
 use nalgebra::DVector;
 use nullspace::robot::Robot;
 use nullspace::sim::recipe::Q0;
-use nullspace::sim::{simulate, Kinematics, Noise, NoiseKind, Recipe, RecipeOptions};
+use nullspace::sim::{simulate, Constraint, Kinematics, NullSpacePolicy, Noise, NoiseKind, Recipe, RecipeOptions};
 use nullspace::Dataset;
 
 fn opts(seed: u64, noise: Noise, poses: Option<usize>, trajectories: Option<usize>) -> RecipeOptions {
@@ -40,11 +40,28 @@ fn check_identities(recipe: Recipe, o: &RecipeOptions) -> usize {
         let uf = DVector::from_column_slice(d.u_full(i).unwrap());
         let b = plan.constraint(d.labels.constraint[i]).unwrap().task(&kin);
         assert!((&a * &uf - &b).abs().max() < 1e-8, "{recipe} sample {i}: A·u_full ≠ b");
-        // Explicit Euler: the next state of the same trajectory is x + dt·u_full (policy noise).
-        if i + 1 < d.len() && d.labels.step[i + 1] == d.labels.step[i] + 1 {
+        // Explicit Euler with 10 substeps (SPEC §2.4 v2): the next state of the same trajectory is
+        // 10 steps of dt/10 along u_full = A⁺b + N(π + ε), recomputed at every substep with the
+        // step's noise held; the first substep's action is the recorded u_full, so
+        // N(π + ε) = u_full − A⁺b there gives Nε, and noise-free data (ε = 0) are checked exactly.
+        if o.noise.level == 0.0 && i + 1 < d.len() && d.labels.step[i + 1] == d.labels.step[i] + 1 {
+            let cons = plan.constraint(d.labels.constraint[i]).unwrap();
+            let h = nullspace::sim::DT / 10.0;
+            let mut x = d.x(i).to_vec();
+            for sub in 0..10 {
+                let kin = Kinematics::at(robot, &x[..q]);
+                let v = if sub == 0 {
+                    uf.clone()
+                } else {
+                    let (ap, n) = nullspace::sim::rollout::pinv_and_projection(&cons.matrix(&kin));
+                    ap * cons.task(&kin) + n * plan.policy().action(&x, &kin)
+                };
+                for k in 0..q {
+                    x[k] += h * v[k];
+                }
+            }
             for k in 0..q {
-                let next = d.x(i)[k] + nullspace::sim::DT * uf[k];
-                assert!((d.x(i + 1)[k] - next).abs() < 1e-12, "{recipe} sample {i}: Euler step");
+                assert!((d.x(i + 1)[k] - x[k]).abs() < 1e-12, "{recipe} sample {i}: Euler substeps");
             }
         }
     }
@@ -170,10 +187,11 @@ fn recipes_have_the_thesis_sizes_and_consistent_labels() {
             assert_eq!(&t33.x(i)[7..], &t33.x(c * 50 * 150)[7..]);
         }
     }
+    // wiping start poses around the ready pose (SPEC §2.4 v2): q0 ± q_max/4
     let limits = Robot::lwr3().limits();
     for i in (0..t33.len()).step_by(150) {
         for (k, l) in limits.iter().enumerate() {
-            assert!(t33.x(i)[k].abs() <= l / 2.0, "start poses within half the limits");
+            assert!((t33.x(i)[k] - Q0[k]).abs() <= l / 4.0 + 1e-12, "start poses within q0 ± q_max/4");
         }
     }
     let f38 = simulate(Recipe::Fig38, &o).unwrap();
