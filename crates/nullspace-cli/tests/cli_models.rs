@@ -29,7 +29,8 @@ fn auto_selects_a_tool_frame_model_and_bad_specs_are_one_line_errors() {
     assert_eq!((j["format"].as_str(), j["version"].as_u64()), (Some("task-space"), Some(2)));
     let (code, out, err) = run(&["evaluate", p(&pol), p(&data)]);
     assert_eq!(code, Some(0), "{err}");
-    let ncpe: f64 = out.lines().find(|l| l.starts_with("NCPE")).unwrap().split_whitespace().nth(1).unwrap().parse().unwrap();
+    let ncpe: f64 =
+        out.lines().find(|l| l.starts_with("NCPE")).unwrap().split_whitespace().nth(1).unwrap().parse().unwrap();
     assert!(ncpe < 0.05, "{out}");
     // a named member, then bad input
     let named = ["learn-policy", p(&data), "--method", "lwcp", "--true-n", "--out", p(&pol), "--model"];

@@ -40,24 +40,45 @@ fn main() {
         }
         let fam = if std::env::var("NOSEL").is_ok() { vec![] } else { family(&train, &robot) };
         let t0 = Instant::now();
-        if fam.is_empty() { 
-        for spec in std::env::var("SPEC").unwrap_or_default().split(';').filter(|s| !s.is_empty()) {
-            let sp: nullspace::policy::ParametricSpec = spec.parse().unwrap();
-            for ridge in [1e-8, 1e-4] {
-                let m = sp.build(&train, &robot, seed).unwrap();
-                let pol = nullspace::policy::ParametricPolicy::fit(m, method, ridge, &train, (method == Method::Lwcp).then_some(&proj[..])).unwrap();
-                let pol = nullspace::policy::Policy::Parametric(pol);
-                let a = PolicyErrors::evaluate(&train, &pol.predict_all(&train.x).unwrap()).unwrap();
-                let b = PolicyErrors::evaluate(&test, &pol.predict_all(&test.x).unwrap()).unwrap();
-                println!("{spec} ridge {ridge:.0e}: train NCPE {:.3e} NUPE {:.3e} | test NCPE {:.3e} NUPE {:.3e}", a.ncpe.unwrap(), a.nupe.unwrap(), b.ncpe.unwrap(), b.nupe.unwrap());
+        if fam.is_empty() {
+            for spec in std::env::var("SPEC").unwrap_or_default().split(';').filter(|s| !s.is_empty()) {
+                let sp: nullspace::policy::ParametricSpec = spec.parse().unwrap();
+                for ridge in [1e-8, 1e-4] {
+                    let m = sp.build(&train, &robot, seed).unwrap();
+                    let pol = nullspace::policy::ParametricPolicy::fit(
+                        m,
+                        method,
+                        ridge,
+                        &train,
+                        (method == Method::Lwcp).then_some(&proj[..]),
+                    )
+                    .unwrap();
+                    let pol = nullspace::policy::Policy::Parametric(pol);
+                    let a = PolicyErrors::evaluate(&train, &pol.predict_all(&train.x).unwrap()).unwrap();
+                    let b = PolicyErrors::evaluate(&test, &pol.predict_all(&test.x).unwrap()).unwrap();
+                    println!(
+                        "{spec} ridge {ridge:.0e}: train NCPE {:.3e} NUPE {:.3e} | test NCPE {:.3e} NUPE {:.3e}",
+                        a.ncpe.unwrap(),
+                        a.nupe.unwrap(),
+                        b.ncpe.unwrap(),
+                        b.nupe.unwrap()
+                    );
+                }
             }
+            continue;
         }
-        continue; }
         let s = select(&train, (method == Method::Lwcp).then_some(&proj[..]), method, &robot, &fam, seed).unwrap();
         let secs = t0.elapsed().as_secs_f64();
         if t == 0 {
             for (i, c) in s.table.iter().enumerate() {
-                println!("{}{:45} ridge {:.0e} D {:4} score {:.4e}", if i == s.chosen { "*" } else { " " }, c.spec.to_string(), c.ridge, c.parameters, c.score);
+                println!(
+                    "{}{:45} ridge {:.0e} D {:4} score {:.4e}",
+                    if i == s.chosen { "*" } else { " " },
+                    c.spec.to_string(),
+                    c.ridge,
+                    c.parameters,
+                    c.score
+                );
             }
         }
         let pred = nullspace::policy::Policy::Parametric(s.policy.clone()).predict_all(&test.x).unwrap();
@@ -69,17 +90,35 @@ fn main() {
             let sp: nullspace::policy::ParametricSpec = spec.parse().unwrap();
             for ridge in [1e-8, 1e-4] {
                 let m = sp.build(&train, &robot, seed).unwrap();
-                let pol = nullspace::policy::ParametricPolicy::fit(m, method, ridge, &train, (method == Method::Lwcp).then_some(&proj[..])).unwrap();
+                let pol = nullspace::policy::ParametricPolicy::fit(
+                    m,
+                    method,
+                    ridge,
+                    &train,
+                    (method == Method::Lwcp).then_some(&proj[..]),
+                )
+                .unwrap();
                 let pol = nullspace::policy::Policy::Parametric(pol);
                 let a = PolicyErrors::evaluate(&train, &pol.predict_all(&train.x).unwrap()).unwrap();
                 let b = PolicyErrors::evaluate(&test, &pol.predict_all(&test.x).unwrap()).unwrap();
-                println!("{spec} ridge {ridge:.0e}: train NCPE {:.3e} NUPE {:.3e} | test NCPE {:.3e} NUPE {:.3e}", a.ncpe.unwrap(), a.nupe.unwrap(), b.ncpe.unwrap(), b.nupe.unwrap());
+                println!(
+                    "{spec} ridge {ridge:.0e}: train NCPE {:.3e} NUPE {:.3e} | test NCPE {:.3e} NUPE {:.3e}",
+                    a.ncpe.unwrap(),
+                    a.nupe.unwrap(),
+                    b.ncpe.unwrap(),
+                    b.nupe.unwrap()
+                );
             }
         }
         println!(
             "trial {t}: train {} test {} select {secs:.1}s chosen {} ridge {:.0e}: NUPE {:.3e} NCPE {:.3e} NCCE {:.3e}",
-            train.len(), test.len(), s.table[s.chosen].spec, s.table[s.chosen].ridge,
-            e.nupe.unwrap(), e.ncpe.unwrap(), e.ncce.unwrap()
+            train.len(),
+            test.len(),
+            s.table[s.chosen].spec,
+            s.table[s.chosen].ridge,
+            e.nupe.unwrap(),
+            e.ncpe.unwrap(),
+            e.ncce.unwrap()
         );
     }
 }

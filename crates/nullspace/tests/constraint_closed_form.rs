@@ -69,7 +69,18 @@ fn synthetic(dims: &[usize], t: usize, q: usize, n: usize, noise: Noise, seed: u
     let total = label.len();
     let mut labels = Labels::single_group(total);
     labels.constraint = label;
-    let d = Dataset { p, q, x, u, u_full: None, pi: Some(pi), n: Some(nn), phi_a: Some((t, phi)), labels, task_points: None };
+    let d = Dataset {
+        p,
+        q,
+        x,
+        u,
+        u_full: None,
+        pi: Some(pi),
+        n: Some(nn),
+        phi_a: Some((t, phi)),
+        labels,
+        task_points: None,
+    };
     d.validate().unwrap();
     (d, Truth { lambda: lambdas })
 }

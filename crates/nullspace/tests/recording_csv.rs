@@ -30,7 +30,18 @@ fn random_dataset(n: usize, p: usize, q: usize, t: usize, seed: u64) -> Dataset 
         trajectory: (0..n as i64).map(|i| i64::MIN + i).collect(),
         step: (0..n as i64).collect(),
     };
-    Dataset { p, q, x, u, u_full: Some(uf), pi: Some(pi), n: Some(nn), phi_a: Some((t, phi)), labels, task_points: None }
+    Dataset {
+        p,
+        q,
+        x,
+        u,
+        u_full: Some(uf),
+        pi: Some(pi),
+        n: Some(nn),
+        phi_a: Some((t, phi)),
+        labels,
+        task_points: None,
+    }
 }
 
 #[test]

@@ -102,7 +102,13 @@ fn run_parametric(args: &Args, method: Method, data: &Dataset, proj: Option<&[DM
         println!("candidates (score: held-out residual / Σ‖t‖², leave-one-constraint-group-out)");
         for (i, c) in s.table.iter().enumerate() {
             let mark = if i == s.chosen { "*" } else { " " };
-            println!("{mark} {:44} ridge {:<6} parameters {:4} score {}", c.spec.to_string(), fmt_num(c.ridge), c.parameters, fmt_num(c.score));
+            println!(
+                "{mark} {:44} ridge {:<6} parameters {:4} score {}",
+                c.spec.to_string(),
+                fmt_num(c.ridge),
+                c.parameters,
+                fmt_num(c.score)
+            );
         }
     }
     let spec = policy.model.spec();

@@ -79,7 +79,18 @@ impl Dataset {
             )));
         }
         let n = x.len() / p;
-        let d = Dataset { p, q, x, u, u_full: None, pi: None, n: None, phi_a: None, labels: Labels::single_group(n), task_points: None };
+        let d = Dataset {
+            p,
+            q,
+            x,
+            u,
+            u_full: None,
+            pi: None,
+            n: None,
+            phi_a: None,
+            labels: Labels::single_group(n),
+            task_points: None,
+        };
         d.validate()?;
         Ok(d)
     }

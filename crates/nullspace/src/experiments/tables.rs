@@ -403,7 +403,8 @@ pub fn selected_model(
     seed: u64,
 ) -> Result<(TrialErrors, String)> {
     use crate::policy::linear::LinearModel;
-    let s = crate::policy::select::select(train, proj, method, robot, &crate::policy::select::family(train, robot), seed)?;
+    let s =
+        crate::policy::select::select(train, proj, method, robot, &crate::policy::select::family(train, robot), seed)?;
     let chosen = format!("{} ridge {:e}", s.table[s.chosen].spec, s.policy.ridge);
     let parameters = s.policy.model.dim();
     let e = PolicyErrors::evaluate(test, &crate::policy::Policy::Parametric(s.policy).predict_all(&test.x)?)?;

@@ -162,7 +162,11 @@ impl Policy {
                     (ParametricModel::TaskSpace(_), "task-space") | (ParametricModel::GlobalRbf(_), "global-rbf")
                 );
                 if !class_matches {
-                    return Err(Error::parse(source, None, format!("format '{tagged}' but the model is another class")));
+                    return Err(Error::parse(
+                        source,
+                        None,
+                        format!("format '{tagged}' but the model is another class"),
+                    ));
                 }
                 let p = ParametricPolicy { method: f.method, ridge: f.ridge, model: f.model, theta: f.theta };
                 p.check().map_err(|e| Error::parse(source, None, e))?;

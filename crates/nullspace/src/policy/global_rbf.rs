@@ -20,7 +20,9 @@ impl GlobalRbfModel {
     /// `k` RBFs on k-means centres (seed `seed`) of the `N×P` states `x`, for actions of dimension `q`.
     pub fn new(k: usize, p: usize, q: usize, x: &[f64], seed: u64) -> Result<Self> {
         if q == 0 || p == 0 || k == 0 {
-            return Err(Error::Invalid(format!("a global RBF model needs K, P, Q ≥ 1 (got K = {k}, P = {p}, Q = {q})")));
+            return Err(Error::Invalid(format!(
+                "a global RBF model needs K, P, Q ≥ 1 (got K = {k}, P = {p}, Q = {q})"
+            )));
         }
         Ok(GlobalRbfModel { q, rbf: Rbf::fit(x, p, k, seed)? })
     }

@@ -76,9 +76,9 @@ pub(crate) fn check_projections(
     projections: Option<&[DMatrix<f64>]>,
 ) -> Result<Option<&[DMatrix<f64>]>> {
     match (method, projections) {
-        (Method::Lwcp, None) => Err(Error::Invalid(
-            "LWCP needs the projection Ñ of every sample (a constraint model or the true N)".into(),
-        )),
+        (Method::Lwcp, None) => {
+            Err(Error::Invalid("LWCP needs the projection Ñ of every sample (a constraint model or the true N)".into()))
+        }
         (Method::Lwcp, Some(pr)) => {
             if pr.len() != n {
                 return Err(Error::Shape(format!("{} projections for {n} samples", pr.len())));

@@ -31,7 +31,11 @@ pub const TIE: f64 = 0.02;
 pub fn family(data: &Dataset, robot: &Robot) -> Vec<ParametricSpec> {
     let mut specs: Vec<&str> = vec!["rbf:20"];
     if robot.dof() == data.q && data.p >= data.q {
-        specs.extend(["task:J=joint,y=q,v=linear", "task:J=joint,y=q,v=rbf:20", "task:J=tool.xyz,y=tool-pose,v=rbf:20"]);
+        specs.extend([
+            "task:J=joint,y=q,v=linear",
+            "task:J=joint,y=q,v=rbf:20",
+            "task:J=tool.xyz,y=tool-pose,v=rbf:20",
+        ]);
         if data.task_points.is_some() {
             specs.extend([
                 "task:J=tool.xy,y=point.tool.xy,v=rbf:50",

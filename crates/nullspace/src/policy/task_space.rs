@@ -93,7 +93,10 @@ fn parse_rows(s: &str) -> Result<Vec<usize>> {
     let mut rest = s;
     while !rest.is_empty() {
         let (k, len) = if let Some(r) = rest.strip_prefix('r') {
-            let c = r.chars().next().ok_or_else(|| Error::Invalid(format!("rows '{s}': 'r' must be followed by x, y or z")))?;
+            let c = r
+                .chars()
+                .next()
+                .ok_or_else(|| Error::Invalid(format!("rows '{s}': 'r' must be followed by x, y or z")))?;
             (ROW_NAMES[3..].iter().position(|n| n[1..].starts_with(c)).map(|i| i + 3), 2)
         } else {
             (ROW_NAMES[..3].iter().position(|n| rest.starts_with(n)), 1)
@@ -135,14 +138,15 @@ impl fmt::Display for Basis {
 impl FromStr for TaskSpaceSpec {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        let body = s.trim().strip_prefix("task:").ok_or_else(|| {
-            Error::Invalid(format!("a task-space model spec starts with 'task:', got '{s}'"))
-        })?;
+        let body = s
+            .trim()
+            .strip_prefix("task:")
+            .ok_or_else(|| Error::Invalid(format!("a task-space model spec starts with 'task:', got '{s}'")))?;
         let (mut frame, mut rows, mut features, mut basis) = (None, Vec::new(), None, None);
         for part in body.split(',') {
-            let (key, value) = part.split_once('=').ok_or_else(|| {
-                Error::Invalid(format!("'{part}' in '{s}' is not key=value (keys J, y, v)"))
-            })?;
+            let (key, value) = part
+                .split_once('=')
+                .ok_or_else(|| Error::Invalid(format!("'{part}' in '{s}' is not key=value (keys J, y, v)")))?;
             match key.trim() {
                 "J" => {
                     let (f, r) = value.split_once('.').unwrap_or((value, ""));

@@ -315,7 +315,8 @@ impl Plan {
         let start_poses = if recipe == Recipe::Table32 {
             vec![Q0.to_vec()]
         } else {
-            let draw = o.start_poses.unwrap_or(if recipe.is_wiping() { StartPoses::Ready } else { StartPoses::Uniform });
+            let draw =
+                o.start_poses.unwrap_or(if recipe.is_wiping() { StartPoses::Ready } else { StartPoses::Uniform });
             match draw {
                 StartPoses::Uniform => (0..poses).map(|p| random_start_pose(&robot, o.seed, p)).collect(),
                 StartPoses::Ready => {
