@@ -101,6 +101,9 @@ pub(crate) fn check_projections(
     }
 }
 
+/// One sample's LWCP rows `R`, targets `t` and the constant `‖u‖² − ‖t‖²` of its residual.
+type RowFactor = (DMatrix<f64>, DVector<f64>, f64);
+
 /// Accumulates the normal equations of `method` for `model` per constraint group of `data`
 /// (groups in label order). `projections` are the `Ñ_n` (LWCP only); LWCC skips samples with
 /// `‖u‖ ≤ zero_action · max_n ‖u_n‖`.
@@ -135,7 +138,7 @@ pub fn scatter(
     // LWCP: ‖u − ÑGθ‖² = ‖t − R G θ‖² + (‖u‖² − ‖t‖²) with ÑᵀÑ = Σ_k λ_k v_k v_kᵀ (λ_k > 0),
     // rows R = (√λ_k v_kᵀ) and targets t_k = v_kᵀÑᵀu / √λ_k: Q − S rows for a projection of rank
     // Q − S instead of Q.
-    let factors: Option<Vec<(DMatrix<f64>, DVector<f64>, f64)>> = projections.map(|pr| {
+    let factors: Option<Vec<RowFactor>> = projections.map(|pr| {
         pr.par_iter()
             .zip(data.u.par_chunks(q))
             .map(|(nm, ui)| {

@@ -91,15 +91,9 @@ fn print_table(table: Table, r: &ExperimentResult) {
         println!("{:<14}{}{}", format!("{name} thesis"), t.concat(), table.thesis_models().unwrap_or("-"));
     }
     for row in r.rows.iter().skip(2) {
-        let name = row.method.trim_start_matches("auto-").to_uppercase();
-        println!(
-            "{:<14}{}{}{}{}",
-            format!("{name} auto"),
-            ms(&row.nupe, f),
-            ms(&row.ncpe, f),
-            ms(&row.ncce, f),
-            format!("{:.0} parameters", row.models.mean)
-        );
+        let label = format!("{} auto", row.method.trim_start_matches("auto-").to_uppercase());
+        let (nupe, ncpe, ncce) = (ms(&row.nupe, f), ms(&row.ncpe, f), ms(&row.ncce, f));
+        println!("{label:<14}{nupe}{ncpe}{ncce}{:.0} parameters", row.models.mean);
     }
     if !r.selected.is_empty() {
         println!("auto: --model auto per trial and objective (docs/policy.md, \"Model classes\"):");
