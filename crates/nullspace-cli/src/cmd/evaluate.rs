@@ -3,7 +3,7 @@
 use crate::common::{fmt_num, write_json};
 use nullspace::data::read_dataset;
 use nullspace::metrics::policy::PolicyErrors;
-use nullspace::policy::LocalLinearPolicy;
+use nullspace::policy::Policy;
 use nullspace::recording::Bundle;
 use nullspace::Result;
 use std::path::PathBuf;
@@ -36,7 +36,7 @@ pub fn run(args: Args) -> Result<()> {
         crate::common::check_output(json, &[&args.model, &args.data])?;
     }
     let policy =
-        if args.model.is_dir() { Bundle::load(&args.model)?.policy } else { LocalLinearPolicy::load(&args.model)? };
+        if args.model.is_dir() { Policy::LocalLinear(Bundle::load(&args.model)?.policy) } else { Policy::load(&args.model)? };
     let data = read_dataset(&args.data)?;
     policy.check_dimensions(data.p, data.q)?;
     let pi_hat = policy.predict_all(&data.x)?;

@@ -2,7 +2,7 @@
 
 use crate::common::timed;
 use nullspace::data::npz::write_arrays;
-use nullspace::policy::LocalLinearPolicy;
+use nullspace::policy::Policy;
 use nullspace::recording::{read_states, write_prediction, Prediction};
 use nullspace::{Error, Result};
 use std::path::{Path, PathBuf};
@@ -34,7 +34,7 @@ pub struct Args {
 /// Predicts with a policy file at the states of `data` and writes `Pi_hat` to `out`; returns
 /// the number of samples.
 pub fn predict_policy(model: &Path, data: &Path, out: &Path) -> Result<usize> {
-    let policy = LocalLinearPolicy::load(model)?;
+    let policy = Policy::load(model)?;
     let d = read_states(data)?;
     if d.p != policy.p() {
         return Err(Error::Shape(format!(
@@ -47,9 +47,9 @@ pub fn predict_policy(model: &Path, data: &Path, out: &Path) -> Result<usize> {
     let pi_hat = policy.predict_all(&d.x)?;
     let n = d.x.len() / d.p;
     if out.extension().is_some_and(|e| e.eq_ignore_ascii_case("npz")) {
-        write_arrays(out, &[("Pi_hat", vec![n, policy.q], &pi_hat)])?;
+        write_arrays(out, &[("Pi_hat", vec![n, policy.q()], &pi_hat)])?;
     } else {
-        let pred = Prediction { p: d.p, q: policy.q, x: d.x, pi: pi_hat, groups: Vec::new(), projections: Vec::new() };
+        let pred = Prediction { p: d.p, q: policy.q(), x: d.x, pi: pi_hat, groups: Vec::new(), projections: Vec::new() };
         write_prediction(&pred, out)?;
     }
     Ok(n)

@@ -59,7 +59,7 @@ pub struct Dataset {
     /// Labels of every sample.
     pub labels: Labels,
     /// Which state columns are a task point and how they map to the base frame, when known
-    /// (the wiping recipes record it, SPEC §2.4).
+    /// (the wiping recipes record it, docs/methods.md §2.4).
     pub task_points: Option<TaskPoints>,
 }
 
@@ -79,7 +79,18 @@ impl Dataset {
             )));
         }
         let n = x.len() / p;
-        let d = Dataset { p, q, x, u, u_full: None, pi: None, n: None, phi_a: None, labels: Labels::single_group(n), task_points: None };
+        let d = Dataset {
+            p,
+            q,
+            x,
+            u,
+            u_full: None,
+            pi: None,
+            n: None,
+            phi_a: None,
+            labels: Labels::single_group(n),
+            task_points: None,
+        };
         d.validate()?;
         Ok(d)
     }

@@ -1,7 +1,7 @@
 //! Where a sample's task point is: state columns that are coordinates of a point in a plane (or
-//! space) of the base frame, `c_w = o + Σ_i x[col_i] e_i` (SPEC §2.4; the wiping centre is
+//! space) of the base frame, `c_w = o + Σ_i x[col_i] e_i` (docs/methods.md §2.4; the wiping centre is
 //! `c_w = o + c_x e_x + c_y e_y`). The wiping recipes record it in the data file, so that policy
-//! models that use task points (SPEC §4.4) take it from the data, not from code.
+//! models that use task points (docs/methods.md §4.4) take it from the data, not from code.
 
 use crate::error::{Error, Result};
 use nalgebra::Vector3;

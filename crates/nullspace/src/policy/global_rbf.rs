@@ -1,4 +1,4 @@
-//! The global RBF model `π̃(x) = W φ(x) + w_0` (SPEC §4.4, the MATLAB toolbox's parametric policy
+//! The global RBF model `π̃(x) = W φ(x) + w_0` (docs/methods.md §4.4, the MATLAB toolbox's parametric policy
 //! model): `φ` normalised Gaussian RBFs on k-means centres of the training states, linear in
 //! `θ = vec [W w_0]`.
 
@@ -20,7 +20,9 @@ impl GlobalRbfModel {
     /// `k` RBFs on k-means centres (seed `seed`) of the `N×P` states `x`, for actions of dimension `q`.
     pub fn new(k: usize, p: usize, q: usize, x: &[f64], seed: u64) -> Result<Self> {
         if q == 0 || p == 0 || k == 0 {
-            return Err(Error::Invalid(format!("a global RBF model needs K, P, Q ≥ 1 (got K = {k}, P = {p}, Q = {q})")));
+            return Err(Error::Invalid(format!(
+                "a global RBF model needs K, P, Q ≥ 1 (got K = {k}, P = {p}, Q = {q})"
+            )));
         }
         Ok(GlobalRbfModel { q, rbf: Rbf::fit(x, p, k, seed)? })
     }

@@ -1,4 +1,4 @@
-//! Policy models linear in their parameters, `π̃(x) = G(x) θ` (SPEC §4.4), and the objectives
+//! Policy models linear in their parameters, `π̃(x) = G(x) θ` (docs/methods.md §4.4), and the objectives
 //! (LWCC, LWCP, DPL) as one least-squares problem over every sample.
 //!
 //! Each objective is a sum of per-sample squared residuals `‖t_n − R_n G(x_n) θ‖²`:
@@ -22,7 +22,7 @@ use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
 
-/// A model class linear in its parameters: `π̃(x) = G(x) θ`, `G(x) ∈ R^{Q×D}` (SPEC §4.4).
+/// A model class linear in its parameters: `π̃(x) = G(x) θ`, `G(x) ∈ R^{Q×D}` (docs/methods.md §4.4).
 pub trait LinearModel: Send + Sync {
     /// State dimension `P`.
     fn p(&self) -> usize;
@@ -76,9 +76,9 @@ pub(crate) fn check_projections(
     projections: Option<&[DMatrix<f64>]>,
 ) -> Result<Option<&[DMatrix<f64>]>> {
     match (method, projections) {
-        (Method::Lwcp, None) => Err(Error::Invalid(
-            "LWCP needs the projection Ñ of every sample (a constraint model or the true N)".into(),
-        )),
+        (Method::Lwcp, None) => {
+            Err(Error::Invalid("LWCP needs the projection Ñ of every sample (a constraint model or the true N)".into()))
+        }
         (Method::Lwcp, Some(pr)) => {
             if pr.len() != n {
                 return Err(Error::Shape(format!("{} projections for {n} samples", pr.len())));
@@ -100,6 +100,9 @@ pub(crate) fn check_projections(
         _ => Ok(None),
     }
 }
+
+/// One sample's LWCP rows `R`, targets `t` and the constant `‖u‖² − ‖t‖²` of its residual.
+type RowFactor = (DMatrix<f64>, DVector<f64>, f64);
 
 /// Accumulates the normal equations of `method` for `model` per constraint group of `data`
 /// (groups in label order). `projections` are the `Ñ_n` (LWCP only); LWCC skips samples with
@@ -135,7 +138,7 @@ pub fn scatter(
     // LWCP: ‖u − ÑGθ‖² = ‖t − R G θ‖² + (‖u‖² − ‖t‖²) with ÑᵀÑ = Σ_k λ_k v_k v_kᵀ (λ_k > 0),
     // rows R = (√λ_k v_kᵀ) and targets t_k = v_kᵀÑᵀu / √λ_k: Q − S rows for a projection of rank
     // Q − S instead of Q.
-    let factors: Option<Vec<(DMatrix<f64>, DVector<f64>, f64)>> = projections.map(|pr| {
+    let factors: Option<Vec<RowFactor>> = projections.map(|pr| {
         pr.par_iter()
             .zip(data.u.par_chunks(q))
             .map(|(nm, ui)| {

@@ -3,7 +3,7 @@
 //! Objectives ([`Method`]) are separate from model classes: local linear models on receptive
 //! fields ([`LocalLinearPolicy`], thesis eq. 2.18, fitted per model by [`PolicyLearner`]), and
 //! models linear in their parameters `π̃(x) = G(x) θ` ([`linear::LinearModel`]: the global RBF
-//! model and the task-space family, SPEC §4.4), where every objective is one least-squares
+//! model and the task-space family, docs/methods.md §4.4), where every objective is one least-squares
 //! problem. [`select`] picks a model by cross-validated constrained error; [`Policy`] is any
 //! fitted policy, with `predict_into` and a tagged, versioned file.
 

@@ -1,4 +1,4 @@
-//! A fitted policy linear in its parameters, `π̃(x) = G(x) θ` (SPEC §4.4): a model class set up
+//! A fitted policy linear in its parameters, `π̃(x) = G(x) θ` (docs/methods.md §4.4): a model class set up
 //! on the training data plus its `θ`, and the estimator that fits it with an objective.
 
 use super::global_rbf::GlobalRbfModel;

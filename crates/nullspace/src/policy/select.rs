@@ -1,4 +1,4 @@
-//! Choosing a policy model by held-out error (SPEC §4.4, `--model auto`): every candidate of one
+//! Choosing a policy model by held-out error (docs/methods.md §4.4, `--model auto`): every candidate of one
 //! documented family ([`family`]) × ridge ([`RIDGES`]) is scored by leave-one-constraint-group-out
 //! cross-validation on the objective's own residual — the constrained error `Σ ‖u − Ñ π̃‖²` of
 //! the left-out group under its learnt `Ñ` (LWCP), the inconsistency `Σ (‖u‖ − ûᵀπ̃)²` (LWCC),
@@ -31,7 +31,11 @@ pub const TIE: f64 = 0.02;
 pub fn family(data: &Dataset, robot: &Robot) -> Vec<ParametricSpec> {
     let mut specs: Vec<&str> = vec!["rbf:20"];
     if robot.dof() == data.q && data.p >= data.q {
-        specs.extend(["task:J=joint,y=q,v=linear", "task:J=joint,y=q,v=rbf:20", "task:J=tool.xyz,y=tool-pose,v=rbf:20"]);
+        specs.extend([
+            "task:J=joint,y=q,v=linear",
+            "task:J=joint,y=q,v=rbf:20",
+            "task:J=tool.xyz,y=tool-pose,v=rbf:20",
+        ]);
         if data.task_points.is_some() {
             specs.extend([
                 "task:J=tool.xy,y=point.tool.xy,v=rbf:50",

@@ -1,11 +1,11 @@
-//! The task-space model family `π̃(x) = J_F(q)⁺ v(y(x)) + L q̄` (SPEC §4.4), linear in
+//! The task-space model family `π̃(x) = J_F(q)⁺ v(y(x)) + L q̄` (docs/methods.md §4.4), linear in
 //! `θ = (vec V, vec L)` with `v(y) = V ψ(y)`; the global linear term is in joint space,
 //! `q̄ = (q, 1)` (the state's context columns, e.g. the wiping centre, enter only through `y`:
 //! constant within a constraint group, they would give `L` one free offset per group).
 //!
 //! - `J_F`: rows of the geometric Jacobian `[J_p; J_ω]` expressed in the base or the tool frame
 //!   (`blkdiag(Rᵀ, Rᵀ) J`), or the identity (joint space); `⁺` the damped inverse
-//!   `Jᵀ(JJᵀ + λ²I)⁻¹`, `λ = 0.01` (as the wiping policy's eq. 3.4 in SPEC §2.2).
+//!   `Jᵀ(JJᵀ + λ²I)⁻¹`, `λ = 0.01` (as the wiping policy's eq. 3.4 in docs/methods.md §2.2).
 //! - `y(x)`: the joint angles `q`; the tool pose `(t, x_T, y_T)`; or the task point
 //!   `c_w` ([`TaskPoints`], from the data file) relative to the tool, `c_w − t` in base axes
 //!   (`point.base`) or `Rᵀ(c_w − t)` in tool axes (`point.tool`).
@@ -93,7 +93,10 @@ fn parse_rows(s: &str) -> Result<Vec<usize>> {
     let mut rest = s;
     while !rest.is_empty() {
         let (k, len) = if let Some(r) = rest.strip_prefix('r') {
-            let c = r.chars().next().ok_or_else(|| Error::Invalid(format!("rows '{s}': 'r' must be followed by x, y or z")))?;
+            let c = r
+                .chars()
+                .next()
+                .ok_or_else(|| Error::Invalid(format!("rows '{s}': 'r' must be followed by x, y or z")))?;
             (ROW_NAMES[3..].iter().position(|n| n[1..].starts_with(c)).map(|i| i + 3), 2)
         } else {
             (ROW_NAMES[..3].iter().position(|n| rest.starts_with(n)), 1)
@@ -135,14 +138,15 @@ impl fmt::Display for Basis {
 impl FromStr for TaskSpaceSpec {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        let body = s.trim().strip_prefix("task:").ok_or_else(|| {
-            Error::Invalid(format!("a task-space model spec starts with 'task:', got '{s}'"))
-        })?;
+        let body = s
+            .trim()
+            .strip_prefix("task:")
+            .ok_or_else(|| Error::Invalid(format!("a task-space model spec starts with 'task:', got '{s}'")))?;
         let (mut frame, mut rows, mut features, mut basis) = (None, Vec::new(), None, None);
         for part in body.split(',') {
-            let (key, value) = part.split_once('=').ok_or_else(|| {
-                Error::Invalid(format!("'{part}' in '{s}' is not key=value (keys J, y, v)"))
-            })?;
+            let (key, value) = part
+                .split_once('=')
+                .ok_or_else(|| Error::Invalid(format!("'{part}' in '{s}' is not key=value (keys J, y, v)")))?;
             match key.trim() {
                 "J" => {
                     let (f, r) = value.split_once('.').unwrap_or((value, ""));

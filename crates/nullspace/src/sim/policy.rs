@@ -23,7 +23,7 @@ pub trait NullSpacePolicy: Send + Sync {
     /// `π(x)` (Q entries) at state `x`, given the robot's kinematics at `q = x[..Q]`.
     fn action(&self, x: &[f64], kin: &Kinematics) -> DVector<f64>;
     /// Which state columns of an arm with `dof` joints hold a task point, and where it is in the
-    /// base frame (recorded in the data, SPEC §2.4); `None` when the policy reads none.
+    /// base frame (recorded in the data, docs/methods.md §2.4); `None` when the policy reads none.
     fn task_points(&self, _dof: usize) -> Option<TaskPoints> {
         None
     }

@@ -134,11 +134,11 @@ pub struct RecipeOptions {
     /// The arm of a coordinate recipe (default the LWR-III; the wiping recipes need the LWR-III).
     pub robot: Option<Robot>,
     /// How random start poses are drawn (default: [`StartPoses::Ready`] for the wiping recipes,
-    /// [`StartPoses::Uniform`] for the joint-limit ones; SPEC §2.4).
+    /// [`StartPoses::Uniform`] for the joint-limit ones; docs/methods.md §2.4).
     pub start_poses: Option<StartPoses>,
 }
 
-/// The distribution of random start poses (SPEC §2.4).
+/// The distribution of random start poses (docs/methods.md §2.4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum StartPoses {
     /// `q_i ~ U[−q_max,i / 2, +q_max,i / 2]` (thesis §3.5.1; v1's wiping draw).
@@ -224,7 +224,7 @@ pub fn random_start_pose(robot: &Robot, seed: u64, index: usize) -> Vec<f64> {
 }
 
 /// A start pose around the ready pose, `q0_i + U[−q_max,i / 4, +q_max,i / 4]` clamped to the
-/// limits (SPEC §2.4, v2), for pose `index`; `q0` must have one entry per joint.
+/// limits (docs/methods.md §2.4, v2), for pose `index`; `q0` must have one entry per joint.
 pub fn ready_start_pose(robot: &Robot, q0: &[f64], seed: u64, index: usize) -> Vec<f64> {
     let mut rng = stream(seed, &[TAG_POSE, index as u64]);
     robot.limits().iter().zip(q0).map(|(&l, &c)| (c + rng.random_range(-l / 4.0..=l / 4.0)).clamp(-l, l)).collect()
@@ -315,7 +315,8 @@ impl Plan {
         let start_poses = if recipe == Recipe::Table32 {
             vec![Q0.to_vec()]
         } else {
-            let draw = o.start_poses.unwrap_or(if recipe.is_wiping() { StartPoses::Ready } else { StartPoses::Uniform });
+            let draw =
+                o.start_poses.unwrap_or(if recipe.is_wiping() { StartPoses::Ready } else { StartPoses::Uniform });
             match draw {
                 StartPoses::Uniform => (0..poses).map(|p| random_start_pose(&robot, o.seed, p)).collect(),
                 StartPoses::Ready => {

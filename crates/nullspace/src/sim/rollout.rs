@@ -64,7 +64,7 @@ pub fn pinv_and_projection(a: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
     (pinv, (n + nt) * 0.5)
 }
 
-/// Euler substeps per recorded step (SPEC §2.4, v2): from near-singular random poses far from
+/// Euler substeps per recorded step (docs/methods.md §2.4, v2): from near-singular random poses far from
 /// the surface a single explicit step `dt · A⁺b` jumped joints by up to 100 rad.
 pub const SUBSTEPS: usize = 10;
 
@@ -94,7 +94,7 @@ pub struct Rollout<'a> {
     pub dt: f64,
     /// Number of recorded steps.
     pub steps: usize,
-    /// Euler substeps per recorded step (SPEC §2.4 v2: 10).
+    /// Euler substeps per recorded step (docs/methods.md §2.4 v2: 10).
     pub substeps: usize,
 }
 
@@ -128,7 +128,7 @@ impl<'a> Rollout<'a> {
         self
     }
 
-    /// `u_full = A⁺b + N(π + ε)` at `state` with the noise `eps` held (SPEC §2.4).
+    /// `u_full = A⁺b + N(π + ε)` at `state` with the noise `eps` held (docs/methods.md §2.4).
     fn full_action(&self, state: &[f64], eps: &DVector<f64>) -> DVector<f64> {
         let kin = Kinematics::at(self.robot, &state[..self.robot.dof()]);
         let clean = self.policy.action(state, &kin);
