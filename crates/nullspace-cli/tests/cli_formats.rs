@@ -24,7 +24,11 @@ fn metrics(out: &str) -> Vec<String> {
 #[test]
 fn npz_and_csv_give_the_same_models_and_errors() {
     let dir = tempfile::tempdir().unwrap();
-    let d = simulate(Recipe::Table32, &RecipeOptions { seed: 3, ..Default::default() }).unwrap();
+    // CSV files carry no task-point map (docs/simulate.md): compare the two formats without it.
+    let d = nullspace::Dataset {
+        task_points: None,
+        ..simulate(Recipe::Table32, &RecipeOptions { seed: 3, ..Default::default() }).unwrap()
+    };
     let (npz, csv) = (dir.path().join("d.npz"), dir.path().join("d.csv"));
     write_dataset(&d, &npz).unwrap();
     write_dataset(&d, &csv).unwrap();

@@ -234,7 +234,18 @@ pub fn dataset<'py>(
             *slot = self::labels(&a, if name == "constraint" { groups } else { name }, n)?;
         }
     }
-    let d = nullspace::Dataset { p, q, x: x.into_vec(), u: u.into_vec(), u_full, pi, n: n_true, phi_a, labels, task_points: None };
+    let d = nullspace::Dataset {
+        p,
+        q,
+        x: x.into_vec(),
+        u: u.into_vec(),
+        u_full,
+        pi,
+        n: n_true,
+        phi_a,
+        labels,
+        task_points: None,
+    };
     d.validate().or_py()?;
     Ok(d)
 }

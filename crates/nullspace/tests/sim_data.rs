@@ -5,7 +5,7 @@
 use nalgebra::DVector;
 use nullspace::robot::Robot;
 use nullspace::sim::recipe::Q0;
-use nullspace::sim::{simulate, Constraint, Kinematics, Noise, NoiseKind, NullSpacePolicy, Recipe, RecipeOptions};
+use nullspace::sim::{simulate, Kinematics, Noise, NoiseKind, Recipe, RecipeOptions};
 use nullspace::Dataset;
 
 fn opts(seed: u64, noise: Noise, poses: Option<usize>, trajectories: Option<usize>) -> RecipeOptions {

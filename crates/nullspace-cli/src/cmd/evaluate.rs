@@ -35,8 +35,11 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(json) = &args.json {
         crate::common::check_output(json, &[&args.model, &args.data])?;
     }
-    let policy =
-        if args.model.is_dir() { Policy::LocalLinear(Bundle::load(&args.model)?.policy) } else { Policy::load(&args.model)? };
+    let policy = if args.model.is_dir() {
+        Policy::LocalLinear(Bundle::load(&args.model)?.policy)
+    } else {
+        Policy::load(&args.model)?
+    };
     let data = read_dataset(&args.data)?;
     policy.check_dimensions(data.p, data.q)?;
     let pi_hat = policy.predict_all(&data.x)?;

@@ -49,7 +49,8 @@ pub fn predict_policy(model: &Path, data: &Path, out: &Path) -> Result<usize> {
     if out.extension().is_some_and(|e| e.eq_ignore_ascii_case("npz")) {
         write_arrays(out, &[("Pi_hat", vec![n, policy.q()], &pi_hat)])?;
     } else {
-        let pred = Prediction { p: d.p, q: policy.q(), x: d.x, pi: pi_hat, groups: Vec::new(), projections: Vec::new() };
+        let pred =
+            Prediction { p: d.p, q: policy.q(), x: d.x, pi: pi_hat, groups: Vec::new(), projections: Vec::new() };
         write_prediction(&pred, out)?;
     }
     Ok(n)
