@@ -4,7 +4,7 @@
 use super::dense::{self, Assembly, DENSE_FILL};
 use super::fields::{FieldOptions, ReceptiveFields, Weighting};
 use super::model::LocalLinearPolicy;
-use super::objective::{fit_local_model, Method, SampleTerms, Solver};
+use super::objective::{check_projections, fit_local_model, Method, SampleTerms, Solver};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use nalgebra::DMatrix;
@@ -138,32 +138,7 @@ impl PolicyLearner {
             return Err(Error::Invalid(format!("the minimum weight must lie in (0, 1), got {}", o.min_weight)));
         }
         o.solver.validate()?;
-        let projections = match (o.method, projections) {
-            (Method::Lwcp, None) => {
-                return Err(Error::Invalid(
-                    "LWCP needs the projection Ñ of every sample (a constraint model or the true N)".into(),
-                ))
-            }
-            (Method::Lwcp, Some(pr)) => {
-                if pr.len() != n {
-                    return Err(Error::Shape(format!("{} projections for {n} samples", pr.len())));
-                }
-                for (i, m) in pr.iter().enumerate() {
-                    if m.shape() != (q, q) {
-                        return Err(Error::Shape(format!(
-                            "projection {i} is {}×{} but actions have Q = {q}",
-                            m.nrows(),
-                            m.ncols()
-                        )));
-                    }
-                    if m.iter().any(|v| !v.is_finite()) {
-                        return Err(Error::NonFinite(format!("projection {i} holds NaN or infinite values")));
-                    }
-                }
-                Some(pr)
-            }
-            _ => None,
-        };
+        let projections = check_projections(o.method, n, q, projections)?;
         let umax = data.u.chunks_exact(q).map(|u| u.iter().map(|v| v * v).sum::<f64>().sqrt()).fold(0.0, f64::max);
         if umax == 0.0 {
             return Err(Error::InsufficientData("every action is zero: the data say nothing about the policy".into()));

@@ -15,7 +15,7 @@
 //! `θᵀH_kθ − 2θᵀg_k + c_k` needs no pass over its samples (the selection in
 //! [`super::select`] scores every fold and ridge from one scatter).
 
-use super::objective::Method;
+use super::objective::{check_projections, Method};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use nalgebra::{DMatrix, DVector};
@@ -65,39 +65,6 @@ impl GroupScatter {
     /// Residual `Σ ‖t_n − R_n G_n θ‖² = θᵀHθ − 2θᵀg + c` of the group's samples at `θ`.
     pub fn residual(&self, theta: &DVector<f64>) -> f64 {
         ((&self.h * theta).dot(theta) - 2.0 * self.g.dot(theta) + self.c).max(0.0)
-    }
-}
-
-/// Checks the per-sample projections LWCP needs (`Q×Q`, finite, one per sample).
-pub(crate) fn check_projections(
-    method: Method,
-    n: usize,
-    q: usize,
-    projections: Option<&[DMatrix<f64>]>,
-) -> Result<Option<&[DMatrix<f64>]>> {
-    match (method, projections) {
-        (Method::Lwcp, None) => {
-            Err(Error::Invalid("LWCP needs the projection Ñ of every sample (a constraint model or the true N)".into()))
-        }
-        (Method::Lwcp, Some(pr)) => {
-            if pr.len() != n {
-                return Err(Error::Shape(format!("{} projections for {n} samples", pr.len())));
-            }
-            for (i, m) in pr.iter().enumerate() {
-                if m.shape() != (q, q) {
-                    return Err(Error::Shape(format!(
-                        "projection {i} is {}×{} but actions have Q = {q}",
-                        m.nrows(),
-                        m.ncols()
-                    )));
-                }
-                if m.iter().any(|v| !v.is_finite()) {
-                    return Err(Error::NonFinite(format!("projection {i} holds NaN or infinite values")));
-                }
-            }
-            Ok(Some(pr))
-        }
-        _ => Ok(None),
     }
 }
 

@@ -303,6 +303,39 @@ pub(crate) fn pinv_solve(h: DMatrix<f64>, g: &DVector<f64>, rtol: f64) -> DVecto
     b
 }
 
+/// Checks the per-sample projections LWCP needs (`Q×Q`, finite, one per sample).
+pub(crate) fn check_projections(
+    method: Method,
+    n: usize,
+    q: usize,
+    projections: Option<&[DMatrix<f64>]>,
+) -> Result<Option<&[DMatrix<f64>]>> {
+    match (method, projections) {
+        (Method::Lwcp, None) => {
+            Err(Error::Invalid("LWCP needs the projection Ñ of every sample (a constraint model or the true N)".into()))
+        }
+        (Method::Lwcp, Some(pr)) => {
+            if pr.len() != n {
+                return Err(Error::Shape(format!("{} projections for {n} samples", pr.len())));
+            }
+            for (i, m) in pr.iter().enumerate() {
+                if m.shape() != (q, q) {
+                    return Err(Error::Shape(format!(
+                        "projection {i} is {}×{} but actions have Q = {q}",
+                        m.nrows(),
+                        m.ncols()
+                    )));
+                }
+                if m.iter().any(|v| !v.is_finite()) {
+                    return Err(Error::NonFinite(format!("projection {i} holds NaN or infinite values")));
+                }
+            }
+            Ok(Some(pr))
+        }
+        _ => Ok(None),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
