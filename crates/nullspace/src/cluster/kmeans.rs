@@ -50,6 +50,46 @@ impl Near {
     }
 }
 
+/// Centres stored by coordinate (`P×K`, column `j` is centre `j`), so that the distances from one
+/// point to all centres are computed coordinate by coordinate across centres: the inner loop runs
+/// over centres and vectorises, and every distance is summed in the same order as [`dist2`], so the
+/// results are bit for bit those of [`dist2`].
+struct CentreColumns {
+    k: usize,
+    by_coordinate: Vec<f64>,
+}
+
+impl CentreColumns {
+    fn new(centres: &[f64], p: usize) -> Self {
+        let k = centres.len() / p;
+        let mut by_coordinate = vec![0.0; k * p];
+        for (j, c) in centres.chunks_exact(p).enumerate() {
+            for (d, v) in c.iter().enumerate() {
+                by_coordinate[d * k + j] = *v;
+            }
+        }
+        CentreColumns { k, by_coordinate }
+    }
+
+    /// The nearest and second-nearest centre of `point` (ties keep the lower index); `buf` holds
+    /// `K` values of scratch.
+    fn nearest_two(&self, point: &[f64], buf: &mut [f64]) -> Near {
+        buf.fill(0.0);
+        for (d, &xd) in point.iter().enumerate() {
+            let col = &self.by_coordinate[d * self.k..(d + 1) * self.k];
+            for (b, c) in buf.iter_mut().zip(col) {
+                let t = xd - c;
+                *b += t * t;
+            }
+        }
+        let mut near = Near { a: 0, best: f64::INFINITY, second: f64::INFINITY };
+        for (j, &v) in buf.iter().enumerate() {
+            near.offer(j, v);
+        }
+        near
+    }
+}
+
 impl KMeans {
     /// `k` centres, 20 Lloyd iterations, seed 0.
     pub fn new(k: usize) -> Self {
@@ -163,30 +203,31 @@ impl KMeans {
                     0.5 * m.sqrt()
                 })
                 .collect();
+            let columns = CentreColumns::new(&centres, p);
             let changed: usize = a
                 .par_iter_mut()
                 .zip(u.par_iter_mut())
                 .zip(l.par_iter_mut())
                 .enumerate()
-                .map(|(i, ((ai, ui), li))| {
-                    *ui += moved[*ai];
-                    *li -= if *ai == m1j { m2 } else { m1 };
-                    let bound = li.max(half[*ai]);
-                    if *ui <= bound {
-                        return 0;
-                    }
-                    *ui = dist2(pt(i), &centres[*ai * p..(*ai + 1) * p]).sqrt();
-                    if *ui <= bound {
-                        return 0;
-                    }
-                    let mut b = Near { a: 0, best: f64::INFINITY, second: f64::INFINITY };
-                    for (j, c) in centres.chunks_exact(p).enumerate() {
-                        b.offer(j, dist2(pt(i), c));
-                    }
-                    let old = *ai;
-                    (*ai, *ui, *li) = (b.a, b.best.sqrt(), b.second.sqrt());
-                    usize::from(b.a != old)
-                })
+                .map_init(
+                    || vec![0.0; k],
+                    |buf, (i, ((ai, ui), li))| {
+                        *ui += moved[*ai];
+                        *li -= if *ai == m1j { m2 } else { m1 };
+                        let bound = li.max(half[*ai]);
+                        if *ui <= bound {
+                            return 0;
+                        }
+                        *ui = dist2(pt(i), &centres[*ai * p..(*ai + 1) * p]).sqrt();
+                        if *ui <= bound {
+                            return 0;
+                        }
+                        let b = columns.nearest_two(pt(i), buf);
+                        let old = *ai;
+                        (*ai, *ui, *li) = (b.a, b.best.sqrt(), b.second.sqrt());
+                        usize::from(b.a != old)
+                    },
+                )
                 .sum();
             if changed == 0 {
                 break;
@@ -199,6 +240,27 @@ impl KMeans {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn centre_columns_match_dist2_bit_for_bit() {
+        let p = 9;
+        let centres: Vec<f64> = (0..37 * p).map(|i| ((i * 7919) % 1000) as f64 / 97.0 - 5.0).collect();
+        let cols = CentreColumns::new(&centres, p);
+        let mut buf = vec![0.0; 37];
+        for t in 0..20 {
+            let x: Vec<f64> = (0..p).map(|d| ((t * 31 + d * 17) % 100) as f64 / 13.0 - 3.0).collect();
+            let near = cols.nearest_two(&x, &mut buf);
+            let mut want = Near { a: 0, best: f64::INFINITY, second: f64::INFINITY };
+            for (j, c) in centres.chunks_exact(p).enumerate() {
+                assert_eq!(buf[j].to_bits(), dist2(&x, c).to_bits());
+                want.offer(j, dist2(&x, c));
+            }
+            assert_eq!(
+                (near.a, near.best.to_bits(), near.second.to_bits()),
+                (want.a, want.best.to_bits(), want.second.to_bits())
+            );
+        }
+    }
 
     #[test]
     fn finds_well_separated_clusters() {
