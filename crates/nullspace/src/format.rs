@@ -2,6 +2,13 @@
 
 /// `v` for a table: `0`, four decimals for magnitudes in `[1e-3, 1e4)`, else three significant
 /// decimals in scientific notation; NaN and infinities as Rust prints them.
+///
+/// ```
+/// use nullspace::format::fmt_num;
+/// assert_eq!(fmt_num(0.0), "0");
+/// assert_eq!(fmt_num(0.01234), "0.0123");
+/// assert_eq!(fmt_num(1.5e-7), "1.500e-7");
+/// ```
 pub fn fmt_num(v: f64) -> String {
     if v == 0.0 {
         "0".into()

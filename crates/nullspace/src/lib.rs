@@ -6,6 +6,40 @@
 //! ([`experiments`]) of the thesis "Learning Constrained Null Space Policies" (Bosga, 2016).
 //!
 //! Data flow: robot → sim → [`data::Dataset`] → constraint → policy → [`metrics`] → report.
+//!
+//! # Example
+//!
+//! A three-joint arm whose third joint is held fixed (`A = [0 0 1]`, so `N = diag(1, 1, 0)`)
+//! follows the policy `π(x) = −x`; only `u = Nπ` is observed. The closed form recovers the
+//! constraint exactly, and DPL fitted on the data reproduces the observed actions:
+//!
+//! ```
+//! use nullspace::constraint::{self, ConstraintOptions, PhiSpec};
+//! use nullspace::policy::{Method, PolicyLearner};
+//! use nullspace::Dataset;
+//!
+//! // States on a grid, actions u = N π(x) with π(x) = −x and N = diag(1, 1, 0).
+//! let (mut x, mut u) = (Vec::new(), Vec::new());
+//! for i in 0..20 {
+//!     let s = [0.1 * i as f64 - 1.0, (0.37 * i as f64).sin(), (0.71 * i as f64).cos()];
+//!     x.extend_from_slice(&s);
+//!     u.extend_from_slice(&[-s[0], -s[1], 0.0]);
+//! }
+//! let data = Dataset::from_states_actions(3, 3, x, u)?;
+//!
+//! // The constraint in joint space (Φ_A = I): Λ̃ = ±[0 0 1], exactly.
+//! let model = constraint::exact(ConstraintOptions::with_phi(PhiSpec::Identity)).fit(&data)?;
+//! let n = model.projection(0, data.x(0), None)?;
+//! let want = nalgebra::DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![1.0, 1.0, 0.0]));
+//! assert!((n - want).amax() < 1e-12);
+//!
+//! // A policy by direct regression of u (DPL), from the same data.
+//! let policy = PolicyLearner::new(Method::Dpl).fit(&data, None)?;
+//! let u_hat = policy.predict_all(&data.x)?;
+//! let err = u_hat.iter().zip(&data.u).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+//! assert!(err < 1e-6, "largest error {err}");
+//! # Ok::<(), nullspace::Error>(())
+//! ```
 
 // `!(x > 0.0)` is how a check says "positive, and not NaN": the negated comparisons are meant.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]

@@ -36,7 +36,7 @@ fn fk_features_recover_every_surface_where_the_plain_closed_form_on_full_actions
         assert_eq!(r, 10);
         for phi in [PhiSpec::Axes, PhiSpec::Data] {
             for dim in [None, Some(3)] {
-                let opts = ConstraintOptions::with_phi(phi.clone()).dim(dim);
+                let opts = ConstraintOptions::with_phi(phi).dim(dim);
                 let model = ForcedAction::new(opts, phi_b.to_vec(), r).fit(&d).unwrap();
                 assert_eq!(model.groups.len(), 8);
                 for g in &model.groups {

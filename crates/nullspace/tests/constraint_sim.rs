@@ -51,7 +51,7 @@ fn table_3_3_surfaces_are_recovered_exactly() {
     for noise in [Noise::none(), Noise::new(0.2, NoiseKind::Policy)] {
         let d = simulate(Recipe::Table33, &RecipeOptions { noise, ..o.clone() }).unwrap();
         for phi in [PhiSpec::Data, PhiSpec::Axes] {
-            let model = ClosedForm::new(ConstraintOptions::with_phi(phi.clone())).fit(&d).unwrap();
+            let model = ClosedForm::new(ConstraintOptions::with_phi(phi)).fit(&d).unwrap();
             assert_eq!(model.groups.len(), 8);
             for g in &model.groups {
                 assert_eq!(g.dim, 3, "surface {}: S from {:?}", g.constraint, g.eigenvalues);
@@ -116,7 +116,7 @@ fn phi_sources_other_than_data_ignore_the_files_phi_a() {
         assert_eq!(m.groups.len(), 2, "{phi:?}");
         assert!(m.errors(&d).unwrap().npoe.is_finite());
         let b = Baseline::new(
-            ConstraintOptions::with_phi(phi.clone()).dim(Some(3)),
+            ConstraintOptions::with_phi(phi).dim(Some(3)),
             BaselineOptions { restarts: 1, ..Default::default() },
         )
         .fit(&d)

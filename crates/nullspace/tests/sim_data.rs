@@ -60,8 +60,8 @@ fn check_identities(recipe: Recipe, o: &RecipeOptions) -> usize {
                     x[k] += h * v[k];
                 }
             }
-            for k in 0..q {
-                assert!((d.x(i + 1)[k] - x[k]).abs() < 1e-12, "{recipe} sample {i}: Euler substeps");
+            for (k, xk) in x.iter().enumerate().take(q) {
+                assert!((d.x(i + 1)[k] - xk).abs() < 1e-12, "{recipe} sample {i}: Euler substeps");
             }
         }
     }

@@ -97,11 +97,7 @@ impl Dataset {
 
     /// Number of samples `N`.
     pub fn len(&self) -> usize {
-        if self.p == 0 {
-            0
-        } else {
-            self.x.len() / self.p
-        }
+        self.x.len().checked_div(self.p).unwrap_or(0)
     }
 
     /// True when there are no samples.

@@ -26,6 +26,13 @@ const TAG_TRIAL: u64 = 0x7431;
 
 /// The seed of trial `trial` under master `seed`, shared by every experiment: one draw from the
 /// seeded stream `(seed, trial)`, so trials get unrelated seeds.
+///
+/// ```
+/// use nullspace::experiments::trial_seed;
+/// assert_eq!(trial_seed(1, 3), trial_seed(1, 3));
+/// assert_ne!(trial_seed(1, 3), trial_seed(1, 4));
+/// assert_ne!(trial_seed(1, 3), trial_seed(2, 3));
+/// ```
 pub fn trial_seed(seed: u64, trial: usize) -> u64 {
     rand::Rng::random(&mut crate::rng::stream(seed, &[TAG_TRIAL, trial as u64]))
 }
@@ -41,6 +48,12 @@ pub struct MeanStd {
 
 impl MeanStd {
     /// Summary of `v`; NaN for an empty slice.
+    ///
+    /// ```
+    /// let m = nullspace::experiments::MeanStd::of(&[1.0, 2.0, 3.0, 4.0]);
+    /// assert_eq!(m.mean, 2.5);
+    /// assert!((m.std - 1.25f64.sqrt()).abs() < 1e-15);
+    /// ```
     pub fn of(v: &[f64]) -> Self {
         if v.is_empty() {
             return MeanStd { mean: f64::NAN, std: f64::NAN };

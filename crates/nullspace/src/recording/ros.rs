@@ -76,7 +76,9 @@ fn quaternion_part(name: &str) -> Option<(usize, usize, String)> {
 
 /// Groups the quaternion columns among `names`; a group with a component missing is an error.
 fn find_quaternions(names: &[String], path: &Path) -> Result<Vec<[usize; 4]>> {
-    let mut groups: Vec<((usize, String), [Option<usize>; 4])> = Vec::new();
+    /// A quaternion group: (frame, prefix) and the columns of its four components found so far.
+    type Group = ((usize, String), [Option<usize>; 4]);
+    let mut groups: Vec<Group> = Vec::new();
     for (i, name) in names.iter().enumerate() {
         if let Some((f, k, prefix)) = quaternion_part(name) {
             let key = (f, prefix);
