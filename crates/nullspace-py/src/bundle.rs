@@ -4,11 +4,9 @@ use crate::constraint::ConstraintLearner;
 use crate::convert::{array, floats, stack, value_error, OrPy};
 use crate::policy::{predict_states, PolicyLearner};
 use nullspace::constraint::PhiSpec;
+use nullspace::pipeline::{learn as learn_bundle, LearnOptions};
 use nullspace::policy::Method;
-use nullspace::recording::{
-    learn as learn_bundle, read_demonstrations, Bundle as LibBundle, ColumnSelection, LearnOptions, RecordingOptions,
-    VelocityAt,
-};
+use nullspace::recording::{read_demonstrations, Bundle as LibBundle, ColumnSelection, RecordingOptions, VelocityAt};
 use nullspace::robot::Robot;
 use pyo3::prelude::*;
 use std::path::PathBuf;

@@ -5,7 +5,8 @@
 //! unconstrained policy `π̃` ([`policy`]), with the simulator ([`robot`], [`sim`]) and experiments
 //! ([`experiments`]) of the thesis "Learning Constrained Null Space Policies" (Bosga, 2016).
 //!
-//! Data flow: robot → sim → [`data::Dataset`] → constraint → policy → [`metrics`] → report.
+//! Data flow: robot → sim → [`data::Dataset`] → constraint → policy → [`metrics`] → report; for
+//! recordings, [`recording`] → [`pipeline`] → a model bundle.
 //!
 //! # Example
 //!
@@ -52,6 +53,7 @@ pub mod experiments;
 pub mod format;
 pub mod linalg;
 pub mod metrics;
+pub mod pipeline;
 pub mod policy;
 pub mod recording;
 pub mod rng;

@@ -11,8 +11,9 @@
 
 use nullspace::data::Dataset;
 use nullspace::metrics::policy::PolicyErrors;
+use nullspace::pipeline::{learn, LearnOptions};
 use nullspace::recording::{
-    learn, read_demonstrations, Bundle, ColumnSelection, Demonstrations, LearnOptions, RecordingOptions, VelocityAt,
+    read_demonstrations, Bundle, ColumnSelection, Demonstrations, RecordingOptions, VelocityAt,
 };
 use nullspace::robot::Robot;
 use nullspace::sim::{simulate, Recipe, RecipeOptions};

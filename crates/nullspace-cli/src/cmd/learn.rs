@@ -3,10 +3,9 @@
 use crate::common::{fmt_num, spinner, timed};
 use nullspace::constraint::{PhiSpec, TaskFeatures};
 use nullspace::data::atomic::{check_distinct, check_output, check_output_dir};
+use nullspace::pipeline::{learn, LearnOptions};
 use nullspace::policy::Method;
-use nullspace::recording::{
-    learn, read_demonstrations, ColumnSelection, LearnOptions, RecordingOptions, VelocityAt, DIR_FORMAT,
-};
+use nullspace::recording::{read_demonstrations, ColumnSelection, RecordingOptions, VelocityAt, DIR_FORMAT};
 use nullspace::robot::Robot;
 use nullspace::{Error, Result};
 use std::path::{Path, PathBuf};

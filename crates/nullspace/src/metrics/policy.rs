@@ -3,6 +3,7 @@
 
 use crate::data::Dataset;
 use crate::error::{Error, Result};
+use nalgebra::{DMatrix, DVectorView};
 use serde::{Deserialize, Serialize};
 
 /// The three policy errors of a prediction on held-out samples; `None` where the data lack
@@ -19,8 +20,28 @@ pub struct PolicyErrors {
     pub cce: f64,
 }
 
-/// `Σ_n ‖u_n − û_n û_nᵀ π̃_n‖²`; a zero action has no direction and contributes `‖u_n‖² = 0`.
-fn consistency_sum(u: &[f64], pi_hat: &[f64], q: usize) -> f64 {
+/// The constrained error `Σ_n ‖u_n − Ñ_n π̃_n‖²` of predictions `pi_hat` against the actions `u`
+/// (both `N×Q` row-major) under the learnt projections `n_est`: the residual the LWCP objective
+/// (thesis eq. 3.11) minimises, which needs no true policy.
+pub fn constrained_residual(u: &[f64], pi_hat: &[f64], q: usize, n_est: &[DMatrix<f64>]) -> Result<f64> {
+    if q == 0 || u.len() != pi_hat.len() || u.len() != n_est.len() * q || n_est.iter().any(|m| m.shape() != (q, q)) {
+        return Err(Error::Shape(format!(
+            "{} action values, {} predicted values and {} projections of {q}×{q} do not match",
+            u.len(),
+            pi_hat.len(),
+            n_est.len()
+        )));
+    }
+    Ok(u.chunks_exact(q)
+        .zip(pi_hat.chunks_exact(q))
+        .zip(n_est)
+        .map(|((u, ph), ne)| (DVectorView::from_slice(u, q) - ne * DVectorView::from_slice(ph, q)).norm_squared())
+        .sum())
+}
+
+/// `Σ_n ‖u_n − û_n û_nᵀ π̃_n‖²` (the NCCE numerator, thesis eq. 3.23) of `N×Q` row-major actions
+/// and predictions; a zero action has no direction and contributes `‖u_n‖² = 0`.
+pub fn consistency_sum(u: &[f64], pi_hat: &[f64], q: usize) -> f64 {
     u.chunks_exact(q)
         .zip(pi_hat.chunks_exact(q))
         .map(|(u, ph)| {

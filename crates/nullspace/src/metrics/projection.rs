@@ -82,11 +82,7 @@ pub fn nppe(data: &Dataset, n_est: &[DMatrix<f64>]) -> Result<f64> {
 pub fn npoe(data: &Dataset, n_est: &[DMatrix<f64>]) -> Result<(f64, Normaliser)> {
     check_len(data, n_est)?;
     let q = data.q;
-    let mut sum = 0.0;
-    for (i, ne) in n_est.iter().enumerate() {
-        let u = data.u_view(i);
-        sum += (u - ne * u).norm_squared();
-    }
+    let sum = observation_residual(&data.u, q, n_est)?;
     match &data.pi {
         Some(pi) => {
             Ok((normalise(sum, data.len(), super::policy_variance(pi, q), "true policy Pi")?, Normaliser::Policy))
@@ -96,6 +92,21 @@ pub fn npoe(data: &Dataset, n_est: &[DMatrix<f64>]) -> Result<(f64, Normaliser)>
             Normaliser::Actions,
         )),
     }
+}
+
+/// The NPOE numerator `Σ_n ‖u_n − Ñ_n u_n‖²` (thesis eq. 3.25) of the actions `u` (`N×Q`
+/// row-major) under the projections `n_est` (one `Q×Q` per action).
+pub fn observation_residual(u: &[f64], q: usize, n_est: &[DMatrix<f64>]) -> Result<f64> {
+    if q == 0 || u.len() != n_est.len() * q || n_est.iter().any(|m| m.shape() != (q, q)) {
+        return Err(Error::Shape(format!("{} action values for {} projections of {q}×{q}", u.len(), n_est.len())));
+    }
+    Ok(u.chunks_exact(q)
+        .zip(n_est)
+        .map(|(u, ne)| {
+            let u = DVectorView::from_slice(u, q);
+            (u - ne * u).norm_squared()
+        })
+        .sum())
 }
 
 /// NPOE, and NPPE where the data hold `Pi` and `N`.

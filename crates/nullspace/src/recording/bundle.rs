@@ -1,5 +1,5 @@
 //! The model bundle: constraints per demonstration group and one policy, learnt together from
-//! demonstrations and stored as one directory that `predict` reads back.
+//! demonstrations (by [`crate::pipeline::learn`]) and stored as one directory that `predict` reads back.
 //!
 //! Layout of `MODEL_DIR/`:
 //! - `bundle.json`: format tag, `P`, `Q`, where `Φ_A` comes from, the state column names and
@@ -13,17 +13,14 @@
 //! The directory is built next to its target and swapped into place, so it appears complete or
 //! not at all; an existing directory is replaced only when it is a bundle holding nothing else.
 
-use super::{Demonstrations, FileReport, GroupSource};
-use crate::constraint::{
-    exact, ConstraintEstimator, ConstraintModel, ConstraintOptions, ForcedAction, PhiSpec, RbfFeatures, TaskFeatures,
-};
+use super::{FileReport, GroupSource};
+use crate::constraint::{ConstraintModel, PhiSpec, TaskFeatures};
 use crate::data::atomic::{write_dir_atomic, write_string_atomic, DirFormat};
-use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::format::fmt_num;
-use crate::policy::{LocalLinearPolicy, Method, PolicyLearner};
+use crate::policy::LocalLinearPolicy;
 use crate::robot::Robot;
-use nalgebra::{DMatrix, DVectorView};
+use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -31,42 +28,6 @@ use std::path::Path;
 pub const FORMAT: &str = "nullspace-model-bundle";
 /// Version of the bundle layout.
 pub const VERSION: u32 = 1;
-
-/// Hyper-parameters of [`learn`].
-#[derive(Debug, Clone)]
-pub struct LearnOptions {
-    /// `Φ_A`; `None`: `Data` when the data hold `Phi_A`, else `Jacobian` when a robot is given,
-    /// else `Identity`.
-    pub phi: Option<PhiSpec>,
-    /// The arm for `Jacobian` and `Axes`.
-    pub robot: Option<Robot>,
-    /// Constraint dimension `S` of every group; `None` chooses it from each group's spectrum.
-    pub dim: Option<usize>,
-    /// Policy objective: LWCP (with the learnt `Ñ`) or LWCC.
-    pub method: Method,
-    /// Receptive-field scale factor `s` (thesis eq. 3.28).
-    pub scale: f64,
-    /// Seed of k-means (receptive fields and RBF centres).
-    pub seed: u64,
-    /// Task features `Φ_b`: when given, the recorded actions are taken as full actions
-    /// `u_full = A⁺b + Nπ`, each constraint is the forced-action estimate, and the policy is learnt
-    /// from `Ñ(x_n) u_full,n`. `None`: the recorded actions are the null-space part `u = Nπ`.
-    pub task_features: Option<TaskFeatures>,
-}
-
-impl Default for LearnOptions {
-    fn default() -> Self {
-        LearnOptions {
-            phi: None,
-            robot: None,
-            dim: None,
-            method: Method::Lwcp,
-            scale: 1.0,
-            seed: 0,
-            task_features: None,
-        }
-    }
-}
 
 /// What `bundle.json` holds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -159,7 +120,7 @@ pub struct Bundle {
 }
 
 /// Checks that `robot` fits data with state dimension `p` and action dimension `q`.
-fn check_robot(robot: &Robot, p: usize, q: usize) -> Result<()> {
+pub(crate) fn check_robot(robot: &Robot, p: usize, q: usize) -> Result<()> {
     if robot.dof() != q {
         return Err(Error::Shape(format!(
             "robot '{}' has {} joints but the data have {q} action columns (one velocity per joint is needed)",
@@ -174,274 +135,6 @@ fn check_robot(robot: &Robot, p: usize, q: usize) -> Result<()> {
         )));
     }
     Ok(())
-}
-
-/// Largest magnitude of `learn`'s data: beyond it squares overflow (`1e154²` is infinite).
-const HUGE: f64 = 1e125;
-/// Smallest non-zero magnitude: below it squares approach the subnormal range (`1e-154²`).
-const TINY: f64 = 1e-125;
-
-/// An error when the largest magnitude of `v` (the `what` of the data) is non-zero but below
-/// [`TINY`] or above [`HUGE`]: distances and scatters of such values leave floating point's
-/// normal range, and what is learnt from them is rounding.
-fn check_magnitude(what: &str, v: &[f64]) -> Result<()> {
-    let big = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-    if big > 0.0 && !(TINY..=HUGE).contains(&big) {
-        let how = if big > HUGE { "overflow" } else { "underflow" };
-        return Err(Error::Invalid(format!(
-            "the {what} are of magnitude {big:.1e}, outside {TINY:.0e} to {HUGE:.0e}: its square {how}s floating \
-             point; rescale them (e.g. to SI units)"
-        )));
-    }
-    Ok(())
-}
-
-/// `Σ_d Var_d(v)` of `N×Q` rows, the normaliser of the reported errors.
-fn variance(v: &[f64], q: usize) -> f64 {
-    crate::metrics::policy_variance(v, q)
-}
-
-/// Learns constraints per group and then the policy from `demos` (docs/methods.md §3.1, §4).
-///
-/// The constraint of every group is the closed-form estimate; the policy is LWCP with the learnt
-/// `Ñ` of each sample's group, or LWCC. With a robot, `Φ_A` is its Jacobian at the first `Q`
-/// state entries, which must be the joint angles, and `Q` must equal its joint count.
-pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
-    let mut owned: Dataset = demos.dataset.clone();
-    owned.validate()?;
-    check_magnitude("states X", &owned.x)?;
-    check_magnitude("actions U", &owned.u)?;
-    for (label, idx) in owned.groups() {
-        if idx.iter().all(|&i| owned.u(i).iter().all(|&v| v == 0.0)) {
-            let file = demos.groups.iter().find(|g| g.label == label).map_or("the data", |g| g.file.as_str());
-            return Err(Error::InsufficientData(format!(
-                "{file}: every action of group {label} is zero: the demonstration never moves, there is nothing to \
-                 learn a constraint from"
-            )));
-        }
-    }
-    let (p, q) = (owned.p, owned.q);
-    if !(opts.scale > 0.0 && opts.scale.is_finite()) {
-        return Err(Error::Invalid(format!("the receptive-field scale must be a positive number, got {}", opts.scale)));
-    }
-    if !matches!(opts.method, Method::Lwcp | Method::Lwcc) {
-        return Err(Error::Invalid(format!(
-            "a bundle's policy is learnt with lwcp or lwcc, not {}",
-            opts.method.name()
-        )));
-    }
-    let phi = match opts.phi {
-        Some(phi) => phi,
-        None if owned.phi_a.is_some() && opts.robot.is_none() => PhiSpec::Data,
-        None if opts.robot.is_some() => PhiSpec::Jacobian,
-        None => PhiSpec::Identity,
-    };
-    let robot = match phi {
-        PhiSpec::Jacobian | PhiSpec::Axes => {
-            let robot = opts
-                .robot
-                .clone()
-                .ok_or_else(|| Error::Invalid(format!("{} features need a robot", phi.describe())))?;
-            check_robot(&robot, p, q)?;
-            Some(robot)
-        }
-        _ => {
-            if opts.robot.is_some() {
-                return Err(Error::Invalid(format!(
-                    "a robot was given but the constraint features are {}",
-                    phi.describe()
-                )));
-            }
-            None
-        }
-    };
-    if phi == PhiSpec::Data && owned.phi_a.is_none() {
-        return Err(Error::Invalid(
-            "Phi_A is to come from the data but the data hold no Phi_A (give a robot, or use rbf or identity features)"
-                .into(),
-        ));
-    }
-    if phi != PhiSpec::Data {
-        // Features computed from the state or the robot: Φ_A in the files plays no part (and
-        // its T need not match the features').
-        owned.phi_a = None;
-    }
-    let data = &owned;
-    // Every group needs at least T samples (the rows of Φ_A); say which file falls short.
-    let t = match phi {
-        PhiSpec::Data => data.phi_rows().unwrap_or(0),
-        PhiSpec::Jacobian => 6,
-        PhiSpec::Axes => 9,
-        PhiSpec::Identity => q,
-        PhiSpec::Rbf(RbfFeatures::Fixed(k)) => k.checked_mul(q).ok_or_else(|| {
-            Error::Invalid(format!("rbf:{k}: T = K × Q overflows; K must be below the samples of every group"))
-        })?,
-        PhiSpec::Rbf(RbfFeatures::Auto) => {
-            return Err(Error::Invalid("a bundle's RBF features need their number: rbf:K, not rbf:auto".into()))
-        }
-    };
-    // The T×T scatter of every group is held in memory (one per thread while it is summed).
-    let limit = crate::data::input::Limits::from_env()?.max_bytes;
-    if t.checked_mul(t).and_then(|tt| tt.checked_mul(8)).is_none_or(|b| b as u64 > limit) {
-        return Err(Error::Invalid(format!(
-            "Φ_A ({phi}) has T = {t} rows: its T×T scatter would not fit the memory limit of {} MiB (raise it with \
-             NULLSPACE_MAX_INPUT_MB); use fewer features",
-            limit >> 20
-        )));
-    }
-    let task = match opts.task_features {
-        Some(f) => Some(task_features(f, data, phi, robot.as_ref())?),
-        None => None,
-    };
-    // The forced action's rows h_n = [Φ_A u_full; −Φ_b] need T + R samples.
-    let (need, rows) = match &task {
-        Some((r, _)) => (t + r, format!("[Φ_A u_full; −Φ_b] (Φ_A {}) has T + R = {t} + {r} rows", phi.describe())),
-        None => (t, format!("Φ_A ({}) has T = {t} rows", phi.describe())),
-    };
-    for (label, idx) in data.groups() {
-        if idx.len() < need {
-            let file = demos.groups.iter().find(|g| g.label == label).map_or("the data", |g| g.file.as_str());
-            return Err(Error::InsufficientData(format!(
-                "{file}: group {label} has {} samples but {rows}: a constraint needs at least that many samples",
-                idx.len()
-            )));
-        }
-    }
-    let mut copts = ConstraintOptions::with_phi(phi).dim(opts.dim);
-    copts.rbf.seed = opts.seed;
-    copts.robot = robot;
-    let t0 = std::time::Instant::now();
-    let (constraint, projections) = match &task {
-        None => {
-            let constraint = exact(copts).fit(data)?;
-            let projections = constraint.projections(data)?;
-            (constraint, projections)
-        }
-        Some((r, phi_b)) => {
-            // The recorded actions are full actions; N A⁺ = 0, so Ñ(x_n) u_full,n is the
-            // null-space action the policy is learnt from (exact when Ñ = N).
-            owned.u_full = Some(owned.u.clone());
-            let constraint = ForcedAction::new(copts, phi_b.clone(), *r).fit(&owned)?;
-            let projections = constraint.projections(&owned)?;
-            (constraint, projections)
-        }
-    };
-    let t_constraint = t0.elapsed().as_secs_f64();
-    // The recorded actions, kept for the report; the policy learns from the null-space part.
-    let recorded = owned.u.clone();
-    if task.is_some() {
-        for (i, n) in projections.iter().enumerate() {
-            let u = n * DVectorView::from_slice(&recorded[i * q..(i + 1) * q], q);
-            owned.u[i * q..(i + 1) * q].copy_from_slice(u.as_slice());
-        }
-        owned.u_full = None;
-    }
-    let data = &owned;
-    let t1 = std::time::Instant::now();
-    let mut learner = PolicyLearner::new(opts.method).scale(opts.scale);
-    learner.options.fields.seed = opts.seed;
-    let policy = match opts.method {
-        Method::Lwcp => learner.fit(data, Some(&projections))?,
-        _ => learner.fit(data, None)?,
-    };
-    let t_policy = t1.elapsed().as_secs_f64();
-    let pi_hat = policy.predict_all(&data.x)?;
-    // σ²_π when the data hold a policy that varies, else σ²_u (Pi all zero normalises nothing).
-    let (normalised_by, var) = match &data.pi {
-        Some(pi) if variance(pi, q) > 0.0 => ("pi", variance(pi, q)),
-        _ => ("u", variance(&recorded, q)),
-    };
-    if !(var > 0.0 && var.is_finite()) {
-        return Err(Error::InsufficientData(format!(
-            "the recorded actions do not vary (σ²_u = {var}): there is no motion to learn from"
-        )));
-    }
-    let var_or_one = var;
-    let mut groups = Vec::new();
-    for g in &constraint.groups {
-        let idx: Vec<usize> = (0..data.len()).filter(|&i| data.labels.constraint[i] == g.constraint).collect();
-        let npoe = idx
-            .iter()
-            .map(|&i| {
-                let u = DVectorView::from_slice(&recorded[i * q..(i + 1) * q], q);
-                (u - &projections[i] * u).norm_squared()
-            })
-            .sum::<f64>()
-            / (idx.len().max(1) as f64 * var_or_one);
-        let file = demos.groups.iter().find(|s| s.label == g.constraint).map_or_else(String::new, |s| s.file.clone());
-        groups.push(GroupReport {
-            label: g.constraint,
-            file,
-            samples: idx.len(),
-            dim: g.dim,
-            dim_auto: g.dim_auto,
-            spectrum: g.eigenvalues.clone(),
-            npoe,
-        });
-    }
-    let n = data.len() as f64;
-    let mut constrained = 0.0;
-    let mut ncce = 0.0;
-    for i in 0..data.len() {
-        let u = DVectorView::from_slice(data.u(i), q);
-        let ph = DVectorView::from_slice(&pi_hat[i * q..(i + 1) * q], q);
-        constrained += (u - &projections[i] * ph).norm_squared();
-        let norm = u.norm();
-        ncce += if norm > 0.0 {
-            let uh = u / norm;
-            (u - &uh * uh.dot(&ph)).norm_squared()
-        } else {
-            0.0
-        };
-    }
-    let report = BundleReport {
-        normalised_by: normalised_by.into(),
-        variance: var,
-        files: demos.files.clone(),
-        groups,
-        policy: PolicyReport {
-            method: opts.method.name().into(),
-            models: policy.models(),
-            scale: opts.scale,
-            training_constrained_error: constrained / (n * var_or_one),
-            training_ncce: ncce / (n * var_or_one),
-        },
-        seconds: [t_constraint, t_policy],
-        task_features: opts.task_features,
-    };
-    let meta = BundleMeta {
-        format: FORMAT.into(),
-        version: VERSION,
-        p,
-        q,
-        phi,
-        state_names: demos.state_names.clone(),
-        groups: demos.groups.clone(),
-    };
-    Ok(Bundle { meta, constraint, policy, report: Some(report) })
-}
-
-/// The task features `(R, N×R)` of `data` for the forced-action estimator, checked against the
-/// bundle's `Φ_A` and robot.
-fn task_features(f: TaskFeatures, data: &Dataset, phi: PhiSpec, robot: Option<&Robot>) -> Result<(usize, Vec<f64>)> {
-    if let PhiSpec::Rbf(_) = phi {
-        return Err(Error::Invalid(
-            "task features (the forced-action estimator) take Phi_A from a robot, the data or the identity, not RBF \
-             features"
-                .into(),
-        ));
-    }
-    match f {
-        TaskFeatures::Data => Err(Error::Invalid(
-            "task features 'data' are read from a Dataset file's Phi_b by learn-constraint; learn takes constant, \
-             state or fk"
-                .into(),
-        )),
-        TaskFeatures::Fk if robot.is_none() => Err(Error::Invalid(
-            "task features 'fk' need the robot's forward kinematics: give --robot (and --jacobian)".into(),
-        )),
-        _ => f.evaluate(&data.x, data.p, data.q, robot, None),
-    }
 }
 
 impl BundleReport {

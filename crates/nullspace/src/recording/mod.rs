@@ -17,7 +17,7 @@ pub mod predict;
 pub mod ros;
 pub mod savgol;
 
-pub use bundle::{learn, Bundle, LearnOptions, Prediction, DIR_FORMAT};
+pub use bundle::{Bundle, Prediction, DIR_FORMAT};
 pub use predict::{predict_files, read_states, write_prediction};
 pub use ros::ColumnSelection;
 pub use savgol::{SavitzkyGolay, VelocityAt};
