@@ -61,6 +61,44 @@ pub fn value_name<T: clap::ValueEnum>(v: &T) -> String {
 
 pub use nullspace::format::fmt_num;
 
+/// The value parser of an option that takes one of a closed set of names: `--help` lists them
+/// (`[possible values: …]`, shell completion too), and a value becomes the library type through
+/// its `FromStr`, whose error (naming the valid names) is clap's message.
+#[derive(Clone)]
+pub struct OneOf<T> {
+    names: &'static [&'static str],
+    _type: std::marker::PhantomData<fn() -> T>,
+}
+
+/// [`OneOf`] for `names`.
+pub fn one_of<T>(names: &'static [&'static str]) -> OneOf<T> {
+    OneOf { names, _type: std::marker::PhantomData }
+}
+
+impl<T> clap::builder::TypedValueParser for OneOf<T>
+where
+    T: std::str::FromStr + Clone + Send + Sync + 'static,
+    T::Err: std::fmt::Display,
+{
+    type Value = T;
+
+    fn parse_ref(
+        &self,
+        _cmd: &clap::Command,
+        _arg: Option<&clap::Arg>,
+        value: &std::ffi::OsStr,
+    ) -> std::result::Result<T, clap::Error> {
+        let text = value
+            .to_str()
+            .ok_or_else(|| clap::Error::raw(clap::error::ErrorKind::InvalidUtf8, "the value is not valid UTF-8\n"))?;
+        text.parse::<T>().map_err(|e| clap::Error::raw(clap::error::ErrorKind::InvalidValue, format!("{e}\n")))
+    }
+
+    fn possible_values(&self) -> Option<Box<dyn Iterator<Item = clap::builder::PossibleValue> + '_>> {
+        Some(Box::new(self.names.iter().map(|n| clap::builder::PossibleValue::new(*n))))
+    }
+}
+
 /// `--noise PERCENT --noise-kind policy|observation`, shared by every command that simulates.
 #[derive(clap::Args, Clone, Debug)]
 pub struct NoiseArgs {
@@ -69,7 +107,7 @@ pub struct NoiseArgs {
     pub noise: f64,
     /// Where the noise enters: `policy` (before projection: u = N(π + ε), the thesis' setting) or
     /// `observation` (sensor noise on the observed action: u = Nπ + ε).
-    #[arg(long, default_value = "policy", value_name = "policy|observation")]
+    #[arg(long, default_value = "policy", value_parser = one_of::<nullspace::sim::NoiseKind>(&nullspace::sim::NoiseKind::NAMES))]
     pub noise_kind: nullspace::sim::NoiseKind,
 }
 

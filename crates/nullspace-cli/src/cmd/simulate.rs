@@ -2,6 +2,7 @@
 
 use crate::common::{check_output, progress, timed};
 use nullspace::robot::Robot;
+use nullspace::sim::recipe::StartPoses;
 use nullspace::sim::{NoiseKind, Recipe, RecipeOptions};
 use nullspace::Result;
 use std::path::{Path, PathBuf};
@@ -29,7 +30,8 @@ use std::path::{Path, PathBuf};
 #[command(verbatim_doc_comment)]
 pub struct Args {
     /// Recipe: fig-3.6, fig-3.8, table-3.1, table-3.2 or table-3.3.
-    pub recipe: String,
+    #[arg(value_parser = crate::common::one_of::<Recipe>(&Recipe::NAMES))]
+    pub recipe: Recipe,
     /// Output Dataset file (.npz); written atomically, nothing is left on error; an existing file is
     /// replaced, with a note.
     #[arg(long, value_name = "FILE.npz")]
@@ -62,13 +64,13 @@ pub struct Args {
     /// Random start poses: `ready` draws q0 + U[−q_max/4, +q_max/4] around the ready pose
     /// q0 = (0, 0, 0, π/2, 0, −π/2, 0) (the wiping recipes' default), `uniform` draws
     /// U[−q_max/2, +q_max/2] (the joint-limit recipes' default; the harder v1 wiping draw).
-    #[arg(long, value_name = "uniform|ready")]
-    pub start_poses: Option<String>,
+    #[arg(long, value_parser = crate::common::one_of::<StartPoses>(&StartPoses::NAMES))]
+    pub start_poses: Option<StartPoses>,
 }
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> Result<()> {
-    let recipe: Recipe = args.recipe.parse()?;
+    let recipe = args.recipe;
     let noise = args.noise.noise()?;
     let kind: NoiseKind = noise.kind;
     let robot = args.robot.as_deref().map(Robot::from_name_or_file).transpose()?;
@@ -81,7 +83,7 @@ pub fn run(args: Args) -> Result<()> {
         steps: args.steps,
         constraints: args.constraints,
         robot,
-        start_poses: args.start_poses.as_deref().map(str::parse).transpose()?,
+        start_poses: args.start_poses,
     };
     let plan = recipe.plan(&opts)?;
     check_output(&args.out, &[Path::new(args.robot.as_deref().unwrap_or(""))])?;

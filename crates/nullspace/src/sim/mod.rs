@@ -37,6 +37,11 @@ pub enum NoiseKind {
     Observation,
 }
 
+impl NoiseKind {
+    /// The names [`NoiseKind::from_str`] accepts.
+    pub const NAMES: [&'static str; 2] = ["policy", "observation"];
+}
+
 impl FromStr for NoiseKind {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {

@@ -54,6 +54,9 @@ impl Recipe {
     /// Every recipe, in the thesis' order.
     pub const ALL: [Recipe; 5] = [Recipe::Fig36, Recipe::Fig38, Recipe::Table31, Recipe::Table32, Recipe::Table33];
 
+    /// Every recipe's [`Recipe::name`], in the same order (for help texts and value parsers).
+    pub const NAMES: [&'static str; 5] = ["fig-3.6", "fig-3.8", "table-3.1", "table-3.2", "table-3.3"];
+
     /// The recipe's name on the command line, e.g. "fig-3.6".
     pub fn name(self) -> &'static str {
         match self {
@@ -146,6 +149,11 @@ pub enum StartPoses {
     /// Around the ready pose `q0` ([`Q0`]): `q_i ~ q0_i + U[−q_max,i / 4, +q_max,i / 4]`, clamped
     /// to the limits (v2's wiping draw: a wiping robot starts near a ready posture).
     Ready,
+}
+
+impl StartPoses {
+    /// The names [`StartPoses::from_str`] accepts.
+    pub const NAMES: [&'static str; 2] = ["uniform", "ready"];
 }
 
 impl FromStr for StartPoses {
