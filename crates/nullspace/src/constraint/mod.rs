@@ -18,6 +18,7 @@ pub mod dimension;
 pub mod features;
 pub mod forced;
 pub mod model;
+pub mod refine;
 pub mod scatter;
 pub mod state_dependent;
 pub mod task_features;
@@ -29,6 +30,7 @@ pub use dimension::{DimensionChoice, DimensionRule};
 pub use features::{FeatureMap, PhiKind, PhiSource, RbfFeatures};
 pub use forced::ForcedAction;
 pub use model::{ConstraintGroup, ConstraintModel, GroupLambda, Method, Normalisation};
+pub use refine::{Objectives, RefineOptions};
 pub use state_dependent::RbfOptions;
 pub use task_features::TaskFeatures;
 

@@ -1,0 +1,639 @@
+//! Refinement of a constraint estimate on the projection error (the NPOE numerator).
+//!
+//! The closed form minimises the data-normalised quadratic `Σ_n ‖Λ Φ_A(x_n) u_n‖²` (thesis eq.
+//! 3.16). The error a user sees is the projection error
+//!
+//! `f(Λ) = Σ_n ‖A_n⁺ A_n u_n‖² = Σ_n u_nᵀ P_n u_n`,  `A_n = Λ Φ_A(x_n)`,  `P_n = A_n⁺A_n`,
+//!
+//! (for `S = 1` the residual is `a(x)ᵀu / ‖a(x)‖`). [`refine`] minimises `f` over `Λ` by
+//! Levenberg–Marquardt, starting from the closed form, on the residuals `r_n = P_n u_n`. With
+//! `C = (A Aᵀ)⁻¹`, `w = C A u` and `z = (I − P) u`, the residual's differential is
+//!
+//! `dr = (I − P) dAᵀ w + A⁺ dA z`
+//!
+//! (two terms in orthogonal subspaces), so `½ df = wᵀ dA z` (the gradient `w zᵀ`) and the
+//! Gauss–Newton matrix is `wwᵀ ⊗ (I − P) + C ⊗ zzᵀ` in `dA`; `dA = dΛ Φ_A(x)` carries both to
+//! `Λ` ([`residual_jacobian`], [`gauss_newton`]). `f` depends on `Λ` only through the row spaces of
+//! the `A_n`, so `Λ → RΛ` (`R` invertible) changes nothing: after every step the rows are
+//! normalised again (`ΛΛᵀ = I`, or `Λ M Λᵀ = I` for the data normalisation of RBF features),
+//! which leaves `f` unchanged. A step is kept only when it lowers `f`, so the refined objective is
+//! never above the closed form's, and data the closed form fits exactly (`f` at rounding level)
+//! are returned unchanged.
+//!
+//! RBF features (`Φ_A = φ(x) ⊗ I_Q`) use the Kronecker structure: the Gauss–Newton matrix is
+//! `Σ_n φ_n φ_nᵀ ⊗ G_n` (`G_n` the `SQ×SQ` matrix above), accumulated over the features that are
+//! not negligible for the sample (`φ_k ≥ 10⁻⁶ max φ`; only the step's curvature is truncated, the
+//! objective and gradient are exact).
+
+use super::features::FeatureMap;
+use crate::data::Dataset;
+use crate::error::{Error, Result};
+use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Samples per parallel chunk; fixed so that sums do not depend on the thread count.
+const CHUNK: usize = 1024;
+
+/// Features below this fraction of a sample's largest RBF feature are left out of the
+/// Gauss–Newton matrix (not of the objective or gradient).
+const HESSIAN_CUTOFF: f64 = 1e-6;
+
+/// Settings of the Levenberg–Marquardt refinement.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RefineOptions {
+    /// Iterations at most (each one Gauss–Newton matrix and one or more trial steps).
+    pub max_iterations: usize,
+    /// Stop when a step lowers `f` by less than this fraction of `f`.
+    pub tolerance: f64,
+}
+
+impl Default for RefineOptions {
+    /// 30 iterations, relative tolerance `1e-9`.
+    fn default() -> Self {
+        RefineOptions { max_iterations: 30, tolerance: 1e-9 }
+    }
+}
+
+/// Both objectives of a refinement, as reported with a fitted group.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Objectives {
+    /// `f/N = mean_n ‖A_n⁺A_n u_n‖²` of the closed form.
+    pub closed_form: f64,
+    /// `f/N` after refinement (never above `closed_form`).
+    pub refined: f64,
+    /// Levenberg–Marquardt iterations that lowered `f`.
+    pub iterations: usize,
+}
+
+/// A refined `Λ̃` and its objectives.
+#[derive(Debug, Clone)]
+pub struct Refinement {
+    /// `Λ̃`, `S×T`, rows normalised as the start's.
+    pub lambda: DMatrix<f64>,
+    /// Objectives before and after.
+    pub objectives: Objectives,
+}
+
+/// The per-sample features the refinement reads, evaluated once.
+pub(crate) enum Features {
+    /// `Φ_A(x_n)` of every sample, `T×Q` column-major, one after another.
+    Dense { t: usize, q: usize, phi: Vec<f64>, u: Vec<f64> },
+    /// `φ(x_n)` of every sample (`K` values): `Φ_A = φ ⊗ I_Q`, `T = K·Q`.
+    Rbf { k: usize, q: usize, phi: Vec<f64>, u: Vec<f64> },
+}
+
+impl Features {
+    /// Evaluates `map` on the samples `idx` of `data`.
+    pub(crate) fn new(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>) -> Self {
+        let q = data.q;
+        let u: Vec<f64> = idx.iter().flat_map(|&i| data.u(i).iter().copied()).collect();
+        match map {
+            FeatureMap::Rbf(rbf) => {
+                let phi =
+                    idx.iter().flat_map(|&i| rbf.features(data.x(i)).iter().copied().collect::<Vec<_>>()).collect();
+                Features::Rbf { k: rbf.len(), q, phi, u }
+            }
+            _ => {
+                let t = map.rows(q);
+                let mut phi = vec![0.0; idx.len() * t * q];
+                for (block, &i) in phi.chunks_mut(t * q).zip(idx) {
+                    map.fill_matrix(data.x(i), map.given(data, i), q, block);
+                }
+                Features::Dense { t, q, phi, u }
+            }
+        }
+    }
+
+    /// The same samples with RBF features written out densely (`Φ_A = φ ⊗ I_Q`), to check the
+    /// Kronecker path against the general one.
+    pub(crate) fn densified(&self) -> Self {
+        match self {
+            Features::Dense { t, q, phi, u } => Features::Dense { t: *t, q: *q, phi: phi.clone(), u: u.clone() },
+            Features::Rbf { k, q, phi, u } => {
+                let (k, q) = (*k, *q);
+                let t = k * q;
+                let n = u.len() / q;
+                let mut dense = vec![0.0; n * t * q];
+                for j in 0..n {
+                    let block = &mut dense[j * t * q..(j + 1) * t * q];
+                    for kk in 0..k {
+                        for i in 0..q {
+                            block[i * t + kk * q + i] = phi[j * k + kk];
+                        }
+                    }
+                }
+                Features::Dense { t, q, phi: dense, u: u.clone() }
+            }
+        }
+    }
+
+    fn len(&self) -> usize {
+        match self {
+            Features::Dense { q, u, .. } | Features::Rbf { q, u, .. } => u.len() / q,
+        }
+    }
+
+    fn q(&self) -> usize {
+        match self {
+            Features::Dense { q, .. } | Features::Rbf { q, .. } => *q,
+        }
+    }
+
+    fn t(&self) -> usize {
+        match self {
+            Features::Dense { t, .. } => *t,
+            Features::Rbf { k, q, .. } => k * q,
+        }
+    }
+
+    fn u(&self, j: usize) -> &[f64] {
+        let q = self.q();
+        match self {
+            Features::Dense { u, .. } | Features::Rbf { u, .. } => &u[j * q..(j + 1) * q],
+        }
+    }
+
+    /// `A_j = Λ Φ_A(x_j)` (`S×Q`).
+    fn constraint(&self, lambda: &DMatrix<f64>, j: usize) -> DMatrix<f64> {
+        let s = lambda.nrows();
+        match self {
+            Features::Dense { t, q, phi, .. } => {
+                let m = DMatrix::from_column_slice(*t, *q, &phi[j * t * q..(j + 1) * t * q]);
+                lambda * m
+            }
+            Features::Rbf { k, q, phi, .. } => {
+                let mut a = DMatrix::zeros(s, *q);
+                for (kk, &f) in phi[j * k..(j + 1) * k].iter().enumerate() {
+                    if f != 0.0 {
+                        for c in 0..*q {
+                            for r in 0..s {
+                                a[(r, c)] += f * lambda[(r, kk * q + c)];
+                            }
+                        }
+                    }
+                }
+                a
+            }
+        }
+    }
+}
+
+/// What one sample contributes: `f_n = uᵀPu`, `w = C A u`, `z = (I − P)u`, `C = (AAᵀ)⁺` and
+/// `I − P`.
+struct Local {
+    f: f64,
+    w: DVector<f64>,
+    z: DVector<f64>,
+    c: DMatrix<f64>,
+    ip: DMatrix<f64>,
+}
+
+/// `C = (AAᵀ)⁺` with eigenvalues below `1e-20 λ_max` (singular values below `1e-10 σ_max`, the
+/// cut-off of `linalg::null_space_projection`) treated as zero.
+fn gram_pinv(a: &DMatrix<f64>) -> DMatrix<f64> {
+    let g = a * a.transpose();
+    let e = g.symmetric_eigen();
+    let max = e.eigenvalues.iter().copied().fold(0.0, f64::max);
+    let tol = (1e-20 * max).max(f64::MIN_POSITIVE);
+    let inv = e.eigenvalues.map(|v| if v > tol { 1.0 / v } else { 0.0 });
+    &e.eigenvectors * DMatrix::from_diagonal(&inv) * e.eigenvectors.transpose()
+}
+
+fn local(a: &DMatrix<f64>, u: &[f64]) -> Local {
+    let q = a.ncols();
+    let u = DVector::from_column_slice(u);
+    let c = gram_pinv(a);
+    let au = a * &u;
+    let w = &c * &au;
+    let pu = a.transpose() * &w;
+    let f = au.dot(&w);
+    let z = &u - &pu;
+    let ip = DMatrix::identity(q, q) - a.transpose() * &c * a;
+    Local { f, w, z, c, ip }
+}
+
+/// The residual `r = A⁺A u` of one sample and its Jacobian with respect to `A` (`Q×(S·Q)`,
+/// column `s·Q + i` the derivative by `A_{si}`): `∂r/∂A_{si} = (I − P)_{:,i} w_s + (A⁺)_{:,s} z_i`
+/// (module docs).
+pub fn residual_jacobian(a: &DMatrix<f64>, u: &[f64]) -> (DVector<f64>, DMatrix<f64>) {
+    let (s, q) = a.shape();
+    let l = local(a, u);
+    let apinv = a.transpose() * &l.c;
+    let r = DVector::from_column_slice(u) - &l.z;
+    let mut j = DMatrix::zeros(q, s * q);
+    for ss in 0..s {
+        for i in 0..q {
+            let col = l.ip.column(i) * l.w[ss] + apinv.column(ss) * l.z[i];
+            j.set_column(ss * q + i, &col);
+        }
+    }
+    (r, j)
+}
+
+/// `f(Λ) = Σ_n ‖A_n⁺A_n u_n‖²` over the samples `idx` of `data` (the NPOE numerator).
+pub fn projection_objective(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>, lambda: &DMatrix<f64>) -> f64 {
+    objective(&Features::new(data, idx, map), lambda)
+}
+
+pub(crate) fn objective(feat: &Features, lambda: &DMatrix<f64>) -> f64 {
+    let n = feat.len();
+    let parts: Vec<f64> = (0..n.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            (c * CHUNK..((c + 1) * CHUNK).min(n))
+                .map(|j| {
+                    let a = feat.constraint(lambda, j);
+                    let c = gram_pinv(&a);
+                    let au = &a * DVector::from_column_slice(feat.u(j));
+                    au.dot(&(&c * &au))
+                })
+                .sum()
+        })
+        .collect();
+    parts.iter().sum()
+}
+
+/// `f`, the gradient `∇(½f)` (`S×T`) and the Gauss–Newton matrix (`ST×ST`, parameters ordered
+/// `s·T + k` as `Λ_{sk}`) at `Λ`.
+pub(crate) fn gauss_newton(feat: &Features, lambda: &DMatrix<f64>) -> (f64, DMatrix<f64>, DMatrix<f64>) {
+    let n = feat.len();
+    let (s, t, q) = (lambda.nrows(), feat.t(), feat.q());
+    let np = s * t;
+    let parts: Vec<(f64, DMatrix<f64>, DMatrix<f64>)> = (0..n.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let range = c * CHUNK..((c + 1) * CHUNK).min(n);
+            let mut f = 0.0;
+            let mut g = DMatrix::zeros(s, t);
+            let h = match feat {
+                Features::Dense { phi, .. } => {
+                    // H = Σ V Vᵀ, V = [w ⊗ Φ(I−P) | (√c_m e_m) ⊗ Φz] (ST × (Q+S)).
+                    let mut v = DMatrix::zeros(np, range.len() * (q + s));
+                    for (jj, j) in range.clone().enumerate() {
+                        let a = feat.constraint(lambda, j);
+                        let l = local(&a, feat.u(j));
+                        let m = DMatrix::from_column_slice(t, q, &phi[j * t * q..(j + 1) * t * q]);
+                        let y = &m * &l.z;
+                        let b = &m * &l.ip;
+                        f += l.f;
+                        g += &l.w * y.transpose();
+                        let base = jj * (q + s);
+                        for col in 0..q {
+                            let mut dst = v.column_mut(base + col);
+                            for ss in 0..s {
+                                for k in 0..t {
+                                    dst[ss * t + k] = l.w[ss] * b[(k, col)];
+                                }
+                            }
+                        }
+                        let e = l.c.clone().symmetric_eigen();
+                        for mm in 0..s {
+                            let sc = e.eigenvalues[mm].max(0.0).sqrt();
+                            let mut dst = v.column_mut(base + q + mm);
+                            for ss in 0..s {
+                                for k in 0..t {
+                                    dst[ss * t + k] = sc * e.eigenvectors[(ss, mm)] * y[k];
+                                }
+                            }
+                        }
+                    }
+                    &v * v.transpose()
+                }
+                Features::Rbf { k, phi, .. } => {
+                    let k = *k;
+                    let sq = s * q;
+                    // Blocks H[(k, k')] = Σ φ_k φ_k' G_n, G_n = wwᵀ⊗(I−P) + C⊗zzᵀ (SQ×SQ).
+                    let mut blocks = vec![DMatrix::<f64>::zeros(sq, sq); k * k];
+                    let mut gn = DMatrix::zeros(sq, sq);
+                    for j in range.clone() {
+                        let a = feat.constraint(lambda, j);
+                        let l = local(&a, feat.u(j));
+                        let ph = &phi[j * k..(j + 1) * k];
+                        f += l.f;
+                        for (kk, &fk) in ph.iter().enumerate() {
+                            for ss in 0..s {
+                                for i in 0..q {
+                                    g[(ss, kk * q + i)] += fk * l.w[ss] * l.z[i];
+                                }
+                            }
+                        }
+                        for ss in 0..s {
+                            for s2 in 0..s {
+                                let (ww, cc) = (l.w[ss] * l.w[s2], l.c[(ss, s2)]);
+                                for i in 0..q {
+                                    for i2 in 0..q {
+                                        gn[(ss * q + i, s2 * q + i2)] = ww * l.ip[(i, i2)] + cc * l.z[i] * l.z[i2];
+                                    }
+                                }
+                            }
+                        }
+                        let max = ph.iter().copied().fold(0.0, f64::max);
+                        let active: Vec<usize> = (0..k).filter(|&kk| ph[kk] >= HESSIAN_CUTOFF * max).collect();
+                        for &k1 in &active {
+                            for &k2 in &active {
+                                let c = ph[k1] * ph[k2];
+                                blocks[k1 * k + k2].iter_mut().zip(gn.iter()).for_each(|(b, v)| *b += c * v);
+                            }
+                        }
+                    }
+                    let mut h = DMatrix::zeros(np, np);
+                    for k1 in 0..k {
+                        for k2 in 0..k {
+                            let b = &blocks[k1 * k + k2];
+                            for ss in 0..s {
+                                for i in 0..q {
+                                    for s2 in 0..s {
+                                        for i2 in 0..q {
+                                            h[(ss * t + k1 * q + i, s2 * t + k2 * q + i2)] =
+                                                b[(ss * q + i, s2 * q + i2)];
+                                        }
+                                    }
+                                }
+                            }
+                        }
+                    }
+                    h
+                }
+            };
+            (f, g, h)
+        })
+        .collect();
+    let mut f = 0.0;
+    let mut g = DMatrix::zeros(s, t);
+    let mut h = DMatrix::zeros(np, np);
+    for (pf, pg, ph) in parts {
+        f += pf;
+        g += pg;
+        h += ph;
+    }
+    (f, g, h)
+}
+
+/// `Λ ← (Λ M Λᵀ)^{-1/2} Λ`: rows orthonormal in the metric `M` (`None`: `ΛΛᵀ = I`). Leaves the
+/// row space, hence every projection, unchanged; `None` when `Λ` has lost rank.
+pub fn normalise_rows(lambda: &DMatrix<f64>, metric: Option<&DMatrix<f64>>) -> Option<DMatrix<f64>> {
+    let g = match metric {
+        Some(m) => lambda * m * lambda.transpose(),
+        None => lambda * lambda.transpose(),
+    };
+    let e = g.symmetric_eigen();
+    let max = e.eigenvalues.iter().copied().fold(0.0, f64::max);
+    if !(max > 0.0) || e.eigenvalues.iter().any(|&v| !(v > 1e-14 * max)) {
+        return None;
+    }
+    let isq = e.eigenvalues.map(|v| 1.0 / v.sqrt());
+    Some(&e.eigenvectors * DMatrix::from_diagonal(&isq) * e.eigenvectors.transpose() * lambda)
+}
+
+/// Minimises `f(Λ)` (module docs) from `start` by Levenberg–Marquardt over the samples `idx` of
+/// `data` with features `map`; rows are kept normalised in `metric` (`None`: orthonormal,
+/// `ΛΛᵀ = I`; RBF features: `M = mean Φ_A Φ_Aᵀ`). The objective never rises; data fitted exactly
+/// (`f ≤ 1e-24 · Σ‖u‖²`) are returned as given.
+pub fn refine(
+    data: &Dataset,
+    idx: &[usize],
+    map: &FeatureMap<'_>,
+    start: &DMatrix<f64>,
+    metric: Option<&DMatrix<f64>>,
+    options: &RefineOptions,
+) -> Result<Refinement> {
+    let feat = Features::new(data, idx, map);
+    if start.ncols() != feat.t() {
+        return Err(Error::Shape(format!("Λ has {} columns but Φ_A has T = {} rows", start.ncols(), feat.t())));
+    }
+    refine_features(&feat, start, metric, options)
+}
+
+pub(crate) fn refine_features(
+    feat: &Features,
+    start: &DMatrix<f64>,
+    metric: Option<&DMatrix<f64>>,
+    options: &RefineOptions,
+) -> Result<Refinement> {
+    let n = feat.len().max(1) as f64;
+    let scale: f64 = (0..feat.len()).map(|j| feat.u(j).iter().map(|v| v * v).sum::<f64>()).sum();
+    let mut lambda = start.clone();
+    let f0 = objective(feat, &lambda);
+    let mut f = f0;
+    let mut iterations = 0;
+    let (s, t) = lambda.shape();
+    let mut mu = 1e-3;
+    if f0.is_finite() && f0 > 1e-24 * scale && s > 0 {
+        'outer: for _ in 0..options.max_iterations {
+            let (_, g, h) = gauss_newton(feat, &lambda);
+            let gv = DVector::from_iterator(
+                s * t,
+                (0..s).flat_map(|ss| (0..t).map(move |k| (ss, k))).map(|(ss, k)| g[(ss, k)]),
+            );
+            let mean_diag = h.diagonal().mean().max(f64::MIN_POSITIVE);
+            loop {
+                let mut a = h.clone();
+                for d in 0..s * t {
+                    a[(d, d)] += mu * (h[(d, d)] + 1e-6 * mean_diag);
+                }
+                let Some(chol) = a.cholesky() else {
+                    mu *= 10.0;
+                    if mu > 1e12 {
+                        break 'outer;
+                    }
+                    continue;
+                };
+                let step = chol.solve(&(-&gv));
+                let trial = DMatrix::from_fn(s, t, |ss, k| lambda[(ss, k)] + step[ss * t + k]);
+                let accepted = normalise_rows(&trial, metric).and_then(|cand| {
+                    let fc = objective(feat, &cand);
+                    (fc.is_finite() && fc < f).then_some((cand, fc))
+                });
+                match accepted {
+                    Some((cand, fc)) => {
+                        let gain = f - fc;
+                        lambda = cand;
+                        f = fc;
+                        iterations += 1;
+                        mu = (mu / 3.0).max(1e-12);
+                        if gain <= options.tolerance * f {
+                            break 'outer;
+                        }
+                        break;
+                    }
+                    None => {
+                        mu *= 4.0;
+                        if mu > 1e12 {
+                            break 'outer;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    Ok(Refinement { lambda, objectives: Objectives { closed_form: f0 / n, refined: f / n, iterations } })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cluster::Rbf;
+
+    fn random(r: usize, c: usize, seed: u64) -> DMatrix<f64> {
+        use rand::Rng;
+        let mut rng = crate::rng::stream(seed, &[]);
+        DMatrix::from_fn(r, c, |_, _| rng.random::<f64>() * 2.0 - 1.0)
+    }
+
+    fn pu(a: &DMatrix<f64>, u: &[f64]) -> DVector<f64> {
+        let p = DMatrix::identity(a.ncols(), a.ncols()) - crate::linalg::null_space_projection(a);
+        p * DVector::from_column_slice(u)
+    }
+
+    #[test]
+    fn residual_jacobian_matches_finite_differences() {
+        for (s, q, seed) in [(1, 3, 1), (2, 5, 2), (3, 7, 3)] {
+            let a = random(s, q, seed);
+            let u: Vec<f64> = random(q, 1, seed + 10).iter().copied().collect();
+            let (r, j) = residual_jacobian(&a, &u);
+            assert!((&r - pu(&a, &u)).norm() < 1e-12);
+            let h = 1e-6;
+            for ss in 0..s {
+                for i in 0..q {
+                    let mut ap = a.clone();
+                    ap[(ss, i)] += h;
+                    let mut am = a.clone();
+                    am[(ss, i)] -= h;
+                    let fd = (pu(&ap, &u) - pu(&am, &u)) / (2.0 * h);
+                    let err = (fd - j.column(ss * q + i)).norm();
+                    assert!(err < 1e-7, "S={s} Q={q} ({ss},{i}): {err}");
+                }
+            }
+            // S = 1: the residual norm is |aᵀu|/‖a‖.
+            if s == 1 {
+                let au: f64 = a.row(0).iter().zip(&u).map(|(x, y)| x * y).sum();
+                assert!((r.norm() - au.abs() / a.norm()).abs() < 1e-12);
+            }
+        }
+    }
+
+    /// Samples with random `Φ_A` (T×Q) or RBF features, and random actions.
+    fn dense_and_rbf(n: usize) -> (Dataset, Rbf) {
+        let (p, q, t) = (2, 4, 5);
+        let x: Vec<f64> = random(n * p, 1, 20).iter().copied().collect();
+        let u: Vec<f64> = random(n * q, 1, 21).iter().copied().collect();
+        let mut d = Dataset::from_states_actions(p, q, x.clone(), u).unwrap();
+        d.phi_a = Some((t, random(n * t * q, 1, 22).iter().copied().collect()));
+        let rbf = Rbf::fit(&x, p, 3, 0).unwrap();
+        (d, rbf)
+    }
+
+    #[test]
+    fn gradient_and_gauss_newton_match_finite_differences() {
+        let (data, rbf) = dense_and_rbf(60);
+        let idx: Vec<usize> = (0..data.len()).collect();
+        for map in [FeatureMap::Data { t: 5 }, FeatureMap::Rbf(&rbf)] {
+            let feat = Features::new(&data, &idx, &map);
+            let t = feat.t();
+            let s = 2;
+            let lambda = random(s, t, 30);
+            let (f, g, h) = gauss_newton(&feat, &lambda);
+            assert!((f - objective(&feat, &lambda)).abs() < 1e-10 * f);
+            let eps = 1e-6;
+            // ∇(½f) against central differences of f.
+            for ss in 0..s {
+                for k in 0..t {
+                    let mut lp = lambda.clone();
+                    lp[(ss, k)] += eps;
+                    let mut lm = lambda.clone();
+                    lm[(ss, k)] -= eps;
+                    let fd = (objective(&feat, &lp) - objective(&feat, &lm)) / (4.0 * eps);
+                    assert!((fd - g[(ss, k)]).abs() < 1e-6 * (1.0 + g.abs().max()), "{fd} vs {}", g[(ss, k)]);
+                }
+            }
+            // Gauss–Newton matrix = Σ JᵀJ with J the finite-difference Jacobian of the stacked residuals.
+            let n = feat.len();
+            let q = feat.q();
+            let stacked = |l: &DMatrix<f64>| {
+                DVector::from_iterator(
+                    n * q,
+                    (0..n).flat_map(|j| pu(&feat.constraint(l, j), feat.u(j)).iter().copied().collect::<Vec<_>>()),
+                )
+            };
+            let mut jac = DMatrix::zeros(n * q, s * t);
+            for ss in 0..s {
+                for k in 0..t {
+                    let mut lp = lambda.clone();
+                    lp[(ss, k)] += eps;
+                    let mut lm = lambda.clone();
+                    lm[(ss, k)] -= eps;
+                    jac.set_column(ss * t + k, &((stacked(&lp) - stacked(&lm)) / (2.0 * eps)));
+                }
+            }
+            let want = jac.transpose() * &jac;
+            let err = (&h - &want).norm() / want.norm();
+            assert!(err < 1e-6, "{}: Gauss–Newton matrix off by {err}", map.kind());
+        }
+    }
+
+    #[test]
+    fn kronecker_path_equals_the_dense_one() {
+        let (data, rbf) = dense_and_rbf(40);
+        let idx: Vec<usize> = (0..data.len()).collect();
+        let feat = Features::new(&data, &idx, &FeatureMap::Rbf(&rbf));
+        let dense = feat.densified();
+        let lambda = random(2, feat.t(), 40);
+        let (f1, g1, h1) = gauss_newton(&feat, &lambda);
+        let (f2, g2, h2) = gauss_newton(&dense, &lambda);
+        assert!((f1 - f2).abs() < 1e-12 * f1);
+        assert!((g1 - g2).norm() < 1e-12 * (1.0 + f1));
+        // The cut-off drops features below 1e-6 of the largest: a tiny relative difference.
+        assert!((&h1 - &h2).norm() < 1e-5 * h2.norm());
+    }
+
+    #[test]
+    fn refinement_lowers_the_objective_and_keeps_rows_orthonormal() {
+        // Actions in the null space of a true Λ (2×5) under random Φ_A, plus 10 % noise.
+        let (mut data, _) = dense_and_rbf(300);
+        let (t, q) = (5, data.q);
+        let truth = normalise_rows(&random(2, t, 51), None).unwrap();
+        let noise = random(data.len() * q, 1, 52);
+        for i in 0..data.len() {
+            let phi = DMatrix::from_row_slice(t, q, &data.phi_a.as_ref().unwrap().1[i * t * q..(i + 1) * t * q]);
+            let n = crate::linalg::null_space_projection(&(&truth * phi));
+            let u = n * DVector::from_column_slice(data.u(i));
+            for c in 0..q {
+                data.u[i * q + c] = u[c] + 0.1 * noise[i * q + c];
+            }
+        }
+        let idx: Vec<usize> = (0..data.len()).collect();
+        let map = FeatureMap::Data { t };
+        let start = normalise_rows(&(&truth + random(2, t, 53) * 0.3), None).unwrap();
+        let r = refine(&data, &idx, &map, &start, None, &RefineOptions::default()).unwrap();
+        assert!(r.objectives.refined < r.objectives.closed_form);
+        assert!((&r.lambda * r.lambda.transpose() - DMatrix::identity(2, 2)).norm() < 1e-12);
+        let f = projection_objective(&data, &idx, &map, &r.lambda) / data.len() as f64;
+        assert!((f - r.objectives.refined).abs() < 1e-12 * f);
+        // At the minimum the gradient vanishes (relative to its size at the start), and the
+        // row space is near the truth's.
+        let feat = Features::new(&data, &idx, &map);
+        let g0 = gauss_newton(&feat, &start).1.norm();
+        let g1 = gauss_newton(&feat, &r.lambda).1.norm();
+        assert!(g1 < 1e-4 * g0, "gradient {g0} → {g1}, {:?}", r.objectives);
+        let off = (&r.lambda.transpose() * &r.lambda - truth.transpose() * &truth).norm();
+        assert!(off < 0.1, "row space off the truth's by {off}");
+    }
+
+    #[test]
+    fn exact_fits_are_returned_unchanged() {
+        let (mut data, _) = dense_and_rbf(50);
+        let (t, q) = (5, data.q);
+        let truth = normalise_rows(&random(2, t, 61), None).unwrap();
+        for i in 0..data.len() {
+            let phi = DMatrix::from_row_slice(t, q, &data.phi_a.as_ref().unwrap().1[i * t * q..(i + 1) * t * q]);
+            let u = crate::linalg::null_space_projection(&(&truth * phi)) * DVector::from_column_slice(data.u(i));
+            data.u[i * q..(i + 1) * q].copy_from_slice(u.as_slice());
+        }
+        let idx: Vec<usize> = (0..data.len()).collect();
+        let r = refine(&data, &idx, &FeatureMap::Data { t }, &truth, None, &RefineOptions::default()).unwrap();
+        assert_eq!(r.lambda, truth);
+        assert_eq!(r.objectives.iterations, 0);
+        assert!(r.objectives.refined < 1e-28);
+    }
+}
