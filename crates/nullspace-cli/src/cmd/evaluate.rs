@@ -16,10 +16,15 @@ use std::path::PathBuf;
 ///   NCPE  Σ‖Nπ − Nπ̃‖² / (N σ²_π)         needs Pi and N
 ///   NCCE  Σ‖u − ûûᵀπ̃‖² / (N σ²_π)        needs Pi
 /// and CCE = Σ‖u − ûûᵀπ̃‖² / N (unnormalised), which needs only X and U (real recordings).
+///
+/// With a constraint model (JSON from `learn-constraint`) instead of a policy: NPOE per group and
+/// over all samples (eq. 3.25), and NPPE (eq. 3.24) where the data carry Pi and N:
+///   nullspace evaluate constraint.json test.npz [--json errors.json]
 #[derive(clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct Args {
-    /// Policy file (JSON, from `learn-policy`).
+    /// Policy file (JSON, from `learn-policy`), or a constraint model (JSON, from
+    /// `learn-constraint`).
     pub model: PathBuf,
     /// Dataset .npz to evaluate on.
     pub data: PathBuf,
@@ -32,6 +37,9 @@ pub struct Args {
 pub fn run(args: Args) -> Result<()> {
     if let Some(json) = &args.json {
         check_not_input(json, &[&args.model, &args.data])?;
+    }
+    if super::constraint_model::is_constraint_model(&args.model) {
+        return super::constraint_model::evaluate(&args.model, &args.data, args.json.as_deref());
     }
     let policy = LocalLinearPolicy::load(&args.model)?;
     let data = read_npz(&args.data)?;

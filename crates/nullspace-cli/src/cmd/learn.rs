@@ -60,8 +60,10 @@ pub struct Args {
     #[arg(long, default_value = "geometric", value_name = "geometric|axes", requires = "robot")]
     pub jacobian: String,
     /// A state-dependent constraint with unknown Jacobian: Φ_A = φ(x) ⊗ I_Q with K normalised
-    /// Gaussian RBFs on k-means centres of each group's states, written rbf:K.
-    #[arg(long, value_name = "rbf:K")]
+    /// Gaussian RBFs on k-means centres of each group's states, written rbf:K; rbf:auto chooses
+    /// per group between the constant model and RBF models of several sizes by cross-validated
+    /// NPOE on contiguous blocks (docs/constraint.md).
+    #[arg(long, value_name = "rbf:K|rbf:auto")]
     pub state_dependent: Option<String>,
     /// The recorded actions are full actions with a task part linear in these task features Φ_b:
     /// `constant` (1), `state` ((x, 1)) or `fk` ((t, x_T, y_T, 1) of the end effector; needs
@@ -115,12 +117,15 @@ pub struct Args {
     pub json: Option<PathBuf>,
 }
 
-/// Parses `rbf:K`.
+/// Parses `rbf:K` or `rbf:auto`.
 fn parse_rbf(s: &str) -> Result<BundlePhi> {
+    if s == "rbf:auto" {
+        return Ok(BundlePhi::RbfAuto);
+    }
     match s.strip_prefix("rbf:").map(str::parse::<usize>) {
         Some(Ok(k)) if k >= 1 => Ok(BundlePhi::Rbf { k }),
         _ => Err(Error::Invalid(format!(
-            "--state-dependent '{s}': expected rbf:K with K a positive integer, e.g. rbf:10"
+            "--state-dependent '{s}': expected rbf:K with K a positive integer, e.g. rbf:10, or rbf:auto"
         ))),
     }
 }

@@ -4,7 +4,7 @@
 use crate::common::{fmt_num, progress, timed};
 use nullspace::constraint::{
     Baseline, BaselineOptions, ClosedForm, ConstraintGroup, ConstraintModel, ConstraintOptions, ForcedAction,
-    PhiSource, TaskFeatures,
+    PhiSource, RefineOptions, TaskFeatures,
 };
 use nullspace::data::atomic::check_not_input;
 use nullspace::data::npz::{read_array, read_npz};
@@ -34,8 +34,9 @@ pub struct Args {
     /// Where Phi_A comes from: `data` (the file's Phi_A), `jacobian` (the robot's 6×Q geometric
     /// Jacobian at q = the first Q state coordinates), `axes` (its 9×Q frame-axes Jacobian),
     /// `identity` (a constraint in joint space), `rbf:K` (K normalised RBF features of the state,
-    /// φ(x) ⊗ I_Q, for a state-dependent constraint with no known Jacobian) or `rbf:auto` (K and a
-    /// ridge chosen by held-out NPOE). Default: `data` if the file holds Phi_A, else `identity`.
+    /// φ(x) ⊗ I_Q, for a state-dependent constraint with no known Jacobian) or `rbf:auto` (the
+    /// constant model or RBF models of several sizes, chosen by cross-validated NPOE on
+    /// contiguous blocks of each group). Default: `data` if the file holds Phi_A, else `rbf:auto`.
     #[arg(long, value_name = "SOURCE")]
     pub phi: Option<String>,
     /// Constraint dimension S for every group (default: chosen from the noise-whitened spectrum,
@@ -60,9 +61,13 @@ pub struct Args {
     /// Only these groups (comma-separated labels), e.g. `--groups 0,3`.
     #[arg(long, value_delimiter = ',', value_name = "LABELS")]
     pub groups: Option<Vec<i64>>,
-    /// Seed of k-means (RBF features) and of the held-out split / baseline restarts.
+    /// Seed of k-means (RBF features) and of the baseline restarts.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Keep the closed form as is: no refinement on the projection error Σ‖A⁺A u‖² (by default
+    /// the closed form is refined by Levenberg–Marquardt; exact fits stay as they are).
+    #[arg(long)]
+    pub no_refine: bool,
 }
 
 /// The estimator chosen on the command line.
@@ -98,7 +103,7 @@ pub fn run(args: Args) -> Result<()> {
     let phi: PhiSource = match &args.phi {
         Some(s) => s.parse()?,
         None if data.phi_a.is_some() => PhiSource::Data,
-        None => PhiSource::Identity,
+        None => PhiSource::Rbf(nullspace::constraint::RbfFeatures::Auto),
     };
     let robot = match &args.robot {
         Some(r) => Some(Robot::from_name_or_file(r)?),
@@ -109,6 +114,7 @@ pub fn run(args: Args) -> Result<()> {
         dim: args.dim,
         groups: args.groups.clone(),
         robot: robot.clone(),
+        refine: (!args.no_refine && args.method == "closed-form").then(RefineOptions::default),
         ..Default::default()
     };
     options.rbf.seed = args.seed;
@@ -163,7 +169,7 @@ pub fn run(args: Args) -> Result<()> {
         groups.len(),
         data.p,
         data.q,
-        args.phi.as_deref().unwrap_or(if matches!(phi, PhiSource::Data) { "data" } else { "identity" }),
+        args.phi.as_deref().unwrap_or(if matches!(phi, PhiSource::Data) { "data" } else { "rbf:auto" }),
         args.method,
         match &estimator {
             Estimator::Forced(_, r, _) =>
@@ -230,10 +236,44 @@ pub fn run(args: Args) -> Result<()> {
                 r.len()
             );
         }
+        if let Some(o) = &g.objectives {
+            println!(
+                "{:>8} projection error mean ‖A⁺Au‖²: closed form {}, refined {} ({} Levenberg–Marquardt steps)",
+                "",
+                fmt_num(o.closed_form),
+                fmt_num(o.refined),
+                o.iterations
+            );
+        }
+        if let Some(sel) = &g.selection {
+            print_selection(sel);
+        }
     }
     if normaliser == Some(Normaliser::Actions) {
         println!("(no Pi in the data: NPOE is normalised by the variance of U instead of that of the true policy)");
     }
     println!("wrote {}", args.out.display());
     Ok(())
+}
+
+/// The candidates of `rbf:auto` and its choice, one line each.
+fn print_selection(sel: &nullspace::constraint::selection::Selection) {
+    println!(
+        "{:>8} model selection: CV-NPOE on {} contiguous blocks (ties within {} % go to the simpler model)",
+        "",
+        sel.folds,
+        sel.tie_tolerance * 100.0
+    );
+    println!("{:>10} {:<10} {:>8} {:>12} {:>12}", "", "model", "ridge", "closed form", "refined");
+    for (i, c) in sel.candidates.iter().enumerate() {
+        println!(
+            "{:>10} {:<10} {:>8} {:>12} {:>12}{}",
+            "",
+            c.name(),
+            c.ridge.map_or("-".to_string(), |r| format!("{r:.0e}")),
+            fmt_num(c.closed_form),
+            c.refined.map_or("-".to_string(), fmt_num),
+            if i == sel.chosen { "  <- chosen" } else { "" }
+        );
+    }
 }

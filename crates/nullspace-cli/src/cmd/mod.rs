@@ -1,5 +1,6 @@
 //! One module per subcommand: its arguments (clap) and its `run`.
 
+pub mod constraint_model;
 pub mod demo;
 pub mod evaluate;
 pub mod learn;

@@ -16,6 +16,10 @@ use std::path::{Path, PathBuf};
 ///   nullspace predict MODEL_DIR STATES --out FILE
 /// STATES is a .npz with X (or a CSV with x0… columns); FILE (.npz: X, Pi, N as G×N×Q×Q,
 /// constraint; otherwise CSV: x…, pi…, N_g<label>_i_j) holds π̃(x) and, per group, Ñ(x).
+///
+/// With a constraint model (JSON from `learn-constraint`): OUT.npz holds N (N×Q×Q), Ñ(x) of
+/// every sample of DATA for its constraint group, and the labels `constraint`:
+///   nullspace predict constraint.json DATA.npz --out P.npz
 #[derive(clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct Args {
@@ -53,6 +57,9 @@ pub fn run(args: Args) -> Result<()> {
     if args.model.is_dir() {
         // A model bundle from `learn`: π̃ and Ñ per group (docs/recordings.md).
         return super::predict_bundle::run(&args.model, &args.data, &args.out);
+    }
+    if super::constraint_model::is_constraint_model(&args.model) {
+        return super::constraint_model::predict(&args.model, &args.data, &args.out);
     }
     let (n, t) = timed(|| predict_policy(&args.model, &args.data, &args.out));
     println!("predicted {} states in {t:.2} s; wrote {}", n?, args.out.display());

@@ -108,10 +108,20 @@ impl GroupEstimator for ClosedForm {
         let whitened = o.dim.is_none().then(|| group_whitened_spectrum(data, idx, &map, &d));
         let dim = o.dim.or_else(|| whitened.as_ref().map(|w| o.rule.choose(w).dim));
         let (lambda, eigenvalues, dim) = smallest_rows(&d, dim, &o.rule);
+        let (lambda, objectives) = match &o.refine {
+            Some(r) => {
+                let start = DMatrix::from_fn(dim, t, |s, k| lambda[s][k]);
+                let refined = super::refine::refine(data, idx, &map, &start, None, r)?;
+                let rows = refined.lambda.row_iter().map(|r| r.iter().copied().collect()).collect();
+                (rows, Some(refined.objectives))
+            }
+            None => (lambda, None),
+        };
         Ok(ConstraintGroup {
             dim,
             lambda,
             eigenvalues,
+            objectives,
             dim_spectrum: whitened,
             ..ConstraintGroup::base(label, Method::ClosedForm, map.kind(), t, idx.len(), o.dim.is_none())
         })

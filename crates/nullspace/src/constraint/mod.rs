@@ -20,6 +20,7 @@ pub mod forced;
 pub mod model;
 pub mod refine;
 pub mod scatter;
+pub mod selection;
 pub mod state_dependent;
 pub mod task_features;
 
@@ -54,6 +55,9 @@ pub struct ConstraintOptions {
     pub groups: Option<Vec<i64>>,
     /// The robot whose Jacobians `PhiSource::Jacobian` and `Axes` use; `None`: the LWR-III.
     pub robot: Option<Robot>,
+    /// Refine the closed form on the projection error ([`refine`]); `None`: the closed form as is.
+    #[serde(default)]
+    pub refine: Option<RefineOptions>,
 }
 
 impl Default for ConstraintOptions {
@@ -66,6 +70,7 @@ impl Default for ConstraintOptions {
             rbf: RbfOptions::default(),
             groups: None,
             robot: None,
+            refine: None,
         }
     }
 }
@@ -102,6 +107,12 @@ impl ConstraintOptions {
             PhiSource::Axes => Ok(FeatureMap::Axes(robot)),
             PhiSource::Identity => Ok(FeatureMap::Identity),
         }
+    }
+
+    /// Refines every closed-form estimate on the projection error with `refine` (`None`: off).
+    pub fn refine(mut self, refine: Option<RefineOptions>) -> Self {
+        self.refine = refine;
+        self
     }
 
     /// Sets the constraint dimension `S` (`None`: choose from the spectrum).

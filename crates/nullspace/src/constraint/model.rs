@@ -95,6 +95,13 @@ pub struct ConstraintGroup {
     /// is then empty, as `Λ` changes with the state.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub angle_rbf: Option<Rbf>,
+    /// The projection error `mean_n ‖A_n⁺A_n u_n‖²` of the closed form and after refinement
+    /// (`constraint::refine`), when refined.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub objectives: Option<super::refine::Objectives>,
+    /// The candidates `rbf:auto` scored by held-out NPOE and its choice (`constraint::selection`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub selection: Option<super::selection::Selection>,
 }
 
 /// A group's `Λ̃`: fixed, or depending on the state through the baseline's angles.
@@ -145,6 +152,8 @@ impl ConstraintGroup {
             dim_spectrum: None,
             baseline: None,
             angle_rbf: None,
+            objectives: None,
+            selection: None,
         }
     }
 

@@ -107,6 +107,7 @@ impl Features {
 
     /// The same samples with RBF features written out densely (`Φ_A = φ ⊗ I_Q`), to check the
     /// Kronecker path against the general one.
+    #[cfg(test)]
     pub(crate) fn densified(&self) -> Self {
         match self {
             Features::Dense { t, q, phi, u } => Features::Dense { t: *t, q: *q, phi: phi.clone(), u: u.clone() },

@@ -23,9 +23,7 @@ use super::{check_group, closed_form::group_scatter, ConstraintOptions};
 use crate::cluster::Rbf;
 use crate::data::Dataset;
 use crate::error::{Error, Result};
-use crate::linalg::null_space_projection;
 use nalgebra::DMatrix;
-use rand::seq::SliceRandom;
 use serde::{Deserialize, Serialize};
 
 /// Hyper-parameters of the RBF variant.
@@ -33,12 +31,23 @@ use serde::{Deserialize, Serialize};
 pub struct RbfOptions {
     /// Numbers of features tried by `rbf:auto`.
     pub k_grid: Vec<usize>,
-    /// Ridges tried by `rbf:auto` (relative to the mean eigenvalue of `D̄`).
+    /// Ridges tried by `rbf:auto` (relative to the mean eigenvalue of `D̄`); extended by factors
+    /// of 100 while the best is at an edge (see `selection`).
     pub ridge_grid: Vec<f64>,
     /// Ridge used with `rbf:K`.
     pub ridge: f64,
-    /// Fraction of each group held out to score the `rbf:auto` candidates.
-    pub holdout: f64,
+    /// Contiguous blocks of each group (in sample order: recordings are time series) that
+    /// `rbf:auto` cross-validates its candidates on.
+    #[serde(default = "default_folds")]
+    pub folds: usize,
+    /// k-means restarts per RBF candidate; the centres with the smallest within-cluster sum of
+    /// squares are kept.
+    #[serde(default = "default_restarts")]
+    pub restarts: usize,
+    /// Candidates whose held-out NPOE is within this fraction of the best count as tied; the
+    /// simplest of them (constant, then fewer features) is chosen.
+    #[serde(default = "default_tie")]
+    pub tie_tolerance: f64,
     /// Each centre must keep at least this many samples per action dimension on average
     /// (larger `K` are skipped).
     pub min_samples_per_feature: usize,
@@ -54,7 +63,9 @@ impl Default for RbfOptions {
             k_grid: vec![5, 10, 20, 40],
             ridge_grid: vec![1e-8, 1e-6, 1e-4, 1e-2],
             ridge: 1e-6,
-            holdout: 0.2,
+            folds: default_folds(),
+            restarts: default_restarts(),
+            tie_tolerance: default_tie(),
             min_samples_per_feature: 4,
             samples_per_cluster: 10,
             seed: 0,
@@ -62,8 +73,20 @@ impl Default for RbfOptions {
     }
 }
 
+fn default_folds() -> usize {
+    5
+}
+
+fn default_restarts() -> usize {
+    3
+}
+
+fn default_tie() -> f64 {
+    0.02
+}
+
 /// States of the samples `idx`, `n×P` row-major.
-fn states(data: &Dataset, idx: &[usize]) -> Vec<f64> {
+pub(crate) fn states(data: &Dataset, idx: &[usize]) -> Vec<f64> {
     idx.iter().flat_map(|&i| data.x(i).iter().copied()).collect()
 }
 
@@ -72,7 +95,7 @@ fn states(data: &Dataset, idx: &[usize]) -> Vec<f64> {
 /// each cluster's action scatter `Σ u uᵀ` is divided by its trace, and the spectra are averaged
 /// with the traces as weights. Small clusters keep the constraint's variation inside one cluster
 /// (its curvature) well below the jump at `S`.
-fn local_spectrum(data: &Dataset, idx: &[usize], samples_per_cluster: usize, seed: u64) -> Result<Vec<f64>> {
+pub(crate) fn local_spectrum(data: &Dataset, idx: &[usize], samples_per_cluster: usize, seed: u64) -> Result<Vec<f64>> {
     let (p, q) = (data.p, data.q);
     let k = (idx.len() / samples_per_cluster.max(1)).clamp(1, 100);
     let xs = states(data, idx);
@@ -101,13 +124,17 @@ fn local_spectrum(data: &Dataset, idx: &[usize], samples_per_cluster: usize, see
 }
 
 /// A fit of the generalised problem on given features: `(Λ̃ rows, generalised eigenvalues)`.
-struct Solution {
-    lambda: DMatrix<f64>,
-    eigenvalues: Vec<f64>,
+pub(crate) struct Solution {
+    /// `Λ̃`, `S×T`, `Λ̃ M Λ̃ᵀ = I`.
+    pub lambda: DMatrix<f64>,
+    /// The generalised eigenvalues, ascending.
+    pub eigenvalues: Vec<f64>,
+    /// The metric `M = G ⊗ I_Q` (with its jitter).
+    pub metric: DMatrix<f64>,
 }
 
 /// Solves `(D̄ + ρ s I) λ = μ M λ` for the `dim` smallest `μ`, `s = tr(D̄)/T`, rows `Λ M Λᵀ = I`.
-fn solve(
+pub(crate) fn solve(
     data: &Dataset,
     idx: &[usize],
     rbf: &Rbf,
@@ -131,7 +158,7 @@ fn solve(
             }
         }
     }
-    let chol = m.cholesky().ok_or_else(|| {
+    let chol = m.clone().cholesky().ok_or_else(|| {
         Error::InsufficientData(format!(
             "group {label}: the RBF features are linearly dependent on the data (fewer distinct states than features?)"
         ))
@@ -152,24 +179,7 @@ fn solve(
     let lambda_cols = lt
         .solve_upper_triangular(&w.columns(0, dim).clone_owned())
         .ok_or_else(|| Error::Invalid(format!("group {label}: singular RBF metric")))?;
-    Ok(Solution { lambda: lambda_cols.transpose(), eigenvalues })
-}
-
-/// NPOE of a candidate on the samples `idx`, normalised by the variance of their actions (only
-/// the ranking of candidates matters).
-fn holdout_npoe(data: &Dataset, idx: &[usize], rbf: &Rbf, lambda: &DMatrix<f64>) -> f64 {
-    let map = FeatureMap::Rbf(rbf);
-    let q = data.q;
-    let mut err = 0.0;
-    for &i in idx {
-        let phi = map.matrix(data.x(i), q, None).unwrap_or_else(|_| DMatrix::zeros(map.rows(q), q));
-        let n = null_space_projection(&(lambda * phi));
-        let u = data.u_view(i);
-        err += (u - &n * u).norm_squared();
-    }
-    let u: Vec<f64> = idx.iter().flat_map(|&i| data.u(i).iter().copied()).collect();
-    let var = crate::metrics::policy_variance(&u, q);
-    err / (idx.len() as f64 * var.max(f64::MIN_POSITIVE))
+    Ok(Solution { lambda: lambda_cols.transpose(), eigenvalues, metric: m })
 }
 
 /// The largest number of features the group supports.
@@ -178,7 +188,7 @@ fn k_cap(n: usize, q: usize, o: &super::RbfOptions) -> usize {
 }
 
 /// The numbers of features to try: the fixed `K`, or the grid's values the group supports.
-fn candidates(n: usize, q: usize, features: &RbfFeatures, ro: &RbfOptions) -> Vec<usize> {
+pub(crate) fn candidates(n: usize, q: usize, features: &RbfFeatures, ro: &RbfOptions) -> Vec<usize> {
     match features {
         RbfFeatures::Fixed(k) => vec![*k],
         RbfFeatures::Auto => {
@@ -213,8 +223,8 @@ pub(crate) fn check(
     Ok(())
 }
 
-/// Fits one group with RBF features (fixed `K`, or `K` and ridge by held-out NPOE); the inputs
-/// have passed [`check`].
+/// Fits one group with RBF features (fixed `K`, or the model chosen by `selection` for
+/// `rbf:auto`); the inputs have passed [`check`].
 pub(crate) fn fit_group(
     data: &Dataset,
     label: i64,
@@ -222,57 +232,45 @@ pub(crate) fn fit_group(
     features: &RbfFeatures,
     o: &ConstraintOptions,
 ) -> Result<ConstraintGroup> {
-    let (p, q) = (data.p, data.q);
+    let q = data.q;
     let ro = &o.rbf;
-    let candidates = candidates(idx.len(), q, features, ro);
-    let xs = states(data, idx);
-    let seed = ro.seed ^ (label as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    let seed = group_seed(ro.seed, label);
     let spectrum =
         local_spectrum(data, idx, ro.samples_per_cluster * q, seed).map_err(|e| e.within(format!("group {label}")))?;
     let dim = match o.dim {
         Some(s) => s,
         None => o.rule.choose(&spectrum).dim,
     };
-
-    let (k, ridge) = match features {
-        RbfFeatures::Fixed(k) => (*k, ro.ridge),
-        RbfFeatures::Auto => {
-            let mut order = idx.to_vec();
-            order.shuffle(&mut crate::rng::stream(seed, &[0x686f_6c64]));
-            let n_val = ((idx.len() as f64 * ro.holdout).round() as usize).clamp(1, idx.len().saturating_sub(1).max(1));
-            let (val, train) = order.split_at(n_val);
-            let mut train = train.to_vec();
-            train.sort_unstable();
-            let mut best: Option<(f64, usize, f64)> = None;
-            for &k in &candidates {
-                if train.len() < k * q {
-                    continue;
-                }
-                let xt = states(data, &train);
-                let Ok(rbf) = Rbf::fit(&xt, p, k, seed) else {
-                    continue;
-                };
-                let d = group_scatter(data, &train, &FeatureMap::Rbf(&rbf));
-                for &ridge in &ro.ridge_grid {
-                    let Ok(sol) = solve(data, &train, &rbf, &d, ridge, dim, label) else {
-                        continue;
-                    };
-                    let score = holdout_npoe(data, val, &rbf, &sol.lambda);
-                    if score.is_finite() && best.is_none_or(|b| score < b.0) {
-                        best = Some((score, k, ridge));
-                    }
-                }
-            }
-            let (_, k, ridge) = best.ok_or_else(|| {
-                Error::InsufficientData(format!(
-                    "group {label}: no RBF feature count could be fitted on {} samples",
-                    idx.len()
-                ))
-            })?;
-            (k, ridge)
+    match features {
+        RbfFeatures::Auto => super::selection::select(data, label, idx, dim, spectrum, o),
+        RbfFeatures::Fixed(k) => {
+            let rbf = Rbf::fit(&states(data, idx), data.p, *k, seed).map_err(|e| e.within(format!("group {label}")))?;
+            fit_on_features(data, label, idx, rbf, ro.ridge, dim, spectrum, o)
         }
-    };
-    let rbf = Rbf::fit(&xs, p, k, seed).map_err(|e| e.within(format!("group {label}")))?;
+    }
+}
+
+/// The seed of a group's k-means: the options' seed mixed with its label.
+pub(crate) fn group_seed(seed: u64, label: i64) -> u64 {
+    seed ^ (label as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+}
+
+/// Fits one group on the RBF features `rbf` with ridge `ridge` and dimension `dim` (the closed
+/// form of the generalised problem, then, when the options ask for it, the refinement on the
+/// projection error with rows kept at `Λ M Λᵀ = I`); `spectrum` is the local spectrum `S` was
+/// read from.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn fit_on_features(
+    data: &Dataset,
+    label: i64,
+    idx: &[usize],
+    rbf: Rbf,
+    ridge: f64,
+    dim: usize,
+    spectrum: Vec<f64>,
+    o: &ConstraintOptions,
+) -> Result<ConstraintGroup> {
+    let q = data.q;
     let t = rbf.len() * q;
     if idx.len() < t {
         return Err(Error::InsufficientData(format!(
@@ -281,17 +279,26 @@ pub(crate) fn fit_group(
             rbf.len()
         )));
     }
-    let d = group_scatter(data, idx, &FeatureMap::Rbf(&rbf));
+    let map = FeatureMap::Rbf(&rbf);
+    let d = group_scatter(data, idx, &map);
     super::scatter::check_finite(&d, label)?;
     let sol = solve(data, idx, &rbf, &d, ridge, dim, label)?;
+    let (lambda, objectives) = match &o.refine {
+        Some(r) => {
+            let refined = super::refine::refine(data, idx, &map, &sol.lambda, Some(&sol.metric), r)?;
+            (refined.lambda, Some(refined.objectives))
+        }
+        None => (sol.lambda, None),
+    };
     Ok(ConstraintGroup {
         dim,
-        lambda: sol.lambda.row_iter().map(|r| r.iter().copied().collect()).collect(),
+        lambda: lambda.row_iter().map(|r| r.iter().copied().collect()).collect(),
         eigenvalues: sol.eigenvalues,
         normalisation: Normalisation::Data,
         rbf: Some(rbf),
         ridge: Some(ridge),
         dim_spectrum: Some(spectrum),
+        objectives,
         ..ConstraintGroup::base(label, Method::ClosedForm, super::PhiKind::Rbf, t, idx.len(), o.dim.is_none())
     })
 }

@@ -49,6 +49,9 @@ pub enum BundlePhi {
         /// Number of RBF centres `K`.
         k: usize,
     },
+    /// `rbf:auto`: per group the constant model or RBF features of a size chosen by
+    /// cross-validated NPOE (`constraint::selection`).
+    RbfAuto,
 }
 
 impl std::fmt::Display for BundlePhi {
@@ -59,6 +62,7 @@ impl std::fmt::Display for BundlePhi {
             BundlePhi::Jacobian => write!(f, "robot Jacobian"),
             BundlePhi::Axes => write!(f, "robot frame-axes Jacobian"),
             BundlePhi::Rbf { k } => write!(f, "rbf:{k}"),
+            BundlePhi::RbfAuto => write!(f, "rbf:auto"),
         }
     }
 }
@@ -267,13 +271,14 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
         BundlePhi::Axes => PhiSource::Axes,
         BundlePhi::Identity => PhiSource::Identity,
         BundlePhi::Rbf { k } => PhiSource::Rbf(RbfFeatures::Fixed(k)),
+        BundlePhi::RbfAuto => PhiSource::Rbf(RbfFeatures::Auto),
     };
     // Every group needs at least T samples (the rows of Φ_A); say which file falls short.
     let t = match phi {
         BundlePhi::Data => data.phi_rows().unwrap_or(0),
         BundlePhi::Jacobian => 6,
         BundlePhi::Axes => 9,
-        BundlePhi::Identity => q,
+        BundlePhi::Identity | BundlePhi::RbfAuto => q,
         BundlePhi::Rbf { k } => k * q,
     };
     let task = match opts.task_features {
@@ -297,6 +302,9 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
     let mut copts = ConstraintOptions::with_phi(source).dim(opts.dim);
     copts.rbf.seed = opts.seed;
     copts.robot = robot;
+    // The closed form refined on the projection error (constraint::refine): exact fits stay
+    // as they are, the others only improve.
+    copts.refine = Some(crate::constraint::RefineOptions::default());
     let t0 = std::time::Instant::now();
     let (constraint, projections) = match &task {
         None => {
@@ -405,7 +413,7 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
 /// The task features `(R, N×R)` of `data` for the forced-action estimator, checked against the
 /// bundle's `Φ_A` and robot.
 fn task_features(f: TaskFeatures, data: &Dataset, phi: BundlePhi, robot: Option<&Robot>) -> Result<(usize, Vec<f64>)> {
-    if let BundlePhi::Rbf { .. } = phi {
+    if let BundlePhi::Rbf { .. } | BundlePhi::RbfAuto = phi {
         return Err(Error::Invalid(
             "task features (the forced-action estimator) take Phi_A from a robot, the data or the identity, not RBF \
              features"
