@@ -41,5 +41,46 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench);
+/// Refinement on the projection error (constraint::refine) on 3 000 samples: the closed form
+/// with and without it, for a Jacobian Φ_A (a fig-3.6 set, 20 % observation noise, S = 3) and
+/// for RBF features (points on a unit sphere, velocities tangent to it plus 10 % noise, K = 10).
+fn bench_refine(c: &mut Criterion) {
+    use nullspace::constraint::{PhiSource, RbfFeatures, RefineOptions};
+    let o = RecipeOptions {
+        seed: 1,
+        noise: Noise::new(0.2, NoiseKind::Observation),
+        set: Some("x,y,z".into()),
+        ..Default::default()
+    };
+    let full = simulate(Recipe::Fig36, &o).expect("simulate");
+    let jac = full.subset(&(0..3000).collect::<Vec<_>>());
+    let mut x = Vec::new();
+    let mut u = Vec::new();
+    for i in 0..3000 {
+        let (a, b) = ((i as f64 * 0.618).fract(), (i as f64 * 0.381).fract());
+        let th = a.sqrt() * 1.2;
+        let p = [th.sin() * (6.283 * b).cos(), th.sin() * (6.283 * b).sin(), th.cos()];
+        let pi = [(2.0 * p[1]).sin() + 0.3, (2.0 * p[2]).sin(), (2.0 * p[0]).sin()];
+        let d: f64 = (0..3).map(|k| p[k] * pi[k]).sum();
+        let v: Vec<f64> = (0..3).map(|k| pi[k] - d * p[k]).collect();
+        let norm = v.iter().map(|a| a * a).sum::<f64>().sqrt();
+        x.extend(p);
+        u.extend(v.iter().enumerate().map(|(k, a)| a + 0.1 * norm / 3f64.sqrt() * ((i * 7 + k * 13) as f64).sin()));
+    }
+    let sphere = nullspace::Dataset::from_states_actions(3, 3, x, u).expect("sphere data");
+    let mut g = c.benchmark_group("refine_3000");
+    g.sample_size(10).measurement_time(Duration::from_secs(10));
+    for (name, data, opts) in [
+        ("jacobian", &jac, ConstraintOptions::default().dim(Some(3))),
+        ("rbf10", &sphere, ConstraintOptions::with_phi(PhiSource::Rbf(RbfFeatures::Fixed(10))).dim(Some(1))),
+    ] {
+        let plain = ClosedForm::new(opts.clone());
+        let refined = ClosedForm::new(opts.refine(Some(RefineOptions::default())));
+        g.bench_function(format!("{name}_closed_form"), |b| b.iter(|| black_box(plain.fit(data).expect("fit"))));
+        g.bench_function(format!("{name}_refined"), |b| b.iter(|| black_box(refined.fit(data).expect("fit"))));
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench, bench_refine);
 criterion_main!(benches);

@@ -189,7 +189,9 @@ pub fn run(args: Args) -> Result<()> {
     }
     pb.finish_and_clear();
     let model_robot = matches!(phi, PhiSource::Jacobian | PhiSource::Axes).then(|| robot.unwrap_or_else(Robot::lwr3));
-    let model = ConstraintModel::new(data.p, data.q, model_robot, fitted)?;
+    let mut model = ConstraintModel::new(data.p, data.q, model_robot, fitted)?;
+    let diagnostics = nullspace::constraint::diagnostics::diagnose(&model, &data, &options.rule)?;
+    model.diagnostics = Some(diagnostics.clone());
     // Saved before the report is printed, so a closed stdout cannot lose the model.
     model.save(&args.out)?;
     // Metrics per group, each normalised over its own samples.
@@ -252,8 +254,44 @@ pub fn run(args: Args) -> Result<()> {
     if normaliser == Some(Normaliser::Actions) {
         println!("(no Pi in the data: NPOE is normalised by the variance of U instead of that of the true policy)");
     }
+    print_diagnostics(&diagnostics);
     println!("wrote {}", args.out.display());
     Ok(())
+}
+
+/// Per group its action rank and how clear `S` was; the directions constrained in every group;
+/// the warnings (also on stderr).
+fn print_diagnostics(d: &nullspace::constraint::diagnostics::Diagnostics) {
+    println!("diagnostics:");
+    for g in &d.groups {
+        let s = match (g.gap, g.clear) {
+            (None, _) => "given".to_string(),
+            (Some(gap), true) => format!("clear-cut (gap {gap:.3e}×)"),
+            (Some(gap), false) => format!(
+                "ambiguous (gap {gap:.3}×{})",
+                g.alternative.map_or(String::new(), |(s, a)| format!("; S = {s}: gap {a:.3}×"))
+            ),
+        };
+        println!("{:>8} actions of rank {} of Q = {}; S = {} {s}", g.constraint, g.rank, g.q, g.dim);
+    }
+    if let Some(c) = &d.common {
+        if c.directions.is_empty() {
+            println!("  no direction (of Phi_A = {}) is constrained in every group", c.phi);
+        } else {
+            println!(
+                "  constrained in every group (no policy can be learnt along them), in the space of Phi_A = {}:",
+                c.phi
+            );
+            for v in &c.directions {
+                let s: Vec<String> = v.iter().map(|x| format!("{x:.3}")).collect();
+                println!("    [{}]", s.join(", "));
+            }
+        }
+    }
+    for w in d.groups.iter().flat_map(|g| &g.warnings) {
+        println!("warning: {w}");
+        eprintln!("warning: {w}");
+    }
 }
 
 /// The candidates of `rbf:auto` and its choice, one line each.

@@ -69,27 +69,39 @@ pub struct DimensionChoice {
 }
 
 impl DimensionRule {
-    /// Chooses `S ∈ [1, T−1]` from eigenvalues in ascending order (`T ≥ 2` of them).
+    /// Chooses `S ∈ [1, T−1]` from eigenvalues in ascending order (`T ≥ 2` of them): the
+    /// largest of [`DimensionRule::gaps`] (the smallest `S` on a tie).
     pub fn choose(&self, ascending: &[f64]) -> DimensionChoice {
+        let gaps = self.gaps(ascending);
+        let mut best = DimensionChoice { dim: 1, gap: gaps.first().map_or(f64::NAN, |g| g.1) };
+        for &(dim, gap) in &gaps[1.min(gaps.len())..] {
+            if gap > best.gap {
+                best = DimensionChoice { dim, gap };
+            }
+        }
+        best
+    }
+
+    /// The candidates `(S, μ_{S+1}/μ_S)` (values raised to the noise floor) the rule compares:
+    /// `S = 1`, then every `S` whose `μ_S` is still small (`≤ small · μ_max`) and inside the
+    /// cluster bound. Empty for fewer than two values.
+    pub fn gaps(&self, ascending: &[f64]) -> Vec<(usize, f64)> {
         let t = ascending.len();
         if t < 2 {
-            return DimensionChoice { dim: 1, gap: f64::NAN };
+            return Vec::new();
         }
         let max = ascending[t - 1].max(f64::MIN_POSITIVE);
         let floor = self.noise_floor * max;
         let at = |k: usize| ascending[k].max(floor);
         let in_cluster = |k: usize| ascending[k].max(self.cluster_floor * max);
-        let mut best = DimensionChoice { dim: 1, gap: at(1) / at(0) };
+        let mut out = vec![(1, at(1) / at(0))];
         for s in 2..t {
             if ascending[s - 1] > self.small * max || in_cluster(s - 1) > self.cluster * in_cluster(0) {
                 break;
             }
-            let gap = at(s) / at(s - 1);
-            if gap > best.gap {
-                best = DimensionChoice { dim: s, gap };
-            }
+            out.push((s, at(s) / at(s - 1)));
         }
-        best
+        out
     }
 }
 

@@ -14,6 +14,7 @@
 pub mod baseline;
 pub mod baseline_estimator;
 pub mod closed_form;
+pub mod diagnostics;
 pub mod dimension;
 pub mod features;
 pub mod forced;

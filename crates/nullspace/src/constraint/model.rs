@@ -314,12 +314,16 @@ pub struct ConstraintModel {
     pub robot: Option<Robot>,
     /// The groups, in ascending label order.
     pub groups: Vec<ConstraintGroup>,
+    /// What `learn-constraint` found about the data (ranks, how clear `S` was, directions
+    /// constrained in every group; `constraint::diagnostics`), when recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub diagnostics: Option<super::diagnostics::Diagnostics>,
 }
 
 impl ConstraintModel {
     /// A model from fitted groups (checked as a loaded file would be).
     pub fn new(p: usize, q: usize, robot: Option<Robot>, groups: Vec<ConstraintGroup>) -> Result<Self> {
-        let m = ConstraintModel { format: FORMAT.into(), version: VERSION, p, q, robot, groups };
+        let m = ConstraintModel { format: FORMAT.into(), version: VERSION, p, q, robot, groups, diagnostics: None };
         m.validate()?;
         Ok(m)
     }

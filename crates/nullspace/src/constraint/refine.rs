@@ -49,9 +49,9 @@ pub struct RefineOptions {
 }
 
 impl Default for RefineOptions {
-    /// 30 iterations, relative tolerance `1e-9`.
+    /// 30 iterations, relative tolerance `1e-6`.
     fn default() -> Self {
-        RefineOptions { max_iterations: 30, tolerance: 1e-9 }
+        RefineOptions { max_iterations: 30, tolerance: 1e-6 }
     }
 }
 
@@ -245,9 +245,13 @@ pub(crate) fn objective(feat: &Features, lambda: &DMatrix<f64>) -> f64 {
             (c * CHUNK..((c + 1) * CHUNK).min(n))
                 .map(|j| {
                     let a = feat.constraint(lambda, j);
-                    let c = gram_pinv(&a);
                     let au = &a * DVector::from_column_slice(feat.u(j));
-                    au.dot(&(&c * &au))
+                    // uᵀPu = (Au)ᵀ(AAᵀ)⁻¹(Au): a Cholesky solve, the pseudo-inverse where AAᵀ
+                    // is singular.
+                    match (&a * a.transpose()).cholesky() {
+                        Some(ch) => au.dot(&ch.solve(&au)),
+                        None => au.dot(&(gram_pinv(&a) * &au)),
+                    }
                 })
                 .sum()
         })
@@ -304,9 +308,12 @@ pub(crate) fn gauss_newton(feat: &Features, lambda: &DMatrix<f64>) -> (f64, DMat
                 Features::Rbf { k, phi, .. } => {
                     let k = *k;
                     let sq = s * q;
-                    // Blocks H[(k, k')] = Σ φ_k φ_k' G_n, G_n = wwᵀ⊗(I−P) + C⊗zzᵀ (SQ×SQ).
-                    let mut blocks = vec![DMatrix::<f64>::zeros(sq, sq); k * k];
-                    let mut gn = DMatrix::zeros(sq, sq);
+                    // Blocks H[(k, k')] = Σ φ_k φ_k' G_n, G_n = wwᵀ⊗(I−P) + C⊗zzᵀ (SQ×SQ),
+                    // k ≤ k' only (H is symmetric), stored flat.
+                    let bs = sq * sq;
+                    let mut blocks = vec![0.0; k * k * bs];
+                    let mut gn = vec![0.0; bs];
+                    let mut active = Vec::with_capacity(k);
                     for j in range.clone() {
                         let a = feat.constraint(lambda, j);
                         let l = local(&a, feat.u(j));
@@ -324,30 +331,34 @@ pub(crate) fn gauss_newton(feat: &Features, lambda: &DMatrix<f64>) -> (f64, DMat
                                 let (ww, cc) = (l.w[ss] * l.w[s2], l.c[(ss, s2)]);
                                 for i in 0..q {
                                     for i2 in 0..q {
-                                        gn[(ss * q + i, s2 * q + i2)] = ww * l.ip[(i, i2)] + cc * l.z[i] * l.z[i2];
+                                        gn[(ss * q + i) * sq + s2 * q + i2] =
+                                            ww * l.ip[(i, i2)] + cc * l.z[i] * l.z[i2];
                                     }
                                 }
                             }
                         }
                         let max = ph.iter().copied().fold(0.0, f64::max);
-                        let active: Vec<usize> = (0..k).filter(|&kk| ph[kk] >= HESSIAN_CUTOFF * max).collect();
-                        for &k1 in &active {
-                            for &k2 in &active {
+                        active.clear();
+                        active.extend((0..k).filter(|&kk| ph[kk] >= HESSIAN_CUTOFF * max));
+                        for (a1, &k1) in active.iter().enumerate() {
+                            for &k2 in &active[a1..] {
                                 let c = ph[k1] * ph[k2];
-                                blocks[k1 * k + k2].iter_mut().zip(gn.iter()).for_each(|(b, v)| *b += c * v);
+                                let b = &mut blocks[(k1 * k + k2) * bs..(k1 * k + k2 + 1) * bs];
+                                b.iter_mut().zip(&gn).for_each(|(b, v)| *b += c * v);
                             }
                         }
                     }
                     let mut h = DMatrix::zeros(np, np);
                     for k1 in 0..k {
-                        for k2 in 0..k {
-                            let b = &blocks[k1 * k + k2];
+                        for k2 in k1..k {
+                            let b = &blocks[(k1 * k + k2) * bs..(k1 * k + k2 + 1) * bs];
                             for ss in 0..s {
                                 for i in 0..q {
                                     for s2 in 0..s {
                                         for i2 in 0..q {
-                                            h[(ss * t + k1 * q + i, s2 * t + k2 * q + i2)] =
-                                                b[(ss * q + i, s2 * q + i2)];
+                                            let v = b[(ss * q + i) * sq + s2 * q + i2];
+                                            h[(ss * t + k1 * q + i, s2 * t + k2 * q + i2)] = v;
+                                            h[(s2 * t + k2 * q + i2, ss * t + k1 * q + i)] = v;
                                         }
                                     }
                                 }

@@ -11,8 +11,11 @@
 //!   of 100 while the best value is at an edge of the grid (down to `1e-16`, up to `1e4`).
 //! - **k-means restarts**: each RBF fit keeps the best of `restarts` k-means runs (smallest
 //!   within-cluster sum of squares), so the choice does not hang on one seed.
-//! - **Refinement**: with `ConstraintOptions::refine` set, the candidate at its best ridge is
-//!   refined on the projection error (`refine`) on every training block, and scored so.
+//! - **Refinement**: with `ConstraintOptions::refine` set, the constant model and the
+//!   [`REFINED_RBF`] RBF candidates with the lowest closed-form scores (at their best ridges) are
+//!   refined on the projection error (`refine`) on every training block and scored so (the
+//!   refinement of a training block stops at [`CV_REFINE`]'s looser limits); the other RBF
+//!   candidates keep their closed-form scores.
 //! - **Choice**: the lowest score; candidates within `tie_tolerance` (relative) of it count as
 //!   tied and the simplest wins (constant, then the fewest features). The chosen model is then
 //!   fitted on the whole group.
@@ -20,7 +23,7 @@
 use super::closed_form::{group_scatter, smallest_rows};
 use super::features::{FeatureMap, PhiKind, RbfFeatures};
 use super::model::{ConstraintGroup, Method};
-use super::refine::{projection_objective, refine};
+use super::refine::{projection_objective, refine, RefineOptions};
 use super::state_dependent::{candidates, fit_on_features, group_seed, solve, states};
 use super::ConstraintOptions;
 use crate::cluster::Rbf;
@@ -29,6 +32,13 @@ use crate::error::{Error, Result};
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+
+/// RBF candidates refined in the cross-validation (those with the lowest closed-form scores).
+pub const REFINED_RBF: usize = 2;
+
+/// Limits of the refinement on a training block: at most 10 iterations, stopping when a step
+/// gains less than `1e-4` of the objective.
+pub const CV_REFINE: RefineOptions = RefineOptions { max_iterations: 10, tolerance: 1e-4 };
 
 /// Smallest and largest ridge the grid is extended to.
 const RIDGE_RANGE: (f64, f64) = (1e-16, 1e4);
@@ -49,6 +59,14 @@ pub struct Candidate {
     /// CV-NPOE after refinement, when refined.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub refined: Option<f64>,
+}
+
+/// The refinement limits on a training block: the options', no looser than [`CV_REFINE`].
+fn cv_limits(r: &RefineOptions) -> RefineOptions {
+    RefineOptions {
+        max_iterations: r.max_iterations.min(CV_REFINE.max_iterations),
+        tolerance: r.tolerance.max(CV_REFINE.tolerance),
+    }
 }
 
 impl Candidate {
@@ -143,7 +161,10 @@ pub(crate) fn select(
                 let l = DMatrix::from_fn(dim, q, |s, c| rows[s][c]);
                 let cf = projection_objective(data, test, &map, &l);
                 let refined = match &o.refine {
-                    Some(r) => Some(projection_objective(data, test, &map, &refine(data, train, &map, &l, None, r)?.lambda)),
+                    Some(r) => {
+                        let l = refine(data, train, &map, &l, None, &cv_limits(r))?.lambda;
+                        Some(projection_objective(data, test, &map, &l))
+                    }
                     None => None,
                 };
                 Ok((cf, refined))
@@ -158,6 +179,7 @@ pub(crate) fn select(
         }
     };
     let mut table = vec![constant];
+    let mut fits: Vec<Vec<RbfFold>> = Vec::new();
 
     // RBF models of the sizes every training block supports.
     let min_train = parts.iter().map(|(t, _)| t.len()).min().unwrap_or(0);
@@ -213,29 +235,32 @@ pub(crate) fn select(
             }
         }
         let (ridge, closed_form) = *grid.iter().min_by(|a, b| a.1.total_cmp(&b.1)).unwrap_or(&grid[0]);
-        let refined = match &o.refine {
-            Some(r) => {
-                let parts_scores: Result<Vec<f64>> = parts
-                    .par_iter()
-                    .zip(&fold_fits)
-                    .map(|((train, test), ff)| {
-                        let map = FeatureMap::Rbf(&ff.rbf);
-                        let sol = solve(data, train, &ff.rbf, &ff.d, ridge, dim, label)?;
-                        let l = refine(data, train, &map, &sol.lambda, Some(&sol.metric), r)?.lambda;
-                        Ok(projection_objective(data, test, &map, &l))
-                    })
-                    .collect();
-                Some(parts_scores.map_err(within)?.iter().sum::<f64>() / denom)
-            }
-            None => None,
-        };
         table.push(Candidate {
             features: k,
             ridge: Some(ridge),
             ridges_tried: grid.iter().map(|g| g.0).collect(),
             closed_form,
-            refined,
+            refined: None,
         });
+        fits.push(fold_fits);
+    }
+    if let Some(r) = &o.refine {
+        let mut order: Vec<usize> = (1..table.len()).collect();
+        order.sort_by(|&a, &b| table[a].closed_form.total_cmp(&table[b].closed_form));
+        for &c in order.iter().take(REFINED_RBF) {
+            let ridge = table[c].ridge.unwrap_or(ro.ridge);
+            let parts_scores: Result<Vec<f64>> = parts
+                .par_iter()
+                .zip(&fits[c - 1])
+                .map(|((train, test), ff)| {
+                    let map = FeatureMap::Rbf(&ff.rbf);
+                    let sol = solve(data, train, &ff.rbf, &ff.d, ridge, dim, label)?;
+                    let l = refine(data, train, &map, &sol.lambda, Some(&sol.metric), &cv_limits(r))?.lambda;
+                    Ok(projection_objective(data, test, &map, &l))
+                })
+                .collect();
+            table[c].refined = Some(parts_scores.map_err(within)?.iter().sum::<f64>() / denom);
+        }
     }
 
     let best = table.iter().map(Candidate::score).fold(f64::INFINITY, f64::min);
@@ -306,7 +331,8 @@ mod tests {
     #[test]
     fn restarts_keep_the_tightest_clustering() {
         let x: Vec<f64> = (0..200).map(|i| ((i * 37 % 101) as f64).sin() * (i % 7) as f64).collect();
-        let sse = |r: &Rbf| -> f64 { x.chunks_exact(2).map(|pt| crate::cluster::kmeans::nearest(&r.centres, 2, pt).1).sum() };
+        let sse =
+            |r: &Rbf| -> f64 { x.chunks_exact(2).map(|pt| crate::cluster::kmeans::nearest(&r.centres, 2, pt).1).sum() };
         let best = best_of_restarts(&x, 2, 6, 3, 4).unwrap();
         for r in 0..4u64 {
             let one = Rbf::fit(&x, 2, 6, 3u64.wrapping_add(r.wrapping_mul(0x51_7cc1_b727_220a))).unwrap();
