@@ -297,7 +297,7 @@ fn print_diagnostics(d: &nullspace::constraint::diagnostics::Diagnostics) {
 /// The candidates of `rbf:auto` and its choice, one line each.
 fn print_selection(sel: &nullspace::constraint::selection::Selection) {
     println!(
-        "{:>8} model selection: CV-NPOE on {} contiguous blocks (ties within {} % go to the simpler model)",
+        "{:>8} model selection: CV-NPOE on {} contiguous blocks (ties, within {} % or one standard error, go to the simpler model)",
         "",
         sel.folds,
         sel.tie_tolerance * 100.0

@@ -237,24 +237,29 @@ pub fn projection_objective(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>,
     objective(&Features::new(data, idx, map), lambda)
 }
 
+/// `‖A_n⁺A_n u_n‖²` of every sample `idx` of `data`, in order (the terms of
+/// [`projection_objective`]).
+pub fn sample_errors(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>, lambda: &DMatrix<f64>) -> Vec<f64> {
+    let feat = Features::new(data, idx, map);
+    (0..feat.len()).into_par_iter().map(|j| sample_error(&feat, lambda, j)).collect()
+}
+
+/// `uᵀPu = (Au)ᵀ(AAᵀ)⁻¹(Au)` of sample `j`: a Cholesky solve, the pseudo-inverse where `AAᵀ` is
+/// singular.
+fn sample_error(feat: &Features, lambda: &DMatrix<f64>, j: usize) -> f64 {
+    let a = feat.constraint(lambda, j);
+    let au = &a * DVector::from_column_slice(feat.u(j));
+    match (&a * a.transpose()).cholesky() {
+        Some(ch) => au.dot(&ch.solve(&au)),
+        None => au.dot(&(gram_pinv(&a) * &au)),
+    }
+}
+
 pub(crate) fn objective(feat: &Features, lambda: &DMatrix<f64>) -> f64 {
     let n = feat.len();
     let parts: Vec<f64> = (0..n.div_ceil(CHUNK))
         .into_par_iter()
-        .map(|c| {
-            (c * CHUNK..((c + 1) * CHUNK).min(n))
-                .map(|j| {
-                    let a = feat.constraint(lambda, j);
-                    let au = &a * DVector::from_column_slice(feat.u(j));
-                    // uᵀPu = (Au)ᵀ(AAᵀ)⁻¹(Au): a Cholesky solve, the pseudo-inverse where AAᵀ
-                    // is singular.
-                    match (&a * a.transpose()).cholesky() {
-                        Some(ch) => au.dot(&ch.solve(&au)),
-                        None => au.dot(&(gram_pinv(&a) * &au)),
-                    }
-                })
-                .sum()
-        })
+        .map(|c| (c * CHUNK..((c + 1) * CHUNK).min(n)).map(|j| sample_error(feat, lambda, j)).sum())
         .collect();
     parts.iter().sum()
 }

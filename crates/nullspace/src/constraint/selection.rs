@@ -16,14 +16,17 @@
 //!   refined on the projection error (`refine`) on every training block and scored so (the
 //!   refinement of a training block stops at [`CV_REFINE`]'s looser limits); the other RBF
 //!   candidates keep their closed-form scores.
-//! - **Choice**: the lowest score; candidates within `tie_tolerance` (relative) of it count as
-//!   tied and the simplest wins (constant, then the fewest features). The chosen model is then
-//!   fitted on the whole group.
+//! - **Choice**: the lowest score; a candidate counts as tied with it when its score is within
+//!   `tie_tolerance` (relative) of it or within one standard error of the paired per-sample
+//!   difference (`Σ_n d_n ≤ √(N Var(d))`, `d_n` the difference of the two candidates' held-out
+//!   errors on sample `n`: a CV score of `N` noisy samples is itself uncertain), and the simplest
+//!   tied candidate wins (constant, then the fewest features). The chosen model is then fitted on
+//!   the whole group.
 
 use super::closed_form::{group_scatter, smallest_rows};
 use super::features::{FeatureMap, PhiKind, RbfFeatures};
 use super::model::{ConstraintGroup, Method};
-use super::refine::{projection_objective, refine, RefineOptions};
+use super::refine::{projection_objective, refine, sample_errors, RefineOptions};
 use super::state_dependent::{candidates, fit_on_features, group_seed, solve, states};
 use super::ConstraintOptions;
 use crate::cluster::Rbf;
@@ -150,32 +153,32 @@ pub(crate) fn select(
     let seed = group_seed(ro.seed, label);
     let within = |e: Error| e.within(format!("group {label}"));
 
+    // Per candidate, its held-out error on every sample (blocks in order).
+    let mut errors: Vec<Vec<f64>> = Vec::new();
     // The constant model.
     let constant = {
-        let scores: Vec<(f64, Option<f64>)> = parts
+        let scores: Vec<Vec<f64>> = parts
             .par_iter()
-            .map(|(train, test)| -> Result<(f64, Option<f64>)> {
+            .map(|(train, test)| -> Result<Vec<f64>> {
                 let map = FeatureMap::Identity;
                 let d = group_scatter(data, train, &map);
                 let (rows, _, _) = smallest_rows(&d, Some(dim), &o.rule);
-                let l = DMatrix::from_fn(dim, q, |s, c| rows[s][c]);
-                let cf = projection_objective(data, test, &map, &l);
-                let refined = match &o.refine {
-                    Some(r) => {
-                        let l = refine(data, train, &map, &l, None, &cv_limits(r))?.lambda;
-                        Some(projection_objective(data, test, &map, &l))
-                    }
-                    None => None,
-                };
-                Ok((cf, refined))
+                let mut l = DMatrix::from_fn(dim, q, |s, c| rows[s][c]);
+                if let Some(r) = &o.refine {
+                    l = refine(data, train, &map, &l, None, &cv_limits(r))?.lambda;
+                }
+                Ok(sample_errors(data, test, &map, &l))
             })
             .collect::<Result<_>>()?;
+        let e: Vec<f64> = scores.concat();
+        let score = e.iter().sum::<f64>() / denom;
+        errors.push(e);
         Candidate {
             features: 0,
             ridge: None,
             ridges_tried: Vec::new(),
-            closed_form: scores.iter().map(|s| s.0).sum::<f64>() / denom,
-            refined: o.refine.map(|_| scores.iter().filter_map(|s| s.1).sum::<f64>() / denom),
+            closed_form: score,
+            refined: o.refine.map(|_| score),
         }
     };
     let mut table = vec![constant];
@@ -235,6 +238,16 @@ pub(crate) fn select(
             }
         }
         let (ridge, closed_form) = *grid.iter().min_by(|a, b| a.1.total_cmp(&b.1)).unwrap_or(&grid[0]);
+        let e: Option<Vec<Vec<f64>>> = parts
+            .par_iter()
+            .zip(&fold_fits)
+            .map(|((train, test), ff)| {
+                let sol = solve(data, train, &ff.rbf, &ff.d, ridge, dim, label).ok()?;
+                Some(sample_errors(data, test, &FeatureMap::Rbf(&ff.rbf), &sol.lambda))
+            })
+            .collect();
+        let Some(e) = e else { continue };
+        errors.push(e.concat());
         table.push(Candidate {
             features: k,
             ridge: Some(ridge),
@@ -249,22 +262,35 @@ pub(crate) fn select(
         order.sort_by(|&a, &b| table[a].closed_form.total_cmp(&table[b].closed_form));
         for &c in order.iter().take(REFINED_RBF) {
             let ridge = table[c].ridge.unwrap_or(ro.ridge);
-            let parts_scores: Result<Vec<f64>> = parts
+            let parts_errors: Result<Vec<Vec<f64>>> = parts
                 .par_iter()
                 .zip(&fits[c - 1])
                 .map(|((train, test), ff)| {
                     let map = FeatureMap::Rbf(&ff.rbf);
                     let sol = solve(data, train, &ff.rbf, &ff.d, ridge, dim, label)?;
                     let l = refine(data, train, &map, &sol.lambda, Some(&sol.metric), &cv_limits(r))?.lambda;
-                    Ok(projection_objective(data, test, &map, &l))
+                    Ok(sample_errors(data, test, &map, &l))
                 })
                 .collect();
-            table[c].refined = Some(parts_scores.map_err(within)?.iter().sum::<f64>() / denom);
+            let e = parts_errors.map_err(within)?.concat();
+            table[c].refined = Some(e.iter().sum::<f64>() / denom);
+            errors[c] = e;
         }
     }
 
-    let best = table.iter().map(Candidate::score).fold(f64::INFINITY, f64::min);
-    let chosen = table.iter().position(|c| c.score() <= best * (1.0 + ro.tie_tolerance)).unwrap_or(0);
+    let best = (0..table.len()).min_by(|&a, &b| table[a].score().total_cmp(&table[b].score())).unwrap_or(0);
+    let tied = |c: usize| {
+        let (sc, sb) = (table[c].score(), table[best].score());
+        if sc <= sb * (1.0 + ro.tie_tolerance) {
+            return true;
+        }
+        let d: Vec<f64> = errors[c].iter().zip(&errors[best]).map(|(a, b)| a - b).collect();
+        let n = d.len() as f64;
+        let mean = d.iter().sum::<f64>() / n;
+        let var = d.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1.0).max(1.0);
+        d.iter().sum::<f64>() <= (n * var).sqrt()
+    };
+    let chosen = (0..table.len()).find(|&c| tied(c)).unwrap_or(best);
     let selection = Selection { folds, tie_tolerance: ro.tie_tolerance, candidates: table, chosen };
     let pick = &selection.candidates[chosen];
     let group = if pick.features == 0 {
