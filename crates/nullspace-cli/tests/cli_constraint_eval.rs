@@ -108,8 +108,8 @@ fn straight_lines_on_a_plane_give_a_warning() {
 #[test]
 fn rbf_auto_is_the_default_without_phi_and_prints_its_candidates() {
     let dir = tempfile::tempdir().unwrap();
-    let n = [0.3, -0.2, 1.0];
-    let norm = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2] as f64).sqrt();
+    let n: [f64; 3] = [0.3, -0.2, 1.0];
+    let norm = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
     let n = n.map(|v| v / norm);
     let mut x = Vec::new();
     let mut u = Vec::new();

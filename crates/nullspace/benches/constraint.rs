@@ -59,7 +59,7 @@ fn bench_refine(c: &mut Criterion) {
     for i in 0..3000 {
         let (a, b) = ((i as f64 * 0.618).fract(), (i as f64 * 0.381).fract());
         let th = a.sqrt() * 1.2;
-        let p = [th.sin() * (6.283 * b).cos(), th.sin() * (6.283 * b).sin(), th.cos()];
+        let p = [th.sin() * (std::f64::consts::TAU * b).cos(), th.sin() * (std::f64::consts::TAU * b).sin(), th.cos()];
         let pi = [(2.0 * p[1]).sin() + 0.3, (2.0 * p[2]).sin(), (2.0 * p[0]).sin()];
         let d: f64 = (0..3).map(|k| p[k] * pi[k]).sum();
         let v: Vec<f64> = (0..3).map(|k| pi[k] - d * p[k]).collect();

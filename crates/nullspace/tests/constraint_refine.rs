@@ -25,7 +25,11 @@ impl Surface {
         match self {
             Surface::Sphere => {
                 let th = a.sqrt() * 70f64.to_radians();
-                let p = Vector3::new(th.sin() * (b * 6.283).cos(), th.sin() * (b * 6.283).sin(), th.cos());
+                let p = Vector3::new(
+                    th.sin() * (b * std::f64::consts::TAU).cos(),
+                    th.sin() * (b * std::f64::consts::TAU).sin(),
+                    th.cos(),
+                );
                 (p, p)
             }
             Surface::Cylinder => {

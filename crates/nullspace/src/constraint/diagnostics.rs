@@ -78,7 +78,7 @@ pub fn action_rank(data: &Dataset, idx: &[usize], rule: &DimensionRule) -> usize
     let mut s = DMatrix::<f64>::zeros(q, q);
     for &i in idx {
         let u = data.u_view(i);
-        s += &u * u.transpose();
+        s += u * u.transpose();
     }
     let (values, _) = super::scatter::ascending_eigen(&(s / idx.len().max(1) as f64));
     if q < 2 || !(values[q - 1] > 0.0) {
