@@ -40,33 +40,26 @@ pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
     nullspace::data::atomic::write_string_atomic(path, &(s + "\n"))
 }
 
-/// Fails early, before minutes of computation, when the output cannot be written there.
-pub fn check_output(path: &Path) -> Result<()> {
-    if path.is_dir() {
-        return Err(Error::io(path, "output path is a directory"));
-    }
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    if !dir.is_dir() {
-        return Err(Error::io(path, format!("output directory '{}' does not exist", dir.display())));
-    }
-    Ok(())
+/// Fails early, before minutes of computation, when the output file cannot be written there:
+/// a missing directory, an existing path that is not a regular file, or an output that is, or
+/// is inside, one of the command's `inputs` (the library's one output check).
+pub fn check_output(path: &Path, inputs: &[&Path]) -> Result<()> {
+    nullspace::data::atomic::check_output(path, inputs)
 }
 
-/// Formats a number for tables: fixed for ordinary magnitudes, scientific otherwise.
-pub fn fmt_num(v: f64) -> String {
-    if v == 0.0 {
-        "0".into()
-    } else if !v.is_finite() {
-        format!("{v}")
-    } else if (1e-3..1e4).contains(&v.abs()) {
-        format!("{v:.4}")
-    } else {
-        format!("{v:.3e}")
+/// Prints a `note:` line on stderr for every existing output the command replaced.
+pub fn note_replaced() {
+    for p in nullspace::data::atomic::take_replaced() {
+        eprintln!("note: replaced the existing '{}'", p.display());
     }
 }
+
+/// The command-line name of a clap value enum's variant (`closed-form`).
+pub fn value_name<T: clap::ValueEnum>(v: &T) -> String {
+    v.to_possible_value().map(|p| p.get_name().to_string()).unwrap_or_default()
+}
+
+pub use nullspace::format::fmt_num;
 
 /// `--noise PERCENT --noise-kind policy|observation`, shared by every command that simulates.
 #[derive(clap::Args, Clone, Debug)]
@@ -77,13 +70,13 @@ pub struct NoiseArgs {
     /// Where the noise enters: `policy` (before projection: u = N(π + ε), the thesis' setting) or
     /// `observation` (sensor noise on the observed action: u = Nπ + ε).
     #[arg(long, default_value = "policy", value_name = "policy|observation")]
-    pub noise_kind: String,
+    pub noise_kind: nullspace::sim::NoiseKind,
 }
 
 impl NoiseArgs {
     /// The simulator's noise (level as a fraction), or an error for a bad level or kind.
     pub fn noise(&self) -> Result<nullspace::sim::Noise> {
-        let kind: nullspace::sim::NoiseKind = self.noise_kind.parse()?;
+        let kind = self.noise_kind;
         if !self.noise.is_finite() || self.noise < 0.0 {
             return Err(Error::Invalid(format!("--noise must be a non-negative percentage, got {}", self.noise)));
         }

@@ -151,6 +151,9 @@ fn rbf_auto_is_the_default_without_phi_and_prints_its_candidates() {
     let chosen = sel["chosen"].as_u64().unwrap() as usize;
     let best = cands.iter().map(score).fold(f64::INFINITY, f64::min);
     assert!(cands[..chosen].iter().all(|c| score(c) > best * 1.02) || score(&cands[chosen]) == best);
-    let kind = if cands[chosen]["features"] == 0 { "identity" } else { "rbf" };
-    assert_eq!(g["phi"], kind);
+    let kind = match cands[chosen]["features"].as_u64().unwrap() {
+        0 => "identity".to_string(),
+        k => format!("rbf:{k}"),
+    };
+    assert_eq!(g["phi"], kind.as_str());
 }

@@ -103,7 +103,7 @@ fn predict_with_a_bundle_gives_policy_and_projections_per_group() {
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     assert_eq!(header.len(), 3 + 3 + 3 * 9);
-    assert_eq!(&header[..7], ["x0", "x1", "x2", "pi0", "pi1", "pi2", "N_g0_0_0"]);
+    assert_eq!(&header[..7], ["x0", "x1", "x2", "pi_hat0", "pi_hat1", "pi_hat2", "N_g0_0_0"]);
     // Each group's Ñ is the projection onto the plane orthogonal to its a_k: symmetric,
     // idempotent, and it annihilates a_k.
     let a = [[1.0, 0.0, 0.0], [0.0, 0.6, 0.8], [0.48, 0.6, 0.64]];
@@ -245,7 +245,7 @@ fn every_bad_input_is_one_line_exit_2_and_nothing_written() {
     std::fs::write(d.join("ok.csv"), demo_csv(2, None)).unwrap();
     let o = nullspace(&["learn", "ok.csv", "--out", "keep"], d);
     assert_eq!(o.status.code(), Some(2));
-    assert!(text(&o).1.contains("not a model bundle"));
+    assert!(text(&o).1.contains("not part of a model bundle (notes.txt)"), "{}", text(&o).1);
     assert_eq!(std::fs::read_to_string(d.join("keep/notes.txt")).unwrap(), "mine");
 }
 

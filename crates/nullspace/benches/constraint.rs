@@ -4,10 +4,9 @@
 //! the projected metrics.
 use criterion::{criterion_group, criterion_main, Criterion};
 use nullspace::constraint::{
-    closed_form::{group_scatter, noise_metric},
-    Baseline, BaselineOptions, ClosedForm, ConstraintOptions, FeatureMap,
+    scatter::{group_scatter, noise_metric},
+    Baseline, BaselineOptions, ClosedForm, ConstraintEstimator, ConstraintOptions, FeatureMap,
 };
-use nullspace::metrics::projection::model_errors;
 use nullspace::sim::{simulate, Noise, NoiseKind, Recipe, RecipeOptions};
 use std::hint::black_box;
 use std::time::Duration;
@@ -34,7 +33,7 @@ fn bench(c: &mut Criterion) {
     g.bench_function("noise_metric_M", |b| b.iter(|| black_box(noise_metric(&data, &idx, &FeatureMap::Data { t: 6 }))));
     let cf_auto = ClosedForm::new(ConstraintOptions::default());
     g.bench_function("closed_form_fit_auto_S", |b| b.iter(|| black_box(cf_auto.fit(&data).expect("fit"))));
-    g.bench_function("npoe_nppe", |b| b.iter(|| black_box(model_errors(&model, &data).expect("metrics"))));
+    g.bench_function("npoe_nppe", |b| b.iter(|| black_box(model.errors(&data).expect("metrics"))));
     g.sample_size(10).measurement_time(Duration::from_secs(20));
     let bl = Baseline::new(opts, BaselineOptions::default());
     g.bench_function("baseline_fit", |b| b.iter(|| black_box(bl.fit(&data).expect("fit"))));
@@ -45,7 +44,7 @@ fn bench(c: &mut Criterion) {
 /// with and without it, for a Jacobian Φ_A (a fig-3.6 set, 20 % observation noise, S = 3) and
 /// for RBF features (points on a unit sphere, velocities tangent to it plus 10 % noise, K = 10).
 fn bench_refine(c: &mut Criterion) {
-    use nullspace::constraint::{PhiSource, RbfFeatures, RefineOptions};
+    use nullspace::constraint::{exact, PhiSpec, RbfFeatures, RefineOptions};
     let o = RecipeOptions {
         seed: 1,
         noise: Noise::new(0.2, NoiseKind::Observation),
@@ -72,10 +71,10 @@ fn bench_refine(c: &mut Criterion) {
     g.sample_size(10).measurement_time(Duration::from_secs(10));
     for (name, data, opts) in [
         ("jacobian", &jac, ConstraintOptions::default().dim(Some(3))),
-        ("rbf10", &sphere, ConstraintOptions::with_phi(PhiSource::Rbf(RbfFeatures::Fixed(10))).dim(Some(1))),
+        ("rbf10", &sphere, ConstraintOptions::with_phi(PhiSpec::Rbf(RbfFeatures::Fixed(10))).dim(Some(1))),
     ] {
-        let plain = ClosedForm::new(opts.clone());
-        let refined = ClosedForm::new(opts.refine(Some(RefineOptions::default())));
+        let plain = exact(opts.clone());
+        let refined = exact(opts.refine(Some(RefineOptions::default())));
         g.bench_function(format!("{name}_closed_form"), |b| b.iter(|| black_box(plain.fit(data).expect("fit"))));
         g.bench_function(format!("{name}_refined"), |b| b.iter(|| black_box(refined.fit(data).expect("fit"))));
     }

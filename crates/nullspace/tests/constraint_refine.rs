@@ -5,7 +5,7 @@
 
 use nalgebra::{DMatrix, Vector3};
 use nullspace::constraint::{
-    ClosedForm, ConstraintModel, ConstraintOptions, PhiKind, PhiSource, RbfFeatures, RefineOptions,
+    ConstraintEstimator, ConstraintModel, ConstraintOptions, PhiSpec, RbfFeatures, RefineOptions, StateDependent,
 };
 use nullspace::data::Dataset;
 use nullspace::metrics::projection::projection_errors;
@@ -79,9 +79,9 @@ fn npoe(model: &ConstraintModel, test: &Dataset) -> (f64, f64) {
 
 fn fit(train: &Dataset, refine: bool, seed: u64) -> ConstraintModel {
     let mut o =
-        ConstraintOptions::with_phi(PhiSource::Rbf(RbfFeatures::Auto)).refine(refine.then(RefineOptions::default));
+        ConstraintOptions::with_phi(PhiSpec::Rbf(RbfFeatures::Auto)).refine(refine.then(RefineOptions::default));
     o.rbf.seed = seed;
-    ClosedForm::new(o).fit(train).unwrap()
+    StateDependent::new(o).fit(train).unwrap()
 }
 
 #[test]
@@ -125,7 +125,7 @@ fn refined_rbf_auto_reaches_the_noise_floor() {
             if matches!(surface, Surface::TiltedPlane) {
                 assert_eq!(
                     g.phi,
-                    PhiKind::Identity,
+                    PhiSpec::Identity,
                     "the plane is a constant constraint, chosen {}",
                     sel.candidates[sel.chosen].name()
                 );

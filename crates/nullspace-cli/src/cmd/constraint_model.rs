@@ -6,8 +6,9 @@
 use crate::common::{fmt_num, timed, write_json};
 use nullspace::constraint::model::FORMAT;
 use nullspace::constraint::ConstraintModel;
-use nullspace::data::npz::{read_npz, write_arrays};
-use nullspace::metrics::projection::{model_errors, Normaliser, ProjectionErrors};
+use nullspace::data::npz::write_arrays;
+use nullspace::data::read_dataset;
+use nullspace::metrics::projection::{Normaliser, ProjectionErrors};
 use nullspace::Result;
 use serde::Serialize;
 use std::path::Path;
@@ -46,11 +47,11 @@ struct Report {
 /// samples; writes them to `json` when given.
 pub fn evaluate(model: &Path, data: &Path, json: Option<&Path>) -> Result<()> {
     let m = ConstraintModel::load(model)?;
-    let d = read_npz(data)?;
-    let all = model_errors(&m, &d)?;
+    let d = read_dataset(data)?;
+    let all = m.errors(&d)?;
     let mut groups = Vec::new();
     for (label, idx) in d.groups() {
-        let e = model_errors(&m, &d.subset(&idx))?;
+        let e = m.errors(&d.subset(&idx))?;
         groups.push(GroupErrors { constraint: label, samples: idx.len(), errors: e });
     }
     println!("{:>8} {:>8} {:>11} {:>11}", "group", "samples", "NPOE", "NPPE");
@@ -81,7 +82,7 @@ pub fn evaluate(model: &Path, data: &Path, json: Option<&Path>) -> Result<()> {
 pub fn predict(model: &Path, data: &Path, out: &Path) -> Result<()> {
     let (written, secs) = timed(|| -> Result<(usize, usize)> {
         let m = ConstraintModel::load(model)?;
-        let d = read_npz(data)?;
+        let d = read_dataset(data)?;
         let n_est = m.projections(&d)?;
         let q = d.q;
         let values: Vec<f64> =

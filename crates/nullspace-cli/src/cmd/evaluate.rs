@@ -1,21 +1,22 @@
 //! `nullspace evaluate`: the policy errors NUPE, NCPE, NCCE of a learnt policy on a dataset.
 
 use crate::common::{fmt_num, write_json};
-use nullspace::data::atomic::check_not_input;
-use nullspace::data::npz::read_npz;
+use nullspace::data::read_dataset;
 use nullspace::metrics::policy::PolicyErrors;
-use nullspace::policy::LocalLinearPolicy;
+use nullspace::policy::Policy;
+use nullspace::recording::Bundle;
 use nullspace::Result;
 use std::path::PathBuf;
 
 /// Arguments of `evaluate`.
 ///
 /// Prints, on held-out data, the errors of thesis eqs. (3.21)–(3.23), normalised by the variance
-/// of the true policy σ²_π (SPEC §4.3):
+/// of the true policy σ²_π (docs/methods.md §4.3):
 ///   NUPE  Σ‖π − π̃‖² / (N σ²_π)           needs Pi
 ///   NCPE  Σ‖Nπ − Nπ̃‖² / (N σ²_π)         needs Pi and N
 ///   NCCE  Σ‖u − ûûᵀπ̃‖² / (N σ²_π)        needs Pi
 /// and CCE = Σ‖u − ûûᵀπ̃‖² / N (unnormalised), which needs only X and U (real recordings).
+/// MODEL is a policy file or a model bundle directory (from `learn`), whose policy is evaluated.
 ///
 /// With a constraint model (JSON from `learn-constraint`) instead of a policy: NPOE per group and
 /// over all samples (eq. 3.25), and NPPE (eq. 3.24) where the data carry Pi and N:
@@ -23,12 +24,13 @@ use std::path::PathBuf;
 #[derive(clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct Args {
-    /// Policy file (JSON, from `learn-policy`), or a constraint model (JSON, from
-    /// `learn-constraint`).
+    /// Policy file (JSON, from `learn-policy`), model bundle directory (from `learn`) or
+    /// constraint model (JSON, from `learn-constraint`).
     pub model: PathBuf,
-    /// Dataset .npz to evaluate on.
+    /// Dataset to evaluate on (.npz, or CSV with x0…, u0… columns).
     pub data: PathBuf,
-    /// Also write the errors as JSON ({"nupe", "ncpe", "ncce", "cce"}, null where not computable).
+    /// Also write the errors as JSON ({"nupe", "ncpe", "ncce", "cce"}, null where not computable);
+    /// an existing file is replaced, with a note.
     #[arg(long)]
     pub json: Option<PathBuf>,
 }
@@ -36,13 +38,17 @@ pub struct Args {
 /// Runs the subcommand.
 pub fn run(args: Args) -> Result<()> {
     if let Some(json) = &args.json {
-        check_not_input(json, &[&args.model, &args.data])?;
+        crate::common::check_output(json, &[&args.model, &args.data])?;
     }
     if super::constraint_model::is_constraint_model(&args.model) {
         return super::constraint_model::evaluate(&args.model, &args.data, args.json.as_deref());
     }
-    let policy = LocalLinearPolicy::load(&args.model)?;
-    let data = read_npz(&args.data)?;
+    let policy = if args.model.is_dir() {
+        Policy::LocalLinear(Bundle::load(&args.model)?.policy)
+    } else {
+        Policy::load(&args.model)?
+    };
+    let data = read_dataset(&args.data)?;
     policy.check_dimensions(data.p, data.q)?;
     let pi_hat = policy.predict_all(&data.x)?;
     let e = PolicyErrors::evaluate(&data, &pi_hat)?;

@@ -1,14 +1,15 @@
 //! `nullspace learn`: constraints per demonstration, then the policy, into one model bundle.
 
 use crate::common::{fmt_num, spinner, timed};
-use nullspace::data::atomic::check_not_input;
+use nullspace::constraint::{PhiSpec, TaskFeatures};
+use nullspace::data::atomic::{check_distinct, check_output, check_output_dir};
 use nullspace::policy::Method;
 use nullspace::recording::{
-    learn, read_demonstrations, BundlePhi, ColumnSelection, LearnOptions, RecordingOptions, VelocityAt,
+    learn, read_demonstrations, ColumnSelection, LearnOptions, RecordingOptions, VelocityAt, DIR_FORMAT,
 };
 use nullspace::robot::Robot;
 use nullspace::{Error, Result};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// The manual part of `learn --help`, after the options.
 const LONG_HELP: &str = "\
@@ -28,13 +29,15 @@ or the identity (a constraint on the joint velocities themselves).
 Velocities of recorded positions are the full executed actions u_full = A⁺b + Nπ. Without
 --task-features they are taken as the null-space part u = Nπ, which holds only when the task
 part b is zero (e.g. coordinates held still). With --task-features F the recorded velocities are
-taken as u_full: Λ̃ is the forced-action estimate (SPEC §3.1) with the task b(x) = W_b Φ_b(x)
+taken as u_full: Λ̃ is the forced-action estimate (docs/methods.md §3.1) with the task b(x) = W_b Φ_b(x)
 linear in the features F, and the policy is learnt from u_n = Ñ(x_n) u_full,n, which is exactly
 N π when Ñ = N, since N A⁺ = 0.
 
 MODEL_DIR receives bundle.json, constraint.json (with the robot's DH table for --robot),
-policy.json, report.json and report.txt; it is built next to the target and renamed into place,
-so it appears complete or not at all. Formats: docs/recordings.md.
+policy.json, report.json and report.txt; it is built next to the target and swapped into place,
+so it appears complete or not at all. An existing MODEL_DIR is replaced only when it is empty or a
+bundle holding nothing else (a note says so); otherwise it is refused and left alone. Formats:
+docs/recordings.md; outputs and input limits: docs/robustness.md.
 
 Example:
   nullspace learn demo1.csv demo2.csv demo3.csv --robot lwr3 --out model/
@@ -48,7 +51,8 @@ pub struct Args {
     /// Demonstration files: .npz, Dataset CSV or ROS-bag CSV (one file per demonstration).
     #[arg(required = true, value_name = "DATA")]
     pub data: Vec<PathBuf>,
-    /// The model bundle directory to write (an existing bundle there is replaced).
+    /// The model bundle directory to write. An existing bundle there is replaced (with a note);
+    /// any other existing path, or a bundle holding files of its own, is refused.
     #[arg(long, value_name = "MODEL_DIR")]
     pub out: PathBuf,
     /// Robot whose Jacobian at the joint angles (the first Q state entries) gives Φ_A: a preset
@@ -57,26 +61,26 @@ pub struct Args {
     pub robot: Option<String>,
     /// With --robot: the geometric Jacobian (6×Q, end-effector coordinate constraints) or the
     /// frame-axes Jacobian (9×Q, position and tool axes, e.g. surface constraints).
-    #[arg(long, default_value = "geometric", value_name = "geometric|axes", requires = "robot")]
-    pub jacobian: String,
+    #[arg(long, value_enum, default_value_t = JacobianArg::Geometric, value_name = "geometric|axes", requires = "robot")]
+    pub jacobian: JacobianArg,
     /// A state-dependent constraint with unknown Jacobian: Φ_A = φ(x) ⊗ I_Q with K normalised
     /// Gaussian RBFs on k-means centres of each group's states, written rbf:K; rbf:auto chooses
     /// per group between the constant model and RBF models of several sizes by cross-validated
     /// NPOE on contiguous blocks (docs/constraint.md).
-    #[arg(long, value_name = "rbf:K|rbf:auto")]
-    pub state_dependent: Option<String>,
+    #[arg(long, value_name = "rbf:K|rbf:auto", value_parser = parse_rbf)]
+    pub state_dependent: Option<PhiSpec>,
     /// The recorded actions are full actions with a task part linear in these task features Φ_b:
     /// `constant` (1), `state` ((x, 1)) or `fk` ((t, x_T, y_T, 1) of the end effector; needs
     /// --robot). Λ̃ is then the forced-action estimate and the policy is learnt from Ñ u_full.
     #[arg(long, value_name = "constant|state|fk")]
-    pub task_features: Option<String>,
+    pub task_features: Option<TaskFeatures>,
     /// Constraint dimension S of every group (default: chosen from each group's spectrum).
     #[arg(long, value_name = "S")]
     pub dim: Option<usize>,
     /// Policy objective: lwcp (constrained policy learning with the learnt Ñ, thesis eq. 3.11)
     /// or lwcc (constraint-consistent learning, eq. 2.14).
-    #[arg(long, default_value = "lwcp", value_name = "lwcp|lwcc")]
-    pub method: String,
+    #[arg(long, default_value = "lwcp", value_name = "lwcp|lwcc", value_parser = parse_method)]
+    pub method: Method,
     /// Receptive-field scale factor s: var = σ(X)/s (thesis eq. 3.28); larger s, thinner fields
     /// and more local models.
     #[arg(long, default_value_t = 1.0, value_name = "S")]
@@ -94,8 +98,8 @@ pub struct Args {
     /// velocity of the smooth path through the positions) or `interval` (over the interval after
     /// it, the action taken in that state: a controller log, or Euler-integrated simulation; the
     /// window is then the N+1 samples centred on the interval).
-    #[arg(long, default_value = "sample", value_name = "sample|interval")]
-    pub velocity_at: String,
+    #[arg(long, value_enum, default_value_t = VelocityArg::Sample, value_name = "sample|interval")]
+    pub velocity_at: VelocityArg,
     /// ROS-bag CSV: a row is a jump when it lies more than this many local steps off the line
     /// through its neighbours and from both of them.
     #[arg(long, default_value_t = 8.0, value_name = "F")]
@@ -112,48 +116,69 @@ pub struct Args {
     /// stamp, time_ns, timestamp_ns, header.stamp or field.header.stamp).
     #[arg(long, value_name = "NAME")]
     pub time_column: Option<String>,
-    /// Also write the report as JSON to this file.
+    /// Also write the report as JSON to this file (an existing file is replaced, with a note).
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
 }
 
-/// Parses `rbf:K` or `rbf:auto`.
-fn parse_rbf(s: &str) -> Result<BundlePhi> {
-    if s == "rbf:auto" {
-        return Ok(BundlePhi::RbfAuto);
+/// `--jacobian`: which of the robot's Jacobians gives `Φ_A`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JacobianArg {
+    /// The geometric Jacobian `J(q)`, 6×Q.
+    Geometric,
+    /// The frame-axes Jacobian `J_axes(q)`, 9×Q.
+    Axes,
+}
+
+/// `--velocity-at`: where a ROS-bag sample's velocity is taken.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VelocityArg {
+    /// At the sample's time stamp.
+    Sample,
+    /// Over the interval after it.
+    Interval,
+}
+
+/// Parses `--state-dependent rbf:K` or `rbf:auto`.
+fn parse_rbf(s: &str) -> Result<PhiSpec> {
+    match s.parse::<PhiSpec>() {
+        Ok(phi @ PhiSpec::Rbf(_)) => Ok(phi),
+        _ => Err(Error::Invalid("expected rbf:K with K a positive integer, e.g. rbf:10, or rbf:auto".into())),
     }
-    match s.strip_prefix("rbf:").map(str::parse::<usize>) {
-        Some(Ok(k)) if k >= 1 => Ok(BundlePhi::Rbf { k }),
-        _ => Err(Error::Invalid(format!(
-            "--state-dependent '{s}': expected rbf:K with K a positive integer, e.g. rbf:10, or rbf:auto"
-        ))),
+}
+
+/// Parses `--method lwcp|lwcc`, the objectives a bundle's policy is learnt with.
+fn parse_method(s: &str) -> Result<Method> {
+    match s {
+        "lwcp" => Ok(Method::Lwcp),
+        "lwcc" => Ok(Method::Lwcc),
+        _ => Err(Error::Invalid("expected lwcp or lwcc".into())),
     }
 }
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> Result<()> {
+    // Every output is checked before any work: nothing is written when one of them cannot be.
+    let inputs: Vec<&Path> =
+        args.data.iter().map(PathBuf::as_path).chain(args.robot.as_deref().map(Path::new)).collect();
     if let Some(json) = &args.json {
-        check_not_input(json, &args.data.iter().map(PathBuf::as_path).collect::<Vec<_>>())?;
+        check_distinct(&[&args.out, json])?;
+        check_output(json, &inputs)?;
     }
-    let method = match args.method.as_str() {
-        "lwcp" => Method::Lwcp,
-        "lwcc" => Method::Lwcc,
-        m => return Err(Error::Invalid(format!("--method '{m}': expected lwcp or lwcc"))),
-    };
+    check_output_dir(&args.out, &DIR_FORMAT, &inputs)?;
+    let method = args.method;
     let robot = args.robot.as_deref().map(Robot::from_name_or_file).transpose()?;
-    let phi = match (&robot, &args.state_dependent) {
-        (Some(_), _) => Some(match args.jacobian.as_str() {
-            "geometric" => BundlePhi::Jacobian,
-            "axes" => BundlePhi::Axes,
-            j => return Err(Error::Invalid(format!("--jacobian '{j}': expected geometric or axes"))),
+    let phi = match (&robot, args.state_dependent) {
+        (Some(_), _) => Some(match args.jacobian {
+            JacobianArg::Geometric => PhiSpec::Jacobian,
+            JacobianArg::Axes => PhiSpec::Axes,
         }),
-        (None, Some(s)) => Some(parse_rbf(s)?),
+        (None, Some(s)) => Some(s),
         (None, None) => None,
     };
-    let velocity_at = match args.velocity_at.as_str() {
-        "sample" => VelocityAt::Sample,
-        "interval" => VelocityAt::Interval,
-        v => return Err(Error::Invalid(format!("--velocity-at '{v}': expected sample or interval"))),
+    let velocity_at = match args.velocity_at {
+        VelocityArg::Sample => VelocityAt::Sample,
+        VelocityArg::Interval => VelocityAt::Interval,
     };
     let ropts = RecordingOptions::default()
         .savgol(args.window, args.order)
@@ -162,17 +187,6 @@ pub fn run(args: Args) -> Result<()> {
         .max_flip_rows(args.max_flip_rows)
         .columns(ColumnSelection { time: args.time_column.clone(), states: args.columns.clone() });
     ropts.check()?;
-    // Fail before any work when an output cannot be written there.
-    for out in std::iter::once(&args.out).chain(args.json.as_ref()) {
-        if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
-            if !parent.is_dir() {
-                return Err(Error::io(out, format!("output directory '{}' does not exist", parent.display())));
-            }
-        }
-    }
-    if args.json.as_ref().is_some_and(|j| j.is_dir()) {
-        return Err(Error::io(args.json.as_ref().map_or(&args.out, |j| j), "the --json path is a directory"));
-    }
 
     let (demos, read_secs) = timed(|| read_demonstrations(&args.data, &ropts));
     let demos = demos?;
@@ -181,7 +195,7 @@ pub fn run(args: Args) -> Result<()> {
             eprintln!("warning: {w}");
         }
     }
-    let task_features = args.task_features.as_deref().map(str::parse).transpose()?;
+    let task_features = args.task_features;
     let opts = LearnOptions { phi, robot, dim: args.dim, method, scale: args.scale, seed: args.seed, task_features };
     let bar = spinner("learn");
     bar.set_message("constraints, then policy");
@@ -205,7 +219,7 @@ pub fn run(args: Args) -> Result<()> {
         demos.files.len(),
         d.p,
         d.q,
-        bundle.meta.phi
+        bundle.meta.phi.describe()
     );
     if let Some(f) = report.task_features {
         println!(

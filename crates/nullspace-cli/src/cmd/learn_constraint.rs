@@ -3,12 +3,12 @@
 
 use crate::common::{fmt_num, progress, timed};
 use nullspace::constraint::{
-    Baseline, BaselineOptions, ClosedForm, ConstraintGroup, ConstraintModel, ConstraintOptions, ForcedAction,
-    PhiSource, RefineOptions, TaskFeatures,
+    exact, Baseline, BaselineOptions, ConstraintEstimator, ConstraintModel, ConstraintOptions, ForcedAction,
+    GroupEstimate, PhiSpec, RbfFeatures, RefineOptions, TaskFeatures,
 };
-use nullspace::data::atomic::check_not_input;
-use nullspace::data::npz::{read_array, read_npz};
-use nullspace::metrics::projection::{model_errors, Normaliser};
+use nullspace::data::npz::read_array;
+use nullspace::data::read_dataset;
+use nullspace::metrics::projection::Normaliser;
 use nullspace::robot::Robot;
 use nullspace::{Error, Result};
 use std::path::{Path, PathBuf};
@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 /// One constraint is learnt per group of samples sharing a `constraint` label. The closed form
 /// (default) takes the eigenvectors of D = Σ Φ_A u uᵀ Φ_Aᵀ with the S smallest eigenvalues (the
 /// exact minimum of the thesis' objective, eq. 3.16); the baseline fits hyperspherical angles by
-/// Levenberg–Marquardt (slow, for comparison). The forced-action method (SPEC §3.1) learns from the
+/// Levenberg–Marquardt (slow, for comparison). The forced-action method (docs/methods.md §3.1) learns from the
 /// full actions U_full = A⁺b + Nπ when the task b(x) = W_b Φ_b(x) is linear in known task features
 /// (--task-features): the smallest eigenvectors of Σ h hᵀ, h = [Φ_A u_full; −Φ_b], whose first T
 /// columns give Λ̃. Example, the wiping data of table 3.3:
@@ -26,9 +26,10 @@ use std::path::{Path, PathBuf};
 #[derive(clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct Args {
-    /// Dataset file (.npz) with X, U and optionally Phi_A, Pi, N and the constraint labels.
+    /// Dataset file (.npz, or CSV with x0…, u0… columns) with X, U and optionally Phi_A, Pi, N and
+    /// the constraint labels.
     pub data: PathBuf,
-    /// Output model file (JSON, written atomically).
+    /// Output model file (JSON, written atomically; an existing file is replaced, with a note).
     #[arg(long, value_name = "MODEL.json")]
     pub out: PathBuf,
     /// Where Phi_A comes from: `data` (the file's Phi_A), `jacobian` (the robot's 6×Q geometric
@@ -38,22 +39,22 @@ pub struct Args {
     /// constant model or RBF models of several sizes, chosen by cross-validated NPOE on
     /// contiguous blocks of each group). Default: `data` if the file holds Phi_A, else `rbf:auto`.
     #[arg(long, value_name = "SOURCE")]
-    pub phi: Option<String>,
+    pub phi: Option<PhiSpec>,
     /// Constraint dimension S for every group (default: chosen from the noise-whitened spectrum,
     /// D w = μ M w with M = mean Φ_A Φ_Aᵀ, by its largest relative gap among the small values;
     /// see docs/constraint.md).
     #[arg(long, value_name = "S")]
     pub dim: Option<usize>,
-    /// Estimator: `closed-form`, `baseline` or `forced` (forced action: reads U_full and needs
-    /// --task-features).
-    #[arg(long, default_value = "closed-form", value_name = "METHOD")]
-    pub method: String,
+    /// Estimator: `closed-form` (with `--phi rbf:K` the state-dependent estimator), `baseline` or
+    /// `forced` (forced action: reads U_full and needs --task-features).
+    #[arg(long, value_enum, default_value_t = EstimatorArg::ClosedForm, value_name = "METHOD")]
+    pub method: EstimatorArg,
     /// Task features Φ_b(x) of `--method forced`, in which the task is linear, b = W_b Φ_b:
     /// `constant` (1), `state` ((x, 1)), `fk` ((t, x_T, y_T, 1) of the robot's end effector at
     /// q = the first Q state entries; the wiping task of table 3.3 is exactly linear in it) or
     /// `data` (the file's array Phi_b, N×R).
     #[arg(long, value_name = "constant|state|fk|data")]
-    pub task_features: Option<String>,
+    pub task_features: Option<TaskFeatures>,
     /// Robot for `--phi jacobian|axes` and `--task-features fk`: a preset (lwr3, ur5) or a robot
     /// TOML file. Default: lwr3.
     #[arg(long, value_name = "FILE.toml|PRESET")]
@@ -70,72 +71,56 @@ pub struct Args {
     pub no_refine: bool,
 }
 
-/// The estimator chosen on the command line.
-enum Estimator {
-    ClosedForm(ClosedForm),
-    Baseline(Baseline),
-    /// The forced-action estimator with the task features `(R, N×R)` of every sample.
-    Forced(ForcedAction, usize, Vec<f64>),
-}
-
-impl Estimator {
-    fn fit_group(&self, d: &nullspace::Dataset, label: i64, idx: &[usize]) -> Result<ConstraintGroup> {
-        match self {
-            Estimator::ClosedForm(e) => e.fit_group(d, label, idx),
-            Estimator::Baseline(e) => e.fit_group(d, label, idx),
-            Estimator::Forced(e, r, phi_b) => e.fit_group(d, phi_b, *r, label, idx),
-        }
-    }
-    fn check(&self, d: &nullspace::Dataset, label: i64, idx: &[usize]) -> Result<()> {
-        match self {
-            Estimator::ClosedForm(e) => e.check(d, label, idx),
-            Estimator::Baseline(e) => e.check(d, label, idx),
-            Estimator::Forced(e, r, phi_b) => e.check(d, phi_b, *r, label, idx),
-        }
-    }
+/// The estimators `--method` names.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EstimatorArg {
+    /// The exact closed form (RBF features: the state-dependent estimator).
+    ClosedForm,
+    /// The literature's hyperspherical angles, by Levenberg–Marquardt.
+    Baseline,
+    /// The closed form on forced actions U_full with task features.
+    Forced,
 }
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> Result<()> {
-    check_not_input(&args.out, &[&args.data, Path::new(args.robot.as_deref().unwrap_or(""))])?;
-    let (data, read_s) = timed(|| read_npz(&args.data));
+    crate::common::check_output(&args.out, &[&args.data, Path::new(args.robot.as_deref().unwrap_or(""))])?;
+    let (data, read_s) = timed(|| read_dataset(&args.data));
     let data = data?;
-    let phi: PhiSource = match &args.phi {
-        Some(s) => s.parse()?,
-        None if data.phi_a.is_some() => PhiSource::Data,
-        None => PhiSource::Rbf(nullspace::constraint::RbfFeatures::Auto),
+    let phi = match args.phi {
+        Some(phi) => phi,
+        None if data.phi_a.is_some() => PhiSpec::Data,
+        None => PhiSpec::Rbf(RbfFeatures::Auto),
     };
     let robot = match &args.robot {
         Some(r) => Some(Robot::from_name_or_file(r)?),
         None => None,
     };
     let mut options = ConstraintOptions {
-        phi: phi.clone(),
+        phi,
         dim: args.dim,
         groups: args.groups.clone(),
         robot: robot.clone(),
-        refine: (!args.no_refine && args.method == "closed-form").then(RefineOptions::default),
+        refine: (!args.no_refine && args.method == EstimatorArg::ClosedForm).then(RefineOptions::default),
         ..Default::default()
     };
     options.rbf.seed = args.seed;
-    if args.task_features.is_some() && args.method != "forced" {
+    let method = crate::common::value_name(&args.method);
+    if args.task_features.is_some() && args.method != EstimatorArg::Forced {
         return Err(Error::Invalid(format!(
-            "--task-features is an option of --method forced, not of --method {}",
-            args.method
+            "--task-features is an option of --method forced, not of --method {method}"
         )));
     }
-    let estimator = match args.method.as_str() {
-        "closed-form" => Estimator::ClosedForm(ClosedForm::new(options.clone())),
-        "baseline" => Estimator::Baseline(Baseline::new(
-            options.clone(),
-            BaselineOptions { seed: args.seed, ..Default::default() },
-        )),
-        "forced" => {
-            let features: TaskFeatures = args
+    let mut task = String::new();
+    let estimator: Box<dyn ConstraintEstimator> = match args.method {
+        EstimatorArg::ClosedForm => exact(options),
+        EstimatorArg::Baseline => {
+            Box::new(Baseline::new(options, BaselineOptions { seed: args.seed, ..Default::default() }))
+        }
+        EstimatorArg::Forced => {
+            let features = args
                 .task_features
-                .as_deref()
-                .ok_or_else(|| Error::Invalid("--method forced needs --task-features constant|state|fk|data".into()))?
-                .parse()?;
+                .ok_or_else(|| Error::Invalid("--method forced needs --task-features constant|state|fk|data".into()))?;
             if data.u_full.is_none() {
                 return Err(Error::Invalid(format!(
                     "{}: --method forced learns from the full actions, but the file has no array 'U_full'",
@@ -152,45 +137,36 @@ pub fn run(args: Args) -> Result<()> {
             };
             let robot = options.robot_or_default();
             let (r, phi_b) = features.evaluate(&data.x, data.p, data.q, Some(&robot), given.as_ref())?;
-            Estimator::Forced(ForcedAction::new(options.clone()), r, phi_b)
-        }
-        other => {
-            return Err(Error::Invalid(format!("unknown method '{other}' (expected closed-form, baseline or forced)")))
+            task = format!(" on U_full with task features {features} (R = {r})");
+            Box::new(ForcedAction::new(options, phi_b, r))
         }
     };
+    estimator.check_options()?;
     let groups = nullspace::constraint::select_groups(&data, args.groups.as_deref())?;
     for (label, idx) in &groups {
-        estimator.check(&data, *label, idx)?;
+        estimator.check_group(&data, *label, idx)?;
     }
     println!(
-        "{}: {} samples, {} group(s), P = {}, Q = {}, Phi_A = {}, method {}{} (read in {:.2} s)",
+        "{}: {} samples, {} group(s), P = {}, Q = {}, Phi_A = {phi}, method {method}{task} (read in {:.2} s)",
         args.data.display(),
         data.len(),
         groups.len(),
         data.p,
         data.q,
-        args.phi.as_deref().unwrap_or(if matches!(phi, PhiSource::Data) { "data" } else { "rbf:auto" }),
-        args.method,
-        match &estimator {
-            Estimator::Forced(_, r, _) =>
-                format!(" on U_full with task features {} (R = {r})", args.task_features.as_deref().unwrap_or_default()),
-            _ => String::new(),
-        },
         read_s
     );
     let pb = progress(groups.len() as u64, "groups");
     let mut fitted = Vec::new();
     let mut times = Vec::new();
     for (label, idx) in &groups {
-        let (g, secs) = timed(|| estimator.fit_group(&data, *label, idx));
+        let (g, secs) = timed(|| estimator.fit_checked(&data, *label, idx));
         fitted.push(g?);
         times.push(secs);
         pb.inc(1);
     }
     pb.finish_and_clear();
-    let model_robot = matches!(phi, PhiSource::Jacobian | PhiSource::Axes).then(|| robot.unwrap_or_else(Robot::lwr3));
-    let mut model = ConstraintModel::new(data.p, data.q, model_robot, fitted)?;
-    let diagnostics = nullspace::constraint::diagnostics::diagnose(&model, &data, &options.rule)?;
+    let mut model = ConstraintModel::new(data.p, data.q, estimator.model_robot(), fitted)?;
+    let diagnostics = nullspace::constraint::diagnostics::diagnose(&model, &data, &estimator.options().rule)?;
     model.diagnostics = Some(diagnostics.clone());
     // Saved before the report is printed, so a closed stdout cannot lose the model.
     model.save(&args.out)?;
@@ -201,9 +177,9 @@ pub fn run(args: Args) -> Result<()> {
         "samples",
         "T",
         "S",
-        match (&estimator, args.dim) {
-            (Estimator::Forced(..), _) => "spectrum S is read from (whitened, of h hᵀ)",
-            (Estimator::ClosedForm(_), None) => "spectrum S is read from (whitened; RBF: local)",
+        match (args.method, args.dim) {
+            (EstimatorArg::Forced, _) => "spectrum S is read from (whitened, of h hᵀ)",
+            (EstimatorArg::ClosedForm, None) => "spectrum S is read from (whitened; RBF: local)",
             _ => "smallest eigenvalues (of D/N; RBF: local)",
         },
         "NPOE",
@@ -215,7 +191,7 @@ pub fn run(args: Args) -> Result<()> {
     for (g, secs) in model.groups.iter().zip(&times) {
         let idx = &groups.iter().find(|(l, _)| *l == g.constraint).map(|(_, i)| i.clone()).unwrap_or_default();
         let sub = data.subset(idx);
-        let e = model_errors(&model, &sub)?;
+        let e = model.errors(&sub)?;
         normaliser = Some(e.normaliser);
         let spectrum = g.dim_spectrum.as_ref().unwrap_or(&g.eigenvalues);
         let shown: Vec<String> =
@@ -231,7 +207,7 @@ pub fn run(args: Args) -> Result<()> {
             e.nppe.map_or("-".to_string(), fmt_num),
             format!("{secs:.4}")
         );
-        if let (Some(r), Some(k)) = (&g.rbf, g.ridge) {
+        if let GroupEstimate::Rbf { rbf: r, ridge: k } = &g.estimate {
             println!(
                 "{:>8} RBF: K = {} features, ridge {k:.0e}; S read from the local action spectrum above",
                 "",

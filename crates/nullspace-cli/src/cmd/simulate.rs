@@ -4,9 +4,9 @@ use crate::common::{check_output, progress, timed};
 use nullspace::robot::Robot;
 use nullspace::sim::{NoiseKind, Recipe, RecipeOptions};
 use nullspace::Result;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-/// Simulate the data of one of the thesis' experiments (SPEC §5) and write a Dataset .npz.
+/// Simulate the data of one of the thesis' experiments (docs/methods.md §5) and write a Dataset .npz.
 ///
 /// Recipes:
 ///   fig-3.6    joint-limit avoidance (3.26) of the LWR-III under 5 end-effector coordinate sets
@@ -30,7 +30,8 @@ use std::path::PathBuf;
 pub struct Args {
     /// Recipe: fig-3.6, fig-3.8, table-3.1, table-3.2 or table-3.3.
     pub recipe: String,
-    /// Output Dataset file (.npz); written atomically, nothing is left on error.
+    /// Output Dataset file (.npz); written atomically, nothing is left on error; an existing file is
+    /// replaced, with a note.
     #[arg(long, value_name = "FILE.npz")]
     pub out: PathBuf,
     /// Master seed: one seed gives the same file bit for bit, whatever the thread count.
@@ -58,6 +59,11 @@ pub struct Args {
     /// joint limits, format in docs/simulate.md). Default: the LWR-III.
     #[arg(long, value_name = "FILE.toml|PRESET")]
     pub robot: Option<String>,
+    /// Random start poses: `ready` draws q0 + U[−q_max/4, +q_max/4] around the ready pose
+    /// q0 = (0, 0, 0, π/2, 0, −π/2, 0) (the wiping recipes' default), `uniform` draws
+    /// U[−q_max/2, +q_max/2] (the joint-limit recipes' default; the harder v1 wiping draw).
+    #[arg(long, value_name = "uniform|ready")]
+    pub start_poses: Option<String>,
 }
 
 /// Runs the subcommand.
@@ -75,9 +81,10 @@ pub fn run(args: Args) -> Result<()> {
         steps: args.steps,
         constraints: args.constraints,
         robot,
+        start_poses: args.start_poses.as_deref().map(str::parse).transpose()?,
     };
     let plan = recipe.plan(&opts)?;
-    check_output(&args.out)?;
+    check_output(&args.out, &[Path::new(args.robot.as_deref().unwrap_or(""))])?;
 
     let bar = progress(plan.rollouts() as u64, "simulate");
     let (data, secs) = timed(|| plan.run(&|k| bar.inc(k)));

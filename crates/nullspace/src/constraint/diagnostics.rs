@@ -19,7 +19,7 @@
 //!   every `Λ̃_g`, the eigenvectors of `Σ_g Λ̃_g⁺Λ̃_g` with eigenvalue `G` (to `10⁻⁶ G`).
 
 use super::dimension::DimensionRule;
-use super::features::PhiKind;
+use super::features::PhiSpec;
 use super::model::{ConstraintModel, GroupLambda};
 use crate::data::Dataset;
 use crate::error::Result;
@@ -67,7 +67,7 @@ pub struct Diagnostics {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CommonDirections {
     /// The `Φ_A` the directions live in (`identity`: directions of the actions themselves).
-    pub phi: PhiKind,
+    pub phi: PhiSpec,
     /// The directions, each of length `T`.
     pub directions: Vec<Vec<f64>>,
 }
@@ -144,7 +144,7 @@ pub fn diagnose(model: &ConstraintModel, data: &Dataset, rule: &DimensionRule) -
 fn common_directions(model: &ConstraintModel) -> Option<CommonDirections> {
     let first = model.groups.first()?;
     if model.groups.len() < 2
-        || first.phi == PhiKind::Rbf
+        || matches!(first.phi, PhiSpec::Rbf(_))
         || model.groups.iter().any(|g| g.phi != first.phi || g.t != first.t || g.dim == 0)
     {
         return None;
@@ -168,7 +168,7 @@ fn common_directions(model: &ConstraintModel) -> Option<CommonDirections> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::constraint::{ClosedForm, ConstraintOptions, PhiSource};
+    use crate::constraint::{ClosedForm, ConstraintEstimator, ConstraintOptions, PhiSpec};
 
     /// Straight lines on the plane z = 0 (Q = 3), one direction per group: S = 2 with a warning;
     /// z is constrained in every group.
@@ -187,7 +187,7 @@ mod tests {
         }
         let mut data = Dataset::from_states_actions(3, 3, x, u).unwrap();
         data.labels.constraint = labels;
-        let model = ClosedForm::new(ConstraintOptions::with_phi(PhiSource::Identity)).fit(&data).unwrap();
+        let model = ClosedForm::new(ConstraintOptions::with_phi(PhiSpec::Identity)).fit(&data).unwrap();
         let d = diagnose(&model, &data, &DimensionRule::default()).unwrap();
         for g in &d.groups {
             assert_eq!((g.rank, g.dim), (1, 2));

@@ -585,7 +585,7 @@ mod tests {
             }
             let want = jac.transpose() * &jac;
             let err = (&h - &want).norm() / want.norm();
-            assert!(err < 1e-6, "{}: Gauss–Newton matrix off by {err}", map.kind());
+            assert!(err < 1e-6, "{}: Gauss–Newton matrix off by {err}", map.spec());
         }
     }
 

@@ -23,9 +23,9 @@
 //!   tied candidate wins (constant, then the fewest features). The chosen model is then fitted on
 //!   the whole group.
 
-use super::closed_form::{group_scatter, smallest_rows};
-use super::features::{FeatureMap, PhiKind, RbfFeatures};
+use super::features::{FeatureMap, PhiSpec, RbfFeatures};
 use super::model::{ConstraintGroup, Method};
+use super::scatter::{group_scatter, smallest_rows};
 use super::refine::{projection_objective, refine, sample_errors, RefineOptions};
 use super::state_dependent::{candidates, fit_on_features, group_seed, solve, states};
 use super::ConstraintOptions;
@@ -162,7 +162,7 @@ pub(crate) fn select(
             .map(|(train, test)| -> Result<Vec<f64>> {
                 let map = FeatureMap::Identity;
                 let d = group_scatter(data, train, &map);
-                let (rows, _, _) = smallest_rows(&d, Some(dim), &o.rule);
+                let (rows, _) = smallest_rows(&d, dim);
                 let mut l = DMatrix::from_fn(dim, q, |s, c| rows[s][c]);
                 if let Some(r) = &o.refine {
                     l = refine(data, train, &map, &l, None, &cv_limits(r))?.lambda;
@@ -316,7 +316,7 @@ fn fit_constant(
     let map = FeatureMap::Identity;
     let d = group_scatter(data, idx, &map) / idx.len() as f64;
     super::scatter::check_finite(&d, label)?;
-    let (rows, eigenvalues, _) = smallest_rows(&d, Some(dim), &o.rule);
+    let (rows, eigenvalues) = smallest_rows(&d, dim);
     let (lambda, objectives) = match &o.refine {
         Some(r) => {
             let start = DMatrix::from_fn(dim, q, |s, c| rows[s][c]);
@@ -331,7 +331,7 @@ fn fit_constant(
         eigenvalues,
         dim_spectrum: Some(spectrum),
         objectives,
-        ..ConstraintGroup::base(label, Method::ClosedForm, PhiKind::Identity, q, idx.len(), o.dim.is_none())
+        ..ConstraintGroup::base(label, Method::ClosedForm, PhiSpec::Identity, q, idx.len(), o.dim.is_none())
     })
 }
 

@@ -1,4 +1,4 @@
-//! Figure 3.6 (thesis §3.5.1, SPEC §5): learning the constraint of joint-limit-avoidance data under
+//! Figure 3.6 (thesis §3.5.1, docs/methods.md §5): learning the constraint of joint-limit-avoidance data under
 //! five end-effector coordinate sets, at noise levels 0, 2, …, 20 % of each kind, with the closed
 //! form (and the baseline, on fewer trials), scored by NPPE and NPOE over all the data of the set.
 //!
@@ -8,16 +8,16 @@
 //! are derived exactly from two simulations ([`observation_actions`]); each policy-noise level is
 //! its own simulation (the noise changes the motion).
 //!
-//! Policy-noise observations stay exactly in the null space (SPEC §2.4), so the exact estimator is
+//! Policy-noise observations stay exactly in the null space (docs/methods.md §2.4), so the exact estimator is
 //! unaffected by them: its policy-noise errors are rounding-level at every level.
 
 use super::MeanStd;
 use crate::constraint::{
-    Baseline, BaselineOptions, ClosedForm, ConstraintModel, ConstraintOptions, DimensionRule, PhiSource,
+    Baseline, BaselineOptions, ClosedForm, ConstraintEstimator, ConstraintModel, ConstraintOptions, DimensionRule,
+    PhiSpec,
 };
 use crate::data::Dataset;
 use crate::error::{Error, Result};
-use crate::metrics::projection::model_errors;
 use crate::sim::{recipe::FIG_3_6_SETS, NoiseKind, Recipe, RecipeOptions};
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -28,11 +28,11 @@ use std::time::Instant;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Hash, PartialOrd, Ord)]
 #[serde(rename_all = "kebab-case")]
 pub enum Estimator {
-    /// The exact closed form (SPEC §3.1) on all the data of the set.
+    /// The exact closed form (docs/methods.md §3.1) on all the data of the set.
     ClosedForm,
     /// The closed form on the baseline's subsample (a like-for-like reference for it).
     ClosedFormSubsample,
-    /// The literature's baseline (SPEC §3.2) on a subsample.
+    /// The literature's baseline (docs/methods.md §3.2) on a subsample.
     Baseline,
 }
 
@@ -93,6 +93,29 @@ impl Default for Fig36Options {
     }
 }
 
+impl Fig36Options {
+    /// The options of `reproduce fig-3.6` (CLI and Python alike): `trials` (default 50) with the
+    /// closed form, of which `policy_trials` (default 10) with policy noise, which leaves the exact
+    /// estimator unaffected, and `baseline_trials` (default 1) with the slow baseline on
+    /// `baseline_samples` (default 2400) evenly spaced samples per set.
+    pub fn reproduce(
+        trials: Option<usize>,
+        seed: u64,
+        policy_trials: Option<usize>,
+        baseline_trials: Option<usize>,
+        baseline_samples: Option<usize>,
+    ) -> Self {
+        let mut o = Fig36Options { seed, ..Default::default() };
+        if let Some(t) = trials {
+            o.trials = t;
+        }
+        o.policy_trials = Some(policy_trials.unwrap_or(10).min(o.trials));
+        o.baseline_trials = baseline_trials.unwrap_or(1).min(o.trials);
+        o.baseline_samples = Some(baseline_samples.unwrap_or(2400));
+        o
+    }
+}
+
 /// One cell of the figure: an estimator on one set at one noise level and kind, over trials.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Fig36Row {
@@ -100,8 +123,8 @@ pub struct Fig36Row {
     pub estimator: Estimator,
     /// Constraint set, e.g. "x,y,z".
     pub set: String,
-    /// "policy" or "observation".
-    pub noise_kind: String,
+    /// Where the noise entered.
+    pub noise_kind: NoiseKind,
     /// Noise level as a fraction.
     pub noise: f64,
     /// NPPE over trials.
@@ -144,15 +167,10 @@ struct Outcome {
     auto_ok: bool,
 }
 
-/// The seed of trial `trial`'s data.
-pub fn trial_seed(seed: u64, trial: usize) -> u64 {
-    seed.wrapping_mul(0x0000_0100_0000_01b3).wrapping_add(trial as u64)
-}
-
 /// Data of one (trial, kind, level, set), with the true `S`.
 pub fn trial_data(o: &Fig36Options, trial: usize, kind: NoiseKind, level: f64, set: &str) -> Result<(Dataset, usize)> {
     let ro = RecipeOptions {
-        seed: trial_seed(o.seed, trial),
+        seed: super::trial_seed(o.seed, trial),
         noise: crate::sim::Noise::new(level, kind),
         set: Some(set.to_string()),
         poses: o.size.0,
@@ -178,7 +196,7 @@ fn fit_and_score(
     fit_on: Option<&[usize]>,
     s: usize,
 ) -> Result<Outcome> {
-    let opts = ConstraintOptions { phi: PhiSource::Data, dim: Some(s), rule: o.rule, ..Default::default() };
+    let opts = ConstraintOptions { phi: PhiSpec::Data, dim: Some(s), rule: o.rule, ..Default::default() };
     let sub;
     let train = match fit_on {
         Some(idx) => {
@@ -197,7 +215,7 @@ fn fit_and_score(
     // What the closed form would choose for S (from the whitened spectrum), outside the timing.
     let all: Vec<usize> = (0..train.len()).collect();
     let auto_ok = ClosedForm::new(opts).auto_dimension(train, g.constraint, &all)?.0 == s;
-    let e = model_errors(&model, data)?;
+    let e = model.errors(data)?;
     Ok(Outcome { nppe: e.nppe.unwrap_or(f64::NAN), npoe: e.npoe, seconds, samples: g.samples, dim: s, auto_ok })
 }
 
@@ -234,9 +252,7 @@ pub fn observation_actions(clean: &Dataset, at_max: &Dataset, max: f64, nu: f64)
 
 /// Runs the experiment; `progress` is called with the number of fits after each unit of work.
 pub fn run(o: &Fig36Options, progress: &(dyn Fn(u64) + Sync)) -> Result<Fig36Results> {
-    if o.trials == 0 {
-        return Err(Error::Invalid("fig-3.6 needs at least one trial".into()));
-    }
+    super::check_trials(o.trials, "the number of fig-3.6 trials")?;
     for s in &o.sets {
         if !FIG_3_6_SETS.contains(&s.as_str()) {
             return Err(Error::Invalid(format!("'{s}' is not a fig-3.6 set (sets: {})", FIG_3_6_SETS.join(" | "))));
@@ -415,7 +431,7 @@ fn summarise(estimator: Estimator, set: &str, kind: NoiseKind, level: f64, cell:
     Fig36Row {
         estimator,
         set: set.to_string(),
-        noise_kind: kind.to_string(),
+        noise_kind: kind,
         noise: level,
         nppe: get(|o| o.nppe),
         npoe: get(|o| o.npoe),

@@ -8,6 +8,28 @@ pub mod tables;
 
 use serde::{Deserialize, Serialize};
 
+/// Most trials an experiment runs (each is a full simulate-and-learn run: a thousand take hours).
+pub const MAX_TRIALS: usize = 1000;
+
+/// An error unless `1 ≤ trials ≤` [`MAX_TRIALS`]; `what` names the count (e.g. "--trials").
+pub fn check_trials(trials: usize, what: &str) -> crate::Result<()> {
+    if trials == 0 || trials > MAX_TRIALS {
+        return Err(crate::Error::Invalid(format!(
+            "{what} must be from 1 to {MAX_TRIALS} (each trial simulates and learns afresh), got {trials}"
+        )));
+    }
+    Ok(())
+}
+
+/// Stream tag of the per-trial seeds.
+const TAG_TRIAL: u64 = 0x7431;
+
+/// The seed of trial `trial` under master `seed`, shared by every experiment: one draw from the
+/// seeded stream `(seed, trial)`, so trials get unrelated seeds.
+pub fn trial_seed(seed: u64, trial: usize) -> u64 {
+    rand::Rng::random(&mut crate::rng::stream(seed, &[TAG_TRIAL, trial as u64]))
+}
+
 /// Mean and (population) standard deviation over trials.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MeanStd {

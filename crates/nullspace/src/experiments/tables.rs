@@ -1,12 +1,12 @@
-//! Tables 3.1–3.3 of the thesis (§3.5.3–3.5.5, SPEC §5): LWCC and LWCP on the wiping data, each
+//! Tables 3.1–3.3 of the thesis (§3.5.3–3.5.5, docs/methods.md §5): LWCC and LWCP on the wiping data, each
 //! trial with its own data, its own no-overlap split, its own receptive fields (shared by both
 //! methods) and its own learnt constraints; NUPE, NCPE, NCCE on the held-out samples.
 //!
 //! Also the pieces every policy experiment shares: the [`Progress`] observer, stage timings and
 //! the result rows.
 
-use super::MeanStd;
-use crate::constraint::{ClosedForm, ConstraintOptions};
+use super::{trial_seed, MeanStd};
+use crate::constraint::{ClosedForm, ConstraintEstimator, ConstraintOptions};
 use crate::data::split::{hold_out, Split};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
@@ -138,6 +138,10 @@ pub struct ExperimentResult {
     /// level every training state meets), mean ± std over trials; the rest is extrapolation.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub test_coverage: Option<MeanStd>,
+    /// The model `--model auto` chose in every trial, for the rows `auto-lwcc`, `auto-lwcp`
+    /// (`"<objective>: <spec> ridge <λ>"`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub selected: Vec<String>,
 }
 
 /// One of the thesis' policy tables.
@@ -209,7 +213,7 @@ impl Table {
         }
     }
 
-    /// The thesis' numbers (SPEC §5 table); Table 3.1's are ×10⁻³.
+    /// The thesis' numbers (docs/methods.md §5 table); Table 3.1's are ×10⁻³.
     pub fn thesis(self) -> [ThesisRow; 2] {
         match self {
             Table::T31 => [
@@ -254,7 +258,7 @@ pub struct TableSize {
 }
 
 /// Dimension `S` of every constraint of the policy experiments: a wiping surface holds 3
-/// (SPEC §2.3), every set of Fig. 3.8 three coordinates. It is given to the closed-form
+/// (docs/methods.md §2.3), every set of Fig. 3.8 three coordinates. It is given to the closed-form
 /// estimator rather than chosen from the spectrum: one trajectory under one surface need not
 /// excite every direction, so more than `S` eigenvalues of `D` can be (near) zero.
 pub const CONSTRAINT_DIM: usize = 3;
@@ -266,7 +270,6 @@ pub const CONSTRAINT_DIM: usize = 3;
 pub const EXPERIMENT_SOLVER: Solver = Solver::Ridge { lambda: 1e-2 };
 
 /// Seed stream tags of a trial's draws.
-const TAG_TRIAL: u64 = 0x7431;
 const TAG_SPLIT: u64 = 0x5350;
 
 /// Draws the test constraint (and poses) of a trial and splits `data` without overlap.
@@ -338,12 +341,11 @@ pub fn run_table(
     size: &TableSize,
     progress: &dyn Progress,
 ) -> Result<ExperimentResult> {
-    if trials == 0 {
-        return Err(Error::Invalid("at least one trial is needed".into()));
-    }
+    super::check_trials(trials, "the number of trials")?;
     let start = Instant::now();
     let mut times = StageTimes::default();
-    let mut per: Vec<Vec<TrialErrors>> = vec![Vec::new(); 2];
+    let mut per: Vec<Vec<TrialErrors>> = vec![Vec::new(); 4];
+    let mut selected = Vec::new();
     let mut dims = Vec::new();
     let mut coverage = Vec::new();
     let methods = [Method::Lwcc, Method::Lwcp];
@@ -364,8 +366,16 @@ pub fn run_table(
         for (k, e) in errs.into_iter().enumerate() {
             per[k].push(e);
         }
+        for (k, &m) in methods.iter().enumerate() {
+            let (e, chosen) = times.stage(progress, &format!("select {}", m.name()), 0, || {
+                selected_model(&train, &test, (m == Method::Lwcp).then_some(&proj[..]), m, &plan.robot, tseed)
+            })?;
+            per[2 + k].push(e);
+            selected.push(format!("{}: {chosen}", m.name()));
+        }
     }
-    let rows = methods.iter().zip(&per).map(|(m, e)| MethodRow::of(m.name(), None, e)).collect();
+    let names = ["lwcc", "lwcp", "auto-lwcc", "auto-lwcp"];
+    let rows = names.iter().zip(&per).map(|(m, e)| MethodRow::of(m, None, e)).collect();
     Ok(ExperimentResult {
         experiment: table.name().to_string(),
         trials,
@@ -374,10 +384,34 @@ pub fn run_table(
         stages: times,
         constraint_dims: dims,
         test_coverage: Some(MeanStd::of(&coverage)),
+        selected,
     })
 }
 
-/// The simulator seed of trial `trial` under master `seed` (unrelated seeds for every trial).
-pub fn trial_seed(seed: u64, trial: usize) -> u64 {
-    rand::Rng::random(&mut crate::rng::stream(seed, &[TAG_TRIAL, trial as u64]))
+/// `--model auto` on `train` (docs/methods.md §4.4: the documented family, leave-one-constraint-group-out
+/// cross-validation, no true π or N) and the chosen model's errors on `test`; `models` counts
+/// its parameters. Returns the errors and `"<spec> ridge <λ>"`.
+pub fn selected_model(
+    train: &Dataset,
+    test: &Dataset,
+    proj: Option<&[DMatrix<f64>]>,
+    method: Method,
+    robot: &crate::robot::Robot,
+    seed: u64,
+) -> Result<(TrialErrors, String)> {
+    use crate::policy::linear::LinearModel;
+    let s =
+        crate::policy::select::select(train, proj, method, robot, &crate::policy::select::family(train, robot), seed)?;
+    let chosen = format!("{} ridge {:e}", s.table[s.chosen].spec, s.policy.ridge);
+    let parameters = s.policy.model.dim();
+    let e = PolicyErrors::evaluate(test, &crate::policy::Policy::Parametric(s.policy).predict_all(&test.x)?)?;
+    Ok((
+        TrialErrors {
+            nupe: e.nupe.unwrap_or(f64::NAN),
+            ncpe: e.ncpe.unwrap_or(f64::NAN),
+            ncce: e.ncce.unwrap_or(f64::NAN),
+            models: parameters,
+        },
+        chosen,
+    ))
 }

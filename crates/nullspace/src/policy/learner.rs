@@ -1,9 +1,10 @@
 //! Fitting a local linear policy: receptive fields, then one weighted least-squares problem per
-//! local model (SPEC §4.2), in parallel across models.
+//! local model (docs/methods.md §4.2), in parallel across models.
 
+use super::dense::{self, Assembly, DENSE_FILL};
 use super::fields::{FieldOptions, ReceptiveFields, Weighting};
 use super::model::LocalLinearPolicy;
-use super::objective::{fit_local_model, Method, SampleTerms, Solver};
+use super::objective::{check_projections, fit_local_model, Method, SampleTerms, Solver};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use nalgebra::DMatrix;
@@ -26,6 +27,10 @@ pub struct PolicyOptions {
     pub solver: Solver,
     /// LWCC skips samples with `‖u‖ ≤ zero_action · max_n ‖u_n‖`.
     pub zero_action: f64,
+    /// Dense (all models as one matrix product) or per-model sparse assembly of the normal
+    /// equations; by default chosen from the fill of the weights.
+    #[serde(default)]
+    pub assembly: Assembly,
 }
 
 impl PolicyOptions {
@@ -41,6 +46,7 @@ impl PolicyOptions {
             min_weight: 1e-4,
             solver: Solver::Pinv { rtol: 1e-3 },
             zero_action: 1e-9,
+            assembly: Assembly::Auto,
         }
     }
 }
@@ -97,6 +103,12 @@ impl PolicyLearner {
         self
     }
 
+    /// How the normal equations are assembled (dense, sparse, or chosen from the fill).
+    pub fn assembly(mut self, a: Assembly) -> Self {
+        self.options.assembly = a;
+        self
+    }
+
     /// How the normal equations are solved.
     pub fn solver(mut self, s: Solver) -> Self {
         self.options.solver = s;
@@ -126,32 +138,7 @@ impl PolicyLearner {
             return Err(Error::Invalid(format!("the minimum weight must lie in (0, 1), got {}", o.min_weight)));
         }
         o.solver.validate()?;
-        let projections = match (o.method, projections) {
-            (Method::Lwcp, None) => {
-                return Err(Error::Invalid(
-                    "LWCP needs the projection Ñ of every sample (a constraint model or the true N)".into(),
-                ))
-            }
-            (Method::Lwcp, Some(pr)) => {
-                if pr.len() != n {
-                    return Err(Error::Shape(format!("{} projections for {n} samples", pr.len())));
-                }
-                for (i, m) in pr.iter().enumerate() {
-                    if m.shape() != (q, q) {
-                        return Err(Error::Shape(format!(
-                            "projection {i} is {}×{} but actions have Q = {q}",
-                            m.nrows(),
-                            m.ncols()
-                        )));
-                    }
-                    if m.iter().any(|v| !v.is_finite()) {
-                        return Err(Error::NonFinite(format!("projection {i} holds NaN or infinite values")));
-                    }
-                }
-                Some(pr)
-            }
-            _ => None,
-        };
+        let projections = check_projections(o.method, n, q, projections)?;
         let umax = data.u.chunks_exact(q).map(|u| u.iter().map(|v| v * v).sum::<f64>().sqrt()).fold(0.0, f64::max);
         if umax == 0.0 {
             return Err(Error::InsufficientData("every action is zero: the data say nothing about the policy".into()));
@@ -205,6 +192,16 @@ impl PolicyLearner {
             }
             total
         });
+        let dense = match o.assembly {
+            Assembly::Auto => fields.fill(&data.x, o.min_weight) >= DENSE_FILL,
+            Assembly::Dense => true,
+            Assembly::Sparse => false,
+        };
+        if dense {
+            let identity = o.method == Method::Dpl;
+            let b = dense::fit_all(&fields, &data.x, &terms, identity, o.min_weight, sums.as_deref(), &o.solver, tick);
+            return LocalLinearPolicy::new(o.method, fields, q, b);
+        }
         let b: Vec<f64> = fields
             .blocks(8)
             .into_par_iter()

@@ -1,7 +1,7 @@
 //! A learnt policy: local linear models on receptive fields, prediction (thesis eq. 2.18), and the
 //! policy file.
 //!
-//! Policy file (JSON): `{"method": "lwcc"|"lwcp"|"dpl", "centres": [[…]] (M×P), "var": v,
+//! Policy file (JSON): `{"format": "local-linear", "version": 2, "method": "lwcc"|"lwcp"|"dpl", "centres": [[…]] (M×P), "var": v,
 //! "weights": "gaussian"|"normalised", "B": [[[…]]] (M×Q×(P+1), B_m row by row, last column the
 //! bias)}`.
 
@@ -35,6 +35,12 @@ pub struct LocalLinearPolicy {
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PolicyFile {
+    /// `"local-linear"` (files written before the tag have none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    format: Option<String>,
+    /// File version ([`super::file::VERSION`]; absent in version-1 files).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    version: Option<u32>,
     method: Method,
     centres: Vec<Vec<f64>>,
     var: f64,
@@ -137,8 +143,8 @@ impl LocalLinearPolicy {
         // Finite states can still overflow: ‖x − c‖² = inf for every centre (0/0 weights) or B x̄.
         if let Some(k) = out.iter().position(|v| !v.is_finite()) {
             return Err(Error::NonFinite(format!(
-                "π̃ at state {} is {}: the state is too large to evaluate the policy at (its squared distance to \
-                 the receptive fields or the local models overflow)",
+                "π̃ at state {} is {}: the policy overflows there (the state is too large for its receptive fields, \
+                 or its local models' coefficients are too large)",
                 k / q,
                 out[k]
             )));
@@ -161,6 +167,8 @@ impl LocalLinearPolicy {
     pub fn to_json(&self) -> String {
         let p = self.fields.p;
         let file = PolicyFile {
+            format: Some(super::file::LOCAL_LINEAR.to_string()),
+            version: Some(super::file::VERSION),
             method: self.method,
             centres: self.fields.centres.chunks_exact(p).map(|c| c.to_vec()).collect(),
             var: self.fields.var,

@@ -1,4 +1,4 @@
-//! The three weighted least-squares objectives of a local model (SPEC §4.2) and their normal
+//! The three weighted least-squares objectives of a local model (docs/methods.md §4.2) and their normal
 //! equations.
 //!
 //! All three are quadratic in `b = vec(B)` (row by row, `B ∈ R^{Q×(P+1)}`) with the same
@@ -16,7 +16,7 @@
 //! | LWCP | `ÑᵀÑ` (`= Ñ` for a projection) | `Ñᵀ u` | (3.11) |
 //! | DPL  | `I` | `u` | (2.8) |
 //!
-//! (With column-major `vec` the LWCP Hessian reads `Σ w (x̄x̄ᵀ ⊗ Ñ)`, as SPEC writes it.) The
+//! (With column-major `vec` the LWCP Hessian reads `Σ w (x̄x̄ᵀ ⊗ Ñ)`, as docs/methods.md §4.2 writes it.) The
 //! Kronecker form is accumulated as one matrix product of the `w S_n` entries (upper triangle,
 //! `Q(Q+1)/2`) with the `x̄x̄ᵀ` entries (`(P+1)(P+2)/2`) over the model's samples: 1 540 multiply–adds
 //! per sample for Q = 7, P = 9, against 9 940 for rank-`Q−S` updates `(Z ⊗ x̄)(Z ⊗ x̄)ᵀ`
@@ -243,6 +243,22 @@ pub(crate) fn fit_local_model(
     }
     let hs = &cm * am.transpose(); // nt × nx
     let gm = &rm * xm.transpose(); // q × d
+    solve_centred(c, q, |e, f| hs[(e, f)], |i, a| gm[(i, a)], solver)
+}
+
+/// Solves one model's normal equations from their Kronecker blocks in coordinates centred at `c`:
+/// `hs(e, f) = Σ w S^{ab} x̃_i x̃_j` for the `e`-th pair `a ≤ b` and the `f`-th pair `i ≤ j`, and
+/// `gm(a, i) = Σ w r^a x̃_i`; returns `B` (`Q×(P+1)` row-major) in the uncentred convention
+/// `π_m(x) = B x̄` of thesis eq. (2.18).
+pub(crate) fn solve_centred(
+    c: &[f64],
+    q: usize,
+    hs: impl Fn(usize, usize) -> f64,
+    gm: impl Fn(usize, usize) -> f64,
+    solver: &Solver,
+) -> Vec<f64> {
+    let p = c.len();
+    let d = p + 1;
     let dim = q * d;
     let mut h = DMatrix::<f64>::zeros(dim, dim);
     for i in 0..q {
@@ -250,12 +266,12 @@ pub(crate) fn fit_local_model(
             let sij = tri_index(q, i, j);
             for a in 0..d {
                 for b in 0..d {
-                    h[(i * d + a, j * d + b)] = hs[(sij, tri_index(d, a, b))];
+                    h[(i * d + a, j * d + b)] = hs(sij, tri_index(d, a, b));
                 }
             }
         }
     }
-    let g = DVector::from_fn(dim, |e, _| gm[(e / d, e % d)]);
+    let g = DVector::from_fn(dim, |e, _| gm(e / d, e % d));
     let bc = solver.solve(h, &g);
     // back to x̄ = (x, 1): B_x = B'_x, bias = b'_0 − B'_x c
     let mut out = vec![0.0; q * d];
@@ -285,6 +301,39 @@ pub(crate) fn pinv_solve(h: DMatrix<f64>, g: &DVector<f64>, rtol: f64) -> DVecto
         }
     }
     b
+}
+
+/// Checks the per-sample projections LWCP needs (`Q×Q`, finite, one per sample).
+pub(crate) fn check_projections(
+    method: Method,
+    n: usize,
+    q: usize,
+    projections: Option<&[DMatrix<f64>]>,
+) -> Result<Option<&[DMatrix<f64>]>> {
+    match (method, projections) {
+        (Method::Lwcp, None) => {
+            Err(Error::Invalid("LWCP needs the projection Ñ of every sample (a constraint model or the true N)".into()))
+        }
+        (Method::Lwcp, Some(pr)) => {
+            if pr.len() != n {
+                return Err(Error::Shape(format!("{} projections for {n} samples", pr.len())));
+            }
+            for (i, m) in pr.iter().enumerate() {
+                if m.shape() != (q, q) {
+                    return Err(Error::Shape(format!(
+                        "projection {i} is {}×{} but actions have Q = {q}",
+                        m.nrows(),
+                        m.ncols()
+                    )));
+                }
+                if m.iter().any(|v| !v.is_finite()) {
+                    return Err(Error::NonFinite(format!("projection {i} holds NaN or infinite values")));
+                }
+            }
+            Ok(Some(pr))
+        }
+        _ => Ok(None),
+    }
 }
 
 #[cfg(test)]

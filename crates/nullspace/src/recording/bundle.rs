@@ -10,16 +10,17 @@
 //! - `report.json`, `report.txt`: per group samples, `S`, spectrum and NPOE; the policy's models
 //!   and training errors; the glitches dropped from each file.
 //!
-//! The directory is built next to its target and renamed into place, so it appears complete or
-//! not at all.
+//! The directory is built next to its target and swapped into place, so it appears complete or
+//! not at all; an existing directory is replaced only when it is a bundle holding nothing else.
 
 use super::{Demonstrations, FileReport, GroupSource};
 use crate::constraint::{
-    ClosedForm, ConstraintModel, ConstraintOptions, ForcedAction, PhiSource, RbfFeatures, TaskFeatures,
+    exact, ConstraintEstimator, ConstraintModel, ConstraintOptions, ForcedAction, PhiSpec, RbfFeatures, TaskFeatures,
 };
-use crate::data::atomic::write_string_atomic;
+use crate::data::atomic::{write_dir_atomic, write_string_atomic, DirFormat};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
+use crate::format::fmt_num;
 use crate::policy::{LocalLinearPolicy, Method, PolicyLearner};
 use crate::robot::Robot;
 use nalgebra::{DMatrix, DVectorView};
@@ -31,48 +32,12 @@ pub const FORMAT: &str = "nullspace-model-bundle";
 /// Version of the bundle layout.
 pub const VERSION: u32 = 1;
 
-/// Where the constraint features `Φ_A(x)` of a bundle come from (thesis eq. 3.12).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case", tag = "kind")]
-pub enum BundlePhi {
-    /// Per-sample `Phi_A` supplied with the data, and with the states at prediction.
-    Data,
-    /// `I_Q`: a state-independent constraint on the actions.
-    Identity,
-    /// The robot's geometric Jacobian `J(q)` (6×Q) of the first `Q` state entries.
-    Jacobian,
-    /// The robot's frame-axes Jacobian `J_axes(q)` (9×Q) of the first `Q` state entries.
-    Axes,
-    /// Normalised Gaussian RBF features `φ(x) ⊗ I_Q` on `k` k-means centres per group: a
-    /// state-dependent constraint whose Jacobian is unknown.
-    Rbf {
-        /// Number of RBF centres `K`.
-        k: usize,
-    },
-    /// `rbf:auto`: per group the constant model or RBF features of a size chosen by
-    /// cross-validated NPOE (`constraint::selection`).
-    RbfAuto,
-}
-
-impl std::fmt::Display for BundlePhi {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            BundlePhi::Data => write!(f, "Phi_A from the data"),
-            BundlePhi::Identity => write!(f, "identity"),
-            BundlePhi::Jacobian => write!(f, "robot Jacobian"),
-            BundlePhi::Axes => write!(f, "robot frame-axes Jacobian"),
-            BundlePhi::Rbf { k } => write!(f, "rbf:{k}"),
-            BundlePhi::RbfAuto => write!(f, "rbf:auto"),
-        }
-    }
-}
-
 /// Hyper-parameters of [`learn`].
 #[derive(Debug, Clone)]
 pub struct LearnOptions {
     /// `Φ_A`; `None`: `Data` when the data hold `Phi_A`, else `Jacobian` when a robot is given,
     /// else `Identity`.
-    pub phi: Option<BundlePhi>,
+    pub phi: Option<PhiSpec>,
     /// The arm for `Jacobian` and `Axes`.
     pub robot: Option<Robot>,
     /// Constraint dimension `S` of every group; `None` chooses it from each group's spectrum.
@@ -115,7 +80,7 @@ pub struct BundleMeta {
     /// Action dimension `Q`.
     pub q: usize,
     /// Where `Φ_A` comes from.
-    pub phi: BundlePhi,
+    pub phi: PhiSpec,
     /// Names of the state columns, when the demonstrations were ROS-bag CSV.
     pub state_names: Option<Vec<String>>,
     /// Source of every constraint group, in label order.
@@ -211,12 +176,32 @@ fn check_robot(robot: &Robot, p: usize, q: usize) -> Result<()> {
     Ok(())
 }
 
+/// Largest magnitude of `learn`'s data: beyond it squares overflow (`1e154²` is infinite).
+const HUGE: f64 = 1e125;
+/// Smallest non-zero magnitude: below it squares approach the subnormal range (`1e-154²`).
+const TINY: f64 = 1e-125;
+
+/// An error when the largest magnitude of `v` (the `what` of the data) is non-zero but below
+/// [`TINY`] or above [`HUGE`]: distances and scatters of such values leave floating point's
+/// normal range, and what is learnt from them is rounding.
+fn check_magnitude(what: &str, v: &[f64]) -> Result<()> {
+    let big = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    if big > 0.0 && !(TINY..=HUGE).contains(&big) {
+        let how = if big > HUGE { "overflow" } else { "underflow" };
+        return Err(Error::Invalid(format!(
+            "the {what} are of magnitude {big:.1e}, outside {TINY:.0e} to {HUGE:.0e}: its square {how}s floating \
+             point; rescale them (e.g. to SI units)"
+        )));
+    }
+    Ok(())
+}
+
 /// `Σ_d Var_d(v)` of `N×Q` rows, the normaliser of the reported errors.
 fn variance(v: &[f64], q: usize) -> f64 {
     crate::metrics::policy_variance(v, q)
 }
 
-/// Learns constraints per group and then the policy from `demos` (SPEC §3.1, §4).
+/// Learns constraints per group and then the policy from `demos` (docs/methods.md §3.1, §4).
 ///
 /// The constraint of every group is the closed-form estimate; the policy is LWCP with the learnt
 /// `Ñ` of each sample's group, or LWCC. With a robot, `Φ_A` is its Jacobian at the first `Q`
@@ -224,6 +209,17 @@ fn variance(v: &[f64], q: usize) -> f64 {
 pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
     let mut owned: Dataset = demos.dataset.clone();
     owned.validate()?;
+    check_magnitude("states X", &owned.x)?;
+    check_magnitude("actions U", &owned.u)?;
+    for (label, idx) in owned.groups() {
+        if idx.iter().all(|&i| owned.u(i).iter().all(|&v| v == 0.0)) {
+            let file = demos.groups.iter().find(|g| g.label == label).map_or("the data", |g| g.file.as_str());
+            return Err(Error::InsufficientData(format!(
+                "{file}: every action of group {label} is zero: the demonstration never moves, there is nothing to \
+                 learn a constraint from"
+            )));
+        }
+    }
     let (p, q) = (owned.p, owned.q);
     if !(opts.scale > 0.0 && opts.scale.is_finite()) {
         return Err(Error::Invalid(format!("the receptive-field scale must be a positive number, got {}", opts.scale)));
@@ -236,59 +232,69 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
     }
     let phi = match opts.phi {
         Some(phi) => phi,
-        None if owned.phi_a.is_some() && opts.robot.is_none() => BundlePhi::Data,
-        None if opts.robot.is_some() => BundlePhi::Jacobian,
-        None => BundlePhi::Identity,
+        None if owned.phi_a.is_some() && opts.robot.is_none() => PhiSpec::Data,
+        None if opts.robot.is_some() => PhiSpec::Jacobian,
+        None => PhiSpec::Identity,
     };
     let robot = match phi {
-        BundlePhi::Jacobian | BundlePhi::Axes => {
-            let robot = opts.robot.clone().ok_or_else(|| Error::Invalid(format!("{phi} features need a robot")))?;
+        PhiSpec::Jacobian | PhiSpec::Axes => {
+            let robot = opts
+                .robot
+                .clone()
+                .ok_or_else(|| Error::Invalid(format!("{} features need a robot", phi.describe())))?;
             check_robot(&robot, p, q)?;
             Some(robot)
         }
         _ => {
             if opts.robot.is_some() {
-                return Err(Error::Invalid(format!("a robot was given but the constraint features are {phi}")));
+                return Err(Error::Invalid(format!(
+                    "a robot was given but the constraint features are {}",
+                    phi.describe()
+                )));
             }
             None
         }
     };
-    if phi == BundlePhi::Data && owned.phi_a.is_none() {
+    if phi == PhiSpec::Data && owned.phi_a.is_none() {
         return Err(Error::Invalid(
             "Phi_A is to come from the data but the data hold no Phi_A (give a robot, or use rbf or identity features)"
                 .into(),
         ));
     }
-    if phi != BundlePhi::Data {
+    if phi != PhiSpec::Data {
         // Features computed from the state or the robot: Φ_A in the files plays no part (and
         // its T need not match the features').
         owned.phi_a = None;
     }
     let data = &owned;
-    let source = match phi {
-        BundlePhi::Data => PhiSource::Data,
-        BundlePhi::Jacobian => PhiSource::Jacobian,
-        BundlePhi::Axes => PhiSource::Axes,
-        BundlePhi::Identity => PhiSource::Identity,
-        BundlePhi::Rbf { k } => PhiSource::Rbf(RbfFeatures::Fixed(k)),
-        BundlePhi::RbfAuto => PhiSource::Rbf(RbfFeatures::Auto),
-    };
     // Every group needs at least T samples (the rows of Φ_A); say which file falls short.
+    // rbf:auto needs Q (its simplest candidate is the constant model, Φ_A = I_Q).
     let t = match phi {
-        BundlePhi::Data => data.phi_rows().unwrap_or(0),
-        BundlePhi::Jacobian => 6,
-        BundlePhi::Axes => 9,
-        BundlePhi::Identity | BundlePhi::RbfAuto => q,
-        BundlePhi::Rbf { k } => k * q,
+        PhiSpec::Data => data.phi_rows().unwrap_or(0),
+        PhiSpec::Jacobian => 6,
+        PhiSpec::Axes => 9,
+        PhiSpec::Identity | PhiSpec::Rbf(RbfFeatures::Auto) => q,
+        PhiSpec::Rbf(RbfFeatures::Fixed(k)) => k.checked_mul(q).ok_or_else(|| {
+            Error::Invalid(format!("rbf:{k}: T = K × Q overflows; K must be below the samples of every group"))
+        })?,
     };
+    // The T×T scatter of every group is held in memory (one per thread while it is summed).
+    let limit = crate::data::input::Limits::from_env()?.max_bytes;
+    if t.checked_mul(t).and_then(|tt| tt.checked_mul(8)).is_none_or(|b| b as u64 > limit) {
+        return Err(Error::Invalid(format!(
+            "Φ_A ({phi}) has T = {t} rows: its T×T scatter would not fit the memory limit of {} MiB (raise it with \
+             NULLSPACE_MAX_INPUT_MB); use fewer features",
+            limit >> 20
+        )));
+    }
     let task = match opts.task_features {
         Some(f) => Some(task_features(f, data, phi, robot.as_ref())?),
         None => None,
     };
     // The forced action's rows h_n = [Φ_A u_full; −Φ_b] need T + R samples.
     let (need, rows) = match &task {
-        Some((r, _)) => (t + r, format!("[Φ_A u_full; −Φ_b] (Φ_A {phi}) has T + R = {t} + {r} rows")),
-        None => (t, format!("Φ_A ({phi}) has T = {t} rows")),
+        Some((r, _)) => (t + r, format!("[Φ_A u_full; −Φ_b] (Φ_A {}) has T + R = {t} + {r} rows", phi.describe())),
+        None => (t, format!("Φ_A ({}) has T = {t} rows", phi.describe())),
     };
     for (label, idx) in data.groups() {
         if idx.len() < need {
@@ -299,7 +305,7 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
             )));
         }
     }
-    let mut copts = ConstraintOptions::with_phi(source).dim(opts.dim);
+    let mut copts = ConstraintOptions::with_phi(phi).dim(opts.dim);
     copts.rbf.seed = opts.seed;
     copts.robot = robot;
     // The closed form refined on the projection error (constraint::refine): exact fits stay
@@ -308,7 +314,7 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
     let t0 = std::time::Instant::now();
     let (constraint, projections) = match &task {
         None => {
-            let constraint = ClosedForm::new(copts).fit(data)?;
+            let constraint = exact(copts).fit(data)?;
             let projections = constraint.projections(data)?;
             (constraint, projections)
         }
@@ -316,7 +322,7 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
             // The recorded actions are full actions; N A⁺ = 0, so Ñ(x_n) u_full,n is the
             // null-space action the policy is learnt from (exact when Ñ = N).
             owned.u_full = Some(owned.u.clone());
-            let constraint = ForcedAction::new(copts).fit(&owned, phi_b, *r)?;
+            let constraint = ForcedAction::new(copts, phi_b.clone(), *r).fit(&owned)?;
             let projections = constraint.projections(&owned)?;
             (constraint, projections)
         }
@@ -341,11 +347,17 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
     };
     let t_policy = t1.elapsed().as_secs_f64();
     let pi_hat = policy.predict_all(&data.x)?;
+    // σ²_π when the data hold a policy that varies, else σ²_u (Pi all zero normalises nothing).
     let (normalised_by, var) = match &data.pi {
-        Some(pi) => ("pi", variance(pi, q)),
-        None => ("u", variance(&recorded, q)),
+        Some(pi) if variance(pi, q) > 0.0 => ("pi", variance(pi, q)),
+        _ => ("u", variance(&recorded, q)),
     };
-    let var_or_one = if var > 0.0 { var } else { 1.0 };
+    if !(var > 0.0 && var.is_finite()) {
+        return Err(Error::InsufficientData(format!(
+            "the recorded actions do not vary (σ²_u = {var}): there is no motion to learn from"
+        )));
+    }
+    let var_or_one = var;
     let mut groups = Vec::new();
     for g in &constraint.groups {
         let idx: Vec<usize> = (0..data.len()).filter(|&i| data.labels.constraint[i] == g.constraint).collect();
@@ -412,8 +424,8 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
 
 /// The task features `(R, N×R)` of `data` for the forced-action estimator, checked against the
 /// bundle's `Φ_A` and robot.
-fn task_features(f: TaskFeatures, data: &Dataset, phi: BundlePhi, robot: Option<&Robot>) -> Result<(usize, Vec<f64>)> {
-    if let BundlePhi::Rbf { .. } | BundlePhi::RbfAuto = phi {
+fn task_features(f: TaskFeatures, data: &Dataset, phi: PhiSpec, robot: Option<&Robot>) -> Result<(usize, Vec<f64>)> {
+    if let PhiSpec::Rbf(_) = phi {
         return Err(Error::Invalid(
             "task features (the forced-action estimator) take Phi_A from a robot, the data or the identity, not RBF \
              features"
@@ -433,22 +445,16 @@ fn task_features(f: TaskFeatures, data: &Dataset, phi: BundlePhi, robot: Option<
     }
 }
 
-/// Formats `v` compactly for the text report.
-fn num(v: f64) -> String {
-    if v == 0.0 {
-        "0".into()
-    } else if (1e-3..1e4).contains(&v.abs()) {
-        format!("{v:.4}")
-    } else {
-        format!("{v:.3e}")
-    }
-}
-
 impl BundleReport {
     /// The human-readable report (`report.txt`).
     pub fn to_text(&self, meta: &BundleMeta) -> String {
         let mut s = String::new();
-        s.push_str(&format!("nullspace model bundle: P = {}, Q = {}, Phi_A: {}\n", meta.p, meta.q, meta.phi));
+        s.push_str(&format!(
+            "nullspace model bundle: P = {}, Q = {}, Phi_A: {}\n",
+            meta.p,
+            meta.q,
+            meta.phi.describe()
+        ));
         if let Some(names) = &meta.state_names {
             s.push_str(&format!("state columns: {}\n", names.join(", ")));
         }
@@ -459,11 +465,13 @@ impl BundleReport {
             } else {
                 "σ²_u (variance of the observed actions)"
             },
-            num(self.variance)
+            fmt_num(self.variance)
         ));
         s.push_str("files\n");
         for f in &self.files {
-            let dt = f.dt.map_or(String::new(), |d| format!(", dt {}–{} s (mean {})", num(d[0]), num(d[2]), num(d[1])));
+            let dt = f.dt.map_or(String::new(), |d| {
+                format!(", dt {}–{} s (mean {})", fmt_num(d[0]), fmt_num(d[2]), fmt_num(d[1]))
+            });
             s.push_str(&format!(
                 "  {}: {} rows, {} samples kept, {} glitches dropped{dt}\n",
                 f.path,
@@ -475,7 +483,7 @@ impl BundleReport {
         match self.task_features {
             None => s.push_str("\nconstraints (closed form, thesis §3.3.1)\n"),
             Some(f) => s.push_str(&format!(
-                "\nconstraints (forced action on the recorded actions as full actions, task features {f}, SPEC §3.1;\n  \
+                "\nconstraints (forced action on the recorded actions as full actions, task features {f}, docs/methods.md §3.1;\n  \
                  the policy is learnt from Ñ u_full; 'task part' = share of the recorded actions outside Ñ)\n"
             )),
         }
@@ -487,14 +495,14 @@ impl BundleReport {
             if self.task_features.is_some() { "task part" } else { "NPOE" }
         ));
         for g in &self.groups {
-            let spec: Vec<String> = g.spectrum.iter().map(|&v| num(v)).collect();
+            let spec: Vec<String> = g.spectrum.iter().map(|&v| fmt_num(v)).collect();
             s.push_str(&format!(
                 "  {:>5}  {:>8}  {:>3}{}  {:>10}  [{}]   {}\n",
                 g.label,
                 g.samples,
                 g.dim,
                 if g.dim_auto { "*" } else { " " },
-                num(g.npoe),
+                fmt_num(g.npoe),
                 spec.join(", "),
                 g.file
             ));
@@ -503,8 +511,8 @@ impl BundleReport {
         let p = &self.policy;
         s.push_str(&format!("policy ({}, scale s = {})\n", p.method, p.scale));
         s.push_str(&format!("  local models                      {}\n", p.models));
-        s.push_str(&format!("  training error ‖u − Ñπ̃‖²/(Nσ²)    {}\n", num(p.training_constrained_error)));
-        s.push_str(&format!("  training NCCE ‖u − ûûᵀπ̃‖²/(Nσ²)  {}\n", num(p.training_ncce)));
+        s.push_str(&format!("  training error ‖u − Ñπ̃‖²/(Nσ²)    {}\n", fmt_num(p.training_constrained_error)));
+        s.push_str(&format!("  training NCCE ‖u − ûûᵀπ̃‖²/(Nσ²)  {}\n", fmt_num(p.training_ncce)));
         s.push_str(&format!("\ntime: constraints {:.3} s, policy {:.3} s\n", self.seconds[0], self.seconds[1]));
         s
     }
@@ -516,53 +524,35 @@ const POLICY: &str = "policy.json";
 const REPORT_JSON: &str = "report.json";
 const REPORT_TXT: &str = "report.txt";
 
+/// A bundle directory: recognised by [`FORMAT`] in `bundle.json`, holding only its five files.
+pub const DIR_FORMAT: DirFormat = DirFormat {
+    name: "model bundle",
+    marker: META,
+    tag: FORMAT,
+    files: &[META, CONSTRAINT, POLICY, REPORT_JSON, REPORT_TXT],
+};
+
 fn to_json<T: Serialize>(v: &T, path: &Path) -> Result<String> {
     serde_json::to_string_pretty(v).map(|s| s + "\n").map_err(|e| Error::io(path, e))
 }
 
 impl Bundle {
     /// Writes the bundle to the directory `dir`, atomically: built in a temporary directory next
-    /// to it, then renamed into place. An existing bundle at `dir` is replaced; any other
-    /// existing file or directory is left alone and is an error.
+    /// to it, then swapped into place ([`write_dir_atomic`]). An existing bundle at `dir` is
+    /// replaced; any other existing file or directory, or a bundle directory holding files of
+    /// its own, is left alone and is an error.
     pub fn save(&self, dir: &Path) -> Result<()> {
         self.check()?;
-        if dir.exists() && !dir.join(META).is_file() {
-            return Err(Error::io(dir, "exists and is not a model bundle; not overwriting it"));
-        }
-        let parent = match dir.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-            _ => std::path::PathBuf::from("."),
-        };
-        let tmp = tempfile::Builder::new()
-            .prefix(".nullspace-bundle-")
-            .tempdir_in(&parent)
-            .map_err(|e| Error::io(dir, format!("cannot create the bundle directory: {e}")))?;
-        let t = tmp.path();
-        write_string_atomic(&t.join(META), &to_json(&self.meta, dir)?)?;
-        self.constraint.save(&t.join(CONSTRAINT))?;
-        self.policy.save(&t.join(POLICY))?;
-        if let Some(rep) = &self.report {
-            write_string_atomic(&t.join(REPORT_JSON), &to_json(rep, dir)?)?;
-            write_string_atomic(&t.join(REPORT_TXT), &rep.to_text(&self.meta))?;
-        }
-        if dir.exists() {
-            // Replace an old bundle: move it aside, move the new one in, then delete the old.
-            let old = tempfile::Builder::new()
-                .prefix(".nullspace-old-bundle-")
-                .tempdir_in(&parent)
-                .map_err(|e| Error::io(dir, e))?;
-            let aside = old.path().join("bundle");
-            std::fs::rename(dir, &aside).map_err(|e| Error::io(dir, e))?;
-            if let Err(e) = std::fs::rename(t, dir) {
-                let _ = std::fs::rename(&aside, dir);
-                return Err(Error::io(dir, e));
+        write_dir_atomic(dir, &DIR_FORMAT, |t| {
+            write_string_atomic(&t.join(META), &to_json(&self.meta, dir)?)?;
+            self.constraint.save(&t.join(CONSTRAINT))?;
+            self.policy.save(&t.join(POLICY))?;
+            if let Some(rep) = &self.report {
+                write_string_atomic(&t.join(REPORT_JSON), &to_json(rep, dir)?)?;
+                write_string_atomic(&t.join(REPORT_TXT), &rep.to_text(&self.meta))?;
             }
-        } else {
-            std::fs::rename(t, dir).map_err(|e| Error::io(dir, e))?;
-        }
-        // The temporary directory has been renamed; nothing is left to clean up.
-        let _ = tmp.keep();
-        Ok(())
+            Ok(())
+        })
     }
 
     /// Reads a bundle written by [`Bundle::save`].
@@ -583,9 +573,11 @@ impl Bundle {
         let constraint = ConstraintModel::load(&dir.join(CONSTRAINT))?;
         let policy = LocalLinearPolicy::load(&dir.join(POLICY))?;
         let report_path = dir.join(REPORT_JSON);
-        let report = match std::fs::read_to_string(&report_path) {
-            Ok(t) => Some(serde_json::from_str(&t).map_err(|e| Error::parse(&report_path, Some(e.line()), e))?),
-            Err(_) => None,
+        let report = if report_path.exists() {
+            let t = crate::data::read_text(&report_path, "a JSON report")?;
+            Some(serde_json::from_str(&t).map_err(|e| Error::parse(&report_path, Some(e.line()), e))?)
+        } else {
+            None
         };
         let b = Bundle { meta, constraint, policy, report };
         b.check().map_err(|e| Error::parse(dir, None, e))?;
@@ -612,11 +604,11 @@ impl Bundle {
             )));
         }
         match (self.meta.phi, &self.constraint.robot) {
-            (BundlePhi::Jacobian | BundlePhi::Axes, Some(r)) => check_robot(r, p, q)?,
-            (BundlePhi::Jacobian | BundlePhi::Axes, None) => {
+            (PhiSpec::Jacobian | PhiSpec::Axes, Some(r)) => check_robot(r, p, q)?,
+            (PhiSpec::Jacobian | PhiSpec::Axes, None) => {
                 return Err(Error::Invalid(format!(
                     "{} features but the constraint model holds no robot",
-                    self.meta.phi
+                    self.meta.phi.describe()
                 )))
             }
             _ => {}
@@ -640,7 +632,7 @@ impl Bundle {
             return Err(Error::NonFinite(format!("state {} holds {}", i / p, x[i])));
         }
         let n = x.len() / p;
-        if self.meta.phi == BundlePhi::Data {
+        if self.meta.phi == PhiSpec::Data {
             match phi_a {
                 None => {
                     return Err(Error::Invalid(
@@ -659,7 +651,7 @@ impl Bundle {
         for i in 0..n {
             let xi = &x[i * p..(i + 1) * p];
             let phi = match (self.meta.phi, phi_a) {
-                (BundlePhi::Data, Some((t, v))) => Some(DMatrix::from_row_slice(*t, q, &v[i * t * q..(i + 1) * t * q])),
+                (PhiSpec::Data, Some((t, v))) => Some(DMatrix::from_row_slice(*t, q, &v[i * t * q..(i + 1) * t * q])),
                 _ => None,
             };
             for (g, &label) in labels.iter().enumerate() {

@@ -17,7 +17,7 @@ pub mod predict;
 pub mod ros;
 pub mod savgol;
 
-pub use bundle::{learn, Bundle, BundlePhi, LearnOptions, Prediction};
+pub use bundle::{learn, Bundle, LearnOptions, Prediction, DIR_FORMAT};
 pub use predict::{predict_files, read_states, write_prediction};
 pub use ros::ColumnSelection;
 pub use savgol::{SavitzkyGolay, VelocityAt};
@@ -167,7 +167,7 @@ impl FileReport {
 /// One ROS-bag CSV file as states and velocity actions (one constraint group, label 0), with
 /// its report and the names of the state columns.
 pub fn read_ros_csv(path: &Path, opts: &RecordingOptions) -> Result<(Dataset, FileReport, Vec<String>)> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = crate::data::input::read_bytes(path)?;
     parse_ros_demonstration(&bytes, path, opts)
 }
 
@@ -203,6 +203,7 @@ pub fn parse_ros_demonstration(
     }
     let t: Vec<f64> = kept.iter().map(|&i| table.t[i]).collect();
     let x: Vec<f64> = kept.iter().flat_map(|&i| table.values[i * p..(i + 1) * p].iter().copied()).collect();
+    check_moves(&x, p, path)?;
     let u = opts.savgol.derivative_at(&t, &x, p, opts.velocity_at).map_err(|e| Error::parse(path, None, e))?;
     let steps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
     let dt = [
@@ -227,13 +228,34 @@ pub fn parse_ros_demonstration(
     Ok((d, report, table.names))
 }
 
+/// An error when no state column of the `n×p` positions `x` changes by more than `1e-12` of the
+/// positions' size: the velocities would be rounding noise of the Savitzky–Golay fit.
+fn check_moves(x: &[f64], p: usize, path: &Path) -> Result<()> {
+    let size = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let moves = (0..p).any(|c| {
+        let col = x.iter().skip(c).step_by(p);
+        let (lo, hi) = col.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+        hi - lo > 1e-12 * size
+    });
+    if moves {
+        return Ok(());
+    }
+    Err(Error::InsufficientData(format!(
+        "{}: the recording never moves (every state column is constant): its velocities would be rounding noise; \
+         record a demonstration with motion",
+        path.display()
+    )))
+}
+
 /// The file format of `path`: `.npz` by extension; a CSV whose header has `x0` and `u0` columns
 /// is a Dataset CSV, any other CSV a ROS-bag export.
 pub fn detect_format(path: &Path) -> Result<FileFormat> {
     if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("npz")) {
         return Ok(FileFormat::Npz);
     }
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    crate::data::input::check_file(path)?;
+    // The first line is all that is looked at: never more than the longest line allowed.
+    let bytes = crate::data::input::read_head(path, 4 << 20);
     if bytes.starts_with(b"PK\x03\x04") {
         return Ok(FileFormat::Npz); // a zip archive: an .npz under another name
     }

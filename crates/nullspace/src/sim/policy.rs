@@ -1,8 +1,9 @@
-//! Unconstrained null-space policies `π(x)` (SPEC §2.2): joint-limit avoidance, a linear
+//! Unconstrained null-space policies `π(x)` (docs/methods.md §2.2): joint-limit avoidance, a linear
 //! attractor and the thesis' surface-wiping policy.
 
 use super::rollout::Kinematics;
 use super::DT;
+use crate::data::TaskPoints;
 use crate::error::{Error, Result};
 use crate::linalg::damped_pinv;
 use nalgebra::{DMatrix, DVector, Vector3};
@@ -21,15 +22,20 @@ pub trait NullSpacePolicy: Send + Sync {
     }
     /// `π(x)` (Q entries) at state `x`, given the robot's kinematics at `q = x[..Q]`.
     fn action(&self, x: &[f64], kin: &Kinematics) -> DVector<f64>;
+    /// Which state columns of an arm with `dof` joints hold a task point, and where it is in the
+    /// base frame (recorded in the data, docs/methods.md §2.4); `None` when the policy reads none.
+    fn task_points(&self, _dof: usize) -> Option<TaskPoints> {
+        None
+    }
 }
 
 /// Joint-limit avoidance, thesis eq. (3.26): `π = −∇φ`, `φ(q) = gain · Σ_i |q_i|^p`, so
 /// `π_i = −gain · p · sign(q_i) |q_i|^(p−1)`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct JointLimitAvoidance {
-    /// Exponent `p` of the potential (SPEC: 1.8).
+    /// Exponent `p` of the potential (docs/methods.md §2.2: 1.8).
     pub exponent: f64,
-    /// Scale of the potential (SPEC: 1).
+    /// Scale of the potential (docs/methods.md §2.2: 1).
     pub gain: f64,
 }
 
@@ -56,7 +62,7 @@ impl NullSpacePolicy for JointLimitAvoidance {
     }
 }
 
-/// Linear attractor `π(q) = K (q* − q)` (SPEC §2.2: `q* = 0`, `K = 1`).
+/// Linear attractor `π(q) = K (q* − q)` (docs/methods.md §2.2: `q* = 0`, `K = 1`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LinearAttractor {
     /// Target `q*`; empty means the zero vector.
@@ -94,7 +100,7 @@ impl NullSpacePolicy for LinearAttractor {
     }
 }
 
-/// The thesis' circular wiping policy, eqs. (3.1)–(3.7) as made exact in SPEC §2.2. The state is
+/// The thesis' circular wiping policy, eqs. (3.1)–(3.7) as made exact in docs/methods.md §2.2. The state is
 /// `x = (q, c_x, c_y)`: joint angles and the wiping centre in the surface's nominal frame, whose
 /// world position is `c_w = origin + c_x e_x + c_y e_y`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -154,6 +160,11 @@ impl Wiping {
 impl NullSpacePolicy for Wiping {
     fn context_dim(&self) -> usize {
         2
+    }
+
+    /// `(c_x, c_y)` after the joints, `c_w = o + c_x e_x + c_y e_y` ([`Wiping::centre_world`]).
+    fn task_points(&self, dof: usize) -> Option<TaskPoints> {
+        Some(TaskPoints::planar(dof, self.origin))
     }
 
     fn check(&self, dof: usize) -> Result<()> {

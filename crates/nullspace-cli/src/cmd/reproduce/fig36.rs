@@ -1,27 +1,21 @@
-//! `reproduce fig-3.6`: the constraint-learning experiment of the thesis' §3.5.1 (SPEC §5),
+//! `reproduce fig-3.6`: the constraint-learning experiment of the thesis' §3.5.1 (docs/methods.md §5),
 //! printed as NPPE and NPOE tables (constraint sets × noise levels) per noise kind and estimator.
 
 use super::Args;
 use crate::common::{fmt_num, progress, write_json};
 use nullspace::experiments::fig_3_6::{fits, run as run_experiment, Estimator, Fig36Options, Fig36Results, Fig36Row};
+use nullspace::sim::NoiseKind;
 use nullspace::Result;
 
-/// Default trials with policy noise (see `--policy-trials`).
-const POLICY_TRIALS: usize = 10;
-/// Default trials of the baseline.
-const BASELINE_TRIALS: usize = 1;
-/// Default samples per set of the baseline.
-const BASELINE_SAMPLES: usize = 2400;
-
-/// Runs Figure 3.6's experiment and prints it.
-pub fn run(args: &Args) -> Result<()> {
-    let mut o = Fig36Options { seed: args.seed, ..Default::default() };
-    if let Some(t) = args.trials {
-        o.trials = t;
-    }
-    o.policy_trials = Some(args.policy_trials.unwrap_or(POLICY_TRIALS).min(o.trials));
-    o.baseline_trials = args.baseline_trials.unwrap_or(BASELINE_TRIALS).min(o.trials);
-    o.baseline_samples = Some(args.baseline_samples.unwrap_or(BASELINE_SAMPLES));
+/// Runs Figure 3.6's experiment and prints it; returns its wall-clock seconds.
+pub fn run(args: &Args) -> Result<f64> {
+    let o = Fig36Options::reproduce(
+        args.trials,
+        args.seed,
+        args.policy_trials,
+        args.baseline_trials,
+        args.baseline_samples,
+    );
     let pb = progress(fits(&o) as u64, "fig-3.6");
     let r = run_experiment(&o, &|k| pb.inc(k))?;
     pb.finish_and_clear();
@@ -30,7 +24,7 @@ pub fn run(args: &Args) -> Result<()> {
         write_json(path, &r)?;
         println!("wrote {}", path.display());
     }
-    Ok(())
+    Ok(r.seconds)
 }
 
 fn print(r: &Fig36Results, o: &Fig36Options) {
@@ -54,7 +48,7 @@ fn print(r: &Fig36Results, o: &Fig36Options) {
         );
     }
     for e in [Estimator::ClosedForm, Estimator::ClosedFormSubsample, Estimator::Baseline] {
-        for kind in ["policy", "observation"] {
+        for kind in [NoiseKind::Policy, NoiseKind::Observation] {
             let rows: Vec<&Fig36Row> = r.rows.iter().filter(|x| x.estimator == e && x.noise_kind == kind).collect();
             let Some(first) = rows.first() else { continue };
             let noisy_trials = rows.iter().map(|x| x.trials).min().unwrap_or(0);
@@ -65,9 +59,9 @@ fn print(r: &Fig36Results, o: &Fig36Options) {
                 noisy_trials,
                 first.samples
             );
-            if kind == "policy" {
+            if kind == NoiseKind::Policy {
                 println!(
-                    "  policy-noise data stay exactly in the null space (SPEC §2.4): an exact estimator is unaffected,"
+                    "  policy-noise data stay exactly in the null space (docs/methods.md §2.4): an exact estimator is unaffected,"
                 );
                 println!("  its errors are rounding-level at every level");
             }
@@ -97,7 +91,17 @@ fn print(r: &Fig36Results, o: &Fig36Options) {
         );
     }
     println!();
-    println!("total wall time {:.1} s", r.seconds);
+    // stage times: each estimator's fits, summed over fits (they run in parallel)
+    let parts: Vec<String> = [Estimator::ClosedForm, Estimator::ClosedFormSubsample, Estimator::Baseline]
+        .iter()
+        .filter_map(|&e| {
+            let rows = r.rows.iter().filter(|x| x.estimator == e);
+            let total: f64 = rows.clone().map(|x| x.seconds.mean * x.trials as f64).sum();
+            (rows.count() > 0).then(|| format!("{} fits {total:.1} s", e.name()))
+        })
+        .collect();
+    println!("time: {}, simulation and scoring the rest (total {:.1} s)", parts.join(", "), r.seconds);
+    println!("note: fit times are summed over fits, which run in parallel.");
 }
 
 fn table(metric: &str, rows: &[&Fig36Row], value: impl Fn(&Fig36Row) -> f64) {

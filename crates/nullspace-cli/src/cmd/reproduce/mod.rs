@@ -1,4 +1,4 @@
-//! `nullspace reproduce`: the thesis' experiments (SPEC §5), printed beside the thesis' numbers.
+//! `nullspace reproduce`: the thesis' experiments (docs/methods.md §5), printed beside the thesis' numbers.
 
 mod fig36;
 mod policy;
@@ -11,10 +11,11 @@ use std::path::PathBuf;
 pub struct Args {
     /// Experiment: fig-3.6, fig-3.8, table-3.1, table-3.2, table-3.3, or all.
     pub experiment: String,
-    /// Number of trials (default: the thesis' number for the experiment).
+    /// Number of trials (default: the thesis' number for the experiment; at most 1000).
     #[arg(long)]
     pub trials: Option<usize>,
-    /// Also write the results as JSON to this file (with `all`: one file per experiment, named
+    /// Also write the results as JSON to this file, replacing an existing one with a note (with
+    /// `all`: one file per experiment, named
     /// FILE's stem plus the experiment, e.g. results-table-3.3.json).
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -47,16 +48,31 @@ fn for_experiment(args: &Args, experiment: &str) -> Args {
 /// Runs the named experiment(s).
 pub fn run(args: Args) -> Result<()> {
     if let Some(json) = &args.json {
-        crate::common::check_output(json)?;
+        crate::common::check_output(json, &[])?;
+    }
+    // Bounded before any work (0 policy or baseline trials skips those runs).
+    let counts = [
+        (args.trials, "--trials"),
+        (args.policy_trials, "--policy-trials"),
+        (args.baseline_trials, "--baseline-trials"),
+    ];
+    for (count, what) in counts {
+        if let Some(t) = count.filter(|&t| what == "--trials" || t > 0) {
+            nullspace::experiments::check_trials(t, what)?;
+        }
     }
     match args.experiment.as_str() {
-        "fig-3.6" => fig36::run(&args),
-        "fig-3.8" | "table-3.1" | "table-3.2" | "table-3.3" => policy::run(&args, &args.experiment),
+        "fig-3.6" => fig36::run(&args).map(drop),
+        "fig-3.8" | "table-3.1" | "table-3.2" | "table-3.3" => policy::run(&args, &args.experiment).map(drop),
         "all" => {
-            fig36::run(&for_experiment(&args, "fig-3.6"))?;
+            let mut times = vec![("fig-3.6", fig36::run(&for_experiment(&args, "fig-3.6"))?)];
             for e in ["fig-3.8", "table-3.1", "table-3.2", "table-3.3"] {
-                policy::run(&for_experiment(&args, e), e)?;
+                println!();
+                times.push((e, policy::run(&for_experiment(&args, e), e)?));
             }
+            let parts: Vec<String> = times.iter().map(|(e, s)| format!("{e} {s:.1} s")).collect();
+            println!();
+            println!("reproduce all: {} (total {:.1} s)", parts.join(", "), times.iter().map(|t| t.1).sum::<f64>());
             Ok(())
         }
         other => Err(Error::Invalid(format!(

@@ -1,5 +1,5 @@
 //! `reproduce fig-3.8 | table-3.1 | table-3.2 | table-3.3`: the policy-learning experiments
-//! (SPEC §5), printed beside the thesis' numbers, with model counts and stage timings.
+//! (docs/methods.md §5), printed beside the thesis' numbers, with model counts and stage timings.
 
 use super::Args;
 use crate::common::{progress, spinner, write_json};
@@ -90,6 +90,17 @@ fn print_table(table: Table, r: &ExperimentResult) {
         let t: Vec<String> = th.values.iter().map(|(m, s)| format!("{:<24}", format!("{m} ± {s}"))).collect();
         println!("{:<14}{}{}", format!("{name} thesis"), t.concat(), table.thesis_models().unwrap_or("-"));
     }
+    for row in r.rows.iter().skip(2) {
+        let label = format!("{} auto", row.method.trim_start_matches("auto-").to_uppercase());
+        let (nupe, ncpe, ncce) = (ms(&row.nupe, f), ms(&row.ncpe, f), ms(&row.ncce, f));
+        println!("{label:<14}{nupe}{ncpe}{ncce}{:.0} parameters", row.models.mean);
+    }
+    if !r.selected.is_empty() {
+        println!("auto: --model auto per trial and objective (docs/policy.md, \"Model classes\"):");
+        for s in &r.selected {
+            println!("  {s}");
+        }
+    }
     println!();
     print_coverage(r);
     print_stages(r);
@@ -123,8 +134,8 @@ fn print_fig(r: &ExperimentResult) {
     println!("note: stage times are summed over runs, which run in parallel.");
 }
 
-/// Runs one of the policy-learning experiments and prints it.
-pub fn run(args: &Args, experiment: &str) -> Result<()> {
+/// Runs one of the policy-learning experiments and prints it; returns its wall-clock seconds.
+pub fn run(args: &Args, experiment: &str) -> Result<f64> {
     let bars = Bars(Mutex::new(None));
     let result = if experiment == "fig-3.8" {
         let r = run_fig_3_8(args.trials.unwrap_or(10), args.seed, &NOISE_LEVELS, None, &bars)?;
@@ -140,5 +151,5 @@ pub fn run(args: &Args, experiment: &str) -> Result<()> {
     if let Some(path) = &args.json {
         write_json(path, &result)?;
     }
-    Ok(())
+    Ok(result.seconds)
 }
