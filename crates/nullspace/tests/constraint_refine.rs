@@ -3,79 +3,14 @@
 //! `u = N(x)π(x)` plus observation noise): held-out NPOE against the noise floor, the NPOE of
 //! the true projection on the same samples.
 
-use nalgebra::{DMatrix, Vector3};
+#[path = "common/surfaces.rs"]
+mod surfaces;
+
 use nullspace::constraint::{
     ConstraintEstimator, ConstraintModel, ConstraintOptions, PhiSpec, RbfFeatures, RefineOptions, StateDependent,
 };
 use nullspace::data::Dataset;
-use nullspace::metrics::projection::projection_errors;
-use rand::Rng;
-use rand_distr::StandardNormal;
-
-#[derive(Clone, Copy, Debug)]
-enum Surface {
-    Sphere,
-    Cylinder,
-    TiltedPlane,
-}
-
-impl Surface {
-    /// A point of the surface from two uniform numbers and its unit normal.
-    fn sample(&self, a: f64, b: f64) -> (Vector3<f64>, Vector3<f64>) {
-        match self {
-            Surface::Sphere => {
-                let th = a.sqrt() * 70f64.to_radians();
-                let p = Vector3::new(
-                    th.sin() * (b * std::f64::consts::TAU).cos(),
-                    th.sin() * (b * std::f64::consts::TAU).sin(),
-                    th.cos(),
-                );
-                (p, p)
-            }
-            Surface::Cylinder => {
-                let phi = (a - 0.5) * 3.0;
-                let p = Vector3::new(phi.cos(), phi.sin(), b - 0.5);
-                (p, Vector3::new(phi.cos(), phi.sin(), 0.0))
-            }
-            Surface::TiltedPlane => {
-                let n = Vector3::new(0.3, -0.2, 1.0).normalize();
-                let e1 = Vector3::new(1.0, 0.0, -0.3).normalize();
-                let e2 = n.cross(&e1);
-                (e1 * (a - 0.5) + e2 * (b - 0.5), n)
-            }
-        }
-    }
-}
-
-/// `n` samples on `surface`, observation noise of level `nu` (SPEC §2.4).
-fn surface_data(surface: Surface, n: usize, nu: f64, seed: u64) -> Dataset {
-    let mut rng = nullspace::rng::stream(seed, &[7]);
-    let (mut x, mut u, mut pi, mut nn) = (vec![], vec![], vec![], vec![]);
-    for _ in 0..n {
-        let (p, normal) = surface.sample(rng.random::<f64>(), rng.random::<f64>());
-        let n_true = DMatrix::<f64>::identity(3, 3)
-            - DMatrix::from_column_slice(3, 1, normal.as_slice()) * DMatrix::from_row_slice(1, 3, normal.as_slice());
-        let pol =
-            DMatrix::from_fn(3, 1, |i, _| (2.0 * p[(i + 1) % 3]).sin() + 0.5 * rng.sample::<f64, _>(StandardNormal));
-        let clean = &n_true * &pol;
-        let e = DMatrix::from_fn(3, 1, |_, _| rng.sample::<f64, _>(StandardNormal)) * (nu * clean.norm() / 3f64.sqrt());
-        x.extend(p.iter());
-        u.extend((clean + e).iter());
-        pi.extend(pol.iter());
-        nn.extend(n_true.transpose().iter());
-    }
-    let mut d = Dataset::from_states_actions(3, 3, x, u).unwrap();
-    d.pi = Some(pi);
-    d.n = Some(nn);
-    d
-}
-
-/// Held-out NPOE of `model` and of the true projection (the noise floor) on `test`.
-fn npoe(model: &ConstraintModel, test: &Dataset) -> (f64, f64) {
-    let learnt = projection_errors(test, &model.projections(test).unwrap()).unwrap().npoe;
-    let truth: Vec<DMatrix<f64>> = (0..test.len()).map(|i| test.projection(i).unwrap()).collect();
-    (learnt, projection_errors(test, &truth).unwrap().npoe)
-}
+use surfaces::{npoe, surface_data, Surface, SURFACES};
 
 fn fit(train: &Dataset, refine: bool, seed: u64) -> ConstraintModel {
     let mut o =
@@ -86,7 +21,7 @@ fn fit(train: &Dataset, refine: bool, seed: u64) -> ConstraintModel {
 
 #[test]
 fn refined_rbf_auto_reaches_the_noise_floor() {
-    for surface in [Surface::Sphere, Surface::Cylinder, Surface::TiltedPlane] {
+    for surface in SURFACES {
         for nu in [0.0, 0.05, 0.1, 0.2] {
             let train = surface_data(surface, 2000, nu, 1);
             let test = surface_data(surface, 1000, nu, 2);

@@ -80,7 +80,10 @@ impl ConstraintEstimator for ClosedForm {
         let (lambda, objectives) = match &o.refine {
             Some(r) => {
                 let start = DMatrix::from_fn(dim, t, |s, k| lambda[s][k]);
-                let refined = super::refine::refine(data, idx, &map, &start, None, r)?;
+                let refined = super::refine::refine_checked(data, idx, &map, &start, None, r, &|train| {
+                    let (rows, _) = smallest_rows(&group_scatter(data, train, &map), dim);
+                    Ok((DMatrix::from_fn(dim, t, |s, k| rows[s][k]), None))
+                })?;
                 let rows = refined.lambda.row_iter().map(|r| r.iter().copied().collect()).collect();
                 (rows, Some(refined.objectives))
             }

@@ -62,8 +62,13 @@ pub struct Objectives {
     pub closed_form: f64,
     /// `f/N` after refinement (never above `closed_form`).
     pub refined: f64,
-    /// Levenberg–Marquardt iterations that lowered `f`.
+    /// Levenberg–Marquardt iterations that lowered `f` (0 when the refinement was not kept).
     pub iterations: usize,
+    /// Held-out NPOE (blocked cross-validation) of the closed form and of the refinement, when
+    /// they decided whether to keep it ([`refine_by_cv`]): the refinement is kept only when it
+    /// lowers the held-out error.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cv: Option<(f64, f64)>,
 }
 
 /// A refined `Λ̃` and its objectives.
@@ -105,6 +110,15 @@ impl Features {
         }
     }
 
+    /// The samples at positions `rows`, in order.
+    pub(crate) fn rows(&self, rows: &[usize]) -> Self {
+        let pick = |v: &[f64], w: usize| -> Vec<f64> { rows.iter().flat_map(|&j| v[j * w..(j + 1) * w].iter().copied()).collect() };
+        match self {
+            Features::Dense { t, q, phi, u } => Features::Dense { t: *t, q: *q, phi: pick(phi, t * q), u: pick(u, *q) },
+            Features::Rbf { k, q, phi, u } => Features::Rbf { k: *k, q: *q, phi: pick(phi, *k), u: pick(u, *q) },
+        }
+    }
+
     /// The same samples with RBF features written out densely (`Φ_A = φ ⊗ I_Q`), to check the
     /// Kronecker path against the general one.
     #[cfg(test)]
@@ -129,7 +143,7 @@ impl Features {
         }
     }
 
-    fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         match self {
             Features::Dense { q, u, .. } | Features::Rbf { q, u, .. } => u.len() / q,
         }
@@ -240,8 +254,12 @@ pub fn projection_objective(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>,
 /// `‖A_n⁺A_n u_n‖²` of every sample `idx` of `data`, in order (the terms of
 /// [`projection_objective`]).
 pub fn sample_errors(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>, lambda: &DMatrix<f64>) -> Vec<f64> {
-    let feat = Features::new(data, idx, map);
-    (0..feat.len()).into_par_iter().map(|j| sample_error(&feat, lambda, j)).collect()
+    feature_errors(&Features::new(data, idx, map), lambda)
+}
+
+/// [`sample_errors`] on features already evaluated.
+pub(crate) fn feature_errors(feat: &Features, lambda: &DMatrix<f64>) -> Vec<f64> {
+    (0..feat.len()).into_par_iter().map(|j| sample_error(feat, lambda, j)).collect()
 }
 
 /// `uᵀPu = (Au)ᵀ(AAᵀ)⁻¹(Au)` of sample `j`: a Cholesky solve, the pseudo-inverse where `AAᵀ` is
@@ -484,7 +502,138 @@ pub(crate) fn refine_features(
             }
         }
     }
-    Ok(Refinement { lambda, objectives: Objectives { closed_form: f0 / n, refined: f / n, iterations } })
+    Ok(Refinement { lambda, objectives: Objectives { closed_form: f0 / n, refined: f / n, iterations, cv: None } })
+}
+
+/// The `folds` contiguous blocks of `n` positions (in sample order: recordings are time series,
+/// so random folds would leak neighbouring samples).
+pub fn blocks(n: usize, folds: usize) -> Vec<std::ops::Range<usize>> {
+    (0..folds).map(|f| f * n / folds..(f + 1) * n / folds).collect()
+}
+
+/// The positions of `0..n` outside `block`.
+pub(crate) fn outside(n: usize, block: &std::ops::Range<usize>) -> Vec<usize> {
+    (0..block.start).chain(block.end..n).collect()
+}
+
+/// The limits of a refinement on a training block: the options', no looser than
+/// [`CV_REFINE`].
+pub(crate) fn cv_limits(r: &RefineOptions) -> RefineOptions {
+    RefineOptions {
+        max_iterations: r.max_iterations.min(CV_REFINE.max_iterations),
+        tolerance: r.tolerance.max(CV_REFINE.tolerance),
+    }
+}
+
+/// Limits of the refinement on a training block: at most 10 iterations, stopping when a step
+/// gains less than `1e-4` of the objective.
+pub const CV_REFINE: RefineOptions = RefineOptions { max_iterations: 10, tolerance: 1e-4 };
+
+/// A start for one cross-validation fold: `Λ̃` of the closed form on the training block and the
+/// metric its rows are normalised in (`None`: `ΛΛᵀ = I`).
+pub(crate) type FoldStart<'a> = dyn Fn(usize) -> Result<(DMatrix<f64>, Option<DMatrix<f64>>)> + Sync + 'a;
+
+/// Held-out errors `‖A_n⁺A_n u_n‖²` of every sample (blocks in order) of the closed form fitted
+/// on the other blocks (`start(f)` for block `f`), and, with `refine`, of its refinement on them
+/// (at the [`cv_limits`]).
+pub(crate) fn cv_errors(
+    feat: &Features,
+    parts: &[std::ops::Range<usize>],
+    start: &FoldStart<'_>,
+    refine: Option<&RefineOptions>,
+) -> Result<(Vec<f64>, Option<Vec<f64>>)> {
+    let n = feat.len();
+    let per: Vec<(Vec<f64>, Option<Vec<f64>>)> = parts
+        .par_iter()
+        .enumerate()
+        .map(|(f, block)| -> Result<_> {
+            let (lambda, metric) = start(f)?;
+            let test = feat.rows(&block.clone().collect::<Vec<_>>());
+            let closed = feature_errors(&test, &lambda);
+            let refined = match refine {
+                Some(r) => {
+                    let train = feat.rows(&outside(n, block));
+                    let l = refine_features(&train, &lambda, metric.as_ref(), &cv_limits(r))?.lambda;
+                    Some(feature_errors(&test, &l))
+                }
+                None => None,
+            };
+            Ok((closed, refined))
+        })
+        .collect::<Result<_>>()?;
+    let closed = per.iter().flat_map(|p| p.0.iter().copied()).collect();
+    let refined = refine.map(|_| per.iter().flat_map(|p| p.1.iter().flatten().copied()).collect());
+    Ok((closed, refined))
+}
+
+/// Refines `start` on all of `feat` only when the refinement lowers the held-out error of a
+/// blocked cross-validation (`parts`, `fold_start` as in [`cv_errors`]); otherwise returns `start`
+/// with zero iterations. The objectives record both held-out errors (normalised by `denom`).
+pub(crate) fn refine_by_cv(
+    feat: &Features,
+    start: &DMatrix<f64>,
+    metric: Option<&DMatrix<f64>>,
+    parts: &[std::ops::Range<usize>],
+    fold_start: &FoldStart<'_>,
+    options: &RefineOptions,
+    denom: f64,
+) -> Result<Refinement> {
+    let (closed, refined) = cv_errors(feat, parts, fold_start, Some(options))?;
+    let cv = (closed.iter().sum::<f64>() / denom, refined.unwrap_or_default().iter().sum::<f64>() / denom);
+    keep_if(feat, start, metric, options, cv)
+}
+
+/// Refines `start` on `feat` when `cv.1 < cv.0` (the held-out errors of the refinement and the
+/// closed form); otherwise returns `start` unchanged, its objective twice and zero iterations.
+pub(crate) fn keep_if(
+    feat: &Features,
+    start: &DMatrix<f64>,
+    metric: Option<&DMatrix<f64>>,
+    options: &RefineOptions,
+    cv: (f64, f64),
+) -> Result<Refinement> {
+    let mut r = if cv.1 < cv.0 {
+        refine_features(feat, start, metric, options)?
+    } else {
+        let f = objective(feat, start) / feat.len().max(1) as f64;
+        Refinement {
+            lambda: start.clone(),
+            objectives: Objectives { closed_form: f, refined: f, iterations: 0, cv: None },
+        }
+    };
+    r.objectives.cv = Some(cv);
+    Ok(r)
+}
+
+/// Blocks of the cross-validation that decides whether a refinement is kept.
+pub const CV_FOLDS: usize = 5;
+
+/// The closed form on the training samples (data indices) of one fold: `Λ̃` and its metric.
+pub(crate) type FoldFit<'a> = dyn Fn(&[usize]) -> Result<(DMatrix<f64>, Option<DMatrix<f64>>)> + Sync + 'a;
+
+/// [`refine`], kept only when it lowers the held-out error: the samples `idx` (in data order)
+/// are cut into [`CV_FOLDS`] contiguous blocks, each predicted by `fold_fit` on the others with
+/// and without refinement ([`refine_by_cv`]).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn refine_checked(
+    data: &Dataset,
+    idx: &[usize],
+    map: &FeatureMap<'_>,
+    start: &DMatrix<f64>,
+    metric: Option<&DMatrix<f64>>,
+    options: &RefineOptions,
+    fold_fit: &FoldFit<'_>,
+) -> Result<Refinement> {
+    let feat = Features::new(data, idx, map);
+    let (n, q) = (idx.len(), data.q);
+    let parts = blocks(n, CV_FOLDS.min(n / (2 * q).max(1)).max(2));
+    let fold_start = |f: usize| {
+        let train: Vec<usize> = outside(n, &parts[f]).into_iter().map(|j| idx[j]).collect();
+        fold_fit(&train)
+    };
+    let u: Vec<f64> = idx.iter().flat_map(|&i| data.u(i).iter().copied()).collect();
+    let denom = n as f64 * crate::metrics::policy_variance(&u, q).max(f64::MIN_POSITIVE);
+    refine_by_cv(&feat, start, metric, &parts, &fold_start, options, denom)
 }
 
 #[cfg(test)]

@@ -1,33 +1,36 @@
-//! Model selection for a state-dependent constraint with no known Jacobian (`rbf:auto`, SPEC
-//! §3.1): the constant model `A(x) = Λ` (`Φ_A = I_Q`, which the RBF features contain since the
-//! normalised features sum to one) and RBF models `A(x) = Σ_k φ_k(x) Λ_k` of several sizes `K`,
-//! scored by cross-validated NPOE on contiguous blocks of the group.
+//! Model selection for a state-dependent constraint with no known Jacobian (`rbf:auto`,
+//! docs/methods.md §3.1): the constant model `A(x) = Λ` (`Φ_A = I_Q`, which the RBF features contain
+//! since the normalised features sum to one) and RBF models `A(x) = Σ_k φ_k(x) Λ_k` of several
+//! sizes `K`, scored by cross-validated NPOE on contiguous blocks of the group.
 //!
 //! - **Folds**: the group's samples, in their order in the data (recordings are time series, so
 //!   random folds would leak neighbouring samples), are cut into `folds` contiguous blocks; each
 //!   block is predicted by a fit on the others. The score is
 //!   `CV-NPOE = Σ_blocks Σ_{n ∈ block} ‖A_n⁺A_n u_n‖² / (N Σ_d Var_d(u))`.
-//! - **Ridge**: per `K`, the closed form's ridge is chosen from `ridge_grid`, extended by factors
-//!   of 100 while the best value is at an edge of the grid (down to `1e-16`, up to `1e4`).
-//! - **k-means restarts**: each RBF fit keeps the best of `restarts` k-means runs (smallest
-//!   within-cluster sum of squares), so the choice does not hang on one seed.
-//! - **Refinement**: with `ConstraintOptions::refine` set, the constant model and the
-//!   [`REFINED_RBF`] RBF candidates with the lowest closed-form scores (at their best ridges) are
-//!   refined on the projection error (`refine`) on every training block and scored so (the
-//!   refinement of a training block stops at [`CV_REFINE`]'s looser limits); the other RBF
-//!   candidates keep their closed-form scores.
+//! - **Centres**: per `K`, `restarts` k-means runs on the group's states (unsupervised: the
+//!   actions the score is about are not read); each placement is scored by the CV and the best
+//!   kept, so the candidate's score is that of the very features the final model uses and the
+//!   choice does not hang on one k-means seed. With the centres fixed, the scatters `D_b`, `G_b`
+//!   of every block are summed once and a fold's are `D − D_b`, `G − G_b`, shared by every ridge.
+//! - **Ridge**: per placement, the ridge is chosen from `ridge_grid`, extended by factors of 100
+//!   while the best value is at an edge of the grid (down to `1e-16`, up to `1e4`).
+//! - **Refinement**: with `ConstraintOptions::refine` set, the constant model and the best RBF
+//!   candidate (by closed-form score) are refined on the projection error (`refine`) on every
+//!   training block (at `refine::CV_REFINE`'s limits) and scored so. A candidate's score is the
+//!   lower of the two, and the final fit is refined only when refinement lowered the held-out
+//!   error: it never makes the held-out error worse than the closed form it starts from.
 //! - **Choice**: the lowest score; a candidate counts as tied with it when its score is within
 //!   `tie_tolerance` (relative) of it or within one standard error of the paired per-sample
 //!   difference (`Σ_n d_n ≤ √(N Var(d))`, `d_n` the difference of the two candidates' held-out
 //!   errors on sample `n`: a CV score of `N` noisy samples is itself uncertain), and the simplest
 //!   tied candidate wins (constant, then the fewest features). The chosen model is then fitted on
-//!   the whole group.
+//!   the whole group with the chosen centres and ridge.
 
-use super::features::{FeatureMap, PhiSpec, RbfFeatures};
+use super::features::{PhiSpec, RbfFeatures};
 use super::model::{ConstraintGroup, Method};
-use super::scatter::{group_scatter, smallest_rows};
-use super::refine::{projection_objective, refine, sample_errors, RefineOptions};
-use super::state_dependent::{candidates, fit_on_features, group_seed, solve, states};
+use super::refine::{blocks, cv_errors, keep_if, Features, FoldStart};
+use super::scatter::{scatter, smallest_rows};
+use super::state_dependent::{candidates, group_seed, rbf_group, solve_means, states};
 use super::ConstraintOptions;
 use crate::cluster::Rbf;
 use crate::data::Dataset;
@@ -35,13 +38,7 @@ use crate::error::{Error, Result};
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-
-/// RBF candidates refined in the cross-validation (those with the lowest closed-form scores).
-pub const REFINED_RBF: usize = 2;
-
-/// Limits of the refinement on a training block: at most 10 iterations, stopping when a step
-/// gains less than `1e-4` of the objective.
-pub const CV_REFINE: RefineOptions = RefineOptions { max_iterations: 10, tolerance: 1e-4 };
+use std::ops::Range;
 
 /// Smallest and largest ridge the grid is extended to.
 const RIDGE_RANGE: (f64, f64) = (1e-16, 1e4);
@@ -64,18 +61,15 @@ pub struct Candidate {
     pub refined: Option<f64>,
 }
 
-/// The refinement limits on a training block: the options', no looser than [`CV_REFINE`].
-fn cv_limits(r: &RefineOptions) -> RefineOptions {
-    RefineOptions {
-        max_iterations: r.max_iterations.min(CV_REFINE.max_iterations),
-        tolerance: r.tolerance.max(CV_REFINE.tolerance),
-    }
-}
-
 impl Candidate {
-    /// The score it is ranked by: refined CV-NPOE, or the closed form's.
+    /// The score it is ranked by: the lower of the refined and the closed-form CV-NPOE.
     pub fn score(&self) -> f64 {
-        self.refined.unwrap_or(self.closed_form)
+        self.refined.map_or(self.closed_form, |r| r.min(self.closed_form))
+    }
+
+    /// True when the refinement lowered its held-out error (so the final fit is refined).
+    pub fn refine_wins(&self) -> bool {
+        self.refined.is_some_and(|r| r < self.closed_form)
     }
 
     /// `constant` or `rbf:K`.
@@ -101,36 +95,108 @@ pub struct Selection {
     pub chosen: usize,
 }
 
-/// The `folds` contiguous blocks of `idx` as `(train, test)` pairs.
-pub fn blocks(idx: &[usize], folds: usize) -> Vec<(Vec<usize>, Vec<usize>)> {
-    let n = idx.len();
-    (0..folds)
-        .map(|f| {
-            let (a, b) = (f * n / folds, (f + 1) * n / folds);
-            let train = idx[..a].iter().chain(&idx[b..]).copied().collect();
-            (train, idx[a..b].to_vec())
-        })
-        .collect()
+/// Scatters of a fixed feature map summed per block: `D_b = Σ_{n∈b} (φ_n⊗u_n)(φ_n⊗u_n)ᵀ` and
+/// `G_b = Σ_{n∈b} φ_nφ_nᵀ`, and their totals.
+struct BlockScatters {
+    d: Vec<DMatrix<f64>>,
+    g: Vec<DMatrix<f64>>,
+    d_all: DMatrix<f64>,
+    g_all: DMatrix<f64>,
 }
 
-/// `K` centres by k-means from `restarts` seeds, keeping the smallest within-cluster sum of
-/// squares.
-pub fn best_of_restarts(x: &[f64], p: usize, k: usize, seed: u64, restarts: usize) -> Result<Rbf> {
-    let mut best: Option<(f64, Rbf)> = None;
-    for r in 0..restarts.max(1) as u64 {
-        let rbf = Rbf::fit(x, p, k, seed.wrapping_add(r.wrapping_mul(0x51_7cc1_b727_220a)))?;
-        let sse: f64 = x.chunks_exact(p).map(|pt| crate::cluster::kmeans::nearest(&rbf.centres, p, pt).1).sum();
-        if best.as_ref().is_none_or(|b| sse < b.0) {
-            best = Some((sse, rbf));
+impl BlockScatters {
+    /// The scatters of features `phi` (`K` per sample) and actions `u` over `parts`.
+    fn new(k: usize, q: usize, phi: &[f64], u: &[f64], parts: &[Range<usize>]) -> Self {
+        let t = k * q;
+        let (mut d, mut g) = (Vec::new(), Vec::new());
+        for b in parts {
+            d.push(scatter(b.len(), t, |j, out| {
+                let (f, uu) = (&phi[(b.start + j) * k..(b.start + j + 1) * k], &u[(b.start + j) * q..(b.start + j + 1) * q]);
+                for (kk, &fk) in f.iter().enumerate() {
+                    for (o, &ui) in out[kk * q..(kk + 1) * q].iter_mut().zip(uu) {
+                        *o = fk * ui;
+                    }
+                }
+            }));
+            g.push(scatter(b.len(), k, |j, out| out.copy_from_slice(&phi[(b.start + j) * k..(b.start + j + 1) * k])));
+        }
+        let d_all = d.iter().fold(DMatrix::zeros(t, t), |a, b| a + b);
+        let g_all = g.iter().fold(DMatrix::zeros(k, k), |a, b| a + b);
+        BlockScatters { d, g, d_all, g_all }
+    }
+
+    /// The means `(G, D̄)` over every block but `f` (`n_train` samples); all blocks for `None`.
+    fn means(&self, f: Option<usize>, n_train: usize) -> (DMatrix<f64>, DMatrix<f64>) {
+        let n = n_train.max(1) as f64;
+        match f {
+            Some(f) => ((&self.g_all - &self.g[f]) / n, (&self.d_all - &self.d[f]) / n),
+            None => (&self.g_all / n, &self.d_all / n),
         }
     }
-    best.map(|b| b.1).ok_or_else(|| Error::InsufficientData("no k-means run".into()))
 }
 
-/// One fold of an RBF candidate: its features and scatter on the training block.
-struct RbfFold {
+/// One RBF placement with its scatters and scores.
+struct Placement {
     rbf: Rbf,
-    d: DMatrix<f64>,
+    feat: Features,
+    scat: BlockScatters,
+    ridge: f64,
+    ridges_tried: Vec<f64>,
+    score: f64,
+    errors: Vec<f64>,
+}
+
+/// The fold starts of the RBF closed form with features `scat` and ridge `ridge`.
+fn rbf_start<'a>(scat: &'a BlockScatters, parts: &'a [Range<usize>], n: usize, q: usize, ridge: f64, dim: usize, label: i64) -> Box<FoldStart<'a>> {
+    Box::new(move |f: usize| {
+        let (g, d) = scat.means(Some(f), n - parts[f].len());
+        let sol = solve_means(&g, &d, q, ridge, dim, label)?;
+        Ok((sol.lambda, Some(sol.metric)))
+    })
+}
+
+/// Scores one placement of `K` centres over the ridge grid (extended at its edges); `None` when
+/// no ridge gives a finite score.
+#[allow(clippy::too_many_arguments)]
+fn score_placement(rbf: Rbf, u: &[f64], xs: &[f64], parts: &[Range<usize>], dim: usize, denom: f64, o: &ConstraintOptions, label: i64) -> Option<Placement> {
+    let (p, k) = (rbf.p, rbf.len());
+    let n = xs.len() / p;
+    let q = u.len() / n;
+    let phi: Vec<f64> = (0..n).into_par_iter().flat_map_iter(|j| rbf.features(&xs[j * p..(j + 1) * p]).as_slice().to_vec()).collect();
+    let scat = BlockScatters::new(k, q, &phi, u, parts);
+    let feat = Features::Rbf { k, q, phi, u: u.to_vec() };
+    let score = |ridge: f64| -> Option<(f64, Vec<f64>)> {
+        let (e, _) = cv_errors(&feat, parts, &*rbf_start(&scat, parts, n, q, ridge, dim, label), None).ok()?;
+        let s = e.iter().sum::<f64>() / denom;
+        s.is_finite().then_some((s, e))
+    };
+    let mut grid: Vec<(f64, f64, Vec<f64>)> =
+        o.rbf.ridge_grid.iter().filter_map(|&r| score(r).map(|(s, e)| (r, s, e))).collect();
+    if grid.is_empty() {
+        return None;
+    }
+    grid.sort_by(|a, b| a.0.total_cmp(&b.0));
+    loop {
+        let best = (0..grid.len()).min_by(|&a, &b| grid[a].1.total_cmp(&grid[b].1)).unwrap_or(0);
+        let next = if best == 0 && grid[0].0 / 100.0 >= RIDGE_RANGE.0 {
+            grid[0].0 / 100.0
+        } else if best == grid.len() - 1 && grid[best].0 * 100.0 <= RIDGE_RANGE.1 {
+            grid[best].0 * 100.0
+        } else {
+            break;
+        };
+        match score(next) {
+            Some((s, e)) => {
+                grid.push((next, s, e));
+                grid.sort_by(|a, b| a.0.total_cmp(&b.0));
+            }
+            None => break,
+        }
+    }
+    let ridges_tried = grid.iter().map(|g| g.0).collect();
+    let best = (0..grid.len()).min_by(|&a, &b| grid[a].1.total_cmp(&grid[b].1)).unwrap_or(0);
+    let (ridge, score, errors) = grid.swap_remove(best);
+    Some(Placement { rbf, feat, scat, ridge, ridges_tried, score, errors })
 }
 
 /// Chooses and fits the model of one group (module docs); `dim` and the local `spectrum` it was
@@ -147,134 +213,77 @@ pub(crate) fn select(
     let ro = &o.rbf;
     let n = idx.len();
     let folds = ro.folds.clamp(2, (n / (2 * q).max(1)).max(2));
-    let parts = blocks(idx, folds);
+    let parts = blocks(n, folds);
     let u: Vec<f64> = idx.iter().flat_map(|&i| data.u(i).iter().copied()).collect();
+    let xs = states(data, idx);
     let denom = n as f64 * crate::metrics::policy_variance(&u, q).max(f64::MIN_POSITIVE);
     let seed = group_seed(ro.seed, label);
     let within = |e: Error| e.within(format!("group {label}"));
 
-    // Per candidate, its held-out error on every sample (blocks in order).
-    let mut errors: Vec<Vec<f64>> = Vec::new();
-    // The constant model.
-    let constant = {
-        let scores: Vec<Vec<f64>> = parts
-            .par_iter()
-            .map(|(train, test)| -> Result<Vec<f64>> {
-                let map = FeatureMap::Identity;
-                let d = group_scatter(data, train, &map);
-                let (rows, _) = smallest_rows(&d, dim);
-                let mut l = DMatrix::from_fn(dim, q, |s, c| rows[s][c]);
-                if let Some(r) = &o.refine {
-                    l = refine(data, train, &map, &l, None, &cv_limits(r))?.lambda;
-                }
-                Ok(sample_errors(data, test, &map, &l))
-            })
-            .collect::<Result<_>>()?;
-        let e: Vec<f64> = scores.concat();
-        let score = e.iter().sum::<f64>() / denom;
-        errors.push(e);
-        Candidate {
-            features: 0,
-            ridge: None,
-            ridges_tried: Vec::new(),
-            closed_form: score,
-            refined: o.refine.map(|_| score),
-        }
+    // The constant model: K = 1 feature equal to one, rows ΛΛᵀ = I.
+    let ones = vec![1.0; n];
+    let c_scat = BlockScatters::new(1, q, &ones, &u, &parts);
+    let c_feat = Features::Rbf { k: 1, q, phi: ones, u: u.clone() };
+    let c_start = |f: usize| -> Result<(DMatrix<f64>, Option<DMatrix<f64>>)> {
+        let (_, d) = c_scat.means(Some(f), n - parts[f].len());
+        let (rows, _) = smallest_rows(&d, dim);
+        Ok((DMatrix::from_fn(dim, q, |s, c| rows[s][c]), None))
     };
-    let mut table = vec![constant];
-    let mut fits: Vec<Vec<RbfFold>> = Vec::new();
+    let (c_closed, c_refined) = cv_errors(&c_feat, &parts, &c_start, o.refine.as_ref()).map_err(within)?;
+    let sum = |e: &[f64]| e.iter().sum::<f64>() / denom;
+    let mut table = vec![Candidate {
+        features: 0,
+        ridge: None,
+        ridges_tried: Vec::new(),
+        closed_form: sum(&c_closed),
+        refined: c_refined.as_deref().map(sum),
+    }];
+    let mut errors = vec![match (&c_refined, table[0].refine_wins()) {
+        (Some(r), true) => r.clone(),
+        _ => c_closed,
+    }];
 
-    // RBF models of the sizes every training block supports.
-    let min_train = parts.iter().map(|(t, _)| t.len()).min().unwrap_or(0);
+    // RBF models of the sizes every training block supports; per size the best placement.
+    let min_train = parts.iter().map(|b| n - b.len()).min().unwrap_or(0);
+    let mut placements: Vec<Placement> = Vec::new();
     for k in candidates(min_train, q, &RbfFeatures::Auto, ro) {
         if k < 2 || min_train < k * q {
             continue;
         }
-        let fold_fits: Vec<RbfFold> = match parts
-            .par_iter()
-            .map(|(train, _)| -> Result<RbfFold> {
-                let rbf = best_of_restarts(&states(data, train), p, k, seed, ro.restarts)?;
-                let d = group_scatter(data, train, &FeatureMap::Rbf(&rbf));
-                super::scatter::check_finite(&d, label)?;
-                Ok(RbfFold { rbf, d })
-            })
-            .collect::<Result<Vec<_>>>()
-        {
-            Ok(f) if f.iter().all(|f| f.rbf.len() == k) => f,
-            _ => continue, // fewer distinct states than centres, or a degenerate fit
-        };
-        let score_ridge = |ridge: f64| -> Option<f64> {
-            let parts_scores: Option<Vec<f64>> = parts
-                .par_iter()
-                .zip(&fold_fits)
-                .map(|((train, test), ff)| {
-                    let sol = solve(data, train, &ff.rbf, &ff.d, ridge, dim, label).ok()?;
-                    Some(projection_objective(data, test, &FeatureMap::Rbf(&ff.rbf), &sol.lambda))
-                })
-                .collect();
-            let s = parts_scores?.iter().sum::<f64>() / denom;
-            s.is_finite().then_some(s)
-        };
-        let mut grid: Vec<(f64, f64)> = ro.ridge_grid.iter().filter_map(|&r| score_ridge(r).map(|s| (r, s))).collect();
-        if grid.is_empty() {
-            continue;
-        }
-        grid.sort_by(|a, b| a.0.total_cmp(&b.0));
-        loop {
-            let best = (0..grid.len()).min_by(|&a, &b| grid[a].1.total_cmp(&grid[b].1)).unwrap_or(0);
-            let next = if best == 0 && grid[0].0 / 100.0 >= RIDGE_RANGE.0 {
-                grid[0].0 / 100.0
-            } else if best == grid.len() - 1 && grid[best].0 * 100.0 <= RIDGE_RANGE.1 {
-                grid[best].0 * 100.0
-            } else {
-                break;
-            };
-            match score_ridge(next) {
-                Some(s) => {
-                    grid.push((next, s));
-                    grid.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut best: Option<Placement> = None;
+        for r in 0..ro.restarts.max(1) as u64 {
+            let Ok(rbf) = Rbf::fit(&xs, p, k, seed.wrapping_add(r.wrapping_mul(0x51_7cc1_b727_220a))) else { continue };
+            if rbf.len() != k {
+                continue; // fewer distinct states than centres
+            }
+            if let Some(pl) = score_placement(rbf, &u, &xs, &parts, dim, denom, o, label) {
+                if best.as_ref().is_none_or(|b| pl.score < b.score) {
+                    best = Some(pl);
                 }
-                None => break,
             }
         }
-        let (ridge, closed_form) = *grid.iter().min_by(|a, b| a.1.total_cmp(&b.1)).unwrap_or(&grid[0]);
-        let e: Option<Vec<Vec<f64>>> = parts
-            .par_iter()
-            .zip(&fold_fits)
-            .map(|((train, test), ff)| {
-                let sol = solve(data, train, &ff.rbf, &ff.d, ridge, dim, label).ok()?;
-                Some(sample_errors(data, test, &FeatureMap::Rbf(&ff.rbf), &sol.lambda))
-            })
-            .collect();
-        let Some(e) = e else { continue };
-        errors.push(e.concat());
+        let Some(pl) = best else { continue };
         table.push(Candidate {
             features: k,
-            ridge: Some(ridge),
-            ridges_tried: grid.iter().map(|g| g.0).collect(),
-            closed_form,
+            ridge: Some(pl.ridge),
+            ridges_tried: pl.ridges_tried.clone(),
+            closed_form: pl.score,
             refined: None,
         });
-        fits.push(fold_fits);
+        errors.push(pl.errors.clone());
+        placements.push(pl);
     }
-    if let Some(r) = &o.refine {
-        let mut order: Vec<usize> = (1..table.len()).collect();
-        order.sort_by(|&a, &b| table[a].closed_form.total_cmp(&table[b].closed_form));
-        for &c in order.iter().take(REFINED_RBF) {
-            let ridge = table[c].ridge.unwrap_or(ro.ridge);
-            let parts_errors: Result<Vec<Vec<f64>>> = parts
-                .par_iter()
-                .zip(&fits[c - 1])
-                .map(|((train, test), ff)| {
-                    let map = FeatureMap::Rbf(&ff.rbf);
-                    let sol = solve(data, train, &ff.rbf, &ff.d, ridge, dim, label)?;
-                    let l = refine(data, train, &map, &sol.lambda, Some(&sol.metric), &cv_limits(r))?.lambda;
-                    Ok(sample_errors(data, test, &map, &l))
-                })
-                .collect();
-            let e = parts_errors.map_err(within)?.concat();
-            table[c].refined = Some(e.iter().sum::<f64>() / denom);
-            errors[c] = e;
+    // The best RBF candidate by closed-form score, refined on every training block.
+    if let (Some(r), Some(c)) =
+        (&o.refine, (1..table.len()).min_by(|&a, &b| table[a].closed_form.total_cmp(&table[b].closed_form)))
+    {
+        let pl = &placements[c - 1];
+        let start = rbf_start(&pl.scat, &parts, n, q, pl.ridge, dim, label);
+        let (_, refined) = cv_errors(&pl.feat, &parts, &*start, Some(r)).map_err(within)?;
+        let refined = refined.unwrap_or_default();
+        table[c].refined = Some(sum(&refined));
+        if table[c].refine_wins() {
+            errors[c] = refined;
         }
     }
 
@@ -285,54 +294,46 @@ pub(crate) fn select(
             return true;
         }
         let d: Vec<f64> = errors[c].iter().zip(&errors[best]).map(|(a, b)| a - b).collect();
-        let n = d.len() as f64;
-        let mean = d.iter().sum::<f64>() / n;
-        let var = d.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1.0).max(1.0);
-        d.iter().sum::<f64>() <= (n * var).sqrt()
+        let m = d.len() as f64;
+        let mean = d.iter().sum::<f64>() / m;
+        let var = d.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (m - 1.0).max(1.0);
+        d.iter().sum::<f64>() <= (m * var).sqrt()
     };
     let chosen = (0..table.len()).find(|&c| tied(c)).unwrap_or(best);
-    let selection = Selection { folds, tie_tolerance: ro.tie_tolerance, candidates: table, chosen };
-    let pick = &selection.candidates[chosen];
-    let group = if pick.features == 0 {
-        fit_constant(data, label, idx, dim, spectrum, o)?
-    } else {
-        let rbf = best_of_restarts(&states(data, idx), p, pick.features, seed, ro.restarts).map_err(within)?;
-        fit_on_features(data, label, idx, rbf, pick.ridge.unwrap_or(ro.ridge), dim, spectrum, o)?
-    };
-    Ok(ConstraintGroup { selection: Some(selection), ..group })
-}
-
-/// The constant model `A = Λ` (`Φ_A = I_Q`) on the whole group: the closed form, refined when
-/// the options ask for it.
-fn fit_constant(
-    data: &Dataset,
-    label: i64,
-    idx: &[usize],
-    dim: usize,
-    spectrum: Vec<f64>,
-    o: &ConstraintOptions,
-) -> Result<ConstraintGroup> {
-    let q = data.q;
-    let map = FeatureMap::Identity;
-    let d = group_scatter(data, idx, &map) / idx.len() as f64;
-    super::scatter::check_finite(&d, label)?;
-    let (rows, eigenvalues) = smallest_rows(&d, dim);
-    let (lambda, objectives) = match &o.refine {
-        Some(r) => {
-            let start = DMatrix::from_fn(dim, q, |s, c| rows[s][c]);
-            let refined = refine(data, idx, &map, &start, None, r)?;
-            (refined.lambda.row_iter().map(|r| r.iter().copied().collect()).collect(), Some(refined.objectives))
+    let pick = table[chosen].clone();
+    let refine = |feat: &Features, start: &DMatrix<f64>, metric: Option<&DMatrix<f64>>| -> Result<_> {
+        match &o.refine {
+            Some(r) => {
+                let cv = (pick.closed_form, pick.refined.unwrap_or(f64::INFINITY));
+                let refined = keep_if(feat, start, metric, r, cv)?;
+                Ok((refined.lambda, Some(refined.objectives)))
+            }
+            None => Ok((start.clone(), None)),
         }
-        None => (rows, None),
     };
-    Ok(ConstraintGroup {
-        dim,
-        lambda,
-        eigenvalues,
-        dim_spectrum: Some(spectrum),
-        objectives,
-        ..ConstraintGroup::base(label, Method::ClosedForm, PhiSpec::Identity, q, idx.len(), o.dim.is_none())
-    })
+    let group = if pick.features == 0 {
+        let (_, d) = c_scat.means(None, n);
+        super::scatter::check_finite(&d, label)?;
+        let (rows, eigenvalues) = smallest_rows(&d, dim);
+        let start = DMatrix::from_fn(dim, q, |s, c| rows[s][c]);
+        let (lambda, objectives) = refine(&c_feat, &start, None)?;
+        ConstraintGroup {
+            dim,
+            lambda: lambda.row_iter().map(|r| r.iter().copied().collect()).collect(),
+            eigenvalues,
+            dim_spectrum: Some(spectrum),
+            objectives,
+            ..ConstraintGroup::base(label, Method::ClosedForm, PhiSpec::Identity, q, n, o.dim.is_none())
+        }
+    } else {
+        let pl = placements.swap_remove(chosen - 1);
+        let (g, d) = pl.scat.means(None, n);
+        super::scatter::check_finite(&d, label)?;
+        let sol = solve_means(&g, &d, q, pl.ridge, dim, label)?;
+        let (lambda, objectives) = refine(&pl.feat, &sol.lambda, Some(&sol.metric))?;
+        rbf_group(label, n, pl.rbf, pl.ridge, dim, spectrum, lambda, sol.eigenvalues, objectives, o)
+    };
+    Ok(ConstraintGroup { selection: Some(Selection { folds, tie_tolerance: ro.tie_tolerance, candidates: table, chosen }), ..group })
 }
 
 #[cfg(test)]
@@ -341,28 +342,31 @@ mod tests {
 
     #[test]
     fn blocks_are_contiguous_and_cover_the_group() {
-        let idx: Vec<usize> = (10..33).collect();
-        let b = blocks(&idx, 5);
-        let mut tests: Vec<usize> = b.iter().flat_map(|(_, t)| t.clone()).collect();
-        assert_eq!(tests, idx);
-        for (train, test) in &b {
-            assert!(test.windows(2).all(|w| w[1] == w[0] + 1));
-            assert_eq!(train.len() + test.len(), idx.len());
-            assert!(train.iter().all(|i| !test.contains(i)));
+        let b = blocks(23, 5);
+        let all: Vec<usize> = b.iter().flat_map(|r| r.clone()).collect();
+        assert_eq!(all, (0..23).collect::<Vec<_>>());
+        for r in &b {
+            let train = super::super::refine::outside(23, r);
+            assert_eq!(train.len() + r.len(), 23);
+            assert!(train.iter().all(|i| !r.contains(i)));
         }
-        tests.dedup();
-        assert_eq!(tests.len(), 23);
     }
 
     #[test]
-    fn restarts_keep_the_tightest_clustering() {
-        let x: Vec<f64> = (0..200).map(|i| ((i * 37 % 101) as f64).sin() * (i % 7) as f64).collect();
-        let sse =
-            |r: &Rbf| -> f64 { x.chunks_exact(2).map(|pt| crate::cluster::kmeans::nearest(&r.centres, 2, pt).1).sum() };
-        let best = best_of_restarts(&x, 2, 6, 3, 4).unwrap();
-        for r in 0..4u64 {
-            let one = Rbf::fit(&x, 2, 6, 3u64.wrapping_add(r.wrapping_mul(0x51_7cc1_b727_220a))).unwrap();
-            assert!(sse(&best) <= sse(&one) + 1e-12);
+    fn block_scatters_sum_to_the_whole_and_leave_one_block_out() {
+        let (k, q, n) = (3, 2, 17);
+        let phi: Vec<f64> = (0..n * k).map(|i| ((i * 37 % 11) as f64).sin().abs()).collect();
+        let u: Vec<f64> = (0..n * q).map(|i| ((i * 13 % 7) as f64).cos()).collect();
+        let parts = blocks(n, 4);
+        let s = BlockScatters::new(k, q, &phi, &u, &parts);
+        // Direct D over the samples outside block 1.
+        let train = super::super::refine::outside(n, &parts[1]);
+        let mut d = DMatrix::<f64>::zeros(k * q, k * q);
+        for &j in &train {
+            let v = nalgebra::DVector::from_fn(k * q, |r, _| phi[j * k + r / q] * u[j * q + r % q]);
+            d += &v * v.transpose();
         }
+        let (_, dm) = s.means(Some(1), train.len());
+        assert!((dm * train.len() as f64 - d).norm() < 1e-12);
     }
 }

@@ -134,7 +134,8 @@ pub(crate) struct Solution {
     pub metric: DMatrix<f64>,
 }
 
-/// Solves `(D̄ + ρ s I) λ = μ M λ` for the `dim` smallest `μ`, `s = tr(D̄)/T`, rows `Λ M Λᵀ = I`.
+/// Solves `(D̄ + ρ s I) λ = μ M λ` for the `dim` smallest `μ`, `s = tr(D̄)/T`, rows `Λ M Λᵀ = I`,
+/// on the samples `idx` (`D = Σ Φ_A u uᵀ Φ_Aᵀ` over them given).
 pub(crate) fn solve(
     data: &Dataset,
     idx: &[usize],
@@ -144,11 +145,24 @@ pub(crate) fn solve(
     dim: usize,
     label: i64,
 ) -> Result<Solution> {
-    let q = data.q;
     let k = rbf.len();
-    let t = k * q;
     let n = idx.len() as f64;
     let g = scatter(idx.len(), k, |j, out| out.copy_from_slice(rbf.features(data.x(idx[j])).as_slice())) / n;
+    solve_means(&g, &(d / n), data.q, ridge, dim, label)
+}
+
+/// [`solve`] from the means `G = mean φφᵀ` (`K×K`) and `D̄ = D/N` (`T×T`, `T = K·Q`), so that
+/// callers holding scatters (e.g. of cross-validation blocks) need not recompute them.
+pub(crate) fn solve_means(
+    g: &DMatrix<f64>,
+    dbar: &DMatrix<f64>,
+    q: usize,
+    ridge: f64,
+    dim: usize,
+    label: i64,
+) -> Result<Solution> {
+    let k = g.nrows();
+    let t = k * q;
     let jitter = 1e-12 * g.trace() / k as f64;
     let mut m = DMatrix::zeros(t, t);
     for a in 0..k {
@@ -165,9 +179,8 @@ pub(crate) fn solve(
         ))
     })?;
     let l = chol.l();
-    let dbar = d / n;
     let s = dbar.trace() / t as f64;
-    let dr = &dbar + DMatrix::identity(t, t) * (ridge * s);
+    let dr = dbar + DMatrix::identity(t, t) * (ridge * s);
     // C = L⁻¹ D_ρ L⁻ᵀ, symmetric.
     let y =
         l.solve_lower_triangular(&dr).ok_or_else(|| Error::Invalid(format!("group {label}: singular RBF metric")))?;
@@ -302,8 +315,9 @@ pub(crate) fn group_seed(seed: u64, label: i64) -> u64 {
 
 /// Fits one group on the RBF features `rbf` with ridge `ridge` and dimension `dim` (the closed
 /// form of the generalised problem, then, when the options ask for it, the refinement on the
-/// projection error with rows kept at `Λ M Λᵀ = I`); `spectrum` is the local spectrum `S` was
-/// read from.
+/// projection error with rows kept at `Λ M Λᵀ = I`, kept only when it lowers the held-out error
+/// of a blocked cross-validation, `refine::refine_by_cv`); `spectrum` is the local spectrum `S`
+/// was read from.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn fit_on_features(
     data: &Dataset,
@@ -330,20 +344,42 @@ pub(crate) fn fit_on_features(
     let sol = solve(data, idx, &rbf, &d, ridge, dim, label)?;
     let (lambda, objectives) = match &o.refine {
         Some(r) => {
-            let refined = super::refine::refine(data, idx, &map, &sol.lambda, Some(&sol.metric), r)?;
+            let refined = super::refine::refine_checked(data, idx, &map, &sol.lambda, Some(&sol.metric), r, &|train| {
+                let s = solve(data, train, &rbf, &group_scatter(data, train, &map), ridge, dim, label)?;
+                Ok((s.lambda, Some(s.metric)))
+            })?;
             (refined.lambda, Some(refined.objectives))
         }
         None => (sol.lambda, None),
     };
-    let phi = map.spec();
-    Ok(ConstraintGroup {
+    Ok(rbf_group(label, idx.len(), rbf, ridge, dim, spectrum, lambda, sol.eigenvalues, objectives, o))
+}
+
+/// The group of an RBF fit: `Λ̃` (rows `Λ M Λᵀ = I`), the generalised eigenvalues, the features
+/// and ridge, the local spectrum `S` was read from and the refinement's objectives.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn rbf_group(
+    label: i64,
+    samples: usize,
+    rbf: Rbf,
+    ridge: f64,
+    dim: usize,
+    spectrum: Vec<f64>,
+    lambda: DMatrix<f64>,
+    eigenvalues: Vec<f64>,
+    objectives: Option<super::refine::Objectives>,
+    o: &ConstraintOptions,
+) -> ConstraintGroup {
+    let t = lambda.ncols();
+    let phi = FeatureMap::Rbf(&rbf).spec();
+    ConstraintGroup {
         dim,
         lambda: lambda.row_iter().map(|r| r.iter().copied().collect()).collect(),
-        eigenvalues: sol.eigenvalues,
+        eigenvalues,
         normalisation: Normalisation::Data,
         dim_spectrum: Some(spectrum),
         objectives,
         estimate: GroupEstimate::Rbf { rbf, ridge },
-        ..ConstraintGroup::base(label, Method::ClosedForm, phi, t, idx.len(), o.dim.is_none())
-    })
+        ..ConstraintGroup::base(label, Method::ClosedForm, phi, t, samples, o.dim.is_none())
+    }
 }
