@@ -90,16 +90,20 @@ fn straight_lines_on_a_plane_give_a_warning() {
     }
     let path = dir.path().join("line.npz");
     write_npz(&Dataset::from_states_actions(3, 3, x, u).unwrap(), &path).unwrap();
-    let out = dir.path().join("l.json");
-    let o =
-        nullspace(&["learn-constraint", path.to_str().unwrap(), "--phi", "identity", "--out", out.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", text(&o.stderr));
-    let stderr = text(&o.stderr);
-    assert!(stderr.contains("warning:") && stderr.contains("only 1 of Q = 3"), "{stderr}");
-    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
-    assert_eq!(json["groups"][0]["dim"], 2);
-    assert_eq!(json["diagnostics"]["groups"][0]["rank"], 1);
-    assert!(!json["diagnostics"]["groups"][0]["warnings"].as_array().unwrap().is_empty());
+    // With Phi_A = I and with the default for data without Phi_A (rbf:auto).
+    for phi in [Some("identity"), None] {
+        let out = dir.path().join("l.json");
+        let mut args = vec!["learn-constraint", path.to_str().unwrap(), "--out", out.to_str().unwrap()];
+        args.extend(phi.map(|p| ["--phi", p]).iter().flatten());
+        let o = nullspace(&args);
+        assert!(o.status.success(), "{phi:?}: {}", text(&o.stderr));
+        let stderr = text(&o.stderr);
+        assert!(stderr.contains("warning:") && stderr.contains("only 1 of Q = 3"), "{phi:?}: {stderr}");
+        let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+        assert_eq!(json["groups"][0]["dim"], 2, "{phi:?}");
+        assert_eq!(json["diagnostics"]["groups"][0]["rank"], 1, "{phi:?}");
+        assert!(!json["diagnostics"]["groups"][0]["warnings"].as_array().unwrap().is_empty(), "{phi:?}");
+    }
 }
 
 /// Without Phi_A the default is rbf:auto: the candidate table and the choice are printed and

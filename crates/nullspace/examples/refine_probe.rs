@@ -6,7 +6,9 @@
 #[path = "../tests/common/surfaces.rs"]
 mod surfaces;
 
-use nullspace::constraint::{ConstraintEstimator, ConstraintOptions, PhiSpec, RbfFeatures, RefineOptions, StateDependent};
+use nullspace::constraint::{
+    ConstraintEstimator, ConstraintOptions, PhiSpec, RbfFeatures, RefineOptions, StateDependent,
+};
 use surfaces::{npoe, surface_data, SURFACES};
 
 fn main() {
@@ -17,7 +19,10 @@ fn main() {
     let refine = !args.iter().any(|a| a == "--no-refine");
     let table = args.iter().any(|a| a == "--table");
     println!("{n_train} training, 1000 test samples; refinement {}", if refine { "on" } else { "off" });
-    println!("{:<12} {:>5} {:>10} {:>22} {:>8} {:>9} {:>7}  models", "surface", "noise", "floor", "test NPOE (min–max)", "spread", "vs floor", "time");
+    println!(
+        "{:<12} {:>5} {:>10} {:>22} {:>8} {:>9} {:>7}  models",
+        "surface", "noise", "floor", "test NPOE (min–max)", "spread", "vs floor", "time"
+    );
     for surface in SURFACES {
         for nu in [0.0, 0.05, 0.1, 0.2] {
             let train = surface_data(surface, n_train, nu, 1);

@@ -46,10 +46,10 @@ fn refined_rbf_auto_reaches_the_noise_floor() {
                 sel.candidates[sel.chosen].name(),
                 g.objectives
             );
-            // The issue asks for under 20 %; measured up to 25 % (cylinder, 5 % noise, seed 2
-            // choosing another K), so this bound is the measured one, not the goal.
+            // Seed robustness (issue 12): under 20 % on every noisy case (noise-free, the
+            // errors are at 1e-7 and below, where relative spreads mean nothing).
             if nu > 0.0 {
-                assert!(hi <= 1.3 * lo, "{surface:?} {nu}: test NPOE over seeds {by_seed:?} varies by more than 30 %");
+                assert!(hi <= 1.2 * lo, "{surface:?} {nu}: test NPOE over seeds {by_seed:?} varies by more than 20 %");
             }
             assert!(e_ref <= e_cf * (1.0 + 1e-9) + 1e-12, "{surface:?} {nu}: refined {e_ref} above closed form {e_cf}");
             if nu > 0.0 {

@@ -22,8 +22,8 @@
 //!
 //! RBF features (`Φ_A = φ(x) ⊗ I_Q`) use the Kronecker structure: the Gauss–Newton matrix is
 //! `Σ_n φ_n φ_nᵀ ⊗ G_n` (`G_n` the `SQ×SQ` matrix above), accumulated over the features that are
-//! not negligible for the sample (`φ_k ≥ 10⁻⁶ max φ`; only the step's curvature is truncated, the
-//! objective and gradient are exact).
+//! not negligible for the sample (`φ_k ≥ 10⁻³ max φ`; only the step's curvature is truncated, the
+//! objective and gradient are exact, and a step is kept only when the objective falls).
 
 use super::features::FeatureMap;
 use crate::data::Dataset;
@@ -37,7 +37,7 @@ const CHUNK: usize = 1024;
 
 /// Features below this fraction of a sample's largest RBF feature are left out of the
 /// Gauss–Newton matrix (not of the objective or gradient).
-const HESSIAN_CUTOFF: f64 = 1e-6;
+const HESSIAN_CUTOFF: f64 = 1e-3;
 
 /// Settings of the Levenberg–Marquardt refinement.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -112,7 +112,9 @@ impl Features {
 
     /// The samples at positions `rows`, in order.
     pub(crate) fn rows(&self, rows: &[usize]) -> Self {
-        let pick = |v: &[f64], w: usize| -> Vec<f64> { rows.iter().flat_map(|&j| v[j * w..(j + 1) * w].iter().copied()).collect() };
+        let pick = |v: &[f64], w: usize| -> Vec<f64> {
+            rows.iter().flat_map(|&j| v[j * w..(j + 1) * w].iter().copied()).collect()
+        };
         match self {
             Features::Dense { t, q, phi, u } => Features::Dense { t: *t, q: *q, phi: pick(phi, t * q), u: pick(u, *q) },
             Features::Rbf { k, q, phi, u } => Features::Rbf { k: *k, q: *q, phi: pick(phi, *k), u: pick(u, *q) },
@@ -178,13 +180,15 @@ impl Features {
                 lambda * m
             }
             Features::Rbf { k, q, phi, .. } => {
+                // A = Σ_k φ_k Λ_k, Λ_k the S×Q block of columns k·Q…; both column-major, so
+                // block k is one contiguous run of S·Q values.
+                let sq = s * q;
                 let mut a = DMatrix::zeros(s, *q);
+                let (dst, src) = (a.as_mut_slice(), lambda.as_slice());
                 for (kk, &f) in phi[j * k..(j + 1) * k].iter().enumerate() {
                     if f != 0.0 {
-                        for c in 0..*q {
-                            for r in 0..s {
-                                a[(r, c)] += f * lambda[(r, kk * q + c)];
-                            }
+                        for (d, &l) in dst.iter_mut().zip(&src[kk * sq..(kk + 1) * sq]) {
+                            *d += f * l;
                         }
                     }
                 }
@@ -207,6 +211,10 @@ struct Local {
 /// `C = (AAᵀ)⁺` with eigenvalues below `1e-20 λ_max` (singular values below `1e-10 σ_max`, the
 /// cut-off of `linalg::null_space_projection`) treated as zero.
 fn gram_pinv(a: &DMatrix<f64>) -> DMatrix<f64> {
+    if a.nrows() == 1 {
+        let g = a.norm_squared();
+        return DMatrix::from_element(1, 1, if g > f64::MIN_POSITIVE { 1.0 / g } else { 0.0 });
+    }
     let g = a * a.transpose();
     let e = g.symmetric_eigen();
     let max = e.eigenvalues.iter().copied().fold(0.0, f64::max);
@@ -285,6 +293,12 @@ pub(crate) fn objective(feat: &Features, lambda: &DMatrix<f64>) -> f64 {
 /// `f`, the gradient `∇(½f)` (`S×T`) and the Gauss–Newton matrix (`ST×ST`, parameters ordered
 /// `s·T + k` as `Λ_{sk}`) at `Λ`.
 pub(crate) fn gauss_newton(feat: &Features, lambda: &DMatrix<f64>) -> (f64, DMatrix<f64>, DMatrix<f64>) {
+    gauss_newton_cut(feat, lambda, HESSIAN_CUTOFF)
+}
+
+/// [`gauss_newton`] leaving RBF features below `cutoff` of a sample's largest out of the
+/// Gauss–Newton matrix.
+fn gauss_newton_cut(feat: &Features, lambda: &DMatrix<f64>, cutoff: f64) -> (f64, DMatrix<f64>, DMatrix<f64>) {
     let n = feat.len();
     let (s, t, q) = (lambda.nrows(), feat.t(), feat.q());
     let np = s * t;
@@ -362,7 +376,7 @@ pub(crate) fn gauss_newton(feat: &Features, lambda: &DMatrix<f64>) -> (f64, DMat
                         }
                         let max = ph.iter().copied().fold(0.0, f64::max);
                         active.clear();
-                        active.extend((0..k).filter(|&kk| ph[kk] >= HESSIAN_CUTOFF * max));
+                        active.extend((0..k).filter(|&kk| ph[kk] >= cutoff * max));
                         for (a1, &k1) in active.iter().enumerate() {
                             for &k2 in &active[a1..] {
                                 let c = ph[k1] * ph[k2];
@@ -745,12 +759,15 @@ mod tests {
         let feat = Features::new(&data, &idx, &FeatureMap::Rbf(&rbf));
         let dense = feat.densified();
         let lambda = random(2, feat.t(), 40);
-        let (f1, g1, h1) = gauss_newton(&feat, &lambda);
+        let (f1, g1, h1) = gauss_newton_cut(&feat, &lambda, 0.0);
         let (f2, g2, h2) = gauss_newton(&dense, &lambda);
         assert!((f1 - f2).abs() < 1e-12 * f1);
-        assert!((g1 - g2).norm() < 1e-12 * (1.0 + f1));
-        // The cut-off drops features below 1e-6 of the largest: a tiny relative difference.
-        assert!((&h1 - &h2).norm() < 1e-5 * h2.norm());
+        assert!((&g1 - &g2).norm() < 1e-12 * (1.0 + f1));
+        assert!((&h1 - &h2).norm() < 1e-12 * h2.norm());
+        // The cut-off drops features below 1e-3 of a sample's largest from the curvature only.
+        let (f3, g3, h3) = gauss_newton(&feat, &lambda);
+        assert_eq!((f3, &g3), (f1, &g1));
+        assert!((&h3 - &h2).norm() < 1e-2 * h2.norm());
     }
 
     #[test]
@@ -784,6 +801,30 @@ mod tests {
         assert!(g1 < 1e-4 * g0, "gradient {g0} → {g1}, {:?}", r.objectives);
         let off = (&r.lambda.transpose() * &r.lambda - truth.transpose() * &truth).norm();
         assert!(off < 0.1, "row space off the truth's by {off}");
+    }
+
+    #[test]
+    fn refinement_is_kept_only_when_it_lowers_the_held_out_error() {
+        let (data, _) = dense_and_rbf(80);
+        let idx: Vec<usize> = (0..data.len()).collect();
+        let feat = Features::new(&data, &idx, &FeatureMap::Data { t: 5 });
+        let start = normalise_rows(&random(2, 5, 70), None).unwrap();
+        let o = RefineOptions::default();
+        let kept = keep_if(&feat, &start, None, &o, (1.0, 0.5)).unwrap();
+        assert!(kept.objectives.iterations > 0 && kept.objectives.refined < kept.objectives.closed_form);
+        let not = keep_if(&feat, &start, None, &o, (0.5, 0.5)).unwrap();
+        assert_eq!(not.lambda, start);
+        assert_eq!((not.objectives.iterations, not.objectives.cv), (0, Some((0.5, 0.5))));
+        assert!((not.objectives.refined - objective(&feat, &start) / 80.0).abs() < 1e-15);
+        // Through the cross-validation: the decision follows the held-out errors it records.
+        let fit = |train: &[usize]| {
+            let d = crate::constraint::scatter::group_scatter(&data, train, &FeatureMap::Data { t: 5 });
+            let (rows, _) = crate::constraint::scatter::smallest_rows(&d, 2);
+            Ok((DMatrix::from_fn(2, 5, |s, k| rows[s][k]), None))
+        };
+        let r = refine_checked(&data, &idx, &FeatureMap::Data { t: 5 }, &start, None, &o, &fit).unwrap();
+        let (cf, rf) = r.objectives.cv.unwrap();
+        assert_eq!(r.objectives.iterations > 0, rf < cf, "{:?}", r.objectives);
     }
 
     #[test]

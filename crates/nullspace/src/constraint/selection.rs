@@ -12,8 +12,11 @@
 //!   kept, so the candidate's score is that of the very features the final model uses and the
 //!   choice does not hang on one k-means seed. With the centres fixed, the scatters `D_b`, `G_b`
 //!   of every block are summed once and a fold's are `D − D_b`, `G − G_b`, shared by every ridge.
-//! - **Ridge**: per placement, the ridge is chosen from `ridge_grid`, extended by factors of 100
-//!   while the best value is at an edge of the grid (down to `1e-16`, up to `1e4`).
+//! - **Sizes**: `K` grows through `k_grid` until the CV error turns up (a size scoring above the
+//!   best so far by more than `tie_tolerance`); larger sizes are not tried.
+//! - **Ridge**: for the first placement of each `K`, the ridge is chosen from `ridge_grid`,
+//!   extended by factors of 100 while the best value is at an edge of the grid (down to `1e-16`,
+//!   up to `1e4`); the other placements are scored at that ridge.
 //! - **Refinement**: with `ConstraintOptions::refine` set, the constant model and the best RBF
 //!   candidate (by closed-form score) are refined on the projection error (`refine`) on every
 //!   training block (at `refine::CV_REFINE`'s limits) and scored so. A candidate's score is the
@@ -111,7 +114,8 @@ impl BlockScatters {
         let (mut d, mut g) = (Vec::new(), Vec::new());
         for b in parts {
             d.push(scatter(b.len(), t, |j, out| {
-                let (f, uu) = (&phi[(b.start + j) * k..(b.start + j + 1) * k], &u[(b.start + j) * q..(b.start + j + 1) * q]);
+                let (f, uu) =
+                    (&phi[(b.start + j) * k..(b.start + j + 1) * k], &u[(b.start + j) * q..(b.start + j + 1) * q]);
                 for (kk, &fk) in f.iter().enumerate() {
                     for (o, &ui) in out[kk * q..(kk + 1) * q].iter_mut().zip(uu) {
                         *o = fk * ui;
@@ -147,7 +151,15 @@ struct Placement {
 }
 
 /// The fold starts of the RBF closed form with features `scat` and ridge `ridge`.
-fn rbf_start<'a>(scat: &'a BlockScatters, parts: &'a [Range<usize>], n: usize, q: usize, ridge: f64, dim: usize, label: i64) -> Box<FoldStart<'a>> {
+fn rbf_start<'a>(
+    scat: &'a BlockScatters,
+    parts: &'a [Range<usize>],
+    n: usize,
+    q: usize,
+    ridge: f64,
+    dim: usize,
+    label: i64,
+) -> Box<FoldStart<'a>> {
     Box::new(move |f: usize| {
         let (g, d) = scat.means(Some(f), n - parts[f].len());
         let sol = solve_means(&g, &d, q, ridge, dim, label)?;
@@ -158,11 +170,21 @@ fn rbf_start<'a>(scat: &'a BlockScatters, parts: &'a [Range<usize>], n: usize, q
 /// Scores one placement of `K` centres over the ridge grid (extended at its edges); `None` when
 /// no ridge gives a finite score.
 #[allow(clippy::too_many_arguments)]
-fn score_placement(rbf: Rbf, u: &[f64], xs: &[f64], parts: &[Range<usize>], dim: usize, denom: f64, o: &ConstraintOptions, label: i64) -> Option<Placement> {
+fn score_placement(
+    rbf: Rbf,
+    u: &[f64],
+    xs: &[f64],
+    parts: &[Range<usize>],
+    dim: usize,
+    denom: f64,
+    ridges: &[f64],
+    label: i64,
+) -> Option<Placement> {
     let (p, k) = (rbf.p, rbf.len());
     let n = xs.len() / p;
     let q = u.len() / n;
-    let phi: Vec<f64> = (0..n).into_par_iter().flat_map_iter(|j| rbf.features(&xs[j * p..(j + 1) * p]).as_slice().to_vec()).collect();
+    let phi: Vec<f64> =
+        (0..n).into_par_iter().flat_map_iter(|j| rbf.features(&xs[j * p..(j + 1) * p]).as_slice().to_vec()).collect();
     let scat = BlockScatters::new(k, q, &phi, u, parts);
     let feat = Features::Rbf { k, q, phi, u: u.to_vec() };
     let score = |ridge: f64| -> Option<(f64, Vec<f64>)> {
@@ -170,13 +192,12 @@ fn score_placement(rbf: Rbf, u: &[f64], xs: &[f64], parts: &[Range<usize>], dim:
         let s = e.iter().sum::<f64>() / denom;
         s.is_finite().then_some((s, e))
     };
-    let mut grid: Vec<(f64, f64, Vec<f64>)> =
-        o.rbf.ridge_grid.iter().filter_map(|&r| score(r).map(|(s, e)| (r, s, e))).collect();
+    let mut grid: Vec<(f64, f64, Vec<f64>)> = ridges.iter().filter_map(|&r| score(r).map(|(s, e)| (r, s, e))).collect();
     if grid.is_empty() {
         return None;
     }
     grid.sort_by(|a, b| a.0.total_cmp(&b.0));
-    loop {
+    while ridges.len() > 1 {
         let best = (0..grid.len()).min_by(|&a, &b| grid[a].1.total_cmp(&grid[b].1)).unwrap_or(0);
         let next = if best == 0 && grid[0].0 / 100.0 >= RIDGE_RANGE.0 {
             grid[0].0 / 100.0
@@ -252,17 +273,24 @@ pub(crate) fn select(
         }
         let mut best: Option<Placement> = None;
         for r in 0..ro.restarts.max(1) as u64 {
-            let Ok(rbf) = Rbf::fit(&xs, p, k, seed.wrapping_add(r.wrapping_mul(0x51_7cc1_b727_220a))) else { continue };
+            let Ok(rbf) = Rbf::fit(&xs, p, k, seed.wrapping_add(r.wrapping_mul(0x51_7cc1_b727_220a))) else {
+                continue;
+            };
             if rbf.len() != k {
                 continue; // fewer distinct states than centres
             }
-            if let Some(pl) = score_placement(rbf, &u, &xs, &parts, dim, denom, o, label) {
+            // The first placement searches the ridge; the others are scored at its choice.
+            let ridges = best.as_ref().map_or(ro.ridge_grid.clone(), |b| vec![b.ridge]);
+            if let Some(pl) = score_placement(rbf, &u, &xs, &parts, dim, denom, &ridges, label) {
                 if best.as_ref().is_none_or(|b| pl.score < b.score) {
                     best = Some(pl);
                 }
             }
         }
         let Some(pl) = best else { continue };
+        // The CV error has turned up: larger K (costlier, and fitting noise) are not tried.
+        let so_far = table.iter().map(|c| c.closed_form).fold(f64::INFINITY, f64::min);
+        let turned_up = pl.score > so_far * (1.0 + ro.tie_tolerance);
         table.push(Candidate {
             features: k,
             ridge: Some(pl.ridge),
@@ -272,6 +300,9 @@ pub(crate) fn select(
         });
         errors.push(pl.errors.clone());
         placements.push(pl);
+        if turned_up {
+            break;
+        }
     }
     // The best RBF candidate by closed-form score, refined on every training block.
     if let (Some(r), Some(c)) =
@@ -333,7 +364,10 @@ pub(crate) fn select(
         let (lambda, objectives) = refine(&pl.feat, &sol.lambda, Some(&sol.metric))?;
         rbf_group(label, n, pl.rbf, pl.ridge, dim, spectrum, lambda, sol.eigenvalues, objectives, o)
     };
-    Ok(ConstraintGroup { selection: Some(Selection { folds, tie_tolerance: ro.tie_tolerance, candidates: table, chosen }), ..group })
+    Ok(ConstraintGroup {
+        selection: Some(Selection { folds, tie_tolerance: ro.tie_tolerance, candidates: table, chosen }),
+        ..group
+    })
 }
 
 #[cfg(test)]

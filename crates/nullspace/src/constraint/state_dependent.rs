@@ -344,10 +344,11 @@ pub(crate) fn fit_on_features(
     let sol = solve(data, idx, &rbf, &d, ridge, dim, label)?;
     let (lambda, objectives) = match &o.refine {
         Some(r) => {
-            let refined = super::refine::refine_checked(data, idx, &map, &sol.lambda, Some(&sol.metric), r, &|train| {
-                let s = solve(data, train, &rbf, &group_scatter(data, train, &map), ridge, dim, label)?;
-                Ok((s.lambda, Some(s.metric)))
-            })?;
+            let refined =
+                super::refine::refine_checked(data, idx, &map, &sol.lambda, Some(&sol.metric), r, &|train| {
+                    let s = solve(data, train, &rbf, &group_scatter(data, train, &map), ridge, dim, label)?;
+                    Ok((s.lambda, Some(s.metric)))
+                })?;
             (refined.lambda, Some(refined.objectives))
         }
         None => (sol.lambda, None),

@@ -75,6 +75,5 @@ pub fn npoe(model: &ConstraintModel, test: &Dataset) -> (f64, f64) {
     (learnt, projection_errors(test, &truth).unwrap().npoe)
 }
 
-
 /// The surfaces the checks run on.
 pub const SURFACES: [Surface; 3] = [Surface::Sphere, Surface::Cylinder, Surface::TiltedPlane];
