@@ -42,7 +42,8 @@ fn bench(c: &mut Criterion) {
 
 /// Refinement on the projection error (constraint::refine) on 3 000 samples: the closed form
 /// with and without it, for a Jacobian Φ_A (a fig-3.6 set, 20 % observation noise, S = 3) and
-/// for RBF features (points on a unit sphere, velocities tangent to it plus 10 % noise, K = 10).
+/// for RBF features (points on a unit sphere, velocities tangent to it plus 10 % noise, K = 10),
+/// and `rbf:auto`'s whole model selection on the same data.
 fn bench_refine(c: &mut Criterion) {
     use nullspace::constraint::{exact, PhiSpec, RbfFeatures, RefineOptions};
     let o = RecipeOptions {
@@ -72,6 +73,7 @@ fn bench_refine(c: &mut Criterion) {
     for (name, data, opts) in [
         ("jacobian", &jac, ConstraintOptions::default().dim(Some(3))),
         ("rbf10", &sphere, ConstraintOptions::with_phi(PhiSpec::Rbf(RbfFeatures::Fixed(10))).dim(Some(1))),
+        ("rbf_auto", &sphere, ConstraintOptions::with_phi(PhiSpec::Rbf(RbfFeatures::Auto)).dim(Some(1))),
     ] {
         let plain = exact(opts.clone());
         let refined = exact(opts.refine(Some(RefineOptions::default())));

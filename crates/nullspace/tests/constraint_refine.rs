@@ -1,7 +1,7 @@
 //! Refinement on the projection error and `rbf:auto`'s model selection on curved constraints
 //! with known truth (a sphere, a cylinder, a tilted plane; points in 3-D moving on the surface,
 //! `u = N(x)π(x)` plus observation noise): held-out NPOE against the noise floor, the NPOE of
-//! the true projection on the same samples.
+//! the true projection on the same samples (3 000 training samples, as the recordings of issue 12).
 
 #[path = "common/surfaces.rs"]
 mod surfaces;
@@ -23,7 +23,7 @@ fn fit(train: &Dataset, refine: bool, seed: u64) -> ConstraintModel {
 fn refined_rbf_auto_reaches_the_noise_floor() {
     for surface in SURFACES {
         for nu in [0.0, 0.05, 0.1, 0.2] {
-            let train = surface_data(surface, 2000, nu, 1);
+            let train = surface_data(surface, 3000, nu, 1);
             let test = surface_data(surface, 1000, nu, 2);
             let t0 = std::time::Instant::now();
             let plain = fit(&train, false, 0);

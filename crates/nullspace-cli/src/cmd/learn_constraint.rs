@@ -222,6 +222,15 @@ pub fn run(args: Args) -> Result<()> {
                 fmt_num(o.refined),
                 o.iterations
             );
+            if let Some((cf, rf)) = o.cv {
+                println!(
+                    "{:>8} held-out NPOE (5 contiguous blocks): closed form {}, refined {}: refinement {}",
+                    "",
+                    fmt_num(cf),
+                    fmt_num(rf),
+                    if rf < cf { "kept" } else { "not kept" }
+                );
+            }
         }
         if let Some(sel) = &g.selection {
             print_selection(sel);

@@ -333,13 +333,14 @@ pub(crate) fn select(
     let chosen = (0..table.len()).find(|&c| tied(c)).unwrap_or(best);
     let pick = table[chosen].clone();
     let refine = |feat: &Features, start: &DMatrix<f64>, metric: Option<&DMatrix<f64>>| -> Result<_> {
-        match &o.refine {
-            Some(r) => {
-                let cv = (pick.closed_form, pick.refined.unwrap_or(f64::INFINITY));
-                let refined = keep_if(feat, start, metric, r, cv)?;
-                Ok((refined.lambda, Some(refined.objectives)))
+        // Refined only when the cross-validation refined this candidate and that won; a
+        // candidate the cross-validation did not refine stays the closed form (no `cv`).
+        match (&o.refine, pick.refined) {
+            (Some(r), Some(refined)) => {
+                let kept = keep_if(feat, start, metric, r, (pick.closed_form, refined))?;
+                Ok((kept.lambda, Some(kept.objectives)))
             }
-            None => Ok((start.clone(), None)),
+            _ => Ok((start.clone(), None)),
         }
     };
     let group = if pick.features == 0 {
