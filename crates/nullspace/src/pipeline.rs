@@ -144,17 +144,15 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
     }
     let data = &owned;
     // Every group needs at least T samples (the rows of Φ_A); say which file falls short.
+    // rbf:auto needs Q (its simplest candidate is the constant model, Φ_A = I_Q).
     let t = match phi {
         PhiSpec::Data => data.phi_rows().unwrap_or(0),
         PhiSpec::Jacobian => 6,
         PhiSpec::Axes => 9,
-        PhiSpec::Identity => q,
+        PhiSpec::Identity | PhiSpec::Rbf(RbfFeatures::Auto) => q,
         PhiSpec::Rbf(RbfFeatures::Fixed(k)) => k.checked_mul(q).ok_or_else(|| {
             Error::Invalid(format!("rbf:{k}: T = K × Q overflows; K must be below the samples of every group"))
         })?,
-        PhiSpec::Rbf(RbfFeatures::Auto) => {
-            return Err(Error::Invalid("a bundle's RBF features need their number: rbf:K, not rbf:auto".into()))
-        }
     };
     // The T×T scatter of every group is held in memory (one per thread while it is summed).
     let limit = crate::data::input::Limits::from_env()?.max_bytes;
@@ -186,6 +184,9 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
     let mut copts = ConstraintOptions::with_phi(phi).dim(opts.dim);
     copts.rbf.seed = opts.seed;
     copts.robot = robot;
+    // The closed form refined on the projection error (constraint::refine): exact fits stay
+    // as they are, the others only improve.
+    copts.refine = Some(crate::constraint::RefineOptions::default());
     let t0 = std::time::Instant::now();
     let (constraint, projections) = match &task {
         None => {

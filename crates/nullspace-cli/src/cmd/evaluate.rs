@@ -17,10 +17,15 @@ use std::path::PathBuf;
 ///   NCCE  Σ‖u − ûûᵀπ̃‖² / (N σ²_π)        needs Pi
 /// and CCE = Σ‖u − ûûᵀπ̃‖² / N (unnormalised), which needs only X and U (real recordings).
 /// MODEL is a policy file or a model bundle directory (from `learn`), whose policy is evaluated.
+///
+/// With a constraint model (JSON from `learn-constraint`) instead of a policy: NPOE per group and
+/// over all samples (eq. 3.25), and NPPE (eq. 3.24) where the data carry Pi and N:
+///   nullspace evaluate constraint.json test.npz [--json errors.json]
 #[derive(clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct Args {
-    /// Policy file (JSON, from `learn-policy`) or model bundle directory (from `learn`).
+    /// Policy file (JSON, from `learn-policy`), model bundle directory (from `learn`) or
+    /// constraint model (JSON, from `learn-constraint`).
     pub model: PathBuf,
     /// Dataset to evaluate on (.npz, or CSV with x0…, u0… columns).
     pub data: PathBuf,
@@ -34,6 +39,9 @@ pub struct Args {
 pub fn run(args: Args) -> Result<()> {
     if let Some(json) = &args.json {
         crate::common::check_output(json, &[&args.model, &args.data])?;
+    }
+    if super::constraint_model::is_constraint_model(&args.model) {
+        return super::constraint_model::evaluate(&args.model, &args.data, args.json.as_deref());
     }
     let policy = if args.model.is_dir() {
         Policy::LocalLinear(Bundle::load(&args.model)?.policy)

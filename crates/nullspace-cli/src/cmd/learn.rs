@@ -63,8 +63,10 @@ pub struct Args {
     #[arg(long, value_enum, default_value_t = JacobianArg::Geometric, value_name = "geometric|axes", requires = "robot")]
     pub jacobian: JacobianArg,
     /// A state-dependent constraint with unknown Jacobian: Φ_A = φ(x) ⊗ I_Q with K normalised
-    /// Gaussian RBFs on k-means centres of each group's states, written rbf:K.
-    #[arg(long, value_name = "rbf:K", value_parser = parse_rbf)]
+    /// Gaussian RBFs on k-means centres of each group's states, written rbf:K; rbf:auto chooses
+    /// per group between the constant model and RBF models of several sizes by cross-validated
+    /// NPOE on contiguous blocks (docs/constraint.md).
+    #[arg(long, value_name = "rbf:K|rbf:auto", value_parser = parse_rbf)]
     pub state_dependent: Option<PhiSpec>,
     /// The recorded actions are full actions with a task part linear in these task features Φ_b:
     /// `constant` (1), `state` ((x, 1)) or `fk` ((t, x_T, y_T, 1) of the end effector; needs
@@ -136,9 +138,12 @@ pub enum VelocityArg {
     Interval,
 }
 
-/// Parses `--state-dependent rbf:K` (a bundle needs the number of features).
+/// Parses `--state-dependent rbf:K` or `rbf:auto`.
 fn parse_rbf(s: &str) -> Result<PhiSpec> {
-    PhiSpec::fixed_rbf(s)
+    match s.parse::<PhiSpec>() {
+        Ok(phi @ PhiSpec::Rbf(_)) => Ok(phi),
+        _ => Err(Error::Invalid("expected rbf:K with K a positive integer, e.g. rbf:10, or rbf:auto".into())),
+    }
 }
 
 /// Parses `--method lwcp|lwcc`, the objectives a bundle's policy is learnt with.

@@ -4,7 +4,7 @@
 use crate::common::{fmt_num, progress, timed};
 use nullspace::constraint::{
     exact, Baseline, BaselineOptions, ConstraintEstimator, ConstraintModel, ConstraintOptions, ForcedAction,
-    GroupEstimate, PhiSpec, TaskFeatures,
+    GroupEstimate, PhiSpec, RbfFeatures, RefineOptions, TaskFeatures,
 };
 use nullspace::data::npz::read_array;
 use nullspace::data::read_dataset;
@@ -35,8 +35,9 @@ pub struct Args {
     /// Where Phi_A comes from: `data` (the file's Phi_A), `jacobian` (the robot's 6×Q geometric
     /// Jacobian at q = the first Q state coordinates), `axes` (its 9×Q frame-axes Jacobian),
     /// `identity` (a constraint in joint space), `rbf:K` (K normalised RBF features of the state,
-    /// φ(x) ⊗ I_Q, for a state-dependent constraint with no known Jacobian) or `rbf:auto` (K and a
-    /// ridge chosen by held-out NPOE). Default: `data` if the file holds Phi_A, else `identity`.
+    /// φ(x) ⊗ I_Q, for a state-dependent constraint with no known Jacobian) or `rbf:auto` (the
+    /// constant model or RBF models of several sizes, chosen by cross-validated NPOE on
+    /// contiguous blocks of each group). Default: `data` if the file holds Phi_A, else `rbf:auto`.
     #[arg(long, value_name = "SOURCE")]
     pub phi: Option<PhiSpec>,
     /// Constraint dimension S for every group (default: chosen from the noise-whitened spectrum,
@@ -61,9 +62,13 @@ pub struct Args {
     /// Only these groups (comma-separated labels), e.g. `--groups 0,3`.
     #[arg(long, value_delimiter = ',', value_name = "LABELS")]
     pub groups: Option<Vec<i64>>,
-    /// Seed of k-means (RBF features) and of the held-out split / baseline restarts.
+    /// Seed of k-means (RBF features) and of the baseline restarts.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Keep the closed form as is: no refinement on the projection error Σ‖A⁺A u‖² (by default
+    /// the closed form is refined by Levenberg–Marquardt; exact fits stay as they are).
+    #[arg(long)]
+    pub no_refine: bool,
 }
 
 /// The estimators `--method` names.
@@ -85,7 +90,7 @@ pub fn run(args: Args) -> Result<()> {
     let phi = match args.phi {
         Some(phi) => phi,
         None if data.phi_a.is_some() => PhiSpec::Data,
-        None => PhiSpec::Identity,
+        None => PhiSpec::Rbf(RbfFeatures::Auto),
     };
     let robot = match &args.robot {
         Some(r) => Some(Robot::from_name_or_file(r)?),
@@ -96,6 +101,7 @@ pub fn run(args: Args) -> Result<()> {
         dim: args.dim,
         groups: args.groups.clone(),
         robot: robot.clone(),
+        refine: (!args.no_refine && args.method == EstimatorArg::ClosedForm).then(RefineOptions::default),
         ..Default::default()
     };
     options.rbf.seed = args.seed;
@@ -159,7 +165,9 @@ pub fn run(args: Args) -> Result<()> {
         pb.inc(1);
     }
     pb.finish_and_clear();
-    let model = ConstraintModel::new(data.p, data.q, estimator.model_robot(), fitted)?;
+    let mut model = ConstraintModel::new(data.p, data.q, estimator.model_robot(), fitted)?;
+    let diagnostics = nullspace::constraint::diagnostics::diagnose(&model, &data, &estimator.options().rule)?;
+    model.diagnostics = Some(diagnostics.clone());
     // Saved before the report is printed, so a closed stdout cannot lose the model.
     model.save(&args.out)?;
     // Metrics per group, each normalised over its own samples.
@@ -206,10 +214,89 @@ pub fn run(args: Args) -> Result<()> {
                 r.len()
             );
         }
+        if let Some(o) = &g.objectives {
+            println!(
+                "{:>8} projection error mean ‖A⁺Au‖²: closed form {}, refined {} ({} Levenberg–Marquardt steps)",
+                "",
+                fmt_num(o.closed_form),
+                fmt_num(o.refined),
+                o.iterations
+            );
+            if let Some((cf, rf)) = o.cv {
+                println!(
+                    "{:>8} held-out NPOE (5 contiguous blocks): closed form {}, refined {}: refinement {}",
+                    "",
+                    fmt_num(cf),
+                    fmt_num(rf),
+                    if rf < cf { "kept" } else { "not kept" }
+                );
+            }
+        }
+        if let Some(sel) = &g.selection {
+            print_selection(sel);
+        }
     }
     if normaliser == Some(Normaliser::Actions) {
         println!("(no Pi in the data: NPOE is normalised by the variance of U instead of that of the true policy)");
     }
+    print_diagnostics(&diagnostics);
     println!("wrote {}", args.out.display());
     Ok(())
+}
+
+/// Per group its action rank and how clear `S` was; the directions constrained in every group;
+/// the warnings (also on stderr).
+fn print_diagnostics(d: &nullspace::constraint::diagnostics::Diagnostics) {
+    println!("diagnostics:");
+    for g in &d.groups {
+        let s = match (g.gap, g.clear) {
+            (None, _) => "given".to_string(),
+            (Some(gap), true) => format!("clear-cut (gap {gap:.3e}×)"),
+            (Some(gap), false) => format!(
+                "ambiguous (gap {gap:.3}×{})",
+                g.alternative.map_or(String::new(), |(s, a)| format!("; S = {s}: gap {a:.3}×"))
+            ),
+        };
+        println!("{:>8} actions of rank {} of Q = {}; S = {} {s}", g.constraint, g.rank, g.q, g.dim);
+    }
+    if let Some(c) = &d.common {
+        if c.directions.is_empty() {
+            println!("  no direction (of Phi_A = {}) is constrained in every group", c.phi);
+        } else {
+            println!(
+                "  constrained in every group (no policy can be learnt along them), in the space of Phi_A = {}:",
+                c.phi
+            );
+            for v in &c.directions {
+                let s: Vec<String> = v.iter().map(|x| format!("{x:.3}")).collect();
+                println!("    [{}]", s.join(", "));
+            }
+        }
+    }
+    for w in d.groups.iter().flat_map(|g| &g.warnings) {
+        println!("warning: {w}");
+        eprintln!("warning: {w}");
+    }
+}
+
+/// The candidates of `rbf:auto` and its choice, one line each.
+fn print_selection(sel: &nullspace::constraint::selection::Selection) {
+    println!(
+        "{:>8} model selection: CV-NPOE on {} contiguous blocks (ties, within {} % or one standard error, go to the simpler model)",
+        "",
+        sel.folds,
+        sel.tie_tolerance * 100.0
+    );
+    println!("{:>10} {:<10} {:>8} {:>12} {:>12}", "", "model", "ridge", "closed form", "refined");
+    for (i, c) in sel.candidates.iter().enumerate() {
+        println!(
+            "{:>10} {:<10} {:>8} {:>12} {:>12}{}",
+            "",
+            c.name(),
+            c.ridge.map_or("-".to_string(), |r| format!("{r:.0e}")),
+            fmt_num(c.closed_form),
+            c.refined.map_or("-".to_string(), fmt_num),
+            if i == sel.chosen { "  <- chosen" } else { "" }
+        );
+    }
 }

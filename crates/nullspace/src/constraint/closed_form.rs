@@ -10,6 +10,7 @@ use super::scatter::{group_scatter, smallest_rows};
 use super::{check_group, ConstraintEstimator, ConstraintOptions};
 use crate::data::Dataset;
 use crate::error::Result;
+use nalgebra::DMatrix;
 
 /// The closed-form estimator (thesis eqs. 3.16–3.17, solved exactly); `ClosedForm::new(options).fit(&data)`
 /// ([`ConstraintEstimator::fit`]) returns the model.
@@ -76,10 +77,23 @@ impl ConstraintEstimator for ClosedForm {
             }
         };
         let (lambda, eigenvalues) = smallest_rows(&d, dim);
+        let (lambda, objectives) = match &o.refine {
+            Some(r) => {
+                let start = DMatrix::from_fn(dim, t, |s, k| lambda[s][k]);
+                let refined = super::refine::refine_checked(data, idx, &map, &start, None, r, &|train| {
+                    let (rows, _) = smallest_rows(&group_scatter(data, train, &map), dim);
+                    Ok((DMatrix::from_fn(dim, t, |s, k| rows[s][k]), None))
+                })?;
+                let rows = refined.lambda.row_iter().map(|r| r.iter().copied().collect()).collect();
+                (rows, Some(refined.objectives))
+            }
+            None => (lambda, None),
+        };
         Ok(ConstraintGroup {
             dim,
             lambda,
             eigenvalues,
+            objectives,
             dim_spectrum: whitened,
             ..ConstraintGroup::base(label, Method::ClosedForm, map.spec(), t, idx.len(), o.dim.is_none())
         })

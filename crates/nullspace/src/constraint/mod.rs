@@ -16,11 +16,14 @@
 pub mod baseline;
 pub mod baseline_estimator;
 pub mod closed_form;
+pub mod diagnostics;
 pub mod dimension;
 pub mod features;
 pub mod forced;
 pub mod model;
+pub mod refine;
 pub mod scatter;
+pub mod selection;
 pub mod state_dependent;
 pub mod task_features;
 
@@ -31,6 +34,8 @@ pub use dimension::{DimensionChoice, DimensionRule};
 pub use features::{FeatureMap, PhiSpec, RbfFeatures};
 pub use forced::ForcedAction;
 pub use model::{ConstraintGroup, ConstraintModel, GroupEstimate, GroupLambda, Method, Normalisation};
+pub use refine::{Objectives, RefineOptions};
+pub use selection::{Candidate, Selection};
 pub use state_dependent::{RbfOptions, StateDependent};
 pub use task_features::TaskFeatures;
 
@@ -54,6 +59,9 @@ pub struct ConstraintOptions {
     pub groups: Option<Vec<i64>>,
     /// The robot whose Jacobians `PhiSpec::Jacobian` and `Axes` use; `None`: the LWR-III.
     pub robot: Option<Robot>,
+    /// Refine the closed form on the projection error ([`refine`]); `None`: the closed form as is.
+    #[serde(default)]
+    pub refine: Option<RefineOptions>,
 }
 
 impl Default for ConstraintOptions {
@@ -66,6 +74,7 @@ impl Default for ConstraintOptions {
             rbf: RbfOptions::default(),
             groups: None,
             robot: None,
+            refine: None,
         }
     }
 }
@@ -101,6 +110,12 @@ impl ConstraintOptions {
             PhiSpec::Rbf(_) => Err(self.not_fixed(estimator)),
             _ => Ok(()),
         }
+    }
+
+    /// Refines every closed-form estimate on the projection error with `refine` (`None`: off).
+    pub fn refine(mut self, refine: Option<RefineOptions>) -> Self {
+        self.refine = refine;
+        self
     }
 
     fn not_fixed(&self, estimator: &str) -> Error {

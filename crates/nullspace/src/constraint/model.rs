@@ -110,6 +110,12 @@ pub struct ConstraintGroup {
     pub dim_spectrum: Option<Vec<f64>>,
     /// The parts of the estimate beside `Λ̃`.
     pub estimate: GroupEstimate,
+    /// The projection error `mean_n ‖A_n⁺A_n u_n‖²` of the closed form and after refinement
+    /// (`constraint::refine`), when refined.
+    pub objectives: Option<super::refine::Objectives>,
+    /// The candidates `rbf:auto` scored by cross-validated NPOE and its choice
+    /// (`constraint::selection`).
+    pub selection: Option<super::selection::Selection>,
 }
 
 /// The file layout of a [`ConstraintGroup`] (docs/constraint.md): the estimate's parts as
@@ -136,6 +142,10 @@ struct GroupFile {
     baseline: Option<BaselineGroup>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     angle_rbf: Option<Rbf>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    objectives: Option<super::refine::Objectives>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    selection: Option<super::selection::Selection>,
 }
 
 impl TryFrom<GroupFile> for ConstraintGroup {
@@ -162,6 +172,8 @@ impl TryFrom<GroupFile> for ConstraintGroup {
             normalisation: f.normalisation,
             dim_spectrum: f.dim_spectrum,
             estimate,
+            objectives: f.objectives,
+            selection: f.selection,
         })
     }
 }
@@ -189,6 +201,8 @@ impl From<ConstraintGroup> for GroupFile {
             dim_spectrum: g.dim_spectrum,
             baseline,
             angle_rbf,
+            objectives: g.objectives,
+            selection: g.selection,
         }
     }
 }
@@ -238,6 +252,8 @@ impl ConstraintGroup {
             normalisation: Normalisation::Orthonormal,
             dim_spectrum: None,
             estimate: GroupEstimate::Fixed,
+            objectives: None,
+            selection: None,
         }
     }
 
@@ -411,12 +427,16 @@ pub struct ConstraintModel {
     pub robot: Option<Robot>,
     /// The groups, in ascending label order.
     pub groups: Vec<ConstraintGroup>,
+    /// What `learn-constraint` found about the data (ranks, how clear `S` was, directions
+    /// constrained in every group; `constraint::diagnostics`), when recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub diagnostics: Option<super::diagnostics::Diagnostics>,
 }
 
 impl ConstraintModel {
     /// A model from fitted groups (checked as a loaded file would be).
     pub fn new(p: usize, q: usize, robot: Option<Robot>, groups: Vec<ConstraintGroup>) -> Result<Self> {
-        let m = ConstraintModel { format: FORMAT.into(), version: VERSION, p, q, robot, groups };
+        let m = ConstraintModel { format: FORMAT.into(), version: VERSION, p, q, robot, groups, diagnostics: None };
         m.validate()?;
         Ok(m)
     }

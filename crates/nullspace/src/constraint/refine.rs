@@ -1,0 +1,846 @@
+//! Refinement of a constraint estimate on the projection error (the NPOE numerator).
+//!
+//! The closed form minimises the data-normalised quadratic `Σ_n ‖Λ Φ_A(x_n) u_n‖²` (thesis eq.
+//! 3.16). The error a user sees is the projection error
+//!
+//! `f(Λ) = Σ_n ‖A_n⁺ A_n u_n‖² = Σ_n u_nᵀ P_n u_n`,  `A_n = Λ Φ_A(x_n)`,  `P_n = A_n⁺A_n`,
+//!
+//! (for `S = 1` the residual is `a(x)ᵀu / ‖a(x)‖`). [`refine`] minimises `f` over `Λ` by
+//! Levenberg–Marquardt, starting from the closed form, on the residuals `r_n = P_n u_n`. With
+//! `C = (A Aᵀ)⁻¹`, `w = C A u` and `z = (I − P) u`, the residual's differential is
+//!
+//! `dr = (I − P) dAᵀ w + A⁺ dA z`
+//!
+//! (two terms in orthogonal subspaces), so `½ df = wᵀ dA z` (the gradient `w zᵀ`) and the
+//! Gauss–Newton matrix is `wwᵀ ⊗ (I − P) + C ⊗ zzᵀ` in `dA`; `dA = dΛ Φ_A(x)` carries both to
+//! `Λ` ([`residual_jacobian`], [`gauss_newton`]). `f` depends on `Λ` only through the row spaces of
+//! the `A_n`, so `Λ → RΛ` (`R` invertible) changes nothing: after every step the rows are
+//! normalised again (`ΛΛᵀ = I`, or `Λ M Λᵀ = I` for the data normalisation of RBF features),
+//! which leaves `f` unchanged. A step is kept only when it lowers `f`, so the refined objective is
+//! never above the closed form's, and data the closed form fits exactly (`f` at rounding level)
+//! are returned unchanged.
+//!
+//! RBF features (`Φ_A = φ(x) ⊗ I_Q`) use the Kronecker structure: the Gauss–Newton matrix is
+//! `Σ_n φ_n φ_nᵀ ⊗ G_n` (`G_n` the `SQ×SQ` matrix above), accumulated over the features that are
+//! not negligible for the sample (`φ_k ≥ 10⁻³ max φ`; only the step's curvature is truncated, the
+//! objective and gradient are exact, and a step is kept only when the objective falls).
+
+use super::features::FeatureMap;
+use crate::data::Dataset;
+use crate::error::{Error, Result};
+use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Samples per parallel chunk; fixed so that sums do not depend on the thread count.
+const CHUNK: usize = 1024;
+
+/// Features below this fraction of a sample's largest RBF feature are left out of the
+/// Gauss–Newton matrix (not of the objective or gradient).
+const HESSIAN_CUTOFF: f64 = 1e-3;
+
+/// Settings of the Levenberg–Marquardt refinement.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RefineOptions {
+    /// Iterations at most (each one Gauss–Newton matrix and one or more trial steps).
+    pub max_iterations: usize,
+    /// Stop when a step lowers `f` by less than this fraction of `f`.
+    pub tolerance: f64,
+}
+
+impl Default for RefineOptions {
+    /// 30 iterations, relative tolerance `1e-6`.
+    fn default() -> Self {
+        RefineOptions { max_iterations: 30, tolerance: 1e-6 }
+    }
+}
+
+/// Both objectives of a refinement, as reported with a fitted group.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Objectives {
+    /// `f/N = mean_n ‖A_n⁺A_n u_n‖²` of the closed form.
+    pub closed_form: f64,
+    /// `f/N` after refinement (never above `closed_form`).
+    pub refined: f64,
+    /// Levenberg–Marquardt iterations that lowered `f` (0 when the refinement was not kept).
+    pub iterations: usize,
+    /// Held-out NPOE (blocked cross-validation) of the closed form and of the refinement, when
+    /// they decided whether to keep it ([`refine_by_cv`]): the refinement is kept only when it
+    /// lowers the held-out error.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cv: Option<(f64, f64)>,
+}
+
+/// A refined `Λ̃` and its objectives.
+#[derive(Debug, Clone)]
+pub struct Refinement {
+    /// `Λ̃`, `S×T`, rows normalised as the start's.
+    pub lambda: DMatrix<f64>,
+    /// Objectives before and after.
+    pub objectives: Objectives,
+}
+
+/// The per-sample features the refinement reads, evaluated once.
+pub(crate) enum Features {
+    /// `Φ_A(x_n)` of every sample, `T×Q` column-major, one after another.
+    Dense { t: usize, q: usize, phi: Vec<f64>, u: Vec<f64> },
+    /// `φ(x_n)` of every sample (`K` values): `Φ_A = φ ⊗ I_Q`, `T = K·Q`.
+    Rbf { k: usize, q: usize, phi: Vec<f64>, u: Vec<f64> },
+}
+
+impl Features {
+    /// Evaluates `map` on the samples `idx` of `data`.
+    pub(crate) fn new(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>) -> Self {
+        let q = data.q;
+        let u: Vec<f64> = idx.iter().flat_map(|&i| data.u(i).iter().copied()).collect();
+        match map {
+            FeatureMap::Rbf(rbf) => {
+                let phi =
+                    idx.iter().flat_map(|&i| rbf.features(data.x(i)).iter().copied().collect::<Vec<_>>()).collect();
+                Features::Rbf { k: rbf.len(), q, phi, u }
+            }
+            _ => {
+                let t = map.rows(q);
+                let mut phi = vec![0.0; idx.len() * t * q];
+                for (block, &i) in phi.chunks_mut(t * q).zip(idx) {
+                    map.fill_matrix(data.x(i), map.given(data, i), q, block);
+                }
+                Features::Dense { t, q, phi, u }
+            }
+        }
+    }
+
+    /// The samples at positions `rows`, in order.
+    pub(crate) fn rows(&self, rows: &[usize]) -> Self {
+        let pick = |v: &[f64], w: usize| -> Vec<f64> {
+            rows.iter().flat_map(|&j| v[j * w..(j + 1) * w].iter().copied()).collect()
+        };
+        match self {
+            Features::Dense { t, q, phi, u } => Features::Dense { t: *t, q: *q, phi: pick(phi, t * q), u: pick(u, *q) },
+            Features::Rbf { k, q, phi, u } => Features::Rbf { k: *k, q: *q, phi: pick(phi, *k), u: pick(u, *q) },
+        }
+    }
+
+    /// The same samples with RBF features written out densely (`Φ_A = φ ⊗ I_Q`), to check the
+    /// Kronecker path against the general one.
+    #[cfg(test)]
+    pub(crate) fn densified(&self) -> Self {
+        match self {
+            Features::Dense { t, q, phi, u } => Features::Dense { t: *t, q: *q, phi: phi.clone(), u: u.clone() },
+            Features::Rbf { k, q, phi, u } => {
+                let (k, q) = (*k, *q);
+                let t = k * q;
+                let n = u.len() / q;
+                let mut dense = vec![0.0; n * t * q];
+                for j in 0..n {
+                    let block = &mut dense[j * t * q..(j + 1) * t * q];
+                    for kk in 0..k {
+                        for i in 0..q {
+                            block[i * t + kk * q + i] = phi[j * k + kk];
+                        }
+                    }
+                }
+                Features::Dense { t, q, phi: dense, u: u.clone() }
+            }
+        }
+    }
+
+    pub(crate) fn len(&self) -> usize {
+        match self {
+            Features::Dense { q, u, .. } | Features::Rbf { q, u, .. } => u.len() / q,
+        }
+    }
+
+    fn q(&self) -> usize {
+        match self {
+            Features::Dense { q, .. } | Features::Rbf { q, .. } => *q,
+        }
+    }
+
+    fn t(&self) -> usize {
+        match self {
+            Features::Dense { t, .. } => *t,
+            Features::Rbf { k, q, .. } => k * q,
+        }
+    }
+
+    fn u(&self, j: usize) -> &[f64] {
+        let q = self.q();
+        match self {
+            Features::Dense { u, .. } | Features::Rbf { u, .. } => &u[j * q..(j + 1) * q],
+        }
+    }
+
+    /// `A_j = Λ Φ_A(x_j)` (`S×Q`).
+    fn constraint(&self, lambda: &DMatrix<f64>, j: usize) -> DMatrix<f64> {
+        let s = lambda.nrows();
+        match self {
+            Features::Dense { t, q, phi, .. } => {
+                let m = DMatrix::from_column_slice(*t, *q, &phi[j * t * q..(j + 1) * t * q]);
+                lambda * m
+            }
+            Features::Rbf { k, q, phi, .. } => {
+                // A = Σ_k φ_k Λ_k, Λ_k the S×Q block of columns k·Q…; both column-major, so
+                // block k is one contiguous run of S·Q values.
+                let sq = s * q;
+                let mut a = DMatrix::zeros(s, *q);
+                let (dst, src) = (a.as_mut_slice(), lambda.as_slice());
+                for (kk, &f) in phi[j * k..(j + 1) * k].iter().enumerate() {
+                    if f != 0.0 {
+                        for (d, &l) in dst.iter_mut().zip(&src[kk * sq..(kk + 1) * sq]) {
+                            *d += f * l;
+                        }
+                    }
+                }
+                a
+            }
+        }
+    }
+}
+
+/// What one sample contributes: `f_n = uᵀPu`, `w = C A u`, `z = (I − P)u`, `C = (AAᵀ)⁺` and
+/// `I − P`.
+struct Local {
+    f: f64,
+    w: DVector<f64>,
+    z: DVector<f64>,
+    c: DMatrix<f64>,
+    ip: DMatrix<f64>,
+}
+
+/// `C = (AAᵀ)⁺` with eigenvalues below `1e-20 λ_max` (singular values below `1e-10 σ_max`, the
+/// cut-off of `linalg::null_space_projection`) treated as zero.
+fn gram_pinv(a: &DMatrix<f64>) -> DMatrix<f64> {
+    if a.nrows() == 1 {
+        let g = a.norm_squared();
+        return DMatrix::from_element(1, 1, if g > f64::MIN_POSITIVE { 1.0 / g } else { 0.0 });
+    }
+    let g = a * a.transpose();
+    let e = g.symmetric_eigen();
+    let max = e.eigenvalues.iter().copied().fold(0.0, f64::max);
+    let tol = (1e-20 * max).max(f64::MIN_POSITIVE);
+    let inv = e.eigenvalues.map(|v| if v > tol { 1.0 / v } else { 0.0 });
+    &e.eigenvectors * DMatrix::from_diagonal(&inv) * e.eigenvectors.transpose()
+}
+
+fn local(a: &DMatrix<f64>, u: &[f64]) -> Local {
+    let q = a.ncols();
+    let u = DVector::from_column_slice(u);
+    let c = gram_pinv(a);
+    let au = a * &u;
+    let w = &c * &au;
+    let pu = a.transpose() * &w;
+    let f = au.dot(&w);
+    let z = &u - &pu;
+    let ip = DMatrix::identity(q, q) - a.transpose() * &c * a;
+    Local { f, w, z, c, ip }
+}
+
+/// The residual `r = A⁺A u` of one sample and its Jacobian with respect to `A` (`Q×(S·Q)`,
+/// column `s·Q + i` the derivative by `A_{si}`): `∂r/∂A_{si} = (I − P)_{:,i} w_s + (A⁺)_{:,s} z_i`
+/// (module docs).
+pub fn residual_jacobian(a: &DMatrix<f64>, u: &[f64]) -> (DVector<f64>, DMatrix<f64>) {
+    let (s, q) = a.shape();
+    let l = local(a, u);
+    let apinv = a.transpose() * &l.c;
+    let r = DVector::from_column_slice(u) - &l.z;
+    let mut j = DMatrix::zeros(q, s * q);
+    for ss in 0..s {
+        for i in 0..q {
+            let col = l.ip.column(i) * l.w[ss] + apinv.column(ss) * l.z[i];
+            j.set_column(ss * q + i, &col);
+        }
+    }
+    (r, j)
+}
+
+/// `f(Λ) = Σ_n ‖A_n⁺A_n u_n‖²` over the samples `idx` of `data` (the NPOE numerator).
+pub fn projection_objective(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>, lambda: &DMatrix<f64>) -> f64 {
+    objective(&Features::new(data, idx, map), lambda)
+}
+
+/// `‖A_n⁺A_n u_n‖²` of every sample `idx` of `data`, in order (the terms of
+/// [`projection_objective`]).
+pub fn sample_errors(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>, lambda: &DMatrix<f64>) -> Vec<f64> {
+    feature_errors(&Features::new(data, idx, map), lambda)
+}
+
+/// [`sample_errors`] on features already evaluated.
+pub(crate) fn feature_errors(feat: &Features, lambda: &DMatrix<f64>) -> Vec<f64> {
+    (0..feat.len()).into_par_iter().map(|j| sample_error(feat, lambda, j)).collect()
+}
+
+/// `uᵀPu = (Au)ᵀ(AAᵀ)⁻¹(Au)` of sample `j`: a Cholesky solve, the pseudo-inverse where `AAᵀ` is
+/// singular.
+fn sample_error(feat: &Features, lambda: &DMatrix<f64>, j: usize) -> f64 {
+    let a = feat.constraint(lambda, j);
+    let au = &a * DVector::from_column_slice(feat.u(j));
+    match (&a * a.transpose()).cholesky() {
+        Some(ch) => au.dot(&ch.solve(&au)),
+        None => au.dot(&(gram_pinv(&a) * &au)),
+    }
+}
+
+pub(crate) fn objective(feat: &Features, lambda: &DMatrix<f64>) -> f64 {
+    let n = feat.len();
+    let parts: Vec<f64> = (0..n.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| (c * CHUNK..((c + 1) * CHUNK).min(n)).map(|j| sample_error(feat, lambda, j)).sum())
+        .collect();
+    parts.iter().sum()
+}
+
+/// `f`, the gradient `∇(½f)` (`S×T`) and the Gauss–Newton matrix (`ST×ST`, parameters ordered
+/// `s·T + k` as `Λ_{sk}`) at `Λ`.
+pub(crate) fn gauss_newton(feat: &Features, lambda: &DMatrix<f64>) -> (f64, DMatrix<f64>, DMatrix<f64>) {
+    gauss_newton_cut(feat, lambda, HESSIAN_CUTOFF)
+}
+
+/// [`gauss_newton`] leaving RBF features below `cutoff` of a sample's largest out of the
+/// Gauss–Newton matrix.
+fn gauss_newton_cut(feat: &Features, lambda: &DMatrix<f64>, cutoff: f64) -> (f64, DMatrix<f64>, DMatrix<f64>) {
+    let n = feat.len();
+    let (s, t, q) = (lambda.nrows(), feat.t(), feat.q());
+    let np = s * t;
+    let parts: Vec<(f64, DMatrix<f64>, DMatrix<f64>)> = (0..n.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let range = c * CHUNK..((c + 1) * CHUNK).min(n);
+            let mut f = 0.0;
+            let mut g = DMatrix::zeros(s, t);
+            let h = match feat {
+                Features::Dense { phi, .. } => {
+                    // H = Σ V Vᵀ, V = [w ⊗ Φ(I−P) | (√c_m e_m) ⊗ Φz] (ST × (Q+S)).
+                    let mut v = DMatrix::zeros(np, range.len() * (q + s));
+                    for (jj, j) in range.clone().enumerate() {
+                        let a = feat.constraint(lambda, j);
+                        let l = local(&a, feat.u(j));
+                        let m = DMatrix::from_column_slice(t, q, &phi[j * t * q..(j + 1) * t * q]);
+                        let y = &m * &l.z;
+                        let b = &m * &l.ip;
+                        f += l.f;
+                        g += &l.w * y.transpose();
+                        let base = jj * (q + s);
+                        for col in 0..q {
+                            let mut dst = v.column_mut(base + col);
+                            for ss in 0..s {
+                                for k in 0..t {
+                                    dst[ss * t + k] = l.w[ss] * b[(k, col)];
+                                }
+                            }
+                        }
+                        let e = l.c.clone().symmetric_eigen();
+                        for mm in 0..s {
+                            let sc = e.eigenvalues[mm].max(0.0).sqrt();
+                            let mut dst = v.column_mut(base + q + mm);
+                            for ss in 0..s {
+                                for k in 0..t {
+                                    dst[ss * t + k] = sc * e.eigenvectors[(ss, mm)] * y[k];
+                                }
+                            }
+                        }
+                    }
+                    &v * v.transpose()
+                }
+                Features::Rbf { k, phi, .. } => {
+                    let k = *k;
+                    let sq = s * q;
+                    // Blocks H[(k, k')] = Σ φ_k φ_k' G_n, G_n = wwᵀ⊗(I−P) + C⊗zzᵀ (SQ×SQ),
+                    // k ≤ k' only (H is symmetric), stored flat.
+                    let bs = sq * sq;
+                    let mut blocks = vec![0.0; k * k * bs];
+                    let mut gn = vec![0.0; bs];
+                    let mut active = Vec::with_capacity(k);
+                    for j in range.clone() {
+                        let a = feat.constraint(lambda, j);
+                        let l = local(&a, feat.u(j));
+                        let ph = &phi[j * k..(j + 1) * k];
+                        f += l.f;
+                        for (kk, &fk) in ph.iter().enumerate() {
+                            for ss in 0..s {
+                                for i in 0..q {
+                                    g[(ss, kk * q + i)] += fk * l.w[ss] * l.z[i];
+                                }
+                            }
+                        }
+                        for ss in 0..s {
+                            for s2 in 0..s {
+                                let (ww, cc) = (l.w[ss] * l.w[s2], l.c[(ss, s2)]);
+                                for i in 0..q {
+                                    for i2 in 0..q {
+                                        gn[(ss * q + i) * sq + s2 * q + i2] =
+                                            ww * l.ip[(i, i2)] + cc * l.z[i] * l.z[i2];
+                                    }
+                                }
+                            }
+                        }
+                        let max = ph.iter().copied().fold(0.0, f64::max);
+                        active.clear();
+                        active.extend((0..k).filter(|&kk| ph[kk] >= cutoff * max));
+                        for (a1, &k1) in active.iter().enumerate() {
+                            for &k2 in &active[a1..] {
+                                let c = ph[k1] * ph[k2];
+                                let b = &mut blocks[(k1 * k + k2) * bs..(k1 * k + k2 + 1) * bs];
+                                b.iter_mut().zip(&gn).for_each(|(b, v)| *b += c * v);
+                            }
+                        }
+                    }
+                    let mut h = DMatrix::zeros(np, np);
+                    for k1 in 0..k {
+                        for k2 in k1..k {
+                            let b = &blocks[(k1 * k + k2) * bs..(k1 * k + k2 + 1) * bs];
+                            for ss in 0..s {
+                                for i in 0..q {
+                                    for s2 in 0..s {
+                                        for i2 in 0..q {
+                                            let v = b[(ss * q + i) * sq + s2 * q + i2];
+                                            h[(ss * t + k1 * q + i, s2 * t + k2 * q + i2)] = v;
+                                            h[(s2 * t + k2 * q + i2, ss * t + k1 * q + i)] = v;
+                                        }
+                                    }
+                                }
+                            }
+                        }
+                    }
+                    h
+                }
+            };
+            (f, g, h)
+        })
+        .collect();
+    let mut f = 0.0;
+    let mut g = DMatrix::zeros(s, t);
+    let mut h = DMatrix::zeros(np, np);
+    for (pf, pg, ph) in parts {
+        f += pf;
+        g += pg;
+        h += ph;
+    }
+    (f, g, h)
+}
+
+/// `Λ ← (Λ M Λᵀ)^{-1/2} Λ`: rows orthonormal in the metric `M` (`None`: `ΛΛᵀ = I`). Leaves the
+/// row space, hence every projection, unchanged; `None` when `Λ` has lost rank.
+pub fn normalise_rows(lambda: &DMatrix<f64>, metric: Option<&DMatrix<f64>>) -> Option<DMatrix<f64>> {
+    let g = match metric {
+        Some(m) => lambda * m * lambda.transpose(),
+        None => lambda * lambda.transpose(),
+    };
+    let e = g.symmetric_eigen();
+    let max = e.eigenvalues.iter().copied().fold(0.0, f64::max);
+    if !(max > 0.0) || e.eigenvalues.iter().any(|&v| !(v > 1e-14 * max)) {
+        return None;
+    }
+    let isq = e.eigenvalues.map(|v| 1.0 / v.sqrt());
+    Some(&e.eigenvectors * DMatrix::from_diagonal(&isq) * e.eigenvectors.transpose() * lambda)
+}
+
+/// Minimises `f(Λ)` (module docs) from `start` by Levenberg–Marquardt over the samples `idx` of
+/// `data` with features `map`; rows are kept normalised in `metric` (`None`: orthonormal,
+/// `ΛΛᵀ = I`; RBF features: `M = mean Φ_A Φ_Aᵀ`). The objective never rises; data fitted exactly
+/// (`f ≤ 1e-24 · Σ‖u‖²`) are returned as given.
+pub fn refine(
+    data: &Dataset,
+    idx: &[usize],
+    map: &FeatureMap<'_>,
+    start: &DMatrix<f64>,
+    metric: Option<&DMatrix<f64>>,
+    options: &RefineOptions,
+) -> Result<Refinement> {
+    let feat = Features::new(data, idx, map);
+    if start.ncols() != feat.t() {
+        return Err(Error::Shape(format!("Λ has {} columns but Φ_A has T = {} rows", start.ncols(), feat.t())));
+    }
+    refine_features(&feat, start, metric, options)
+}
+
+pub(crate) fn refine_features(
+    feat: &Features,
+    start: &DMatrix<f64>,
+    metric: Option<&DMatrix<f64>>,
+    options: &RefineOptions,
+) -> Result<Refinement> {
+    let n = feat.len().max(1) as f64;
+    let scale: f64 = (0..feat.len()).map(|j| feat.u(j).iter().map(|v| v * v).sum::<f64>()).sum();
+    let mut lambda = start.clone();
+    let f0 = objective(feat, &lambda);
+    let mut f = f0;
+    let mut iterations = 0;
+    let (s, t) = lambda.shape();
+    let mut mu = 1e-3;
+    if f0.is_finite() && f0 > 1e-24 * scale && s > 0 {
+        'outer: for _ in 0..options.max_iterations {
+            let (_, g, h) = gauss_newton(feat, &lambda);
+            let gv = DVector::from_iterator(
+                s * t,
+                (0..s).flat_map(|ss| (0..t).map(move |k| (ss, k))).map(|(ss, k)| g[(ss, k)]),
+            );
+            let mean_diag = h.diagonal().mean().max(f64::MIN_POSITIVE);
+            loop {
+                let mut a = h.clone();
+                for d in 0..s * t {
+                    a[(d, d)] += mu * (h[(d, d)] + 1e-6 * mean_diag);
+                }
+                let Some(chol) = a.cholesky() else {
+                    mu *= 10.0;
+                    if mu > 1e12 {
+                        break 'outer;
+                    }
+                    continue;
+                };
+                let step = chol.solve(&(-&gv));
+                let trial = DMatrix::from_fn(s, t, |ss, k| lambda[(ss, k)] + step[ss * t + k]);
+                let accepted = normalise_rows(&trial, metric).and_then(|cand| {
+                    let fc = objective(feat, &cand);
+                    (fc.is_finite() && fc < f).then_some((cand, fc))
+                });
+                match accepted {
+                    Some((cand, fc)) => {
+                        let gain = f - fc;
+                        lambda = cand;
+                        f = fc;
+                        iterations += 1;
+                        mu = (mu / 3.0).max(1e-12);
+                        if gain <= options.tolerance * f {
+                            break 'outer;
+                        }
+                        break;
+                    }
+                    None => {
+                        mu *= 4.0;
+                        if mu > 1e12 {
+                            break 'outer;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    Ok(Refinement { lambda, objectives: Objectives { closed_form: f0 / n, refined: f / n, iterations, cv: None } })
+}
+
+/// The `folds` contiguous blocks of `n` positions (in sample order: recordings are time series,
+/// so random folds would leak neighbouring samples).
+pub fn blocks(n: usize, folds: usize) -> Vec<std::ops::Range<usize>> {
+    (0..folds).map(|f| f * n / folds..(f + 1) * n / folds).collect()
+}
+
+/// The positions of `0..n` outside `block`.
+pub(crate) fn outside(n: usize, block: &std::ops::Range<usize>) -> Vec<usize> {
+    (0..block.start).chain(block.end..n).collect()
+}
+
+/// The limits of a refinement on a training block: the options', no looser than
+/// [`CV_REFINE`].
+pub(crate) fn cv_limits(r: &RefineOptions) -> RefineOptions {
+    RefineOptions {
+        max_iterations: r.max_iterations.min(CV_REFINE.max_iterations),
+        tolerance: r.tolerance.max(CV_REFINE.tolerance),
+    }
+}
+
+/// Limits of the refinement on a training block: at most 10 iterations, stopping when a step
+/// gains less than `1e-4` of the objective.
+pub const CV_REFINE: RefineOptions = RefineOptions { max_iterations: 10, tolerance: 1e-4 };
+
+/// A start for one cross-validation fold: `Λ̃` of the closed form on the training block and the
+/// metric its rows are normalised in (`None`: `ΛΛᵀ = I`).
+pub(crate) type FoldStart<'a> = dyn Fn(usize) -> Result<(DMatrix<f64>, Option<DMatrix<f64>>)> + Sync + 'a;
+
+/// Held-out errors `‖A_n⁺A_n u_n‖²` of every sample (blocks in order) of the closed form fitted
+/// on the other blocks (`start(f)` for block `f`), and, with `refine`, of its refinement on them
+/// (at the [`cv_limits`]).
+pub(crate) fn cv_errors(
+    feat: &Features,
+    parts: &[std::ops::Range<usize>],
+    start: &FoldStart<'_>,
+    refine: Option<&RefineOptions>,
+) -> Result<(Vec<f64>, Option<Vec<f64>>)> {
+    let n = feat.len();
+    let per: Vec<(Vec<f64>, Option<Vec<f64>>)> = parts
+        .par_iter()
+        .enumerate()
+        .map(|(f, block)| -> Result<_> {
+            let (lambda, metric) = start(f)?;
+            let test = feat.rows(&block.clone().collect::<Vec<_>>());
+            let closed = feature_errors(&test, &lambda);
+            let refined = match refine {
+                Some(r) => {
+                    let train = feat.rows(&outside(n, block));
+                    let l = refine_features(&train, &lambda, metric.as_ref(), &cv_limits(r))?.lambda;
+                    Some(feature_errors(&test, &l))
+                }
+                None => None,
+            };
+            Ok((closed, refined))
+        })
+        .collect::<Result<_>>()?;
+    let closed = per.iter().flat_map(|p| p.0.iter().copied()).collect();
+    let refined = refine.map(|_| per.iter().flat_map(|p| p.1.iter().flatten().copied()).collect());
+    Ok((closed, refined))
+}
+
+/// Refines `start` on all of `feat` only when the refinement lowers the held-out error of a
+/// blocked cross-validation (`parts`, `fold_start` as in [`cv_errors`]); otherwise returns `start`
+/// with zero iterations. The objectives record both held-out errors (normalised by `denom`).
+pub(crate) fn refine_by_cv(
+    feat: &Features,
+    start: &DMatrix<f64>,
+    metric: Option<&DMatrix<f64>>,
+    parts: &[std::ops::Range<usize>],
+    fold_start: &FoldStart<'_>,
+    options: &RefineOptions,
+    denom: f64,
+) -> Result<Refinement> {
+    let (closed, refined) = cv_errors(feat, parts, fold_start, Some(options))?;
+    let cv = (closed.iter().sum::<f64>() / denom, refined.unwrap_or_default().iter().sum::<f64>() / denom);
+    keep_if(feat, start, metric, options, cv)
+}
+
+/// Refines `start` on `feat` when `cv.1 < cv.0` (the held-out errors of the refinement and the
+/// closed form); otherwise returns `start` unchanged, its objective twice and zero iterations.
+pub(crate) fn keep_if(
+    feat: &Features,
+    start: &DMatrix<f64>,
+    metric: Option<&DMatrix<f64>>,
+    options: &RefineOptions,
+    cv: (f64, f64),
+) -> Result<Refinement> {
+    let mut r = if cv.1 < cv.0 {
+        refine_features(feat, start, metric, options)?
+    } else {
+        let f = objective(feat, start) / feat.len().max(1) as f64;
+        Refinement {
+            lambda: start.clone(),
+            objectives: Objectives { closed_form: f, refined: f, iterations: 0, cv: None },
+        }
+    };
+    r.objectives.cv = Some(cv);
+    Ok(r)
+}
+
+/// Blocks of the cross-validation that decides whether a refinement is kept.
+pub const CV_FOLDS: usize = 5;
+
+/// The closed form on the training samples (data indices) of one fold: `Λ̃` and its metric.
+pub(crate) type FoldFit<'a> = dyn Fn(&[usize]) -> Result<(DMatrix<f64>, Option<DMatrix<f64>>)> + Sync + 'a;
+
+/// [`refine`], kept only when it lowers the held-out error: the samples `idx` (in data order)
+/// are cut into [`CV_FOLDS`] contiguous blocks, each predicted by `fold_fit` on the others with
+/// and without refinement ([`refine_by_cv`]).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn refine_checked(
+    data: &Dataset,
+    idx: &[usize],
+    map: &FeatureMap<'_>,
+    start: &DMatrix<f64>,
+    metric: Option<&DMatrix<f64>>,
+    options: &RefineOptions,
+    fold_fit: &FoldFit<'_>,
+) -> Result<Refinement> {
+    let feat = Features::new(data, idx, map);
+    let (n, q) = (idx.len(), data.q);
+    let parts = blocks(n, CV_FOLDS.min(n / (2 * q).max(1)).max(2));
+    let fold_start = |f: usize| {
+        let train: Vec<usize> = outside(n, &parts[f]).into_iter().map(|j| idx[j]).collect();
+        fold_fit(&train)
+    };
+    let u: Vec<f64> = idx.iter().flat_map(|&i| data.u(i).iter().copied()).collect();
+    let denom = n as f64 * crate::metrics::policy_variance(&u, q).max(f64::MIN_POSITIVE);
+    refine_by_cv(&feat, start, metric, &parts, &fold_start, options, denom)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cluster::Rbf;
+
+    fn random(r: usize, c: usize, seed: u64) -> DMatrix<f64> {
+        use rand::Rng;
+        let mut rng = crate::rng::stream(seed, &[]);
+        DMatrix::from_fn(r, c, |_, _| rng.random::<f64>() * 2.0 - 1.0)
+    }
+
+    fn pu(a: &DMatrix<f64>, u: &[f64]) -> DVector<f64> {
+        let p = DMatrix::identity(a.ncols(), a.ncols()) - crate::linalg::null_space_projection(a);
+        p * DVector::from_column_slice(u)
+    }
+
+    #[test]
+    fn residual_jacobian_matches_finite_differences() {
+        for (s, q, seed) in [(1, 3, 1), (2, 5, 2), (3, 7, 3)] {
+            let a = random(s, q, seed);
+            let u: Vec<f64> = random(q, 1, seed + 10).iter().copied().collect();
+            let (r, j) = residual_jacobian(&a, &u);
+            assert!((&r - pu(&a, &u)).norm() < 1e-12);
+            let h = 1e-6;
+            for ss in 0..s {
+                for i in 0..q {
+                    let mut ap = a.clone();
+                    ap[(ss, i)] += h;
+                    let mut am = a.clone();
+                    am[(ss, i)] -= h;
+                    let fd = (pu(&ap, &u) - pu(&am, &u)) / (2.0 * h);
+                    let err = (fd - j.column(ss * q + i)).norm();
+                    assert!(err < 1e-7, "S={s} Q={q} ({ss},{i}): {err}");
+                }
+            }
+            // S = 1: the residual norm is |aᵀu|/‖a‖.
+            if s == 1 {
+                let au: f64 = a.row(0).iter().zip(&u).map(|(x, y)| x * y).sum();
+                assert!((r.norm() - au.abs() / a.norm()).abs() < 1e-12);
+            }
+        }
+    }
+
+    /// Samples with random `Φ_A` (T×Q) or RBF features, and random actions.
+    fn dense_and_rbf(n: usize) -> (Dataset, Rbf) {
+        let (p, q, t) = (2, 4, 5);
+        let x: Vec<f64> = random(n * p, 1, 20).iter().copied().collect();
+        let u: Vec<f64> = random(n * q, 1, 21).iter().copied().collect();
+        let mut d = Dataset::from_states_actions(p, q, x.clone(), u).unwrap();
+        d.phi_a = Some((t, random(n * t * q, 1, 22).iter().copied().collect()));
+        let rbf = Rbf::fit(&x, p, 3, 0).unwrap();
+        (d, rbf)
+    }
+
+    #[test]
+    fn gradient_and_gauss_newton_match_finite_differences() {
+        let (data, rbf) = dense_and_rbf(60);
+        let idx: Vec<usize> = (0..data.len()).collect();
+        for map in [FeatureMap::Data { t: 5 }, FeatureMap::Rbf(&rbf)] {
+            let feat = Features::new(&data, &idx, &map);
+            let t = feat.t();
+            let s = 2;
+            let lambda = random(s, t, 30);
+            let (f, g, h) = gauss_newton(&feat, &lambda);
+            assert!((f - objective(&feat, &lambda)).abs() < 1e-10 * f);
+            let eps = 1e-6;
+            // ∇(½f) against central differences of f.
+            for ss in 0..s {
+                for k in 0..t {
+                    let mut lp = lambda.clone();
+                    lp[(ss, k)] += eps;
+                    let mut lm = lambda.clone();
+                    lm[(ss, k)] -= eps;
+                    let fd = (objective(&feat, &lp) - objective(&feat, &lm)) / (4.0 * eps);
+                    assert!((fd - g[(ss, k)]).abs() < 1e-6 * (1.0 + g.abs().max()), "{fd} vs {}", g[(ss, k)]);
+                }
+            }
+            // Gauss–Newton matrix = Σ JᵀJ with J the finite-difference Jacobian of the stacked residuals.
+            let n = feat.len();
+            let q = feat.q();
+            let stacked = |l: &DMatrix<f64>| {
+                DVector::from_iterator(
+                    n * q,
+                    (0..n).flat_map(|j| pu(&feat.constraint(l, j), feat.u(j)).iter().copied().collect::<Vec<_>>()),
+                )
+            };
+            let mut jac = DMatrix::zeros(n * q, s * t);
+            for ss in 0..s {
+                for k in 0..t {
+                    let mut lp = lambda.clone();
+                    lp[(ss, k)] += eps;
+                    let mut lm = lambda.clone();
+                    lm[(ss, k)] -= eps;
+                    jac.set_column(ss * t + k, &((stacked(&lp) - stacked(&lm)) / (2.0 * eps)));
+                }
+            }
+            let want = jac.transpose() * &jac;
+            let err = (&h - &want).norm() / want.norm();
+            assert!(err < 1e-6, "{}: Gauss–Newton matrix off by {err}", map.spec());
+        }
+    }
+
+    #[test]
+    fn kronecker_path_equals_the_dense_one() {
+        let (data, rbf) = dense_and_rbf(40);
+        let idx: Vec<usize> = (0..data.len()).collect();
+        let feat = Features::new(&data, &idx, &FeatureMap::Rbf(&rbf));
+        let dense = feat.densified();
+        let lambda = random(2, feat.t(), 40);
+        let (f1, g1, h1) = gauss_newton_cut(&feat, &lambda, 0.0);
+        let (f2, g2, h2) = gauss_newton(&dense, &lambda);
+        assert!((f1 - f2).abs() < 1e-12 * f1);
+        assert!((&g1 - &g2).norm() < 1e-12 * (1.0 + f1));
+        assert!((&h1 - &h2).norm() < 1e-12 * h2.norm());
+        // The cut-off drops features below 1e-3 of a sample's largest from the curvature only.
+        let (f3, g3, h3) = gauss_newton(&feat, &lambda);
+        assert_eq!((f3, &g3), (f1, &g1));
+        assert!((&h3 - &h2).norm() < 1e-2 * h2.norm());
+    }
+
+    #[test]
+    fn refinement_lowers_the_objective_and_keeps_rows_orthonormal() {
+        // Actions in the null space of a true Λ (2×5) under random Φ_A, plus 10 % noise.
+        let (mut data, _) = dense_and_rbf(300);
+        let (t, q) = (5, data.q);
+        let truth = normalise_rows(&random(2, t, 51), None).unwrap();
+        let noise = random(data.len() * q, 1, 52);
+        for i in 0..data.len() {
+            let phi = DMatrix::from_row_slice(t, q, &data.phi_a.as_ref().unwrap().1[i * t * q..(i + 1) * t * q]);
+            let n = crate::linalg::null_space_projection(&(&truth * phi));
+            let u = n * DVector::from_column_slice(data.u(i));
+            for c in 0..q {
+                data.u[i * q + c] = u[c] + 0.1 * noise[i * q + c];
+            }
+        }
+        let idx: Vec<usize> = (0..data.len()).collect();
+        let map = FeatureMap::Data { t };
+        let start = normalise_rows(&(&truth + random(2, t, 53) * 0.3), None).unwrap();
+        let r = refine(&data, &idx, &map, &start, None, &RefineOptions::default()).unwrap();
+        assert!(r.objectives.refined < r.objectives.closed_form);
+        assert!((&r.lambda * r.lambda.transpose() - DMatrix::identity(2, 2)).norm() < 1e-12);
+        let f = projection_objective(&data, &idx, &map, &r.lambda) / data.len() as f64;
+        assert!((f - r.objectives.refined).abs() < 1e-12 * f);
+        // At the minimum the gradient vanishes (relative to its size at the start), and the
+        // row space is near the truth's.
+        let feat = Features::new(&data, &idx, &map);
+        let g0 = gauss_newton(&feat, &start).1.norm();
+        let g1 = gauss_newton(&feat, &r.lambda).1.norm();
+        assert!(g1 < 1e-4 * g0, "gradient {g0} → {g1}, {:?}", r.objectives);
+        let off = (&r.lambda.transpose() * &r.lambda - truth.transpose() * &truth).norm();
+        assert!(off < 0.1, "row space off the truth's by {off}");
+    }
+
+    #[test]
+    fn refinement_is_kept_only_when_it_lowers_the_held_out_error() {
+        let (data, _) = dense_and_rbf(80);
+        let idx: Vec<usize> = (0..data.len()).collect();
+        let feat = Features::new(&data, &idx, &FeatureMap::Data { t: 5 });
+        let start = normalise_rows(&random(2, 5, 70), None).unwrap();
+        let o = RefineOptions::default();
+        let kept = keep_if(&feat, &start, None, &o, (1.0, 0.5)).unwrap();
+        assert!(kept.objectives.iterations > 0 && kept.objectives.refined < kept.objectives.closed_form);
+        let not = keep_if(&feat, &start, None, &o, (0.5, 0.5)).unwrap();
+        assert_eq!(not.lambda, start);
+        assert_eq!((not.objectives.iterations, not.objectives.cv), (0, Some((0.5, 0.5))));
+        assert!((not.objectives.refined - objective(&feat, &start) / 80.0).abs() < 1e-15);
+        // Through the cross-validation: the decision follows the held-out errors it records.
+        let fit = |train: &[usize]| {
+            let d = crate::constraint::scatter::group_scatter(&data, train, &FeatureMap::Data { t: 5 });
+            let (rows, _) = crate::constraint::scatter::smallest_rows(&d, 2);
+            Ok((DMatrix::from_fn(2, 5, |s, k| rows[s][k]), None))
+        };
+        let r = refine_checked(&data, &idx, &FeatureMap::Data { t: 5 }, &start, None, &o, &fit).unwrap();
+        let (cf, rf) = r.objectives.cv.unwrap();
+        assert_eq!(r.objectives.iterations > 0, rf < cf, "{:?}", r.objectives);
+    }
+
+    #[test]
+    fn exact_fits_are_returned_unchanged() {
+        let (mut data, _) = dense_and_rbf(50);
+        let (t, q) = (5, data.q);
+        let truth = normalise_rows(&random(2, t, 61), None).unwrap();
+        for i in 0..data.len() {
+            let phi = DMatrix::from_row_slice(t, q, &data.phi_a.as_ref().unwrap().1[i * t * q..(i + 1) * t * q]);
+            let u = crate::linalg::null_space_projection(&(&truth * phi)) * DVector::from_column_slice(data.u(i));
+            data.u[i * q..(i + 1) * q].copy_from_slice(u.as_slice());
+        }
+        let idx: Vec<usize> = (0..data.len()).collect();
+        let r = refine(&data, &idx, &FeatureMap::Data { t }, &truth, None, &RefineOptions::default()).unwrap();
+        assert_eq!(r.lambda, truth);
+        assert_eq!(r.objectives.iterations, 0);
+        assert!(r.objectives.refined < 1e-28);
+    }
+}
