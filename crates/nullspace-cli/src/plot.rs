@@ -1,5 +1,7 @@
 //! PNG plots: an embedded font (so labels render on any machine, without system fonts), an
-//! atomic PNG writer, and the colours every plot shares.
+//! atomic PNG writer, and the colours every plot shares; [`figure`] draws the experiments' figures.
+
+pub mod figure;
 
 use nullspace::{Error, Result};
 use plotters::prelude::*;

@@ -442,3 +442,114 @@ fn summarise(estimator: Estimator, set: &str, kind: NoiseKind, level: f64, cell:
         dim_auto_correct: cell.iter().filter(|o| o.auto_ok).count() as f64 / cell.len().max(1) as f64,
     }
 }
+
+/// Figure 3.6 in the [registry](super::registry).
+pub struct Fig36;
+
+/// The thesis' statement of the result (it prints no numbers).
+pub const THESIS: &str =
+    "errors \"very low\", nearly flat from 2 % to 20 % noise of either kind, rising with the number of constraints";
+
+impl super::registry::Experiment for Fig36 {
+    fn name(&self) -> &'static str {
+        "fig-3.6"
+    }
+
+    fn title(&self) -> &'static str {
+        "constraint learning on joint-limit avoidance under 5 end-effector coordinate sets, noise 0–20 % of each kind"
+    }
+
+    fn reference(&self) -> &'static str {
+        "§3.5.1, Fig. 3.6"
+    }
+
+    fn default_trials(&self) -> usize {
+        Fig36Options::default().trials
+    }
+
+    fn run(&self, o: &super::registry::RunOptions<'_>) -> Result<super::registry::Report> {
+        let c = o.constraint;
+        let opts = Fig36Options::reproduce(o.trials, o.seed, c.policy_trials, c.baseline_trials, c.baseline_samples);
+        o.progress.start("fits", fits(&opts) as u64);
+        let r = run(&opts, &|k| o.progress.inc(k));
+        o.progress.finish();
+        Ok(fig_3_6_report(o.seed, r?))
+    }
+}
+
+/// The report of a run `r` of [`run`]: every cell's NPPE and NPOE, the thesis' statement, the
+/// note on what differs, and the figure (both metrics against both noise kinds' levels, one line
+/// per constraint set, the closed form on all the data, error bars of ± std).
+pub fn fig_3_6_report(seed: u64, r: Fig36Results) -> super::registry::Report {
+    use super::figure::{cells, noise_panel, noise_series, Figure, Style};
+    use super::registry::{report, Details, Value};
+    let ours: Vec<Value> = r
+        .rows
+        .iter()
+        .flat_map(|row| {
+            [("nppe", row.nppe), ("npoe", row.npoe)].map(|(k, m)| Value {
+                set: Some(row.set.clone()),
+                ..Value::new(row.estimator.name(), k, m).at(row.noise_kind, row.noise)
+            })
+        })
+        .collect();
+    let closed = |kind: NoiseKind| {
+        let v: Vec<&Fig36Row> =
+            r.rows.iter().filter(|x| x.estimator == Estimator::ClosedForm && x.noise_kind == kind).collect();
+        v
+    };
+    let worst = |rows: &[&Fig36Row], f: fn(&Fig36Row) -> f64| rows.iter().map(|x| f(x)).fold(0.0, f64::max);
+    let top = |rows: &[&Fig36Row]| {
+        let max = rows.iter().map(|x| x.noise).fold(0.0, f64::max);
+        let at: Vec<&Fig36Row> = rows.iter().copied().filter(|x| x.noise == max).collect();
+        let lo = at.iter().map(|x| x.npoe.mean).fold(f64::INFINITY, f64::min);
+        (max, lo, worst(&at, |x| x.npoe.mean))
+    };
+    let (pol, obs) = (closed(NoiseKind::Policy), closed(NoiseKind::Observation));
+    let (max, lo, hi) = top(&obs);
+    let note = format!(
+        "The closed form is exact: with policy noise (observations stay in the null space) NPOE is at most {:.1e}, \
+         rounding; with {:.0} % observation noise NPOE is {lo:.1e} to {hi:.1e} over the sets, rising smoothly with the \
+         noise where the thesis' is nearly flat from 2 % (docs/constraint.md).",
+        worst(&pol, |x| x.npoe.mean),
+        100.0 * max,
+    );
+    let mut rep = report(&Fig36, seed, Details::Constraint(r));
+    rep.ours = ours;
+    rep.thesis_statement = Some(THESIS.into());
+    rep.note = note;
+    let Details::Constraint(res) = &rep.details else { unreachable!("built above") };
+    let mut sets: Vec<String> = Vec::new();
+    for row in &res.rows {
+        if !sets.contains(&row.set) {
+            sets.push(row.set.clone());
+        }
+    }
+    let mut panels = Vec::new();
+    for kind in [NoiseKind::Policy, NoiseKind::Observation] {
+        for metric in ["nppe", "npoe"] {
+            let series: Vec<_> = sets
+                .iter()
+                .map(|s| {
+                    noise_series(&format!("{{{s}}}"), &cells(&rep, Estimator::ClosedForm.name(), metric, kind, Some(s)))
+                })
+                .filter(|s| !s.points.is_empty())
+                .collect();
+            if !series.is_empty() {
+                let title = format!("{}, {kind} noise", metric.to_uppercase());
+                panels.push(noise_panel(&title, metric, Style::ErrorBars, series));
+            }
+        }
+    }
+    rep.figures = vec![Figure {
+        name: "fig-3.6".into(),
+        title: format!(
+            "fig-3.6: closed-form constraint learning, mean ± std over {} trial(s) ({})",
+            rep.trials(),
+            rep.reference
+        ),
+        columns: 2,
+        panels,
+    }];
+    rep
+}

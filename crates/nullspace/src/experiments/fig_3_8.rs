@@ -99,3 +99,81 @@ pub fn run_fig_3_8(
         selected: Vec::new(),
     })
 }
+
+/// Figure 3.8 in the [registry](super::registry).
+pub struct Fig38;
+
+impl super::registry::Experiment for Fig38 {
+    fn name(&self) -> &'static str {
+        "fig-3.8"
+    }
+
+    fn title(&self) -> &'static str {
+        "LWCP on joint-limit avoidance under 4 coordinate sets, policy noise 0–20 %; test: one unseen trajectory"
+    }
+
+    fn reference(&self) -> &'static str {
+        "§3.5.2, Fig. 3.8"
+    }
+
+    fn default_trials(&self) -> usize {
+        10
+    }
+
+    fn run(&self, o: &super::registry::RunOptions<'_>) -> Result<super::registry::Report> {
+        let r = run_fig_3_8(o.trials_for(self), o.seed, &NOISE_LEVELS, None, o.progress)?;
+        Ok(fig_3_8_report(o.seed, r))
+    }
+}
+
+/// The thesis' bound on both errors at 20 % noise ([`THESIS`]).
+pub const THESIS_BOUND: f64 = 1e-2;
+
+/// The report of a run `r` of [`run_fig_3_8`]: every row's values at its noise level, the thesis'
+/// statement, the note on what differs and the figure (NCPE and NCCE against noise, ± std bands).
+pub fn fig_3_8_report(seed: u64, r: ExperimentResult) -> super::registry::Report {
+    use super::figure::{cells, noise_panel, noise_series, Figure, Style};
+    use super::registry::{report, Details};
+    let ours = r
+        .rows
+        .iter()
+        .flat_map(|row| {
+            let at = row.noise.unwrap_or(0.0);
+            super::tables::row_values(row).into_iter().map(move |v| v.at(NoiseKind::Policy, at))
+        })
+        .collect();
+    let ncpe: Vec<f64> = r.rows.iter().map(|x| x.ncpe.mean).collect();
+    let cover = r.test_coverage.map_or(f64::NAN, |c| 100.0 * c.mean);
+    let note = format!(
+        "LWCP's NCPE is {:.3} at {:.0} % noise and {:.3} at {:.0} % (thesis: below 1e-2 at 20 %): only {cover:.0} % of \
+         the 60 test states lie inside a receptive field, and the errors are normalised by the variance of the policy \
+         along that one trajectory (docs/policy.md).",
+        ncpe.first().copied().unwrap_or(f64::NAN),
+        100.0 * r.rows.first().and_then(|x| x.noise).unwrap_or(0.0),
+        ncpe.last().copied().unwrap_or(f64::NAN),
+        100.0 * r.rows.last().and_then(|x| x.noise).unwrap_or(0.0),
+    );
+    let mut rep = report(&Fig38, seed, Details::Policy(r));
+    rep.ours = ours;
+    rep.thesis_statement = Some(THESIS.into());
+    rep.note = note;
+    let series = ["ncpe", "ncce"]
+        .iter()
+        .map(|m| noise_series(&format!("{} (LWCP)", m.to_uppercase()), &cells(&rep, "lwcp", m, NoiseKind::Policy, None)))
+        .collect();
+    let mut panel = noise_panel(
+        &format!("LWCP, mean ± std over {} trial(s) per level (bands)", rep.trials()),
+        "error",
+        Style::Bands,
+        series,
+    );
+    panel.y_label = "NCPE, NCCE (normalised, dimensionless)".into();
+    panel.references.push(("thesis: both below 1e-2 at 20 %".into(), THESIS_BOUND));
+    rep.figures = vec![Figure {
+        name: "fig-3.8".into(),
+        title: format!("fig-3.8: constrained policy learning against policy noise ({})", rep.reference),
+        columns: 1,
+        panels: vec![panel],
+    }];
+    rep
+}

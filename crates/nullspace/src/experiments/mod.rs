@@ -1,9 +1,12 @@
 //! The thesis' experiments (§3.5) as data: recipes plus runners that return results.
 //!
-//! Summary statistics are shared here so every experiment reports mean ± std the same way.
+//! Summary statistics are shared here so every experiment reports mean ± std the same way;
+//! [`registry`] lists every experiment behind one trait, [`figure`] describes what each draws.
 
 pub mod fig_3_6;
 pub mod fig_3_8;
+pub mod figure;
+pub mod registry;
 pub mod tables;
 
 use serde::{Deserialize, Serialize};

@@ -415,3 +415,80 @@ pub fn selected_model(
         chosen,
     ))
 }
+
+impl super::registry::Experiment for Table {
+    fn name(&self) -> &'static str {
+        Table::name(*self)
+    }
+
+    fn title(&self) -> &'static str {
+        self.description()
+    }
+
+    fn reference(&self) -> &'static str {
+        match self {
+            Table::T31 => "§3.5.3, Table 3.1",
+            Table::T32 => "§3.5.4, Table 3.2",
+            Table::T33 => "§3.5.5, Table 3.3",
+        }
+    }
+
+    fn default_trials(&self) -> usize {
+        Table::default_trials(*self)
+    }
+
+    fn run(&self, o: &super::registry::RunOptions<'_>) -> Result<super::registry::Report> {
+        let r = run_table(*self, o.trials_for(self), o.seed, &TableSize::default(), o.progress)?;
+        Ok(table_report(*self, o.seed, r))
+    }
+}
+
+/// The errors every policy row reports, in the order of the tables.
+const POLICY_METRICS: [&str; 3] = ["nupe", "ncpe", "ncce"];
+
+/// The labelled values of a policy row: NUPE, NCPE, NCCE and the number of local models (or
+/// parameters, for the `auto-` rows).
+pub fn row_values(row: &MethodRow) -> Vec<super::registry::Value> {
+    use super::registry::Value;
+    let ms = [row.nupe, row.ncpe, row.ncce, row.models];
+    POLICY_METRICS.iter().chain(&["models"]).zip(ms).map(|(k, m)| Value::new(&row.method, k, m)).collect()
+}
+
+/// The report of a table run `r` (a run of [`run_table`] at any size): our rows and the thesis'
+/// (Table 3.1's ×10⁻³ applied), the note on what differs, and the bar chart beside the thesis.
+pub fn table_report(table: Table, seed: u64, r: ExperimentResult) -> super::registry::Report {
+    use super::registry::{report, Details, Value};
+    let unit = if table == Table::T31 { 1e-3 } else { 1.0 };
+    let thesis: Vec<Value> = table
+        .thesis()
+        .iter()
+        .flat_map(|t| {
+            POLICY_METRICS.iter().zip(t.values).map(move |(k, (m, s))| {
+                Value::new(t.method, k, MeanStd { mean: m * unit, std: s * unit })
+            })
+        })
+        .collect();
+    let ours = r.rows.iter().flat_map(row_values).collect();
+    let note = table_note(table, &r);
+    let mut rep = report(&table, seed, Details::Policy(r));
+    rep.thesis = thesis;
+    rep.ours = ours;
+    rep.note = note;
+    rep.figures = vec![super::figure::compare_bars(&rep, &["lwcc", "lwcp"], &POLICY_METRICS)];
+    rep
+}
+
+/// One line on what differs from the thesis and why, with this run's numbers (docs/policy.md,
+/// "Why our wiping errors are larger than the thesis'").
+fn table_note(table: Table, r: &ExperimentResult) -> String {
+    let ncpe = |m: &str| r.rows.iter().find(|x| x.method == m).map_or(f64::NAN, |x| x.ncpe.mean);
+    let th = table.thesis();
+    let cover = r.test_coverage.map_or(f64::NAN, |c| 100.0 * c.mean);
+    format!(
+        "NCPE of LWCC over LWCP: ours {:.2}, the thesis' {:.3}. Only {cover:.0} % of our test states lie inside a \
+         receptive field; the rest are extrapolated by the local models, while the learnt constraint is exact \
+         (docs/policy.md, \"Why our wiping errors are larger than the thesis'\").",
+        ncpe("lwcc") / ncpe("lwcp"),
+        th[0].values[1].0 / th[1].values[1].0,
+    )
+}

@@ -1,33 +1,40 @@
 //! `reproduce fig-3.6`: the constraint-learning experiment of the thesis' §3.5.1 (docs/methods.md §5),
 //! printed as NPPE and NPOE tables (constraint sets × noise levels) per noise kind and estimator.
 
-use super::Args;
-use crate::common::{fmt_num, progress, write_json};
-use nullspace::experiments::fig_3_6::{fits, run as run_experiment, Estimator, Fig36Options, Fig36Results, Fig36Row};
+use super::show::set_grid;
+use crate::common::fmt_num;
+use nullspace::experiments::fig_3_6::{Estimator, Fig36Options, Fig36Results, Fig36Row};
+use nullspace::experiments::registry::Report;
 use nullspace::sim::NoiseKind;
-use nullspace::Result;
 
-/// Runs Figure 3.6's experiment and prints it; returns its wall-clock seconds.
-pub fn run(args: &Args) -> Result<f64> {
-    let o = Fig36Options::reproduce(
-        args.trials,
-        args.seed,
-        args.policy_trials,
-        args.baseline_trials,
-        args.baseline_samples,
-    );
-    let pb = progress(fits(&o) as u64, "fig-3.6");
-    let r = run_experiment(&o, &|k| pb.inc(k))?;
-    pb.finish_and_clear();
-    print(&r, &o);
-    if let Some(path) = &args.json {
-        write_json(path, &r)?;
-        println!("wrote {}", path.display());
+/// What the thesis says of every cell (it prints no numbers).
+const THESIS_CELL: &str = "very low, flat 2–20 %";
+
+/// Prints Figure 3.6's experiment: the closed form's mean ± std at the first, middle and last
+/// noise level (every level and every estimator's grid of means with `verbose`).
+pub fn print(rep: &Report, r: &Fig36Results, o: &Fig36Options, verbose: bool) {
+    header(r, o);
+    for kind in [NoiseKind::Policy, NoiseKind::Observation] {
+        println!();
+        println!("closed-form — {kind} noise, mean ± std over trials");
+        if kind == NoiseKind::Policy {
+            policy_note();
+        }
+        for metric in ["nppe", "npoe"] {
+            print!("{}", set_grid(rep, Estimator::ClosedForm.name(), metric, kind, verbose, THESIS_CELL).console("  "));
+        }
     }
-    Ok(r.seconds)
+    if verbose {
+        grids(r);
+    } else {
+        println!();
+        println!("(--verbose: every noise level, and the grids of every estimator)");
+    }
+    println!("why: {}", rep.note);
+    footer(rep, r);
 }
 
-fn print(r: &Fig36Results, o: &Fig36Options) {
+fn header(r: &Fig36Results, o: &Fig36Options) {
     println!("fig-3.6 (thesis §3.5.1): joint-limit avoidance under 5 end-effector coordinate sets, Phi_A = J(q);");
     println!("the constraint is learnt per set (20 poses x 20 trajectories x 60 steps = 24 000 samples), S given (the set's size),");
     println!("and scored by NPPE and NPOE over all the set's data. Thesis: errors \"very low\", nearly flat from 2% to 20% noise,");
@@ -47,6 +54,16 @@ fn print(r: &Fig36Results, o: &Fig36Options) {
             "closed form on that same subsample, its like-for-like reference. Both are scored on all the set's data."
         );
     }
+}
+
+/// Why the policy-noise errors are rounding-level.
+fn policy_note() {
+    println!("  policy-noise data stay exactly in the null space (docs/methods.md §2.4): an exact estimator is unaffected,");
+    println!("  its errors are rounding-level at every level");
+}
+
+/// Every estimator's grids of means (sets × noise levels) per noise kind.
+fn grids(r: &Fig36Results) {
     for e in [Estimator::ClosedForm, Estimator::ClosedFormSubsample, Estimator::Baseline] {
         for kind in [NoiseKind::Policy, NoiseKind::Observation] {
             let rows: Vec<&Fig36Row> = r.rows.iter().filter(|x| x.estimator == e && x.noise_kind == kind).collect();
@@ -60,10 +77,7 @@ fn print(r: &Fig36Results, o: &Fig36Options) {
                 first.samples
             );
             if kind == NoiseKind::Policy {
-                println!(
-                    "  policy-noise data stay exactly in the null space (docs/methods.md §2.4): an exact estimator is unaffected,"
-                );
-                println!("  its errors are rounding-level at every level");
+                policy_note();
             }
             table("NPPE", &rows, |x| x.nppe.mean);
             table("NPOE", &rows, |x| x.npoe.mean);
@@ -77,6 +91,10 @@ fn print(r: &Fig36Results, o: &Fig36Options) {
             );
         }
     }
+}
+
+/// The baseline's time beside the closed form's, and the stage times.
+fn footer(rep: &Report, r: &Fig36Results) {
     let mean_time = |e: Estimator| {
         let v: Vec<f64> = r.rows.iter().filter(|x| x.estimator == e).map(|x| x.seconds.mean).collect();
         (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
@@ -92,14 +110,7 @@ fn print(r: &Fig36Results, o: &Fig36Options) {
     }
     println!();
     // stage times: each estimator's fits, summed over fits (they run in parallel)
-    let parts: Vec<String> = [Estimator::ClosedForm, Estimator::ClosedFormSubsample, Estimator::Baseline]
-        .iter()
-        .filter_map(|&e| {
-            let rows = r.rows.iter().filter(|x| x.estimator == e);
-            let total: f64 = rows.clone().map(|x| x.seconds.mean * x.trials as f64).sum();
-            (rows.count() > 0).then(|| format!("{} fits {total:.1} s", e.name()))
-        })
-        .collect();
+    let parts: Vec<String> = rep.stages().0.iter().map(|(n, s)| format!("{n} {s:.1} s")).collect();
     println!("time: {}, simulation and scoring the rest (total {:.1} s)", parts.join(", "), r.seconds);
     println!("note: fit times are summed over fits, which run in parallel.");
 }

@@ -1,15 +1,30 @@
-//! `nullspace reproduce`: the thesis' experiments (docs/methods.md §5), printed beside the thesis' numbers.
+//! `nullspace reproduce`: the thesis' experiments (docs/methods.md §5), printed beside the thesis'
+//! numbers, drawn as the thesis draws them, and gathered into one report. Every experiment comes
+//! from the library's registry (`nullspace::experiments::registry`).
 
 mod fig36;
 mod policy;
+mod report;
+mod show;
 
+use crate::common::write_json;
+use nullspace::experiments::registry::{self, ConstraintTrials, Details, Experiment, Report, RunOptions};
+use nullspace::experiments::tables::Table;
 use nullspace::{Error, Result};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+
+/// The experiment names `reproduce` accepts: the registry's, then `all`.
+fn experiment_names() -> clap::builder::PossibleValuesParser {
+    let mut names = registry::names();
+    names.push("all");
+    clap::builder::PossibleValuesParser::new(names)
+}
 
 /// Arguments of `reproduce`.
 #[derive(clap::Args, Clone)]
 pub struct Args {
-    /// Experiment: fig-3.6, fig-3.8, table-3.1, table-3.2, table-3.3, or all.
+    /// Experiment (every one of the registry, in order, with `all`).
+    #[arg(value_parser = experiment_names())]
     pub experiment: String,
     /// Number of trials (default: the thesis' number for the experiment; at most 1000).
     #[arg(long)]
@@ -33,16 +48,83 @@ pub struct Args {
     /// over the set (default 2400 of 24 000).
     #[arg(long, value_name = "N")]
     pub baseline_samples: Option<usize>,
+    /// Draw each experiment's figures into DIR as <experiment>.png and .svg, with the numbers
+    /// drawn in <experiment>.plot.json (default: the --report directory, else the --json file's
+    /// directory, else no figures). DIR is created if its parent exists.
+    #[arg(long, value_name = "DIR")]
+    pub plot: Option<PathBuf>,
+    /// Write DIR/report.md with every table and figure (and each experiment's JSON and figures
+    /// in DIR), the stage times, the thread count, the version and the command lines to rerun it.
+    #[arg(long, value_name = "DIR")]
+    pub report: Option<PathBuf>,
+    /// Print every noise level of the figures' cells and every estimator's full grids.
+    #[arg(long)]
+    pub verbose: bool,
 }
 
-/// The arguments for one experiment of `all`: its own JSON file beside the one given.
-fn for_experiment(args: &Args, experiment: &str) -> Args {
-    let mut a = args.clone();
-    if let Some(path) = &args.json {
-        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "results".into());
-        a.json = Some(path.with_file_name(format!("{stem}-{experiment}.json")));
+/// `path` with the experiment's name appended to its stem (`results.json` → `results-fig-3.6.json`).
+fn json_for(path: &Path, experiment: &str) -> PathBuf {
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "results".into());
+    path.with_file_name(format!("{stem}-{experiment}.json"))
+}
+
+/// An error unless `dir` is a directory or can be created as one (its parent exists).
+fn check_dir(dir: &Path, what: &str) -> Result<()> {
+    if dir.exists() {
+        return if dir.is_dir() {
+            Ok(())
+        } else {
+            Err(Error::Invalid(format!("{what} '{}' exists and is not a directory", dir.display())))
+        };
     }
-    a
+    let parent = match dir.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if !parent.is_dir() {
+        return Err(Error::Invalid(format!("{what} '{}': '{}' does not exist", dir.display(), parent.display())));
+    }
+    Ok(())
+}
+
+/// Creates `dir` (checked by [`check_dir`]).
+fn make_dir(dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))
+}
+
+/// Where figures go: `--plot`, else `--report`, else the `--json` file's directory.
+fn plot_dir(args: &Args) -> Option<PathBuf> {
+    args.plot.clone().or_else(|| args.report.clone()).or_else(|| {
+        args.json.as_ref().map(|j| match j.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        })
+    })
+}
+
+/// One finished experiment: its report and the figure files written (relative to the plot dir).
+pub struct Done {
+    /// The run's report.
+    pub report: Report,
+    /// `<name>.png` of every figure drawn.
+    pub figures: Vec<String>,
+    /// The command line that reruns it alone.
+    pub rerun: String,
+}
+
+/// The command line that reruns the experiment of `rep` alone with the options of `args`.
+fn rerun(args: &Args, rep: &Report) -> String {
+    let mut c = format!("nullspace reproduce {} --trials {} --seed {}", rep.name(), rep.trials(), args.seed);
+    if matches!(rep.details, Details::Constraint(_)) {
+        let extra =
+            [("--policy-trials", args.policy_trials), ("--baseline-trials", args.baseline_trials), ("--baseline-samples", args.baseline_samples)];
+        for (flag, v) in extra {
+            if let Some(v) = v {
+                c += &format!(" {flag} {v}");
+            }
+        }
+    }
+    c
 }
 
 /// Runs the named experiment(s).
@@ -61,22 +143,91 @@ pub fn run(args: Args) -> Result<()> {
             nullspace::experiments::check_trials(t, what)?;
         }
     }
-    match args.experiment.as_str() {
-        "fig-3.6" => fig36::run(&args).map(drop),
-        "fig-3.8" | "table-3.1" | "table-3.2" | "table-3.3" => policy::run(&args, &args.experiment).map(drop),
-        "all" => {
-            let mut times = vec![("fig-3.6", fig36::run(&for_experiment(&args, "fig-3.6"))?)];
-            for e in ["fig-3.8", "table-3.1", "table-3.2", "table-3.3"] {
-                println!();
-                times.push((e, policy::run(&for_experiment(&args, e), e)?));
-            }
-            let parts: Vec<String> = times.iter().map(|(e, s)| format!("{e} {s:.1} s")).collect();
+    let all = args.experiment == "all";
+    let experiments: Vec<&dyn Experiment> =
+        if all { registry::registry().to_vec() } else { vec![registry::find(&args.experiment)?] };
+    let plots = plot_dir(&args);
+    if let Some(d) = &plots {
+        check_dir(d, "--plot")?;
+    }
+    if let Some(d) = &args.report {
+        check_dir(d, "--report")?;
+    }
+    let command: Vec<String> = std::env::args().collect();
+    let mut done = Vec::new();
+    for (i, e) in experiments.iter().enumerate() {
+        if i > 0 {
             println!();
-            println!("reproduce all: {} (total {:.1} s)", parts.join(", "), times.iter().map(|t| t.1).sum::<f64>());
-            Ok(())
         }
-        other => Err(Error::Invalid(format!(
-            "unknown experiment '{other}' (expected fig-3.6, fig-3.8, table-3.1, table-3.2, table-3.3 or all)"
-        ))),
+        let bars = policy::Bars::default();
+        let opts = RunOptions {
+            trials: args.trials,
+            seed: args.seed,
+            constraint: ConstraintTrials {
+                policy_trials: args.policy_trials,
+                baseline_trials: args.baseline_trials,
+                baseline_samples: args.baseline_samples,
+            },
+            progress: &bars,
+        };
+        let mut rep = e.run(&opts)?;
+        rep.command = command.clone();
+        print(&rep, &args);
+        let json = args.json.as_ref().map(|p| if all { json_for(p, e.name()) } else { p.clone() });
+        if let Some(path) = &json {
+            write_json(path, &rep)?;
+            println!("wrote {}", path.display());
+        }
+        let mut figures = Vec::new();
+        if let Some(dir) = &plots {
+            make_dir(dir)?;
+            for f in &rep.figures {
+                let footer = format!("nullspace {}, seed {}, {} trial(s)", rep.version, rep.seed, rep.trials());
+                let drawn = crate::plot::figure::write(dir, f, &footer)?;
+                let data = serde_json::json!({"version": rep.version, "command": rep.command, "figure": drawn});
+                write_json(&dir.join(format!("{}.plot.json", f.name)), &data)?;
+                figures.push(format!("{}.png", f.name));
+            }
+            let names: Vec<String> = rep.figures.iter().map(|f| format!("{}.png/.svg", f.name)).collect();
+            println!("figures: {} in {}", names.join(", "), dir.display());
+        }
+        if let Some(dir) = &args.report {
+            make_dir(dir)?;
+            write_json(&dir.join(format!("{}.json", e.name())), &rep)?;
+        }
+        let rerun = rerun(&args, &rep);
+        done.push(Done { report: rep, figures, rerun });
+    }
+    if all {
+        let parts: Vec<String> = done.iter().map(|d| format!("{} {:.1} s", d.report.name(), d.report.seconds())).collect();
+        println!();
+        let total: f64 = done.iter().map(|d| d.report.seconds()).sum();
+        println!("reproduce all: {} (total {total:.1} s)", parts.join(", "));
+    }
+    if let Some(dir) = &args.report {
+        make_dir(dir)?;
+        let path = report::write(dir, plots.as_deref(), &done, &command)?;
+        println!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+/// Prints one experiment's report.
+fn print(rep: &Report, args: &Args) {
+    match &rep.details {
+        Details::Constraint(r) => {
+            let o = nullspace::experiments::fig_3_6::Fig36Options::reproduce(
+                args.trials,
+                args.seed,
+                args.policy_trials,
+                args.baseline_trials,
+                args.baseline_samples,
+            );
+            fig36::print(rep, r, &o, args.verbose)
+        }
+        Details::Policy(r) => match Table::parse(rep.name()) {
+            Ok(t) => policy::print_table(t, rep, r),
+            Err(_) => policy::print_fig(rep, r),
+        },
     }
 }

@@ -1,0 +1,234 @@
+//! Draws an experiment's [`Figure`] (lines with error bars or ± std bands, grouped bars) with a
+//! log ordinate, as PNG and SVG, and returns the numbers it drew.
+
+use super::{write_png, DrawResult, FAMILY, PALETTE};
+use nullspace::experiments::figure::{Figure, Panel, Point, Style};
+use nullspace::{Error, Result};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+use std::path::Path;
+
+/// Pixel size of a figure: 1000 × 680 for one panel, 700 × 500 per panel in a grid otherwise,
+/// plus the title and footer bands.
+pub fn size(fig: &Figure) -> (u32, u32) {
+    let cols = fig.columns.max(1);
+    let rows = fig.panels.len().div_ceil(cols).max(1);
+    if fig.panels.len() <= 1 {
+        (1000, 680)
+    } else {
+        (700 * cols as u32, 90 + 480 * rows as u32)
+    }
+}
+
+/// `fig` with only the points a log axis can show (finite, positive mean); empty series and
+/// panels are kept, so that the layout does not depend on the numbers.
+pub fn drawable(fig: &Figure) -> Figure {
+    let mut f = fig.clone();
+    for p in &mut f.panels {
+        for s in &mut p.series {
+            s.points.retain(|q| q.mean.is_finite() && q.mean > 0.0 && q.std.is_finite());
+        }
+    }
+    f
+}
+
+/// Writes `fig` as `DIR/<name>.png` and `DIR/<name>.svg`, `footer` (seed, trials, version) at the
+/// bottom of both; returns what was drawn ([`drawable`]).
+pub fn write(dir: &Path, fig: &Figure, footer: &str) -> Result<Figure> {
+    let drawn = drawable(fig);
+    let (w, h) = size(&drawn);
+    write_png(&dir.join(format!("{}.png", fig.name)), w, h, |root| draw(&root, &drawn, footer))?;
+    let svg_path = dir.join(format!("{}.svg", fig.name));
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
+        let res = (|| -> DrawResult {
+            root.fill(&WHITE)?;
+            draw(&root, &drawn, footer)?;
+            root.present()?;
+            Ok(())
+        })();
+        res.map_err(|e| Error::io(&svg_path, format!("cannot draw the plot: {e}")))?;
+    }
+    nullspace::data::atomic::write_string_atomic(&svg_path, &svg)?;
+    Ok(drawn)
+}
+
+/// Title band, panels in a grid, footer band.
+fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &Figure, footer: &str) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let (_, h) = root.dim_in_pixel();
+    let (top, rest) = root.split_vertically(50);
+    let (body, bottom) = rest.split_vertically(h.saturating_sub(50 + 34));
+    let centre = |area: &DrawingArea<DB, Shift>, text: &str, size: u32| -> DrawResult {
+        let (w, h) = area.dim_in_pixel();
+        let style = (FAMILY, size).into_font().color(&BLACK).pos(Pos::new(HPos::Center, VPos::Center));
+        area.draw(&Text::new(text.to_string(), (w as i32 / 2, h as i32 / 2), style))?;
+        Ok(())
+    };
+    centre(&top, &fig.title, 22)?;
+    centre(&bottom, footer, 15)?;
+    let cols = fig.columns.max(1);
+    let rows = fig.panels.len().div_ceil(cols).max(1);
+    for (area, panel) in body.split_evenly((rows, cols)).iter().zip(&fig.panels) {
+        draw_panel(area, panel)?;
+    }
+    Ok(())
+}
+
+/// The ordinate range of a log axis holding every point's mean ± std and the references.
+fn y_range(panel: &Panel) -> Option<(f64, f64)> {
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    let mut take = |v: f64| {
+        if v.is_finite() && v > 0.0 {
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+    };
+    for p in panel.series.iter().flat_map(|s| &s.points) {
+        take(p.mean);
+        take(p.mean + p.std);
+        take(p.mean - p.std);
+    }
+    for (_, y) in &panel.references {
+        take(*y);
+    }
+    (lo <= hi).then(|| (lo / 4.0, hi * 8.0))
+}
+
+/// The panels' coordinates: linear abscissa, log ordinate.
+type Coords = Cartesian2d<plotters::coord::types::RangedCoordf64, LogCoord<f64>>;
+
+/// Vertical error bars `(x, low, high)` with caps `half` pixels wide.
+fn whiskers<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Coords>,
+    bars: &[(f64, f64, f64)],
+    style: ShapeStyle,
+    half: i32,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    chart.draw_series(bars.iter().map(|&(x, lo, hi)| PathElement::new(vec![(x, lo), (x, hi)], style)))?;
+    for end in [1, 2] {
+        chart.draw_series(bars.iter().map(|&(x, lo, hi)| {
+            EmptyElement::at((x, if end == 1 { lo } else { hi })) + PathElement::new(vec![(-half, 0), (half, 0)], style)
+        }))?;
+    }
+    Ok(())
+}
+
+/// One panel: its own axes, series, references and legend.
+fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let Some((lo, hi)) = y_range(panel) else {
+        let (w, h) = area.dim_in_pixel();
+        let style = (FAMILY, 16).into_font().color(&BLACK).pos(Pos::new(HPos::Center, VPos::Center));
+        area.draw(&Text::new(format!("{}: no positive value to draw", panel.title), (w as i32 / 2, h as i32 / 2), style))?;
+        return Ok(());
+    };
+    let bars = panel.style == Style::Bars;
+    let xs: Vec<f64> = panel.series.iter().flat_map(|s| s.points.iter().map(|p| p.x)).collect();
+    let (x0, x1) = if bars {
+        (-0.5, panel.categories.len().max(1) as f64 - 0.5)
+    } else {
+        let (a, b) = xs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+        let pad = ((b - a) * 0.04).max(0.5);
+        (a - pad, b + pad)
+    };
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, (FAMILY, 18))
+        .margin(12)
+        .x_label_area_size(if bars { 30 } else { 45 })
+        .y_label_area_size(80)
+        .build_cartesian_2d(x0..x1, (lo..hi).log_scale())?;
+    let mut mesh = chart.configure_mesh();
+    mesh.y_desc(&panel.y_label)
+        .y_label_formatter(&|v| format!("{v:.0e}"))
+        .label_style((FAMILY, 14))
+        .axis_desc_style((FAMILY, 15))
+        .light_line_style(RGBColor(235, 235, 235));
+    if bars {
+        mesh.disable_x_mesh().x_labels(0).x_label_formatter(&|_| String::new());
+    } else {
+        mesh.x_desc(&panel.x_label).x_label_formatter(&|v| format!("{v:.0}"));
+    }
+    mesh.draw()?;
+    if bars {
+        let style = (FAMILY, 16).into_font().color(&BLACK).pos(Pos::new(HPos::Center, VPos::Top));
+        chart.draw_series(panel.categories.iter().enumerate().map(|(i, c)| {
+            EmptyElement::at((i as f64, lo)) + Text::new(c.clone(), (0, 8), style.clone())
+        }))?;
+    }
+    let n = panel.series.len().max(1) as f64;
+    let width = 0.8 / n;
+    let mut colour = 0;
+    for (j, s) in panel.series.iter().enumerate() {
+        if !s.thesis || j == 0 {
+            colour += 1;
+        }
+        let c = PALETTE[colour % PALETTE.len()];
+        let fill = if s.thesis { c.mix(0.35) } else { c.mix(1.0) };
+        let low = |p: &Point| (p.mean - p.std).max(lo);
+        let high = |p: &Point| (p.mean + p.std).min(hi);
+        let drawn = match panel.style {
+            Style::Bars => {
+                let at = |p: &Point| p.x - 0.4 + j as f64 * width;
+                chart.draw_series(s.points.iter().map(|p| {
+                    Rectangle::new([(at(p) + 0.05 * width, lo), (at(p) + 0.95 * width, p.mean)], fill.filled())
+                }))?;
+                let w: Vec<(f64, f64, f64)> = s.points.iter().map(|p| (at(p) + width / 2.0, low(p), high(p))).collect();
+                whiskers(&mut chart, &w, BLACK.stroke_width(1), 4)?;
+                chart.draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())?
+            }
+            Style::Bands | Style::ErrorBars => {
+                if panel.style == Style::Bands && !s.points.is_empty() {
+                    let mut band: Vec<(f64, f64)> = s.points.iter().map(|p| (p.x, high(p))).collect();
+                    band.extend(s.points.iter().rev().map(|p| (p.x, low(p))));
+                    chart.draw_series(std::iter::once(Polygon::new(band, c.mix(0.18).filled())))?;
+                } else {
+                    let w: Vec<(f64, f64, f64)> = s.points.iter().map(|p| (p.x, low(p), high(p))).collect();
+                    whiskers(&mut chart, &w, c.stroke_width(1), 5)?;
+                }
+                chart.draw_series(LineSeries::new(s.points.iter().map(|p| (p.x, p.mean)), c.stroke_width(2)))?;
+                chart.draw_series(s.points.iter().map(|p| Circle::new((p.x, p.mean), 3, c.filled())))?
+            }
+        };
+        let drawn = drawn.label(s.label.clone());
+        if bars {
+            drawn.legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], fill.filled()));
+        } else {
+            drawn.legend(move |(x, y)| {
+                EmptyElement::at((x, y))
+                    + PathElement::new(vec![(0, 0), (20, 0)], c.stroke_width(2))
+                    + Circle::new((10, 0), 3, c.filled())
+            });
+        }
+    }
+    for (k, (label, y)) in panel.references.iter().enumerate() {
+        let grey = PALETTE[7 - (k % 2)].stroke_width(2);
+        chart
+            .draw_series(DashedLineSeries::new([(x0, *y), (x1, *y)], 8, 6, grey))?
+            .label(label.clone())
+            .legend(move |(x, y)| {
+                // dashed in the legend as in the plot
+                EmptyElement::at((x, y))
+                    + PathElement::new(vec![(0, 0), (8, 0)], grey)
+                    + PathElement::new(vec![(12, 0), (20, 0)], grey)
+            });
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font((FAMILY, 14))
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(180, 180, 180))
+        .draw()?;
+    Ok(())
+}
