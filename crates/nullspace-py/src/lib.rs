@@ -9,9 +9,8 @@ mod data;
 mod interrupt;
 mod policy;
 
-use ::nullspace::experiments::fig_3_6::{self, Fig36Options};
-use ::nullspace::experiments::fig_3_8::{run_fig_3_8, NOISE_LEVELS};
-use ::nullspace::experiments::tables::{run_table, Progress, Table, TableSize};
+use ::nullspace::experiments::registry::{self, ConstraintTrials, RunOptions};
+use ::nullspace::experiments::tables::Progress;
 use convert::OrPy;
 use pyo3::prelude::*;
 
@@ -34,7 +33,7 @@ impl Progress for Ticks<'_> {
 /// Parameters
 /// ----------
 /// name : str
-///     fig-3.6, fig-3.8, table-3.1, table-3.2 or table-3.3.
+///     An experiment of the registry: fig-3.6, fig-3.8, table-3.1, table-3.2 or table-3.3.
 /// trials : int, optional
 ///     Number of trials (default: the thesis' number for the experiment).
 /// seed : int
@@ -45,8 +44,10 @@ impl Progress for Ticks<'_> {
 /// Returns
 /// -------
 /// dict
-///     What ``--json`` writes: the result rows (``["rows"]``, mean ± std per method and setting)
-///     with the trial count, timings and, for the policy experiments, model counts and coverage.
+///     What ``--json`` writes (without ``command``): the result rows (``["rows"]``, mean ± std per
+///     method and setting) with the trial count, timings and, for the policy experiments, model
+///     counts and coverage; ``version``; ``thesis`` and ``ours``, lists of labelled values
+///     ``{"method", "metric", "mean", "std"}``; and ``note``, what differs from the thesis and why.
 #[pyfunction]
 #[pyo3(signature = (name, *, trials=None, seed=1, policy_trials=None, baseline_trials=None, baseline_samples=None))]
 fn reproduce<'py>(
@@ -61,23 +62,13 @@ fn reproduce<'py>(
     if name != "fig-3.6" && (policy_trials.is_some() || baseline_trials.is_some() || baseline_samples.is_some()) {
         return Err(convert::value_error("policy_trials, baseline_trials and baseline_samples are options of fig-3.6"));
     }
-    let json = |r: nullspace::Result<String>| r.or_py();
-    let text = match name {
-        "fig-3.6" => {
-            let o = Fig36Options::reproduce(trials, seed, policy_trials, baseline_trials, baseline_samples);
-            json(interrupt::run(py, move |c| fig_3_6::run(&o, &|_| c.tick()).map(|r| to_json(&r)))?)?
-        }
-        "fig-3.8" => json(interrupt::run(py, move |c| {
-            run_fig_3_8(trials.unwrap_or(10), seed, &NOISE_LEVELS, None, &Ticks(c)).map(|r| to_json(&r))
-        })?)?,
-        other => {
-            let table = Table::parse(other).or_py()?;
-            let trials = trials.unwrap_or(table.default_trials());
-            json(interrupt::run(py, move |c| {
-                run_table(table, trials, seed, &TableSize::default(), &Ticks(c)).map(|r| to_json(&r))
-            })?)?
-        }
-    };
+    let experiment = registry::find(name).or_py()?;
+    let constraint = ConstraintTrials { policy_trials, baseline_trials, baseline_samples };
+    let text = interrupt::run(py, move |c| {
+        let o = RunOptions { trials, seed, constraint, progress: &Ticks(c) };
+        experiment.run(&o).map(|r| to_json(&r))
+    })?
+    .or_py()?;
     json_to_py(py, &text)
 }
 

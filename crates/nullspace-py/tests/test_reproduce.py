@@ -6,7 +6,8 @@ import nullspace as ns
 
 
 def without_times(r):
-    return {k: v for k, v in r.items() if k not in ("seconds", "stages")}
+    # the stage times vary; the CLI's files also record their command line
+    return {k: v for k, v in r.items() if k not in ("seconds", "stages", "command")}
 
 
 def test_reproduce_equals_the_cli_json(cli, tmp_path):

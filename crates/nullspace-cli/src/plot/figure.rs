@@ -79,7 +79,7 @@ where
     Ok(())
 }
 
-/// The ordinate range of a log axis holding every point's mean ± std and the references.
+/// The ordinate range, in decades (log₁₀), holding every point's mean ± std and the references.
 fn y_range(panel: &Panel) -> Option<(f64, f64)> {
     let mut lo = f64::INFINITY;
     let mut hi = f64::NEG_INFINITY;
@@ -97,11 +97,12 @@ fn y_range(panel: &Panel) -> Option<(f64, f64)> {
     for (_, y) in &panel.references {
         take(*y);
     }
-    (lo <= hi).then(|| (lo / 4.0, hi * 8.0))
+    (lo <= hi).then(|| (lo.log10() - 0.4, hi.log10() + 1.0))
 }
 
-/// The panels' coordinates: linear abscissa, log ordinate.
-type Coords = Cartesian2d<plotters::coord::types::RangedCoordf64, LogCoord<f64>>;
+/// The panels' coordinates: the abscissa, and the ordinate in decades (log₁₀ of the value; the
+/// labels read `1e-3`): plotters' own log axis leaves decades below 1e-15 unlabelled.
+type Coords = Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>;
 
 /// Vertical error bars `(x, low, high)` with caps `half` pixels wide.
 fn whiskers<DB: DrawingBackend>(
@@ -147,10 +148,12 @@ where
         .margin(12)
         .x_label_area_size(if bars { 30 } else { 45 })
         .y_label_area_size(80)
-        .build_cartesian_2d(x0..x1, (lo..hi).log_scale())?;
+        .build_cartesian_2d(x0..x1, lo..hi)?;
+    let decade = |v: &f64| if (v - v.round()).abs() < 1e-6 { format!("1e{}", v.round()) } else { String::new() };
     let mut mesh = chart.configure_mesh();
     mesh.y_desc(&panel.y_label)
-        .y_label_formatter(&|v| format!("{v:.0e}"))
+        .y_labels(((hi - lo).ceil() as usize + 1).min(14))
+        .y_label_formatter(&decade)
         .label_style((FAMILY, 14))
         .axis_desc_style((FAMILY, 15))
         .light_line_style(RGBColor(235, 235, 235));
@@ -175,13 +178,14 @@ where
         }
         let c = PALETTE[colour % PALETTE.len()];
         let fill = if s.thesis { c.mix(0.35) } else { c.mix(1.0) };
-        let low = |p: &Point| (p.mean - p.std).max(lo);
-        let high = |p: &Point| (p.mean + p.std).min(hi);
+        let low = |p: &Point| if p.mean > p.std { (p.mean - p.std).log10().max(lo) } else { lo };
+        let high = |p: &Point| (p.mean + p.std).log10().min(hi);
+        let mean = |p: &Point| p.mean.log10();
         let drawn = match panel.style {
             Style::Bars => {
                 let at = |p: &Point| p.x - 0.4 + j as f64 * width;
                 chart.draw_series(s.points.iter().map(|p| {
-                    Rectangle::new([(at(p) + 0.05 * width, lo), (at(p) + 0.95 * width, p.mean)], fill.filled())
+                    Rectangle::new([(at(p) + 0.05 * width, lo), (at(p) + 0.95 * width, mean(p))], fill.filled())
                 }))?;
                 let w: Vec<(f64, f64, f64)> = s.points.iter().map(|p| (at(p) + width / 2.0, low(p), high(p))).collect();
                 whiskers(&mut chart, &w, BLACK.stroke_width(1), 4)?;
@@ -196,8 +200,8 @@ where
                     let w: Vec<(f64, f64, f64)> = s.points.iter().map(|p| (p.x, low(p), high(p))).collect();
                     whiskers(&mut chart, &w, c.stroke_width(1), 5)?;
                 }
-                chart.draw_series(LineSeries::new(s.points.iter().map(|p| (p.x, p.mean)), c.stroke_width(2)))?;
-                chart.draw_series(s.points.iter().map(|p| Circle::new((p.x, p.mean), 3, c.filled())))?
+                chart.draw_series(LineSeries::new(s.points.iter().map(|p| (p.x, mean(p))), c.stroke_width(2)))?;
+                chart.draw_series(s.points.iter().map(|p| Circle::new((p.x, mean(p)), 3, c.filled())))?
             }
         };
         let drawn = drawn.label(s.label.clone());
@@ -214,7 +218,7 @@ where
     for (k, (label, y)) in panel.references.iter().enumerate() {
         let grey = PALETTE[7 - (k % 2)].stroke_width(2);
         chart
-            .draw_series(DashedLineSeries::new([(x0, *y), (x1, *y)], 8, 6, grey))?
+            .draw_series(DashedLineSeries::new([(x0, y.log10()), (x1, y.log10())], 8, 6, grey))?
             .label(label.clone())
             .legend(move |(x, y)| {
                 // dashed in the legend as in the plot
@@ -225,10 +229,36 @@ where
     }
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
+        .position(emptiest_corner(panel, (x0, x1), (lo, hi)))
         .label_font((FAMILY, 14))
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(180, 180, 180))
         .draw()?;
     Ok(())
+}
+
+/// The corner of the panel (abscissa `x`, ordinate `y` in decades) whose quarter holds the fewest
+/// points (bars count from the axis up to their top), for the legend.
+fn emptiest_corner(panel: &Panel, x: (f64, f64), y: (f64, f64)) -> SeriesLabelPosition {
+    let corners = [
+        (SeriesLabelPosition::UpperLeft, false, true),
+        (SeriesLabelPosition::UpperRight, true, true),
+        (SeriesLabelPosition::LowerRight, true, false),
+        (SeriesLabelPosition::LowerLeft, false, false),
+    ];
+    let bars = panel.style == Style::Bars;
+    let count = |right: bool, upper: bool| {
+        let points = panel.series.iter().flat_map(|s| &s.points);
+        points
+            .filter(|p| {
+                let fx = (p.x - x.0) / (x.1 - x.0);
+                let fy = (p.mean.log10() - y.0) / (y.1 - y.0);
+                let in_x = if right { fx > 0.5 } else { fx <= 0.5 };
+                // a bar fills its column from the bottom, so it occupies the lower quarter too
+                let in_y = if upper { fy > 0.55 } else { fy <= 0.45 || bars };
+                in_x && in_y
+            })
+            .count()
+    };
+    corners.iter().min_by_key(|(_, r, u)| count(*r, *u)).map_or(SeriesLabelPosition::UpperLeft, |c| c.0.clone())
 }

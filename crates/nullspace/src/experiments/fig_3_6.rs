@@ -479,7 +479,8 @@ impl super::registry::Experiment for Fig36 {
 
 /// The report of a run `r` of [`run`]: every cell's NPPE and NPOE, the thesis' statement, the
 /// note on what differs, and the figure (both metrics against both noise kinds' levels, one line
-/// per constraint set, the closed form on all the data, error bars of ± std).
+/// per constraint set, the closed form on all the data, error bars of ± std; the observation-noise
+/// panels start at the first noisy level).
 pub fn fig_3_6_report(seed: u64, r: Fig36Results) -> super::registry::Report {
     use super::figure::{cells, noise_panel, noise_series, Figure, Style};
     use super::registry::{report, Details, Value};
@@ -531,12 +532,19 @@ pub fn fig_3_6_report(seed: u64, r: Fig36Results) -> super::registry::Report {
             let series: Vec<_> = sets
                 .iter()
                 .map(|s| {
-                    noise_series(&format!("{{{s}}}"), &cells(&rep, Estimator::ClosedForm.name(), metric, kind, Some(s)))
+                    let mut v = cells(&rep, Estimator::ClosedForm.name(), metric, kind, Some(s));
+                    // the noise-free cells are the policy-noise panel's 0 %, at rounding level: beside
+                    // the noisy levels' errors they would flatten every line
+                    v.retain(|c| kind == NoiseKind::Policy || c.noise.is_some_and(|n| n > 0.0));
+                    noise_series(&format!("{{{s}}}"), &v)
                 })
                 .filter(|s| !s.points.is_empty())
                 .collect();
             if !series.is_empty() {
-                let title = format!("{}, {kind} noise", metric.to_uppercase());
+                let title = match kind {
+                    NoiseKind::Policy => format!("{}, policy noise (rounding level)", metric.to_uppercase()),
+                    NoiseKind::Observation => format!("{}, observation noise (0 %: see policy noise)", metric.to_uppercase()),
+                };
                 panels.push(noise_panel(&title, metric, Style::ErrorBars, series));
             }
         }

@@ -142,16 +142,20 @@ pub fn fig_3_8_report(seed: u64, r: ExperimentResult) -> super::registry::Report
             super::tables::row_values(row).into_iter().map(move |v| v.at(NoiseKind::Policy, at))
         })
         .collect();
-    let ncpe: Vec<f64> = r.rows.iter().map(|x| x.ncpe.mean).collect();
+    let (first, last) = (r.rows.first(), r.rows.last());
+    let get = |row: Option<&MethodRow>, f: fn(&MethodRow) -> f64| row.map_or(f64::NAN, f);
     let cover = r.test_coverage.map_or(f64::NAN, |c| 100.0 * c.mean);
     let note = format!(
-        "LWCP's NCPE is {:.3} at {:.0} % noise and {:.3} at {:.0} % (thesis: below 1e-2 at 20 %): only {cover:.0} % of \
-         the 60 test states lie inside a receptive field, and the errors are normalised by the variance of the policy \
-         along that one trajectory (docs/policy.md).",
-        ncpe.first().copied().unwrap_or(f64::NAN),
-        100.0 * r.rows.first().and_then(|x| x.noise).unwrap_or(0.0),
-        ncpe.last().copied().unwrap_or(f64::NAN),
-        100.0 * r.rows.last().and_then(|x| x.noise).unwrap_or(0.0),
+        "From {:.0} % to {:.0} % noise LWCP's NCPE goes from {:.3} to {:.3} and its NCCE from {:.3} to {:.3} (thesis: \
+         both follow the noise and stay below 1e-2 at 20 %); {cover:.0} % of the 60 test states lie inside a receptive \
+         field, and the errors are normalised by the variance of the policy along that one test trajectory, which \
+         inflates them (docs/policy.md).",
+        100.0 * get(first, |x| x.noise.unwrap_or(0.0)),
+        100.0 * get(last, |x| x.noise.unwrap_or(0.0)),
+        get(first, |x| x.ncpe.mean),
+        get(last, |x| x.ncpe.mean),
+        get(first, |x| x.ncce.mean),
+        get(last, |x| x.ncce.mean),
     );
     let mut rep = report(&Fig38, seed, Details::Policy(r));
     rep.ours = ours;

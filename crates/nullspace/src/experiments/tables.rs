@@ -485,8 +485,8 @@ fn table_note(table: Table, r: &ExperimentResult) -> String {
     let th = table.thesis();
     let cover = r.test_coverage.map_or(f64::NAN, |c| 100.0 * c.mean);
     format!(
-        "NCPE of LWCC over LWCP: ours {:.2}, the thesis' {:.3}. Only {cover:.0} % of our test states lie inside a \
-         receptive field; the rest are extrapolated by the local models, while the learnt constraint is exact \
+        "NCPE of LWCC over LWCP: ours {:.2}, the thesis' {:.3}. {cover:.0} % of our test states lie inside a \
+         receptive field, the rest are extrapolated by the local models, while the learnt constraint is exact \
          (docs/policy.md, \"Why our wiping errors are larger than the thesis'\").",
         ncpe("lwcc") / ncpe("lwcp"),
         th[0].values[1].0 / th[1].values[1].0,
