@@ -262,3 +262,105 @@ fn emptiest_corner(panel: &Panel, x: (f64, f64), y: (f64, f64)) -> SeriesLabelPo
     };
     corners.iter().min_by_key(|(_, r, u)| count(*r, *u)).map_or(SeriesLabelPosition::UpperLeft, |c| c.0.clone())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nullspace::experiments::fig_3_6::{fig_3_6_report, Fig36Results, Fig36Row};
+    use nullspace::experiments::MeanStd;
+    use nullspace::sim::NoiseKind;
+
+    fn png_size(path: &Path) -> (u32, u32) {
+        let b = std::fs::read(path).unwrap();
+        assert_eq!(&b[..8], b"\x89PNG\r\n\x1a\n");
+        let be = |i: usize| u32::from_be_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
+        (be(16), be(20))
+    }
+
+    /// A fig-3.6 result of two sets and three levels, rounding-level (one exactly 0) under policy
+    /// noise and growing under observation noise.
+    fn fig36() -> Fig36Results {
+        let mut rows = Vec::new();
+        for kind in [NoiseKind::Policy, NoiseKind::Observation] {
+            for (k, set) in ["x", "x,y"].iter().enumerate() {
+                for noise in [0.0, 0.1, 0.2] {
+                    let v = match (kind, noise) {
+                        (_, n) if n == 0.0 => 1e-31 * (k + 1) as f64,
+                        (NoiseKind::Policy, _) if k == 1 => 0.0,
+                        (NoiseKind::Policy, _) => 2e-31,
+                        (NoiseKind::Observation, n) => 1e-2 * n * (k + 1) as f64,
+                    };
+                    let m = MeanStd { mean: v, std: v / 3.0 };
+                    rows.push(Fig36Row {
+                        estimator: nullspace::experiments::fig_3_6::Estimator::ClosedForm,
+                        set: set.to_string(),
+                        noise_kind: kind,
+                        noise,
+                        nppe: m,
+                        npoe: MeanStd { mean: 2.0 * m.mean, std: m.std },
+                        seconds: MeanStd { mean: 1e-3, std: 0.0 },
+                        trials: 2,
+                        samples: 100,
+                        dim: k + 1,
+                        dim_auto_correct: 1.0,
+                    });
+                }
+            }
+        }
+        Fig36Results { experiment: "fig-3.6".into(), trials: 2, seconds: 1.0, rows }
+    }
+
+    #[test]
+    fn fig_3_6_draws_the_reports_numbers_on_a_grid_of_four_panels() {
+        let rep = fig_3_6_report(1, fig36());
+        let dir = tempfile::tempdir().unwrap();
+        let drawn = write(dir.path(), &rep.figures[0], "nullspace test").unwrap();
+        assert_eq!(png_size(&dir.path().join("fig-3.6.png")), (1400, 1050));
+        assert_eq!(size(&drawn), (1400, 1050));
+        assert!(std::fs::read_to_string(dir.path().join("fig-3.6.svg")).unwrap().contains("NPOE"));
+        assert_eq!(drawn.panels.len(), 4);
+        for panel in &drawn.panels {
+            let kind = if panel.title.contains("policy noise (") { NoiseKind::Policy } else { NoiseKind::Observation };
+            let metric = panel.title.split(',').next().unwrap().to_lowercase();
+            for s in &panel.series {
+                let set = s.label.trim_matches(|c| c == '{' || c == '}');
+                // the exact 0 cannot sit on a log axis; the observation panels start at 10 %
+                let expected = match (kind, set) {
+                    (NoiseKind::Policy, "x,y") => vec![0.0],
+                    (NoiseKind::Policy, _) => vec![0.0, 10.0, 20.0],
+                    (NoiseKind::Observation, _) => vec![10.0, 20.0],
+                };
+                assert_eq!(s.points.iter().map(|p| p.x).collect::<Vec<_>>(), expected, "{} {}", panel.title, s.label);
+                for p in &s.points {
+                    let v = rep
+                        .ours
+                        .iter()
+                        .find(|v| {
+                            v.metric == metric
+                                && v.set.as_deref() == Some(set)
+                                && v.noise_kind == Some(kind)
+                                && v.noise == Some(p.x / 100.0)
+                        })
+                        .unwrap();
+                    assert_eq!((p.mean, p.std), (v.mean, v.std));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_panel_without_positive_values_still_renders() {
+        let mut rep = fig_3_6_report(1, fig36());
+        for v in &mut rep.figures[0].panels {
+            for s in &mut v.series {
+                for p in &mut s.points {
+                    p.mean = 0.0;
+                }
+            }
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let drawn = write(dir.path(), &rep.figures[0], "nullspace test").unwrap();
+        assert!(drawn.panels.iter().all(|p| p.series.iter().all(|s| s.points.is_empty())));
+        assert_eq!(png_size(&dir.path().join("fig-3.6.png")), (1400, 1050));
+    }
+}
