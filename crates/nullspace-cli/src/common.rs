@@ -34,6 +34,25 @@ pub fn timed<T>(f: impl FnOnce() -> T) -> (T, f64) {
     (v, t.elapsed().as_secs_f64())
 }
 
+/// Where a JSON output came from: the library's version and the command line (argv). Flatten it
+/// into a file's top level (`#[serde(flatten)] provenance: Provenance`) so that every output
+/// records both, as `reproduce`'s do; labelled thesis values come from
+/// `nullspace::experiments::tables::thesis_values`.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Provenance {
+    /// `nullspace::experiments::registry::VERSION`.
+    pub version: &'static str,
+    /// The command line, as the process received it.
+    pub command: Vec<String>,
+}
+
+impl Provenance {
+    /// This process's version and command line.
+    pub fn here() -> Self {
+        Provenance { version: nullspace::experiments::registry::VERSION, command: std::env::args().collect() }
+    }
+}
+
 /// Serialises `value` as pretty JSON to `path`, atomically.
 pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
     let s = serde_json::to_string_pretty(value).map_err(|e| Error::io(path, e))?;

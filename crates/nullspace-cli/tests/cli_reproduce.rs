@@ -92,7 +92,7 @@ fn a_table_prints_ratios_and_draws_the_json_beside_the_thesis() {
     let ours = find(&r["ours"], "lwcp", "ncpe", None)["mean"].as_f64().unwrap();
     let line = stdout.lines().find(|l| l.starts_with("LWCP ") && l.contains(" NCPE ")).unwrap();
     let printed: f64 = line.split_whitespace().last().unwrap().parse().unwrap();
-    assert!((printed / (ours / 0.0871) - 1.0).abs() < 5e-3, "{line} vs {ours}");
+    assert!((printed / (ours / 0.0871) - 1.0).abs() < 1e-2, "{line} vs {ours}");
     // the figure, next to the JSON: bars of exactly these numbers
     let fig = figure(dir.path(), "table-3.2", (1000, 680));
     let panel = &fig["panels"][0];

@@ -25,3 +25,30 @@ mod tests {
         assert_eq!(super::fmt_num(f64::NAN), "NaN");
     }
 }
+
+/// `v` to `digits` significant digits in positional notation (`4566.3` → `4570` for 3, `0.03554`
+/// → `0.0355`): ratios and factors in prose; NaN, infinities and 0 as Rust prints them.
+pub fn fmt_sig(v: f64, digits: usize) -> String {
+    if !v.is_finite() || v == 0.0 {
+        return format!("{v}");
+    }
+    let magnitude = v.abs().log10().floor() as i32;
+    let decimals = (digits as i32 - 1 - magnitude).max(0) as usize;
+    let scale = 10f64.powi(magnitude + 1 - digits as i32);
+    let rounded = if decimals == 0 { (v / scale).round() * scale } else { v };
+    format!("{rounded:.decimals$}")
+}
+
+#[cfg(test)]
+mod sig_tests {
+    #[test]
+    fn significant_digits() {
+        let f = super::fmt_sig;
+        assert_eq!(f(4566.277, 3), "4570");
+        assert_eq!(f(0.035536, 3), "0.0355");
+        assert_eq!(f(1.18, 3), "1.18");
+        assert_eq!(f(124.531, 3), "125");
+        assert_eq!(f(4.075, 3), "4.08");
+        assert_eq!(f(-0.5, 2), "-0.50");
+    }
+}

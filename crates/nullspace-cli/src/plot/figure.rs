@@ -131,7 +131,11 @@ where
     let Some((lo, hi)) = y_range(panel) else {
         let (w, h) = area.dim_in_pixel();
         let style = (FAMILY, 16).into_font().color(&BLACK).pos(Pos::new(HPos::Center, VPos::Center));
-        area.draw(&Text::new(format!("{}: no positive value to draw", panel.title), (w as i32 / 2, h as i32 / 2), style))?;
+        area.draw(&Text::new(
+            format!("{}: no positive value to draw", panel.title),
+            (w as i32 / 2, h as i32 / 2),
+            style,
+        ))?;
         return Ok(());
     };
     let bars = panel.style == Style::Bars;
@@ -165,9 +169,13 @@ where
     mesh.draw()?;
     if bars {
         let style = (FAMILY, 16).into_font().color(&BLACK).pos(Pos::new(HPos::Center, VPos::Top));
-        chart.draw_series(panel.categories.iter().enumerate().map(|(i, c)| {
-            EmptyElement::at((i as f64, lo)) + Text::new(c.clone(), (0, 8), style.clone())
-        }))?;
+        chart.draw_series(
+            panel
+                .categories
+                .iter()
+                .enumerate()
+                .map(|(i, c)| EmptyElement::at((i as f64, lo)) + Text::new(c.clone(), (0, 8), style.clone())),
+        )?;
     }
     let n = panel.series.len().max(1) as f64;
     let width = 0.8 / n;

@@ -543,7 +543,9 @@ pub fn fig_3_6_report(seed: u64, r: Fig36Results) -> super::registry::Report {
             if !series.is_empty() {
                 let title = match kind {
                     NoiseKind::Policy => format!("{}, policy noise (rounding level)", metric.to_uppercase()),
-                    NoiseKind::Observation => format!("{}, observation noise (0 %: see policy noise)", metric.to_uppercase()),
+                    NoiseKind::Observation => {
+                        format!("{}, observation noise (0 %: see policy noise)", metric.to_uppercase())
+                    }
                 };
                 panels.push(noise_panel(&title, metric, Style::ErrorBars, series));
             }

@@ -163,7 +163,9 @@ pub fn fig_3_8_report(seed: u64, r: ExperimentResult) -> super::registry::Report
     rep.note = note;
     let series = ["ncpe", "ncce"]
         .iter()
-        .map(|m| noise_series(&format!("{} (LWCP)", m.to_uppercase()), &cells(&rep, "lwcp", m, NoiseKind::Policy, None)))
+        .map(|m| {
+            noise_series(&format!("{} (LWCP)", m.to_uppercase()), &cells(&rep, "lwcp", m, NoiseKind::Policy, None))
+        })
         .collect();
     let mut panel = noise_panel(
         &format!("LWCP, mean ± std over {} trial(s) per level (bands)", rep.trials()),

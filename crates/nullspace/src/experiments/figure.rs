@@ -85,10 +85,8 @@ pub fn metric_label(metric: &str) -> String {
 
 /// A line series of `values` against their noise level (per cent), in order of the level.
 pub fn noise_series(label: &str, values: &[&Value]) -> Series {
-    let mut points: Vec<Point> = values
-        .iter()
-        .filter_map(|v| v.noise.map(|n| Point { x: 100.0 * n, mean: v.mean, std: v.std }))
-        .collect();
+    let mut points: Vec<Point> =
+        values.iter().filter_map(|v| v.noise.map(|n| Point { x: 100.0 * n, mean: v.mean, std: v.std })).collect();
     points.sort_by(|a, b| a.x.total_cmp(&b.x));
     Series { label: label.into(), thesis: false, points }
 }
@@ -153,8 +151,6 @@ pub fn compare_bars(r: &Report, methods: &[&str], metrics: &[&str]) -> Figure {
 pub fn cells<'a>(r: &'a Report, method: &str, metric: &str, kind: NoiseKind, set: Option<&str>) -> Vec<&'a Value> {
     r.ours
         .iter()
-        .filter(|v| {
-            v.method == method && v.metric == metric && v.noise_kind == Some(kind) && v.set.as_deref() == set
-        })
+        .filter(|v| v.method == method && v.metric == metric && v.noise_kind == Some(kind) && v.set.as_deref() == set)
         .collect()
 }

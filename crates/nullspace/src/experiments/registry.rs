@@ -213,9 +213,11 @@ pub fn names() -> Vec<&'static str> {
 
 /// The experiment called `name`, or an error listing the names.
 pub fn find(name: &str) -> Result<&'static dyn Experiment> {
-    registry().iter().copied().find(|e| e.name() == name).ok_or_else(|| {
-        Error::Invalid(format!("unknown experiment '{name}' (expected one of: {})", names().join(", ")))
-    })
+    registry()
+        .iter()
+        .copied()
+        .find(|e| e.name() == name)
+        .ok_or_else(|| Error::Invalid(format!("unknown experiment '{name}' (expected one of: {})", names().join(", "))))
 }
 
 /// A report with the header fields every experiment fills the same way.

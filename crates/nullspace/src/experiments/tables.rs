@@ -454,20 +454,26 @@ pub fn row_values(row: &MethodRow) -> Vec<super::registry::Value> {
     POLICY_METRICS.iter().chain(&["models"]).zip(ms).map(|(k, m)| Value::new(&row.method, k, m)).collect()
 }
 
-/// The report of a table run `r` (a run of [`run_table`] at any size): our rows and the thesis'
-/// (Table 3.1's ×10⁻³ applied), the note on what differs, and the bar chart beside the thesis.
-pub fn table_report(table: Table, seed: u64, r: ExperimentResult) -> super::registry::Report {
-    use super::registry::{report, Details, Value};
+/// The thesis' numbers of `table` labelled `{method, metric, mean, std}`, in real units (Table
+/// 3.1's ×10⁻³ applied): what every JSON output writes as `"thesis"`.
+pub fn thesis_values(table: Table) -> Vec<super::registry::Value> {
     let unit = if table == Table::T31 { 1e-3 } else { 1.0 };
-    let thesis: Vec<Value> = table
+    table
         .thesis()
         .iter()
         .flat_map(|t| {
             POLICY_METRICS.iter().zip(t.values).map(move |(k, (m, s))| {
-                Value::new(t.method, k, MeanStd { mean: m * unit, std: s * unit })
+                super::registry::Value::new(t.method, k, MeanStd { mean: m * unit, std: s * unit })
             })
         })
-        .collect();
+        .collect()
+}
+
+/// The report of a table run `r` (a run of [`run_table`] at any size): our rows and the thesis'
+/// (Table 3.1's ×10⁻³ applied), the note on what differs, and the bar chart beside the thesis.
+pub fn table_report(table: Table, seed: u64, r: ExperimentResult) -> super::registry::Report {
+    use super::registry::{report, Details};
+    let thesis = thesis_values(table);
     let ours = r.rows.iter().flat_map(row_values).collect();
     let note = table_note(table, &r);
     let mut rep = report(&table, seed, Details::Policy(r));
@@ -481,14 +487,15 @@ pub fn table_report(table: Table, seed: u64, r: ExperimentResult) -> super::regi
 /// One line on what differs from the thesis and why, with this run's numbers (docs/policy.md,
 /// "Why our wiping errors are larger than the thesis'").
 fn table_note(table: Table, r: &ExperimentResult) -> String {
+    use crate::format::fmt_sig;
     let ncpe = |m: &str| r.rows.iter().find(|x| x.method == m).map_or(f64::NAN, |x| x.ncpe.mean);
     let th = table.thesis();
     let cover = r.test_coverage.map_or(f64::NAN, |c| 100.0 * c.mean);
     format!(
-        "NCPE of LWCC over LWCP: ours {:.2}, the thesis' {:.3}. {cover:.0} % of our test states lie inside a \
+        "NCPE of LWCC over LWCP: ours {}, the thesis' {}. {cover:.0} % of our test states lie inside a \
          receptive field, the rest are extrapolated by the local models, while the learnt constraint is exact \
          (docs/policy.md, \"Why our wiping errors are larger than the thesis'\").",
-        ncpe("lwcc") / ncpe("lwcp"),
-        th[0].values[1].0 / th[1].values[1].0,
+        fmt_sig(ncpe("lwcc") / ncpe("lwcp"), 3),
+        fmt_sig(th[0].values[1].0 / th[1].values[1].0, 3),
     )
 }

@@ -58,7 +58,9 @@ fn header(r: &Fig36Results, o: &Fig36Options) {
 
 /// Why the policy-noise errors are rounding-level.
 fn policy_note() {
-    println!("  policy-noise data stay exactly in the null space (docs/methods.md §2.4): an exact estimator is unaffected,");
+    println!(
+        "  policy-noise data stay exactly in the null space (docs/methods.md §2.4): an exact estimator is unaffected,"
+    );
     println!("  its errors are rounding-level at every level");
 }
 

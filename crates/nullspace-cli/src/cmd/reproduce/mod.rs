@@ -116,8 +116,11 @@ pub struct Done {
 fn rerun(args: &Args, rep: &Report) -> String {
     let mut c = format!("nullspace reproduce {} --trials {} --seed {}", rep.name(), rep.trials(), args.seed);
     if matches!(rep.details, Details::Constraint(_)) {
-        let extra =
-            [("--policy-trials", args.policy_trials), ("--baseline-trials", args.baseline_trials), ("--baseline-samples", args.baseline_samples)];
+        let extra = [
+            ("--policy-trials", args.policy_trials),
+            ("--baseline-trials", args.baseline_trials),
+            ("--baseline-samples", args.baseline_samples),
+        ];
         for (flag, v) in extra {
             if let Some(v) = v {
                 c += &format!(" {flag} {v}");
@@ -153,7 +156,7 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(d) = &args.report {
         check_dir(d, "--report")?;
     }
-    let command: Vec<String> = std::env::args().collect();
+    let command = crate::common::Provenance::here().command;
     let mut done = Vec::new();
     for (i, e) in experiments.iter().enumerate() {
         if i > 0 {
@@ -199,7 +202,8 @@ pub fn run(args: Args) -> Result<()> {
         done.push(Done { report: rep, figures, rerun });
     }
     if all {
-        let parts: Vec<String> = done.iter().map(|d| format!("{} {:.1} s", d.report.name(), d.report.seconds())).collect();
+        let parts: Vec<String> =
+            done.iter().map(|d| format!("{} {:.1} s", d.report.name(), d.report.seconds())).collect();
         println!();
         let total: f64 = done.iter().map(|d| d.report.seconds()).sum();
         println!("reproduce all: {} (total {total:.1} s)", parts.join(", "));

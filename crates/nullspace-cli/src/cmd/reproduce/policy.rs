@@ -55,7 +55,11 @@ fn print_coverage(r: &ExperimentResult) {
 /// models `--model auto` chose, the coverage of the test states and the stage times.
 pub fn print_table(table: Table, rep: &Report, r: &ExperimentResult) {
     println!("{}: {}", table.name(), table.description());
-    let unit = if table == Table::T31 { " (the thesis prints Table 3.1 ×10⁻³; here every number is in real units)" } else { "" };
+    let unit = if table == Table::T31 {
+        " (the thesis prints Table 3.1 ×10⁻³; here every number is in real units)"
+    } else {
+        ""
+    };
     println!("{} trials, mean ± std{unit}", r.trials);
     println!();
     print!("{}", compare(rep).console(""));

@@ -80,7 +80,12 @@ pub fn markdown(dir: &Path, plots: Option<&Path>, done: &[Done], command: &[Stri
             }
         }
         let stages: Vec<String> = r.stages().0.iter().map(|(n, s)| format!("{n} {s:.1} s")).collect();
-        let _ = writeln!(md, "Stage times (summed over trials and parallel runs): {}; total {:.1} s.\n", stages.join(", "), r.seconds());
+        let _ = writeln!(
+            md,
+            "Stage times (summed over trials and parallel runs): {}; total {:.1} s.\n",
+            stages.join(", "),
+            r.seconds()
+        );
         let _ = writeln!(md, "Data: [{0}.json]({0}.json). Rerun alone: `{1}`", r.name(), d.rerun);
     }
     md

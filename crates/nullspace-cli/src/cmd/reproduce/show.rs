@@ -73,11 +73,7 @@ pub fn thesis_num(v: f64) -> String {
 
 /// A ratio with three significant digits.
 pub fn ratio(v: f64) -> String {
-    if !v.is_finite() || v == 0.0 {
-        return format!("{v}");
-    }
-    let digits = (2 - v.abs().log10().floor() as i32).max(0) as usize;
-    format!("{v:.digits$}")
+    nullspace::format::fmt_sig(v, 3)
 }
 
 /// `mean ± std` with three significant digits in scientific notation (the figures' cells).
@@ -177,7 +173,13 @@ pub fn noise_rows(r: &Report, method: &str, bound: &str) -> TextTable {
             let mut row = vec![format!("{:.0} %", l * 100.0)];
             for m in metrics {
                 let v = cells.iter().find(|v| v.metric == m && v.noise == Some(*l));
-                row.push(v.map_or("–".into(), |v| if m == "models" { format!("{:.0} ± {:.0}", v.mean, v.std) } else { ms(v) }));
+                row.push(v.map_or("–".into(), |v| {
+                    if m == "models" {
+                        format!("{:.0} ± {:.0}", v.mean, v.std)
+                    } else {
+                        ms(v)
+                    }
+                }));
             }
             row.push(if Some(l) == lv.last() { bound.into() } else { "–".into() });
             row
