@@ -446,6 +446,9 @@ fn summarise(estimator: Estimator, set: &str, kind: NoiseKind, level: f64, cell:
 /// Figure 3.6 in the [registry](super::registry).
 pub struct Fig36;
 
+/// The thesis' statement in a table cell beside each of ours.
+pub const THESIS_CELL: &str = "very low, flat 2–20 %";
+
 /// The thesis' statement of the result (it prints no numbers).
 pub const THESIS: &str =
     "errors \"very low\", nearly flat from 2 % to 20 % noise of either kind, rising with the number of constraints";

@@ -491,11 +491,21 @@ fn table_note(table: Table, r: &ExperimentResult) -> String {
     let ncpe = |m: &str| r.rows.iter().find(|x| x.method == m).map_or(f64::NAN, |x| x.ncpe.mean);
     let th = table.thesis();
     let cover = r.test_coverage.map_or(f64::NAN, |c| 100.0 * c.mean);
-    format!(
-        "NCPE of LWCC over LWCP: ours {}, the thesis' {}. {cover:.0} % of our test states lie inside a \
-         receptive field, the rest are extrapolated by the local models, while the learnt constraint is exact \
-         (docs/policy.md, \"Why our wiping errors are larger than the thesis'\").",
+    let ratios = format!(
+        "NCPE of LWCC over LWCP: ours {}, the thesis' {}.",
         fmt_sig(ncpe("lwcc") / ncpe("lwcp"), 3),
         fmt_sig(th[0].values[1].0 / th[1].values[1].0, 3),
-    )
+    );
+    if cover < 50.0 {
+        format!(
+            "{ratios} {cover:.0} % of our test states lie inside a receptive field, the rest are extrapolated by the \
+             local models, while the learnt constraint is exact (docs/policy.md, \"Why our wiping errors are larger \
+             than the thesis'\")."
+        )
+    } else {
+        format!(
+            "{ratios} {cover:.0} % of our test states lie inside a receptive field, so extrapolation does not explain \
+             the gap here; docs/policy.md's measured diagnosis covers Tables 3.2 and 3.3, not this one."
+        )
+    }
 }

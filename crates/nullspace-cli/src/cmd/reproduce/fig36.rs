@@ -3,12 +3,9 @@
 
 use super::show::set_grid;
 use crate::common::fmt_num;
-use nullspace::experiments::fig_3_6::{Estimator, Fig36Options, Fig36Results, Fig36Row};
+use nullspace::experiments::fig_3_6::{Estimator, Fig36Options, Fig36Results, Fig36Row, THESIS_CELL};
 use nullspace::experiments::registry::Report;
 use nullspace::sim::NoiseKind;
-
-/// What the thesis says of every cell (it prints no numbers).
-const THESIS_CELL: &str = "very low, flat 2–20 %";
 
 /// Prints Figure 3.6's experiment: the closed form's mean ± std at the first, middle and last
 /// noise level (every level and every estimator's grid of means with `verbose`).

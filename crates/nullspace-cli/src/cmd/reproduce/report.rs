@@ -4,7 +4,7 @@
 
 use super::show::{compare, noise_rows, set_grid};
 use super::Done;
-use nullspace::experiments::fig_3_6::Estimator;
+use nullspace::experiments::fig_3_6::{Estimator, THESIS_CELL};
 use nullspace::experiments::registry::{Details, VERSION};
 use nullspace::sim::NoiseKind;
 use nullspace::Result;
@@ -54,13 +54,15 @@ pub fn markdown(dir: &Path, plots: Option<&Path>, done: &[Done], command: &[Stri
         let _ = writeln!(md, "\n## {} ({})\n\n{}\n", r.name(), r.reference, r.title);
         match &r.details {
             Details::Constraint(_) => {
-                let thesis = r.thesis_statement.as_deref().unwrap_or("–");
                 for kind in [NoiseKind::Policy, NoiseKind::Observation] {
                     for metric in ["nppe", "npoe"] {
                         let _ = writeln!(md, "Closed form, {kind} noise, mean ± std over trials:\n");
-                        let t = set_grid(r, Estimator::ClosedForm.name(), metric, kind, true, thesis);
+                        let t = set_grid(r, Estimator::ClosedForm.name(), metric, kind, true, THESIS_CELL);
                         let _ = writeln!(md, "{}", t.markdown());
                     }
+                }
+                if let Some(s) = &r.thesis_statement {
+                    let _ = writeln!(md, "Thesis: {s}.\n");
                 }
             }
             Details::Policy(_) if r.thesis.is_empty() => {
