@@ -4,6 +4,7 @@
 
 pub mod fig_3_6;
 pub mod fig_3_8;
+pub mod generalise;
 pub mod tables;
 
 use serde::{Deserialize, Serialize};

@@ -5,26 +5,27 @@
 use super::policy::NullSpacePolicy;
 use super::rollout::Kinematics;
 use crate::error::{Error, Result};
-use crate::policy::LocalLinearPolicy;
+use crate::policy::Policy;
 use nalgebra::DVector;
 
-/// A [`LocalLinearPolicy`] driving the simulated arm: `π(x) = π̃(x)` (thesis eq. 2.18). Its
-/// states are `(q, context)` with `Q` joint angles first, so its context is the `P − Q`
-/// coordinates after them (for the wiping policy the centre `(c_x, c_y)`).
+/// A learnt [`Policy`] of any model class driving the simulated arm: `π(x) = π̃(x)` (thesis eq.
+/// 2.18 for local linear models, `G(x)θ` for the others). Its states are `(q, context)` with `Q`
+/// joint angles first, so its context is the `P − Q` coordinates after them (for the wiping
+/// policy the centre `(c_x, c_y)`).
 #[derive(Debug, Clone, Copy)]
 pub struct LearntPolicy<'a> {
     /// The learnt policy.
-    pub policy: &'a LocalLinearPolicy,
+    pub policy: &'a Policy,
 }
 
 impl<'a> LearntPolicy<'a> {
     /// Wraps `policy`; its states must start with its `Q` action (joint) coordinates.
-    pub fn new(policy: &'a LocalLinearPolicy) -> Result<Self> {
-        if policy.p() < policy.q {
+    pub fn new(policy: &'a Policy) -> Result<Self> {
+        if policy.p() < policy.q() {
             return Err(Error::Shape(format!(
                 "a learnt policy on {}-dimensional states cannot drive {} joints: the states must start with the joint angles",
                 policy.p(),
-                policy.q
+                policy.q()
             )));
         }
         Ok(LearntPolicy { policy })
@@ -33,40 +34,48 @@ impl<'a> LearntPolicy<'a> {
 
 impl NullSpacePolicy for LearntPolicy<'_> {
     fn context_dim(&self) -> usize {
-        self.policy.p() - self.policy.q
+        self.policy.p() - self.policy.q()
     }
 
     fn check(&self, dof: usize) -> Result<()> {
-        if self.policy.q != dof {
+        if self.policy.q() != dof {
             return Err(Error::Shape(format!(
                 "the learnt policy has {} actions but the robot has {dof} joints",
-                self.policy.q
+                self.policy.q()
             )));
         }
         Ok(())
     }
 
+    /// `π̃(x)`; NaN where the model cannot be evaluated, so that the rollout stops there with a
+    /// divergence error.
     fn action(&self, x: &[f64], _kin: &Kinematics) -> DVector<f64> {
-        self.policy.predict(x)
+        match self.policy {
+            Policy::LocalLinear(p) => p.predict(x),
+            other => match other.predict_all(x) {
+                Ok(v) => DVector::from_vec(v),
+                Err(_) => DVector::from_element(other.q(), f64::NAN),
+            },
+        }
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::policy::{Method, ReceptiveFields, Weighting};
+    use crate::policy::{LocalLinearPolicy, Method, ReceptiveFields, Weighting};
     use crate::robot::Robot;
     use crate::sim::{CoordinateConstraint, LinearAttractor, Rollout, RolloutLabels, SurfaceConstraint, Wiping};
 
     /// One local model `π̃(x) = B x̄` with `B = [−I | 0]`: the linear attractor `π = −q`.
-    fn attractor_as_learnt(q: usize, context: usize) -> LocalLinearPolicy {
+    fn attractor_as_learnt(q: usize, context: usize) -> Policy {
         let p = q + context;
         let f = ReceptiveFields::new(p, vec![0.0; p], 1.0, Weighting::Gaussian).unwrap();
         let mut b = vec![0.0; q * (p + 1)];
         for i in 0..q {
             b[i * (p + 1) + i] = -1.0;
         }
-        LocalLinearPolicy::new(Method::Lwcp, f, q, b).unwrap()
+        Policy::LocalLinear(LocalLinearPolicy::new(Method::Lwcp, f, q, b).unwrap())
     }
 
     #[test]
@@ -118,7 +127,7 @@ mod tests {
             .unwrap_err();
         assert!(e.to_string().contains("6 actions"), "{e}");
         let f = ReceptiveFields::new(2, vec![0.0; 2], 1.0, Weighting::Gaussian).unwrap();
-        let narrow = LocalLinearPolicy::new(Method::Dpl, f, 3, vec![0.0; 9]).unwrap();
+        let narrow = Policy::LocalLinear(LocalLinearPolicy::new(Method::Dpl, f, 3, vec![0.0; 9]).unwrap());
         assert!(LearntPolicy::new(&narrow).is_err());
         // the wiping policy's context is the same length, so either drives the same rollout
         assert_eq!(Wiping::default().context_dim(), lp.context_dim());

@@ -1,16 +1,19 @@
 //! The simulator of constrained motion (docs/methods.md §2): null-space policies ([`policy`]), constraints
 //! with their task-space policies ([`constraint`]), explicit-Euler rollout with noise
-//! ([`rollout`]) and the data sets of the thesis' experiments ([`recipe`]).
+//! ([`rollout`]), closed-loop comparison of a policy with the true one on a wiping surface
+//! ([`closed_loop`]) and the data sets of the thesis' experiments ([`recipe`]).
 //!
 //! Every simulated action decomposes as `u_full = A⁺b + N(π + ε)` (thesis eq. 2.2) with
 //! `A = Λ Φ_A(x)` (3.12); the learner sees the null-space part `u`.
 
+pub mod closed_loop;
 pub mod constraint;
 pub mod learnt;
 pub mod policy;
 pub mod recipe;
 pub mod rollout;
 
+pub use closed_loop::{ClosedLoop, PathMetrics, SurfaceFrame, ToolPath};
 pub use constraint::{Constraint, Coordinate, CoordinateConstraint, SurfaceConstraint};
 pub use learnt::LearntPolicy;
 pub use policy::{JointLimitAvoidance, LinearAttractor, NullSpacePolicy, Wiping};
