@@ -21,6 +21,7 @@ use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 ///   nullspace learn-constraint wipe.npz --out constraint.json
 ///   nullspace learn-policy wipe.npz --method lwcp --constraint-model constraint.json --out policy.json
 ///   nullspace evaluate policy.json wipe.npz
+///   nullspace rollout policy.json --surface 10,-5,0.1,0.05 --out rollout.npz
 ///   nullspace reproduce all
 ///
 /// Errors on user input print one line on stderr and exit with code 2; no partial output files.
@@ -52,6 +53,8 @@ enum Command {
         about = "A full demo on built-in data: simulate, learn constraints and policies, reproduce on a new surface."
     )]
     Demo(cmd::demo::Args),
+    #[command(about = "Drive a learnt policy in closed loop under a wiping surface, beside the true policy.")]
+    Rollout(cmd::rollout::Args),
     #[command(about = "Reproduce one of the thesis' experiments (or all) and print it beside the thesis' numbers.")]
     Reproduce(cmd::reproduce::Args),
 }
@@ -108,6 +111,7 @@ fn main() {
         Command::Predict(a) => cmd::predict::run(a),
         Command::Evaluate(a) => cmd::evaluate::run(a),
         Command::Learn(a) => cmd::learn::run(a),
+        Command::Rollout(a) => cmd::rollout::run(a),
         Command::Reproduce(a) => cmd::reproduce::run(a),
         Command::Demo(a) => cmd::demo::run(a),
     };

@@ -93,6 +93,11 @@ fn the_demo_writes_every_file_and_its_numbers_hold() {
     let o = nullspace(&["demo", "--out", d, "--seed", "1"]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     let stdout = text(&o.stdout);
+    // the story first: one line each for the constraint, the thesis' method, the selected model
+    let head: Vec<&str> = stdout.lines().take(10).collect();
+    for (k, part) in ["nullspace demo", "constraint", "thesis", "", "", "selected", "new surface"].iter().enumerate() {
+        assert!(head[k].trim_start().starts_with(part), "line {k}: {}", head[k]);
+    }
     for part in [
         "1. Demonstrations",
         "2. Constraint",
@@ -118,15 +123,20 @@ fn the_demo_writes_every_file_and_its_numbers_hold() {
         "policy-lwcp.json",
         "policy-lwcc.json",
         "policy-dpl.json",
+        "policy-auto.json",
         "rollouts.npz",
         "report.json",
         "tool-path.png",
+        "control.png",
+        "errors.png",
         "spectrum.png",
     ] {
         assert!(files.contains(&f) && dir.join(f).is_file(), "{f}");
     }
     assert_eq!(png_size(&dir.join("tool-path.png")), (900, 860));
     assert_eq!(png_size(&dir.join("spectrum.png")), (1000, 700));
+    assert_eq!(png_size(&dir.join("control.png")), (900, 860));
+    assert_eq!(png_size(&dir.join("errors.png")), (1000, 650));
     // no temporary file is left behind
     assert!(std::fs::read_dir(&dir).unwrap().all(|e| !e.unwrap().file_name().to_string_lossy().starts_with('.')));
 
@@ -159,7 +169,15 @@ fn the_demo_writes_every_file_and_its_numbers_hold() {
     assert!(pols.iter().all(|p| p.fields == pols[0].fields && p.p() == 9 && p.q == 7));
     assert_eq!(r["fields"]["models"].as_u64().unwrap() as usize, pols[0].models());
     let rows = r["policies"].as_array().unwrap();
-    assert_eq!(rows.iter().map(|p| p["method"].as_str().unwrap()).collect::<Vec<_>>(), ["lwcp", "lwcc", "dpl"]);
+    assert_eq!(rows.iter().map(|p| p["method"].as_str().unwrap()).collect::<Vec<_>>(), ["lwcp", "lwcc", "dpl", "auto"]);
+    // the selected model: a tool-frame task-space member (from the wiping data alone), its file
+    // loads and predicts what the report scored
+    let auto = nullspace::policy::Policy::load(&dir.join("policy-auto.json")).unwrap();
+    let sel = r["selection"]["model"].as_str().unwrap();
+    assert!(sel.starts_with("task:J=tool") && auto.describe() == sel && rows[3]["model"] == sel, "{sel}");
+    let cands = r["selection"]["candidates"].as_array().unwrap();
+    let best = cands.iter().map(|c| c["score"].as_f64().unwrap()).fold(f64::INFINITY, f64::min);
+    assert!(r["selection"]["score"].as_f64().unwrap() <= best * 1.02);
     for p in rows {
         assert_eq!(p["test_samples"], 150);
         // N is a projection, so ‖Nπ − Nπ̃‖ ≤ ‖π − π̃‖: NCPE never exceeds NUPE
@@ -177,8 +195,16 @@ fn the_demo_writes_every_file_and_its_numbers_hold() {
         }
     }
     let rollouts = r["reproduction"]["rollouts"].as_array().unwrap();
-    assert_eq!(rollouts.len(), 4);
+    assert_eq!(rollouts.len(), 5);
     assert_eq!(rollouts[0]["metrics"]["rms_to_true_mm"].as_f64(), Some(0.0));
+    // the selected model wipes the new surface, far closer to the true path than the local
+    // models that extrapolate there (from 7 demonstrations, each one trajectory from q0, its
+    // radius is near the true policy's, not within the generalise experiment's 10 %)
+    let m = |k: usize, f: &str| rollouts[k]["metrics"][f].clone();
+    assert_eq!(rollouts[4]["policy"], "auto");
+    assert_eq!(m(4, "wipes"), true, "{}", rollouts[4]["metrics"]);
+    assert!(m(4, "radius_error").as_f64().unwrap() < 0.25, "{}", rollouts[4]["metrics"]);
+    assert!(m(4, "mean_to_true_mm").as_f64().unwrap() < 0.5 * m(1, "mean_to_true_mm").as_f64().unwrap());
     let (_, t0) = read_array(&dir.join("rollouts.npz"), "true_tool").unwrap();
     for ro in rollouts {
         let Some(m) = ro["metrics"].as_object() else { continue };

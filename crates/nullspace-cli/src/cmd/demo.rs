@@ -1,11 +1,12 @@
 //! `nullspace demo`: the whole story on built-in data (thesis Table 3.2 setting). Simulate wiping
 //! from `q0` under random surfaces, hold one surface out, learn each training surface's constraint
-//! (closed form), learn the policy with LWCP, LWCC and DPL, evaluate them on the held-out surface,
-//! and drive the arm with the learnt policies under that new surface next to the true policy.
+//! (closed form), learn the policy with the thesis' local LWCP, LWCC and DPL and with the model
+//! `--model auto` selects, evaluate them on the held-out surface, and drive the arm with the learnt
+//! policies under that new surface next to the true policy (the library's closed loop,
+//! `sim::closed_loop`).
 
-mod plots;
+pub(crate) mod plots;
 mod report;
-mod wipe;
 
 use crate::common::{progress, spinner, timed, write_json};
 use nalgebra::DMatrix;
@@ -15,16 +16,18 @@ use nullspace::data::split::hold_out;
 use nullspace::experiments::tables::{random_split, StageTimes, Table};
 use nullspace::metrics::policy::PolicyErrors;
 use nullspace::metrics::projection::projection_errors;
-use nullspace::policy::{FieldOptions, LocalLinearPolicy, Method, PolicyLearner, ReceptiveFields};
+use nullspace::policy::select::{family, select};
+use nullspace::policy::{FieldOptions, Method, Policy, PolicyLearner, ReceptiveFields};
+use nullspace::sim::closed_loop::{path_metrics, ClosedLoop, PathMetrics, ToolPath};
 use nullspace::sim::recipe::{random_surface, Plan, Q0};
-use nullspace::sim::{
-    LearntPolicy, Noise, NoiseKind, NullSpacePolicy, Recipe, RecipeOptions, Rollout, RolloutLabels, Wiping, DT,
-};
+use nullspace::sim::{LearntPolicy, Noise, NoiseKind, Recipe, RecipeOptions, SurfaceConstraint, Wiping, DT};
 use nullspace::{Dataset, Error, Result};
-use report::{ConstraintRow, ControlRow, FieldsRow, PolicyRow, Report, Reproduction, RolloutRow, Setting, SurfaceRow};
+use report::{
+    CandidateRow, ConstraintRow, ControlRow, CoveredRow, FieldsRow, PolicyRow, Report, Reproduction, RolloutRow,
+    SelectionRow, Setting, SurfaceRow,
+};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use wipe::{path_metrics, tool_path, SurfaceFrame, ToolPath};
 
 /// Arguments of `demo`: the whole story on built-in data.
 ///
@@ -32,15 +35,20 @@ use wipe::{path_metrics, tool_path, SurfaceFrame, ToolPath};
 ///   1. simulate the LWR-III wiping from q0 under N random surfaces (150 steps each);
 ///   2. hold one surface out; learn each training surface's constraint Λ̃ with the closed form
 ///      (Φ_A = J_axes from the data, S = 3 or from the spectrum) and score it (NPPE, NPOE);
-///   3. learn the unconstrained policy with LWCP (using the learnt Ñ), LWCC and DPL on shared
-///      receptive fields (s = 25) and score them on the held-out surface (NUPE, NCPE, NCCE);
+///   3. learn the unconstrained policy with the thesis' local linear LWCP (using the learnt Ñ),
+///      LWCC and DPL on shared receptive fields (s = 25), and with the model `--model auto`
+///      selects (LWCP objective, leave-one-surface-out cross-validation, docs/policy.md); score
+///      them on the held-out surface (NUPE, NCPE, NCCE), the local ones also on the held-out states
+///      their fields cover;
 ///   4. drive the arm from q0 under the held-out surface with each learnt policy and with the true
-///      one, compare the tool paths (RMS distance, radius and turns about the wiping target), and do
+///      one, compare the tool paths (distance, radius and turns about the wiping target), and do
 ///      the same under the demonstrated surfaces as a control.
-/// Writes into DIR: data.npz (the demonstrations), constraint.json, policy-{lwcp,lwcc,dpl}.json,
-/// rollouts.npz (joint and tool paths of the reproductions), report.json (every number),
-/// tool-path.png and spectrum.png. The directory is built aside and swapped into place; an
-/// existing DIR is replaced only when it is a demo directory holding no other files.
+/// The first lines printed tell the story, each with its number; the details follow.
+/// Writes into DIR: data.npz (the demonstrations), constraint.json,
+/// policy-{lwcp,lwcc,dpl,auto}.json, rollouts.npz (joint and tool paths of the reproductions),
+/// report.json (every number), tool-path.png, control.png, errors.png and spectrum.png. The
+/// directory is built aside and swapped into place; an existing DIR is replaced only when it is a
+/// demo directory holding no other files.
 /// One seed gives the same numbers every time (timings aside). See docs/demo.md.
 #[derive(clap::Args)]
 #[command(verbatim_doc_comment)]
@@ -76,8 +84,17 @@ pub struct Args {
     pub scale: f64,
 }
 
-/// The methods, in the order they are learnt and reported.
+/// The local linear methods, in the order they are learnt and reported (the selected model follows).
 const METHODS: [Method; 3] = [Method::Lwcp, Method::Lwcc, Method::Dpl];
+
+/// The report's name of the selected model (`--model auto`).
+const AUTO: &str = "auto";
+
+/// A learnt policy with its name in the report: `lwcp`, `lwcc`, `dpl` or [`AUTO`].
+struct Learnt {
+    name: &'static str,
+    policy: Policy,
+}
 
 /// Stages timed one after another, each with a spinner while it runs.
 struct Stages {
@@ -174,19 +191,22 @@ fn constraint_row(
     })
 }
 
-/// Rolls `policy` out from `q0` under the held-out surface, without noise.
-fn reproduce(
-    plan: &Plan,
-    policy: &dyn NullSpacePolicy,
-    label: i64,
-    steps: usize,
-    frame: &SurfaceFrame,
-) -> Result<ToolPath> {
-    let surface = random_surface(plan.seed, label as usize);
-    let labels = RolloutLabels { constraint: label, pose: 0, trajectory: 0 };
-    let mut rng = nullspace::rng::stream(plan.seed, &[0x6465_6d6f]);
-    let d = Rollout::new(&plan.robot, policy, &surface).steps(steps).run(&Q0, labels, &mut rng)?;
-    tool_path(&plan.robot, &d, DT, frame)
+/// The closed loop under `surface` from `q0`, beside the plan's true policy, without noise.
+fn closed_loop<'a>(plan: &'a Plan, surface: &'a SurfaceConstraint, steps: usize) -> ClosedLoop<'a> {
+    ClosedLoop { robot: &plan.robot, surface, truth: plan.policy(), radius: Wiping::default().radius, steps, dt: DT }
+}
+
+/// Errors of `policy` on `test` (NaN where a metric needs what the data lack).
+fn policy_row(name: &str, policy: &Policy, test: &Dataset) -> Result<PolicyRow> {
+    let e = PolicyErrors::evaluate(test, &policy.predict_all(&test.x)?)?;
+    Ok(PolicyRow {
+        method: name.to_string(),
+        model: policy.describe(),
+        nupe: e.nupe.unwrap_or(f64::NAN),
+        ncpe: e.ncpe.unwrap_or(f64::NAN),
+        ncce: e.ncce.unwrap_or(f64::NAN),
+        test_samples: test.len(),
+    })
 }
 
 /// Runs the subcommand.
@@ -226,11 +246,11 @@ pub fn run(args: Args) -> Result<()> {
         constraints.push(st.run("constraint errors", || constraint_row(&train, &model, &proj, label, &idx, &truth))?);
     }
 
-    // 3. Policies on shared receptive fields.
+    // 3. Policies: the thesis' local linear models on shared receptive fields, and the selected model.
     let fields: ReceptiveFields = st.run("centres", || {
         FieldOptions { scale: args.scale, seed: args.seed, ..Default::default() }.fit(&train.x, train.p)
     })?;
-    let mut policies: Vec<LocalLinearPolicy> = Vec::new();
+    let mut policies: Vec<Learnt> = Vec::new();
     for m in METHODS {
         let learner = PolicyLearner::new(m).fields(fields.clone());
         let bar = progress(fields.len() as u64, &format!("fit {}", m.name()));
@@ -238,22 +258,55 @@ pub fn run(args: Args) -> Result<()> {
             timed(|| learner.fit_with_progress(&train, (m == Method::Lwcp).then_some(proj.as_slice()), &|| bar.inc(1)));
         bar.finish_and_clear();
         st.times.add(&format!("fit {}", m.name()), t);
-        policies.push(p?);
+        policies.push(Learnt { name: m.name(), policy: Policy::LocalLinear(p?) });
     }
-    let rows: Vec<PolicyRow> = st.run("evaluate", || {
-        policies
-            .iter()
-            .map(|p| {
-                let e = PolicyErrors::evaluate(&test, &p.predict_all(&test.x)?)?;
-                Ok(PolicyRow {
-                    method: p.method.name().to_string(),
-                    nupe: e.nupe.unwrap_or(f64::NAN),
-                    ncpe: e.ncpe.unwrap_or(f64::NAN),
-                    ncce: e.ncce.unwrap_or(f64::NAN),
-                    test_samples: test.len(),
+    // Selection leaves one training surface out at a time: it needs two of them.
+    let selection = if train.groups().len() >= 2 {
+        let s = st.run("select", || {
+            select(&train, Some(&proj), Method::Lwcp, &plan.robot, &family(&train, &plan.robot), args.seed)
+        })?;
+        let row = SelectionRow {
+            model: s.table[s.chosen].spec.to_string(),
+            ridge: s.policy.ridge,
+            parameters: s.table[s.chosen].parameters,
+            score: s.table[s.chosen].score,
+            candidates: s
+                .table
+                .iter()
+                .map(|c| CandidateRow {
+                    model: c.spec.to_string(),
+                    ridge: c.ridge,
+                    parameters: c.parameters,
+                    score: c.score,
                 })
-            })
-            .collect::<Result<Vec<_>>>()
+                .collect(),
+        };
+        policies.push(Learnt { name: AUTO, policy: Policy::Parametric(s.policy) });
+        Some(row)
+    } else {
+        None
+    };
+    let (rows, covered) = st.run("evaluate", || -> Result<(Vec<PolicyRow>, CoveredRow)> {
+        let rows = policies.iter().map(|p| policy_row(p.name, &p.policy, &test)).collect::<Result<Vec<_>>>()?;
+        // the held-out states inside some receptive field: where local models interpolate
+        let level = FieldOptions::default().coverage;
+        let inside: Vec<usize> = (0..test.len()).filter(|&i| fields.max_weight(test.x(i)) >= level).collect();
+        let sub = test.subset(&inside);
+        let on_covered = |name: &str| -> Result<Option<f64>> {
+            let p = policies.iter().find(|p| p.name == name).expect("learnt above");
+            if inside.is_empty() {
+                return Ok(None);
+            }
+            Ok(Some(policy_row(name, &p.policy, &sub)?.ncpe))
+        };
+        let covered = CoveredRow {
+            level,
+            samples: inside.len(),
+            fraction: inside.len() as f64 / test.len().max(1) as f64,
+            lwcp_ncpe: on_covered("lwcp")?,
+            lwcc_ncpe: on_covered("lwcc")?,
+        };
+        Ok((rows, covered))
     })?;
 
     // 4. Reproduction on the held-out surface.
@@ -262,50 +315,55 @@ pub fn run(args: Args) -> Result<()> {
         Some(c) if c.name() == nullspace::sim::Constraint::name(&surface) => {}
         _ => return Err(Error::Invalid(format!("surface {held} of the plan could not be rebuilt"))),
     }
-    let frame = SurfaceFrame::of(&surface);
     let wiping = Wiping::default();
     let (truth, learnt) = st.run("rollouts", || -> Result<(ToolPath, Vec<Result<ToolPath>>)> {
-        let truth = reproduce(&plan, plan.policy(), held, args.steps, &frame)?;
-        let learnt =
-            policies.iter().map(|p| reproduce(&plan, &LearntPolicy::new(p)?, held, args.steps, &frame)).collect();
+        let cl = closed_loop(&plan, &surface, args.steps);
+        let truth = cl.drive(plan.policy(), &Q0)?;
+        let learnt = policies.iter().map(|p| cl.drive(&LearntPolicy::new(&p.policy)?, &Q0)).collect();
         Ok((truth, learnt))
     })?;
     // The control: the same rollouts under the demonstrated surfaces, where the learnt policies
-    // only have to reproduce what they were shown.
+    // only have to reproduce what they were shown. The paths under the first are drawn.
     let train_labels: Vec<i64> = train.groups().keys().copied().collect();
-    let (control, control_true_wiping) = st.run("control rollouts", || -> Result<(Vec<ControlRow>, usize)> {
-        let mut per: Vec<Vec<Option<wipe::PathMetrics>>> = vec![Vec::new(); policies.len()];
-        let mut true_wiping = 0;
-        for &l in &train_labels {
-            let f = SurfaceFrame::of(&random_surface(plan.seed, l as usize));
-            let t = reproduce(&plan, plan.policy(), l, args.steps, &f)?;
-            true_wiping += usize::from(path_metrics(&t, &t, wiping.radius).wipes);
-            for (k, p) in policies.iter().enumerate() {
-                per[k].push(
-                    reproduce(&plan, &LearntPolicy::new(p)?, l, args.steps, &f)
-                        .ok()
-                        .map(|path| path_metrics(&path, &t, wiping.radius)),
-                );
-            }
-        }
-        let rows = policies
-            .iter()
-            .zip(per)
-            .map(|(p, ms)| {
-                let ok: Vec<wipe::PathMetrics> = ms.iter().flatten().copied().collect();
-                let rms: Vec<f64> = ok.iter().map(|m| m.rms_to_true_mm).collect();
-                ControlRow {
-                    policy: p.method.name().into(),
-                    surfaces: ms.len(),
-                    finished: ok.len(),
-                    mean_rms_to_true_mm: rms.iter().sum::<f64>() / rms.len().max(1) as f64,
-                    max_rms_to_true_mm: rms.iter().copied().fold(0.0, f64::max),
-                    wiping: ok.iter().filter(|m| m.wipes).count(),
+    let (control, control_true_wiping, control_paths) =
+        st.run("control rollouts", || -> Result<(Vec<ControlRow>, usize, Vec<Option<ToolPath>>)> {
+            let mut per: Vec<Vec<Option<PathMetrics>>> = vec![Vec::new(); policies.len()];
+            let mut true_wiping = 0;
+            let mut drawn: Vec<Option<ToolPath>> = Vec::new();
+            for (k, &l) in train_labels.iter().enumerate() {
+                let shown = random_surface(plan.seed, l as usize);
+                let cl = closed_loop(&plan, &shown, args.steps);
+                let t = cl.drive(plan.policy(), &Q0)?;
+                true_wiping += usize::from(path_metrics(&t, &t, wiping.radius).wipes);
+                for (j, p) in policies.iter().enumerate() {
+                    let c = cl.compare_with(&LearntPolicy::new(&p.policy)?, &Q0, t.clone());
+                    per[j].push(c.metrics);
+                    if k == 0 {
+                        drawn.push(c.path.ok());
+                    }
                 }
-            })
-            .collect();
-        Ok((rows, true_wiping))
-    })?;
+                if k == 0 {
+                    drawn.insert(0, Some(t));
+                }
+            }
+            let rows = policies
+                .iter()
+                .zip(per)
+                .map(|(p, ms)| {
+                    let ok: Vec<PathMetrics> = ms.iter().flatten().copied().collect();
+                    let rms: Vec<f64> = ok.iter().map(|m| m.rms_to_true_mm).collect();
+                    ControlRow {
+                        policy: p.name.into(),
+                        surfaces: ms.len(),
+                        finished: ok.len(),
+                        mean_rms_to_true_mm: rms.iter().sum::<f64>() / rms.len().max(1) as f64,
+                        max_rms_to_true_mm: rms.iter().copied().fold(0.0, f64::max),
+                        wiping: ok.iter().filter(|m| m.wipes).count(),
+                    }
+                })
+                .collect();
+            Ok((rows, true_wiping, drawn))
+        })?;
     let mut rollouts = vec![RolloutRow {
         policy: "true".into(),
         metrics: Some(path_metrics(&truth, &truth, wiping.radius)),
@@ -315,17 +373,14 @@ pub fn run(args: Args) -> Result<()> {
     for (p, r) in policies.iter().zip(&learnt) {
         rollouts.push(match r {
             Ok(path) => RolloutRow {
-                policy: p.method.name().into(),
+                policy: p.name.into(),
                 metrics: Some(path_metrics(path, &truth, wiping.radius)),
                 error: None,
                 tool_path: path.surface.clone(),
             },
-            Err(e) => RolloutRow {
-                policy: p.method.name().into(),
-                metrics: None,
-                error: Some(e.to_string()),
-                tool_path: Vec::new(),
-            },
+            Err(e) => {
+                RolloutRow { policy: p.name.into(), metrics: None, error: Some(e.to_string()), tool_path: Vec::new() }
+            }
         });
     }
 
@@ -340,8 +395,8 @@ pub fn run(args: Args) -> Result<()> {
         model.save(&out("constraint.json"))?;
         files.push("constraint.json".into());
         for p in &policies {
-            let name = format!("policy-{}.json", p.method.name());
-            p.save(&out(&name))?;
+            let name = format!("policy-{}.json", p.name);
+            p.policy.save(&out(&name))?;
             files.push(name);
         }
         write_rollouts(&out("rollouts.npz"), &truth, &policies, &learnt)?;
@@ -350,36 +405,60 @@ pub fn run(args: Args) -> Result<()> {
     })?;
     if !args.no_plots {
         st.run("plots", || -> Result<()> {
-            let mut series = vec![plots::PathSeries {
-                name: "true policy".into(),
-                points: &truth.surface,
-                colour: 0,
-                dashed: false,
-            }];
-            for (k, (p, r)) in policies.iter().zip(&learnt).enumerate() {
-                if let Ok(path) = r {
-                    series.push(plots::PathSeries {
-                        name: report::method_title(p.method.name()).into(),
-                        points: &path.surface,
-                        colour: k + 1,
-                        dashed: p.method == Method::Dpl,
-                    });
-                }
-            }
+            let series = |truth, paths| path_series(&policies, truth, paths);
             plots::tool_paths(
                 &out("tool-path.png"),
                 &format!(
-                    "Tool path on held-out surface {held}: true vs learnt policies ({} steps from q0)",
+                    "Held-out surface {held}: tool paths of the true and learnt policies ({} steps from q0)",
                     args.steps
                 ),
-                &series,
+                &series(Some(&truth), learnt.iter().map(|r| r.as_ref().ok()).collect()),
                 wiping.radius,
             )?;
             files.push("tool-path.png".into());
+            if let Some(first) = train_labels.first() {
+                plots::tool_paths(
+                    &out("control.png"),
+                    &format!("Control, demonstrated surface {first}: the same policies where they were shown"),
+                    &series(control_paths[0].as_ref(), control_paths[1..].iter().map(|p| p.as_ref()).collect()),
+                    wiping.radius,
+                )?;
+                files.push("control.png".into());
+            }
+            let mut bars: Vec<plots::ErrorBars> = rows
+                .iter()
+                .map(|r| plots::ErrorBars {
+                    name: report::method_title(&r.method).into(),
+                    values: [r.nupe, r.ncpe, r.ncce],
+                    thesis: false,
+                })
+                .collect();
+            for t in Table::T32.thesis() {
+                bars.push(plots::ErrorBars {
+                    name: format!("thesis {} (mean of 5)", t.method.to_uppercase()),
+                    values: [t.values[0].0, t.values[1].0, t.values[2].0],
+                    thesis: true,
+                });
+            }
+            plots::error_bars(
+                &out("errors.png"),
+                &format!(
+                    "Policy errors on held-out surface {held} ({} samples), beside the thesis' Table 3.2",
+                    test.len()
+                ),
+                &bars,
+            )?;
+            files.push("errors.png".into());
             let spectra: Vec<plots::Spectrum<'_>> = model
                 .groups
                 .iter()
-                .map(|g| plots::Spectrum { label: g.constraint, eigenvalues: &g.eigenvalues, dim: g.dim })
+                .zip(&constraints)
+                .map(|(g, c)| plots::Spectrum {
+                    label: g.constraint,
+                    eigenvalues: &g.eigenvalues,
+                    dim: g.dim,
+                    auto_dim: c.auto_dim,
+                })
                 .collect();
             plots::spectra(
                 &out("spectrum.png"),
@@ -427,6 +506,8 @@ pub fn run(args: Args) -> Result<()> {
         constraints,
         fields: FieldsRow { models: fields.len(), var: fields.var, training_samples: train.len() },
         policies: rows,
+        covered,
+        selection,
         thesis_table_3_2: Table::T32.thesis().to_vec(),
         reproduction: Reproduction {
             surface: held,
@@ -456,6 +537,29 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
+/// The paths to draw: the true policy's (black), then each learnt policy's that finished.
+fn path_series<'p>(
+    policies: &[Learnt],
+    truth: Option<&'p ToolPath>,
+    paths: Vec<Option<&'p ToolPath>>,
+) -> Vec<plots::PathSeries<'p>> {
+    let mut v: Vec<plots::PathSeries<'p>> = Vec::new();
+    if let Some(t) = truth {
+        v.push(plots::PathSeries { name: "true policy".into(), points: &t.surface, colour: 0, dashed: false });
+    }
+    for (k, (p, path)) in policies.iter().zip(paths).enumerate() {
+        if let Some(path) = path {
+            v.push(plots::PathSeries {
+                name: report::method_title(p.name).into(),
+                points: &path.surface,
+                colour: k + 1,
+                dashed: p.name == "dpl",
+            });
+        }
+    }
+    v
+}
+
 /// The output directory as the user would type it, with a trailing slash.
 fn display_dir(p: &Path) -> String {
     let s = p.display().to_string();
@@ -468,16 +572,11 @@ fn display_dir(p: &Path) -> String {
 
 /// Writes the reproductions: `<policy>_q` (joint angles, (steps+1)×Q), `<policy>_tool` (base-frame
 /// tool position, (steps+1)×3) and `<policy>_surface` (surface coordinates, (steps+1)×3).
-fn write_rollouts(
-    path: &Path,
-    truth: &ToolPath,
-    policies: &[LocalLinearPolicy],
-    learnt: &[Result<ToolPath>],
-) -> Result<()> {
+fn write_rollouts(path: &Path, truth: &ToolPath, policies: &[Learnt], learnt: &[Result<ToolPath>]) -> Result<()> {
     let mut named: Vec<(String, &ToolPath)> = vec![("true".into(), truth)];
     for (p, r) in policies.iter().zip(learnt) {
         if let Ok(t) = r {
-            named.push((p.method.name().into(), t));
+            named.push((p.name.into(), t));
         }
     }
     let mut arrays: Vec<(String, Vec<usize>, Vec<f64>)> = Vec::new();

@@ -8,4 +8,5 @@ pub mod learn_policy;
 pub mod predict;
 pub mod predict_bundle;
 pub mod reproduce;
+pub mod rollout;
 pub mod simulate;

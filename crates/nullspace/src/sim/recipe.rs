@@ -235,6 +235,36 @@ pub fn random_surface(seed: u64, index: usize) -> SurfaceConstraint {
     SurfaceConstraint::random(&mut stream(seed, &[TAG_SURFACE, index as u64]))
 }
 
+/// A wiping surface named on the command line: `ALPHA,BETA,CX,CY` (the tilts about base `x`
+/// then `y` in degrees, at most 90 in size, and the wiping centre in the nominal frame in m, as
+/// [`SurfaceConstraint::tilted`]) or `random:SEED:LABEL` (the surface labelled `LABEL` of the
+/// wiping data simulated with `SEED`, [`random_surface`]).
+pub fn parse_surface(s: &str) -> Result<SurfaceConstraint> {
+    let t = s.trim();
+    let bad = |why: &str| {
+        Error::Invalid(format!(
+            "surface '{s}': {why} (expected ALPHA,BETA,CX,CY in degrees and metres, or random:SEED:LABEL)"
+        ))
+    };
+    if let Some(rest) = t.strip_prefix("random:") {
+        let (seed, label) = rest.split_once(':').ok_or_else(|| bad("no LABEL after the seed"))?;
+        let seed: u64 = seed.trim().parse().map_err(|_| bad("the seed is not a whole number"))?;
+        let label: usize = label.trim().parse().map_err(|_| bad("the label is not a whole number"))?;
+        return Ok(random_surface(seed, label));
+    }
+    let v: Vec<f64> = t
+        .split(',')
+        .map(|x| x.trim().parse::<f64>().map_err(|_| bad(&format!("'{}' is not a number", x.trim()))))
+        .collect::<Result<_>>()?;
+    if v.len() != 4 {
+        return Err(bad(&format!("{} numbers given", v.len())));
+    }
+    if v.iter().any(|x| !x.is_finite()) || v[0].abs() >= 90.0 || v[1].abs() >= 90.0 {
+        return Err(bad("the tilts must be finite and below 90°, the centre finite"));
+    }
+    Ok(SurfaceConstraint::tilted(v[0].to_radians(), v[1].to_radians(), [v[2], v[3]]))
+}
+
 /// Same DH table and limits up to rounding (a file in degrees converts with an ulp of error).
 fn same_arm(a: &Robot, b: &Robot) -> bool {
     let close = |x: f64, y: f64| (x - y).abs() <= 1e-12;
@@ -445,6 +475,20 @@ mod tests {
             Recipe::Fig36,
             RecipeOptions { noise: Noise::new(-0.1, Default::default()), ..Default::default() }
         ));
+    }
+
+    #[test]
+    fn surfaces_parse_from_tilts_or_the_data_they_belong_to() {
+        let s = parse_surface("10, -5, 0.1, 0.2").unwrap();
+        assert_eq!(s, SurfaceConstraint::tilted(10f64.to_radians(), (-5f64).to_radians(), [0.1, 0.2]));
+        assert_eq!(parse_surface("random:7:3").unwrap(), random_surface(7, 3));
+        // the surface a recipe simulates under the same seed and label
+        let plan = Recipe::Table32.plan(&RecipeOptions { seed: 7, ..Default::default() }).unwrap();
+        assert_eq!(plan.lambda(3).unwrap(), parse_surface("random:7:3").unwrap().lambda());
+        for bad in ["1,2,3", "a,0,0,0", "95,0,0,0", "random:1", "random:x:1", "nan,0,0,0"] {
+            let e = parse_surface(bad).unwrap_err().to_string();
+            assert!(e.contains("expected ALPHA,BETA,CX,CY"), "{bad}: {e}");
+        }
     }
 
     #[test]

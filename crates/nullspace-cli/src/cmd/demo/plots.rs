@@ -1,10 +1,47 @@
-//! The demo's two pictures: the tool paths on the held-out surface, and the constraint-learning
-//! spectra with the chosen `S`.
+//! The demo's pictures: tool paths on a surface, the policy errors beside the thesis', and the
+//! constraint-learning spectra with the chosen and the automatic `S`.
 
 use crate::plot::{write_png, DrawResult, FAMILY, PALETTE};
 use nullspace::Result;
+use plotters::element::{Drawable, PointCollection};
 use plotters::prelude::*;
+use plotters_backend::{BackendCoord, DrawingErrorKind};
 use std::path::Path;
+
+/// A legend sample of a dashed line: two strokes with a gap, from the legend's anchor point.
+#[derive(Clone, Copy)]
+struct DashSample {
+    at: (i32, i32),
+    style: ShapeStyle,
+}
+
+impl<'b> PointCollection<'b, (i32, i32)> for &'b DashSample {
+    type Point = &'b (i32, i32);
+    type IntoIter = std::iter::Once<&'b (i32, i32)>;
+    fn point_iter(self) -> Self::IntoIter {
+        std::iter::once(&self.at)
+    }
+}
+
+impl<DB: DrawingBackend> Drawable<DB> for DashSample {
+    fn draw<I: Iterator<Item = BackendCoord>>(
+        &self,
+        mut pos: I,
+        backend: &mut DB,
+        _: (u32, u32),
+    ) -> std::result::Result<(), DrawingErrorKind<DB::ErrorType>> {
+        if let Some((x, y)) = pos.next() {
+            backend.draw_line((x, y), (x + 9, y), &self.style)?;
+            backend.draw_line((x + 15, y), (x + 24, y), &self.style)?;
+        }
+        Ok(())
+    }
+}
+
+/// The legend sample of a dashed line at `(x, y)`.
+fn dashed_legend(x: i32, y: i32, style: ShapeStyle) -> DashSample {
+    DashSample { at: (x, y), style }
+}
 
 /// One tool path to draw: name, points in surface coordinates (m), colour index, dashed or not.
 pub struct PathSeries<'a> {
@@ -64,7 +101,7 @@ pub fn tool_paths(path: &Path, title: &str, series: &[PathSeries<'_>], radius: f
         chart
             .draw_series(DashedLineSeries::new(circle, 6, 6, grey.stroke_width(2)))?
             .label(format!("wiping circle (r = {:.0} mm)", radius * 1e3))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], grey.stroke_width(2)));
+            .legend(move |(x, y)| dashed_legend(x, y, grey.stroke_width(2)));
         chart
             .draw_series(std::iter::once(Cross::new((0.0, 0.0), 8, grey.stroke_width(2))))?
             .label("wiping target")
@@ -79,7 +116,11 @@ pub fn tool_paths(path: &Path, title: &str, series: &[PathSeries<'_>], radius: f
             } else {
                 chart.draw_series(LineSeries::new(pts.clone(), style))?
             };
-            drawn.label(s.name.clone()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
+            if s.dashed {
+                drawn.label(s.name.clone()).legend(move |(x, y)| dashed_legend(x, y, style));
+            } else {
+                drawn.label(s.name.clone()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
+            }
             if let Some(&end) = pts.last() {
                 chart.draw_series(std::iter::once(Circle::new(end, 5, c.filled())))?;
             }
@@ -140,14 +181,16 @@ pub struct Spectrum<'a> {
     pub eigenvalues: &'a [f64],
     /// The chosen constraint dimension.
     pub dim: usize,
+    /// The dimension the automatic rule picks.
+    pub auto_dim: usize,
 }
 
 /// Smallest relative eigenvalue drawn: rounding-level (and zero) eigenvalues are shown here.
 const DISPLAY_FLOOR: f64 = 1e-20;
 
 /// The eigenvalues of every group's `D`, relative to its largest, on a log axis; the chosen `S`
-/// of each group is ringed and marked by a dashed line between `μ_S` and `μ_{S+1}`; `noise_floor`
-/// is the dimension rule's floor.
+/// of each group is ringed and marked by a dashed line between `μ_S` and `μ_{S+1}`, the automatic
+/// rule's choice by a triangle on `μ_S`; `noise_floor` is the dimension rule's floor.
 pub fn spectra(path: &Path, title: &str, groups: &[Spectrum<'_>], noise_floor: f64) -> Result<()> {
     let t = groups.iter().map(|g| g.eigenvalues.len()).max().unwrap_or(1);
     let rel = |g: &Spectrum<'_>| -> Vec<f64> {
@@ -195,7 +238,7 @@ pub fn spectra(path: &Path, title: &str, groups: &[Spectrum<'_>], noise_floor: f
                 grey.stroke_width(2),
             ))?
             .label(format!("noise floor of the S rule ({noise_floor:.0e})"))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], grey.stroke_width(2)));
+            .legend(move |(x, y)| dashed_legend(x, y, grey.stroke_width(2)));
         let mut dims: Vec<usize> = groups.iter().map(|g| g.dim).collect();
         dims.sort_unstable();
         dims.dedup();
@@ -209,9 +252,7 @@ pub fn spectra(path: &Path, title: &str, groups: &[Spectrum<'_>], noise_floor: f
                 red.stroke_width(2),
             ))?;
             if i == 0 {
-                drawn
-                    .label("chosen S (ringed: μ_S)")
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], red.stroke_width(2)));
+                drawn.label("chosen S (ringed: μ_S)").legend(move |(x, y)| dashed_legend(x, y, red.stroke_width(2)));
             }
         }
         for (k, g) in groups.iter().enumerate() {
@@ -227,14 +268,110 @@ pub fn spectra(path: &Path, title: &str, groups: &[Spectrum<'_>], noise_floor: f
                 chart.draw_series(std::iter::once(Circle::new(p, 9, c.stroke_width(2))))?;
             }
         }
-        root.draw(&Text::new(
-            format!("values ≤ {DISPLAY_FLOOR:.0e} of the largest (rounding level, or negative) are drawn at {DISPLAY_FLOOR:.0e}"),
-            (120, 50),
-            (FAMILY, 14).into_font().color(&RGBColor(90, 90, 90)),
-        ))?;
+        // the automatic choice, where it differs from the S used or not: a triangle on its μ_S
+        let auto: Vec<(f64, f64)> = groups
+            .iter()
+            .filter_map(|g| rel(g).get(g.auto_dim.wrapping_sub(1)).map(|&y| (g.auto_dim as f64, y)))
+            .collect();
+        let dark = RGBColor(60, 60, 60);
+        chart
+            .draw_series(auto.iter().map(|&p| TriangleMarker::new(p, 8, dark.stroke_width(2))))?
+            .label("automatic choice of S (triangle on its μ_S)")
+            .legend(move |(x, y)| TriangleMarker::new((x + 12, y), 6, dark.stroke_width(2)));
+        // a note in the legend box, where no line crosses it
+        chart
+            .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())?
+            .label(format!("(values ≤ {DISPLAY_FLOOR:.0e} of the largest, rounding level or negative, drawn at {DISPLAY_FLOOR:.0e})"))
+            .legend(|(x, y)| PathElement::new(vec![(x, y)], WHITE));
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::LowerRight)
+            .label_font((FAMILY, 15))
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(180, 180, 180))
+            .draw()?;
+        Ok(())
+    })
+}
+
+/// One bar group of [`error_bars`]: a policy's (or the thesis') NUPE, NCPE, NCCE.
+pub struct ErrorBars {
+    /// Legend entry.
+    pub name: String,
+    /// NUPE, NCPE, NCCE.
+    pub values: [f64; 3],
+    /// The thesis' numbers (drawn hatched in grey tones).
+    pub thesis: bool,
+}
+
+/// The policy errors (thesis eqs. 3.21–3.23) as grouped bars on a log axis: one group per
+/// metric, one bar per policy, the thesis' beside ours.
+pub fn error_bars(path: &Path, title: &str, bars: &[ErrorBars]) -> Result<()> {
+    let finite: Vec<f64> =
+        bars.iter().flat_map(|b| b.values).filter(|v| v.is_finite() && *v > 0.0).map(f64::log10).collect();
+    let lo = finite.iter().copied().fold(f64::INFINITY, f64::min).floor().min(-1.0) - 0.5;
+    let hi = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max).ceil().max(0.0) + 0.5;
+    let n = bars.len().max(1) as f64;
+    write_png(path, 1000, 650, |root| -> DrawResult {
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, (FAMILY, 20))
+            .margin(16)
+            .x_label_area_size(50)
+            .y_label_area_size(80)
+            .build_cartesian_2d(0f64..3.0, lo..hi)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(7)
+            .x_label_formatter(&|v| {
+                let k = (v - 0.5).round();
+                if (v - 0.5 - k).abs() < 1e-9 && (0.0..3.0).contains(&k) {
+                    ["NUPE", "NCPE", "NCCE"][k as usize].to_string()
+                } else {
+                    String::new()
+                }
+            })
+            .y_desc("error (normalised by σ²_π), log scale")
+            .y_label_formatter(&|v| {
+                if (v - v.round()).abs() < 1e-9 {
+                    format!("1e{}", v.round())
+                } else {
+                    String::new()
+                }
+            })
+            .label_style((FAMILY, 16))
+            .axis_desc_style((FAMILY, 18))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()?;
+        let width = 0.8 / n;
+        let mut ours = 0;
+        let mut theirs = 0;
+        for (k, b) in bars.iter().enumerate() {
+            let colour = if b.thesis {
+                theirs += 1;
+                RGBColor(120 + 50 * (theirs % 2) as u8, 120 + 50 * (theirs % 2) as u8, 120 + 50 * (theirs % 2) as u8)
+            } else {
+                ours += 1;
+                PALETTE[ours % PALETTE.len()]
+            };
+            let rects: Vec<Rectangle<(f64, f64)>> = b
+                .values
+                .iter()
+                .enumerate()
+                .filter(|(_, v)| v.is_finite() && **v > 0.0)
+                .map(|(m, v)| {
+                    let x0 = m as f64 + 0.1 + k as f64 * width;
+                    Rectangle::new([(x0, lo), (x0 + width * 0.9, v.log10())], colour.filled())
+                })
+                .collect();
+            chart
+                .draw_series(rects)?
+                .label(b.name.clone())
+                .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], colour.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
             .label_font((FAMILY, 15))
             .background_style(WHITE.mix(0.85))
             .border_style(RGBColor(180, 180, 180))

@@ -1,8 +1,8 @@
 //! What the demo found: every number, as `report.json` and as the printed report.
 
-use super::wipe::PathMetrics;
 use crate::common::fmt_num;
 use nullspace::experiments::tables::{StageTimes, ThesisRow};
+use nullspace::sim::closed_loop::PathMetrics;
 use serde::Serialize;
 
 /// The tag written as `"format"` in report.json.
@@ -19,9 +19,12 @@ pub const DIR_FORMAT: nullspace::data::atomic::DirFormat = nullspace::data::atom
         "policy-lwcp.json",
         "policy-lwcc.json",
         "policy-dpl.json",
+        "policy-auto.json",
         "rollouts.npz",
         "report.json",
         "tool-path.png",
+        "control.png",
+        "errors.png",
         "spectrum.png",
     ],
 };
@@ -43,6 +46,10 @@ pub struct Report {
     pub fields: FieldsRow,
     /// Errors of each learnt policy on the held-out surface.
     pub policies: Vec<PolicyRow>,
+    /// The local models' NCPE on the held-out states inside their receptive fields.
+    pub covered: CoveredRow,
+    /// The model `--model auto` selected (absent with a single training surface).
+    pub selection: Option<SelectionRow>,
     /// The thesis' Table 3.2 (mean ± std over 5 trials), for comparison.
     pub thesis_table_3_2: Vec<ThesisRow>,
     /// The learnt policies rolled out on the held-out surface.
@@ -133,8 +140,10 @@ pub struct FieldsRow {
 /// One policy's errors on the held-out surface (thesis eqs. 3.21–3.23).
 #[derive(Debug, Clone, Serialize)]
 pub struct PolicyRow {
-    /// "lwcp", "lwcc" or "dpl".
+    /// "lwcp", "lwcc", "dpl" (local linear) or "auto" (the selected model, LWCP objective).
     pub method: String,
+    /// The model class (`local linear (M models)` or the selected spec).
+    pub model: String,
     /// NUPE.
     pub nupe: f64,
     /// NCPE.
@@ -143,6 +152,52 @@ pub struct PolicyRow {
     pub ncce: f64,
     /// Held-out samples evaluated.
     pub test_samples: usize,
+}
+
+/// The held-out states inside the local models' receptive fields (largest weight at least the
+/// coverage level every training state meets): where the thesis' method interpolates.
+#[derive(Debug, Clone, Serialize)]
+pub struct CoveredRow {
+    /// The coverage level (0.7).
+    pub level: f64,
+    /// Held-out samples inside.
+    pub samples: usize,
+    /// Their fraction of the held-out samples.
+    pub fraction: f64,
+    /// Local LWCP's NCPE on them (absent when there are none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lwcp_ncpe: Option<f64>,
+    /// Local LWCC's NCPE on them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lwcc_ncpe: Option<f64>,
+}
+
+/// The selection of `--model auto` (docs/policy.md): the choice and every candidate's score.
+#[derive(Debug, Clone, Serialize)]
+pub struct SelectionRow {
+    /// The chosen model's spec.
+    pub model: String,
+    /// Its ridge.
+    pub ridge: f64,
+    /// Its number of parameters.
+    pub parameters: usize,
+    /// Its cross-validated score (held-out residual / Σ‖u‖², leave one surface out).
+    pub score: f64,
+    /// Every candidate, in family order.
+    pub candidates: Vec<CandidateRow>,
+}
+
+/// One candidate of the selection.
+#[derive(Debug, Clone, Serialize)]
+pub struct CandidateRow {
+    /// Its spec.
+    pub model: String,
+    /// Its ridge.
+    pub ridge: f64,
+    /// Its number of parameters.
+    pub parameters: usize,
+    /// Its score.
+    pub score: f64,
 }
 
 /// The rollouts on the held-out surface.
@@ -156,7 +211,7 @@ pub struct Reproduction {
     pub wiping_radius_mm: f64,
     /// The wiping target `p_s` (base frame, m).
     pub target: [f64; 3],
-    /// One per policy: true, lwcp, lwcc, dpl.
+    /// One per policy: true, lwcp, lwcc, dpl, auto.
     pub rollouts: Vec<RolloutRow>,
     /// The control: each learnt policy rolled out under every training surface.
     pub control: Vec<ControlRow>,
@@ -200,9 +255,86 @@ pub fn method_title(method: &str) -> &'static str {
         "lwcp" => "LWCP (learnt Ñ)",
         "lwcc" => "LWCC",
         "dpl" => "DPL",
+        "auto" => "selected model",
         "true" => "true policy",
         _ => "?",
     }
+}
+
+/// The story in a few lines, each with its number: the constraint, the thesis' method where its
+/// fields cover the states and where they do not, the selected model on the new surface, the control.
+fn headline(r: &Report) {
+    let worst = |f: fn(&ConstraintRow) -> f64| r.constraints.iter().map(f).fold(0.0, f64::max);
+    println!(
+        "  constraint   learnt on each of the {} training surfaces: worst sin∠(Λ̃, Λ) {}, worst NPPE {}",
+        r.constraints.len(),
+        fmt_num(worst(|c| c.subspace_error)),
+        fmt_num(worst(|c| c.nppe))
+    );
+    let ncpe = |m: &str| r.policies.iter().find(|p| p.method == m).map_or(f64::NAN, |p| p.ncpe);
+    let held = &r.reproduction;
+    let control = |m: &str| held.control.iter().find(|c| c.policy == m).map_or(f64::NAN, |c| c.mean_rms_to_true_mm);
+    println!(
+        "  thesis       local LWCP vs LWCC where their fields cover the states (the {} demonstrated surfaces, closed loop):",
+        held.control.first().map_or(0, |c| c.surfaces)
+    );
+    println!(
+        "               {:.0} mm vs {:.0} mm RMS from the demonstrations; selected model {:.0} mm",
+        control("lwcp"),
+        control("lwcc"),
+        control("auto")
+    );
+    let c = &r.covered;
+    let t = &r.thesis_table_3_2;
+    let covered = if c.samples > 0 {
+        let v = |x: Option<f64>| x.map_or("-".to_string(), fmt_num);
+        format!("; on the covered ones {} vs {}", v(c.lwcp_ncpe), v(c.lwcc_ncpe))
+    } else {
+        String::new()
+    };
+    println!(
+        "               on the held-out surface ({:.0} % of its states covered) NCPE {} vs {}{covered} (thesis Table 3.2: {} vs {})",
+        100.0 * c.fraction,
+        fmt_num(ncpe("lwcp")),
+        fmt_num(ncpe("lwcc")),
+        t.iter().find(|x| x.method == "lwcp").map_or(f64::NAN, |x| x.values[1].0),
+        t.iter().find(|x| x.method == "lwcc").map_or(f64::NAN, |x| x.values[1].0)
+    );
+    let metrics = |m: &str| held.rollouts.iter().find(|x| x.policy == m).and_then(|x| x.metrics);
+    match &r.selection {
+        Some(sel) => {
+            println!(
+                "  selected     {} (leave-one-surface-out CV of {} candidates): held-out NCPE {}",
+                sel.model,
+                sel.candidates.len(),
+                fmt_num(ncpe("auto"))
+            );
+            match metrics("auto") {
+                Some(m) => println!(
+                    "  new surface  the selected model {}: tool path {:.1} mm from the true policy's on average, radius {:.0} mm (true {:.0})",
+                    if m.wipes { "wipes it" } else { "does not wipe it" },
+                    m.mean_to_true_mm,
+                    m.radius_mm,
+                    m.true_radius_mm
+                ),
+                None => println!("  new surface  the selected model's rollout diverged"),
+            }
+        }
+        None => println!("  selected     none: selection leaves one training surface out and needs two"),
+    }
+    let local: Vec<String> = ["lwcp", "lwcc"]
+        .iter()
+        .map(|m| match metrics(m) {
+            Some(x) => format!(
+                "{} {:.0} mm away, {}",
+                method_title(m),
+                x.mean_to_true_mm,
+                if x.wipes { "wipes" } else { "does not wipe" }
+            ),
+            None => format!("{} diverged", method_title(m)),
+        })
+        .collect();
+    println!("               local {} (outside their fields)", local.join("; "));
 }
 
 /// Prints the report as aligned tables.
@@ -212,11 +344,13 @@ pub fn print(r: &Report, out_dir: &str) {
         if s.noise_percent == 0.0 { "none".to_string() } else { format!("{}% {}", s.noise_percent, s.noise_kind) };
     let train: Vec<&SurfaceRow> = r.surfaces.iter().filter(|x| x.role == "train").collect();
     let n_train: usize = train.iter().map(|x| x.samples).sum();
-    println!("nullspace demo: learn to wipe from demonstrations under {} surfaces, then wipe a new one", train.len());
     println!(
-        "  (thesis Table 3.2 setting; seed {}, noise {noise}, {} steps of {} s; output {out_dir})",
-        s.seed, s.steps, s.dt
+        "nullspace demo: wiping shown under {} surfaces, reproduced under a new one (Table 3.2 setting, seed {}, noise {noise})",
+        train.len(),
+        s.seed
     );
+    headline(r);
+    println!("  (details below; every number in {out_dir}report.json, plots beside it)");
     println!();
     let total: usize = r.surfaces.iter().map(|x| x.samples).sum();
     println!(
@@ -277,14 +411,15 @@ pub fn print(r: &Report, out_dir: &str) {
         fmt_num(r.fields.var),
         s.held_out
     );
-    println!("   {:<22}  {:>16}  {:>16}  {:>16}", "method (held out)", "NUPE", "NCPE", "NCCE");
+    println!("   {:<22}  {:>16}  {:>16}  {:>16}  model", "method (held out)", "NUPE", "NCPE", "NCCE");
     for p in &r.policies {
         println!(
-            "   {:<22}  {:>16}  {:>16}  {:>16}",
+            "   {:<22}  {:>16}  {:>16}  {:>16}  {}",
             method_title(&p.method),
             fmt_num(p.nupe),
             fmt_num(p.ncpe),
-            fmt_num(p.ncce)
+            fmt_num(p.ncce),
+            p.model
         );
     }
     for t in &r.thesis_table_3_2 {
@@ -295,6 +430,23 @@ pub fn print(r: &Report, out_dir: &str) {
             v(0),
             v(1),
             v(2)
+        );
+    }
+    if let Some(sel) = &r.selection {
+        let mut best: Vec<&CandidateRow> = sel.candidates.iter().collect();
+        best.sort_by(|a, b| a.score.total_cmp(&b.score));
+        let top: Vec<String> = best
+            .iter()
+            .take(3)
+            .map(|c| format!("{} ridge {} {}", c.model, fmt_num(c.ridge), fmt_num(c.score)))
+            .collect();
+        println!(
+            "   selected model: {} ridge {} ({} parameters), CV score {} (ties within 2 % go to the simpler); best scores: {}",
+            sel.model,
+            fmt_num(sel.ridge),
+            sel.parameters,
+            fmt_num(sel.score),
+            top.join("; ")
         );
     }
     println!();
