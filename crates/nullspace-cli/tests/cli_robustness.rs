@@ -162,7 +162,7 @@ fn data_and_policy(d: &Path) {
     let mut data = nullspace::Dataset::from_states_actions(3, 3, x, u).unwrap();
     data.labels.constraint = labels;
     nullspace::data::npz::write_npz(&data, &d.join("data.npz")).unwrap();
-    ok(&["learn-policy", "data.npz", "--method", "lwcc", "--out", "policy.json"], d);
+    ok(&["learn-policy", "data.npz", "--method", "lwcc", "--model", "local", "--out", "policy.json"], d);
 }
 
 #[test]
@@ -452,7 +452,7 @@ fn special_files_are_refused_as_outputs_and_inputs() {
     std::fs::set_permissions(d.join("policy.json"), std::fs::Permissions::from_mode(0o640)).unwrap();
     std::fs::write(d.join(".nullspace-2000000000-x.tmp"), "stale").unwrap();
     std::fs::create_dir(d.join(".nullspace-2000000000-y.tmpdir")).unwrap();
-    let o = nullspace(&["learn-policy", "data.npz", "--method", "lwcc", "--out", "policy.json"], d);
+    let o = nullspace(&["learn-policy", "data.npz", "--method", "lwcc", "--model", "local", "--out", "policy.json"], d);
     assert!(o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("note: replaced the existing 'policy.json'"));
     assert_eq!(std::fs::metadata(d.join("policy.json")).unwrap().permissions().mode() & 0o777, 0o640);

@@ -5,7 +5,7 @@ use nalgebra::DMatrix;
 use nullspace::constraint::ConstraintModel;
 use nullspace::data::read_dataset;
 use nullspace::policy::fields::read_centres_csv;
-use nullspace::policy::select::{family, select, Selection};
+use nullspace::policy::select::select_auto;
 use nullspace::policy::{
     FieldOptions, Method, ParametricPolicy, ParametricSpec, Policy, PolicyLearner, ReceptiveFields, Solver, Weighting,
 };
@@ -15,10 +15,23 @@ use std::path::PathBuf;
 
 /// Arguments of `learn-policy`.
 ///
-/// Fits local linear models π_m(x) = B_m (x, 1) on Gaussian receptive fields and writes them as a
-/// policy file (JSON: method, centres M×P, var, weights, B M×Q×(P+1)). Fields are placed by
-/// k-means followed by the coverage rule (every training state has a weight ≥ 0.7 in some field),
-/// with var = σ(X)/s; or given with --centres and --var.
+/// Learns π̃ with the objective --method and writes it as a policy file (JSON, tagged with its
+/// model class; docs/policy.md). The model class is --model:
+///   auto (the default)  every candidate of docs/policy.md's family scored by leave-one-
+///                       constraint-group-out cross-validation on the objective's own residual
+///                       (no true π or N): local linear models with the exact solve and with the
+///                       thesis' cut-off rtol 1e-3, the global RBF model and the task-space members
+///                       the data and --robot allow, each with ridges 1e-9 … 1e-1; the lowest score
+///                       wins, within 2 % the fewest parameters. Prints every score and the choice.
+///   local               local linear models π_m(x) = B_m (x, 1) on Gaussian receptive fields
+///                       (thesis eq. 2.18; JSON: method, centres M×P, var, weights, B M×Q×(P+1)).
+///                       Fields are placed by k-means followed by the coverage rule (every training
+///                       state has a weight ≥ 0.7 in some field), with var = σ(X)/s; or given with
+///                       --centres and --var. Chosen when --model is not given but an option of
+///                       local models is (--scale, --centres, --initial-centres,
+///                       --normalised-weights, --min-weight, --rtol, --ridge), and when the
+///                       data hold a single constraint group (nothing to leave out; a note says so).
+///   rbf:K, task:…       one parametric model, with --ridge (default 1e-7).
 #[derive(clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct Args {
@@ -33,9 +46,9 @@ pub struct Args {
     #[arg(long)]
     pub out: PathBuf,
     /// Scale factor s of the field width var = σ(X)/s (thesis eq. 3.28); larger s, thinner fields
-    /// and more models. Thesis: 1 (Table 3.1), 25 (Table 3.2), 9 (Table 3.3).
-    #[arg(long, default_value_t = 1.0)]
-    pub scale: f64,
+    /// and more models (default 1). Thesis: 1 (Table 3.1), 25 (Table 3.2), 9 (Table 3.3).
+    #[arg(long)]
+    pub scale: Option<f64>,
     /// Centres file instead of k-means: CSV, one centre per row, P numbers, no header. Needs --var.
     #[arg(long, requires = "var")]
     pub centres: Option<PathBuf>,
@@ -54,13 +67,14 @@ pub struct Args {
     /// Number of k-means centres to start from (default: half a greedy cover of the data).
     #[arg(long)]
     pub initial_centres: Option<usize>,
-    /// Samples weighing less than this in a model are left out of its fit.
-    #[arg(long, default_value_t = 1e-4)]
-    pub min_weight: f64,
+    /// Samples weighing less than this in a model are left out of its fit (default 1e-4).
+    #[arg(long)]
+    pub min_weight: Option<f64>,
     /// Relative eigenvalue cut-off of each model's minimum-norm (pseudo-inverse) solve:
     /// directions of the Hessian with eigenvalues below rtol·λ_max are left out.
-    #[arg(long, default_value_t = 1e-3)]
-    pub rtol: f64,
+    /// Default 1e-3 (auto scores 1e-12 and 1e-3).
+    #[arg(long)]
+    pub rtol: Option<f64>,
     /// Instead of the pseudo-inverse, a Cholesky solve of (H + ridge·tr(H)/dim·I) b = g
     /// (about 20 times faster per model; e.g. 1e-2).
     #[arg(long)]
@@ -68,48 +82,82 @@ pub struct Args {
     /// Seed of the k-means draws.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Model class (docs/policy.md, "Model classes"): `local` (local linear models, the thesis'),
-    /// `auto` (the family of docs/policy.md scored by leave-one-constraint-group-out
-    /// cross-validation; prints every candidate and the choice), `rbf:K` (global RBF model) or a
-    /// task-space member `task:J=<joint|base.ROWS|tool.ROWS>,y=<q|tool-pose|point.tool[.xy]|
-    /// point.base[.xy]>,v=<linear|rbf:K>`, e.g. task:J=tool.xy,y=point.tool.xy,v=rbf:200.
-    #[arg(long, default_value = "local")]
-    pub model: String,
+    /// Model class (docs/policy.md, "Model classes"): `auto` (default; see above), `local`
+    /// (local linear models, the thesis'), `rbf:K` (global RBF model) or a task-space member
+    /// `task:J=<joint|base.ROWS|tool.ROWS>,y=<q|tool-pose|point.tool[.xy]|point.base[.xy]>,
+    /// v=<linear|rbf:K>`, e.g. task:J=tool.xy,y=point.tool.xy,v=rbf:200.
+    #[arg(long)]
+    pub model: Option<String>,
     /// The arm whose kinematics task-space models use (preset name or TOML file).
     #[arg(long, default_value = "lwr3")]
     pub robot: String,
 }
 
-/// Fits a parametric model (`auto`, `rbf:K`, `task:…`), prints what it chose, writes the file.
-fn run_parametric(args: &Args, method: Method, data: &Dataset, proj: Option<&[DMatrix<f64>]>) -> Result<()> {
-    let robot = Robot::from_name_or_file(&args.robot)?;
-    let sp = spinner("fit");
-    let (fitted, t_fit) = timed(|| -> Result<(ParametricPolicy, Option<Selection>)> {
-        if args.model.trim() == "auto" {
-            let s = select(data, proj, method, &robot, &family(data, &robot), args.seed)?;
-            Ok((s.policy.clone(), Some(s)))
-        } else {
-            let spec: ParametricSpec = args.model.parse()?;
-            let ridge = args.ridge.unwrap_or(DEFAULT_RIDGE);
-            let model = spec.build(data, &robot, args.seed)?;
-            Ok((ParametricPolicy::fit(model, method, ridge, data, proj)?, None))
-        }
-    });
-    sp.finish_and_clear();
-    let (policy, selection) = fitted?;
-    if let Some(s) = &selection {
-        println!("candidates (score: held-out residual / Σ‖t‖², leave-one-constraint-group-out)");
-        for (i, c) in s.table.iter().enumerate() {
-            let mark = if i == s.chosen { "*" } else { " " };
-            println!(
-                "{mark} {:44} ridge {:<6} parameters {:4} score {}",
-                c.spec.to_string(),
-                fmt_num(c.ridge),
-                c.parameters,
-                fmt_num(c.score)
-            );
+/// The model class to fit: `--model`, or `local` when an option of local models is given, or `auto`.
+fn model_name(args: &Args) -> String {
+    match &args.model {
+        Some(m) => m.trim().to_string(),
+        None => {
+            let local = args.scale.is_some()
+                || args.centres.is_some()
+                || args.initial_centres.is_some()
+                || args.normalised_weights
+                || args.min_weight.is_some()
+                || args.rtol.is_some()
+                || args.ridge.is_some();
+            if local { "local" } else { "auto" }.to_string()
         }
     }
+}
+
+/// `--model auto`: scores the family, prints every candidate and the choice, writes the file.
+fn run_auto(args: &Args, method: Method, data: &Dataset, proj: Option<&[DMatrix<f64>]>) -> Result<()> {
+    if args.ridge.is_some() {
+        return Err(Error::Invalid(
+            "--ridge fixes the regulariser, which --model auto chooses by cross-validation; name a model with --model"
+                .into(),
+        ));
+    }
+    let robot = Robot::from_name_or_file(&args.robot)?;
+    let fields = FieldOptions { seed: args.seed, ..Default::default() };
+    let sp = spinner("select");
+    let (s, t_fit) = timed(|| select_auto(data, proj, method, &robot, &fields, args.seed));
+    sp.finish_and_clear();
+    let s = s?;
+    println!("candidates (score: held-out residual / Σ‖u‖², leave-one-constraint-group-out; * the choice)");
+    for (i, c) in s.candidates.iter().enumerate() {
+        let mark = if i == s.chosen { "*" } else { " " };
+        println!(
+            "{mark} {:44} {:<14} parameters {:6} score {}",
+            c.model,
+            c.regulariser,
+            c.parameters,
+            fmt_num(c.score)
+        );
+    }
+    let c = &s.candidates[s.chosen];
+    let (model, regulariser) = (s.policy.describe(), c.regulariser.clone());
+    s.policy.save(&args.out)?;
+    println!("method          {}", method.name());
+    println!("samples         {} (P = {}, Q = {})", data.len(), data.p, data.q);
+    println!("model           {model} ({regulariser}), chosen by cross-validation");
+    println!("time            select {t_fit:.2} s");
+    println!("wrote           {}", args.out.display());
+    Ok(())
+}
+
+/// Fits one parametric model (`rbf:K`, `task:…`), writes the file.
+fn run_parametric(args: &Args, method: Method, data: &Dataset, proj: Option<&[DMatrix<f64>]>) -> Result<()> {
+    let robot = Robot::from_name_or_file(&args.robot)?;
+    let spec: ParametricSpec = model_name(args).parse()?;
+    let sp = spinner("fit");
+    let (fitted, t_fit) = timed(|| -> Result<ParametricPolicy> {
+        let ridge = args.ridge.unwrap_or(DEFAULT_RIDGE);
+        let model = spec.build(data, &robot, args.seed)?;
+        ParametricPolicy::fit(model, method, ridge, data, proj)
+    });
+    sp.finish_and_clear();
+    let policy = fitted?;
     let spec = policy.model.spec();
     let ridge = policy.ridge;
     Policy::Parametric(policy).save(&args.out)?;
@@ -161,15 +209,23 @@ pub fn run(args: Args) -> Result<()> {
     let (data, t_read) = timed(|| read_dataset(&args.data));
     let data = data?;
     let proj = projections(&args, method, &data)?;
-    if args.model.trim() != "local" {
-        return run_parametric(&args, method, &data, proj.as_deref());
+    let mut model = model_name(&args);
+    // one group: nothing for the cross-validation to leave out
+    let single = model == "auto" && args.model.is_none() && data.groups().len() < 2;
+    if single {
+        model = "local".into();
+    }
+    match model.as_str() {
+        "local" => {}
+        "auto" => return run_auto(&args, method, &data, proj.as_deref()),
+        _ => return run_parametric(&args, method, &data, proj.as_deref()),
     }
     let weighting = if args.normalised_weights { Weighting::Normalised } else { Weighting::Gaussian };
     let solver = match args.ridge {
         Some(lambda) => Solver::Ridge { lambda },
-        None => Solver::Pinv { rtol: args.rtol },
+        None => Solver::Pinv { rtol: args.rtol.unwrap_or(1e-3) },
     };
-    let mut learner = PolicyLearner::new(method).min_weight(args.min_weight).solver(solver);
+    let mut learner = PolicyLearner::new(method).min_weight(args.min_weight.unwrap_or(1e-4)).solver(solver);
     let (fields, t_fields) = match (&args.centres, args.var) {
         (Some(c), Some(v)) => {
             let centres = read_centres_csv(c, data.p)?;
@@ -177,7 +233,7 @@ pub fn run(args: Args) -> Result<()> {
         }
         _ => {
             let opts = FieldOptions {
-                scale: args.scale,
+                scale: args.scale.unwrap_or(1.0),
                 initial_centres: args.initial_centres,
                 seed: args.seed,
                 weighting,
@@ -199,6 +255,11 @@ pub fn run(args: Args) -> Result<()> {
     println!("method          {}", method.name());
     println!("samples         {} (P = {}, Q = {})", data.len(), data.p, data.q);
     println!("local models    {models}");
+    if single {
+        println!(
+            "                (one constraint group: --model auto has nothing to leave out, so local linear models)"
+        );
+    }
     println!("var             {}", fmt_num(policy.fields.var));
     println!("weights         {}", policy.fields.weighting.name());
     println!("time            read {t_read:.2} s, centres {t_fields:.2} s, fit {t_fit:.2} s");

@@ -12,19 +12,28 @@
 //! left-out residual is `θᵀH_kθ − 2θᵀg_k + c_k`. The RBF centres of a candidate are placed on all
 //! the training states (inputs only; no action enters them).
 
+use super::fields::FieldOptions;
+use super::file::Policy;
+use super::learner::PolicyLearner;
 use super::linear::{ridge_solve, scatter, total, LinearModel};
-use super::objective::Method;
+use super::objective::{Method, Solver};
 use super::parametric::{ParametricPolicy, ParametricSpec};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::robot::Robot;
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
 
 /// Relative ridges every candidate is scored with.
 pub const RIDGES: [f64; 5] = [1e-9, 1e-7, 1e-5, 1e-3, 1e-1];
 
 /// Candidates scoring within this fraction of the best are ties, decided for the simplest.
 pub const TIE: f64 = 0.02;
+
+/// Relative eigenvalue cut-offs of the local linear candidates' solves (docs/methods.md §4.2),
+/// scored by the same cross-validation: exact where the data determine the models (a policy of
+/// that exact form is reproduced to rounding), the thesis' default where dropping poorly
+/// determined directions generalises better.
+pub const LOCAL_RTOLS: [f64; 2] = [1e-12, 1e-3];
 
 /// The candidate family, the same for every data set; members that need task points are left
 /// out when the data have none, and task-space members when `robot` does not match the actions.
@@ -125,4 +134,174 @@ pub fn select(
     let (model, theta) = fitted.swap_remove(chosen);
     let policy = ParametricPolicy { method, ridge: table[chosen].ridge, model, theta: theta.as_slice().to_vec() };
     Ok(Selection { table, chosen, policy })
+}
+
+/// The held-out residual of `method` on the samples `idx` of `data` at predictions `pi_hat`
+/// (`idx.len() × Q`), and `Σ ‖u‖²` of those samples: `Σ ‖u − Ñπ̃‖²` (LWCP, `Ñ_n` from
+/// `projections`), `Σ (‖u‖ − ûᵀπ̃)²` (LWCC, zero actions skipped) or `Σ ‖u − π̃‖²` (DPL).
+fn residual(
+    method: Method,
+    data: &Dataset,
+    idx: &[usize],
+    projections: Option<&[DMatrix<f64>]>,
+    pi_hat: &[f64],
+) -> (f64, f64) {
+    let q = data.q;
+    let (mut res, mut base) = (0.0, 0.0);
+    for (k, &i) in idx.iter().enumerate() {
+        let u = DVector::from_column_slice(data.u(i));
+        let ph = DVector::from_column_slice(&pi_hat[k * q..(k + 1) * q]);
+        base += u.norm_squared();
+        res += match (method, projections) {
+            (Method::Lwcp, Some(pr)) => (&u - &pr[i] * &ph).norm_squared(),
+            (Method::Lwcc, _) => {
+                let n = u.norm();
+                if n > 0.0 {
+                    (n - u.dot(&ph) / n).powi(2)
+                } else {
+                    0.0
+                }
+            }
+            _ => (&u - &ph).norm_squared(),
+        };
+    }
+    (res, base)
+}
+
+/// One scored local linear candidate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LocalScored {
+    /// The relative eigenvalue cut-off of each model's solve.
+    pub rtol: f64,
+    /// Number of parameters, `M · Q · (P + 1)`.
+    pub parameters: usize,
+    /// Cross-validated relative residual (the same score as the parametric candidates').
+    pub score: f64,
+}
+
+/// Scores local linear models on `learner`'s given receptive fields with every cut-off in
+/// `rtols` by leave-one-constraint-group-out cross-validation (the score of [`select`]); the
+/// fields are placed on all the training states beforehand (inputs only). Returns the scores
+/// in `rtols` order.
+pub fn score_local(
+    data: &Dataset,
+    projections: Option<&[DMatrix<f64>]>,
+    learner: &PolicyLearner,
+    rtols: &[f64],
+) -> Result<Vec<LocalScored>> {
+    let fields = learner
+        .options
+        .given_fields
+        .as_ref()
+        .ok_or_else(|| Error::Invalid("scoring local linear models needs their receptive fields".into()))?;
+    let method = learner.options.method;
+    let groups = data.groups();
+    if groups.len() < 2 {
+        return Err(Error::InsufficientData(format!(
+            "model selection leaves out one constraint group at a time and needs at least two; the data have {}",
+            groups.len()
+        )));
+    }
+    let parameters = fields.len() * data.q * (data.p + 1);
+    let mut res = vec![0.0; rtols.len()];
+    let mut base = 0.0;
+    for idx in groups.values() {
+        let rest: Vec<usize> = (0..data.len()).filter(|i| !idx.contains(i)).collect();
+        let train = data.subset(&rest);
+        let proj: Option<Vec<DMatrix<f64>>> = projections.map(|p| rest.iter().map(|&i| p[i].clone()).collect());
+        let test_x: Vec<f64> = idx.iter().flat_map(|&i| data.x(i).iter().copied()).collect();
+        for (k, &rtol) in rtols.iter().enumerate() {
+            let fold = learner.clone().solver(Solver::Pinv { rtol }).fit(&train, proj.as_deref())?;
+            let (r, b) = residual(method, data, idx, projections, &fold.predict_all(&test_x)?);
+            res[k] += r;
+            if k == 0 {
+                base += b;
+            }
+        }
+    }
+    Ok(rtols
+        .iter()
+        .zip(res)
+        .map(|(&rtol, r)| LocalScored { rtol, parameters, score: if base > 0.0 { r / base } else { f64::NAN } })
+        .collect())
+}
+
+/// One candidate of [`select_auto`]: a local linear cut-off or a parametric (model, ridge).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Candidate {
+    /// `local` or the parametric spec.
+    pub model: String,
+    /// `rtol 1e-12` (local) or `ridge 1e-5` (parametric).
+    pub regulariser: String,
+    /// Number of parameters.
+    pub parameters: usize,
+    /// Cross-validated relative residual.
+    pub score: f64,
+}
+
+/// The outcome of [`select_auto`].
+#[derive(Debug, Clone)]
+pub struct AutoSelection {
+    /// Every candidate: the local linear ones first, then the parametric family's.
+    pub candidates: Vec<Candidate>,
+    /// Index of the choice.
+    pub chosen: usize,
+    /// The choice fitted on all the data.
+    pub policy: Policy,
+}
+
+/// `--model auto` (docs/methods.md §4.4): local linear models on receptive fields placed by `fields`
+/// with each cut-off of [`LOCAL_RTOLS`], and every member of [`family`] with each ridge, all
+/// scored by the same leave-one-constraint-group-out cross-validation; the lowest score wins,
+/// within [`TIE`] the fewest parameters (then the stronger regulariser).
+pub fn select_auto(
+    data: &Dataset,
+    projections: Option<&[DMatrix<f64>]>,
+    method: Method,
+    robot: &Robot,
+    fields: &FieldOptions,
+    seed: u64,
+) -> Result<AutoSelection> {
+    let placed = fields.fit(&data.x, data.p)?;
+    let learner = PolicyLearner::new(method).fields(placed);
+    let local = score_local(data, projections, &learner, &LOCAL_RTOLS)?;
+    let par = select(data, projections, method, robot, &family(data, robot), seed)?;
+    let mut candidates: Vec<Candidate> = local
+        .iter()
+        .map(|l| Candidate {
+            model: "local".into(),
+            regulariser: format!("rtol {:e}", l.rtol),
+            parameters: l.parameters,
+            score: l.score,
+        })
+        .collect();
+    candidates.extend(par.table.iter().map(|c| Candidate {
+        model: c.spec.to_string(),
+        regulariser: format!("ridge {:e}", c.ridge),
+        parameters: c.parameters,
+        score: c.score,
+    }));
+    let best = candidates.iter().map(|c| c.score).filter(|s| s.is_finite()).fold(f64::INFINITY, f64::min);
+    if !best.is_finite() {
+        return Err(Error::InsufficientData("no candidate model could be scored on these data".into()));
+    }
+    // strength of a candidate's regulariser, for the tie rule: larger is simpler
+    let strength = |i: usize| if i < local.len() { local[i].rtol } else { par.table[i - local.len()].ridge };
+    let chosen = (0..candidates.len())
+        .filter(|&i| candidates[i].score <= best * (1.0 + TIE))
+        .min_by(|&a, &b| {
+            (candidates[a].parameters, -strength(a))
+                .partial_cmp(&(candidates[b].parameters, -strength(b)))
+                .expect("finite")
+        })
+        .expect("the best is among them");
+    let policy = if chosen < local.len() {
+        Policy::LocalLinear(learner.solver(Solver::Pinv { rtol: local[chosen].rtol }).fit(data, projections)?)
+    } else if chosen - local.len() == par.chosen {
+        Policy::Parametric(par.policy)
+    } else {
+        let c = &par.table[chosen - local.len()];
+        Policy::Parametric(ParametricPolicy::fit(c.spec.build(data, robot, seed)?, method, c.ridge, data, projections)?)
+    };
+    Ok(AutoSelection { candidates, chosen, policy })
 }
