@@ -43,6 +43,7 @@ use std::time::Instant;
 ///   4. drive the arm from q0 under the held-out surface with each learnt policy and with the true
 ///      one, compare the tool paths (distance, radius and turns about the wiping target), and do
 ///      the same under the demonstrated surfaces as a control.
+///
 /// The first lines printed tell the story, each with its number; the details follow.
 /// Writes into DIR: data.npz (the demonstrations), constraint.json,
 /// policy-{lwcp,lwcc,dpl,auto}.json, rollouts.npz (joint and tool paths of the reproductions),
