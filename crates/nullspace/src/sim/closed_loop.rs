@@ -331,8 +331,9 @@ mod tests {
         assert!((up[0]).abs() < 1e-15 && (up[1] - 0.02).abs() < 1e-15 && (up[2] - 0.05).abs() < 1e-15);
     }
 
-    /// The true wiping policy from q0 reaches the surface and circles its target at the radius it
-    /// is built with; compared with itself it is 0 mm away.
+    /// The true wiping policy from q0 reaches the surface and circles its target near the radius
+    /// it is built with (its weak radial gain K_r = 0.1 leaves it inside, at about 80 mm over 15 s);
+    /// compared with itself it is 0 mm away.
     #[test]
     fn the_true_policy_wipes_at_its_radius() {
         let robot = Robot::lwr3();
@@ -344,7 +345,8 @@ mod tests {
         let m = c[0].metrics.unwrap();
         assert_eq!(m.mean_to_true_mm, 0.0);
         assert!(m.wipes, "{m:?}");
-        assert!((m.radius_mm - 100.0).abs() < 10.0 && m.final_off_surface_mm < 1.0, "{m:?}");
+        assert!((m.radius_mm - 100.0).abs() < 25.0 && m.final_off_surface_mm < 1.0, "{m:?}");
+        assert!(m.turns < -0.5 && m.centre_offset_mm < 30.0, "{m:?}");
         assert_eq!(c[0].truth.world.len(), 301);
         // a start of the wrong length is an error, not a panic
         assert!(cl.compare(&w, &[vec![0.0; 6]]).is_err());
