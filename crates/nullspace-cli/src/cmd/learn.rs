@@ -247,10 +247,11 @@ pub fn run(args: Args) -> Result<()> {
     }
     let p = &report.policy;
     println!(
-        "  policy {}: {} local models (s = {}), training error {} (‖u − Ñπ̃‖²), NCCE {}; errors / σ²_{}",
+        "  policy {}: {} local models (s = {}, cut-off {:e} by cross-validation), training error {} (‖u − Ñπ̃‖²), NCCE {}; errors / σ²_{}",
         p.method,
         p.models,
         p.scale,
+        p.rtol,
         fmt_num(p.training_constrained_error),
         fmt_num(p.training_ncce),
         report.normalised_by

@@ -226,6 +226,18 @@ pub fn score_local(
         .collect())
 }
 
+/// The cut-off of the best-scoring local candidate; within [`TIE`] of it, the largest (the
+/// simpler model); the largest of [`LOCAL_RTOLS`] when none could be scored.
+pub fn choose_local(scores: &[LocalScored]) -> f64 {
+    let best = scores.iter().map(|s| s.score).filter(|s| s.is_finite()).fold(f64::INFINITY, f64::min);
+    let r = scores.iter().filter(|s| s.score <= best * (1.0 + TIE)).map(|s| s.rtol).fold(f64::NAN, f64::max);
+    if r.is_nan() {
+        LOCAL_RTOLS[LOCAL_RTOLS.len() - 1]
+    } else {
+        r
+    }
+}
+
 /// One candidate of [`select_auto`]: a local linear cut-off or a parametric (model, ridge).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Candidate {

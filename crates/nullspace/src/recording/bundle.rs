@@ -117,10 +117,19 @@ pub struct PolicyReport {
     pub models: usize,
     /// Receptive-field scale factor `s`.
     pub scale: f64,
+    /// Relative eigenvalue cut-off of every model's solve, chosen by leave-one-group-out
+    /// cross-validation among `policy::select::LOCAL_RTOLS` (1e-3 with a single group).
+    #[serde(default = "default_rtol")]
+    pub rtol: f64,
     /// `Σ‖u − Ñπ̃‖² / (N σ²)` on the training samples, with the learnt `Ñ`.
     pub training_constrained_error: f64,
     /// `Σ‖u − ûûᵀπ̃‖² / (N σ²)` on the training samples (thesis eq. 3.23's NCCE).
     pub training_ncce: f64,
+}
+
+/// The cut-off of bundles written before it was chosen by cross-validation.
+fn default_rtol() -> f64 {
+    1e-3
 }
 
 /// What `learn` found, as written to `report.json` and `report.txt`.
@@ -340,10 +349,18 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
     let t1 = std::time::Instant::now();
     let mut learner = PolicyLearner::new(opts.method).scale(opts.scale);
     learner.options.fields.seed = opts.seed;
-    let policy = match opts.method {
-        Method::Lwcp => learner.fit(data, Some(&projections))?,
-        _ => learner.fit(data, None)?,
+    let proj = (opts.method == Method::Lwcp).then_some(projections.as_slice());
+    // The models' cut-off by leave-one-group-out cross-validation (docs/methods.md §4.4), when
+    // there are groups to leave out: exact where the demonstrations determine the policy.
+    let rtol = if constraint.groups.len() >= 2 {
+        let placed = learner.clone().fields(learner.options.fields.fit(&data.x, data.p)?);
+        let scores = crate::policy::select::score_local(data, proj, &placed, &crate::policy::select::LOCAL_RTOLS)?;
+        learner = placed;
+        crate::policy::select::choose_local(&scores)
+    } else {
+        1e-3
     };
+    let policy = learner.solver(crate::policy::Solver::Pinv { rtol }).fit(data, proj)?;
     let t_policy = t1.elapsed().as_secs_f64();
     let pi_hat = policy.predict_all(&data.x)?;
     // σ²_π when the data hold a policy that varies, else σ²_u (Pi all zero normalises nothing).
@@ -403,6 +420,7 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
             method: opts.method.name().into(),
             models: policy.models(),
             scale: opts.scale,
+            rtol,
             training_constrained_error: constrained / (n * var_or_one),
             training_ncce: ncce / (n * var_or_one),
         },
@@ -510,6 +528,7 @@ impl BundleReport {
         let p = &self.policy;
         s.push_str(&format!("policy ({}, scale s = {})\n", p.method, p.scale));
         s.push_str(&format!("  local models                      {}\n", p.models));
+        s.push_str(&format!("  cut-off (by cross-validation)     {:e}\n", p.rtol));
         s.push_str(&format!("  training error ‖u − Ñπ̃‖²/(Nσ²)    {}\n", fmt_num(p.training_constrained_error)));
         s.push_str(&format!("  training NCCE ‖u − ûûᵀπ̃‖²/(Nσ²)  {}\n", fmt_num(p.training_ncce)));
         s.push_str(&format!("\ntime: constraints {:.3} s, policy {:.3} s\n", self.seconds[0], self.seconds[1]));
