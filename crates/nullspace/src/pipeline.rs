@@ -217,10 +217,18 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
     let t1 = std::time::Instant::now();
     let mut learner = PolicyLearner::new(opts.method).scale(opts.scale);
     learner.options.fields.seed = opts.seed;
-    let policy = match opts.method {
-        Method::Lwcp => learner.fit(data, Some(&projections))?,
-        _ => learner.fit(data, None)?,
+    let proj = (opts.method == Method::Lwcp).then_some(projections.as_slice());
+    // The models' cut-off by leave-one-group-out cross-validation (docs/methods.md §4.4), when
+    // there are groups to leave out: exact where the demonstrations determine the policy.
+    let rtol = if constraint.groups.len() >= 2 {
+        let placed = learner.clone().fields(learner.options.fields.fit(&data.x, data.p)?);
+        let scores = crate::policy::select::score_local(data, proj, &placed, &crate::policy::select::LOCAL_RTOLS)?;
+        learner = placed;
+        crate::policy::select::choose_local(&scores)
+    } else {
+        1e-3
     };
+    let policy = learner.solver(crate::policy::Solver::Pinv { rtol }).fit(data, proj)?;
     let t_policy = t1.elapsed().as_secs_f64();
     let pi_hat = policy.predict_all(&data.x)?;
     // σ²_π when the data hold a policy that varies, else σ²_u (Pi all zero normalises nothing).
@@ -262,6 +270,7 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
             method: opts.method.name().into(),
             models: policy.models(),
             scale: opts.scale,
+            rtol,
             training_constrained_error: constrained / norm,
             training_ncce: ncce / norm,
         },

@@ -78,10 +78,19 @@ pub struct PolicyReport {
     pub models: usize,
     /// Receptive-field scale factor `s`.
     pub scale: f64,
+    /// Relative eigenvalue cut-off of every model's solve, chosen by leave-one-group-out
+    /// cross-validation among `policy::select::LOCAL_RTOLS` (1e-3 with a single group).
+    #[serde(default = "default_rtol")]
+    pub rtol: f64,
     /// `Σ‖u − Ñπ̃‖² / (N σ²)` on the training samples, with the learnt `Ñ`.
     pub training_constrained_error: f64,
     /// `Σ‖u − ûûᵀπ̃‖² / (N σ²)` on the training samples (thesis eq. 3.23's NCCE).
     pub training_ncce: f64,
+}
+
+/// The cut-off of bundles written before it was chosen by cross-validation.
+fn default_rtol() -> f64 {
+    1e-3
 }
 
 /// What `learn` found, as written to `report.json` and `report.txt`.
@@ -203,6 +212,7 @@ impl BundleReport {
         let p = &self.policy;
         s.push_str(&format!("policy ({}, scale s = {})\n", p.method, p.scale));
         s.push_str(&format!("  local models                      {}\n", p.models));
+        s.push_str(&format!("  cut-off (by cross-validation)     {:e}\n", p.rtol));
         s.push_str(&format!("  training error ‖u − Ñπ̃‖²/(Nσ²)    {}\n", fmt_num(p.training_constrained_error)));
         s.push_str(&format!("  training NCCE ‖u − ûûᵀπ̃‖²/(Nσ²)  {}\n", fmt_num(p.training_ncce)));
         s.push_str(&format!("\ntime: constraints {:.3} s, policy {:.3} s\n", self.seconds[0], self.seconds[1]));
