@@ -16,7 +16,9 @@ use std::path::Path;
 /// True when `path` is a JSON constraint model (its `"format"` is the constraint model's); any
 /// other file (a policy, unreadable) is left to the policy commands and their messages.
 pub fn is_constraint_model(path: &Path) -> bool {
-    let Ok(text) = std::fs::read_to_string(path) else {
+    // read as every input is (regular files only, within the size limits): a FIFO or a device
+    // is left to the policy loader's message instead of being read forever
+    let Ok(text) = nullspace::data::read_text(path, "a JSON model file") else {
         return false;
     };
     serde_json::from_str::<serde_json::Value>(&text)
