@@ -307,6 +307,110 @@ pub fn run_generalise(opts: &GeneraliseOptions, progress: &dyn Progress) -> Resu
     })
 }
 
+/// The generalisation experiment in the [registry](super::registry): [`run_generalise`] with the
+/// default options (start poses around q0), `--trials` and `--seed` from the run.
+pub struct Generalise;
+
+impl super::registry::Experiment for Generalise {
+    fn name(&self) -> &'static str {
+        "generalise"
+    }
+
+    fn title(&self) -> &'static str {
+        "wiping on a held-out surface from held-out start poses (Table 3.3's data): the selected model beside local \
+         LWCP and LWCC, held-out errors and closed-loop tool paths"
+    }
+
+    fn reference(&self) -> &'static str {
+        "beyond the thesis (§3.5.5's setting; docs/policy.md, Generalisation)"
+    }
+
+    fn default_trials(&self) -> usize {
+        GeneraliseOptions::default().trials
+    }
+
+    fn run(&self, o: &super::registry::RunOptions<'_>) -> Result<super::registry::Report> {
+        let opts = GeneraliseOptions { trials: o.trials_for(self), seed: o.seed, ..Default::default() };
+        Ok(generalise_report(o.seed, run_generalise(&opts, o.progress)?))
+    }
+}
+
+/// Metrics of the closed loop in the report's labelled values: the mean tool-path distance to the
+/// true policy's (mm) and the relative error of the wiping radius.
+pub const CLOSED_LOOP_METRICS: [&str; 2] = ["path_mm", "radius_error"];
+
+/// The report of a run `r`: every row's held-out errors and closed-loop metrics, Table 3.3's
+/// thesis values for LWCP and LWCC (the same held-out setting), the note against the targets and
+/// the figures (errors beside the thesis; closed-loop metrics against their targets).
+pub fn generalise_report(seed: u64, r: GeneraliseResult) -> super::registry::Report {
+    use super::figure::{compare_bars, Panel, Point, Series, Style};
+    use super::registry::{report, Details, Value};
+    let mut ours = Vec::new();
+    for row in &r.rows {
+        for (k, m) in ["nupe", "ncpe", "ncce"].iter().zip([row.nupe, row.ncpe, row.ncce]) {
+            ours.push(Value::new(&row.model, k, m));
+        }
+        let radius = MeanStd { mean: row.radius_error.mean, std: row.radius_error.std };
+        ours.push(Value::new(&row.model, CLOSED_LOOP_METRICS[0], row.path_mean_mm));
+        ours.push(Value::new(&row.model, CLOSED_LOOP_METRICS[1], radius));
+    }
+    let thesis = super::tables::thesis_values(super::tables::Table::T33);
+    let fmt = |m: &MeanStd| crate::format::fmt_sig(m.mean, 3);
+    let note = match (r.row(SELECTED), r.row("lwcp")) {
+        (Some(sel), local) => format!(
+            "The selected model's tool path stays {} mm from the true policy's (target {TARGET_PATH_MM} mm) with a \
+             radius error of {} % (target {} %), {} of {} rollouts wiping{}; its held-out NCPE is {} against the \
+             thesis' local LWCP {} (Table 3.3).",
+            fmt(&sel.path_mean_mm),
+            crate::format::fmt_sig(100.0 * sel.radius_error.mean, 3),
+            100.0 * TARGET_RADIUS_ERROR,
+            sel.wiping,
+            sel.rollouts,
+            local.map_or(String::new(), |l| format!(
+                "; our local LWCP extrapolates outside its receptive fields ({} mm, {} of {} wiping)",
+                fmt(&l.path_mean_mm),
+                l.wiping,
+                l.rollouts
+            )),
+            fmt(&sel.ncpe),
+            crate::format::fmt_sig(super::tables::Table::T33.thesis()[1].values[1].0, 3),
+        ),
+        _ => String::new(),
+    };
+    let models: Vec<String> = r.rows.iter().map(|row| row.model.clone()).collect();
+    let mut rep = report(&Generalise, seed, Details::Generalise(r));
+    rep.thesis = thesis;
+    rep.ours = ours;
+    rep.note = note;
+    let names: Vec<&str> = models.iter().map(String::as_str).collect();
+    let mut fig = compare_bars(&rep, &names, &["nupe", "ncpe", "ncce"]);
+    let series = models
+        .iter()
+        .map(|m| Series {
+            label: m.to_uppercase(),
+            thesis: false,
+            points: [CLOSED_LOOP_METRICS[0]]
+                .iter()
+                .filter_map(|k| rep.ours(m, k))
+                .map(|v| Point { x: 0.0, mean: v.mean, std: v.std })
+                .collect(),
+        })
+        .collect();
+    fig.panels.push(Panel {
+        title: format!("closed loop on the held-out surface, mean ± std over {} rollout(s)", rep.trials()),
+        x_label: "closed-loop metric".into(),
+        y_label: "tool path to the true policy's (mm)".into(),
+        categories: vec!["mean path distance (mm)".into()],
+        log_y: true,
+        style: Style::Bars,
+        series,
+        references: vec![(format!("target {TARGET_PATH_MM} mm"), TARGET_PATH_MM)],
+    });
+    fig.columns = 2;
+    rep.figures = vec![fig];
+    rep
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -108,6 +108,8 @@ pub enum Details {
     Constraint(Fig36Results),
     /// The policy experiments' rows (fig-3.8, Tables 3.1–3.3).
     Policy(ExperimentResult),
+    /// The generalisation experiment's rows and closed-loop rollouts.
+    Generalise(super::generalise::GeneraliseResult),
 }
 
 /// What a run of an experiment found, in the form its JSON has.
@@ -147,6 +149,7 @@ impl Report {
         match &self.details {
             Details::Constraint(r) => &r.experiment,
             Details::Policy(r) => &r.experiment,
+            Details::Generalise(r) => &r.experiment,
         }
     }
 
@@ -155,6 +158,7 @@ impl Report {
         match &self.details {
             Details::Constraint(r) => r.trials,
             Details::Policy(r) => r.trials,
+            Details::Generalise(r) => r.trials,
         }
     }
 
@@ -163,6 +167,7 @@ impl Report {
         match &self.details {
             Details::Constraint(r) => r.seconds,
             Details::Policy(r) => r.seconds,
+            Details::Generalise(r) => r.seconds,
         }
     }
 
@@ -171,6 +176,7 @@ impl Report {
     pub fn stages(&self) -> StageTimes {
         match &self.details {
             Details::Policy(r) => r.stages.clone(),
+            Details::Generalise(r) => r.stages.clone(),
             Details::Constraint(r) => {
                 let mut s = StageTimes::default();
                 for row in &r.rows {
@@ -203,7 +209,14 @@ pub trait Experiment: Sync {
 
 /// Every experiment, in the order `reproduce all` runs them.
 pub fn registry() -> &'static [&'static dyn Experiment] {
-    &[&super::fig_3_6::Fig36, &super::fig_3_8::Fig38, &Table::T31, &Table::T32, &Table::T33]
+    &[
+        &super::fig_3_6::Fig36,
+        &super::fig_3_8::Fig38,
+        &Table::T31,
+        &Table::T32,
+        &Table::T33,
+        &super::generalise::Generalise,
+    ]
 }
 
 /// The names of [`registry`], in order.
