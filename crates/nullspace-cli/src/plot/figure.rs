@@ -293,7 +293,7 @@ mod tests {
             for (k, set) in ["x", "x,y"].iter().enumerate() {
                 for noise in [0.0, 0.1, 0.2] {
                     let v = match (kind, noise) {
-                        (_, n) if n == 0.0 => 1e-31 * (k + 1) as f64,
+                        (_, 0.0) => 1e-31 * (k + 1) as f64,
                         (NoiseKind::Policy, _) if k == 1 => 0.0,
                         (NoiseKind::Policy, _) => 2e-31,
                         (NoiseKind::Observation, n) => 1e-2 * n * (k + 1) as f64,
