@@ -79,6 +79,8 @@ pub struct Figure {
 pub fn metric_label(metric: &str) -> String {
     match metric {
         "models" => "local models".into(),
+        "path_mm" => "path to true (mm)".into(),
+        "radius_error" => "radius error (relative)".into(),
         m => m.to_uppercase(),
     }
 }

@@ -233,5 +233,6 @@ fn print(rep: &Report, args: &Args) {
             Ok(t) => policy::print_table(t, rep, r),
             Err(_) => policy::print_fig(rep, r),
         },
+        Details::Generalise(r) => policy::print_generalise(rep, r),
     }
 }

@@ -88,6 +88,40 @@ pub fn print_table(table: Table, rep: &Report, r: &ExperimentResult) {
     }
 }
 
+/// Prints the generalisation experiment: held-out errors beside Table 3.3's thesis values, and
+/// per model the closed loop on the held-out surface (tool path to the true policy's, radius
+/// error, rollouts that wipe) against the targets.
+pub fn print_generalise(rep: &Report, r: &nullspace::experiments::generalise::GeneraliseResult) {
+    println!("{}: {}", rep.name(), rep.title);
+    println!("{} trials ({} start poses), mean ± std", r.trials, r.start_poses);
+    println!();
+    print!("{}", compare(rep).console(""));
+    println!();
+    println!(
+        "closed loop on the held-out surface (targets: path within {} mm, radius within {} %):",
+        r.targets.0,
+        100.0 * r.targets.1
+    );
+    println!("  {:<12} {:<24} {:<24} wiping", "model", "path to true (mm)", "radius error (%)");
+    for row in &r.rows {
+        let radius = nullspace::experiments::MeanStd { mean: 100.0 * row.radius_error.mean, std: 100.0 * row.radius_error.std };
+        println!(
+            "  {:<12} {:<24} {:<24} {} of {}",
+            super::show::method_label(&row.model),
+            format!("{} ± {}", super::show::sig(row.path_mean_mm.mean), super::show::sig(row.path_mean_mm.std)),
+            format!("{} ± {}", super::show::sig(radius.mean), super::show::sig(radius.std)),
+            row.wiping,
+            row.rollouts
+        );
+    }
+    println!("why: {}", rep.note);
+    for s in &r.selected {
+        println!("  auto chose {s}");
+    }
+    let parts: Vec<String> = r.stages.0.iter().map(|(n, s)| format!("{n} {s:.1} s")).collect();
+    println!("time: {} (total {:.1} s)", parts.join(", "), r.seconds);
+}
+
 /// Prints fig-3.8: per noise level LWCP's errors (mean ± std) and the thesis' bound.
 pub fn print_fig(rep: &Report, r: &ExperimentResult) {
     println!(

@@ -71,7 +71,7 @@ pub fn markdown(dir: &Path, plots: Option<&Path>, done: &[Done], command: &[Stri
                     let _ = writeln!(md, "Thesis: {s}.\n");
                 }
             }
-            Details::Policy(_) => {
+            Details::Policy(_) | Details::Generalise(_) => {
                 let _ = writeln!(md, "{}", compare(r).markdown());
             }
         }
