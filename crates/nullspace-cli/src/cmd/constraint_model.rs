@@ -14,8 +14,14 @@ use serde::Serialize;
 use std::path::Path;
 
 /// True when `path` is a JSON constraint model (its `"format"` is the constraint model's); any
-/// other file (a policy, unreadable) is left to the policy commands and their messages.
+/// other file (a policy, unreadable, a special file such as /dev/zero, larger than the input
+/// limit) is left to the policy commands and their messages, which refuse it cleanly.
 pub fn is_constraint_model(path: &Path) -> bool {
+    let limit = nullspace::data::input::Limits::from_env().map_or(0, |l| l.max_bytes);
+    match std::fs::metadata(path) {
+        Ok(m) if m.is_file() && m.len() <= limit => {}
+        _ => return false,
+    }
     let Ok(text) = std::fs::read_to_string(path) else {
         return false;
     };
