@@ -14,11 +14,15 @@ use serde::Serialize;
 use std::path::Path;
 
 /// True when `path` is a JSON constraint model (its `"format"` is the constraint model's); any
-/// other file (a policy, unreadable) is left to the policy commands and their messages.
+/// other file (a policy, unreadable, a special file such as /dev/zero, larger than the input
+/// limit) is left to the policy commands and their messages, which refuse it cleanly.
 pub fn is_constraint_model(path: &Path) -> bool {
-    // read as every input is (regular files only, within the size limits): a FIFO or a device
-    // is left to the policy loader's message instead of being read forever
-    let Ok(text) = nullspace::data::read_text(path, "a JSON model file") else {
+    let limit = nullspace::data::input::Limits::from_env().map_or(0, |l| l.max_bytes);
+    match std::fs::metadata(path) {
+        Ok(m) if m.is_file() && m.len() <= limit => {}
+        _ => return false,
+    }
+    let Ok(text) = std::fs::read_to_string(path) else {
         return false;
     };
     serde_json::from_str::<serde_json::Value>(&text)
