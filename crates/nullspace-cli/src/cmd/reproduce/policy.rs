@@ -104,7 +104,8 @@ pub fn print_generalise(rep: &Report, r: &nullspace::experiments::generalise::Ge
     );
     println!("  {:<12} {:<24} {:<24} wiping", "model", "path to true (mm)", "radius error (%)");
     for row in &r.rows {
-        let radius = nullspace::experiments::MeanStd { mean: 100.0 * row.radius_error.mean, std: 100.0 * row.radius_error.std };
+        let radius =
+            nullspace::experiments::MeanStd { mean: 100.0 * row.radius_error.mean, std: 100.0 * row.radius_error.std };
         println!(
             "  {:<12} {:<24} {:<24} {} of {}",
             super::show::method_label(&row.model),
