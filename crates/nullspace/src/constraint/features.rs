@@ -24,9 +24,9 @@ impl RbfFeatures {
     pub fn parse(s: &str) -> Option<Result<Self>> {
         match s {
             "rbf" | "rbf:auto" => Some(Ok(RbfFeatures::Auto)),
-            _ => s.strip_prefix("rbf:").map(|k| match k.parse::<usize>() {
-                Ok(k) if k >= 1 => Ok(RbfFeatures::Fixed(k)),
-                _ => Err(Error::Invalid(format!("'{s}': K in rbf:K must be a positive integer (or 'auto')"))),
+            _ => crate::cluster::parse_rbf_count(s).map(|k| {
+                k.map(RbfFeatures::Fixed)
+                    .map_err(|_| Error::Invalid(format!("'{s}': K in rbf:K must be a positive integer (or 'auto')")))
             }),
         }
     }

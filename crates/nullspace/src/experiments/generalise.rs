@@ -378,6 +378,7 @@ pub fn generalise_report(seed: u64, r: GeneraliseResult) -> super::registry::Rep
         _ => String::new(),
     };
     let models: Vec<String> = r.rows.iter().map(|row| row.model.clone()).collect();
+    let rollouts = r.rows.first().map_or(0, |row| row.rollouts);
     let mut rep = report(&Generalise, seed, Details::Generalise(r));
     rep.thesis = thesis;
     rep.ours = ours;
@@ -397,7 +398,7 @@ pub fn generalise_report(seed: u64, r: GeneraliseResult) -> super::registry::Rep
         })
         .collect();
     fig.panels.push(Panel {
-        title: format!("closed loop on the held-out surface, mean ± std over {} rollout(s)", rep.trials()),
+        title: format!("closed loop on the held-out surface, mean ± std over {rollouts} rollouts"),
         x_label: "closed-loop metric".into(),
         y_label: "tool path to the true policy's (mm)".into(),
         categories: vec!["mean path distance (mm)".into()],

@@ -72,8 +72,8 @@ impl FromStr for ParametricSpec {
         if t.starts_with("task:") {
             return Ok(ParametricSpec::TaskSpace(t.parse()?));
         }
-        match t.strip_prefix("rbf:").map(|k| k.parse::<usize>()) {
-            Some(Ok(k)) if k > 0 => Ok(ParametricSpec::GlobalRbf(k)),
+        match crate::cluster::parse_rbf_count(t) {
+            Some(Ok(k)) => Ok(ParametricSpec::GlobalRbf(k)),
             _ => Err(Error::Invalid(format!(
                 "unknown policy model '{s}' (expected local, rbf:K, task:J=...,y=...,v=... or auto)"
             ))),

@@ -119,8 +119,8 @@ impl FromStr for Basis {
         if s == "linear" {
             return Ok(Basis::Linear);
         }
-        match s.strip_prefix("rbf:").map(|k| k.parse::<usize>()) {
-            Some(Ok(k)) if k > 0 => Ok(Basis::Rbf(k)),
+        match crate::cluster::parse_rbf_count(s) {
+            Some(Ok(k)) => Ok(Basis::Rbf(k)),
             _ => Err(Error::Invalid(format!("unknown basis '{s}' (expected linear or rbf:K with K ≥ 1)"))),
         }
     }
