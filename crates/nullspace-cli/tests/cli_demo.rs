@@ -115,6 +115,19 @@ fn the_demo_writes_every_file_and_its_numbers_hold() {
     let r = report(&dir);
     assert_finite(&r, "report");
     assert_eq!(r["format"], "nullspace-demo-report");
+    // provenance, and the thesis' Table 3.2 labelled: the same numbers as the [mean, std] rows
+    assert_eq!(r["software_version"], env!("CARGO_PKG_VERSION"));
+    assert!(r["command"].as_array().unwrap().iter().any(|a| a == "demo"), "{}", r["command"]);
+    let labelled = r["thesis"].as_array().unwrap();
+    let rows = r["thesis_table_3_2"].as_array().unwrap();
+    assert_eq!(labelled.len(), 3 * rows.len());
+    for (k, v) in labelled.iter().enumerate() {
+        let row = &rows[k / 3];
+        assert_eq!(v["method"], row["method"]);
+        assert_eq!(v["metric"], ["nupe", "ncpe", "ncce"][k % 3]);
+        assert_eq!(v["mean"], row["values"][k % 3][0]);
+        assert_eq!(v["std"], row["values"][k % 3][1]);
+    }
     let held = r["setting"]["held_out"].as_i64().unwrap();
     let files: Vec<&str> = r["files"].as_array().unwrap().iter().map(|f| f.as_str().unwrap()).collect();
     for f in [

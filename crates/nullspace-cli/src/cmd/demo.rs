@@ -488,9 +488,12 @@ pub fn run(args: Args) -> Result<()> {
             }
         })
         .collect();
+    let provenance = crate::common::Provenance::here();
     let mut report = Report {
         format: report::FORMAT,
         version: 1,
+        software_version: provenance.version,
+        command: provenance.command,
         setting: Setting {
             recipe: Recipe::Table32.name().into(),
             seed: args.seed,
@@ -510,6 +513,7 @@ pub fn run(args: Args) -> Result<()> {
         covered,
         selection,
         thesis_table_3_2: Table::T32.thesis().to_vec(),
+        thesis: nullspace::experiments::tables::thesis_values(Table::T32),
         reproduction: Reproduction {
             surface: held,
             steps: args.steps,

@@ -36,6 +36,10 @@ pub struct Report {
     pub format: &'static str,
     /// Layout version of the file.
     pub version: u32,
+    /// The software's version (`nullspace --version`).
+    pub software_version: &'static str,
+    /// The command line that wrote the file.
+    pub command: Vec<String>,
     /// What was simulated and learnt.
     pub setting: Setting,
     /// Every surface of the data.
@@ -52,6 +56,8 @@ pub struct Report {
     pub selection: Option<SelectionRow>,
     /// The thesis' Table 3.2 (mean ± std over 5 trials), for comparison.
     pub thesis_table_3_2: Vec<ThesisRow>,
+    /// The same values labelled `{"method", "metric", "mean", "std"}`, as every JSON output has them.
+    pub thesis: Vec<nullspace::experiments::registry::Value>,
     /// The learnt policies rolled out on the held-out surface.
     pub reproduction: Reproduction,
     /// Wall-clock seconds of every stage.
