@@ -253,7 +253,7 @@ fn the_demo_writes_every_file_and_its_numbers_hold() {
     let mut before = r.clone();
     for v in [&mut again, &mut before] {
         let o = v.as_object_mut().unwrap();
-        for k in ["timings", "total_seconds", "files"] {
+        for k in ["timings", "total_seconds", "files", "command"] {
             o.remove(k);
         }
     }
