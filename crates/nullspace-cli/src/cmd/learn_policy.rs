@@ -40,8 +40,8 @@ pub struct Args {
     pub data: PathBuf,
     /// Objective: lwcc (constraint-consistent learning, thesis eq. 2.14), lwcp (constrained
     /// policy learning with the projections Ñ, eq. 3.11) or dpl (direct regression of U, eq. 2.8).
-    #[arg(long)]
-    pub method: String,
+    #[arg(long, value_parser = crate::common::one_of::<Method>(&Method::NAMES))]
+    pub method: Method,
     /// Output policy file (JSON), written atomically; an existing file is replaced, with a note.
     #[arg(long)]
     pub out: PathBuf,
@@ -203,7 +203,7 @@ fn constraint_projections(path: &std::path::Path, data: &Dataset) -> Result<Opti
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> Result<()> {
-    let method = Method::parse(&args.method)?;
+    let method = args.method;
     let inputs = [Some(&args.data), args.centres.as_ref(), args.constraint_model.as_ref()];
     crate::common::check_output(&args.out, &inputs.iter().flatten().map(|p| p.as_path()).collect::<Vec<_>>())?;
     let (data, t_read) = timed(|| read_dataset(&args.data));

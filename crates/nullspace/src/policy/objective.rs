@@ -38,7 +38,18 @@ pub enum Method {
     Dpl,
 }
 
+impl std::str::FromStr for Method {
+    type Err = Error;
+    /// [`Method::parse`].
+    fn from_str(s: &str) -> Result<Self> {
+        Method::parse(s)
+    }
+}
+
 impl Method {
+    /// The names [`Method::parse`] accepts.
+    pub const NAMES: [&'static str; 3] = ["lwcc", "lwcp", "dpl"];
+
     /// The name used in files and on the command line.
     pub fn name(self) -> &'static str {
         match self {
