@@ -357,6 +357,63 @@ mod tests {
     }
 
     #[test]
+    fn generalise_draws_the_reports_errors_and_paths() {
+        use nullspace::experiments::generalise::{generalise_report, GeneraliseResult, ModelRow};
+        use nullspace::experiments::tables::{StageTimes, Table};
+        let row = |model: &str, f: f64| ModelRow {
+            model: model.into(),
+            nupe: MeanStd { mean: 2.0 * f, std: f / 4.0 },
+            ncpe: MeanStd { mean: f, std: f / 5.0 },
+            ncce: MeanStd { mean: f / 2.0, std: f / 6.0 },
+            path_mean_mm: MeanStd { mean: 1e3 * f, std: 1e2 * f },
+            radius_error: MeanStd { mean: 0.05, std: 0.01 },
+            rollouts: 5,
+            finished: 5,
+            wiping: 5,
+        };
+        let result = GeneraliseResult {
+            experiment: "generalise".into(),
+            trials: 1,
+            seed: 1,
+            start_poses: "ready".into(),
+            seconds: 1.0,
+            rows: vec![row("auto-lwcp", 1e-3), row("lwcp", 0.3), row("lwcc", 0.5)],
+            selected: vec!["task:J=tool.xy,y=point.tool.xy,v=rbf:200 ridge 1e-5".into()],
+            rollouts: Vec::new(),
+            targets: (5.0, 0.1),
+            stages: StageTimes::default(),
+        };
+        let rep = generalise_report(1, result);
+        let dir = tempfile::tempdir().unwrap();
+        let drawn = write(dir.path(), &rep.figures[0], "nullspace test").unwrap();
+        let (w, h) = png_size(&dir.path().join("generalise.png"));
+        assert_eq!((w, h), size(&drawn));
+        assert_eq!(drawn.panels.len(), 2);
+        // errors: ours per model and metric, the thesis' Table 3.3 beside the local models
+        let metrics = ["nupe", "ncpe", "ncce"];
+        for s in &drawn.panels[0].series {
+            let (method, values) = match s.label.strip_suffix(" thesis") {
+                Some(m) => (m.to_lowercase(), &rep.thesis),
+                None => (s.label.trim_end_matches(" ours").to_lowercase(), &rep.ours),
+            };
+            assert!(!s.points.is_empty(), "{}", s.label);
+            for p in &s.points {
+                let v = values.iter().find(|v| v.method == method && v.metric == metrics[p.x as usize]).unwrap();
+                assert_eq!((p.mean, p.std), (v.mean, v.std), "{}", s.label);
+            }
+        }
+        assert!(drawn.panels[0].series.iter().any(|s| s.label == "LWCP thesis"));
+        // closed loop: one bar per model, the report's path distance
+        assert_eq!(drawn.panels[1].series.len(), 3);
+        for s in &drawn.panels[1].series {
+            let v = rep.ours(&s.label.to_lowercase(), "path_mm").unwrap();
+            assert_eq!(s.points.len(), 1);
+            assert_eq!((s.points[0].mean, s.points[0].std), (v.mean, v.std));
+        }
+        assert_eq!(rep.thesis.len(), 3 * Table::T33.thesis().len());
+    }
+
+    #[test]
     fn a_panel_without_positive_values_still_renders() {
         let mut rep = fig_3_6_report(1, fig36());
         for v in &mut rep.figures[0].panels {
