@@ -92,12 +92,29 @@ impl ConstraintLearner {
         let robot = Robot::from_name_or_file(&self.robot)?;
         let mut o = ConstraintOptions { phi, dim: self.dim, robot: Some(robot), ..Default::default() };
         o.rbf.seed = self.seed;
+        // as `learn-constraint`: the closed form refined on the projection error, kept only where
+        // blocked cross-validation says it helps (exact fits stay as they are)
+        o.refine = (self.method == "closed-form").then(nullspace::constraint::RefineOptions::default);
         Ok(o)
     }
 
     /// Fits with the configured estimator; `phi_b` is the file's task features for "data".
     fn fit_data(&self, data: &Dataset, phi_b: Option<(Vec<usize>, Vec<f64>)>) -> nullspace::Result<ConstraintModel> {
         let options = self.options(data.phi_a.is_some())?;
+        let rule = options.rule.clone();
+        let mut model = self.fit_with(data, phi_b, options)?;
+        // the per-group diagnostics `learn-constraint` records (rank, how clear S was, common directions)
+        model.diagnostics = Some(nullspace::constraint::diagnostics::diagnose(&model, data, &rule)?);
+        Ok(model)
+    }
+
+    /// Fits with the configured estimator and `options`.
+    fn fit_with(
+        &self,
+        data: &Dataset,
+        phi_b: Option<(Vec<usize>, Vec<f64>)>,
+        options: nullspace::constraint::ConstraintOptions,
+    ) -> nullspace::Result<ConstraintModel> {
         if self.task_features.is_some() && self.method != "forced" {
             return Err(nullspace::Error::Invalid(format!(
                 "task_features is an option of method 'forced', not of method '{}'",
