@@ -2,14 +2,17 @@
 //! a curved surface in 3-D, velocities tangent to it. The true projection is known in closed form
 //! (`N(x) = I − n(x) n(x)ᵀ`), so held-out NPOE and NPPE are checked against it.
 
-use nalgebra::{DMatrix, Vector3};
+use nalgebra::Vector3;
 use nullspace::constraint::{
     ConstraintEstimator, ConstraintOptions, GroupEstimate, PhiSpec, RbfFeatures, StateDependent,
 };
 use nullspace::data::Dataset;
 use nullspace::metrics::projection::projection_errors;
 use rand::Rng;
-use rand_distr::StandardNormal;
+
+#[path = "common/surfaces.rs"]
+#[allow(dead_code)]
+mod common;
 
 /// Surface normal of the sphere cap (radius 1, polar angle ≤ 60°) or the paraboloid `z = x² + y²`.
 #[derive(Clone, Copy)]
@@ -45,25 +48,12 @@ impl Surface {
 /// `u = N π` (+ observation noise of level `nu`).
 fn surface_data(surface: Surface, n: usize, nu: f64, seed: u64) -> Dataset {
     let mut rng = nullspace::rng::stream(seed, &[]);
-    let (mut x, mut u, mut pi, mut nn) = (vec![], vec![], vec![], vec![]);
+    let mut samples = common::Samples::default();
     for _ in 0..n {
         let p = surface.point(rng.random::<f64>(), rng.random::<f64>() * std::f64::consts::TAU);
-        let normal = surface.normal(&p);
-        let n_true = DMatrix::<f64>::identity(3, 3)
-            - DMatrix::from_column_slice(3, 1, normal.as_slice()) * DMatrix::from_row_slice(1, 3, normal.as_slice());
-        let pol =
-            DMatrix::from_fn(3, 1, |i, _| (2.0 * p[(i + 1) % 3]).sin() + 0.5 * rng.sample::<f64, _>(StandardNormal));
-        let clean = &n_true * &pol;
-        let e = DMatrix::from_fn(3, 1, |_, _| rng.sample::<f64, _>(StandardNormal)) * (nu * clean.norm() / 3f64.sqrt());
-        x.extend(p.iter());
-        u.extend((clean + e).iter());
-        pi.extend(pol.iter());
-        nn.extend(n_true.transpose().iter());
+        samples.push(&mut rng, &p, &surface.normal(&p), nu);
     }
-    let mut d = Dataset::from_states_actions(3, 3, x, u).unwrap();
-    d.pi = Some(pi);
-    d.n = Some(nn);
-    d
+    samples.dataset()
 }
 
 fn held_out_errors(surface: Surface, nu: f64, phi: PhiSpec) -> (f64, f64, usize) {
