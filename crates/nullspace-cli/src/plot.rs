@@ -16,6 +16,16 @@ static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 /// The font family every plot uses.
 pub const FAMILY: &str = "sans-serif";
 
+/// The tick label of a log₁₀ axis drawn on a linear scale: `1eK` at the whole decades `K`, nothing
+/// between them.
+pub fn decade_label(v: &f64) -> String {
+    if (v - v.round()).abs() < 1e-6 {
+        format!("1e{}", v.round())
+    } else {
+        String::new()
+    }
+}
+
 /// Registers the embedded font once; later calls return the first result.
 pub fn init_font() -> Result<()> {
     static DONE: OnceLock<std::result::Result<(), String>> = OnceLock::new();

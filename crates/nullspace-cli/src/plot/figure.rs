@@ -153,7 +153,7 @@ where
         .x_label_area_size(if bars { 30 } else { 45 })
         .y_label_area_size(80)
         .build_cartesian_2d(x0..x1, lo..hi)?;
-    let decade = |v: &f64| if (v - v.round()).abs() < 1e-6 { format!("1e{}", v.round()) } else { String::new() };
+    let decade = super::decade_label;
     let mut mesh = chart.configure_mesh();
     mesh.y_desc(&panel.y_label)
         .y_labels(((hi - lo).ceil() as usize + 1).min(14))

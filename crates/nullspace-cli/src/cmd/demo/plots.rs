@@ -218,13 +218,7 @@ pub fn spectra(path: &Path, title: &str, groups: &[Spectrum<'_>], noise_floor: f
                     String::new()
                 }
             })
-            .y_label_formatter(&|v| {
-                if (v - v.round()).abs() < 1e-9 {
-                    format!("1e{}", v.round())
-                } else {
-                    String::new()
-                }
-            })
+            .y_label_formatter(&crate::plot::decade_label)
             .label_style((FAMILY, 16))
             .axis_desc_style((FAMILY, 18))
             .light_line_style(RGBColor(235, 235, 235))
@@ -332,13 +326,7 @@ pub fn error_bars(path: &Path, title: &str, bars: &[ErrorBars]) -> Result<()> {
                 }
             })
             .y_desc("error (normalised by σ²_π), log scale")
-            .y_label_formatter(&|v| {
-                if (v - v.round()).abs() < 1e-9 {
-                    format!("1e{}", v.round())
-                } else {
-                    String::new()
-                }
-            })
+            .y_label_formatter(&crate::plot::decade_label)
             .label_style((FAMILY, 16))
             .axis_desc_style((FAMILY, 18))
             .light_line_style(RGBColor(235, 235, 235))
