@@ -2,12 +2,13 @@
 //! `version`; loading dispatches on the tag, and files without one (version 1) are local linear.
 //!
 //! - `local-linear`: see [`super::model`].
-//! - `task-space`, `global-rbf`: `{"format", "version", "method", "ridge", "model": {"class", …
-//!   the set-up model (spec, robot, task points, RBFs)}, "theta": […]}`.
+//! - every class of the registry ([`super::classes`]: `task-space`, `global-rbf`, `polynomial`):
+//!   `{"format", "version", "method", "ridge", "model": {"class", … the set-up model (spec,
+//!   robot, task points, RBFs)}, "theta": […]}`, `format` and `class` both the class tag.
 
 use super::model::LocalLinearPolicy;
 use super::objective::Method;
-use super::parametric::{ParametricModel, ParametricPolicy};
+use super::parametric::{class_names, ParametricModel, ParametricPolicy};
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -124,12 +125,8 @@ impl Policy {
         match self {
             Policy::LocalLinear(p) => p.to_json(),
             Policy::Parametric(p) => {
-                let format = match p.model {
-                    ParametricModel::TaskSpace(_) => "task-space",
-                    ParametricModel::GlobalRbf(_) => "global-rbf",
-                };
                 let f = ParametricFile {
-                    format: format.into(),
+                    format: p.model.class().into(),
                     version: VERSION,
                     method: p.method,
                     ridge: p.ridge,
@@ -154,18 +151,14 @@ impl Policy {
         }
         match tag.format.as_deref() {
             None | Some(LOCAL_LINEAR) => Ok(Policy::LocalLinear(LocalLinearPolicy::from_json(text, source)?)),
-            Some(tagged @ ("task-space" | "global-rbf")) => {
+            Some(tagged) if super::classes::by_name(tagged).is_some() => {
                 let f: ParametricFile = serde_json::from_str(text)
                     .map_err(|e| Error::parse(source, None, format!("not a {tagged} policy file: {e}")))?;
-                let class_matches = matches!(
-                    (&f.model, tagged),
-                    (ParametricModel::TaskSpace(_), "task-space") | (ParametricModel::GlobalRbf(_), "global-rbf")
-                );
-                if !class_matches {
+                if f.model.class() != tagged {
                     return Err(Error::parse(
                         source,
                         None,
-                        format!("format '{tagged}' but the model is another class"),
+                        format!("format '{tagged}' but the model is another class ('{}')", f.model.class()),
                     ));
                 }
                 let p = ParametricPolicy { method: f.method, ridge: f.ridge, model: f.model, theta: f.theta };
@@ -175,7 +168,7 @@ impl Policy {
             Some(other) => Err(Error::parse(
                 source,
                 None,
-                format!("unknown policy format '{other}' (expected local-linear, task-space or global-rbf)"),
+                format!("unknown policy format '{other}' (expected {LOCAL_LINEAR}, {})", class_names(" or ")),
             )),
         }
     }

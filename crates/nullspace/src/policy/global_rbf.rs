@@ -3,9 +3,54 @@
 //! `θ = vec [W w_0]`.
 
 use super::linear::LinearModel;
+use super::model_class::{self, Class, ClassSpec, ModelClass, SetUp};
 use crate::cluster::Rbf;
+use crate::data::Dataset;
 use crate::error::{Error, Result};
+use crate::robot::Robot;
 use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+/// The class's registry entry: tag `global-rbf`, specs `rbf:K`; `rbf:20` in `--model auto`'s family.
+pub const CLASS: ModelClass = ModelClass {
+    name: GlobalRbfModel::NAME,
+    prefix: "rbf:",
+    syntax: "rbf:K",
+    parse: model_class::parse::<GlobalRbfSpec>,
+    load: model_class::load::<GlobalRbfModel>,
+    family: |_, _| vec!["rbf:20".into()],
+};
+
+/// The spec `rbf:K`: a global RBF model with `K` centres.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct GlobalRbfSpec {
+    /// Number of RBFs `K`.
+    pub k: usize,
+}
+
+impl FromStr for GlobalRbfSpec {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match crate::cluster::parse_rbf_count(s.trim()) {
+            Some(k) => Ok(GlobalRbfSpec { k: k? }),
+            None => Err(Error::Invalid(format!("a global RBF model is written rbf:K, got '{s}'"))),
+        }
+    }
+}
+
+impl fmt::Display for GlobalRbfSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "rbf:{}", self.k)
+    }
+}
+
+impl ClassSpec for GlobalRbfSpec {
+    /// `K` RBFs on k-means centres of the data's states.
+    fn build(&self, data: &Dataset, _robot: &Robot, seed: u64) -> Result<Box<dyn SetUp>> {
+        Ok(Box::new(GlobalRbfModel::new(self.k, data.p, data.q, &data.x, seed)?))
+    }
+}
 
 /// A global RBF model set up on training states; `G(x) = I_Q ⊗ (φ(x), 1)ᵀ`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -25,6 +70,13 @@ impl GlobalRbfModel {
             )));
         }
         Ok(GlobalRbfModel { q, rbf: Rbf::fit(x, p, k, seed)? })
+    }
+}
+
+impl Class for GlobalRbfModel {
+    const NAME: &'static str = "global-rbf";
+    fn spec(&self) -> Box<dyn ClassSpec> {
+        Box::new(GlobalRbfSpec { k: self.rbf.len() })
     }
 }
 

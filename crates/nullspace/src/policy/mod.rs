@@ -8,14 +8,17 @@
 //! fitted policy, with `predict_into` and a tagged, versioned file.
 
 pub mod dense;
+pub mod classes;
 pub mod fields;
 pub mod file;
 pub mod global_rbf;
 pub mod learner;
 pub mod linear;
 pub mod model;
+pub mod model_class;
 pub mod objective;
 pub mod parametric;
+pub mod polynomial;
 pub mod select;
 pub mod task_space;
 
@@ -25,5 +28,6 @@ pub use file::Policy;
 pub use learner::{PolicyLearner, PolicyOptions};
 pub use model::LocalLinearPolicy;
 pub use objective::{Method, Solver};
+pub use model_class::ModelClass;
 pub use parametric::{ParametricModel, ParametricPolicy, ParametricSpec};
 pub use task_space::{TaskSpaceModel, TaskSpaceSpec};

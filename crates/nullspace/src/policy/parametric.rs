@@ -1,127 +1,152 @@
 //! A fitted policy linear in its parameters, `π̃(x) = G(x) θ` (docs/methods.md §4.4): a model class set up
 //! on the training data plus its `θ`, and the estimator that fits it with an objective.
 
-use super::global_rbf::GlobalRbfModel;
+use super::classes;
 use super::linear::{self, LinearModel};
+use super::model_class::{ClassSpec, SetUp};
 use super::objective::Method;
-use super::task_space::{TaskSpaceModel, TaskSpaceSpec};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::robot::Robot;
 use nalgebra::DMatrix;
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::fmt;
 use std::str::FromStr;
+use std::sync::Arc;
 
-/// A model class linear in its parameters, set up on training data.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "class", rename_all = "kebab-case")]
-pub enum ParametricModel {
-    /// `J_F(q)⁺ V ψ(y(x)) + L x̄`.
-    TaskSpace(TaskSpaceModel),
-    /// `W φ(x) + w_0`.
-    GlobalRbf(GlobalRbfModel),
-}
+/// A model class linear in its parameters, set up on training data: any class of the registry
+/// ([`classes::classes`]). In a file it is `{"class": <tag>, …the class's fields}`.
+#[derive(Debug)]
+pub struct ParametricModel(Box<dyn SetUp>);
 
 impl ParametricModel {
-    fn inner(&self) -> &dyn LinearModel {
-        match self {
-            ParametricModel::TaskSpace(m) => m,
-            ParametricModel::GlobalRbf(m) => m,
-        }
-    }
-
     /// The spec that names this model.
     pub fn spec(&self) -> ParametricSpec {
-        match self {
-            ParametricModel::TaskSpace(m) => ParametricSpec::TaskSpace(m.spec.clone()),
-            ParametricModel::GlobalRbf(m) => ParametricSpec::GlobalRbf(m.rbf.len()),
-        }
+        ParametricSpec(Arc::from(self.0.class_spec()))
+    }
+
+    /// The class tag (`task-space`, `global-rbf`, …): the policy file's `format`.
+    pub fn class(&self) -> &'static str {
+        self.0.class_name()
+    }
+
+    /// The concrete model, when it is of class `T`.
+    pub fn downcast_ref<T: 'static>(&self) -> Option<&T> {
+        self.0.as_any().downcast_ref()
+    }
+}
+
+impl From<Box<dyn SetUp>> for ParametricModel {
+    fn from(m: Box<dyn SetUp>) -> Self {
+        ParametricModel(m)
+    }
+}
+
+impl Clone for ParametricModel {
+    fn clone(&self) -> Self {
+        ParametricModel(self.0.clone_box())
+    }
+}
+
+impl PartialEq for ParametricModel {
+    fn eq(&self, other: &Self) -> bool {
+        self.0.eq_dyn(other.0.as_ref())
     }
 }
 
 impl LinearModel for ParametricModel {
     fn p(&self) -> usize {
-        self.inner().p()
+        self.0.p()
     }
     fn q(&self) -> usize {
-        self.inner().q()
+        self.0.q()
     }
     fn dim(&self) -> usize {
-        self.inner().dim()
+        self.0.dim()
     }
     fn design(&self, x: &[f64], g: &mut [f64]) {
-        self.inner().design(x, g)
+        self.0.design(x, g)
     }
 }
 
-/// The name of a parametric model class and its structure: `rbf:K` (global RBF) or a
-/// task-space spec `task:…` ([`TaskSpaceSpec`]).
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum ParametricSpec {
-    /// Global RBF model with `K` centres.
-    GlobalRbf(usize),
-    /// A task-space member.
-    TaskSpace(TaskSpaceSpec),
+/// JSON only: the class's own layout, written as is.
+impl Serialize for ParametricModel {
+    fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        let raw = serde_json::value::RawValue::from_string(self.0.to_json()).map_err(serde::ser::Error::custom)?;
+        raw.serialize(s)
+    }
 }
+
+/// Dispatches on the `class` key through the registry.
+impl<'de> Deserialize<'de> for ParametricModel {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        use serde::de::Error as _;
+        let value = serde_json::Value::deserialize(d)?;
+        let name = value
+            .get("class")
+            .and_then(|c| c.as_str())
+            .ok_or_else(|| D::Error::custom("the model has no 'class'"))?
+            .to_string();
+        let class = classes::by_name(&name).ok_or_else(|| {
+            D::Error::custom(format!("unknown model class '{name}' (expected {})", class_names(" or ")))
+        })?;
+        (class.load)(value).map(ParametricModel).map_err(D::Error::custom)
+    }
+}
+
+/// The registered class tags, `a, b or c` (`last` joins the last two).
+pub fn class_names(last: &str) -> String {
+    join(classes::classes().iter().map(|c| c.name).collect(), last)
+}
+
+fn join(names: Vec<&str>, last: &str) -> String {
+    match names.split_last() {
+        Some((l, rest)) if !rest.is_empty() => format!("{}{last}{l}", rest.join(", ")),
+        _ => names.concat(),
+    }
+}
+
+/// The name of a parametric model and its structure, parsed by the class whose prefix it
+/// starts with (`rbf:K`, `task:…`, docs/policy.md "Model classes"); two specs are equal when
+/// they are spelt the same canonically (`Display`).
+#[derive(Debug, Clone)]
+pub struct ParametricSpec(Arc<dyn ClassSpec>);
+
+impl PartialEq for ParametricSpec {
+    fn eq(&self, other: &Self) -> bool {
+        self.to_string() == other.to_string()
+    }
+}
+
+impl Eq for ParametricSpec {}
 
 impl FromStr for ParametricSpec {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
         let t = s.trim();
-        if t.starts_with("task:") {
-            return Ok(ParametricSpec::TaskSpace(t.parse()?));
-        }
-        match crate::cluster::parse_rbf_count(t) {
-            Some(Ok(k)) => Ok(ParametricSpec::GlobalRbf(k)),
-            _ => Err(Error::Invalid(format!(
-                "unknown policy model '{s}' (expected local, rbf:K, task:J=...,y=...,v=... or auto)"
-            ))),
+        match classes::by_spec(t) {
+            Some(class) => Ok(ParametricSpec(Arc::from((class.parse)(t)?))),
+            None => {
+                let mut names = vec!["local"];
+                names.extend(classes::classes().iter().map(|c| c.syntax));
+                names.push("auto");
+                Err(Error::Invalid(format!("unknown policy model '{s}' (expected {})", join(names, " or "))))
+            }
         }
     }
 }
 
 impl fmt::Display for ParametricSpec {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            ParametricSpec::GlobalRbf(k) => write!(f, "rbf:{k}"),
-            ParametricSpec::TaskSpace(s) => s.fmt(f),
-        }
+        self.0.fmt(f)
     }
 }
 
 impl ParametricSpec {
-    /// Sets the model up on `data` (RBF centres on its states, seed `seed`); task-space models
-    /// need the `robot` and take the task points from the data.
+    /// Sets the model up on `data` (bases placed on its states with seed `seed`); classes that
+    /// need kinematics (task-space) take the `robot`, and the task points from the data.
     pub fn build(&self, data: &Dataset, robot: &Robot, seed: u64) -> Result<ParametricModel> {
-        match self {
-            ParametricSpec::GlobalRbf(k) => {
-                Ok(ParametricModel::GlobalRbf(GlobalRbfModel::new(*k, data.p, data.q, &data.x, seed)?))
-            }
-            ParametricSpec::TaskSpace(s) => {
-                if robot.dof() != data.q {
-                    return Err(Error::Shape(format!(
-                        "robot '{}' has {} joints but the actions have Q = {}",
-                        robot.name,
-                        robot.dof(),
-                        data.q
-                    )));
-                }
-                Ok(ParametricModel::TaskSpace(TaskSpaceModel::new(
-                    s.clone(),
-                    robot.clone(),
-                    data.p,
-                    data.task_points.clone(),
-                    &data.x,
-                    seed,
-                )?))
-            }
-        }
-    }
-
-    /// Number of parameters of the model once set up (for simplicity ordering).
-    pub fn complexity(&self, model: &ParametricModel) -> usize {
-        model.dim()
+        self.0.build(data, robot, seed).map(ParametricModel)
     }
 }
 

@@ -35,26 +35,16 @@ pub const TIE: f64 = 0.02;
 /// determined directions generalises better.
 pub const LOCAL_RTOLS: [f64; 2] = [1e-12, 1e-3];
 
-/// The candidate family, the same for every data set; members that need task points are left
-/// out when the data have none, and task-space members when `robot` does not match the actions.
+/// The candidate family, the same for every data set: every registered class's members
+/// ([`super::classes`], in registry order; docs/policy.md lists them). Members that need task
+/// points are left out when the data have none, and task-space members when `robot` does not
+/// match the actions.
 pub fn family(data: &Dataset, robot: &Robot) -> Vec<ParametricSpec> {
-    let mut specs: Vec<&str> = vec!["rbf:20"];
-    if robot.dof() == data.q && data.p >= data.q {
-        specs.extend([
-            "task:J=joint,y=q,v=linear",
-            "task:J=joint,y=q,v=rbf:20",
-            "task:J=tool.xyz,y=tool-pose,v=rbf:20",
-        ]);
-        if data.task_points.is_some() {
-            specs.extend([
-                "task:J=tool.xy,y=point.tool.xy,v=rbf:50",
-                "task:J=tool.xy,y=point.tool.xy,v=rbf:200",
-                "task:J=tool.xyz,y=point.tool,v=rbf:100",
-                "task:J=base.xy,y=point.base.xy,v=rbf:100",
-            ]);
-        }
-    }
-    specs.iter().map(|s| s.parse().expect("the family's specs parse")).collect()
+    super::classes::classes()
+        .iter()
+        .flat_map(|c| (c.family)(data, robot))
+        .map(|s| s.parse().expect("the family's specs parse"))
+        .collect()
 }
 
 /// One scored candidate.

@@ -16,8 +16,9 @@
 //! [`TaskSpaceSpec`]); joint space is `task:J=joint,y=q,v=…`.
 
 use super::linear::LinearModel;
+use super::model_class::{self, Class, ClassSpec, ModelClass, SetUp};
 use crate::cluster::Rbf;
-use crate::data::TaskPoints;
+use crate::data::{Dataset, TaskPoints};
 use crate::error::{Error, Result};
 use crate::linalg::damped_pinv;
 use crate::robot::Robot;
@@ -25,6 +26,36 @@ use nalgebra::{DMatrix, Vector3};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
+
+/// The class's registry entry: tag `task-space`, specs `task:…` ([`TaskSpaceSpec`]), members of
+/// `--model auto`'s family by [`family`].
+pub const CLASS: ModelClass = ModelClass {
+    name: TaskSpaceModel::NAME,
+    prefix: "task:",
+    syntax: "task:J=...,y=...,v=...",
+    parse: model_class::parse::<TaskSpaceSpec>,
+    load: model_class::load::<TaskSpaceModel>,
+    family,
+};
+
+/// The members in `--model auto`'s family (docs/policy.md): none unless `robot` moves the actions
+/// (`Q` joints) and the states start with its joint angles; the task-point members only where
+/// the data have task points.
+pub fn family(data: &Dataset, robot: &Robot) -> Vec<String> {
+    let mut specs = Vec::new();
+    if robot.dof() == data.q && data.p >= data.q {
+        specs.extend(["task:J=joint,y=q,v=linear", "task:J=joint,y=q,v=rbf:20", "task:J=tool.xyz,y=tool-pose,v=rbf:20"]);
+        if data.task_points.is_some() {
+            specs.extend([
+                "task:J=tool.xy,y=point.tool.xy,v=rbf:50",
+                "task:J=tool.xy,y=point.tool.xy,v=rbf:200",
+                "task:J=tool.xyz,y=point.tool,v=rbf:100",
+                "task:J=base.xy,y=point.base.xy,v=rbf:100",
+            ]);
+        }
+    }
+    specs.into_iter().map(String::from).collect()
+}
 
 /// Damping `λ` of the inverse of `J_F`.
 pub const DAMPING: f64 = 0.01;
@@ -219,6 +250,23 @@ impl fmt::Display for TaskSpaceSpec {
     }
 }
 
+impl ClassSpec for TaskSpaceSpec {
+    /// Checks that `robot` moves the actions and sets the member up on the data's states and
+    /// task points ([`TaskSpaceModel::new`]).
+    fn build(&self, data: &Dataset, robot: &Robot, seed: u64) -> Result<Box<dyn SetUp>> {
+        if robot.dof() != data.q {
+            return Err(Error::Shape(format!(
+                "robot '{}' has {} joints but the actions have Q = {}",
+                robot.name,
+                robot.dof(),
+                data.q
+            )));
+        }
+        let model = TaskSpaceModel::new(self.clone(), robot.clone(), data.p, data.task_points.clone(), &data.x, seed)?;
+        Ok(Box::new(model))
+    }
+}
+
 /// A task-space model of a spec, set up for a robot and data (the basis placed on the training
 /// `y`); the parameters live beside it in [`super::Policy`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -367,6 +415,13 @@ impl TaskSpaceModel {
                 damped_pinv(&jf, DAMPING)
             }
         }
+    }
+}
+
+impl Class for TaskSpaceModel {
+    const NAME: &'static str = "task-space";
+    fn spec(&self) -> Box<dyn ClassSpec> {
+        Box::new(self.spec.clone())
     }
 }
 

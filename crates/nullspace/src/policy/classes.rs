@@ -1,0 +1,42 @@
+//! The registry of policy model classes linear in their parameters (docs/methods.md §4.4,
+//! docs/policy.md "Adding a model class"): one [`ModelClass`] entry per class. The spec parser
+//! ([`super::ParametricSpec`]), the policy file ([`super::Policy`]) and `--model auto`'s family
+//! ([`super::select::family`], in this order) read it; none of them names a class.
+
+use super::model_class::ModelClass;
+use super::{global_rbf, polynomial, task_space};
+
+/// Every class, in family order.
+const CLASSES: &[ModelClass] = &[global_rbf::CLASS, task_space::CLASS, polynomial::CLASS];
+
+/// Every registered model class, in the order of `--model auto`'s family.
+pub fn classes() -> &'static [ModelClass] {
+    CLASSES
+}
+
+/// The class whose tag is `name`.
+pub fn by_name(name: &str) -> Option<&'static ModelClass> {
+    CLASSES.iter().find(|c| c.name == name)
+}
+
+/// The class whose spec prefix `spec` starts with.
+pub fn by_spec(spec: &str) -> Option<&'static ModelClass> {
+    CLASSES.iter().find(|c| spec.starts_with(c.prefix))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_and_prefixes_are_unique() {
+        for (i, a) in CLASSES.iter().enumerate() {
+            for b in &CLASSES[i + 1..] {
+                assert_ne!(a.name, b.name);
+                assert!(!a.prefix.starts_with(b.prefix) && !b.prefix.starts_with(a.prefix), "{a:?} {b:?}");
+            }
+            assert!(a.syntax.starts_with(a.prefix) && a.name != "local-linear");
+            assert!(!["local", "auto"].iter().any(|w| w.starts_with(a.prefix)), "{a:?}");
+        }
+    }
+}
