@@ -118,6 +118,50 @@ where
     }
 }
 
+/// `--dim S|auto` of every command that learns constraints: the constraint dimension `S ≥ 1`
+/// given to the estimator for every group, or `auto`, chosen from each group's spectrum
+/// (docs/constraint.md).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Dim {
+    /// Chosen from the spectrum.
+    #[default]
+    Auto,
+    /// Given.
+    Given(usize),
+}
+
+impl Dim {
+    /// The given `S` (`None`: auto), as the library's options take it.
+    pub fn given(self) -> Option<usize> {
+        match self {
+            Dim::Auto => None,
+            Dim::Given(s) => Some(s),
+        }
+    }
+}
+
+impl std::str::FromStr for Dim {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s.trim() {
+            "auto" => Ok(Dim::Auto),
+            t => match t.parse::<usize>() {
+                Ok(d) if d >= 1 => Ok(Dim::Given(d)),
+                _ => Err(Error::Invalid(format!("expected 'auto' or a constraint dimension S ≥ 1, got '{s}'"))),
+            },
+        }
+    }
+}
+
+impl std::fmt::Display for Dim {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Dim::Auto => f.write_str("auto"),
+            Dim::Given(s) => write!(f, "{s}"),
+        }
+    }
+}
+
 /// `--noise PERCENT --noise-kind policy|observation`, shared by every command that simulates.
 #[derive(clap::Args, Clone, Debug)]
 pub struct NoiseArgs {

@@ -74,6 +74,7 @@ fn bad_input_is_one_line_naming_the_group_and_writes_nothing() {
     let o_str = out.to_str().unwrap();
     for (args, words) in [
         (vec!["--dim", "6"], vec!["group 0", "S = 6"]),
+        (vec!["--dim", "0"], vec!["--dim", "'auto' or a constraint dimension S ≥ 1"]),
         (vec!["--groups", "9"], vec!["group 9", "no samples"]),
         (vec!["--phi", "bogus"], vec!["bogus"]),
         (vec!["--phi", "rbf:0"], vec!["rbf"]),

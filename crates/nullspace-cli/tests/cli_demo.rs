@@ -312,6 +312,8 @@ fn bad_options_are_refused_before_any_work() {
         (vec!["--noise", "-1"], "--noise"),
         (vec!["--noise-kind", "sensor"], "sensor"),
         (vec!["--dim", "0"], "--dim"),
+        (vec!["--dim", "9"], "from 1 to 8"),
+        (vec!["--dim", "three"], "'auto' or a constraint dimension"),
         (vec!["--scale", "0"], "--scale"),
     ] {
         let mut a = vec!["demo", "--out", o];

@@ -41,11 +41,22 @@ fn auto_selects_a_tool_frame_model_and_bad_specs_are_one_line_errors() {
         ("task:J=elbow.xy,y=q", "unknown frame 'elbow'"),
         ("task:J=tool.xw,y=q", "unknown Jacobian rows"),
         ("spline:3", "unknown policy model"),
+        ("poly:0", "poly:D"),
     ] {
         let (code, _, err) = run(&[&named[..], &[spec]].concat());
         assert_eq!(code, Some(2), "{spec}: {err}");
         assert!(err.starts_with("error: ") && err.contains(says) && err.trim().lines().count() == 1, "{spec}: {err}");
     }
+    // a class outside the auto family, by name: the file carries its tag and predicts
+    let (code, out, err) = run(&[&named[..], &["poly:2"]].concat());
+    assert_eq!(code, Some(0), "{err}");
+    assert!(out.contains("model           poly:2 (ridge"), "{out}");
+    let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&pol).unwrap()).unwrap();
+    assert_eq!((j["format"].as_str(), j["model"]["class"].as_str()), (Some("polynomial"), Some("polynomial")));
+    assert_eq!(j["theta"].as_array().unwrap().len(), 7 * 55);
+    let (code, out, err) = run(&["evaluate", p(&pol), p(&data)]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(out.lines().any(|l| l.starts_with("NCPE")), "{out}");
     // an arm with another number of joints
     let (code, _, err) = run(&[&named[..], &["task:J=tool.xy,y=q", "--robot", "ur5"]].concat());
     assert_eq!(code, Some(2), "{err}");

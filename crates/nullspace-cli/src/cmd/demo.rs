@@ -79,7 +79,7 @@ pub struct Args {
     /// experiments: one trajectory per surface need not excite every direction, so D can have more
     /// than S (near) zero eigenvalues and the automatic choice can overshoot; the report shows both.
     #[arg(long, default_value = "3", value_name = "S|auto")]
-    pub dim: String,
+    pub dim: crate::common::Dim,
     /// Scale factor s of the receptive fields, var = σ(X)/s (thesis eq. 3.28; Table 3.2: 25).
     #[arg(long, default_value_t = 25.0, value_name = "S")]
     pub scale: f64,
@@ -137,17 +137,12 @@ fn check(args: &Args) -> Result<(NoiseKind, Option<usize>)> {
         return Err(Error::Invalid(format!("--scale must be positive, got {}", args.scale)));
     }
     nullspace::data::atomic::check_output_dir(&args.out, &report::DIR_FORMAT, &[])?;
-    let dim = match args.dim.trim() {
-        "auto" => None,
-        d => match d.parse::<usize>() {
-            Ok(s) if (1..9).contains(&s) => Some(s),
-            _ => {
-                return Err(Error::Invalid(format!(
-                    "--dim must be 'auto' or a constraint dimension from 1 to 8 (Φ_A has 9 rows), got '{d}'"
-                )))
-            }
-        },
-    };
+    let dim = args.dim.given();
+    if let Some(s) = dim.filter(|&s| s > 8) {
+        return Err(Error::Invalid(format!(
+            "--dim must be 'auto' or a constraint dimension from 1 to 8 (Φ_A has 9 rows), got '{s}'"
+        )));
+    }
     Ok((kind, dim))
 }
 

@@ -73,9 +73,9 @@ pub struct Args {
     /// --robot). Λ̃ is then the forced-action estimate and the policy is learnt from Ñ u_full.
     #[arg(long, value_name = "constant|state|fk")]
     pub task_features: Option<TaskFeatures>,
-    /// Constraint dimension S of every group (default: chosen from each group's spectrum).
-    #[arg(long, value_name = "S")]
-    pub dim: Option<usize>,
+    /// Constraint dimension S of every group, or `auto` (the default: chosen from each group's spectrum).
+    #[arg(long, default_value = "auto", value_name = "S|auto")]
+    pub dim: crate::common::Dim,
     /// Policy objective: lwcp (constrained policy learning with the learnt Ñ, thesis eq. 3.11)
     /// or lwcc (constraint-consistent learning, eq. 2.14).
     #[arg(long, default_value = "lwcp", value_name = "lwcp|lwcc", value_parser = parse_method)]
@@ -195,7 +195,7 @@ pub fn run(args: Args) -> Result<()> {
         }
     }
     let task_features = args.task_features;
-    let opts = LearnOptions { phi, robot, dim: args.dim, method, scale: args.scale, seed: args.seed, task_features };
+    let opts = LearnOptions { phi, robot, dim: args.dim.given(), method, scale: args.scale, seed: args.seed, task_features };
     let bar = spinner("learn");
     bar.set_message("constraints, then policy");
     let (bundle, learn_secs) = timed(|| learn(&demos, &opts));

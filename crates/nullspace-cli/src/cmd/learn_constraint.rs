@@ -40,11 +40,11 @@ pub struct Args {
     /// contiguous blocks of each group). Default: `data` if the file holds Phi_A, else `rbf:auto`.
     #[arg(long, value_name = "SOURCE")]
     pub phi: Option<PhiSpec>,
-    /// Constraint dimension S for every group (default: chosen from the noise-whitened spectrum,
-    /// D w = μ M w with M = mean Φ_A Φ_Aᵀ, by its largest relative gap among the small values;
-    /// see docs/constraint.md).
-    #[arg(long, value_name = "S")]
-    pub dim: Option<usize>,
+    /// Constraint dimension S for every group, or `auto` (the default: chosen from the
+    /// noise-whitened spectrum, D w = μ M w with M = mean Φ_A Φ_Aᵀ, by its largest relative gap
+    /// among the small values; see docs/constraint.md).
+    #[arg(long, default_value = "auto", value_name = "S|auto")]
+    pub dim: crate::common::Dim,
     /// Estimator: `closed-form` (with `--phi rbf:K` the state-dependent estimator), `baseline` or
     /// `forced` (forced action: reads U_full and needs --task-features).
     #[arg(long, value_enum, default_value_t = EstimatorArg::ClosedForm, value_name = "METHOD")]
@@ -98,7 +98,7 @@ pub fn run(args: Args) -> Result<()> {
     };
     let mut options = ConstraintOptions {
         phi,
-        dim: args.dim,
+        dim: args.dim.given(),
         groups: args.groups.clone(),
         robot: robot.clone(),
         refine: (!args.no_refine && args.method == EstimatorArg::ClosedForm).then(RefineOptions::default),
@@ -177,7 +177,7 @@ pub fn run(args: Args) -> Result<()> {
         "samples",
         "T",
         "S",
-        match (args.method, args.dim) {
+        match (args.method, args.dim.given()) {
             (EstimatorArg::Forced, _) => "spectrum S is read from (whitened, of h hᵀ)",
             (EstimatorArg::ClosedForm, None) => "spectrum S is read from (whitened; RBF: local)",
             _ => "smallest eigenvalues (of D/N; RBF: local)",

@@ -31,7 +31,8 @@ use std::path::PathBuf;
 ///                       local models is (--scale, --centres, --initial-centres,
 ///                       --normalised-weights, --min-weight, --rtol, --ridge), and when the
 ///                       data hold a single constraint group (nothing to leave out; a note says so).
-///   rbf:K, task:…       one parametric model, with --ridge (default 1e-7).
+///   rbf:K, task:…,      one parametric model (a class of docs/policy.md's registry), with
+///   poly:D              --ridge (default 1e-7).
 #[derive(clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct Args {
@@ -83,7 +84,8 @@ pub struct Args {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Model class (docs/policy.md, "Model classes"): `auto` (default; see above), `local`
-    /// (local linear models, the thesis'), `rbf:K` (global RBF model) or a task-space member
+    /// (local linear models, the thesis'), `rbf:K` (global RBF model), `poly:D` (monomials of the
+    /// state up to degree D) or a task-space member
     /// `task:J=<joint|base.ROWS|tool.ROWS>,y=<q|tool-pose|point.tool[.xy]|point.base[.xy]>,
     /// v=<linear|rbf:K>`, e.g. task:J=tool.xy,y=point.tool.xy,v=rbf:200.
     #[arg(long)]
