@@ -195,7 +195,8 @@ pub fn run(args: Args) -> Result<()> {
         }
     }
     let task_features = args.task_features;
-    let opts = LearnOptions { phi, robot, dim: args.dim.given(), method, scale: args.scale, seed: args.seed, task_features };
+    let opts =
+        LearnOptions { phi, robot, dim: args.dim.given(), method, scale: args.scale, seed: args.seed, task_features };
     let bar = spinner("learn");
     bar.set_message("constraints, then policy");
     let (bundle, learn_secs) = timed(|| learn(&demos, &opts));

@@ -7,8 +7,8 @@
 //! problem. [`select`] picks a model by cross-validated constrained error; [`Policy`] is any
 //! fitted policy, with `predict_into` and a tagged, versioned file.
 
-pub mod dense;
 pub mod classes;
+pub mod dense;
 pub mod fields;
 pub mod file;
 pub mod global_rbf;
@@ -27,7 +27,7 @@ pub use fields::{FieldOptions, ReceptiveFields, Weighting};
 pub use file::Policy;
 pub use learner::{PolicyLearner, PolicyOptions};
 pub use model::LocalLinearPolicy;
-pub use objective::{Method, Solver};
 pub use model_class::ModelClass;
+pub use objective::{Method, Solver};
 pub use parametric::{ParametricModel, ParametricPolicy, ParametricSpec};
 pub use task_space::{TaskSpaceModel, TaskSpaceSpec};

@@ -44,7 +44,11 @@ pub const CLASS: ModelClass = ModelClass {
 pub fn family(data: &Dataset, robot: &Robot) -> Vec<String> {
     let mut specs = Vec::new();
     if robot.dof() == data.q && data.p >= data.q {
-        specs.extend(["task:J=joint,y=q,v=linear", "task:J=joint,y=q,v=rbf:20", "task:J=tool.xyz,y=tool-pose,v=rbf:20"]);
+        specs.extend([
+            "task:J=joint,y=q,v=linear",
+            "task:J=joint,y=q,v=rbf:20",
+            "task:J=tool.xyz,y=tool-pose,v=rbf:20",
+        ]);
         if data.task_points.is_some() {
             specs.extend([
                 "task:J=tool.xy,y=point.tool.xy,v=rbf:50",
