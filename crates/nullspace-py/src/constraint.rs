@@ -101,7 +101,7 @@ impl ConstraintLearner {
     /// Fits with the configured estimator; `phi_b` is the file's task features for "data".
     fn fit_data(&self, data: &Dataset, phi_b: Option<(Vec<usize>, Vec<f64>)>) -> nullspace::Result<ConstraintModel> {
         let options = self.options(data.phi_a.is_some())?;
-        let rule = options.rule.clone();
+        let rule = options.rule;
         let mut model = self.fit_with(data, phi_b, options)?;
         // the per-group diagnostics `learn-constraint` records (rank, how clear S was, common directions)
         model.diagnostics = Some(nullspace::constraint::diagnostics::diagnose(&model, data, &rule)?);
