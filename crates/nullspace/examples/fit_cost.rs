@@ -1,8 +1,9 @@
 //! Times one policy fit on a table experiment's training data (trial 0 of seed 1, the
 //! experiment's fields and ridge solve, true projections for LWCP), and, with `--scaling`, the
-//! same fit at 1×, 2× and 4× the table's start poses with the field width of the 1× data fixed.
+//! same fit at 1×, 2× and 4× the table's start poses with the field width of the 1× data fixed;
+//! with `--same-fields` also its centres (the same models, so the work is linear in the samples).
 //!
-//! `cargo run --release -p nullspace --example fit_cost -- [TABLE] [METHOD] [ASSEMBLY] [--scaling]`
+//! `cargo run --release -p nullspace --example fit_cost -- [TABLE] [METHOD] [ASSEMBLY] [--scaling [--same-fields]]`
 //! with TABLE `table-3.1` | `table-3.3` (default), METHOD `lwcp` (default) | `lwcc` | `dpl`,
 //! ASSEMBLY `auto` (default) | `dense` | `sparse`; `--scale=S` replaces the table's field scale.
 
@@ -45,6 +46,7 @@ fn fit_seconds(data: &Dataset, fields: &ReceptiveFields, method: Method, assembl
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let scaling = args.iter().any(|a| a == "--scaling");
+    let same_fields = args.iter().any(|a| a == "--same-fields");
     let pos: Vec<&String> = args.iter().filter(|a| !a.starts_with("--")).collect();
     let scale: Option<f64> = args.iter().find_map(|a| a.strip_prefix("--scale=")).map(|s| s.parse().expect("scale"));
     let table = Table::parse(pos.first().map_or("table-3.3", |s| s.as_str())).expect("table");
@@ -87,11 +89,15 @@ fn main() {
     let mut first = None;
     for k in [1usize, 2, 4] {
         let d = if k == 1 { data.clone() } else { training_data(table, Some(k * poses)) };
-        let f = FieldOptions { scale: table.scale(), seed: trial_seed(1, 0), ..Default::default() }
-            .fit(&d.x, d.p)
-            .expect("fields");
-        // the width of the 1× data, so that only the amount of data changes
-        let f = ReceptiveFields::new(d.p, f.centres, fields.var, f.weighting).expect("fields");
+        let f = if same_fields {
+            fields.clone()
+        } else {
+            let f = FieldOptions { scale: table.scale(), seed: trial_seed(1, 0), ..Default::default() }
+                .fit(&d.x, d.p)
+                .expect("fields");
+            // the width of the 1× data, so that only the amount of data changes
+            ReceptiveFields::new(d.p, f.centres, fields.var, f.weighting).expect("fields")
+        };
         let (s, c) = fit_seconds(&d, &f, method, assembly);
         let per = c / d.len() as f64;
         let base = *first.get_or_insert(per);

@@ -2,6 +2,7 @@
 //! model): `φ` normalised Gaussian RBFs on k-means centres of the training states, linear in
 //! `θ = vec [W w_0]`.
 
+use super::kron::KronBlock;
 use super::linear::LinearModel;
 use crate::cluster::Rbf;
 use crate::error::{Error, Result};
@@ -50,6 +51,22 @@ impl LinearModel for GlobalRbfModel {
             let off = a * d + a * (k + 1);
             g[off..off + k].copy_from_slice(phi.as_slice());
             g[off + k] = 1.0;
+        }
+    }
+
+    /// One block, `I_Q ⊗ (φ(x), 1)ᵀ`.
+    fn kron_blocks(&self) -> Vec<KronBlock> {
+        vec![KronBlock { rows: self.q, features: self.rbf.len() + 1 }]
+    }
+
+    fn kron_design(&self, x: &[f64], b: &mut [f64], phi: &mut [f64]) {
+        let f = self.rbf.features(x);
+        let k = f.len();
+        phi[..k].copy_from_slice(f.as_slice());
+        phi[k] = 1.0;
+        b.fill(0.0);
+        for a in 0..self.q {
+            b[a * self.q + a] = 1.0;
         }
     }
 }

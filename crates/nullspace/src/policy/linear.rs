@@ -15,6 +15,7 @@
 //! `θᵀH_kθ − 2θᵀg_k + c_k` needs no pass over its samples (the selection in
 //! [`super::select`] scores every fold and ridge from one scatter).
 
+use super::kron::KronBlock;
 use super::objective::{check_projections, Method};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
@@ -32,6 +33,15 @@ pub trait LinearModel: Send + Sync {
     fn dim(&self) -> usize;
     /// Writes `G(x)` (`Q×D`, row-major) into `g` (`g.len() == Q·D`, `x.len() == P`).
     fn design(&self, x: &[f64], g: &mut [f64]);
+    /// The column blocks of `G(x) = [B_1(x) ⊗ φ_1(x)ᵀ | …]` when the design has that form
+    /// ([`super::kron`]; column `off_j + α·K_j + k` is `B_j[:, α] φ_j[k]`), else none: the
+    /// normal equations are then built from [`LinearModel::design`] alone.
+    fn kron_blocks(&self) -> Vec<KronBlock> {
+        Vec::new()
+    }
+    /// Writes every `B_j(x)` (`Q×r_j` row-major, one after the other) into `b` and every `φ_j(x)`
+    /// into `phi` (only called when [`LinearModel::kron_blocks`] is not empty).
+    fn kron_design(&self, _x: &[f64], _b: &mut [f64], _phi: &mut [f64]) {}
 }
 
 /// Samples per block of the scatter: big enough for an efficient matrix product, small enough to
@@ -52,11 +62,11 @@ pub struct GroupScatter {
 }
 
 impl GroupScatter {
-    fn zeros(label: i64, d: usize) -> Self {
+    pub(crate) fn zeros(label: i64, d: usize) -> Self {
         GroupScatter { label, h: DMatrix::zeros(d, d), g: DVector::zeros(d), c: 0.0 }
     }
 
-    fn add(&mut self, o: &GroupScatter) {
+    pub(crate) fn add(&mut self, o: &GroupScatter) {
         self.h += &o.h;
         self.g += &o.g;
         self.c += o.c;
@@ -99,6 +109,11 @@ pub fn scatter(
     }
     let zero_tol = zero_action * umax;
     let groups = data.groups();
+    let blocks = model.kron_blocks();
+    if !blocks.is_empty() && blocks.iter().map(|b| b.rows * b.features).sum::<usize>() == d {
+        let g: Vec<(i64, &[usize])> = groups.iter().map(|(&l, idx)| (l, &idx[..])).collect();
+        return Ok(super::kron::scatter(model, &blocks, method, data, projections, zero_tol, &g));
+    }
     // (group index, block of sample indices), processed in parallel and summed in this order
     let units: Vec<(usize, &[usize])> =
         groups.values().enumerate().flat_map(|(gi, idx)| idx.chunks(BLOCK).map(move |b| (gi, b))).collect();

@@ -11,6 +11,7 @@ pub mod dense;
 pub mod fields;
 pub mod file;
 pub mod global_rbf;
+pub mod kron;
 pub mod learner;
 pub mod linear;
 pub mod model;

@@ -53,6 +53,12 @@ impl LinearModel for ParametricModel {
     fn design(&self, x: &[f64], g: &mut [f64]) {
         self.inner().design(x, g)
     }
+    fn kron_blocks(&self) -> Vec<super::kron::KronBlock> {
+        self.inner().kron_blocks()
+    }
+    fn kron_design(&self, x: &[f64], b: &mut [f64], phi: &mut [f64]) {
+        self.inner().kron_design(x, b, phi)
+    }
 }
 
 /// The name of a parametric model class and its structure: `rbf:K` (global RBF) or a

@@ -15,6 +15,7 @@
 //! A member is named by a spec string, `task:J=tool.xy,y=point.tool,v=rbf:20` (see
 //! [`TaskSpaceSpec`]); joint space is `task:J=joint,y=q,v=…`.
 
+use super::kron::KronBlock;
 use super::linear::LinearModel;
 use crate::cluster::Rbf;
 use crate::data::TaskPoints;
@@ -404,6 +405,33 @@ impl LinearModel for TaskSpaceModel {
             row[off..off + q].copy_from_slice(&x[..q]);
             row[off + q] = 1.0;
         }
+    }
+
+    /// Two blocks, `J_F⁺ ⊗ ψ(y)ᵀ` and `I_Q ⊗ (q, 1)ᵀ`.
+    fn kron_blocks(&self) -> Vec<KronBlock> {
+        let q = self.q();
+        vec![KronBlock { rows: self.task_dim(), features: self.basis_dim() }, KronBlock { rows: q, features: q + 1 }]
+    }
+
+    fn kron_design(&self, x: &[f64], b: &mut [f64], phi: &mut [f64]) {
+        let q = self.q();
+        let frames = self.robot.frames(&x[..q]);
+        let jinv = self.inverse(&frames);
+        let psi = self.basis(&self.features(x, &frames));
+        let (r, k) = (jinv.ncols(), psi.len());
+        for a in 0..q {
+            for i in 0..r {
+                b[a * r + i] = jinv[(a, i)];
+            }
+        }
+        let b2 = &mut b[q * r..q * r + q * q];
+        b2.fill(0.0);
+        for a in 0..q {
+            b2[a * q + a] = 1.0;
+        }
+        phi[..k].copy_from_slice(&psi);
+        phi[k..k + q].copy_from_slice(&x[..q]);
+        phi[k + q] = 1.0;
     }
 }
 
