@@ -69,8 +69,13 @@ pub const DENSE_FILL: f64 = 0.15;
 
 /// Samples per slab of `K` (a slab of `F = 1 610` columns for Q = 7, P = 9 is 13 MB).
 const SLAB: usize = 1024;
-/// Models per block of `W K` (one task, one GEMM per slab).
-const BLOCK: usize = 64;
+/// Models per block of `W K` (one task, one GEMM per slab): at least 64 and at most 256, and
+/// about four blocks per thread. Every block's GEMM packs the whole slab of `K` again, so larger
+/// blocks pack less (one LWCP fit on Table 3.1's data: 15.8 → 13.9 CPU s from 64 to 256 models
+/// per block, the same numbers).
+fn block_models(m: usize) -> usize {
+    m.div_ceil(4 * rayon::current_num_threads()).clamp(64, 256)
+}
 
 /// Column layout of `K`: the distinct `S_n` entries used (`tri(Q)`, or just one for `S_n = I`),
 /// times the `tri(P+1)` entries of `x̄x̄ᵀ`, then the `Q(P+1)` gradient products.
@@ -178,9 +183,10 @@ pub(crate) fn assemble(
         });
         let ks = &*ks;
         let xs = &x[start * p..(start + len) * p];
-        out.par_chunks_mut(BLOCK * width).enumerate().for_each(|(b, hb)| {
+        let block = block_models(m);
+        out.par_chunks_mut(block * width).enumerate().for_each(|(b, hb)| {
             let rows = hb.len() / width;
-            let models = b * BLOCK..b * BLOCK + rows;
+            let models = b * block..b * block + rows;
             // models × samples, column-major: the weights of one sample are contiguous
             let mut w = crate::linalg::pairwise_dist2(&fields.centres[models.start * p..models.end * p], xs, p);
             for (i, mut col) in w.column_iter_mut().enumerate() {
