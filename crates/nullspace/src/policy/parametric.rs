@@ -67,6 +67,12 @@ impl LinearModel for ParametricModel {
     fn design(&self, x: &[f64], g: &mut [f64]) {
         self.0.design(x, g)
     }
+    fn kron_blocks(&self) -> Vec<super::kron::KronBlock> {
+        self.inner().kron_blocks()
+    }
+    fn kron_design(&self, x: &[f64], b: &mut [f64], phi: &mut [f64]) {
+        self.inner().kron_design(x, b, phi)
+    }
 }
 
 /// JSON only: the class's own layout, written as is.
