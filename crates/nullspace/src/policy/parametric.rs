@@ -68,10 +68,10 @@ impl LinearModel for ParametricModel {
         self.0.design(x, g)
     }
     fn kron_blocks(&self) -> Vec<super::kron::KronBlock> {
-        self.inner().kron_blocks()
+        self.0.kron_blocks()
     }
     fn kron_design(&self, x: &[f64], b: &mut [f64], phi: &mut [f64]) {
-        self.inner().kron_design(x, b, phi)
+        self.0.kron_design(x, b, phi)
     }
 }
 
