@@ -39,6 +39,10 @@ const CHUNK: usize = 1024;
 /// Gauss–Newton matrix (not of the objective or gradient).
 const HESSIAN_CUTOFF: f64 = 1e-3;
 
+/// A predicted decrease below this fraction of `f` is within the rounding of `f` (a sum of
+/// thousands of terms): the refinement stops.
+const ROUNDING: f64 = 1e-13;
+
 /// Settings of the Levenberg–Marquardt refinement.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RefineOptions {
@@ -171,86 +175,236 @@ impl Features {
         }
     }
 
-    /// `A_j = Λ Φ_A(x_j)` (`S×Q`).
-    fn constraint(&self, lambda: &DMatrix<f64>, j: usize) -> DMatrix<f64> {
-        let s = lambda.nrows();
+    /// Writes `A_j = Λ Φ_A(x_j)` (`S×Q`, column-major) into `a`; `lambda` is `Λ` column-major
+    /// (`S×T`).
+    fn fill_constraint(&self, lambda: &[f64], s: usize, j: usize, a: &mut [f64]) {
+        a.iter_mut().for_each(|v| *v = 0.0);
         match self {
             Features::Dense { t, q, phi, .. } => {
-                let m = DMatrix::from_column_slice(*t, *q, &phi[j * t * q..(j + 1) * t * q]);
-                lambda * m
+                let m = &phi[j * t * q..(j + 1) * t * q];
+                for (col, mc) in a.chunks_mut(s).zip(m.chunks(*t)) {
+                    for (&mk, lk) in mc.iter().zip(lambda.chunks(s)) {
+                        for (d, &l) in col.iter_mut().zip(lk) {
+                            *d += l * mk;
+                        }
+                    }
+                }
             }
             Features::Rbf { k, q, phi, .. } => {
                 // A = Σ_k φ_k Λ_k, Λ_k the S×Q block of columns k·Q…; both column-major, so
                 // block k is one contiguous run of S·Q values.
                 let sq = s * q;
-                let mut a = DMatrix::zeros(s, *q);
-                let (dst, src) = (a.as_mut_slice(), lambda.as_slice());
                 for (kk, &f) in phi[j * k..(j + 1) * k].iter().enumerate() {
                     if f != 0.0 {
-                        for (d, &l) in dst.iter_mut().zip(&src[kk * sq..(kk + 1) * sq]) {
+                        for (d, &l) in a.iter_mut().zip(&lambda[kk * sq..(kk + 1) * sq]) {
                             *d += f * l;
                         }
                     }
                 }
-                a
             }
         }
     }
-}
 
-/// What one sample contributes: `f_n = uᵀPu`, `w = C A u`, `z = (I − P)u`, `C = (AAᵀ)⁺` and
-/// `I − P`.
-struct Local {
-    f: f64,
-    w: DVector<f64>,
-    z: DVector<f64>,
-    c: DMatrix<f64>,
-    ip: DMatrix<f64>,
-}
-
-/// `C = (AAᵀ)⁺` with eigenvalues below `1e-20 λ_max` (singular values below `1e-10 σ_max`, the
-/// cut-off of `linalg::null_space_projection`) treated as zero.
-fn gram_pinv(a: &DMatrix<f64>) -> DMatrix<f64> {
-    if a.nrows() == 1 {
-        let g = a.norm_squared();
-        return DMatrix::from_element(1, 1, if g > f64::MIN_POSITIVE { 1.0 / g } else { 0.0 });
+    /// `A_j = Λ Φ_A(x_j)` (`S×Q`).
+    #[cfg(test)]
+    fn constraint(&self, lambda: &DMatrix<f64>, j: usize) -> DMatrix<f64> {
+        let s = lambda.nrows();
+        let mut a = DMatrix::zeros(s, self.q());
+        self.fill_constraint(lambda.as_slice(), s, j, a.as_mut_slice());
+        a
     }
-    let g = a * a.transpose();
-    let e = g.symmetric_eigen();
-    let max = e.eigenvalues.iter().copied().fold(0.0, f64::max);
-    let tol = (1e-20 * max).max(f64::MIN_POSITIVE);
-    let inv = e.eigenvalues.map(|v| if v > tol { 1.0 / v } else { 0.0 });
-    &e.eigenvectors * DMatrix::from_diagonal(&inv) * e.eigenvectors.transpose()
 }
 
-fn local(a: &DMatrix<f64>, u: &[f64]) -> Local {
-    let q = a.ncols();
-    let u = DVector::from_column_slice(u);
-    let c = gram_pinv(a);
-    let au = a * &u;
-    let w = &c * &au;
-    let pu = a.transpose() * &w;
-    let f = au.dot(&w);
-    let z = &u - &pu;
-    let ip = DMatrix::identity(q, q) - a.transpose() * &c * a;
-    Local { f, w, z, c, ip }
+/// One sample's local quantities (module docs) in buffers reused from sample to sample: with
+/// `C = (AAᵀ)⁺ = F Fᵀ` and `B = Fᵀ A` (so `P = A⁺A = BᵀB`), `v = B u`, `f = ‖v‖² = uᵀPu`,
+/// `w = C A u = F v` and `z = (I − P) u = u − Bᵀ v`. `F = L⁻ᵀ` from the Cholesky factor
+/// `AAᵀ = L Lᵀ`; where `AAᵀ` is singular (a pivot below `1e-20` of its largest diagonal entry)
+/// `F = E Σ^{-1/2}` from its eigen-decomposition, eigenvalues below `1e-20 λ_max` treated as
+/// zero (the cut-off of `linalg::null_space_projection`). For `S = 1`, `F = 1/‖a‖`,
+/// `B = aᵀ/‖a‖` and the residual is `a aᵀu/‖a‖²`.
+struct Local {
+    s: usize,
+    q: usize,
+    /// `A`, `S×Q` column-major.
+    a: Vec<f64>,
+    /// `AAᵀ`, then `L` (lower), `S×S` column-major.
+    gram: Vec<f64>,
+    /// `F`, `S×S` column-major.
+    fac: Vec<f64>,
+    /// `B = FᵀA`, `S×Q` column-major.
+    b: Vec<f64>,
+    v: Vec<f64>,
+    w: Vec<f64>,
+    z: Vec<f64>,
+    f: f64,
+}
+
+impl Local {
+    fn new(s: usize, q: usize) -> Self {
+        Local {
+            s,
+            q,
+            a: vec![0.0; s * q],
+            gram: vec![0.0; s * s],
+            fac: vec![0.0; s * s],
+            b: vec![0.0; s * q],
+            v: vec![0.0; s],
+            w: vec![0.0; s],
+            z: vec![0.0; q],
+            f: 0.0,
+        }
+    }
+
+    /// Evaluates everything at the `A` in `self.a` and the action `u`.
+    fn eval(&mut self, u: &[f64]) {
+        let (s, q) = (self.s, self.q);
+        for r in 0..s {
+            for c in 0..=r {
+                let a = &self.a;
+                let g: f64 = (0..q).map(|i| a[i * s + r] * a[i * s + c]).sum();
+                self.gram[c * s + r] = g;
+                self.gram[r * s + c] = g;
+            }
+        }
+        if !self.cholesky_factor() {
+            self.eigen_factor();
+        }
+        let (a, fac, b) = (&self.a, &self.fac, &mut self.b);
+        for i in 0..q {
+            for m in 0..s {
+                b[i * s + m] = (0..s).map(|r| fac[m * s + r] * a[i * s + r]).sum();
+            }
+        }
+        for m in 0..s {
+            self.v[m] = (0..q).map(|i| b[i * s + m] * u[i]).sum();
+        }
+        self.f = self.v.iter().map(|v| v * v).sum();
+        for r in 0..s {
+            self.w[r] = (0..s).map(|m| fac[m * s + r] * self.v[m]).sum();
+        }
+        for i in 0..q {
+            let pu: f64 = (0..s).map(|m| b[i * s + m] * self.v[m]).sum();
+            self.z[i] = u[i] - pu;
+        }
+    }
+
+    /// `F = L⁻ᵀ` (upper triangular) from `AAᵀ = L Lᵀ`; false when a pivot is below `1e-20` of the
+    /// largest diagonal entry (or not positive).
+    fn cholesky_factor(&mut self) -> bool {
+        let s = self.s;
+        let g = &mut self.gram;
+        let max = (0..s).map(|r| g[r * s + r]).fold(0.0, f64::max);
+        for c in 0..s {
+            let d = g[c * s + c] - (0..c).map(|k| g[k * s + c] * g[k * s + c]).sum::<f64>();
+            if !(d > 1e-20 * max) || !(max > f64::MIN_POSITIVE) {
+                return false;
+            }
+            let l = d.sqrt();
+            g[c * s + c] = l;
+            for r in c + 1..s {
+                let v = g[c * s + r] - (0..c).map(|k| g[k * s + r] * g[k * s + c]).sum::<f64>();
+                g[c * s + r] = v / l;
+            }
+        }
+        // Columns of L⁻¹ by forward substitution; F = (L⁻¹)ᵀ, so F[r, m] = L⁻¹[m, r].
+        self.fac.iter_mut().for_each(|v| *v = 0.0);
+        for col in 0..s {
+            for r in col..s {
+                let mut v = if r == col { 1.0 } else { 0.0 };
+                for k in col..r {
+                    v -= g[k * s + r] * self.fac[k * s + col];
+                }
+                // fac[m·S + r] holds F[r, m] = L⁻¹[m, r]: here L⁻¹[r, col] → F[col, r].
+                self.fac[r * s + col] = v / g[r * s + r];
+            }
+        }
+        true
+    }
+
+    /// `F = E Σ^{-1/2}` from the eigen-decomposition `AAᵀ = E Σ Eᵀ`, eigenvalues below
+    /// `1e-20 λ_max` dropped.
+    fn eigen_factor(&mut self) {
+        let s = self.s;
+        let e = DMatrix::from_column_slice(s, s, &self.gram).symmetric_eigen();
+        let max = e.eigenvalues.iter().copied().fold(0.0, f64::max);
+        let tol = (1e-20 * max).max(f64::MIN_POSITIVE);
+        for m in 0..s {
+            let sc = if e.eigenvalues[m] > tol { 1.0 / e.eigenvalues[m].sqrt() } else { 0.0 };
+            for r in 0..s {
+                self.fac[m * s + r] = e.eigenvectors[(r, m)] * sc;
+            }
+        }
+    }
+
+    /// `(I − P)_{i,i2} = δ_{i,i2} − Σ_m B_{m,i} B_{m,i2}`.
+    fn ip(&self, i: usize, i2: usize) -> f64 {
+        let s = self.s;
+        let d = if i == i2 { 1.0 } else { 0.0 };
+        d - (0..s).map(|m| self.b[i * s + m] * self.b[i2 * s + m]).sum::<f64>()
+    }
+
+    /// `C_{r,r2} = Σ_m F_{r,m} F_{r2,m}`.
+    fn c(&self, r: usize, r2: usize) -> f64 {
+        let s = self.s;
+        (0..s).map(|m| self.fac[m * s + r] * self.fac[m * s + r2]).sum()
+    }
+}
+
+/// `C += A B` for column-major slices with explicit strides (`m×k` times `k×n`), by
+/// `matrixmultiply`.
+#[allow(clippy::too_many_arguments)]
+fn gemm_acc(
+    (m, k, n): (usize, usize, usize),
+    a: &[f64],
+    (rsa, csa): (usize, usize),
+    b: &[f64],
+    (rsb, csb): (usize, usize),
+    c: &mut [f64],
+    (rsc, csc): (usize, usize),
+) {
+    if m == 0 || k == 0 || n == 0 {
+        return;
+    }
+    assert!((m - 1) * rsa + (k - 1) * csa < a.len());
+    assert!((k - 1) * rsb + (n - 1) * csb < b.len());
+    assert!((m - 1) * rsc + (n - 1) * csc < c.len());
+    // SAFETY: the asserts keep every index the strides reach inside the slices; `c` is borrowed
+    // mutably, so it cannot alias `a` or `b`.
+    unsafe {
+        matrixmultiply::dgemm(
+            m,
+            k,
+            n,
+            1.0,
+            a.as_ptr(),
+            rsa as isize,
+            csa as isize,
+            b.as_ptr(),
+            rsb as isize,
+            csb as isize,
+            1.0,
+            c.as_mut_ptr(),
+            rsc as isize,
+            csc as isize,
+        );
+    }
 }
 
 /// The residual `r = A⁺A u` of one sample and its Jacobian with respect to `A` (`Q×(S·Q)`,
 /// column `s·Q + i` the derivative by `A_{si}`): `∂r/∂A_{si} = (I − P)_{:,i} w_s + (A⁺)_{:,s} z_i`
-/// (module docs).
+/// (module docs), `A⁺ = Aᵀ C`.
 pub fn residual_jacobian(a: &DMatrix<f64>, u: &[f64]) -> (DVector<f64>, DMatrix<f64>) {
     let (s, q) = a.shape();
-    let l = local(a, u);
-    let apinv = a.transpose() * &l.c;
-    let r = DVector::from_column_slice(u) - &l.z;
-    let mut j = DMatrix::zeros(q, s * q);
-    for ss in 0..s {
-        for i in 0..q {
-            let col = l.ip.column(i) * l.w[ss] + apinv.column(ss) * l.z[i];
-            j.set_column(ss * q + i, &col);
-        }
-    }
+    let mut l = Local::new(s, q);
+    l.a.copy_from_slice(a.as_slice());
+    l.eval(u);
+    let c = DMatrix::from_fn(s, s, |r, r2| l.c(r, r2));
+    let apinv = a.transpose() * c;
+    let r = DVector::from_fn(q, |i, _| u[i] - l.z[i]);
+    let j = DMatrix::from_fn(q, s * q, |row, col| {
+        let (ss, i) = (col / q, col % q);
+        l.ip(row, i) * l.w[ss] + apinv[(row, ss)] * l.z[i]
+    });
     (r, j)
 }
 
@@ -267,25 +421,32 @@ pub fn sample_errors(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>, lambda
 
 /// [`sample_errors`] on features already evaluated.
 pub(crate) fn feature_errors(feat: &Features, lambda: &DMatrix<f64>) -> Vec<f64> {
-    (0..feat.len()).into_par_iter().map(|j| sample_error(feat, lambda, j)).collect()
+    let n = feat.len();
+    let mut out = vec![0.0; n];
+    out.par_chunks_mut(CHUNK).enumerate().for_each(|(c, part)| {
+        let mut l = Local::new(lambda.nrows(), feat.q());
+        for (o, j) in part.iter_mut().zip(c * CHUNK..) {
+            *o = sample_error(feat, lambda.as_slice(), j, &mut l);
+        }
+    });
+    out
 }
 
-/// `uᵀPu = (Au)ᵀ(AAᵀ)⁻¹(Au)` of sample `j`: a Cholesky solve, the pseudo-inverse where `AAᵀ` is
-/// singular.
-fn sample_error(feat: &Features, lambda: &DMatrix<f64>, j: usize) -> f64 {
-    let a = feat.constraint(lambda, j);
-    let au = &a * DVector::from_column_slice(feat.u(j));
-    match (&a * a.transpose()).cholesky() {
-        Some(ch) => au.dot(&ch.solve(&au)),
-        None => au.dot(&(gram_pinv(&a) * &au)),
-    }
+/// `uᵀPu = ‖B u‖²` of sample `j` ([`Local`]).
+fn sample_error(feat: &Features, lambda: &[f64], j: usize, l: &mut Local) -> f64 {
+    feat.fill_constraint(lambda, l.s, j, &mut l.a);
+    l.eval(feat.u(j));
+    l.f
 }
 
 pub(crate) fn objective(feat: &Features, lambda: &DMatrix<f64>) -> f64 {
     let n = feat.len();
     let parts: Vec<f64> = (0..n.div_ceil(CHUNK))
         .into_par_iter()
-        .map(|c| (c * CHUNK..((c + 1) * CHUNK).min(n)).map(|j| sample_error(feat, lambda, j)).sum())
+        .map(|c| {
+            let mut l = Local::new(lambda.nrows(), feat.q());
+            (c * CHUNK..((c + 1) * CHUNK).min(n)).map(|j| sample_error(feat, lambda.as_slice(), j, &mut l)).sum()
+        })
         .collect();
     parts.iter().sum()
 }
@@ -296,109 +457,135 @@ pub(crate) fn gauss_newton(feat: &Features, lambda: &DMatrix<f64>) -> (f64, DMat
     gauss_newton_cut(feat, lambda, HESSIAN_CUTOFF)
 }
 
+/// Samples per matrix product inside a chunk of the Gauss–Newton matrix.
+const SLAB: usize = 256;
+
 /// [`gauss_newton`] leaving RBF features below `cutoff` of a sample's largest out of the
 /// Gauss–Newton matrix.
+///
+/// Every sample's local quantities are computed once into slabs of [`SLAB`] samples, whose
+/// contributions to the matrix are one product each: for `Φ_A` given densely,
+/// `H += V Vᵀ` with `V = [w ⊗ Φ(I−P) | F_{:,m} ⊗ Φz]` (`ST × (Q+S)` per sample); for RBF
+/// features, the blocks `H[(s,k,i),(s',k',i')] = Σ_n φ_k φ_k' G_n[(s,i),(s',i')]` as the
+/// weighted Gram products `Σ_n G_n[a,b] φ_n φ_nᵀ`, one for each `a ≤ b` of the `SQ×SQ` matrix
+/// `G_n = wwᵀ⊗(I−P) + C⊗zzᵀ`, stacked into one product `Ψ Φᵀ`.
 fn gauss_newton_cut(feat: &Features, lambda: &DMatrix<f64>, cutoff: f64) -> (f64, DMatrix<f64>, DMatrix<f64>) {
     let n = feat.len();
     let (s, t, q) = (lambda.nrows(), feat.t(), feat.q());
     let np = s * t;
-    let parts: Vec<(f64, DMatrix<f64>, DMatrix<f64>)> = (0..n.div_ceil(CHUNK))
+    let lam = lambda.as_slice();
+    let parts: Vec<(f64, Vec<f64>, Vec<f64>)> = (0..n.div_ceil(CHUNK))
         .into_par_iter()
         .map(|c| {
             let range = c * CHUNK..((c + 1) * CHUNK).min(n);
+            let mut l = Local::new(s, q);
             let mut f = 0.0;
-            let mut g = DMatrix::zeros(s, t);
+            // ∇(½f) column-major S×T.
+            let mut g = vec![0.0; s * t];
             let h = match feat {
                 Features::Dense { phi, .. } => {
-                    // H = Σ V Vᵀ, V = [w ⊗ Φ(I−P) | (√c_m e_m) ⊗ Φz] (ST × (Q+S)).
-                    let mut v = DMatrix::zeros(np, range.len() * (q + s));
-                    for (jj, j) in range.clone().enumerate() {
-                        let a = feat.constraint(lambda, j);
-                        let l = local(&a, feat.u(j));
-                        let m = DMatrix::from_column_slice(t, q, &phi[j * t * q..(j + 1) * t * q]);
-                        let y = &m * &l.z;
-                        let b = &m * &l.ip;
-                        f += l.f;
-                        g += &l.w * y.transpose();
-                        let base = jj * (q + s);
-                        for col in 0..q {
-                            let mut dst = v.column_mut(base + col);
-                            for ss in 0..s {
+                    let width = q + s;
+                    let mut h = vec![0.0; np * np];
+                    let mut v = vec![0.0; np * SLAB * width];
+                    let (mut y, mut e, mut mb) = (vec![0.0; t], vec![0.0; t * q], vec![0.0; t * s]);
+                    for slab in range.clone().step_by(SLAB) {
+                        let end = (slab + SLAB).min(range.end);
+                        for (jj, j) in (slab..end).enumerate() {
+                            feat.fill_constraint(lam, s, j, &mut l.a);
+                            l.eval(feat.u(j));
+                            f += l.f;
+                            let m = &phi[j * t * q..(j + 1) * t * q];
+                            // y = Φ z, Φ B ᵀ (T×S), E = Φ(I−P) = Φ − (ΦBᵀ)B.
+                            for k in 0..t {
+                                y[k] = (0..q).map(|i| m[i * t + k] * l.z[i]).sum();
+                                for mm in 0..s {
+                                    mb[mm * t + k] = (0..q).map(|i| m[i * t + k] * l.b[i * s + mm]).sum();
+                                }
+                            }
+                            for i in 0..q {
                                 for k in 0..t {
-                                    dst[ss * t + k] = l.w[ss] * b[(k, col)];
+                                    e[i * t + k] = m[i * t + k] - (0..s).map(|mm| mb[mm * t + k] * l.b[i * s + mm]).sum::<f64>();
+                                }
+                            }
+                            for k in 0..t {
+                                for r in 0..s {
+                                    g[k * s + r] += l.w[r] * y[k];
+                                }
+                            }
+                            let block = &mut v[jj * np * width..(jj + 1) * np * width];
+                            for (col, dst) in block.chunks_mut(np).enumerate() {
+                                for r in 0..s {
+                                    let (sc, src) = if col < q {
+                                        (l.w[r], &e[col * t..(col + 1) * t])
+                                    } else {
+                                        (l.fac[(col - q) * s + r], &y[..])
+                                    };
+                                    for (d, &x) in dst[r * t..(r + 1) * t].iter_mut().zip(src) {
+                                        *d = sc * x;
+                                    }
                                 }
                             }
                         }
-                        let e = l.c.clone().symmetric_eigen();
-                        for mm in 0..s {
-                            let sc = e.eigenvalues[mm].max(0.0).sqrt();
-                            let mut dst = v.column_mut(base + q + mm);
-                            for ss in 0..s {
-                                for k in 0..t {
-                                    dst[ss * t + k] = sc * e.eigenvectors[(ss, mm)] * y[k];
-                                }
-                            }
-                        }
+                        let cols = (end - slab) * width;
+                        gemm_acc((np, cols, np), &v, (1, np), &v, (np, 1), &mut h, (1, np));
                     }
-                    &v * v.transpose()
+                    h
                 }
                 Features::Rbf { k, phi, .. } => {
                     let k = *k;
                     let sq = s * q;
-                    // Blocks H[(k, k')] = Σ φ_k φ_k' G_n, G_n = wwᵀ⊗(I−P) + C⊗zzᵀ (SQ×SQ),
-                    // k ≤ k' only (H is symmetric), stored flat.
-                    let bs = sq * sq;
-                    let mut blocks = vec![0.0; k * k * bs];
-                    let mut gn = vec![0.0; bs];
-                    let mut active = Vec::with_capacity(k);
-                    for j in range.clone() {
-                        let a = feat.constraint(lambda, j);
-                        let l = local(&a, feat.u(j));
-                        let ph = &phi[j * k..(j + 1) * k];
-                        f += l.f;
-                        for (kk, &fk) in ph.iter().enumerate() {
-                            for ss in 0..s {
+                    let pairs: Vec<(usize, usize)> = (0..sq).flat_map(|a| (a..sq).map(move |b| (a, b))).collect();
+                    let rows = pairs.len() * k;
+                    // Ψ (pairs·K × slab): column j the cut-off φ_n scaled by each G_n[a,b];
+                    // Φ̃ (K × slab) the cut-off features.
+                    let mut psi = vec![0.0; rows * SLAB];
+                    let mut cut = vec![0.0; k * SLAB];
+                    let mut gn = vec![0.0; pairs.len()];
+                    let mut m = vec![0.0; rows * k];
+                    for slab in range.clone().step_by(SLAB) {
+                        let end = (slab + SLAB).min(range.end);
+                        for (jj, j) in (slab..end).enumerate() {
+                            feat.fill_constraint(lam, s, j, &mut l.a);
+                            l.eval(feat.u(j));
+                            f += l.f;
+                            let ph = &phi[j * k..(j + 1) * k];
+                            for (kk, &fk) in ph.iter().enumerate() {
                                 for i in 0..q {
-                                    g[(ss, kk * q + i)] += fk * l.w[ss] * l.z[i];
-                                }
-                            }
-                        }
-                        for ss in 0..s {
-                            for s2 in 0..s {
-                                let (ww, cc) = (l.w[ss] * l.w[s2], l.c[(ss, s2)]);
-                                for i in 0..q {
-                                    for i2 in 0..q {
-                                        gn[(ss * q + i) * sq + s2 * q + i2] =
-                                            ww * l.ip[(i, i2)] + cc * l.z[i] * l.z[i2];
+                                    for r in 0..s {
+                                        g[(kk * q + i) * s + r] += fk * l.w[r] * l.z[i];
                                     }
                                 }
                             }
-                        }
-                        let max = ph.iter().copied().fold(0.0, f64::max);
-                        active.clear();
-                        active.extend((0..k).filter(|&kk| ph[kk] >= cutoff * max));
-                        for (a1, &k1) in active.iter().enumerate() {
-                            for &k2 in &active[a1..] {
-                                let c = ph[k1] * ph[k2];
-                                let b = &mut blocks[(k1 * k + k2) * bs..(k1 * k + k2 + 1) * bs];
-                                b.iter_mut().zip(&gn).for_each(|(b, v)| *b += c * v);
+                            for (p, &(a, b)) in pairs.iter().enumerate() {
+                                let (r, i, r2, i2) = (a / q, a % q, b / q, b % q);
+                                gn[p] = l.w[r] * l.w[r2] * l.ip(i, i2) + l.c(r, r2) * l.z[i] * l.z[i2];
+                            }
+                            let max = ph.iter().copied().fold(0.0, f64::max);
+                            let fc = &mut cut[jj * k..(jj + 1) * k];
+                            for (d, &x) in fc.iter_mut().zip(ph) {
+                                *d = if x >= cutoff * max { x } else { 0.0 };
+                            }
+                            for (dst, &w) in psi[jj * rows..(jj + 1) * rows].chunks_mut(k).zip(&gn) {
+                                for (d, &x) in dst.iter_mut().zip(fc.iter()) {
+                                    *d = w * x;
+                                }
                             }
                         }
+                        let len = end - slab;
+                        gemm_acc((rows, len, k), &psi, (1, rows), &cut, (k, 1), &mut m, (1, rows));
                     }
-                    let mut h = DMatrix::zeros(np, np);
-                    for k1 in 0..k {
-                        for k2 in k1..k {
-                            let b = &blocks[(k1 * k + k2) * bs..(k1 * k + k2 + 1) * bs];
-                            for ss in 0..s {
-                                for i in 0..q {
-                                    for s2 in 0..s {
-                                        for i2 in 0..q {
-                                            let v = b[(ss * q + i) * sq + s2 * q + i2];
-                                            h[(ss * t + k1 * q + i, s2 * t + k2 * q + i2)] = v;
-                                            h[(s2 * t + k2 * q + i2, ss * t + k1 * q + i)] = v;
-                                        }
-                                    }
-                                }
+                    // H[(r,k1,i),(r2,k2,i2)] = M_{(a,b)}[k1,k2], a = rQ+i ≤ b = r2Q+i2 (both
+                    // orders: M is symmetric in k1, k2).
+                    let mut h = vec![0.0; np * np];
+                    for (p, &(a, b)) in pairs.iter().enumerate() {
+                        let (r, i, r2, i2) = (a / q, a % q, b / q, b % q);
+                        for k1 in 0..k {
+                            for k2 in 0..k {
+                                let val = m[k2 * rows + p * k + k1];
+                                let row = r * t + k1 * q + i;
+                                let col = r2 * t + k2 * q + i2;
+                                h[col * np + row] = val;
+                                h[row * np + col] = val;
                             }
                         }
                     }
@@ -413,8 +600,8 @@ fn gauss_newton_cut(feat: &Features, lambda: &DMatrix<f64>, cutoff: f64) -> (f64
     let mut h = DMatrix::zeros(np, np);
     for (pf, pg, ph) in parts {
         f += pf;
-        g += pg;
-        h += ph;
+        g += DMatrix::from_column_slice(s, t, &pg);
+        h += DMatrix::from_column_slice(np, np, &ph);
     }
     (f, g, h)
 }
@@ -489,6 +676,13 @@ pub(crate) fn refine_features(
                     continue;
                 };
                 let step = chol.solve(&(-&gv));
+                // The decrease of f the Gauss–Newton model predicts for the step; damping only
+                // shrinks it, so once it is at the rounding level of f no step can be told to
+                // lower f (the start is at the minimum, e.g. the constant model's closed form).
+                let predicted = -2.0 * gv.dot(&step) - step.dot(&(&h * &step));
+                if !(predicted > ROUNDING * f) {
+                    break 'outer;
+                }
                 let trial = DMatrix::from_fn(s, t, |ss, k| lambda[(ss, k)] + step[ss * t + k]);
                 let accepted = normalise_rows(&trial, metric).and_then(|cand| {
                     let fc = objective(feat, &cand);
