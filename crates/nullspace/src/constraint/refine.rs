@@ -21,9 +21,15 @@
 //! are returned unchanged.
 //!
 //! RBF features (`Φ_A = φ(x) ⊗ I_Q`) use the Kronecker structure: the Gauss–Newton matrix is
-//! `Σ_n φ_n φ_nᵀ ⊗ G_n` (`G_n` the `SQ×SQ` matrix above), accumulated over the features that are
-//! not negligible for the sample (`φ_k ≥ 10⁻³ max φ`; only the step's curvature is truncated, the
-//! objective and gradient are exact, and a step is kept only when the objective falls).
+//! `Σ_n φ_n φ_nᵀ ⊗ G_n` (`G_n` the `SQ×SQ` matrix above), whose blocks are weighted Gram
+//! matrices of the features ([`gauss_newton`]).
+//!
+//! **Cost.** Per sample: one Cholesky factor of the `S×S` matrix `AAᵀ` (closed form for `S = 1`),
+//! in buffers reused from sample to sample; the `A_n` of a slab of samples and the Gauss–Newton
+//! matrix are matrix products (`matrixmultiply`). The iteration stops when a step gains less than
+//! `tolerance·f`, or when the decrease the Gauss–Newton model predicts is at the rounding level of
+//! `f` (a start already at the minimum, such as the constant model's closed form, costs one
+//! Gauss–Newton matrix). Measured in docs/constraints.md.
 
 use super::features::FeatureMap;
 use crate::data::Dataset;
@@ -35,9 +41,13 @@ use serde::{Deserialize, Serialize};
 /// Samples per parallel chunk; fixed so that sums do not depend on the thread count.
 const CHUNK: usize = 1024;
 
-/// Features below this fraction of a sample's largest RBF feature are left out of the
-/// Gauss–Newton matrix (not of the objective or gradient).
-const HESSIAN_CUTOFF: f64 = 1e-3;
+/// Samples per matrix product inside a chunk (the constraints `A_j`, the Gauss–Newton matrix).
+const SLAB: usize = 256;
+
+/// Cholesky pivots of `AAᵀ` below this fraction of its largest diagonal entry (singular values of
+/// `A` below about `1e-5 σ_max`, where the rounding of `AAᵀ` starts to matter) send a sample to
+/// the SVD of `A`.
+const PIVOT: f64 = 1e-10;
 
 /// A predicted decrease below this fraction of `f` is within the rounding of `f` (a sum of
 /// thousands of terms): the refinement stops.
@@ -175,32 +185,23 @@ impl Features {
         }
     }
 
-    /// Writes `A_j = Λ Φ_A(x_j)` (`S×Q`, column-major) into `a`; `lambda` is `Λ` column-major
-    /// (`S×T`).
-    fn fill_constraint(&self, lambda: &[f64], s: usize, j: usize, a: &mut [f64]) {
-        a.iter_mut().for_each(|v| *v = 0.0);
+    /// Writes `A_j = Λ Φ_A(x_j)` (`S×Q`, column-major) of the samples `j ∈ range` one after
+    /// another into `out`; `lambda` is `Λ` column-major (`S×T`). One matrix product for all of
+    /// them: `[A_j …] = Λ [Φ_A(x_j) …]` (`S × (len·Q)`) for dense features, and
+    /// `[vec A_j …] = [vec Λ_k]_k [φ(x_j) …]` (`SQ×K` times `K×len`) for RBF features.
+    fn fill_constraints(&self, lambda: &[f64], s: usize, range: std::ops::Range<usize>, out: &mut [f64]) {
+        let len = range.len();
+        let q = self.q();
+        let out = &mut out[..len * s * q];
+        out.iter_mut().for_each(|v| *v = 0.0);
         match self {
-            Features::Dense { t, q, phi, .. } => {
-                let m = &phi[j * t * q..(j + 1) * t * q];
-                for (col, mc) in a.chunks_mut(s).zip(m.chunks(*t)) {
-                    for (&mk, lk) in mc.iter().zip(lambda.chunks(s)) {
-                        for (d, &l) in col.iter_mut().zip(lk) {
-                            *d += l * mk;
-                        }
-                    }
-                }
+            Features::Dense { t, phi, .. } => {
+                let m = &phi[range.start * t * q..range.end * t * q];
+                gemm_acc((s, *t, len * q), lambda, (1, s), m, (1, *t), out, (1, s));
             }
-            Features::Rbf { k, q, phi, .. } => {
-                // A = Σ_k φ_k Λ_k, Λ_k the S×Q block of columns k·Q…; both column-major, so
-                // block k is one contiguous run of S·Q values.
-                let sq = s * q;
-                for (kk, &f) in phi[j * k..(j + 1) * k].iter().enumerate() {
-                    if f != 0.0 {
-                        for (d, &l) in a.iter_mut().zip(&lambda[kk * sq..(kk + 1) * sq]) {
-                            *d += f * l;
-                        }
-                    }
-                }
+            Features::Rbf { k, phi, .. } => {
+                let f = &phi[range.start * k..range.end * k];
+                gemm_acc((s * q, *k, len), lambda, (1, s * q), f, (1, *k), out, (1, s * q));
             }
         }
     }
@@ -210,7 +211,7 @@ impl Features {
     fn constraint(&self, lambda: &DMatrix<f64>, j: usize) -> DMatrix<f64> {
         let s = lambda.nrows();
         let mut a = DMatrix::zeros(s, self.q());
-        self.fill_constraint(lambda.as_slice(), s, j, a.as_mut_slice());
+        self.fill_constraints(lambda.as_slice(), s, j..j + 1, a.as_mut_slice());
         a
     }
 }
@@ -218,15 +219,13 @@ impl Features {
 /// One sample's local quantities (module docs) in buffers reused from sample to sample: with
 /// `C = (AAᵀ)⁺ = F Fᵀ` and `B = Fᵀ A` (so `P = A⁺A = BᵀB`), `v = B u`, `f = ‖v‖² = uᵀPu`,
 /// `w = C A u = F v` and `z = (I − P) u = u − Bᵀ v`. `F = L⁻ᵀ` from the Cholesky factor
-/// `AAᵀ = L Lᵀ`; where `AAᵀ` is singular (a pivot below `1e-20` of its largest diagonal entry)
-/// `F = E Σ^{-1/2}` from its eigen-decomposition, eigenvalues below `1e-20 λ_max` treated as
-/// zero (the cut-off of `linalg::null_space_projection`). For `S = 1`, `F = 1/‖a‖`,
-/// `B = aᵀ/‖a‖` and the residual is `a aᵀu/‖a‖²`.
+/// `AAᵀ = L Lᵀ`; where `AAᵀ` is near singular (a pivot below [`PIVOT`] of its largest diagonal
+/// entry, where rounding in `AAᵀ` would show) `F = U Σ⁻¹` from the SVD `A = U Σ Vᵀ`, singular
+/// values below `linalg::PINV_RTOL · σ_max` treated as zero (as `linalg::null_space_projection`
+/// does). For `S = 1`, `F = 1/‖a‖`, `B = aᵀ/‖a‖` and the residual is `a aᵀu/‖a‖²`.
 struct Local {
     s: usize,
     q: usize,
-    /// `A`, `S×Q` column-major.
-    a: Vec<f64>,
     /// `AAᵀ`, then `L` (lower), `S×S` column-major.
     gram: Vec<f64>,
     /// `F`, `S×S` column-major.
@@ -244,7 +243,6 @@ impl Local {
         Local {
             s,
             q,
-            a: vec![0.0; s * q],
             gram: vec![0.0; s * s],
             fac: vec![0.0; s * s],
             b: vec![0.0; s * q],
@@ -255,21 +253,23 @@ impl Local {
         }
     }
 
-    /// Evaluates everything at the `A` in `self.a` and the action `u`.
-    fn eval(&mut self, u: &[f64]) {
+    /// Evaluates everything at `A` (`S×Q` column-major) and the action `u`.
+    fn eval(&mut self, a: &[f64], u: &[f64]) {
         let (s, q) = (self.s, self.q);
+        if s == 1 {
+            return self.eval_row(a, u);
+        }
         for r in 0..s {
             for c in 0..=r {
-                let a = &self.a;
                 let g: f64 = (0..q).map(|i| a[i * s + r] * a[i * s + c]).sum();
                 self.gram[c * s + r] = g;
                 self.gram[r * s + c] = g;
             }
         }
         if !self.cholesky_factor() {
-            self.eigen_factor();
+            self.svd_factor(a);
         }
-        let (a, fac, b) = (&self.a, &self.fac, &mut self.b);
+        let (fac, b) = (&self.fac, &mut self.b);
         for i in 0..q {
             for m in 0..s {
                 b[i * s + m] = (0..s).map(|r| fac[m * s + r] * a[i * s + r]).sum();
@@ -288,15 +288,33 @@ impl Local {
         }
     }
 
-    /// `F = L⁻ᵀ` (upper triangular) from `AAᵀ = L Lᵀ`; false when a pivot is below `1e-20` of the
-    /// largest diagonal entry (or not positive).
+    /// [`Local::eval`] for `S = 1`: `F = 1/‖a‖`, `B = aᵀ/‖a‖`, `f = (aᵀu)²/‖a‖²`.
+    fn eval_row(&mut self, a: &[f64], u: &[f64]) {
+        let g: f64 = a.iter().map(|v| v * v).sum();
+        let inv = if g > f64::MIN_POSITIVE { 1.0 / g.sqrt() } else { 0.0 };
+        self.fac[0] = inv;
+        let mut v = 0.0;
+        for ((b, &x), &ui) in self.b.iter_mut().zip(a).zip(u) {
+            *b = x * inv;
+            v += *b * ui;
+        }
+        self.v[0] = v;
+        self.w[0] = inv * v;
+        self.f = v * v;
+        for ((z, &b), &ui) in self.z.iter_mut().zip(&self.b).zip(u) {
+            *z = ui - b * v;
+        }
+    }
+
+    /// `F = L⁻ᵀ` (upper triangular) from `AAᵀ = L Lᵀ`; false when a pivot is below [`PIVOT`] of
+    /// the largest diagonal entry (or not positive).
     fn cholesky_factor(&mut self) -> bool {
         let s = self.s;
         let g = &mut self.gram;
         let max = (0..s).map(|r| g[r * s + r]).fold(0.0, f64::max);
         for c in 0..s {
             let d = g[c * s + c] - (0..c).map(|k| g[k * s + c] * g[k * s + c]).sum::<f64>();
-            if !(d > 1e-20 * max) || !(max > f64::MIN_POSITIVE) {
+            if !(d > PIVOT * max) || !(max > f64::MIN_POSITIVE) {
                 return false;
             }
             let l = d.sqrt();
@@ -321,17 +339,20 @@ impl Local {
         true
     }
 
-    /// `F = E Σ^{-1/2}` from the eigen-decomposition `AAᵀ = E Σ Eᵀ`, eigenvalues below
-    /// `1e-20 λ_max` dropped.
-    fn eigen_factor(&mut self) {
+    /// `F = U Σ⁻¹` from the SVD `A = U Σ Vᵀ` (`S×Q`, column-major `a`), singular values below
+    /// `linalg::PINV_RTOL · σ_max` dropped.
+    fn svd_factor(&mut self, a: &[f64]) {
         let s = self.s;
-        let e = DMatrix::from_column_slice(s, s, &self.gram).symmetric_eigen();
-        let max = e.eigenvalues.iter().copied().fold(0.0, f64::max);
-        let tol = (1e-20 * max).max(f64::MIN_POSITIVE);
-        for m in 0..s {
-            let sc = if e.eigenvalues[m] > tol { 1.0 / e.eigenvalues[m].sqrt() } else { 0.0 };
-            for r in 0..s {
-                self.fac[m * s + r] = e.eigenvectors[(r, m)] * sc;
+        let svd = DMatrix::from_column_slice(s, self.q, a).svd(true, false);
+        let u = svd.u.as_ref().expect("svd u");
+        let max = svd.singular_values.max();
+        let tol = (crate::linalg::PINV_RTOL * max).max(f64::MIN_POSITIVE);
+        self.fac.iter_mut().for_each(|v| *v = 0.0);
+        for (m, &sv) in svd.singular_values.iter().enumerate() {
+            if sv > tol {
+                for r in 0..s {
+                    self.fac[m * s + r] = u[(r, m)] / sv;
+                }
             }
         }
     }
@@ -396,8 +417,7 @@ fn gemm_acc(
 pub fn residual_jacobian(a: &DMatrix<f64>, u: &[f64]) -> (DVector<f64>, DMatrix<f64>) {
     let (s, q) = a.shape();
     let mut l = Local::new(s, q);
-    l.a.copy_from_slice(a.as_slice());
-    l.eval(u);
+    l.eval(a.as_slice(), u);
     let c = DMatrix::from_fn(s, s, |r, r2| l.c(r, r2));
     let apinv = a.transpose() * c;
     let r = DVector::from_fn(q, |i, _| u[i] - l.z[i]);
@@ -421,22 +441,25 @@ pub fn sample_errors(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>, lambda
 
 /// [`sample_errors`] on features already evaluated.
 pub(crate) fn feature_errors(feat: &Features, lambda: &DMatrix<f64>) -> Vec<f64> {
-    let n = feat.len();
-    let mut out = vec![0.0; n];
-    out.par_chunks_mut(CHUNK).enumerate().for_each(|(c, part)| {
-        let mut l = Local::new(lambda.nrows(), feat.q());
-        for (o, j) in part.iter_mut().zip(c * CHUNK..) {
-            *o = sample_error(feat, lambda.as_slice(), j, &mut l);
-        }
-    });
+    let mut out = vec![0.0; feat.len()];
+    out.par_chunks_mut(CHUNK).enumerate().for_each(|(c, part)| errors_into(feat, lambda, c * CHUNK, part));
     out
 }
 
-/// `uᵀPu = ‖B u‖²` of sample `j` ([`Local`]).
-fn sample_error(feat: &Features, lambda: &[f64], j: usize, l: &mut Local) -> f64 {
-    feat.fill_constraint(lambda, l.s, j, &mut l.a);
-    l.eval(feat.u(j));
-    l.f
+/// `uᵀPu = ‖B u‖²` ([`Local`]) of the samples `start…` into `out`, `A` formed [`SLAB`] samples
+/// at a time.
+fn errors_into(feat: &Features, lambda: &DMatrix<f64>, start: usize, out: &mut [f64]) {
+    let (s, q) = (lambda.nrows(), feat.q());
+    let mut l = Local::new(s, q);
+    let mut a = vec![0.0; SLAB * s * q];
+    for (c, part) in out.chunks_mut(SLAB).enumerate() {
+        let from = start + c * SLAB;
+        feat.fill_constraints(lambda.as_slice(), s, from..from + part.len(), &mut a);
+        for ((o, j), aj) in part.iter_mut().zip(from..).zip(a.chunks(s * q)) {
+            l.eval(aj, feat.u(j));
+            *o = l.f;
+        }
+    }
 }
 
 pub(crate) fn objective(feat: &Features, lambda: &DMatrix<f64>) -> f64 {
@@ -444,8 +467,9 @@ pub(crate) fn objective(feat: &Features, lambda: &DMatrix<f64>) -> f64 {
     let parts: Vec<f64> = (0..n.div_ceil(CHUNK))
         .into_par_iter()
         .map(|c| {
-            let mut l = Local::new(lambda.nrows(), feat.q());
-            (c * CHUNK..((c + 1) * CHUNK).min(n)).map(|j| sample_error(feat, lambda.as_slice(), j, &mut l)).sum()
+            let mut e = vec![0.0; ((c + 1) * CHUNK).min(n) - c * CHUNK];
+            errors_into(feat, lambda, c * CHUNK, &mut e);
+            e.iter().sum()
         })
         .collect();
     parts.iter().sum()
@@ -453,15 +477,6 @@ pub(crate) fn objective(feat: &Features, lambda: &DMatrix<f64>) -> f64 {
 
 /// `f`, the gradient `∇(½f)` (`S×T`) and the Gauss–Newton matrix (`ST×ST`, parameters ordered
 /// `s·T + k` as `Λ_{sk}`) at `Λ`.
-pub(crate) fn gauss_newton(feat: &Features, lambda: &DMatrix<f64>) -> (f64, DMatrix<f64>, DMatrix<f64>) {
-    gauss_newton_cut(feat, lambda, HESSIAN_CUTOFF)
-}
-
-/// Samples per matrix product inside a chunk of the Gauss–Newton matrix.
-const SLAB: usize = 256;
-
-/// [`gauss_newton`] leaving RBF features below `cutoff` of a sample's largest out of the
-/// Gauss–Newton matrix.
 ///
 /// Every sample's local quantities are computed once into slabs of [`SLAB`] samples, whose
 /// contributions to the matrix are one product each: for `Φ_A` given densely,
@@ -469,7 +484,7 @@ const SLAB: usize = 256;
 /// features, the blocks `H[(s,k,i),(s',k',i')] = Σ_n φ_k φ_k' G_n[(s,i),(s',i')]` as the
 /// weighted Gram products `Σ_n G_n[a,b] φ_n φ_nᵀ`, one for each `a ≤ b` of the `SQ×SQ` matrix
 /// `G_n = wwᵀ⊗(I−P) + C⊗zzᵀ`, stacked into one product `Ψ Φᵀ`.
-fn gauss_newton_cut(feat: &Features, lambda: &DMatrix<f64>, cutoff: f64) -> (f64, DMatrix<f64>, DMatrix<f64>) {
+pub(crate) fn gauss_newton(feat: &Features, lambda: &DMatrix<f64>) -> (f64, DMatrix<f64>, DMatrix<f64>) {
     let n = feat.len();
     let (s, t, q) = (lambda.nrows(), feat.t(), feat.q());
     let np = s * t;
@@ -479,6 +494,7 @@ fn gauss_newton_cut(feat: &Features, lambda: &DMatrix<f64>, cutoff: f64) -> (f64
         .map(|c| {
             let range = c * CHUNK..((c + 1) * CHUNK).min(n);
             let mut l = Local::new(s, q);
+            let mut abuf = vec![0.0; SLAB * s * q];
             let mut f = 0.0;
             // ∇(½f) column-major S×T.
             let mut g = vec![0.0; s * t];
@@ -490,9 +506,9 @@ fn gauss_newton_cut(feat: &Features, lambda: &DMatrix<f64>, cutoff: f64) -> (f64
                     let (mut y, mut e, mut mb) = (vec![0.0; t], vec![0.0; t * q], vec![0.0; t * s]);
                     for slab in range.clone().step_by(SLAB) {
                         let end = (slab + SLAB).min(range.end);
-                        for (jj, j) in (slab..end).enumerate() {
-                            feat.fill_constraint(lam, s, j, &mut l.a);
-                            l.eval(feat.u(j));
+                        feat.fill_constraints(lam, s, slab..end, &mut abuf);
+                        for ((jj, j), aj) in (slab..end).enumerate().zip(abuf.chunks(s * q)) {
+                            l.eval(aj, feat.u(j));
                             f += l.f;
                             let m = &phi[j * t * q..(j + 1) * t * q];
                             // y = Φ z, Φ B ᵀ (T×S), E = Φ(I−P) = Φ − (ΦBᵀ)B.
@@ -536,17 +552,15 @@ fn gauss_newton_cut(feat: &Features, lambda: &DMatrix<f64>, cutoff: f64) -> (f64
                     let sq = s * q;
                     let pairs: Vec<(usize, usize)> = (0..sq).flat_map(|a| (a..sq).map(move |b| (a, b))).collect();
                     let rows = pairs.len() * k;
-                    // Ψ (pairs·K × slab): column j the cut-off φ_n scaled by each G_n[a,b];
-                    // Φ̃ (K × slab) the cut-off features.
+                    // Ψ (pairs·K × slab): column j is φ_n scaled by each G_n[a,b].
                     let mut psi = vec![0.0; rows * SLAB];
-                    let mut cut = vec![0.0; k * SLAB];
                     let mut gn = vec![0.0; pairs.len()];
                     let mut m = vec![0.0; rows * k];
                     for slab in range.clone().step_by(SLAB) {
                         let end = (slab + SLAB).min(range.end);
-                        for (jj, j) in (slab..end).enumerate() {
-                            feat.fill_constraint(lam, s, j, &mut l.a);
-                            l.eval(feat.u(j));
+                        feat.fill_constraints(lam, s, slab..end, &mut abuf);
+                        for ((jj, j), aj) in (slab..end).enumerate().zip(abuf.chunks(s * q)) {
+                            l.eval(aj, feat.u(j));
                             f += l.f;
                             let ph = &phi[j * k..(j + 1) * k];
                             for (kk, &fk) in ph.iter().enumerate() {
@@ -560,19 +574,15 @@ fn gauss_newton_cut(feat: &Features, lambda: &DMatrix<f64>, cutoff: f64) -> (f64
                                 let (r, i, r2, i2) = (a / q, a % q, b / q, b % q);
                                 gn[p] = l.w[r] * l.w[r2] * l.ip(i, i2) + l.c(r, r2) * l.z[i] * l.z[i2];
                             }
-                            let max = ph.iter().copied().fold(0.0, f64::max);
-                            let fc = &mut cut[jj * k..(jj + 1) * k];
-                            for (d, &x) in fc.iter_mut().zip(ph) {
-                                *d = if x >= cutoff * max { x } else { 0.0 };
-                            }
                             for (dst, &w) in psi[jj * rows..(jj + 1) * rows].chunks_mut(k).zip(&gn) {
-                                for (d, &x) in dst.iter_mut().zip(fc.iter()) {
+                                for (d, &x) in dst.iter_mut().zip(ph) {
                                     *d = w * x;
                                 }
                             }
                         }
                         let len = end - slab;
-                        gemm_acc((rows, len, k), &psi, (1, rows), &cut, (k, 1), &mut m, (1, rows));
+                        let ph = &phi[slab * k..end * k];
+                        gemm_acc((rows, len, k), &psi, (1, rows), ph, (k, 1), &mut m, (1, rows));
                     }
                     // H[(r,k1,i),(r2,k2,i2)] = M_{(a,b)}[k1,k2], a = rQ+i ≤ b = r2Q+i2 (both
                     // orders: M is symmetric in k1, k2).
@@ -887,6 +897,38 @@ mod tests {
         }
     }
 
+    #[test]
+    fn local_quantities_match_the_projection_also_where_aat_is_singular() {
+        // Full rank (Cholesky factor), S = 1 (closed form), and rank 2 of 3 rows (eigen factor).
+        let full = random(3, 6, 80);
+        let mut deficient = random(3, 6, 81);
+        for c in 0..6 {
+            deficient[(2, c)] = deficient[(0, c)] - 2.0 * deficient[(1, c)];
+        }
+        for a in [full.clone(), random(1, 6, 82), deficient] {
+            let u: Vec<f64> = random(6, 1, 83).iter().copied().collect();
+            let (s, q) = a.shape();
+            let mut l = Local::new(s, q);
+            l.eval(a.as_slice(), &u);
+            let pu = pu(&a, &u);
+            assert!((l.f - pu.norm_squared()).abs() < 1e-12, "f {} vs {}", l.f, pu.norm_squared());
+            for i in 0..q {
+                assert!((l.z[i] - (u[i] - pu[i])).abs() < 1e-12);
+                for i2 in 0..q {
+                    let p = DMatrix::identity(q, q) - crate::linalg::null_space_projection(&a);
+                    let want = if i == i2 { 1.0 } else { 0.0 } - p[(i, i2)];
+                    assert!((l.ip(i, i2) - want).abs() < 1e-12);
+                }
+            }
+        }
+        // C = F Fᵀ = (AAᵀ)⁻¹ where AAᵀ is invertible.
+        let mut l = Local::new(3, 6);
+        l.eval(full.as_slice(), &[1.0; 6]);
+        let c = DMatrix::from_fn(3, 3, |r, r2| l.c(r, r2));
+        let inv = (&full * full.transpose()).try_inverse().unwrap();
+        assert!((c - &inv).norm() < 1e-12 * inv.norm());
+    }
+
     /// Samples with random `Φ_A` (T×Q) or RBF features, and random actions.
     fn dense_and_rbf(n: usize) -> (Dataset, Rbf) {
         let (p, q, t) = (2, 4, 5);
@@ -953,15 +995,11 @@ mod tests {
         let feat = Features::new(&data, &idx, &FeatureMap::Rbf(&rbf));
         let dense = feat.densified();
         let lambda = random(2, feat.t(), 40);
-        let (f1, g1, h1) = gauss_newton_cut(&feat, &lambda, 0.0);
+        let (f1, g1, h1) = gauss_newton(&feat, &lambda);
         let (f2, g2, h2) = gauss_newton(&dense, &lambda);
         assert!((f1 - f2).abs() < 1e-12 * f1);
         assert!((&g1 - &g2).norm() < 1e-12 * (1.0 + f1));
         assert!((&h1 - &h2).norm() < 1e-12 * h2.norm());
-        // The cut-off drops features below 1e-3 of a sample's largest from the curvature only.
-        let (f3, g3, h3) = gauss_newton(&feat, &lambda);
-        assert_eq!((f3, &g3), (f1, &g1));
-        assert!((&h3 - &h2).norm() < 1e-2 * h2.norm());
     }
 
     #[test]
