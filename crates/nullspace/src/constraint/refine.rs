@@ -520,7 +520,8 @@ pub(crate) fn gauss_newton(feat: &Features, lambda: &DMatrix<f64>) -> (f64, DMat
                             }
                             for i in 0..q {
                                 for k in 0..t {
-                                    e[i * t + k] = m[i * t + k] - (0..s).map(|mm| mb[mm * t + k] * l.b[i * s + mm]).sum::<f64>();
+                                    e[i * t + k] =
+                                        m[i * t + k] - (0..s).map(|mm| mb[mm * t + k] * l.b[i * s + mm]).sum::<f64>();
                                 }
                             }
                             for k in 0..t {
