@@ -25,7 +25,8 @@ use nalgebra::{DMatrix, DVectorView};
 #[derive(Debug, Clone)]
 pub struct LearnOptions {
     /// `Φ_A`; `None`: `Data` when the data hold `Phi_A`, else `Jacobian` when a robot is given,
-    /// else `Identity`.
+    /// else `rbf:auto` (the constant model or RBF models, chosen by blocked CV, as
+    /// `learn-constraint` does for data without `Phi_A`).
     pub phi: Option<PhiSpec>,
     /// The arm for `Jacobian` and `Axes`.
     pub robot: Option<Robot>,
@@ -110,7 +111,7 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
         Some(phi) => phi,
         None if owned.phi_a.is_some() && opts.robot.is_none() => PhiSpec::Data,
         None if opts.robot.is_some() => PhiSpec::Jacobian,
-        None => PhiSpec::Identity,
+        None => PhiSpec::Rbf(RbfFeatures::Auto),
     };
     let robot = match phi {
         PhiSpec::Jacobian | PhiSpec::Axes => {

@@ -23,7 +23,8 @@ groups. Groups are numbered 0, 1, … in file order.
 For every group the constraint Λ̃ is the closed-form estimate (thesis §3.3.1); then the
 policy π̃ is learnt on all groups with LWCP (using each sample's Ñ) or LWCC. Φ_A is, in this
 order: the robot's Jacobian (--robot), RBF features (--state-dependent), Phi_A from the data,
-or the identity (a constraint on the joint velocities themselves).
+or rbf:auto (per group the constant model, a constraint on the joint velocities themselves, or
+an RBF model, chosen by cross-validated NPOE as learn-constraint does).
 
 Velocities of recorded positions are the full executed actions u_full = A⁺b + Nπ. Without
 --task-features they are taken as the null-space part u = Nπ, which holds only when the task
