@@ -29,7 +29,7 @@
 //! matrix are matrix products (`matrixmultiply`). The iteration stops when a step gains less than
 //! `tolerance·f`, or when the decrease the Gauss–Newton model predicts is at the rounding level of
 //! `f` (a start already at the minimum, such as the constant model's closed form, costs one
-//! Gauss–Newton matrix). Measured in docs/constraints.md.
+//! Gauss–Newton matrix). Measured in docs/constraint.md.
 
 use super::features::FeatureMap;
 use crate::data::Dataset;
