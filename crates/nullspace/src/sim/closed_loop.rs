@@ -1,16 +1,19 @@
 //! Closed loop on a wiping surface (docs/policy.md, "Closed loop"): a policy, learnt or true, drives
 //! the simulated arm, `q̇ = A⁺b + N π(x)` (thesis eq. 2.2), and its tool path is seen on the
 //! surface and compared with the true policy's from the same start: the distance between the two
-//! paths step by step, and whether it wipes (reaches the target and circles it at the wiping
-//! radius).
+//! paths step by step, whether it wipes (reaches the target and circles it at the wiping
+//! radius), and how well the surface constraint holds (contact, orthogonality of the tool to the
+//! normal, and, with a learnt `Ñ`, how much of the null-space action leaks into the constrained
+//! directions).
 
 use super::constraint::SurfaceConstraint;
+use super::learnt::Projection;
 use super::policy::NullSpacePolicy;
 use super::rollout::{Rollout, RolloutLabels};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::robot::Robot;
-use nalgebra::Vector3;
+use nalgebra::{DMatrix, DVector, Vector3};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
@@ -55,15 +58,42 @@ pub struct ToolPath {
     /// The joint angles of every state (rad).
     #[serde(skip)]
     pub q: Vec<Vec<f64>>,
+    /// The orthogonality error of every state: `‖(nᵀx_T, nᵀy_T)‖`, the components of the normal
+    /// along the tool's `x` and `y` axes, which the surface constraint sets to zero (thesis §3.3,
+    /// "the angles between the normal and the two orientation vectors should be 90°"); it is the
+    /// sine of the angle between the tool's `z` axis and `n`.
+    pub tilt: Vec<f64>,
+    /// The null-space leak of the rollout, `√(Σ_n ‖(I − N_n) u_n‖² / Σ_n ‖u_n‖²)`: the share of the
+    /// executed null-space actions `u_n` that lies in the true constraint's row space (`N_n` its
+    /// true projection); rounding for the true `N`, the error of a learnt `Ñ` otherwise. `None`
+    /// for a path built from joint angles alone.
+    pub leak: Option<f64>,
 }
 
 impl ToolPath {
     /// The tool path of joint angles `q` (one configuration per state) of `robot`, on `frame`.
     pub fn of_joints(robot: &Robot, q: Vec<Vec<f64>>, frame: &SurfaceFrame) -> Self {
-        let world: Vec<[f64; 3]> = q.iter().map(|qi| robot.fk(qi).translation.into()).collect();
+        let poses: Vec<_> = q.iter().map(|qi| robot.fk(qi)).collect();
+        let world: Vec<[f64; 3]> = poses.iter().map(|p| p.translation.into()).collect();
         let surface = world.iter().map(|w| frame.coords(&Vector3::from(*w))).collect();
-        ToolPath { world, surface, q }
+        let tilt = poses.iter().map(|p| frame.normal.dot(&p.x_axis()).hypot(frame.normal.dot(&p.y_axis()))).collect();
+        ToolPath { world, surface, q, tilt, leak: None }
     }
+}
+
+/// `√(Σ_n ‖(I − N_n) u_n‖² / Σ_n ‖u_n‖²)` of `data`'s `U` and true projections `N` (see
+/// [`ToolPath::leak`]); `None` without `N` or when every `u_n` is zero.
+pub fn null_space_leak(data: &Dataset) -> Option<f64> {
+    let n = data.n.as_ref()?;
+    let q = data.q;
+    let (mut out, mut all) = (0.0, 0.0);
+    for i in 0..data.len() {
+        let u = DVector::from_column_slice(&data.u[i * q..(i + 1) * q]);
+        let ni = DMatrix::from_row_slice(q, q, &n[i * q * q..(i + 1) * q * q]);
+        out += (&u - ni * &u).norm_squared();
+        all += u.norm_squared();
+    }
+    (all > 0.0).then(|| (out / all).sqrt())
 }
 
 /// The tool path of one rollout `data` (one trajectory, in step order) of `robot` with time step
@@ -78,7 +108,9 @@ pub fn tool_path(robot: &Robot, data: &Dataset, dt: f64, frame: &SurfaceFrame) -
         let end: Vec<f64> = last.iter().zip(u).map(|(a, b)| a + dt * b).collect();
         q.push(end);
     }
-    Ok(ToolPath::of_joints(robot, q, frame))
+    let mut path = ToolPath::of_joints(robot, q, frame);
+    path.leak = null_space_leak(data);
+    Ok(path)
 }
 
 /// How a rollout wipes and how far its path is from the true one (lengths in mm).
@@ -92,6 +124,16 @@ pub struct PathMetrics {
     pub max_to_true_mm: f64,
     /// Height above (or below) the surface at the end, `|nᵀ(t − p_s)|`.
     pub final_off_surface_mm: f64,
+    /// Contact error: the mean height `|nᵀ(t − p_s)|` over the wiping phase (the second half).
+    #[serde(default)]
+    pub contact_mm: f64,
+    /// Orthogonality error: the mean over the wiping phase of the angle between the tool's `z`
+    /// axis and the normal, `asin ‖(nᵀx_T, nᵀy_T)‖` (degrees; [`ToolPath::tilt`]).
+    #[serde(default)]
+    pub orthogonality_deg: f64,
+    /// The path's null-space leak ([`ToolPath::leak`]), when known.
+    #[serde(default)]
+    pub null_space_leak: Option<f64>,
     /// Mean in-plane distance to the wiping target over the wiping phase (the second half).
     pub radius_mm: f64,
     /// The same of the true path.
@@ -172,6 +214,10 @@ pub fn path_metrics(path: &ToolPath, truth: &ToolPath, r: f64) -> PathMetrics {
     let rms = (d.iter().map(|v| v * v).sum::<f64>() / n).sqrt();
     let max = d.iter().copied().fold(0.0, f64::max);
     let off = path.surface.last().map_or(f64::NAN, |p| p[2].abs());
+    let phase = wiping_phase(path);
+    let contact = phase.iter().map(|p| p[2].abs()).sum::<f64>() / phase.len().max(1) as f64;
+    let tilts = &path.tilt[path.tilt.len() / 2..];
+    let orthogonality = tilts.iter().map(|t| t.min(1.0).asin().to_degrees()).sum::<f64>() / tilts.len().max(1) as f64;
     let (radius, turns) = circling(path);
     let (true_radius, true_turns) = circling(truth);
     let (heading_turns, centre) = heading(path);
@@ -184,6 +230,9 @@ pub fn path_metrics(path: &ToolPath, truth: &ToolPath, r: f64) -> PathMetrics {
         rms_to_true_mm: 1e3 * rms,
         max_to_true_mm: 1e3 * max,
         final_off_surface_mm: 1e3 * off,
+        contact_mm: 1e3 * contact,
+        orthogonality_deg: orthogonality,
+        null_space_leak: path.leak,
         radius_mm: 1e3 * radius,
         true_radius_mm: 1e3 * true_radius,
         radius_error: (radius - true_radius).abs() / true_radius,
@@ -216,13 +265,24 @@ pub struct ClosedLoop<'a> {
 impl ClosedLoop<'_> {
     /// Drives `policy` from `q0` and returns its tool path.
     pub fn drive(&self, policy: &dyn NullSpacePolicy, q0: &[f64]) -> Result<ToolPath> {
+        self.drive_projected(policy, None, q0)
+    }
+
+    /// Drives `policy` from `q0` with `projection` (a learnt `Ñ`) executed in place of the
+    /// surface's true `N` when given, `u = A⁺b + Ñ π(x)`, and returns its tool path.
+    pub fn drive_projected(
+        &self,
+        policy: &dyn NullSpacePolicy,
+        projection: Option<&dyn Projection>,
+        q0: &[f64],
+    ) -> Result<ToolPath> {
         // noise free: the stream is never drawn from
         let mut rng = crate::rng::stream(0, &[]);
-        let d = Rollout::new(self.robot, policy, self.surface).steps(self.steps).dt(self.dt).run(
-            q0,
-            RolloutLabels::default(),
-            &mut rng,
-        )?;
+        let mut r = Rollout::new(self.robot, policy, self.surface).steps(self.steps).dt(self.dt);
+        if let Some(p) = projection {
+            r = r.projection(p);
+        }
+        let d = r.run(q0, RolloutLabels::default(), &mut rng)?;
         tool_path(self.robot, &d, self.dt, &SurfaceFrame::of(self.surface))
     }
 
@@ -230,18 +290,40 @@ impl ClosedLoop<'_> {
     /// ([`path_metrics`]). An error of the true policy's rollout is returned; one of `policy`'s is
     /// recorded in its [`Comparison`].
     pub fn compare(&self, policy: &dyn NullSpacePolicy, starts: &[Vec<f64>]) -> Result<Vec<Comparison>> {
+        self.compare_projected(policy, None, starts)
+    }
+
+    /// [`ClosedLoop::compare`] with `projection` executed for `policy` (the true policy keeps the
+    /// true `N`).
+    pub fn compare_projected(
+        &self,
+        policy: &dyn NullSpacePolicy,
+        projection: Option<&dyn Projection>,
+        starts: &[Vec<f64>],
+    ) -> Result<Vec<Comparison>> {
         starts
             .iter()
             .map(|q0| {
                 let truth = self.drive(self.truth, q0)?;
-                Ok(self.compare_with(policy, q0, truth))
+                Ok(self.compare_projected_with(policy, projection, q0, truth))
             })
             .collect()
     }
 
     /// Drives `policy` from `q0` and compares it with `truth`, the true policy's path from there.
     pub fn compare_with(&self, policy: &dyn NullSpacePolicy, q0: &[f64], truth: ToolPath) -> Comparison {
-        let path = self.drive(policy, q0).map_err(|e| e.to_string());
+        self.compare_projected_with(policy, None, q0, truth)
+    }
+
+    /// [`ClosedLoop::compare_with`] with `projection` executed for `policy`.
+    pub fn compare_projected_with(
+        &self,
+        policy: &dyn NullSpacePolicy,
+        projection: Option<&dyn Projection>,
+        q0: &[f64],
+        truth: ToolPath,
+    ) -> Comparison {
+        let path = self.drive_projected(policy, projection, q0).map_err(|e| e.to_string());
         let metrics = path.as_ref().ok().map(|p| path_metrics(p, &truth, self.radius));
         Comparison { truth, path, metrics }
     }
@@ -271,7 +353,8 @@ mod tests {
                 [r * a.cos(), r * a.sin(), 0.0]
             })
             .collect();
-        ToolPath { world: surface.clone(), surface, q: Vec::new() }
+        let tilt = vec![0.0; n];
+        ToolPath { world: surface.clone(), surface, q: Vec::new(), tilt, leak: None }
     }
 
     #[test]
@@ -348,7 +431,64 @@ mod tests {
         assert!((m.radius_mm - 100.0).abs() < 25.0 && m.final_off_surface_mm < 1.0, "{m:?}");
         assert!(m.turns < -0.5 && m.centre_offset_mm < 30.0, "{m:?}");
         assert_eq!(c[0].truth.world.len(), 301);
+        // the constraint holds while it wipes: in contact, tool normal to the surface, and the true
+        // N leaks nothing of the null-space action into the constrained directions
+        assert!(m.contact_mm < 1.0 && m.orthogonality_deg < 0.5, "{m:?}");
+        assert!(m.null_space_leak.unwrap() < 1e-10, "{m:?}");
         // a start of the wrong length is an error, not a panic
         assert!(cl.compare(&w, &[vec![0.0; 6]]).is_err());
+    }
+
+    /// A one-group constraint model with `Λ̃` = `lambda`'s rows on `Φ_A` of kind `phi`.
+    fn model_of(
+        lambda: &DMatrix<f64>,
+        phi: crate::constraint::features::PhiSpec,
+    ) -> crate::constraint::ConstraintModel {
+        use crate::constraint::model::{ConstraintGroup, Method};
+        let rows = (0..lambda.nrows()).map(|r| lambda.row(r).iter().copied().collect()).collect();
+        let g = ConstraintGroup {
+            dim: lambda.nrows(),
+            lambda: rows,
+            eigenvalues: vec![0.0; 9],
+            ..ConstraintGroup::base(0, Method::ClosedForm, phi, 9, 1, false)
+        };
+        crate::constraint::ConstraintModel::new(9, 7, Some(Robot::lwr3()), vec![g]).unwrap()
+    }
+
+    /// Executing a learnt `Ñ` equal to the surface's `N` (`Λ̃ = Λ` on the frame-axes Jacobian, or
+    /// on `Φ_A` as data) retraces the true rollout; one learnt on another surface leaks its
+    /// null-space actions into the constrained directions and loses contact and orthogonality.
+    #[test]
+    fn a_learnt_projection_is_executed_in_place_of_the_true_one() {
+        use crate::constraint::features::PhiSpec;
+        use crate::sim::constraint::Constraint;
+        use crate::sim::LearntConstraint;
+        let robot = Robot::lwr3();
+        let s = SurfaceConstraint::tilted(0.1, -0.15, [0.05, -0.1]);
+        let w = Wiping::default();
+        let q0 = crate::sim::recipe::Q0.to_vec();
+        let cl = ClosedLoop { robot: &robot, surface: &s, truth: &w, radius: w.radius, steps: 120, dt: DT };
+        let truth = cl.drive(&w, &q0).unwrap();
+        for phi in [PhiSpec::Axes, PhiSpec::Data] {
+            let exact = model_of(&s.lambda(), phi);
+            let lc = LearntConstraint::new(&exact, 0, 9, 7).unwrap();
+            let c = cl.compare_projected(&w, Some(&lc), std::slice::from_ref(&q0)).unwrap();
+            let m = c[0].metrics.unwrap();
+            assert!(m.max_to_true_mm < 1e-6 && m.null_space_leak.unwrap() < 1e-10, "{phi}: {m:?}");
+            let p = c[0].path.as_ref().unwrap();
+            assert_eq!(p.world.len(), truth.world.len());
+        }
+        // Λ̃ of a surface tilted 12° away about base x
+        let other = SurfaceConstraint::tilted(0.1 + 0.21, -0.15, [0.05, -0.1]);
+        let wrong = model_of(&other.lambda(), PhiSpec::Axes);
+        let lc = LearntConstraint::new(&wrong, 0, 9, 7).unwrap();
+        let m = cl.compare_projected(&w, Some(&lc), &[q0]).unwrap()[0].metrics.unwrap();
+        let exact_m = path_metrics(&truth, &truth, w.radius);
+        assert!(m.null_space_leak.unwrap() > 1e-2 && m.mean_to_true_mm > 1.0, "{m:?}");
+        assert!(m.contact_mm + m.orthogonality_deg > exact_m.contact_mm + exact_m.orthogonality_deg, "{m:?}");
+        // the model must fit the rollout's states and actions and have the group
+        let e = LearntConstraint::new(&wrong, 0, 9, 6).unwrap_err().to_string();
+        assert!(e.contains("Q = 6"), "{e}");
+        assert!(LearntConstraint::new(&wrong, 3, 9, 7).unwrap_err().to_string().contains("no group 3"));
     }
 }

@@ -1,12 +1,56 @@
-//! A learnt policy `π̃` as a simulator policy, so that it can be rolled out under a constraint
-//! exactly as the true policy is: `u_full = A⁺b + N π̃(x)` (thesis eq. 2.2 with the learnt policy).
+//! A learnt policy `π̃` as a simulator policy, and a learnt constraint `Ñ(x)` as the projection
+//! the simulator executes, so that either can be rolled out under a constraint exactly as the true
+//! ones are: `u_full = A⁺b + Ñ π̃(x)` (thesis eq. 2.2 with the learnt policy and projection).
 //! This is how a policy learnt under some constraints is put to work under a new one.
 
 use super::policy::NullSpacePolicy;
 use super::rollout::Kinematics;
+use crate::constraint::features::PhiSpec;
+use crate::constraint::ConstraintModel;
 use crate::error::{Error, Result};
 use crate::policy::Policy;
-use nalgebra::DVector;
+use nalgebra::{DMatrix, DVector};
+
+/// A null-space projection a rollout executes in place of the constraint's true
+/// `N = I − A⁺A` (thesis eq. 2.3): `u_full = A⁺b + Ñ(x)(π + ε)`.
+pub trait Projection: Send + Sync {
+    /// `Ñ` (`Q×Q`) at `state` = `(q, context)`, with the kinematics `kin` of `q` and the
+    /// constraint's own `Φ_A(x)` (for models whose features come with the data).
+    fn projection(&self, state: &[f64], kin: &Kinematics, phi_a: &DMatrix<f64>) -> Result<DMatrix<f64>>;
+}
+
+/// One group of a learnt [`ConstraintModel`] as the executed projection:
+/// `Ñ(x) = I − (Λ̃Φ_A(x))⁺(Λ̃Φ_A(x))` (thesis eq. 3.11's `Ñ_n`). A group whose `Φ_A` came with
+/// the data (`phi: data`) is given the simulated constraint's `Φ_A(x)`, as the data held it.
+#[derive(Debug, Clone, Copy)]
+pub struct LearntConstraint<'a> {
+    /// The model.
+    pub model: &'a ConstraintModel,
+    /// The group (constraint label) whose `Ñ` is executed.
+    pub group: i64,
+}
+
+impl<'a> LearntConstraint<'a> {
+    /// Group `group` of `model`, for states of dimension `p` and `q` actions: an error unless the
+    /// model has the group and the same `P` and `Q`.
+    pub fn new(model: &'a ConstraintModel, group: i64, p: usize, q: usize) -> Result<Self> {
+        if model.q != q || model.p != p {
+            return Err(Error::Shape(format!(
+                "the constraint model maps {}-dimensional states to {}×{} projections but the rollout needs P = {p}, Q = {q}",
+                model.p, model.q, model.q
+            )));
+        }
+        model.group(group)?;
+        Ok(LearntConstraint { model, group })
+    }
+}
+
+impl Projection for LearntConstraint<'_> {
+    fn projection(&self, state: &[f64], _kin: &Kinematics, phi_a: &DMatrix<f64>) -> Result<DMatrix<f64>> {
+        let data = self.model.group(self.group)?.phi == PhiSpec::Data;
+        self.model.projection(self.group, state, data.then_some(phi_a))
+    }
+}
 
 /// A learnt [`Policy`] of any model class driving the simulated arm: `π(x) = π̃(x)` (thesis eq.
 /// 2.18 for local linear models, `G(x)θ` for the others). Its states are `(q, context)` with `Q`

@@ -15,7 +15,7 @@ pub mod rollout;
 
 pub use closed_loop::{ClosedLoop, PathMetrics, SurfaceFrame, ToolPath};
 pub use constraint::{Constraint, Coordinate, CoordinateConstraint, SurfaceConstraint};
-pub use learnt::LearntPolicy;
+pub use learnt::{LearntConstraint, LearntPolicy, Projection};
 pub use policy::{JointLimitAvoidance, LinearAttractor, NullSpacePolicy, Wiping};
 pub use recipe::{simulate, Recipe, RecipeOptions};
 pub use rollout::{Kinematics, Rollout, RolloutLabels};

@@ -2,6 +2,7 @@
 //! (docs/methods.md §2.4).
 
 use super::constraint::Constraint;
+use super::learnt::Projection;
 use super::policy::NullSpacePolicy;
 use super::{Noise, NoiseKind, DT};
 use crate::data::{Dataset, Labels};
@@ -68,6 +69,22 @@ pub fn pinv_and_projection(a: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
 /// the surface a single explicit step `dt · A⁺b` jumped joints by up to 100 rad.
 pub const SUBSTEPS: usize = 10;
 
+/// One state's matrices: the constraint's `A⁺`, true `N = I − A⁺A` and `Φ_A`, and the
+/// projection executed in place of `N` when the rollout has one.
+struct StepProjections {
+    a_pinv: DMatrix<f64>,
+    n: DMatrix<f64>,
+    phi_a: DMatrix<f64>,
+    executed: Option<DMatrix<f64>>,
+}
+
+impl StepProjections {
+    /// The projection executed: the given one, else the true `N`.
+    fn executed(&self) -> &DMatrix<f64> {
+        self.executed.as_ref().unwrap_or(&self.n)
+    }
+}
+
 /// The labels a rollout stamps on its samples (its step label counts from 0).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct RolloutLabels {
@@ -96,12 +113,31 @@ pub struct Rollout<'a> {
     pub steps: usize,
     /// Euler substeps per recorded step (docs/methods.md §2.4 v2: 10).
     pub substeps: usize,
+    /// The projection executed instead of the constraint's own `N` (a learnt `Ñ`), if any:
+    /// `u_full = A⁺b + Ñ(π + ε)`, with `A⁺b` still the constraint's task part.
+    pub projection: Option<&'a dyn Projection>,
 }
 
 impl<'a> Rollout<'a> {
     /// A noise-free rollout of 60 steps at `dt` = [`DT`].
     pub fn new(robot: &'a Robot, policy: &'a dyn NullSpacePolicy, constraint: &'a dyn Constraint) -> Self {
-        Rollout { robot, policy, constraint, noise: Noise::none(), dt: DT, steps: 60, substeps: SUBSTEPS }
+        Rollout {
+            robot,
+            policy,
+            constraint,
+            noise: Noise::none(),
+            dt: DT,
+            steps: 60,
+            substeps: SUBSTEPS,
+            projection: None,
+        }
+    }
+
+    /// Executing `projection` (e.g. a learnt `Ñ(x)`) in place of the constraint's `N`; the
+    /// recorded `N` stays the constraint's true projection, `U` the executed `Ñ(π + ε)`.
+    pub fn projection(mut self, projection: &'a dyn Projection) -> Self {
+        self.projection = Some(projection);
+        self
     }
 
     /// With `n` Euler substeps per recorded step (at least 1).
@@ -128,13 +164,22 @@ impl<'a> Rollout<'a> {
         self
     }
 
-    /// `u_full = A⁺b + N(π + ε)` at `state` with the noise `eps` held (docs/methods.md §2.4).
-    fn full_action(&self, state: &[f64], eps: &DVector<f64>) -> DVector<f64> {
+    /// The constraint's `A⁺`, true `N` and `Φ_A`, and the executed projection at `state`.
+    fn projections(&self, state: &[f64], kin: &Kinematics) -> Result<StepProjections> {
+        let phi_a = self.constraint.phi_a(kin);
+        let a = self.constraint.matrix(kin);
+        let (a_pinv, n) = pinv_and_projection(&a);
+        let executed = self.projection.map(|p| p.projection(state, kin, &phi_a)).transpose()?;
+        Ok(StepProjections { a_pinv, n, phi_a, executed })
+    }
+
+    /// `u_full = A⁺b + N(π + ε)` at `state` with the noise `eps` held (docs/methods.md §2.4),
+    /// `N` replaced by [`Rollout::projection`]'s when given.
+    fn full_action(&self, state: &[f64], eps: &DVector<f64>) -> Result<DVector<f64>> {
         let kin = Kinematics::at(self.robot, &state[..self.robot.dof()]);
         let clean = self.policy.action(state, &kin);
-        let a = self.constraint.matrix(&kin);
-        let (a_pinv, n) = pinv_and_projection(&a);
-        a_pinv * self.constraint.task(&kin) + n * (clean + eps)
+        let p = self.projections(state, &kin)?;
+        Ok(&p.a_pinv * self.constraint.task(&kin) + p.executed() * (clean + eps))
     }
 
     /// Runs from `q0`, drawing noise from `rng`, and records one sample per step: the state
@@ -179,9 +224,8 @@ impl<'a> Rollout<'a> {
         for step in 0..n_steps {
             let kin = Kinematics::at(self.robot, &state[..qn]);
             let clean = self.policy.action(&state, &kin);
-            let phi_a = self.constraint.phi_a(&kin);
-            let a = self.constraint.matrix(&kin);
-            let (a_pinv, n) = pinv_and_projection(&a);
+            let StepProjections { a_pinv, n, phi_a, executed: learnt_n } = self.projections(&state, &kin)?;
+            let exec_n = learnt_n.as_ref().unwrap_or(&n);
             let task = a_pinv * self.constraint.task(&kin);
             let mut gauss = |scale: f64| -> DVector<f64> {
                 if self.noise.level == 0.0 || scale == 0.0 {
@@ -195,12 +239,12 @@ impl<'a> Rollout<'a> {
             let (observed, executed, observed_full, held) = match self.noise.kind {
                 NoiseKind::Policy => {
                     let eps = gauss(clean.norm());
-                    let ns = &n * (&clean + &eps);
+                    let ns = exec_n * (&clean + &eps);
                     let full = &task + &ns;
                     (ns, full.clone(), full, eps)
                 }
                 NoiseKind::Observation => {
-                    let ns = &n * &clean;
+                    let ns = exec_n * &clean;
                     let eps = gauss(ns.norm());
                     let full = &task + &ns;
                     (&ns + &eps, full.clone(), full + eps, DVector::zeros(qn))
@@ -216,7 +260,7 @@ impl<'a> Rollout<'a> {
             let mut executed = executed;
             for sub in 0..self.substeps {
                 if sub > 0 {
-                    executed = self.full_action(&state, &held);
+                    executed = self.full_action(&state, &held)?;
                 }
                 for (qi, v) in state[..qn].iter_mut().zip(executed.iter()) {
                     *qi += h * v;
