@@ -69,3 +69,76 @@ fn auto_selects_a_tool_frame_model_and_bad_specs_are_one_line_errors() {
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("task points") && err.trim().lines().count() == 1, "{err}");
 }
+
+/// The `model` line of learn-policy's output: the chosen class and ridge.
+fn chosen(out: &str) -> String {
+    out.lines().find(|l| l.starts_with("model ")).unwrap_or_else(|| panic!("{out}")).to_string()
+}
+
+/// A recording without task points (a CSV Dataset, which cannot hold them) is given them by
+/// `--task-points` or `--scene`: selection then chooses exactly what it chooses on the simulated
+/// file that carries them, and fits the same parameters; bad specs are one-line errors.
+#[test]
+fn task_points_from_a_flag_or_a_scene_file_select_as_the_data_files_own() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("d.npz");
+    let args = ["simulate", "table-3.3", "--poses", "6", "--steps", "30", "--constraints", "4", "--out", p(&data)];
+    let (code, _, err) = run(&args);
+    assert_eq!(code, Some(0), "{err}");
+    let csv = dir.path().join("rec.csv");
+    let d = nullspace::data::npz::read_npz(&data).unwrap();
+    assert!(d.task_points.is_some());
+    nullspace::data::csv::write_csv(&d, &csv).unwrap();
+    assert!(nullspace::data::read_dataset(&csv).unwrap().task_points.is_none());
+    let learn = |input: &Path, out: &Path, extra: &[&str]| {
+        let a = [&["learn-policy", p(input), "--method", "lwcp", "--true-n", "--out", p(out)], extra].concat();
+        let (code, stdout, err) = run(&a);
+        assert_eq!(code, Some(0), "{extra:?}: {err}");
+        let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out).unwrap()).unwrap();
+        (chosen(&stdout), j)
+    };
+    let (own, own_j) = learn(&data, &dir.path().join("own.json"), &[]);
+    assert!(own.contains("point."), "the wiping data choose a task-point member: {own}");
+    // without the map, no task-point member can be a candidate
+    let (bare, _) = learn(&csv, &dir.path().join("bare.json"), &[]);
+    assert!(!bare.contains("point."), "{bare}");
+    let (flag, flag_j) = learn(&csv, &dir.path().join("flag.json"), &["--task-points", "x7,x8:base@0.4,0,0.2"]);
+    assert_eq!(flag, own);
+    let scene = dir.path().join("scene.json");
+    std::fs::write(
+        &scene,
+        r#"{"task_points": {"columns": [7, 8], "origin": [0.4, 0, 0.2], "axes": [[1, 0, 0], [0, 1, 0]]}}"#,
+    )
+    .unwrap();
+    let (from_scene, scene_j) = learn(&csv, &dir.path().join("scene-pol.json"), &["--scene", p(&scene)]);
+    assert_eq!(from_scene, own);
+    // the same model: the CSV round trip keeps the numbers to its printed precision
+    let theta = |j: &serde_json::Value| -> Vec<f64> {
+        j["theta"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect()
+    };
+    let (a, b, c) = (theta(&own_j), theta(&flag_j), theta(&scene_j));
+    let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    for (x, (y, z)) in a.iter().zip(b.iter().zip(&c)) {
+        assert!((x - y).abs() <= 1e-6 * scale && (x - z).abs() <= 1e-6 * scale, "{x} {y} {z}");
+    }
+    let bad_scene = dir.path().join("bad.json");
+    std::fs::write(&bad_scene, r#"{"task_points": {"columns": [9], "origin": [0, 0, 0], "axes": [[1, 0, 0]]}}"#)
+        .unwrap();
+    let pol = dir.path().join("x.json");
+    for (extra, says) in [
+        (vec!["--task-points", "7,9"], "column 9"),
+        (vec!["--task-points", "x7,x8:tool"], "unknown frame 'tool'"),
+        (vec!["--task-points", "c_x,c_y"], "'c_x' is not a state column"),
+        (vec!["--scene", p(&bad_scene)], "bad.json"),
+        (vec!["--scene", "nothere.json"], "nothere.json"),
+    ] {
+        let a = [&["learn-policy", p(&csv), "--method", "lwcp", "--true-n", "--out", p(&pol)], &extra[..]].concat();
+        let (code, _, err) = run(&a);
+        assert_eq!(code, Some(2), "{extra:?}: {err}");
+        assert!(
+            err.starts_with("error: ") && err.contains(says) && err.trim().lines().count() == 1,
+            "{extra:?}: {err}"
+        );
+        assert!(!pol.exists());
+    }
+}

@@ -3,7 +3,7 @@
 use crate::common::{fmt_num, progress, spinner, timed};
 use nalgebra::DMatrix;
 use nullspace::constraint::ConstraintModel;
-use nullspace::data::read_dataset;
+use nullspace::data::{read_dataset, TaskPoints};
 use nullspace::policy::fields::read_centres_csv;
 use nullspace::policy::select::select_auto;
 use nullspace::policy::{
@@ -91,6 +91,27 @@ pub struct Args {
     /// The arm whose kinematics task-space models use (preset name or TOML file).
     #[arg(long, default_value = "lwr3")]
     pub robot: String,
+    /// Which state columns are a task point, for the `point.*` features of task-space models
+    /// (and their candidates in auto), where the data file does not say (recordings, CSV):
+    /// COLS[:FRAME], COLS 1 to 3 state columns (0-based index 7 or CSV name x7) along the base
+    /// frame's x, y, z; FRAME base (origin at the base, the default) or base@X,Y,Z (origin at that
+    /// point, m). The wiping data's map: 7,8:base@0.4,0,0.2. Replaces the data file's map.
+    #[arg(long, value_name = "COLS[:FRAME]", conflicts_with = "scene")]
+    pub task_points: Option<TaskPoints>,
+    /// A scene file giving the task-point map with any axes: JSON {"task_points": {"columns":
+    /// [7, 8], "origin": [0.4, 0, 0.2], "axes": [[1, 0, 0], [0, 1, 0]]}} (docs/recordings.md).
+    #[arg(long, value_name = "SCENE.json")]
+    pub scene: Option<PathBuf>,
+}
+
+/// The data's task-point map from --task-points or --scene, checked against the states; `None`
+/// keeps the data file's own.
+fn task_points(args: &Args, p: usize) -> Result<Option<TaskPoints>> {
+    if let Some(t) = &args.task_points {
+        t.check(p).map_err(|e| e.within("--task-points"))?;
+        return Ok(Some(t.clone()));
+    }
+    args.scene.as_deref().map(|s| TaskPoints::from_scene(s, p)).transpose()
 }
 
 /// The model class to fit: `--model`, or `local` when an option of local models is given, or `auto`.
@@ -204,10 +225,13 @@ fn constraint_projections(path: &std::path::Path, data: &Dataset) -> Result<Opti
 /// Runs the subcommand.
 pub fn run(args: Args) -> Result<()> {
     let method = args.method;
-    let inputs = [Some(&args.data), args.centres.as_ref(), args.constraint_model.as_ref()];
+    let inputs = [Some(&args.data), args.centres.as_ref(), args.constraint_model.as_ref(), args.scene.as_ref()];
     crate::common::check_output(&args.out, &inputs.iter().flatten().map(|p| p.as_path()).collect::<Vec<_>>())?;
     let (data, t_read) = timed(|| read_dataset(&args.data));
-    let data = data?;
+    let mut data = data?;
+    if let Some(t) = task_points(&args, data.p)? {
+        data.task_points = Some(t);
+    }
     let proj = projections(&args, method, &data)?;
     let mut model = model_name(&args);
     // one group: nothing for the cross-validation to leave out
