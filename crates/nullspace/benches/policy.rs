@@ -7,6 +7,13 @@
 //! samples. And one LWCP fit on Table 3.1's training data (47 250 samples, `s = 1`: about 80 % of
 //! all (sample, model) weights above the minimum, so the dense assembly), with the experiment's
 //! fields and ridge solve; its data are simulated only when that benchmark is selected.
+//!
+//! Selection (issue 10, "Speed"; group `selection`, data simulated on first use): `--model auto`'s
+//! parametric scoring as the experiments run it (`policy::select::select`: every member of the
+//! family × 5 ridges, leave-one-constraint-group-out over the 7 training surfaces, learnt `Ñ`) on
+//! Table 3.3's training data (target < 20 s), and one task-space fit there, the member the
+//! selection picks on these data, with its RBF centres placed (`build` + `fit`, target < 2 s) and
+//! without (`fit` only).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::DMatrix;
@@ -110,5 +117,57 @@ fn bench_wide(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench, bench_wide);
+/// The selection's inputs: Table 3.3's training data, their learnt `Ñ` (closed form, `S = 3`),
+/// the robot and the RBF seed.
+struct SelectSetup {
+    data: Dataset,
+    proj: Vec<DMatrix<f64>>,
+    robot: nullspace::robot::Robot,
+    seed: u64,
+}
+
+fn select_setup() -> SelectSetup {
+    use nullspace::experiments::tables::{learnt_projections, CONSTRAINT_DIM};
+    let data = table_data(Table::T33, None);
+    let (proj, _) = learnt_projections(&data, Some(CONSTRAINT_DIM)).expect("constraints");
+    let robot = nullspace::robot::Robot::lwr3();
+    let seed = trial_seed(1, 0);
+    let family = nullspace::policy::select::family(&data, &robot);
+    eprintln!(
+        "table-3.3 training data: {} samples in {} groups; family of {} members",
+        data.len(),
+        data.groups().len(),
+        family.len()
+    );
+    SelectSetup { data, proj, robot, seed }
+}
+
+fn bench_select(c: &mut Criterion) {
+    use nullspace::policy::select::{family, select};
+    use nullspace::policy::{ParametricPolicy, ParametricSpec};
+    let mut g = c.benchmark_group("selection");
+    g.sample_size(10);
+    let mut setup: Option<SelectSetup> = None;
+    g.bench_function("select_lwcp_table_3_3", |b| {
+        let s = setup.get_or_insert_with(select_setup);
+        let fam = family(&s.data, &s.robot);
+        b.iter(|| select(&s.data, Some(&s.proj), Method::Lwcp, &s.robot, &fam, s.seed).expect("select"))
+    });
+    let spec: ParametricSpec = "task:J=tool.xy,y=point.tool.xy,v=rbf:200".parse().expect("spec");
+    g.bench_function("task_space_build_and_fit_table_3_3", |b| {
+        let s = setup.get_or_insert_with(select_setup);
+        b.iter(|| {
+            let model = spec.build(&s.data, &s.robot, s.seed).expect("build");
+            ParametricPolicy::fit(model, Method::Lwcp, 1e-5, &s.data, Some(&s.proj)).expect("fit")
+        })
+    });
+    g.bench_function("task_space_fit_table_3_3", |b| {
+        let s = setup.get_or_insert_with(select_setup);
+        let model = spec.build(&s.data, &s.robot, s.seed).expect("build");
+        b.iter(|| ParametricPolicy::fit(model.clone(), Method::Lwcp, 1e-5, &s.data, Some(&s.proj)).expect("fit"))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench, bench_wide, bench_select);
 criterion_main!(benches);

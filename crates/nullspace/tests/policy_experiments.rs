@@ -49,12 +49,20 @@ fn reduced_table_3_2_and_3_3_put_lwcp_below_lwcc_on_ncpe() {
 #[test]
 fn reduced_fig_3_8_reports_every_noise_level() {
     use nullspace::experiments::fig_3_8::run_fig_3_8;
+    use nullspace::experiments::fig_3_8::ROWS;
     let r = run_fig_3_8(1, 5, &[0.0, 0.2], Some(3), &Quiet).unwrap();
     assert_eq!(r.experiment, "fig-3.8");
-    assert_eq!(r.rows.len(), 2);
-    for (row, level) in r.rows.iter().zip([0.0, 0.2]) {
-        assert_eq!(row.noise, Some(level));
+    // local LWCP at every level, then the selected model with each objective
+    assert_eq!(r.rows.len(), 2 * ROWS.len());
+    for (k, row) in r.rows.iter().enumerate() {
+        assert_eq!((row.method.as_str(), row.noise), (ROWS[k / 2], Some([0.0, 0.2][k % 2])));
         assert!(row.ncpe.mean.is_finite() && row.ncce.mean.is_finite() && row.models.mean >= 1.0);
+    }
+    // the check, from the data alone (learnt Ñ, no true π or N): joint-limit avoidance is a
+    // joint-space policy, and selection picks a joint-space member at every level and objective
+    assert_eq!(r.selected.len(), 4);
+    for s in &r.selected {
+        assert!(s.contains("task:J=joint"), "{s}");
     }
     let j = serde_json::to_value(&r).unwrap();
     assert_eq!(j["rows"][1]["noise"], 0.2);

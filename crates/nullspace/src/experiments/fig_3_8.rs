@@ -5,11 +5,13 @@
 //! test set is the last trajectory of the last pose under the last set (60 samples, the same
 //! states' start pose at every noise level of a trial); training keeps every sample sharing
 //! neither pose nor set with it (3 sets × 9 poses × 10 trajectories); `Λ̃` per training set by the
-//! closed form, then LWCP; NCPE and NCCE on the test set.
+//! closed form, then LWCP; NCPE and NCCE on the test set. Beside it, as in the tables, the model
+//! `--model auto` selects on the training data with the LWCC and the LWCP objective (rows
+//! `auto-lwcc`, `auto-lwcp`; docs/methods.md §4.4).
 
 use super::tables::{
-    fit_and_evaluate, learnt_projections, ExperimentResult, MethodRow, Progress, Quiet, StageTimes, TrialErrors,
-    CONSTRAINT_DIM,
+    fit_and_evaluate, learnt_projections, selected_model, ExperimentResult, MethodRow, Progress, Quiet, StageTimes,
+    TrialErrors, CONSTRAINT_DIM,
 };
 use crate::data::split::hold_out;
 use crate::error::{Error, Result};
@@ -30,12 +32,28 @@ pub const SCALE: f64 = 1.0;
 /// The thesis' statement of the result, printed beside ours.
 pub const THESIS: &str = "both errors roughly follow the noise level and stay below 1e-2 at 20 % noise";
 
+/// The rows of every noise level, in this order: the thesis' local LWCP, then the selected model
+/// with the LWCC and with the LWCP objective.
+pub const ROWS: [&str; 3] = ["lwcp", "auto-lwcc", "auto-lwcp"];
+
+/// One (trial, noise level) run.
+struct Run {
+    /// Errors of each of [`ROWS`].
+    errors: [TrialErrors; 3],
+    /// What auto chose, per objective (`"lwcc: <spec> ridge <λ>"`).
+    selected: [String; 2],
+    times: StageTimes,
+    dims: Vec<usize>,
+    covered: f64,
+}
+
 /// One (trial, noise level) run: its errors and stage times.
-fn one_run(seed: u64, level: f64, poses: Option<usize>) -> Result<(TrialErrors, StageTimes, Vec<usize>, f64)> {
+fn one_run(seed: u64, level: f64, poses: Option<usize>) -> Result<Run> {
     let mut times = StageTimes::default();
     let q = &Quiet;
     let opts = RecipeOptions { seed, noise: Noise::new(level, NoiseKind::Policy), poses, ..Default::default() };
-    let data = times.stage(q, "data", 0, || crate::sim::recipe::simulate(Recipe::Fig38, &opts))?;
+    let plan = Recipe::Fig38.plan(&opts)?;
+    let data = times.stage(q, "data", 0, || plan.run(&|_| {}))?;
     let last = |v: &[i64]| v.iter().copied().max().unwrap_or(0);
     let (c, p, t) = (last(&data.labels.constraint), last(&data.labels.pose), last(&data.labels.trajectory));
     let split = hold_out(&data.labels, &[c], Some(&[p]), Some(&[t]))?;
@@ -45,7 +63,15 @@ fn one_run(seed: u64, level: f64, poses: Option<usize>) -> Result<(TrialErrors, 
     let (proj, dims) = times.stage(q, "constraints", 0, || learnt_projections(&train, Some(CONSTRAINT_DIM)))?;
     let covered = fields.covered_fraction(&test.x, FieldOptions::default().coverage);
     let e = fit_and_evaluate(&train, &test, &fields, &proj, &[Method::Lwcp], &mut times, q)?;
-    Ok((e[0], times, dims, covered))
+    let mut auto = Vec::new();
+    for m in [Method::Lwcc, Method::Lwcp] {
+        let (err, chosen) = times.stage(q, &format!("select {}", m.name()), 0, || {
+            selected_model(&train, &test, (m == Method::Lwcp).then_some(&proj[..]), m, &plan.robot, seed)
+        })?;
+        auto.push((err, format!("{}: {chosen}", m.name())));
+    }
+    let [(ac, sc), (ap, sp)]: [(TrialErrors, String); 2] = auto.try_into().expect("two objectives");
+    Ok(Run { errors: [e[0], ac, ap], selected: [sc, sp], times, dims, covered })
 }
 
 /// Runs the figure's experiment: `trials` trials at every noise level of `levels`; `poses`
@@ -64,7 +90,7 @@ pub fn run_fig_3_8(
     let start = Instant::now();
     let runs: Vec<(usize, usize)> = (0..levels.len()).flat_map(|l| (0..trials).map(move |t| (l, t))).collect();
     progress.start("runs", runs.len() as u64);
-    let out: Vec<(TrialErrors, StageTimes, Vec<usize>, f64)> = runs
+    let out: Vec<Run> = runs
         .par_iter()
         .map(|&(l, t)| {
             let r = one_run(super::trial_seed(seed, t), levels[l], poses);
@@ -76,16 +102,20 @@ pub fn run_fig_3_8(
     let mut stages = StageTimes::default();
     let mut dims = Vec::new();
     let mut coverage = Vec::new();
-    for (_, s, d, c) in &out {
-        stages.merge(s);
-        dims.extend(d);
-        coverage.push(*c);
+    let mut selected = Vec::new();
+    for (&(l, t), r) in runs.iter().zip(&out) {
+        stages.merge(&r.times);
+        dims.extend(&r.dims);
+        coverage.push(r.covered);
+        let noise = 100.0 * levels[l];
+        selected.extend(r.selected.iter().map(|s| format!("{noise:.0} % noise, trial {t}, {s}")));
     }
-    let rows = (0..levels.len())
-        .map(|l| {
+    let rows = (0..ROWS.len())
+        .flat_map(|k| (0..levels.len()).map(move |l| (k, l)))
+        .map(|(k, l)| {
             let e: Vec<TrialErrors> =
-                runs.iter().zip(&out).filter(|((rl, _), _)| *rl == l).map(|(_, (e, _, _, _))| *e).collect();
-            MethodRow::of(Method::Lwcp.name(), Some(levels[l]), &e)
+                runs.iter().zip(&out).filter(|((rl, _), _)| *rl == l).map(|(_, r)| r.errors[k]).collect();
+            MethodRow::of(ROWS[k], Some(levels[l]), &e)
         })
         .collect();
     Ok(ExperimentResult {
@@ -96,7 +126,7 @@ pub fn run_fig_3_8(
         stages,
         constraint_dims: dims,
         test_coverage: Some(crate::experiments::MeanStd::of(&coverage)),
-        selected: Vec::new(),
+        selected,
     })
 }
 
@@ -109,7 +139,8 @@ impl super::registry::Experiment for Fig38 {
     }
 
     fn title(&self) -> &'static str {
-        "LWCP on joint-limit avoidance under 4 coordinate sets, policy noise 0–20 %; test: one unseen trajectory"
+        "LWCP and the selected model on joint-limit avoidance under 4 coordinate sets, policy noise 0–20 %; test: one \
+         unseen trajectory"
     }
 
     fn reference(&self) -> &'static str {
@@ -142,33 +173,37 @@ pub fn fig_3_8_report(seed: u64, r: ExperimentResult) -> super::registry::Report
             super::tables::row_values(row).into_iter().map(move |v| v.at(NoiseKind::Policy, at))
         })
         .collect();
-    let (first, last) = (r.rows.first(), r.rows.last());
+    let lwcp: Vec<&MethodRow> = r.rows.iter().filter(|x| x.method == "lwcp").collect();
+    let (first, last) = (lwcp.first().copied(), lwcp.last().copied());
+    let auto_last = r.rows.iter().rfind(|x| x.method == "auto-lwcp");
     let get = |row: Option<&MethodRow>, f: fn(&MethodRow) -> f64| row.map_or(f64::NAN, f);
     let cover = r.test_coverage.map_or(f64::NAN, |c| 100.0 * c.mean);
     let note = format!(
         "From {:.0} % to {:.0} % noise LWCP's NCPE goes from {:.3} to {:.3} and its NCCE from {:.3} to {:.3} (thesis: \
          both follow the noise and stay below 1e-2 at 20 %); {cover:.0} % of the 60 test states lie inside a receptive \
          field, and the errors are normalised by the variance of the policy along that one test trajectory, which \
-         inflates them (docs/policy.md).",
+         inflates them (docs/policy.md). The selected model (LWCP objective) has NCPE {:.3} at the highest level.",
         100.0 * get(first, |x| x.noise.unwrap_or(0.0)),
         100.0 * get(last, |x| x.noise.unwrap_or(0.0)),
         get(first, |x| x.ncpe.mean),
         get(last, |x| x.ncpe.mean),
         get(first, |x| x.ncce.mean),
         get(last, |x| x.ncce.mean),
+        get(auto_last, |x| x.ncpe.mean),
     );
     let mut rep = report(&Fig38, seed, Details::Policy(r));
     rep.ours = ours;
     rep.thesis_statement = Some(THESIS.into());
     rep.note = note;
-    let series = ["ncpe", "ncce"]
+    let series = [("lwcp", "LWCP"), ("auto-lwcp", "selected, LWCP objective")]
         .iter()
-        .map(|m| {
-            noise_series(&format!("{} (LWCP)", m.to_uppercase()), &cells(&rep, "lwcp", m, NoiseKind::Policy, None))
+        .flat_map(|(row, label)| ["ncpe", "ncce"].map(|m| (row, label, m)))
+        .map(|(row, label, m)| {
+            noise_series(&format!("{} ({label})", m.to_uppercase()), &cells(&rep, row, m, NoiseKind::Policy, None))
         })
         .collect();
     let mut panel = noise_panel(
-        &format!("LWCP, mean ± std over {} trial(s) per level (bands)", rep.trials()),
+        &format!("LWCP and the selected model, mean ± std over {} trial(s) per level (bands)", rep.trials()),
         "error",
         Style::Bands,
         series,

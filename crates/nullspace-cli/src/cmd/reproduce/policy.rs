@@ -133,7 +133,19 @@ pub fn print_fig(rep: &Report, r: &ExperimentResult) {
     println!();
     print!("{}", noise_rows(rep, "lwcp", "< 1e-2").console(""));
     println!("thesis: {THESIS} (the thesis omits NUPE, \"consistently high\")");
+    for row in ["auto-lwcp", "auto-lwcc"] {
+        println!();
+        println!(
+            "{} (--model auto on the training data, the {} objective; models = parameters):",
+            super::show::method_label(row),
+            row.trim_start_matches("auto-").to_uppercase()
+        );
+        print!("{}", noise_rows(rep, row, "< 1e-2").console(""));
+    }
     println!("why: {}", rep.note);
+    for s in &r.selected {
+        println!("  auto chose at {s}");
+    }
     println!();
     print_coverage(r);
     print_stages(r);

@@ -158,7 +158,7 @@ pub fn set_grid(r: &Report, method: &str, metric: &str, kind: NoiseKind, all: bo
     TextTable { header, rows }
 }
 
-/// fig-3.8's rows: per noise level, LWCP's NCPE, NCCE, NUPE and models (mean ± std), and the
+/// fig-3.8's rows of `method` (lwcp, auto-lwcp, auto-lwcc): per noise level NCPE, NCCE, NUPE and models (mean ± std), and the
 /// thesis' bound where it states one (`bound` at the highest level).
 pub fn noise_rows(r: &Report, method: &str, bound: &str) -> TextTable {
     let cells: Vec<&Value> = r.ours.iter().filter(|v| v.method == method && v.noise.is_some()).collect();
