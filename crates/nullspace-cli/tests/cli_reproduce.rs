@@ -150,13 +150,17 @@ fn fig_3_8_report_draws_the_json_and_its_links_resolve() {
     assert_eq!(check_report(&rep), ["fig-3.8.png"]);
     let r = json(&rep.join("fig-3.8.json"));
     assert!(r["thesis_statement"].as_str().unwrap().contains("1e-2"));
+    let md = std::fs::read_to_string(rep.join("report.md")).unwrap();
+    assert!(md.contains("LWCP auto, the model `--model auto` selects") && md.contains("parameters"), "{md}");
     let fig = figure(&rep, "fig-3.8", (1000, 680));
     let panel = &fig["panels"][0];
     assert_eq!(panel["style"], "bands");
     assert_eq!(panel["references"][0][1], 1e-2);
     let series = panel["series"].as_array().unwrap();
-    assert_eq!(series.len(), 2);
-    for (s, metric) in series.iter().zip(["ncpe", "ncce"]) {
+    // LWCP's, then the selected model's (LWCP objective)
+    let drawn = [("lwcp", "ncpe"), ("lwcp", "ncce"), ("auto-lwcp", "ncpe"), ("auto-lwcp", "ncce")];
+    assert_eq!(series.len(), drawn.len());
+    for (s, (method, metric)) in series.iter().zip(drawn) {
         let points = s["points"].as_array().unwrap();
         assert_eq!(points.len(), 11, "every noise level is drawn");
         for p in points {
@@ -165,7 +169,11 @@ fn fig_3_8_report_draws_the_json_and_its_links_resolve() {
                 .as_array()
                 .unwrap()
                 .iter()
-                .find(|v| v["metric"] == metric && (v["noise"].as_f64().unwrap() - noise).abs() < 1e-12)
+                .find(|v| {
+                    v["method"] == method
+                        && v["metric"] == metric
+                        && (v["noise"].as_f64().unwrap() - noise).abs() < 1e-12
+                })
                 .unwrap();
             same(p, v);
         }

@@ -136,15 +136,23 @@ pub fn print_fig(rep: &Report, r: &ExperimentResult) {
     for row in ["auto-lwcp", "auto-lwcc"] {
         println!();
         println!(
-            "{} (--model auto on the training data, the {} objective; models = parameters):",
+            "{} (--model auto on the training data, the {} objective):",
             super::show::method_label(row),
             row.trim_start_matches("auto-").to_uppercase()
         );
         print!("{}", noise_rows(rep, row, "< 1e-2").console(""));
     }
     println!("why: {}", rep.note);
+    // each objective's choices with the number of runs that made them ("<level>, <trial>, <objective>: <choice>")
+    let mut counts: std::collections::BTreeMap<(String, String), usize> = std::collections::BTreeMap::new();
     for s in &r.selected {
-        println!("  auto chose at {s}");
+        let choice = s.rsplit_once(", ").map_or(s.as_str(), |(_, c)| c);
+        let (objective, model) = choice.split_once(": ").unwrap_or(("", choice));
+        *counts.entry((objective.to_string(), model.to_string())).or_default() += 1;
+    }
+    let runs = r.selected.len() / 2;
+    for ((objective, model), n) in &counts {
+        println!("  auto chose ({objective}) {model} in {n} of {runs} runs");
     }
     println!();
     print_coverage(r);

@@ -165,7 +165,11 @@ pub fn noise_rows(r: &Report, method: &str, bound: &str) -> TextTable {
     let lv = levels(&cells);
     let metrics = ["ncpe", "ncce", "nupe", "models"];
     let mut header = vec!["noise".to_string()];
-    header.extend(metrics.iter().map(|m| metric_label(m)));
+    // the selected models count parameters, not local models
+    let parametric = method.starts_with("auto-");
+    header.extend(
+        metrics.iter().map(|m| if parametric && *m == "models" { "parameters".into() } else { metric_label(m) }),
+    );
     header.push("thesis (NCPE, NCCE)".into());
     let rows = lv
         .iter()
