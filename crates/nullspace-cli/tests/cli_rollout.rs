@@ -134,6 +134,14 @@ fn bad_input_is_one_line_and_writes_nothing() {
     let six = tmp.path().join("q6.json");
     std::fs::write(&six, m.to_string()).unwrap();
     let q6 = six.to_str().unwrap();
+    // a group whose Φ_A came with its data, with 6 rows: the surface's has 9
+    let mut g6 = g.clone();
+    g6["phi"] = "data".into();
+    m["q"] = 7.into();
+    m["groups"] = serde_json::json!([g6]);
+    let t6_file = tmp.path().join("t6.json");
+    std::fs::write(&t6_file, m.to_string()).unwrap();
+    let t6 = t6_file.to_str().unwrap();
     for (args, needle) in [
         (vec!["rollout", p, "--surface", "1,2,3", "--out", o2], "surface '1,2,3'"),
         (vec!["rollout", p, "--surface", "random:x:1", "--out", o2], "seed"),
@@ -150,6 +158,7 @@ fn bad_input_is_one_line_and_writes_nothing() {
         (vec!["rollout", p, "--surface", "0,0,0,0", "--constraint", c, "--group", "7", "--out", o2], "no group 7"),
         (vec!["rollout", p, "--surface", "0,0,0,0", "--group", "0", "--out", o2], "--constraint"),
         (vec!["rollout", p, "--surface", "0,0,0,0", "--constraint", q6, "--out", o2], "Q = 7"),
+        (vec!["rollout", p, "--surface", "0,0,0,0", "--constraint", t6, "--out", o2], "t6.json"),
         (vec!["rollout", p, "--surface", "0,0,0,0", "--plot", "r.svg", "--out", o2], "PNG"),
         (vec!["rollout", p, "--surface", "0,0,0,0", "--start", "0,0,0,0,0,0,0,0", "--out", o2], "7 joints"),
     ] {

@@ -264,7 +264,14 @@ fn check(args: &Args) -> Result<Inputs> {
         Some(path) => {
             let model = ConstraintModel::load(path)?;
             let group = group_of(args, &model, path)?;
-            LearntConstraint::new(&model, group, policy.p(), policy.q())
+            let lc = LearntConstraint::new(&model, group, policy.p(), policy.q())
+                .map_err(|e| Error::Invalid(format!("{}: {e}", path.display())))?;
+            // one evaluation at the first start, so that a group the surface's Φ_A does not fit
+            // is refused here rather than ending every rollout
+            let q0 = &starts[0];
+            let kin = nullspace::sim::Kinematics::at(&robot, q0);
+            let state: Vec<f64> = q0.iter().copied().chain(nullspace::sim::Constraint::context(&surface)).collect();
+            lc.projection(&state, &kin, &nullspace::sim::Constraint::phi_a(&surface, &kin))
                 .map_err(|e| Error::Invalid(format!("{}: {e}", path.display())))?;
             Some((model, group))
         }
