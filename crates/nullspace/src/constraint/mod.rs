@@ -42,6 +42,7 @@ pub use task_features::TaskFeatures;
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::robot::Robot;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Options shared by every constraint estimator.
@@ -274,22 +275,23 @@ pub(crate) fn check_group_actions(
             data.len()
         )));
     }
-    let mut any_nonzero = false;
-    for &i in idx {
+    // in parallel, the first bad sample in `idx` order (the message a sequential scan gives)
+    let finite = |v: &[f64]| v.iter().all(|a| a.is_finite());
+    let reads_state = phi.reads_state();
+    let bad = idx
+        .par_iter()
+        .position_first(|&i| !finite(&actions[i * q..(i + 1) * q]) || (reads_state && !finite(data.x(i))));
+    if let Some(pos) = bad {
+        let i = idx[pos];
         let u = &actions[i * q..(i + 1) * q];
         if let Some(k) = u.iter().position(|v| !v.is_finite()) {
             return Err(Error::NonFinite(format!("group {label}: {name} of sample {i} holds {} in column {k}", u[k])));
         }
-        any_nonzero |= u.iter().any(|&v| v != 0.0);
-        if phi.reads_state() {
-            if let Some(k) = data.x(i).iter().position(|v| !v.is_finite()) {
-                return Err(Error::NonFinite(format!(
-                    "group {label}: X of sample {i} holds {} in column {k}",
-                    data.x(i)[k]
-                )));
-            }
-        }
+        let x = data.x(i);
+        let k = x.iter().position(|v| !v.is_finite()).unwrap_or(0);
+        return Err(Error::NonFinite(format!("group {label}: X of sample {i} holds {} in column {k}", x[k])));
     }
+    let any_nonzero = idx.par_iter().any(|&i| actions[i * q..(i + 1) * q].iter().any(|&v| v != 0.0));
     if !any_nonzero {
         return Err(Error::InsufficientData(format!(
             "group {label}: every action {name} is zero, so the data show nothing of the constraint"
@@ -314,7 +316,7 @@ pub(crate) fn check_group_actions(
         }
         if let Some((tt, v)) = &data.phi_a {
             let w = tt * q;
-            if let Some(i) = idx.iter().copied().find(|&i| v[i * w..(i + 1) * w].iter().any(|a| !a.is_finite())) {
+            if let Some(i) = idx.par_iter().copied().find_first(|&i| !finite(&v[i * w..(i + 1) * w])) {
                 return Err(Error::NonFinite(format!(
                     "group {label}: Phi_A of sample {i} holds NaN or infinite values"
                 )));
