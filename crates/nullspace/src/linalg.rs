@@ -49,6 +49,103 @@ pub fn null_space_projection(a: &DMatrix<f64>) -> DMatrix<f64> {
     (n + nt) * 0.5
 }
 
+/// Largest condition estimate `‖L‖_F ‖L⁻¹‖_F` [`RowBasis`] accepts. It bounds `cond₂(A)` from
+/// above, so below it every singular value clears [`PINV_RTOL`] and the SVD's `A⁺` is the
+/// full-row-rank one, `Aᵀ(AAᵀ)⁻¹`.
+pub const ROW_BASIS_MAX_COND: f64 = 1e8;
+
+/// A full-row-rank `A` (S×Q) factored as `A = L E` by Gram–Schmidt applied twice: `E` has
+/// orthonormal rows spanning `A`'s row space, `L` is lower triangular with a positive diagonal.
+/// Then `A⁺ = Aᵀ(AAᵀ)⁻¹ = Eᵀ L⁻¹` and `N = I − A⁺A = I − EᵀE` (thesis eq. 2.3): the projections
+/// of a step for `O(S²Q)` work and no SVD.
+#[derive(Debug, Clone)]
+pub struct RowBasis {
+    /// `Eᵀ` (Q×S): column `k` is the `k`-th orthonormal basis vector.
+    et: DMatrix<f64>,
+    /// `L⁻¹` (S×S, lower triangular).
+    l_inv: DMatrix<f64>,
+}
+
+impl RowBasis {
+    /// The factorisation of `a`, or `None` when `a` is empty in rows, holds a non-finite entry,
+    /// or is nearly rank deficient (`‖L‖_F ‖L⁻¹‖_F >` [`ROW_BASIS_MAX_COND`]): the SVD decides
+    /// the rank then.
+    pub fn new(a: &DMatrix<f64>) -> Option<Self> {
+        let (s, q) = a.shape();
+        if s == 0 || s > q {
+            return None;
+        }
+        // Column k of Eᵀ starts as row k of A and is orthogonalised in place against the columns
+        // before it, twice ("twice is enough" for orthogonality to rounding, Giraud et al. 2005).
+        let mut et = a.transpose();
+        let mut l = DMatrix::zeros(s, s);
+        let cols = et.as_mut_slice();
+        let mut c = vec![0.0; s];
+        for k in 0..s {
+            let (done, rest) = cols.split_at_mut(k * q);
+            let w = &mut rest[..q];
+            // Classical Gram–Schmidt: a pass's k inner products are independent of each other.
+            for _ in 0..2 {
+                for (cj, e) in c.iter_mut().zip(done.chunks_exact(q)) {
+                    *cj = e.iter().zip(w.iter()).map(|(x, y)| x * y).sum();
+                }
+                for (j, (cj, e)) in c.iter().zip(done.chunks_exact(q)).enumerate() {
+                    w.iter_mut().zip(e).for_each(|(wi, ei)| *wi -= cj * ei);
+                    l[(k, j)] += cj;
+                }
+            }
+            let r = w.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if !(r.is_finite() && r > 0.0) {
+                return None;
+            }
+            l[(k, k)] = r;
+            w.iter_mut().for_each(|v| *v /= r);
+        }
+        // Forward substitution for L⁻¹, column by column.
+        let mut l_inv = DMatrix::zeros(s, s);
+        for c in 0..s {
+            for i in c..s {
+                let mut v = if i == c { 1.0 } else { 0.0 };
+                for j in c..i {
+                    v -= l[(i, j)] * l_inv[(j, c)];
+                }
+                l_inv[(i, c)] = v / l[(i, i)];
+            }
+        }
+        let cond = l.norm() * l_inv.norm();
+        (cond.is_finite() && cond <= ROW_BASIS_MAX_COND).then_some(RowBasis { et, l_inv })
+    }
+
+    /// `A⁺ r = Eᵀ (L⁻¹ r)`.
+    pub fn pinv_mul(&self, r: &DVector<f64>) -> DVector<f64> {
+        &self.et * (&self.l_inv * r)
+    }
+
+    /// The constrained action `A⁺b + N v = v + Eᵀ(L⁻¹b − E v)` (thesis eq. 2.3) without forming
+    /// `A⁺` or `N`.
+    pub fn constrained(&self, b: &DVector<f64>, v: &DVector<f64>) -> DVector<f64> {
+        let mut c = &self.l_inv * b;
+        c.gemv_tr(-1.0, &self.et, v, 1.0);
+        let mut u = v.clone();
+        u.gemv(1.0, &self.et, &c, 1.0);
+        u
+    }
+
+    /// `A⁺ = Eᵀ L⁻¹` (Q×S).
+    pub fn pinv(&self) -> DMatrix<f64> {
+        &self.et * &self.l_inv
+    }
+
+    /// `N = I − EᵀE` (Q×Q), symmetric by construction.
+    pub fn projection(&self) -> DMatrix<f64> {
+        let q = self.et.nrows();
+        let mut n = DMatrix::identity(q, q);
+        n.gemm(-1.0, &self.et, &self.et.transpose(), 1.0);
+        let nt = n.transpose();
+        (n + nt) * 0.5
+    }
+}
+
 /// Damped least-squares inverse `Jᵀ(JJᵀ + λ²I)⁻¹` (docs/methods.md §2.2, wiping step 3).
 pub fn damped_pinv(j: &DMatrix<f64>, lambda: f64) -> DMatrix<f64> {
     let jjt = j * j.transpose() + DMatrix::identity(j.nrows(), j.nrows()) * (lambda * lambda);
@@ -119,6 +216,44 @@ mod tests {
                 assert!((d[(i, j)] - dist2(&a[2 * i..2 * i + 2], &b[2 * j..2 * j + 2])).abs() < 1e-12);
             }
         }
+    }
+
+    #[test]
+    fn row_basis_matches_the_svd_pseudo_inverse_and_projection() {
+        let a = DMatrix::from_row_slice(
+            3,
+            5,
+            &[1.0, 2.0, 0.0, -1.0, 0.3, 0.5, 0.0, 3.0, 1.0, -2.0, 0.1, 0.1, 0.2, 0.0, 4.0],
+        );
+        let r = RowBasis::new(&a).expect("full row rank");
+        let p = pinv(&a, PINV_RTOL);
+        assert!((r.pinv() - &p).norm() < 1e-13 * p.norm());
+        let n = r.projection();
+        assert!((&n - null_space_projection(&a)).norm() < 1e-13);
+        assert!((&n - n.transpose()).norm() == 0.0);
+        let (b, v) = (DVector::from_vec(vec![0.5, -1.0, 2.0]), DVector::from_vec(vec![1.0, -2.0, 0.5, 3.0, 0.0]));
+        let direct = &p * &b + &n * &v;
+        assert!((r.constrained(&b, &v) - &direct).norm() < 1e-13 * direct.norm());
+        assert!((r.pinv_mul(&b) - &p * &b).norm() < 1e-13 * b.norm());
+        // The constrained action meets the constraint: A u = b.
+        assert!((&a * r.constrained(&b, &v) - &b).norm() < 1e-12);
+    }
+
+    #[test]
+    fn row_basis_leaves_rank_deficient_and_ill_conditioned_matrices_to_the_svd() {
+        let dup = DMatrix::from_row_slice(2, 3, &[1.0, 2.0, 0.0, 2.0, 4.0, 0.0]);
+        assert!(RowBasis::new(&dup).is_none());
+        let ill = DMatrix::from_row_slice(2, 3, &[1.0, 0.0, 0.0, 1.0, 1e-9, 0.0]);
+        assert!(RowBasis::new(&ill).is_none());
+        let nan = DMatrix::from_row_slice(1, 2, &[f64::NAN, 1.0]);
+        assert!(RowBasis::new(&nan).is_none());
+        assert!(RowBasis::new(&DMatrix::zeros(0, 3)).is_none());
+        // Rows of very different length but well separated directions stay on the fast path
+        // only while the condition estimate allows.
+        let scaled = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 1e-3]);
+        assert!(RowBasis::new(&scaled).is_some());
+        let tiny = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 1e-12]);
+        assert!(RowBasis::new(&tiny).is_none());
     }
 
     #[test]

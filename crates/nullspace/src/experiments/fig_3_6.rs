@@ -5,8 +5,9 @@
 //! Each trial simulates its own data (seed derived from the master seed and the trial index).
 //! Units of work run in parallel and results do not depend on the thread count. Noise-free data
 //! are the same for both kinds and simulated once; the observation-noise levels of a (trial, set)
-//! are derived exactly from two simulations ([`observation_actions`]); each policy-noise level is
-//! its own simulation (the noise changes the motion).
+//! are derived exactly from one simulation at the largest level ([`noise_free`],
+//! [`observation_actions`]); each policy-noise level is its own simulation (the noise changes the
+//! motion).
 //!
 //! Policy-noise observations stay exactly in the null space (docs/methods.md §2.4), so the exact estimator is
 //! unaffected by them: its policy-noise errors are rounding-level at every level.
@@ -19,6 +20,7 @@ use crate::constraint::{
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::sim::{recipe::FIG_3_6_SETS, NoiseKind, Recipe, RecipeOptions};
+use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
@@ -250,6 +252,28 @@ pub fn observation_actions(clean: &Dataset, at_max: &Dataset, max: f64, nu: f64)
     Ok(clean.u.iter().zip(&at_max.u).map(|(c, m)| c + f * (m - c)).collect())
 }
 
+/// The noise-free data of an observation-noise rollout: `u = N π` per sample from the recorded
+/// `N` and `π` (the rollout computes the same product before adding the sensor noise, so the
+/// result is bit-identical to a noise-free simulation), and `U_full` shifted by the same change.
+pub fn noise_free(observed: &Dataset) -> Result<Dataset> {
+    let (Some(n), Some(pi)) = (&observed.n, &observed.pi) else {
+        return Err(Error::Invalid("observation-noise data without the true N and π".into()));
+    };
+    let q = observed.q;
+    let mut clean = observed.clone();
+    for i in 0..observed.len() {
+        let ni = DMatrix::from_row_slice(q, q, &n[i * q * q..(i + 1) * q * q]);
+        let u = ni * DVector::from_column_slice(&pi[i * q..(i + 1) * q]);
+        if let Some(full) = clean.u_full.as_mut() {
+            for k in 0..q {
+                full[i * q + k] += u[k] - observed.u[i * q + k];
+            }
+        }
+        clean.u[i * q..(i + 1) * q].copy_from_slice(u.as_slice());
+    }
+    Ok(clean)
+}
+
 /// Runs the experiment; `progress` is called with the number of fits after each unit of work.
 pub fn run(o: &Fig36Options, progress: &(dyn Fn(u64) + Sync)) -> Result<Fig36Results> {
     super::check_trials(o.trials, "the number of fig-3.6 trials")?;
@@ -336,7 +360,15 @@ fn run_unit(o: &Fig36Options, unit: Unit, max: f64, observation: bool) -> Result
     };
     match unit {
         Unit::CleanAndObservation { trial, set } => {
-            let (clean, s) = trial_data(o, trial, NoiseKind::Policy, 0.0, &o.sets[set])?;
+            // Observation noise does not move the arm: one simulation at the largest level
+            // carries the noise-free data too (`noise_free`), bit for bit.
+            let observed = observation && max > 0.0;
+            let (first, s) = if observed {
+                trial_data(o, trial, NoiseKind::Observation, max, &o.sets[set])?
+            } else {
+                trial_data(o, trial, NoiseKind::Policy, 0.0, &o.sets[set])?
+            };
+            let (clean, at_max) = if observed { (noise_free(&first)?, Some(first)) } else { (first, None) };
             let mut zero = Vec::new();
             fit_all(&clean, s, trial, NoiseKind::Policy, 0, set, &mut zero)?;
             for (li, &l) in o.levels.iter().enumerate() {
@@ -346,8 +378,7 @@ fn run_unit(o: &Fig36Options, unit: Unit, max: f64, observation: bool) -> Result
                     }
                 }
             }
-            if observation && max > 0.0 {
-                let (at_max, _) = trial_data(o, trial, NoiseKind::Observation, max, &o.sets[set])?;
+            if let Some(at_max) = at_max {
                 let mut d = clean.clone();
                 d.u_full = None;
                 for (li, &l) in o.levels.iter().enumerate() {
@@ -565,4 +596,43 @@ pub fn fig_3_6_report(seed: u64, r: Fig36Results) -> super::registry::Report {
         panels,
     }];
     rep
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small() -> Fig36Options {
+        Fig36Options { size: (Some(2), Some(2), Some(6)), ..Default::default() }
+    }
+
+    #[test]
+    fn noise_free_data_of_an_observation_rollout_are_the_noise_free_simulation() {
+        let o = small();
+        for set in ["x", "x,y,z,rx,ry"] {
+            let (clean, _) = trial_data(&o, 1, NoiseKind::Policy, 0.0, set).unwrap();
+            let (observed, _) = trial_data(&o, 1, NoiseKind::Observation, 0.2, set).unwrap();
+            assert_ne!(clean.u, observed.u);
+            let derived = noise_free(&observed).unwrap();
+            assert_eq!(derived.x, clean.x);
+            assert_eq!(derived.u, clean.u, "set {set}: u = Nπ bit for bit");
+            assert_eq!(derived.n, clean.n);
+            let (a, b) = (derived.u_full.unwrap(), clean.u_full.unwrap());
+            let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            assert!(a.iter().zip(&b).all(|(x, y)| (x - y).abs() <= 1e-14 * scale));
+        }
+    }
+
+    #[test]
+    fn observation_levels_are_the_simulators_own_data() {
+        let o = small();
+        let (at_max, _) = trial_data(&o, 0, NoiseKind::Observation, 0.2, "x,y").unwrap();
+        let clean = noise_free(&at_max).unwrap();
+        let (direct, _) = trial_data(&o, 0, NoiseKind::Observation, 0.06, "x,y").unwrap();
+        let derived = observation_actions(&clean, &at_max, 0.2, 0.06).unwrap();
+        let scale = direct.u.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for (d, s) in derived.iter().zip(&direct.u) {
+            assert!((d - s).abs() <= 1e-13 * scale, "{d} vs {s}");
+        }
+    }
 }

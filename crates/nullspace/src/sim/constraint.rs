@@ -237,7 +237,7 @@ impl Constraint for SurfaceConstraint {
         9
     }
     fn phi_a(&self, kin: &Kinematics) -> DMatrix<f64> {
-        kin.axes_jacobian.clone()
+        kin.axes_jacobian().clone()
     }
     fn lambda(&self) -> DMatrix<f64> {
         let mut l = DMatrix::zeros(3, 9);
@@ -258,7 +258,7 @@ impl Constraint for SurfaceConstraint {
     }
     fn matrix(&self, kin: &Kinematics) -> DMatrix<f64> {
         let n = self.n();
-        let ja = &kin.axes_jacobian;
+        let ja = kin.axes_jacobian();
         let mut a = DMatrix::zeros(3, ja.ncols());
         for k in 0..3 {
             for j in 0..ja.ncols() {

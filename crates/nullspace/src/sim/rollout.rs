@@ -7,22 +7,24 @@ use super::policy::NullSpacePolicy;
 use super::{Noise, NoiseKind, DT};
 use crate::data::{Dataset, Labels};
 use crate::error::{Error, Result};
-use crate::linalg::PINV_RTOL;
+use crate::linalg::{RowBasis, PINV_RTOL};
 use crate::robot::{Frames, Robot};
 use nalgebra::{DMatrix, DVector};
 use rand::Rng;
 use rand_distr::StandardNormal;
+use std::cell::OnceCell;
 
 /// The kinematics of one configuration, computed once per step and shared by policy and
-/// constraint: joint frames, end-effector pose, geometric and frame-axes Jacobians.
+/// constraint: joint frames, end-effector pose, geometric Jacobian, and the frame-axes Jacobian
+/// when first asked for.
 #[derive(Debug, Clone)]
 pub struct Kinematics {
     /// Joint axes, origins and end-effector pose.
     pub frames: Frames,
     /// Geometric Jacobian `J` (6×Q).
     pub jacobian: DMatrix<f64>,
-    /// Frame-axes Jacobian `J_axes` (9×Q).
-    pub axes_jacobian: DMatrix<f64>,
+    /// Frame-axes Jacobian `J_axes` (9×Q), built on first use.
+    axes: OnceCell<DMatrix<f64>>,
 }
 
 impl Kinematics {
@@ -30,8 +32,12 @@ impl Kinematics {
     pub fn at(robot: &Robot, q: &[f64]) -> Self {
         let frames = robot.frames(q);
         let jacobian = frames.jacobian();
-        let axes_jacobian = frames.axes_jacobian(&jacobian);
-        Kinematics { frames, jacobian, axes_jacobian }
+        Kinematics { frames, jacobian, axes: OnceCell::new() }
+    }
+
+    /// Frame-axes Jacobian `J_axes` (9×Q, docs/methods.md §2.1), computed once.
+    pub fn axes_jacobian(&self) -> &DMatrix<f64> {
+        self.axes.get_or_init(|| self.frames.axes_jacobian(&self.jacobian))
     }
 
     /// Number of joints `Q`.
@@ -40,9 +46,31 @@ impl Kinematics {
     }
 }
 
-/// Pseudo-inverse `A⁺` and null-space projection `N = I − A⁺A` (thesis eq. 2.3) from one SVD of
-/// `A`; `N` is built from the row-space basis so it is symmetric and idempotent to rounding.
+/// Pseudo-inverse `A⁺` and null-space projection `N = I − A⁺A` (thesis eq. 2.3) from an
+/// orthonormal basis of `A`'s row space, so that `N` is symmetric and idempotent to rounding:
+/// Gram–Schmidt's ([`RowBasis`]) when `A` is well conditioned, else one SVD, whose cut-off
+/// [`PINV_RTOL`] decides the rank.
 pub fn pinv_and_projection(a: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
+    if let Some(r) = RowBasis::new(a) {
+        return (r.pinv(), r.projection());
+    }
+    svd_pinv_and_projection(a)
+}
+
+/// The constrained action `A⁺b + N v` (thesis eq. 2.3), without forming `A⁺` or `N` when `A` is
+/// well conditioned ([`RowBasis::constrained`]).
+pub fn constrained_action(a: &DMatrix<f64>, b: &DVector<f64>, v: &DVector<f64>) -> DVector<f64> {
+    match RowBasis::new(a) {
+        Some(r) => r.constrained(b, v),
+        None => {
+            let (pinv, n) = svd_pinv_and_projection(a);
+            pinv * b + n * v
+        }
+    }
+}
+
+/// [`pinv_and_projection`] by one SVD of `A`, singular values below `PINV_RTOL·σ_max` dropped.
+fn svd_pinv_and_projection(a: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
     let (s, q) = a.shape();
     let mut n = DMatrix::identity(q, q);
     let mut pinv = DMatrix::zeros(q, s);
@@ -76,13 +104,6 @@ struct StepProjections {
     n: DMatrix<f64>,
     phi_a: DMatrix<f64>,
     executed: Option<DMatrix<f64>>,
-}
-
-impl StepProjections {
-    /// The projection executed: the given one, else the true `N`.
-    fn executed(&self) -> &DMatrix<f64> {
-        self.executed.as_ref().unwrap_or(&self.n)
-    }
 }
 
 /// The labels a rollout stamps on its samples (its step label counts from 0).
@@ -177,9 +198,20 @@ impl<'a> Rollout<'a> {
     /// `N` replaced by [`Rollout::projection`]'s when given.
     fn full_action(&self, state: &[f64], eps: &DVector<f64>) -> Result<DVector<f64>> {
         let kin = Kinematics::at(self.robot, &state[..self.robot.dof()]);
-        let clean = self.policy.action(state, &kin);
-        let p = self.projections(state, &kin)?;
-        Ok(&p.a_pinv * self.constraint.task(&kin) + p.executed() * (clean + eps))
+        let v = self.policy.action(state, &kin) + eps;
+        let a = self.constraint.matrix(&kin);
+        let b = self.constraint.task(&kin);
+        Ok(match self.projection {
+            None => constrained_action(&a, &b, &v),
+            Some(p) => {
+                let learnt = p.projection(state, &kin, &self.constraint.phi_a(&kin))?;
+                let task = match RowBasis::new(&a) {
+                    Some(r) => r.pinv_mul(&b),
+                    None => svd_pinv_and_projection(&a).0 * b,
+                };
+                task + learnt * v
+            }
+        })
     }
 
     /// Runs from `q0`, drawing noise from `rng`, and records one sample per step: the state
