@@ -65,7 +65,7 @@ fn reproduce<'py>(
     let experiment = registry::find(name).or_py()?;
     let constraint = ConstraintTrials { policy_trials, baseline_trials, baseline_samples };
     let text = interrupt::run(py, move |c| {
-        let o = RunOptions { trials, seed, constraint, progress: &Ticks(c) };
+        let o = RunOptions { trials, seed, constraint, progress: &Ticks(c), memo: None };
         experiment.run(&o).map(|r| to_json(&r))
     })?
     .or_py()?;

@@ -1,7 +1,10 @@
 //! Constraint learning on one 24 000-sample group (a fig-3.6 set, 20 poses × 20 trajectories × 60
 //! steps, 20 % observation noise): the closed form (target < 10 ms) against the baseline (expected
 //! ≥ 100× slower), plus the scatter alone, the fit with `S` chosen from the whitened spectrum, and
-//! the projected metrics.
+//! the projected metrics. `NULLSPACE_BENCH_FIG36=FILE.npz` runs the group on that file's samples
+//! instead (e.g. `nullspace simulate fig-3.6 --set x,y,z --noise 20 --noise-kind observation`).
+mod support;
+
 use criterion::{criterion_group, criterion_main, Criterion};
 use nullspace::constraint::{
     scatter::{group_scatter, noise_metric},
@@ -18,8 +21,7 @@ fn bench(c: &mut Criterion) {
         set: Some("x,y,z".into()),
         ..Default::default()
     };
-    let data = simulate(Recipe::Fig36, &o).expect("simulate");
-    assert_eq!(data.len(), 24_000);
+    let data = support::bench_data("NULLSPACE_BENCH_FIG36", || simulate(Recipe::Fig36, &o).expect("simulate"));
     let idx: Vec<usize> = (0..data.len()).collect();
     let opts = ConstraintOptions::default().dim(Some(3));
     let cf = ClosedForm::new(opts.clone());

@@ -8,12 +8,17 @@
 //! all (sample, model) weights above the minimum, so the dense assembly), with the experiment's
 //! fields and ridge solve; its data are simulated only when that benchmark is selected.
 //!
+//! `NULLSPACE_BENCH_TABLE33=FILE.npz` replaces the training data of group `policy` by that file's
+//! samples (to time two versions of the library on the same samples).
+//!
 //! Selection (issue 10, "Speed"; group `selection`, data simulated on first use): `--model auto`'s
 //! parametric scoring as the experiments run it (`policy::select::select`: every member of the
 //! family × 5 ridges, leave-one-constraint-group-out over the 7 training surfaces, learnt `Ñ`) on
 //! Table 3.3's training data (target < 20 s), and one task-space fit there, the member the
 //! selection picks on these data, with its RBF centres placed (`build` + `fit`, target < 2 s) and
 //! without (`fit` only).
+
+mod support;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::DMatrix;
@@ -39,7 +44,7 @@ fn true_n(d: &Dataset) -> Vec<DMatrix<f64>> {
 }
 
 fn bench(c: &mut Criterion) {
-    let full = training_data(50);
+    let full = support::bench_data("NULLSPACE_BENCH_TABLE33", || training_data(50));
     let half = training_data(25);
     let fields = FieldOptions { scale: Table::T33.scale(), ..Default::default() }.fit(&full.x, full.p).expect("fields");
     // the same field width (var) for both sizes; centres placed on each set

@@ -2,6 +2,7 @@
 //! JSON: `cargo run --release --example generalise -- [TRIALS] [ready|uniform] [SEED]`.
 
 use nullspace::experiments::generalise::{run_generalise, GeneraliseOptions};
+use nullspace::experiments::memo::Memo;
 use nullspace::experiments::tables::Quiet;
 
 fn main() -> nullspace::Result<()> {
@@ -16,7 +17,7 @@ fn main() -> nullspace::Result<()> {
     if let Some(s) = args.get(2) {
         opts.seed = s.parse().map_err(|_| nullspace::Error::Invalid(format!("seed: '{s}'")))?;
     }
-    let mut r = run_generalise(&opts, &Quiet)?;
+    let mut r = run_generalise(&opts, &Quiet, &Memo::default())?;
     r.rollouts.clear();
     println!("{}", serde_json::to_string_pretty(&r).expect("serialises"));
     Ok(())

@@ -3,6 +3,7 @@
 //! and 3.3 order the methods as the thesis does (LWCP's NCPE below LWCC's).
 
 use nullspace::constraint::{ClosedForm, ConstraintEstimator, ConstraintOptions};
+use nullspace::experiments::memo::Memo;
 use nullspace::experiments::tables::{run_table, Quiet, Table, TableSize};
 use nullspace::policy::{FieldOptions, Method, PolicyLearner};
 use nullspace::sim::recipe::{simulate, Recipe, RecipeOptions};
@@ -32,7 +33,7 @@ fn reduced_table_3_2_and_3_3_put_lwcp_below_lwcc_on_ncpe() {
         (Table::T32, TableSize { steps: Some(100), ..Default::default() }),
         (Table::T33, TableSize { poses: Some(12), steps: Some(60), test_poses: Some(2) }),
     ] {
-        let r = run_table(table, 2, 3, &size, &Quiet).unwrap();
+        let r = run_table(table, 2, 3, &size, &Quiet, &Memo::default()).unwrap();
         let (lwcc, lwcp) = (&r.rows[0], &r.rows[1]);
         assert_eq!((lwcc.method.as_str(), lwcp.method.as_str()), ("lwcc", "lwcp"));
         assert!(

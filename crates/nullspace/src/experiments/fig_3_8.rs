@@ -9,6 +9,7 @@
 //! `--model auto` selects on the training data with the LWCC and the LWCP objective (rows
 //! `auto-lwcc`, `auto-lwcp`; docs/methods.md §4.4).
 
+use super::memo::Memo;
 use super::tables::{
     fit_and_evaluate, learnt_projections, selected_model, ExperimentResult, MethodRow, Progress, Quiet, StageTimes,
     TrialErrors, CONSTRAINT_DIM,
@@ -62,11 +63,13 @@ fn one_run(seed: u64, level: f64, poses: Option<usize>) -> Result<Run> {
         .stage(q, "centres", 0, || FieldOptions { scale: SCALE, seed, ..Default::default() }.fit(&train.x, train.p))?;
     let (proj, dims) = times.stage(q, "constraints", 0, || learnt_projections(&train, Some(CONSTRAINT_DIM)))?;
     let covered = fields.covered_fraction(&test.x, FieldOptions::default().coverage);
-    let e = fit_and_evaluate(&train, &test, &fields, &proj, &[Method::Lwcp], &mut times, q)?;
+    // Nothing of one (trial, level) run is shared with another.
+    let memo = Memo::default();
+    let e = fit_and_evaluate(&train, &test, &fields, &proj, &[Method::Lwcp], &mut times, q, &memo)?;
     let mut auto = Vec::new();
     for m in [Method::Lwcc, Method::Lwcp] {
         let (err, chosen) = times.stage(q, &format!("select {}", m.name()), 0, || {
-            selected_model(&train, &test, (m == Method::Lwcp).then_some(&proj[..]), m, &plan.robot, seed)
+            selected_model(&train, &test, (m == Method::Lwcp).then_some(&proj[..]), m, &plan.robot, seed, &memo)
         })?;
         auto.push((err, format!("{}: {chosen}", m.name())));
     }

@@ -11,12 +11,15 @@
 //! The targets (docs/policy.md): the selected model's tool path within 5 mm of the true
 //! policy's on average, its radius within 10 % of the true one's.
 
-use super::tables::{learnt_projections, random_split, Progress, StageTimes, CONSTRAINT_DIM, EXPERIMENT_SOLVER};
+use super::memo::Memo;
+use super::tables::{
+    learnt_projections, random_split, shared_fields, shared_fit, shared_selection, Progress, StageTimes,
+    CONSTRAINT_DIM, EXPERIMENT_SOLVER,
+};
 use super::{trial_seed, MeanStd};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::metrics::policy::PolicyErrors;
-use crate::policy::select::{family, select};
 use crate::policy::{FieldOptions, Method, Policy, PolicyLearner};
 use crate::sim::closed_loop::{ClosedLoop, PathMetrics};
 use crate::sim::recipe::{random_surface, Recipe, RecipeOptions, StartPoses};
@@ -178,6 +181,7 @@ fn errors(policy: &Policy, test: &Dataset) -> Result<[f64; 3]> {
 
 /// The policies of one trial, in row order: the selected model (LWCP objective), then the local
 /// linear LWCP and LWCC when asked for.
+#[allow(clippy::too_many_arguments)]
 fn fit_policies(
     train: &Dataset,
     proj: &[DMatrix<f64>],
@@ -186,19 +190,20 @@ fn fit_policies(
     seed: u64,
     times: &mut StageTimes,
     progress: &dyn Progress,
+    memo: &Memo,
 ) -> Result<(Vec<(String, Policy)>, String)> {
-    let s = times
-        .stage(progress, "select", 0, || select(train, Some(proj), Method::Lwcp, robot, &family(train, robot), seed))?;
+    let s =
+        times.stage(progress, "select", 0, || shared_selection(memo, train, Some(proj), Method::Lwcp, robot, seed))?;
     let chosen = format!("{} ridge {:e}", s.table[s.chosen].spec, s.policy.ridge);
     let mut out = vec![(SELECTED.to_string(), Policy::Parametric(s.policy))];
     if opts.local {
         let fields = times.stage(progress, "centres", 0, || {
-            FieldOptions { scale: opts.scale, seed, ..Default::default() }.fit(&train.x, train.p)
+            shared_fields(memo, train, &FieldOptions { scale: opts.scale, seed, ..Default::default() })
         })?;
         for m in [Method::Lwcp, Method::Lwcc] {
             let learner = PolicyLearner::new(m).fields(fields.clone()).solver(EXPERIMENT_SOLVER);
             let p = times.stage(progress, &format!("fit {}", m.name()), fields.len() as u64, || {
-                learner.fit_with_progress(train, (m == Method::Lwcp).then_some(proj), &|| progress.inc(1))
+                shared_fit(memo, &learner, train, (m == Method::Lwcp).then_some(proj), &|| progress.inc(1))
             })?;
             out.push((m.name().to_string(), Policy::LocalLinear(p)));
         }
@@ -207,7 +212,7 @@ fn fit_policies(
 }
 
 /// Runs the experiment.
-pub fn run_generalise(opts: &GeneraliseOptions, progress: &dyn Progress) -> Result<GeneraliseResult> {
+pub fn run_generalise(opts: &GeneraliseOptions, progress: &dyn Progress, memo: &Memo) -> Result<GeneraliseResult> {
     opts.check()?;
     let start = Instant::now();
     let mut times = StageTimes::default();
@@ -231,7 +236,7 @@ pub fn run_generalise(opts: &GeneraliseOptions, progress: &dyn Progress) -> Resu
         let split = random_split(&data, Some(opts.test_poses), tseed)?;
         let (train, test) = (data.subset(&split.train), data.subset(&split.test));
         let (proj, _) = times.stage(progress, "constraints", 0, || learnt_projections(&train, Some(CONSTRAINT_DIM)))?;
-        let (policies, chosen) = fit_policies(&train, &proj, opts, &plan.robot, tseed, &mut times, progress)?;
+        let (policies, chosen) = fit_policies(&train, &proj, opts, &plan.robot, tseed, &mut times, progress, memo)?;
         selected.push(chosen);
         if names.is_empty() {
             names = policies.iter().map(|(n, _)| n.clone()).collect();
@@ -331,7 +336,8 @@ impl super::registry::Experiment for Generalise {
 
     fn run(&self, o: &super::registry::RunOptions<'_>) -> Result<super::registry::Report> {
         let opts = GeneraliseOptions { trials: o.trials_for(self), seed: o.seed, ..Default::default() };
-        Ok(generalise_report(o.seed, run_generalise(&opts, o.progress)?))
+        let fresh = Memo::default();
+        Ok(generalise_report(o.seed, run_generalise(&opts, o.progress, o.memo.unwrap_or(&fresh))?))
     }
 }
 
@@ -428,7 +434,10 @@ mod tests {
             GeneraliseOptions { scale: f64::NAN, ..ok.clone() },
             GeneraliseOptions { steps: 1, ..ok.clone() },
         ] {
-            assert!(matches!(run_generalise(&bad, &super::super::tables::Quiet), Err(Error::Invalid(_))), "{bad:?}");
+            assert!(
+                matches!(run_generalise(&bad, &super::super::tables::Quiet, &Memo::default()), Err(Error::Invalid(_))),
+                "{bad:?}"
+            );
         }
     }
 }

@@ -7,6 +7,7 @@ pub mod fig_3_6;
 pub mod fig_3_8;
 pub mod figure;
 pub mod generalise;
+pub mod memo;
 pub mod registry;
 pub mod tables;
 

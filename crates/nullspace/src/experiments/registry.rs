@@ -40,12 +40,15 @@ pub struct RunOptions<'a> {
     pub constraint: ConstraintTrials,
     /// Observer of the run's stages.
     pub progress: &'a dyn Progress,
+    /// Results shared with the other experiments of the run (`reproduce all`: `generalise`
+    /// reuses `table-3.3`'s fits); `None`: nothing shared.
+    pub memo: Option<&'a super::memo::Memo>,
 }
 
 impl<'a> RunOptions<'a> {
     /// Default trials, seed `seed`, observed by `progress`.
     pub fn new(seed: u64, progress: &'a dyn Progress) -> Self {
-        RunOptions { trials: None, seed, constraint: ConstraintTrials::default(), progress }
+        RunOptions { trials: None, seed, constraint: ConstraintTrials::default(), progress, memo: None }
     }
 
     /// The trial count for `e`: the one given, else its default.

@@ -5,6 +5,7 @@
 //! Also the pieces every policy experiment shares: the [`Progress`] observer, stage timings and
 //! the result rows.
 
+use super::memo::{Digest, Memo};
 use super::{trial_seed, MeanStd};
 use crate::constraint::{ClosedForm, ConstraintEstimator, ConstraintOptions};
 use crate::data::split::{hold_out, Split};
@@ -291,6 +292,7 @@ pub fn random_split(data: &Dataset, test_poses: Option<usize>, seed: u64) -> Res
 
 /// Fits LWCC and LWCP on `train` with the same `fields` and learnt projections `proj`, and
 /// evaluates both on `test`; returns the errors in the order (LWCC, LWCP).
+#[allow(clippy::too_many_arguments)]
 pub fn fit_and_evaluate(
     train: &Dataset,
     test: &Dataset,
@@ -299,12 +301,13 @@ pub fn fit_and_evaluate(
     methods: &[Method],
     times: &mut StageTimes,
     progress: &dyn Progress,
+    memo: &Memo,
 ) -> Result<Vec<TrialErrors>> {
     let mut policies: Vec<LocalLinearPolicy> = Vec::new();
     for &m in methods {
         let learner = PolicyLearner::new(m).fields(fields.clone()).solver(EXPERIMENT_SOLVER);
         let p = times.stage(progress, &format!("fit {}", m.name()), fields.len() as u64, || {
-            learner.fit_with_progress(train, if m == Method::Lwcp { Some(proj) } else { None }, &|| progress.inc(1))
+            shared_fit(memo, &learner, train, (m == Method::Lwcp).then_some(proj), &|| progress.inc(1))
         })?;
         policies.push(p);
     }
@@ -325,6 +328,41 @@ pub fn fit_and_evaluate(
     })
 }
 
+/// Receptive fields placed on `train` by `opts` (k-means and the coverage rule), kept in `memo`.
+pub fn shared_fields(memo: &Memo, train: &Dataset, opts: &FieldOptions) -> Result<ReceptiveFields> {
+    let key = format!("fields {}", Digest::default().floats(&train.x).debug(opts).hex());
+    memo.get_or(key, || opts.fit(&train.x, train.p))
+}
+
+/// `learner`'s local linear policy on `train` (`proj`: the `Ñ_n` LWCP needs), kept in `memo`;
+/// `tick` is called per model fitted.
+pub fn shared_fit(
+    memo: &Memo,
+    learner: &PolicyLearner,
+    train: &Dataset,
+    proj: Option<&[DMatrix<f64>]>,
+    tick: &(dyn Fn() + Sync),
+) -> Result<LocalLinearPolicy> {
+    let d = Digest::default().dataset(train).debug(&learner.options).matrices(proj.unwrap_or(&[]));
+    memo.get_or(format!("fit {}", d.hex()), || learner.fit_with_progress(train, proj, tick))
+}
+
+/// `--model auto`'s selection (docs/methods.md §4.4) on `train` over the documented family, kept
+/// in `memo`.
+pub fn shared_selection(
+    memo: &Memo,
+    train: &Dataset,
+    proj: Option<&[DMatrix<f64>]>,
+    method: Method,
+    robot: &crate::robot::Robot,
+    seed: u64,
+) -> Result<crate::policy::select::Selection> {
+    use crate::policy::select::{family, select};
+    let family = family(train, robot);
+    let d = Digest::default().dataset(train).debug(&(method, robot, &family, seed)).matrices(proj.unwrap_or(&[]));
+    memo.get_or(format!("select {}", d.hex()), || select(train, proj, method, robot, &family, seed))
+}
+
 /// Learns `Λ̃` per constraint group of `train` with the closed form (`S = dim`, or chosen from the
 /// spectrum when `None`) and returns `Ñ_n` of every training sample and the dimensions.
 pub fn learnt_projections(train: &Dataset, dim: Option<usize>) -> Result<(Vec<DMatrix<f64>>, Vec<usize>)> {
@@ -340,6 +378,7 @@ pub fn run_table(
     seed: u64,
     size: &TableSize,
     progress: &dyn Progress,
+    memo: &Memo,
 ) -> Result<ExperimentResult> {
     super::check_trials(trials, "the number of trials")?;
     let start = Instant::now();
@@ -357,18 +396,18 @@ pub fn run_table(
         let split = random_split(&data, size.test_poses.or(table.test_poses()), tseed)?;
         let (train, test) = (data.subset(&split.train), data.subset(&split.test));
         let fields = times.stage(progress, "centres", 0, || {
-            FieldOptions { scale: table.scale(), seed: tseed, ..Default::default() }.fit(&train.x, train.p)
+            shared_fields(memo, &train, &FieldOptions { scale: table.scale(), seed: tseed, ..Default::default() })
         })?;
         coverage.push(fields.covered_fraction(&test.x, FieldOptions::default().coverage));
         let (proj, d) = times.stage(progress, "constraints", 0, || learnt_projections(&train, Some(CONSTRAINT_DIM)))?;
         dims.extend(d);
-        let errs = fit_and_evaluate(&train, &test, &fields, &proj, &methods, &mut times, progress)?;
+        let errs = fit_and_evaluate(&train, &test, &fields, &proj, &methods, &mut times, progress, memo)?;
         for (k, e) in errs.into_iter().enumerate() {
             per[k].push(e);
         }
         for (k, &m) in methods.iter().enumerate() {
             let (e, chosen) = times.stage(progress, &format!("select {}", m.name()), 0, || {
-                selected_model(&train, &test, (m == Method::Lwcp).then_some(&proj[..]), m, &plan.robot, tseed)
+                selected_model(&train, &test, (m == Method::Lwcp).then_some(&proj[..]), m, &plan.robot, tseed, memo)
             })?;
             per[2 + k].push(e);
             selected.push(format!("{}: {chosen}", m.name()));
@@ -398,10 +437,10 @@ pub fn selected_model(
     method: Method,
     robot: &crate::robot::Robot,
     seed: u64,
+    memo: &Memo,
 ) -> Result<(TrialErrors, String)> {
     use crate::policy::linear::LinearModel;
-    let s =
-        crate::policy::select::select(train, proj, method, robot, &crate::policy::select::family(train, robot), seed)?;
+    let s = shared_selection(memo, train, proj, method, robot, seed)?;
     let chosen = format!("{} ridge {:e}", s.table[s.chosen].spec, s.policy.ridge);
     let parameters = s.policy.model.dim();
     let e = PolicyErrors::evaluate(test, &crate::policy::Policy::Parametric(s.policy).predict_all(&test.x)?)?;
@@ -438,7 +477,9 @@ impl super::registry::Experiment for Table {
     }
 
     fn run(&self, o: &super::registry::RunOptions<'_>) -> Result<super::registry::Report> {
-        let r = run_table(*self, o.trials_for(self), o.seed, &TableSize::default(), o.progress)?;
+        let fresh = Memo::default();
+        let r =
+            run_table(*self, o.trials_for(self), o.seed, &TableSize::default(), o.progress, o.memo.unwrap_or(&fresh))?;
         Ok(table_report(*self, o.seed, r))
     }
 }

@@ -158,6 +158,8 @@ pub fn run(args: Args) -> Result<()> {
     }
     let command = crate::common::Provenance::here().command;
     let mut done = Vec::new();
+    // `generalise` reuses `table-3.3`'s fields, fits and selections (same data and seeds).
+    let memo = nullspace::experiments::memo::Memo::default();
     for (i, e) in experiments.iter().enumerate() {
         if i > 0 {
             println!();
@@ -172,6 +174,7 @@ pub fn run(args: Args) -> Result<()> {
                 baseline_samples: args.baseline_samples,
             },
             progress: &bars,
+            memo: Some(&memo),
         };
         let mut rep = e.run(&opts)?;
         rep.command = command.clone();
