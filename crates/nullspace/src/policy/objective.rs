@@ -208,11 +208,16 @@ impl Solver {
     }
 }
 
+/// Samples per slab of one model's assembly: a slab's `w S_n` and `x̃x̃ᵀ` columns (83 × 256
+/// doubles for Table 3.3) stay in cache, so the cost stays linear in the length of the list.
+const SLAB: usize = 256;
+
 /// Fits one local model centred at `c` from its `(sample, weight)` list: assembles the normal
 /// equations in coordinates centred at `c`, `x̃ = (x − c, 1)` (better conditioned, and a
 /// regularised or minimum-norm solution then means "smallest slopes and offset at the centre"),
 /// solves them with `solver`, and returns `B` (`Q×(P+1)` row-major) in the uncentred convention
-/// `π_m(x) = B x̄` of thesis eq. (2.18).
+/// `π_m(x) = B x̄` of thesis eq. (2.18). The Kronecker blocks `Σ w S^{ab} x̃_i x̃_j` are one
+/// matrix product per slab of [`SLAB`] samples.
 pub(crate) fn fit_local_model(
     c: &[f64],
     list: &[(u32, f64)],
@@ -224,37 +229,59 @@ pub(crate) fn fit_local_model(
     let q = terms.q;
     let d = p + 1;
     let (nt, nx) = (tri(q), tri(d));
-    let k = list.len();
-    // one column per sample, so that each sample's entries are contiguous
-    let mut cm = DMatrix::<f64>::zeros(nt, k);
-    let mut am = DMatrix::<f64>::zeros(nx, k);
-    let mut rm = DMatrix::<f64>::zeros(q, k);
-    let mut xm = DMatrix::<f64>::zeros(d, k);
+    let width = SLAB.min(list.len()).max(1);
+    // one column per sample (column-major `nt × width` and `nx × width`)
+    let mut cm = vec![0.0; nt * width];
+    let mut am = vec![0.0; nx * width];
+    // `hs` is `nt × nx` row-major, `gm` is `q × d` row-major
+    let mut hs = vec![0.0; nt * nx];
+    let mut gm = vec![0.0; q * d];
     let mut xt = vec![1.0; d];
-    for (col, &(n, w)) in list.iter().enumerate() {
-        let n = n as usize;
-        for a in 0..p {
-            xt[a] = x[n * p + a] - c[a];
-        }
-        xm.column_mut(col).copy_from_slice(&xt);
-        let mut ac = am.column_mut(col);
-        let mut idx = 0;
-        for a in 0..d {
-            for b in a..d {
-                ac[idx] = xt[a] * xt[b];
-                idx += 1;
+    for slab in list.chunks(SLAB) {
+        for (col, &(n, w)) in slab.iter().enumerate() {
+            let n = n as usize;
+            for a in 0..p {
+                xt[a] = x[n * p + a] - c[a];
+            }
+            let ac = &mut am[col * nx..(col + 1) * nx];
+            let mut idx = 0;
+            for a in 0..d {
+                for b in a..d {
+                    ac[idx] = xt[a] * xt[b];
+                    idx += 1;
+                }
+            }
+            for (dst, &sv) in cm[col * nt..(col + 1) * nt].iter_mut().zip(&terms.s[n * nt..(n + 1) * nt]) {
+                *dst = w * sv;
+            }
+            for (row, &rv) in gm.chunks_exact_mut(d).zip(&terms.r[n * q..(n + 1) * q]) {
+                let wr = w * rv;
+                row.iter_mut().zip(&xt).for_each(|(g, xi)| *g += wr * xi);
             }
         }
-        for (dst, &sv) in cm.column_mut(col).iter_mut().zip(&terms.s[n * nt..(n + 1) * nt]) {
-            *dst = w * sv;
-        }
-        for (dst, &rv) in rm.column_mut(col).iter_mut().zip(&terms.r[n * q..(n + 1) * q]) {
-            *dst = w * rv;
+        // hs += cm · amᵀ over the slab's samples
+        // SAFETY: cm holds nt × k (column stride nt), am holds nx × k read as its transpose
+        // k × nx (row stride nx), hs holds nt × nx row-major; all in bounds for k ≤ width.
+        unsafe {
+            matrixmultiply::dgemm(
+                nt,
+                slab.len(),
+                nx,
+                1.0,
+                cm.as_ptr(),
+                1,
+                nt as isize,
+                am.as_ptr(),
+                nx as isize,
+                1,
+                1.0,
+                hs.as_mut_ptr(),
+                nx as isize,
+                1,
+            );
         }
     }
-    let hs = &cm * am.transpose(); // nt × nx
-    let gm = &rm * xm.transpose(); // q × d
-    solve_centred(c, q, |e, f| hs[(e, f)], |i, a| gm[(i, a)], solver)
+    solve_centred(c, q, |e, f| hs[e * nx + f], |i, a| gm[i * d + a], solver)
 }
 
 /// Solves one model's normal equations from their Kronecker blocks in coordinates centred at `c`:

@@ -125,10 +125,18 @@ pub fn tool_paths(path: &Path, title: &str, series: &[PathSeries<'_>], radius: f
                 chart.draw_series(std::iter::once(Circle::new(end, 5, c.filled())))?;
             }
         }
-        if let Some(start) = series.first().and_then(|s| s.points.first()) {
+        // every path's start (paths from one start pose share it), one legend entry
+        let mut starts: Vec<(f64, f64)> = Vec::new();
+        for p in series.iter().filter_map(|s| s.points.first()) {
+            if p[0].is_finite() && p[1].is_finite() && !starts.iter().any(|q| (q.0 - p[0]).hypot(q.1 - p[1]) < 1e-9) {
+                starts.push((p[0], p[1]));
+            }
+        }
+        if !starts.is_empty() {
+            let label = if starts.len() == 1 { "start; dots: end" } else { "starts; dots: end" };
             chart
-                .draw_series(std::iter::once(TriangleMarker::new((start[0], start[1]), 9, BLACK.filled())))?
-                .label("start (q0); dots: end")
+                .draw_series(starts.into_iter().map(|p| TriangleMarker::new(p, 9, BLACK.filled())))?
+                .label(label)
                 .legend(|(x, y)| TriangleMarker::new((x + 12, y), 6, BLACK.filled()));
         }
         chart
