@@ -101,7 +101,7 @@ fn a_table_prints_ratios_and_draws_the_json_beside_the_thesis() {
     assert_eq!(categories, ["nupe", "ncpe", "ncce"]);
     let series = panel["series"].as_array().unwrap();
     let labels: Vec<&str> = series.iter().map(|s| s["label"].as_str().unwrap()).collect();
-    assert_eq!(labels, ["LWCC ours", "LWCC thesis", "LWCP ours", "LWCP thesis"]);
+    assert_eq!(labels, ["LWCC ours", "LWCC thesis", "LWCP ours", "LWCP thesis", "AUTO-LWCC ours", "AUTO-LWCP ours"]);
     for s in series {
         let method = s["label"].as_str().unwrap().split(' ').next().unwrap().to_lowercase();
         let list = if s["thesis"] == true { thesis } else { &r["ours"] };

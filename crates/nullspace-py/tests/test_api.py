@@ -75,7 +75,10 @@ def test_example_script_simulates_learns_predicts_and_plots(tmp_path):
 
 
 BIG = """
-import sys, nullspace as ns
+import signal, sys, nullspace as ns
+# A shell's background job inherits SIGINT ignored, and Python then keeps it ignored: install
+# Python's own handler, as an interactive session has it.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 d = ns.simulate("table-3.3", seed=1)
 print("fitting", flush=True)
 ns.PolicyLearner("lwcc", scale=9, rtol=1e-3).fit(d["X"], d["U"])

@@ -521,7 +521,7 @@ pub fn table_report(table: Table, seed: u64, r: ExperimentResult) -> super::regi
     rep.thesis = thesis;
     rep.ours = ours;
     rep.note = note;
-    rep.figures = vec![super::figure::compare_bars(&rep, &["lwcc", "lwcp"], &POLICY_METRICS)];
+    rep.figures = vec![super::figure::compare_bars(&rep, &["lwcc", "lwcp", "auto-lwcc", "auto-lwcp"], &POLICY_METRICS)];
     rep
 }
 
