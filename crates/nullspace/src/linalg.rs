@@ -116,11 +116,6 @@ impl RowBasis {
         (cond.is_finite() && cond <= ROW_BASIS_MAX_COND).then_some(RowBasis { et, l_inv })
     }
 
-    /// `A⁺ r = Eᵀ (L⁻¹ r)`.
-    pub fn pinv_mul(&self, r: &DVector<f64>) -> DVector<f64> {
-        &self.et * (&self.l_inv * r)
-    }
-
     /// The constrained action `A⁺b + N v = v + Eᵀ(L⁻¹b − E v)` (thesis eq. 2.3) without forming
     /// `A⁺` or `N`.
     pub fn constrained(&self, b: &DVector<f64>, v: &DVector<f64>) -> DVector<f64> {
@@ -234,7 +229,8 @@ mod tests {
         let (b, v) = (DVector::from_vec(vec![0.5, -1.0, 2.0]), DVector::from_vec(vec![1.0, -2.0, 0.5, 3.0, 0.0]));
         let direct = &p * &b + &n * &v;
         assert!((r.constrained(&b, &v) - &direct).norm() < 1e-13 * direct.norm());
-        assert!((r.pinv_mul(&b) - &p * &b).norm() < 1e-13 * b.norm());
+        // v = 0 leaves the task part A⁺b
+        assert!((r.constrained(&b, &DVector::zeros(5)) - &p * &b).norm() < 1e-13 * b.norm());
         // The constrained action meets the constraint: A u = b.
         assert!((&a * r.constrained(&b, &v) - &b).norm() < 1e-12);
     }

@@ -17,7 +17,7 @@
 //! computed; the lower triangle is the mirror of the upper.
 
 use super::linear::{GroupScatter, LinearModel};
-use super::objective::Method;
+use super::objective::{sample_terms, Method};
 use crate::data::Dataset;
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
@@ -34,52 +34,6 @@ pub struct KronBlock {
 
 /// Samples per unit of work: one matrix product per `(i, j, α)` over this many samples.
 const BLOCK: usize = 1024;
-
-/// Per-sample `S_n` (`Q×Q`, row-major) and `r_n`, or `None` for a sample that is skipped (LWCC's
-/// zero actions).
-fn sample_terms(
-    method: Method,
-    u: &[f64],
-    projection: Option<&DMatrix<f64>>,
-    zero_tol: f64,
-    s: &mut [f64],
-    r: &mut [f64],
-) -> bool {
-    let q = u.len();
-    match (method, projection) {
-        (Method::Lwcp, Some(nm)) => {
-            // S = ÑᵀÑ, r = Ñᵀu
-            for a in 0..q {
-                for b in 0..q {
-                    s[a * q + b] = (0..q).map(|k| nm[(k, a)] * nm[(k, b)]).sum();
-                }
-                r[a] = (0..q).map(|k| nm[(k, a)] * u[k]).sum();
-            }
-            true
-        }
-        (Method::Lwcc, _) => {
-            let n2: f64 = u.iter().map(|v| v * v).sum();
-            if n2.sqrt() <= zero_tol {
-                return false;
-            }
-            for a in 0..q {
-                for b in 0..q {
-                    s[a * q + b] = u[a] * u[b] / n2;
-                }
-            }
-            r.copy_from_slice(u);
-            true
-        }
-        _ => {
-            s.fill(0.0);
-            for a in 0..q {
-                s[a * q + a] = 1.0;
-            }
-            r.copy_from_slice(u);
-            true
-        }
-    }
-}
 
 /// [`super::linear::scatter`] for a model whose design has the Kronecker `blocks`; `groups` are
 /// the sample indices of each group (label order), `labels` their labels.

@@ -106,52 +106,82 @@ impl SampleTerms {
         projections: Option<&[DMatrix<f64>]>,
         zero_tol: f64,
     ) -> Result<Self> {
+        if method == Method::Lwcp && projections.is_none() {
+            return Err(Error::Invalid(
+                "LWCP needs the projection Ñ of every sample (a constraint model or the true N)".into(),
+            ));
+        }
         let n = u.len() / q;
         let t = tri(q);
         let mut s = vec![0.0; n * t];
         let mut r = vec![0.0; n * q];
         let mut active = vec![true; n];
+        let mut full = vec![0.0; q * q];
         for i in 0..n {
-            let ui = &u[i * q..(i + 1) * q];
-            let si = &mut s[i * t..(i + 1) * t];
             let ri = &mut r[i * q..(i + 1) * q];
-            match method {
-                Method::Lwcc => {
-                    let norm = ui.iter().map(|v| v * v).sum::<f64>().sqrt();
-                    if norm <= zero_tol {
-                        active[i] = false;
-                        continue;
-                    }
-                    for a in 0..q {
-                        for b in a..q {
-                            si[tri_index(q, a, b)] = ui[a] * ui[b] / (norm * norm);
-                        }
-                    }
-                    ri.copy_from_slice(ui);
-                }
-                Method::Dpl => {
-                    for a in 0..q {
-                        si[tri_index(q, a, a)] = 1.0;
-                    }
-                    ri.copy_from_slice(ui);
-                }
-                Method::Lwcp => {
-                    let proj = projections.ok_or_else(|| {
-                        Error::Invalid(
-                            "LWCP needs the projection Ñ of every sample (a constraint model or the true N)".into(),
-                        )
-                    })?;
-                    let nm = &proj[i];
-                    for a in 0..q {
-                        for b in a..q {
-                            si[tri_index(q, a, b)] = (0..q).map(|k| nm[(k, a)] * nm[(k, b)]).sum();
-                        }
-                        ri[a] = (0..q).map(|k| nm[(k, a)] * ui[k]).sum();
-                    }
+            if !sample_terms(method, &u[i * q..(i + 1) * q], projections.map(|p| &p[i]), zero_tol, &mut full, ri) {
+                active[i] = false;
+                ri.fill(0.0);
+                continue;
+            }
+            // the upper triangle, row by row
+            let si = &mut s[i * t..(i + 1) * t];
+            let mut k = 0;
+            for a in 0..q {
+                for b in a..q {
+                    si[k] = full[a * q + b];
+                    k += 1;
                 }
             }
         }
         Ok(SampleTerms { q, s, r, active })
+    }
+}
+
+/// One sample's `S_n` (`Q×Q`, row-major) and `r_n` of the table above, written into `s` and `r`;
+/// `false` for a sample LWCC skips (`‖u‖ ≤ zero_tol`: no direction). Without a projection LWCP
+/// gets DPL's terms; [`SampleTerms::new`] asks for the projections first.
+pub(crate) fn sample_terms(
+    method: Method,
+    u: &[f64],
+    projection: Option<&DMatrix<f64>>,
+    zero_tol: f64,
+    s: &mut [f64],
+    r: &mut [f64],
+) -> bool {
+    let q = u.len();
+    match (method, projection) {
+        (Method::Lwcp, Some(nm)) => {
+            // S = ÑᵀÑ, r = Ñᵀu
+            for a in 0..q {
+                for b in 0..q {
+                    s[a * q + b] = (0..q).map(|k| nm[(k, a)] * nm[(k, b)]).sum();
+                }
+                r[a] = (0..q).map(|k| nm[(k, a)] * u[k]).sum();
+            }
+            true
+        }
+        (Method::Lwcc, _) => {
+            let n2: f64 = u.iter().map(|v| v * v).sum();
+            if n2.sqrt() <= zero_tol {
+                return false;
+            }
+            for a in 0..q {
+                for b in 0..q {
+                    s[a * q + b] = u[a] * u[b] / n2;
+                }
+            }
+            r.copy_from_slice(u);
+            true
+        }
+        _ => {
+            s.fill(0.0);
+            for a in 0..q {
+                s[a * q + a] = 1.0;
+            }
+            r.copy_from_slice(u);
+            true
+        }
     }
 }
 

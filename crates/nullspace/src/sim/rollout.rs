@@ -205,11 +205,8 @@ impl<'a> Rollout<'a> {
             None => constrained_action(&a, &b, &v),
             Some(p) => {
                 let learnt = p.projection(state, &kin, &self.constraint.phi_a(&kin))?;
-                let task = match RowBasis::new(&a) {
-                    Some(r) => r.pinv_mul(&b),
-                    None => svd_pinv_and_projection(&a).0 * b,
-                };
-                task + learnt * v
+                // A⁺b is the constrained action of v = 0
+                constrained_action(&a, &b, &DVector::zeros(v.len())) + learnt * v
             }
         })
     }
