@@ -78,27 +78,30 @@ impl RowBasis {
         // Column k of Eᵀ starts as row k of A and is orthogonalised in place against the columns
         // before it, twice ("twice is enough" for orthogonality to rounding, Giraud et al. 2005).
         let mut et = a.transpose();
-        let mut l = DMatrix::zeros(s, s);
         let cols = et.as_mut_slice();
-        let mut c = vec![0.0; s];
+        // `L` row-major, then the `k` inner products of a pass, in one buffer
+        let mut buf = vec![0.0; s * s + s];
+        let (l, c) = buf.split_at_mut(s * s);
         for k in 0..s {
             let (done, rest) = cols.split_at_mut(k * q);
             let w = &mut rest[..q];
+            let lk = &mut l[k * s..k * s + k];
+            let c = &mut c[..k];
             // Classical Gram–Schmidt: a pass's k inner products are independent of each other.
             for _ in 0..2 {
                 for (cj, e) in c.iter_mut().zip(done.chunks_exact(q)) {
                     *cj = e.iter().zip(w.iter()).map(|(x, y)| x * y).sum();
                 }
-                for (j, (cj, e)) in c.iter().zip(done.chunks_exact(q)).enumerate() {
+                for ((cj, e), lkj) in c.iter().zip(done.chunks_exact(q)).zip(lk.iter_mut()) {
                     w.iter_mut().zip(e).for_each(|(wi, ei)| *wi -= cj * ei);
-                    l[(k, j)] += cj;
+                    *lkj += cj;
                 }
             }
             let r = w.iter().map(|v| v * v).sum::<f64>().sqrt();
             if !(r.is_finite() && r > 0.0) {
                 return None;
             }
-            l[(k, k)] = r;
+            l[k * s + k] = r;
             w.iter_mut().for_each(|v| *v /= r);
         }
         // Forward substitution for L⁻¹, column by column.
@@ -107,12 +110,12 @@ impl RowBasis {
             for i in c..s {
                 let mut v = if i == c { 1.0 } else { 0.0 };
                 for j in c..i {
-                    v -= l[(i, j)] * l_inv[(j, c)];
+                    v -= l[i * s + j] * l_inv[(j, c)];
                 }
-                l_inv[(i, c)] = v / l[(i, i)];
+                l_inv[(i, c)] = v / l[i * s + i];
             }
         }
-        let cond = l.norm() * l_inv.norm();
+        let cond = l.iter().map(|v| v * v).sum::<f64>().sqrt() * l_inv.norm();
         (cond.is_finite() && cond <= ROW_BASIS_MAX_COND).then_some(RowBasis { et, l_inv })
     }
 
@@ -162,11 +165,36 @@ pub fn dist2(a: &[f64], b: &[f64]) -> f64 {
 
 /// Squared distances between every row of `a` (`Na×P` row-major) and every row of `b` (`Nb×P`),
 /// as an `Na×Nb` matrix, via `‖a‖² + ‖b‖² − 2aᵀb` so the bulk is one matrix product (clamped at 0).
+/// The product reads `a` and `b` in place (no copies into matrices first), with the kernel and
+/// summation order of nalgebra's own product, so the numbers are the same bit for bit.
 pub fn pairwise_dist2(a: &[f64], b: &[f64], p: usize) -> DMatrix<f64> {
     let (na, nb) = (a.len() / p, b.len() / p);
-    let am = DMatrix::from_row_slice(na, p, a);
-    let bm = DMatrix::from_row_slice(nb, p, b);
-    let mut d = &am * bm.transpose();
+    let mut d = if na > GEMM_MIN_DIM && nb > GEMM_MIN_DIM && p > GEMM_MIN_DIM {
+        let mut d = DMatrix::<f64>::zeros(na, nb);
+        // SAFETY: `a` holds na × p row-major (strides p, 1), `b` read as its transpose p × nb
+        // (strides 1, p), `d` is na × nb column-major (strides 1, na); all in bounds.
+        unsafe {
+            matrixmultiply::dgemm(
+                na,
+                p,
+                nb,
+                1.0,
+                a.as_ptr(),
+                p as isize,
+                1,
+                b.as_ptr(),
+                1,
+                p as isize,
+                0.0,
+                d.as_mut_ptr(),
+                1,
+                na as isize,
+            );
+        }
+        d
+    } else {
+        DMatrix::from_row_slice(na, p, a) * DMatrix::from_row_slice(nb, p, b).transpose()
+    };
     let an: Vec<f64> = a.chunks_exact(p).map(|r| r.iter().map(|v| v * v).sum()).collect();
     let bn: Vec<f64> = b.chunks_exact(p).map(|r| r.iter().map(|v| v * v).sum()).collect();
     for j in 0..nb {
@@ -178,6 +206,10 @@ pub fn pairwise_dist2(a: &[f64], b: &[f64], p: usize) -> DMatrix<f64> {
     d
 }
 
+/// nalgebra multiplies dynamic matrices with matrixmultiply when every dimension exceeds this
+/// (and with its own loops otherwise); [`pairwise_dist2`] follows the same rule.
+const GEMM_MIN_DIM: usize = 5;
+
 /// Copies a slice into a column vector.
 pub fn to_vector(s: &[f64]) -> DVector<f64> {
     DVector::from_column_slice(s)
@@ -186,6 +218,27 @@ pub fn to_vector(s: &[f64]) -> DVector<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The in-place product gives nalgebra's matrix product bit for bit, above and below
+    /// nalgebra's own small-size rule.
+    #[test]
+    fn pairwise_distances_are_nalgebras_product_bit_for_bit() {
+        for (na, nb, p) in [(8, 4096, 9), (3, 50, 9), (40, 70, 4), (7, 9, 6)] {
+            let a: Vec<f64> = (0..na * p).map(|i| (0.37 * i as f64).sin()).collect();
+            let b: Vec<f64> = (0..nb * p).map(|i| (0.11 * i as f64).cos() * 1.3).collect();
+            let prod = DMatrix::from_row_slice(na, p, &a) * DMatrix::from_row_slice(nb, p, &b).transpose();
+            let d = pairwise_dist2(&a, &b, p);
+            for j in 0..nb {
+                for i in 0..na {
+                    let an: f64 = a[i * p..(i + 1) * p].iter().map(|v| v * v).sum();
+                    let bn: f64 = b[j * p..(j + 1) * p].iter().map(|v| v * v).sum();
+                    let want = (an + bn - 2.0 * prod[(i, j)]).max(0.0);
+                    assert_eq!(d[(i, j)].to_bits(), want.to_bits(), "({na}, {nb}, {p}) at ({i}, {j})");
+                    assert!((d[(i, j)] - dist2(&a[i * p..(i + 1) * p], &b[j * p..(j + 1) * p])).abs() < 1e-12);
+                }
+            }
+        }
+    }
 
     #[test]
     fn projection_is_symmetric_idempotent_and_annihilates_rows() {

@@ -35,10 +35,11 @@ fn after_table_3_3_generalise_reuses_its_fits_and_reports_the_same() {
     let memo = Memo::default();
     let size = TableSize { poses: Some(8), steps: Some(40), test_poses: Some(2) };
     run_table(Table::T33, 1, 2, &size, &Quiet, &memo).unwrap();
-    // the fields, the LWCC and LWCP fits, the LWCC and LWCP selections
-    assert_eq!(memo.len(), 5);
+    // the fields, the LWCC and LWCP fits, the family's models (built once for both
+    // objectives), the LWCC and LWCP selections
+    assert_eq!(memo.len(), 6);
     let shared = run_generalise(&opts, &Quiet, &memo).unwrap();
-    assert_eq!(memo.len(), 5, "generalise computed something table-3.3 had not");
+    assert_eq!(memo.len(), 6, "generalise computed something table-3.3 had not");
     assert_eq!(shared.rows, alone.rows);
     assert_eq!(shared.selected, alone.selected);
 }

@@ -5,7 +5,7 @@
 use nalgebra::{DMatrix, DVector};
 use nullspace::metrics::policy::PolicyErrors;
 use nullspace::policy::linear::LinearModel;
-use nullspace::policy::select::{family, select};
+use nullspace::policy::select::{build_family, family, select, select_built};
 use nullspace::policy::{Method, ParametricPolicy, ParametricSpec, Policy};
 use nullspace::robot::Robot;
 use nullspace::sim::recipe::{Recipe, RecipeOptions};
@@ -115,4 +115,14 @@ fn selection_picks_the_joint_space_for_joint_limits_and_the_tool_frame_for_wipin
     // one group cannot be cross-validated
     let one = jl.subset(&jl.groups()[&0]);
     assert!(select(&one, Some(&true_n(&one)), Method::Lwcp, &robot, &family(&one, &robot), 2).is_err());
+    // one build of the family serves both objectives, with select's own choices and scores
+    let fam = family(&jl, &robot);
+    let models = build_family(&jl, &robot, &fam, 2).unwrap();
+    for (method, pr) in [(Method::Lwcp, Some(&proj[..])), (Method::Lwcc, None)] {
+        let shared = select_built(&jl, pr, method, &fam, &models).unwrap();
+        let alone = select(&jl, pr, method, &robot, &fam, 2).unwrap();
+        assert_eq!((shared.table, shared.chosen, shared.policy), (alone.table, alone.chosen, alone.policy));
+    }
+    let err = select_built(&jl, Some(&proj), Method::Lwcp, &fam, &models[1..]).unwrap_err();
+    assert!(err.to_string().contains("built models"), "{err}");
 }

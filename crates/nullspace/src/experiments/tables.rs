@@ -348,7 +348,8 @@ pub fn shared_fit(
 }
 
 /// `--model auto`'s selection (docs/methods.md §4.4) on `train` over the documented family, kept
-/// in `memo`.
+/// in `memo`; the family's models are built once per training set and kept too, for the other
+/// objective's selection on the same data.
 pub fn shared_selection(
     memo: &Memo,
     train: &Dataset,
@@ -357,10 +358,14 @@ pub fn shared_selection(
     robot: &crate::robot::Robot,
     seed: u64,
 ) -> Result<crate::policy::select::Selection> {
-    use crate::policy::select::{family, select};
+    use crate::policy::select::{build_family, family, select_built};
     let family = family(train, robot);
     let d = Digest::default().dataset(train).debug(&(method, robot, &family, seed)).matrices(proj.unwrap_or(&[]));
-    memo.get_or(format!("select {}", d.hex()), || select(train, proj, method, robot, &family, seed))
+    memo.get_or(format!("select {}", d.hex()), || {
+        let b = Digest::default().dataset(train).debug(&(robot, &family, seed));
+        let models = memo.get_or(format!("family {}", b.hex()), || build_family(train, robot, &family, seed))?;
+        select_built(train, proj, method, &family, &models)
+    })
 }
 
 /// Learns `Λ̃` per constraint group of `train` with the closed form (`S = dim`, or chosen from the

@@ -268,20 +268,20 @@ pub(crate) fn fit_local_model(
     let mut gm = vec![0.0; q * d];
     let mut xt = vec![1.0; d];
     for slab in list.chunks(SLAB) {
-        for (col, &(n, w)) in slab.iter().enumerate() {
+        let columns = cm.chunks_exact_mut(nt).zip(am.chunks_exact_mut(nx));
+        for ((cc, ac), &(n, w)) in columns.zip(slab) {
             let n = n as usize;
-            for a in 0..p {
-                xt[a] = x[n * p + a] - c[a];
+            for ((t, &xv), &cv) in xt.iter_mut().zip(&x[n * p..(n + 1) * p]).zip(c) {
+                *t = xv - cv;
             }
-            let ac = &mut am[col * nx..(col + 1) * nx];
-            let mut idx = 0;
-            for a in 0..d {
-                for b in a..d {
-                    ac[idx] = xt[a] * xt[b];
-                    idx += 1;
-                }
+            // the upper triangle of x̃x̃ᵀ, row by row
+            let mut rest = &mut ac[..];
+            for (a, &xa) in xt.iter().enumerate() {
+                let (row, tail) = rest.split_at_mut(d - a);
+                row.iter_mut().zip(&xt[a..]).for_each(|(o, &xb)| *o = xa * xb);
+                rest = tail;
             }
-            for (dst, &sv) in cm[col * nt..(col + 1) * nt].iter_mut().zip(&terms.s[n * nt..(n + 1) * nt]) {
+            for (dst, &sv) in cc.iter_mut().zip(&terms.s[n * nt..(n + 1) * nt]) {
                 *dst = w * sv;
             }
             for (row, &rv) in gm.chunks_exact_mut(d).zip(&terms.r[n * q..(n + 1) * q]) {

@@ -17,7 +17,7 @@ use super::file::Policy;
 use super::learner::PolicyLearner;
 use super::linear::{ridge_solve, scatter, total, LinearModel};
 use super::objective::{Method, Solver};
-use super::parametric::{ParametricPolicy, ParametricSpec};
+use super::parametric::{ParametricModel, ParametricPolicy, ParametricSpec};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::robot::Robot;
@@ -82,6 +82,25 @@ pub fn select(
     family: &[ParametricSpec],
     seed: u64,
 ) -> Result<Selection> {
+    check_selectable(data, family.len())?;
+    let models = build_family(data, robot, family, seed)?;
+    select_built(data, projections, method, family, &models)
+}
+
+/// Every member of `family` set up on `data` ([`ParametricSpec::build`]: RBF centres placed on the
+/// training states with `seed`). The models read the states alone, so one build serves every
+/// objective's [`select_built`] on the same data.
+pub fn build_family(
+    data: &Dataset,
+    robot: &Robot,
+    family: &[ParametricSpec],
+    seed: u64,
+) -> Result<Vec<ParametricModel>> {
+    family.iter().map(|spec| spec.build(data, robot, seed)).collect()
+}
+
+/// Checks that `data` can be cross-validated by group and that there are candidates.
+fn check_selectable(data: &Dataset, candidates: usize) -> Result<()> {
     data.validate()?;
     let groups = data.groups().len();
     if groups < 2 {
@@ -89,14 +108,29 @@ pub fn select(
             "model selection leaves out one constraint group at a time and needs at least two; the data have {groups}"
         )));
     }
-    if family.is_empty() {
+    if candidates == 0 {
         return Err(Error::Invalid("no candidate models to select from".into()));
+    }
+    Ok(())
+}
+
+/// [`select`] among `models`, the members of `family` already built on `data`
+/// ([`build_family`]).
+pub fn select_built(
+    data: &Dataset,
+    projections: Option<&[DMatrix<f64>]>,
+    method: Method,
+    family: &[ParametricSpec],
+    models: &[ParametricModel],
+) -> Result<Selection> {
+    check_selectable(data, family.len())?;
+    if models.len() != family.len() {
+        return Err(Error::Shape(format!("{} built models for {} candidates", models.len(), family.len())));
     }
     let mut table = Vec::new();
     let mut fitted = Vec::new();
-    for spec in family {
-        let model = spec.build(data, robot, seed)?;
-        let sc = scatter(&model, method, data, projections, 1e-9)?;
+    for (spec, model) in family.iter().zip(models) {
+        let sc = scatter(model, method, data, projections, 1e-9)?;
         let all = total(&sc, None);
         for &ridge in &RIDGES {
             let (mut res, mut base) = (0.0, 0.0);

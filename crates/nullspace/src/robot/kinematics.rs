@@ -43,12 +43,58 @@ pub struct Frames {
     pub origins: Vec<Vector3<f64>>,
 }
 
-/// One standard DH link transform `Rz(θ) · Tz(d) · Tx(a) · Rx(α)` as (rotation, translation).
-fn link(theta: f64, d: f64, a: f64, alpha: f64) -> (Matrix3<f64>, Vector3<f64>) {
+/// One standard DH link transform `Rz(θ) · Tz(d) · Tx(a) · Rx(α)` as (rotation, translation),
+/// from `θ` and the twist's `(sin α, cos α)`.
+fn link(theta: f64, d: f64, a: f64, (sa, ca): (f64, f64)) -> (Matrix3<f64>, Vector3<f64>) {
     let (st, ct) = theta.sin_cos();
-    let (sa, ca) = alpha.sin_cos();
     let r = Matrix3::new(ct, -st * ca, st * sa, st, ct * ca, -ct * sa, 0.0, sa, ca);
     (r, Vector3::new(a * ct, a * st, d))
+}
+
+/// One link's constants: `θ` offset, `d`, `a` and the twist's `(sin α, cos α)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Link {
+    theta_offset: f64,
+    d: f64,
+    a: f64,
+    twist: (f64, f64),
+}
+
+/// A robot's DH chain with every link's twist `sin α, cos α` evaluated once, for code that computes
+/// the kinematics many times (a rollout's substeps): [`Chain::frames`] is [`Robot::frames`] bit
+/// for bit, with half the trigonometric calls.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Chain {
+    links: Vec<Link>,
+}
+
+impl Chain {
+    /// Number of joints `Q`.
+    pub fn dof(&self) -> usize {
+        self.links.len()
+    }
+
+    /// [`Robot::frames`] of the robot this chain was built from. Panics if `q.len() != dof()`.
+    pub fn frames(&self, q: &[f64]) -> Frames {
+        assert_eq!(q.len(), self.dof(), "joint vector length does not match the chain");
+        frames_along(q, self.links.iter().copied())
+    }
+}
+
+/// Joint axes, origins and end-effector pose at `q` along `links` (docs/methods.md §2.1).
+fn frames_along(q: &[f64], links: impl Iterator<Item = Link>) -> Frames {
+    let mut r = Matrix3::identity();
+    let mut t = Vector3::zeros();
+    let mut axes = Vec::with_capacity(q.len());
+    let mut origins = Vec::with_capacity(q.len());
+    for (l, &qi) in links.zip(q) {
+        axes.push(r.column(2).into_owned());
+        origins.push(t);
+        let (ri, ti) = link(qi + l.theta_offset, l.d, l.a, l.twist);
+        t += r * ti;
+        r *= ri;
+    }
+    Frames { pose: Pose { rotation: r, translation: t }, axes, origins }
 }
 
 impl Robot {
@@ -56,18 +102,12 @@ impl Robot {
     /// programming error; user input goes through [`Robot::check_q`] first).
     pub fn frames(&self, q: &[f64]) -> Frames {
         assert_eq!(q.len(), self.dof(), "joint vector length does not match robot '{}'", self.name);
-        let mut r = Matrix3::identity();
-        let mut t = Vector3::zeros();
-        let mut axes = Vec::with_capacity(q.len());
-        let mut origins = Vec::with_capacity(q.len());
-        for (j, &qi) in self.joints.iter().zip(q) {
-            axes.push(r.column(2).into_owned());
-            origins.push(t);
-            let (ri, ti) = link(qi + j.theta_offset, j.d, j.a, j.alpha);
-            t += r * ti;
-            r *= ri;
-        }
-        Frames { pose: Pose { rotation: r, translation: t }, axes, origins }
+        frames_along(q, self.joints.iter().map(link_of))
+    }
+
+    /// The chain with its twists evaluated once ([`Chain`]).
+    pub fn chain(&self) -> Chain {
+        Chain { links: self.joints.iter().map(link_of).collect() }
     }
 
     /// Forward kinematics: the end-effector pose at `q` (docs/methods.md §2.1).
@@ -85,6 +125,11 @@ impl Robot {
         let f = self.frames(q);
         f.axes_jacobian(&f.jacobian())
     }
+}
+
+/// A joint's link constants.
+fn link_of(j: &super::Joint) -> Link {
+    Link { theta_offset: j.theta_offset, d: j.d, a: j.a, twist: j.alpha.sin_cos() }
 }
 
 impl Frames {
@@ -126,6 +171,17 @@ mod tests {
         let p = Robot::lwr3().fk(&[0.0; 7]);
         assert!((p.translation - Vector3::new(0.0, 0.0, 0.31 + 0.40 + 0.39 + 0.078)).norm() < 1e-12);
         assert!((p.rotation - Matrix3::identity()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn a_chain_gives_the_robots_frames_bit_for_bit() {
+        for robot in [Robot::lwr3(), Robot::preset("ur5").unwrap()] {
+            let chain = robot.chain();
+            let q: Vec<f64> = (0..robot.dof()).map(|i| 0.3 * i as f64 - 0.7).collect();
+            let (a, b) = (robot.frames(&q), chain.frames(&q));
+            assert_eq!(a.pose, b.pose);
+            assert_eq!((a.axes, a.origins), (b.axes, b.origins));
+        }
     }
 
     #[test]

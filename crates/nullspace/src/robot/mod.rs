@@ -8,7 +8,7 @@
 mod file;
 mod kinematics;
 
-pub use kinematics::{Frames, Pose};
+pub use kinematics::{Chain, Frames, Pose};
 
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};

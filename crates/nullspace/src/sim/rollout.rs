@@ -8,7 +8,7 @@ use super::{Noise, NoiseKind, DT};
 use crate::data::{Dataset, Labels};
 use crate::error::{Error, Result};
 use crate::linalg::{RowBasis, PINV_RTOL};
-use crate::robot::{Frames, Robot};
+use crate::robot::{Chain, Frames, Robot};
 use nalgebra::{DMatrix, DVector};
 use rand::Rng;
 use rand_distr::StandardNormal;
@@ -30,7 +30,16 @@ pub struct Kinematics {
 impl Kinematics {
     /// Kinematics of `robot` at `q` (`q.len() == robot.dof()`).
     pub fn at(robot: &Robot, q: &[f64]) -> Self {
-        let frames = robot.frames(q);
+        Self::of_frames(robot.frames(q))
+    }
+
+    /// [`Kinematics::at`] along a [`Chain`] (the same numbers, fewer trigonometric calls).
+    pub fn along(chain: &Chain, q: &[f64]) -> Self {
+        Self::of_frames(chain.frames(q))
+    }
+
+    /// The Jacobians of `frames`.
+    fn of_frames(frames: Frames) -> Self {
         let jacobian = frames.jacobian();
         Kinematics { frames, jacobian, axes: OnceCell::new() }
     }
@@ -196,9 +205,10 @@ impl<'a> Rollout<'a> {
 
     /// `u_full = A⁺b + N(π + ε)` at `state` with the noise `eps` held (docs/methods.md §2.4),
     /// `N` replaced by [`Rollout::projection`]'s when given.
-    fn full_action(&self, state: &[f64], eps: &DVector<f64>) -> Result<DVector<f64>> {
-        let kin = Kinematics::at(self.robot, &state[..self.robot.dof()]);
-        let v = self.policy.action(state, &kin) + eps;
+    fn full_action(&self, chain: &Chain, state: &[f64], eps: &DVector<f64>) -> Result<DVector<f64>> {
+        let kin = Kinematics::along(chain, &state[..chain.dof()]);
+        let mut v = self.policy.action(state, &kin);
+        v += eps;
         let a = self.constraint.matrix(&kin);
         let b = self.constraint.task(&kin);
         Ok(match self.projection {
@@ -250,8 +260,9 @@ impl<'a> Rollout<'a> {
         let mut phi = Vec::with_capacity(n_steps * t * qn);
         let sqrt_q = (qn as f64).sqrt();
         let mut state: Vec<f64> = q0.iter().copied().chain(context.iter().copied()).collect();
+        let chain = self.robot.chain();
         for step in 0..n_steps {
-            let kin = Kinematics::at(self.robot, &state[..qn]);
+            let kin = Kinematics::along(&chain, &state[..qn]);
             let clean = self.policy.action(&state, &kin);
             let StepProjections { a_pinv, n, phi_a, executed: learnt_n } = self.projections(&state, &kin)?;
             let exec_n = learnt_n.as_ref().unwrap_or(&n);
@@ -289,7 +300,7 @@ impl<'a> Rollout<'a> {
             let mut executed = executed;
             for sub in 0..self.substeps {
                 if sub > 0 {
-                    executed = self.full_action(&state, &held)?;
+                    executed = self.full_action(&chain, &state, &held)?;
                 }
                 for (qi, v) in state[..qn].iter_mut().zip(executed.iter()) {
                     *qi += h * v;
