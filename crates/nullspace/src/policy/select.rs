@@ -22,6 +22,7 @@ use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::robot::Robot;
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 
 /// Relative ridges every candidate is scored with.
 pub const RIDGES: [f64; 5] = [1e-9, 1e-7, 1e-5, 1e-3, 1e-1];
@@ -131,18 +132,28 @@ pub fn select_built(
     let mut fitted = Vec::new();
     for (spec, model) in family.iter().zip(models) {
         let sc = scatter(model, method, data, projections, 1e-9)?;
+        // every fold's normal equations (the total without its group) once, then every
+        // (ridge, fold) solve in parallel; the residuals are summed in fold order
         let all = total(&sc, None);
-        for &ridge in &RIDGES {
+        let rests: Vec<_> = (0..sc.len()).into_par_iter().map(|k| total(&sc, Some(k))).collect();
+        let folds = sc.len();
+        let residuals: Vec<f64> = (0..RIDGES.len() * folds)
+            .into_par_iter()
+            .map(|i| {
+                let (ridge, k) = (RIDGES[i / folds], i % folds);
+                sc[k].residual(&ridge_solve(&rests[k].h, &rests[k].g, ridge))
+            })
+            .collect();
+        let thetas: Vec<DVector<f64>> = RIDGES.par_iter().map(|&r| ridge_solve(&all.h, &all.g, r)).collect();
+        for ((ri, &ridge), theta) in RIDGES.iter().enumerate().zip(thetas) {
             let (mut res, mut base) = (0.0, 0.0);
-            for k in 0..sc.len() {
-                let rest = total(&sc, Some(k));
-                let theta = ridge_solve(&rest.h, &rest.g, ridge);
-                res += sc[k].residual(&theta);
+            for k in 0..folds {
+                res += residuals[ri * folds + k];
                 base += sc[k].c;
             }
             let score = if base > 0.0 { res / base } else { f64::NAN };
             table.push(Scored { spec: spec.clone(), ridge, parameters: model.dim(), score });
-            fitted.push((model.clone(), ridge_solve(&all.h, &all.g, ridge)));
+            fitted.push((model.clone(), theta));
         }
     }
     let best = table.iter().map(|s| s.score).filter(|s| s.is_finite()).fold(f64::INFINITY, f64::min);
