@@ -108,7 +108,7 @@ impl LinearModel for GlobalRbfModel {
 
     /// One block, `I_Q ⊗ (φ(x), 1)ᵀ`.
     fn kron_blocks(&self) -> Vec<KronBlock> {
-        vec![KronBlock { rows: self.q, features: self.rbf.len() + 1 }]
+        vec![KronBlock { rows: self.q, features: self.rbf.len() + 1, identity: true }]
     }
 
     fn kron_design(&self, x: &[f64], b: &mut [f64], phi: &mut [f64]) {

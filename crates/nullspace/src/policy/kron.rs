@@ -30,6 +30,9 @@ pub struct KronBlock {
     pub rows: usize,
     /// Features `K_j` of `φ_j`.
     pub features: usize,
+    /// `B_j = I_Q` at every state (`rows = Q`): its products with `S_n` and `r_n` are skipped,
+    /// `B_iᵀ S_n I = B_iᵀ S_n`.
+    pub identity: bool,
 }
 
 /// Samples per unit of work: one matrix product per `(i, j, α)` over this many samples.
@@ -97,7 +100,8 @@ pub(crate) fn scatter(
                     let r = &sr[n * (q * q + q) + q * q..(n + 1) * (q * q + q)];
                     let f = &phi[n * fw + foff[i]..n * fw + foff[i] + ki];
                     for a in 0..ri {
-                        let br: f64 = (0..q).map(|e| b[e * ri + a] * r[e]).sum();
+                        let br: f64 =
+                            if blocks[i].identity { r[a] } else { (0..q).map(|e| b[e * ri + a] * r[e]).sum() };
                         for (k, &fk) in f.iter().enumerate() {
                             g[off[i] + a * ki + k] += br * fk;
                         }
@@ -105,20 +109,31 @@ pub(crate) fn scatter(
                 }
                 for j in i..nblk {
                     let (rj, kj) = (blocks[j].rows, blocks[j].features);
-                    // M_n = B_iᵀ S_n B_j
+                    // M_n = B_iᵀ S_n B_j, without the products by an identity B
+                    let (id_i, id_j) = (blocks[i].identity, blocks[j].identity);
                     for n in 0..nb {
                         let s = &sr[n * (q * q + q)..n * (q * q + q) + q * q];
                         let bi = &bm[n * bw + boff[i]..n * bw + boff[i] + q * ri];
                         let bj = &bm[n * bw + boff[j]..n * bw + boff[j] + q * rj];
-                        for e in 0..q {
-                            for b in 0..rj {
-                                t[e * rj + b] = (0..q).map(|f| s[e * q + f] * bj[f * rj + b]).sum();
+                        // t = S_n B_j (q × rj)
+                        let t: &[f64] = if id_j {
+                            s
+                        } else {
+                            for e in 0..q {
+                                for b in 0..rj {
+                                    t[e * rj + b] = (0..q).map(|f| s[e * q + f] * bj[f * rj + b]).sum();
+                                }
                             }
-                        }
+                            &t
+                        };
                         let mn = &mut m[n * ri * rj..(n + 1) * ri * rj];
-                        for a in 0..ri {
-                            for b in 0..rj {
-                                mn[a * rj + b] = (0..q).map(|e| bi[e * ri + a] * t[e * rj + b]).sum();
+                        if id_i {
+                            mn.copy_from_slice(&t[..ri * rj]);
+                        } else {
+                            for a in 0..ri {
+                                for b in 0..rj {
+                                    mn[a * rj + b] = (0..q).map(|e| bi[e * ri + a] * t[e * rj + b]).sum();
+                                }
                             }
                         }
                     }
@@ -226,6 +241,12 @@ mod tests {
             model.design(x, &mut g);
             let (mut col, mut bo, mut fo) = (0, 0, 0);
             for blk in &blocks {
+                if blk.identity {
+                    assert_eq!(blk.rows, q, "{spec}: an identity block has Q rows");
+                    for e in 0..q * q {
+                        assert_eq!(b[bo + e], if e % (q + 1) == 0 { 1.0 } else { 0.0 }, "{spec}: B = I");
+                    }
+                }
                 for a in 0..blk.rows {
                     for k in 0..blk.features {
                         for e in 0..q {

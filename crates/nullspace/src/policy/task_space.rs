@@ -469,7 +469,10 @@ impl LinearModel for TaskSpaceModel {
     /// Two blocks, `J_F⁺ ⊗ ψ(y)ᵀ` and `I_Q ⊗ (q, 1)ᵀ`.
     fn kron_blocks(&self) -> Vec<KronBlock> {
         let q = self.q();
-        vec![KronBlock { rows: self.task_dim(), features: self.basis_dim() }, KronBlock { rows: q, features: q + 1 }]
+        vec![
+            KronBlock { rows: self.task_dim(), features: self.basis_dim(), identity: false },
+            KronBlock { rows: q, features: q + 1, identity: true },
+        ]
     }
 
     fn kron_design(&self, x: &[f64], b: &mut [f64], phi: &mut [f64]) {
