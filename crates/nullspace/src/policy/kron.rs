@@ -116,23 +116,28 @@ pub(crate) fn scatter(
                         let bi = &bm[n * bw + boff[i]..n * bw + boff[i] + q * ri];
                         let bj = &bm[n * bw + boff[j]..n * bw + boff[j] + q * rj];
                         // t = S_n B_j (q × rj)
+                        // (rows of t and M as sums of scaled rows, over contiguous memory, each
+                        // entry summed in the order of its inner index)
                         let t: &[f64] = if id_j {
                             s
                         } else {
-                            for e in 0..q {
-                                for b in 0..rj {
-                                    t[e * rj + b] = (0..q).map(|f| s[e * q + f] * bj[f * rj + b]).sum();
+                            let t = &mut t[..q * rj];
+                            t.fill(0.0);
+                            for (te, se) in t.chunks_exact_mut(rj).zip(s.chunks_exact(q)) {
+                                for (&sef, bf) in se.iter().zip(bj.chunks_exact(rj)) {
+                                    te.iter_mut().zip(bf).for_each(|(o, &v)| *o += sef * v);
                                 }
                             }
-                            &t
+                            t
                         };
                         let mn = &mut m[n * ri * rj..(n + 1) * ri * rj];
                         if id_i {
                             mn.copy_from_slice(&t[..ri * rj]);
                         } else {
-                            for a in 0..ri {
-                                for b in 0..rj {
-                                    mn[a * rj + b] = (0..q).map(|e| bi[e * ri + a] * t[e * rj + b]).sum();
+                            mn.fill(0.0);
+                            for (be, te) in bi.chunks_exact(ri).zip(t.chunks_exact(rj)) {
+                                for (ma, &bea) in mn.chunks_exact_mut(rj).zip(be) {
+                                    ma.iter_mut().zip(te).for_each(|(o, &v)| *o += bea * v);
                                 }
                             }
                         }
