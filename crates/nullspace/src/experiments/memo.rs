@@ -47,7 +47,7 @@ impl Memo {
 }
 
 /// A 64-bit digest of values' bit patterns, for keys.
-#[derive(Default)]
+#[derive(Default, Clone)]
 pub struct Digest(std::collections::hash_map::DefaultHasher);
 
 impl Digest {

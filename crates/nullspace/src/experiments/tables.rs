@@ -360,9 +360,10 @@ pub fn shared_selection(
 ) -> Result<crate::policy::select::Selection> {
     use crate::policy::select::{build_family, family, select_built};
     let family = family(train, robot);
-    let d = Digest::default().dataset(train).debug(&(method, robot, &family, seed)).matrices(proj.unwrap_or(&[]));
+    let data = Digest::default().dataset(train);
+    let b = data.clone().debug(&(robot, &family, seed));
+    let d = data.debug(&(method, robot, &family, seed)).matrices(proj.unwrap_or(&[]));
     memo.get_or(format!("select {}", d.hex()), || {
-        let b = Digest::default().dataset(train).debug(&(robot, &family, seed));
         let models = memo.get_or(format!("family {}", b.hex()), || build_family(train, robot, &family, seed))?;
         select_built(train, proj, method, &family, &models)
     })

@@ -22,7 +22,7 @@
 //! only the `tri(P+1)` products of `x̄ x̄ᵀ`, so its `K` is that narrow ([`Layout`]).
 
 use super::fields::ReceptiveFields;
-use super::objective::{solve_centred, tri, SampleTerms, Solver};
+use super::objective::{solve_centred, tri, upper_outer, SampleTerms, Solver};
 use crate::error::{Error, Result};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -128,13 +128,7 @@ fn sample_row(layout: &Layout, x: &[f64], origin: &[f64], s: &[f64], r: &[f64], 
     let nx = tri(d);
     let (hess, grad) = out.split_at_mut(layout.hessian_width());
     let (xx, rest) = hess.split_at_mut(nx);
-    let mut idx = 0;
-    for a in 0..d {
-        for b in a..d {
-            xx[idx] = xb[a] * xb[b];
-            idx += 1;
-        }
-    }
+    upper_outer(xb, xx);
     if !layout.identity {
         // S^{00} block last, so that the x̄x̄ᵀ products are read while block 0 is written
         for (sab, dst) in s[1..].iter().zip(rest.chunks_exact_mut(nx)) {

@@ -90,6 +90,16 @@ pub(crate) fn tri(k: usize) -> usize {
     k * (k + 1) / 2
 }
 
+/// The upper triangle of `x xᵀ`, row by row, into `out` (`tri(x.len())` entries).
+pub(crate) fn upper_outer(x: &[f64], out: &mut [f64]) {
+    let mut rest = out;
+    for (a, &xa) in x.iter().enumerate() {
+        let (row, tail) = rest.split_at_mut(x.len() - a);
+        row.iter_mut().zip(&x[a..]).for_each(|(o, &xb)| *o = xa * xb);
+        rest = tail;
+    }
+}
+
 /// Index of `(i, j)`, `i ≤ j`, in the row-by-row upper triangle of a `k×k` matrix.
 fn tri_index(k: usize, i: usize, j: usize) -> usize {
     let (i, j) = if i <= j { (i, j) } else { (j, i) };
@@ -274,13 +284,7 @@ pub(crate) fn fit_local_model(
             for ((t, &xv), &cv) in xt.iter_mut().zip(&x[n * p..(n + 1) * p]).zip(c) {
                 *t = xv - cv;
             }
-            // the upper triangle of x̃x̃ᵀ, row by row
-            let mut rest = &mut ac[..];
-            for (a, &xa) in xt.iter().enumerate() {
-                let (row, tail) = rest.split_at_mut(d - a);
-                row.iter_mut().zip(&xt[a..]).for_each(|(o, &xb)| *o = xa * xb);
-                rest = tail;
-            }
+            upper_outer(&xt, ac);
             for (dst, &sv) in cc.iter_mut().zip(&terms.s[n * nt..(n + 1) * nt]) {
                 *dst = w * sv;
             }

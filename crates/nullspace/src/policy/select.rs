@@ -85,7 +85,7 @@ pub fn select(
 ) -> Result<Selection> {
     check_selectable(data, family.len())?;
     let models = build_family(data, robot, family, seed)?;
-    select_built(data, projections, method, family, &models)
+    score_built(data, projections, method, family, &models)
 }
 
 /// Every member of `family` set up on `data` ([`ParametricSpec::build`]: RBF centres placed on the
@@ -128,6 +128,17 @@ pub fn select_built(
     if models.len() != family.len() {
         return Err(Error::Shape(format!("{} built models for {} candidates", models.len(), family.len())));
     }
+    score_built(data, projections, method, family, models)
+}
+
+/// [`select_built`] on checked inputs.
+fn score_built(
+    data: &Dataset,
+    projections: Option<&[DMatrix<f64>]>,
+    method: Method,
+    family: &[ParametricSpec],
+    models: &[ParametricModel],
+) -> Result<Selection> {
     let mut table = Vec::new();
     let mut fitted = Vec::new();
     for (spec, model) in family.iter().zip(models) {
@@ -145,12 +156,9 @@ pub fn select_built(
             })
             .collect();
         let thetas: Vec<DVector<f64>> = RIDGES.par_iter().map(|&r| ridge_solve(&all.h, &all.g, r)).collect();
-        for ((ri, &ridge), theta) in RIDGES.iter().enumerate().zip(thetas) {
-            let (mut res, mut base) = (0.0, 0.0);
-            for k in 0..folds {
-                res += residuals[ri * folds + k];
-                base += sc[k].c;
-            }
+        let base: f64 = sc.iter().map(|g| g.c).sum();
+        for ((&ridge, theta), res) in RIDGES.iter().zip(thetas).zip(residuals.chunks_exact(folds)) {
+            let res: f64 = res.iter().sum();
             let score = if base > 0.0 { res / base } else { f64::NAN };
             table.push(Scored { spec: spec.clone(), ridge, parameters: model.dim(), score });
             fitted.push((model.clone(), theta));
