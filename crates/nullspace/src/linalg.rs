@@ -64,6 +64,40 @@ pub struct RowBasis {
     et: DMatrix<f64>,
     /// `L⁻¹` (S×S, lower triangular).
     l_inv: DMatrix<f64>,
+    /// Scratch: `L` row-major, then one pass's inner products (S² + S).
+    scratch: Vec<f64>,
+}
+
+/// Classical Gram–Schmidt applied twice to the `s` columns of length `q` in `cols` (in place,
+/// column `k` orthogonalised against the columns before it): `L` (row-major, `s × s`) gets the
+/// coefficients, `inv_diag` the reciprocals of its diagonal, `c` is scratch. `false` when a column
+/// lies in the span of those before it (or is not finite).
+fn gram_schmidt(cols: &mut [f64], l: &mut [f64], c: &mut [f64], inv_diag: &mut [f64], s: usize, q: usize) -> bool {
+    for k in 0..s {
+        let (done, rest) = cols.split_at_mut(k * q);
+        let w = &mut rest[..q];
+        let lk = &mut l[k * s..k * s + k];
+        let c = &mut c[..k];
+        // a pass's k inner products are independent of each other
+        for _ in 0..2 {
+            for (cj, e) in c.iter_mut().zip(done.chunks_exact(q)) {
+                *cj = e.iter().zip(w.iter()).map(|(x, y)| x * y).sum();
+            }
+            for ((cj, e), lkj) in c.iter().zip(done.chunks_exact(q)).zip(lk.iter_mut()) {
+                w.iter_mut().zip(e).for_each(|(wi, ei)| *wi -= cj * ei);
+                *lkj += cj;
+            }
+        }
+        let r = w.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if !(r.is_finite() && r > 0.0) {
+            return false;
+        }
+        l[k * s + k] = r;
+        // one division per column, not one per entry
+        inv_diag[k] = 1.0 / r;
+        w.iter_mut().for_each(|v| *v *= inv_diag[k]);
+    }
+    true
 }
 
 impl RowBasis {
@@ -71,62 +105,78 @@ impl RowBasis {
     /// or is nearly rank deficient (`‖L‖_F ‖L⁻¹‖_F >` [`ROW_BASIS_MAX_COND`]): the SVD decides
     /// the rank then.
     pub fn new(a: &DMatrix<f64>) -> Option<Self> {
+        let mut r = RowBasis::empty();
+        r.factor(a).then_some(r)
+    }
+
+    /// A basis of no rows, to [`RowBasis::factor`] into.
+    pub fn empty() -> Self {
+        RowBasis { et: DMatrix::zeros(0, 0), l_inv: DMatrix::zeros(0, 0), scratch: Vec::new() }
+    }
+
+    /// [`RowBasis::new`] in place, reusing this basis' storage (a rollout's substeps): `false`
+    /// where `new` gives `None`, and the basis is then not to be used.
+    pub fn factor(&mut self, a: &DMatrix<f64>) -> bool {
         let (s, q) = a.shape();
         if s == 0 || s > q {
-            return None;
+            return false;
         }
         // Column k of Eᵀ starts as row k of A and is orthogonalised in place against the columns
         // before it, twice ("twice is enough" for orthogonality to rounding, Giraud et al. 2005).
-        let mut et = a.transpose();
-        let cols = et.as_mut_slice();
-        // `L` row-major, then the `k` inner products of a pass, in one buffer
-        let mut buf = vec![0.0; s * s + s];
-        let (l, c) = buf.split_at_mut(s * s);
-        for k in 0..s {
-            let (done, rest) = cols.split_at_mut(k * q);
-            let w = &mut rest[..q];
-            let lk = &mut l[k * s..k * s + k];
-            let c = &mut c[..k];
-            // Classical Gram–Schmidt: a pass's k inner products are independent of each other.
-            for _ in 0..2 {
-                for (cj, e) in c.iter_mut().zip(done.chunks_exact(q)) {
-                    *cj = e.iter().zip(w.iter()).map(|(x, y)| x * y).sum();
-                }
-                for ((cj, e), lkj) in c.iter().zip(done.chunks_exact(q)).zip(lk.iter_mut()) {
-                    w.iter_mut().zip(e).for_each(|(wi, ei)| *wi -= cj * ei);
-                    *lkj += cj;
-                }
-            }
-            let r = w.iter().map(|v| v * v).sum::<f64>().sqrt();
-            if !(r.is_finite() && r > 0.0) {
-                return None;
-            }
-            l[k * s + k] = r;
-            w.iter_mut().for_each(|v| *v /= r);
+        if self.et.shape() != (q, s) {
+            self.et = DMatrix::zeros(q, s);
+        }
+        a.transpose_to(&mut self.et);
+        let cols = self.et.as_mut_slice();
+        self.scratch.clear();
+        self.scratch.resize(s * s + 2 * s, 0.0);
+        let (l, rest) = self.scratch.split_at_mut(s * s);
+        let (c, inv_diag) = rest.split_at_mut(s);
+        if !gram_schmidt(cols, l, c, inv_diag, s, q) {
+            return false;
         }
         // Forward substitution for L⁻¹, column by column.
-        let mut l_inv = DMatrix::zeros(s, s);
+        if self.l_inv.shape() != (s, s) {
+            self.l_inv = DMatrix::zeros(s, s);
+        }
+        let l_inv = self.l_inv.as_mut_slice();
+        l_inv.fill(0.0);
         for c in 0..s {
-            for i in c..s {
-                let mut v = if i == c { 1.0 } else { 0.0 };
+            l_inv[c * s + c] = inv_diag[c];
+            for i in c + 1..s {
+                let mut v = 0.0;
                 for j in c..i {
-                    v -= l[i * s + j] * l_inv[(j, c)];
+                    v -= l[i * s + j] * l_inv[c * s + j];
                 }
-                l_inv[(i, c)] = v / l[i * s + i];
+                l_inv[c * s + i] = v * inv_diag[i];
             }
         }
-        let cond = l.iter().map(|v| v * v).sum::<f64>().sqrt() * l_inv.norm();
-        (cond.is_finite() && cond <= ROW_BASIS_MAX_COND).then_some(RowBasis { et, l_inv })
+        // ‖L‖_F² ‖L⁻¹‖_F² against the squared bound: no square roots
+        let cond2 = l.iter().map(|v| v * v).sum::<f64>() * l_inv.iter().map(|v| v * v).sum::<f64>();
+        cond2.is_finite() && cond2 <= ROW_BASIS_MAX_COND * ROW_BASIS_MAX_COND
     }
 
     /// The constrained action `A⁺b + N v = v + Eᵀ(L⁻¹b − E v)` (thesis eq. 2.3) without forming
     /// `A⁺` or `N`.
     pub fn constrained(&self, b: &DVector<f64>, v: &DVector<f64>) -> DVector<f64> {
-        let mut c = &self.l_inv * b;
-        c.gemv_tr(-1.0, &self.et, v, 1.0);
-        let mut u = v.clone();
-        u.gemv(1.0, &self.et, &c, 1.0);
+        let mut u = DVector::zeros(v.len());
+        self.constrained_into(b, v, &mut u, &mut DVector::zeros(b.len()));
         u
+    }
+
+    /// [`RowBasis::constrained`] written over `u` (Q), with `c` (S) as scratch: the same numbers,
+    /// no allocation.
+    pub fn constrained_into(&self, b: &DVector<f64>, v: &DVector<f64>, u: &mut DVector<f64>, c: &mut DVector<f64>) {
+        if c.len() != self.l_inv.nrows() {
+            *c = DVector::zeros(self.l_inv.nrows());
+        }
+        if u.len() != v.len() {
+            *u = DVector::zeros(v.len());
+        }
+        c.gemv(1.0, &self.l_inv, b, 0.0);
+        c.gemv_tr(-1.0, &self.et, v, 1.0);
+        u.copy_from(v);
+        u.gemv(1.0, &self.et, c, 1.0);
     }
 
     /// `A⁺ = Eᵀ L⁻¹` (Q×S).
@@ -137,10 +187,40 @@ impl RowBasis {
     /// `N = I − EᵀE` (Q×Q), symmetric by construction.
     pub fn projection(&self) -> DMatrix<f64> {
         let q = self.et.nrows();
-        let mut n = DMatrix::identity(q, q);
-        n.gemm(-1.0, &self.et, &self.et.transpose(), 1.0);
-        let nt = n.transpose();
-        (n + nt) * 0.5
+        let mut n = DMatrix::zeros(q, q);
+        self.projection_into(&mut n);
+        n
+    }
+
+    /// [`RowBasis::projection`] written over `n` (Q×Q). Entries `(i, j)` and `(j, i)` sum the same
+    /// products in the same order, so `N` is exactly symmetric.
+    pub fn projection_into(&self, n: &mut DMatrix<f64>) {
+        let (q, s) = self.et.shape();
+        if n.shape() != (q, q) {
+            *n = DMatrix::zeros(q, q);
+        }
+        let e = self.et.as_slice();
+        for j in 0..q {
+            for i in 0..q {
+                let mut v = if i == j { 1.0 } else { 0.0 };
+                for k in 0..s {
+                    v -= e[k * q + i] * e[k * q + j];
+                }
+                n[(i, j)] = v;
+            }
+        }
+    }
+
+    /// `A⁺b = Eᵀ(L⁻¹b)` written over `out` (Q), with `c` (S) as scratch.
+    pub fn pinv_times_into(&self, b: &DVector<f64>, out: &mut DVector<f64>, c: &mut DVector<f64>) {
+        if c.len() != self.l_inv.nrows() {
+            *c = DVector::zeros(self.l_inv.nrows());
+        }
+        if out.len() != self.et.nrows() {
+            *out = DVector::zeros(self.et.nrows());
+        }
+        c.gemv(1.0, &self.l_inv, b, 0.0);
+        out.gemv(1.0, &self.et, c, 0.0);
     }
 }
 
@@ -286,6 +366,33 @@ mod tests {
         assert!((r.constrained(&b, &DVector::zeros(5)) - &p * &b).norm() < 1e-13 * b.norm());
         // The constrained action meets the constraint: A u = b.
         assert!((&a * r.constrained(&b, &v) - &b).norm() < 1e-12);
+    }
+
+    /// One basis refactored over matrices of several shapes equals a fresh factorisation each time,
+    /// and the SVD's `A⁺` and `N`.
+    #[test]
+    fn a_reused_row_basis_equals_a_fresh_one_at_every_shape() {
+        let mut reused = RowBasis::empty();
+        let (mut u, mut c) = (DVector::zeros(0), DVector::zeros(0));
+        for (s, q) in [(3, 7), (5, 7), (1, 6), (6, 6), (2, 9), (4, 7)] {
+            let a =
+                DMatrix::from_fn(s, q, |i, j| ((1 + i * q + j) as f64 * 0.77).sin() + if i == j { 2.0 } else { 0.0 });
+            assert!(reused.factor(&a), "{s}×{q}");
+            let fresh = RowBasis::new(&a).expect("full row rank");
+            assert_eq!((reused.pinv(), reused.projection()), (fresh.pinv(), fresh.projection()), "{s}×{q}");
+            let p = pinv(&a, PINV_RTOL);
+            assert!((reused.pinv() - &p).norm() < 1e-12 * p.norm(), "{s}×{q}");
+            assert!((reused.projection() - null_space_projection(&a)).norm() < 1e-12, "{s}×{q}");
+            let b = DVector::from_fn(s, |i, _| 0.3 - i as f64);
+            let v = DVector::from_fn(q, |i, _| (i as f64).cos());
+            reused.constrained_into(&b, &v, &mut u, &mut c);
+            assert_eq!(u, fresh.constrained(&b, &v));
+            assert!((&a * &u - &b).norm() < 1e-12, "{s}×{q}: A u = b");
+        }
+        // a failed factorisation reports false, and the basis factors again afterwards
+        assert!(!reused.factor(&DMatrix::from_row_slice(2, 3, &[1.0, 0.0, 0.0, 2.0, 0.0, 0.0])));
+        assert!(reused.factor(&DMatrix::identity(2, 3)));
+        assert_eq!(reused.projection(), RowBasis::new(&DMatrix::identity(2, 3)).unwrap().projection());
     }
 
     #[test]

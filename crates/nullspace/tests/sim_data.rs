@@ -72,6 +72,8 @@ fn check_identities(recipe: Recipe, o: &RecipeOptions) -> usize {
 fn every_sample_obeys_the_model() {
     let noise = Noise::new(0.05, NoiseKind::Policy);
     assert_eq!(check_identities(Recipe::Fig36, &opts(1, noise, Some(3), Some(2))), 5 * 3 * 2 * 60);
+    // noise-free: the coordinate constraints' allocation-free substeps checked against the SVD's
+    assert_eq!(check_identities(Recipe::Fig36, &opts(7, Noise::none(), Some(2), Some(1))), 5 * 2 * 60);
     assert_eq!(check_identities(Recipe::Fig38, &opts(2, noise, Some(3), Some(2))), 4 * 3 * 2 * 60);
     assert_eq!(check_identities(Recipe::Table31, &opts(3, Noise::none(), Some(300), None)), 8 * 300);
     assert_eq!(check_identities(Recipe::Table32, &opts(4, noise, None, None)), 1200);

@@ -76,25 +76,33 @@ impl Chain {
 
     /// [`Robot::frames`] of the robot this chain was built from. Panics if `q.len() != dof()`.
     pub fn frames(&self, q: &[f64]) -> Frames {
+        let mut f = Frames::empty(q.len());
+        self.frames_into(q, &mut f);
+        f
+    }
+
+    /// [`Chain::frames`] written over `out`, reusing its storage (a rollout's substeps).
+    pub fn frames_into(&self, q: &[f64], out: &mut Frames) {
         assert_eq!(q.len(), self.dof(), "joint vector length does not match the chain");
-        frames_along(q, self.links.iter().copied())
+        frames_along(q, self.links.iter().copied(), out);
     }
 }
 
-/// Joint axes, origins and end-effector pose at `q` along `links` (docs/methods.md §2.1).
-fn frames_along(q: &[f64], links: impl Iterator<Item = Link>) -> Frames {
+/// Joint axes, origins and end-effector pose at `q` along `links` (docs/methods.md §2.1),
+/// written over `out`.
+fn frames_along(q: &[f64], links: impl Iterator<Item = Link>, out: &mut Frames) {
     let mut r = Matrix3::identity();
     let mut t = Vector3::zeros();
-    let mut axes = Vec::with_capacity(q.len());
-    let mut origins = Vec::with_capacity(q.len());
+    out.axes.clear();
+    out.origins.clear();
     for (l, &qi) in links.zip(q) {
-        axes.push(r.column(2).into_owned());
-        origins.push(t);
+        out.axes.push(r.column(2).into_owned());
+        out.origins.push(t);
         let (ri, ti) = link(qi + l.theta_offset, l.d, l.a, l.twist);
         t += r * ti;
         r *= ri;
     }
-    Frames { pose: Pose { rotation: r, translation: t }, axes, origins }
+    out.pose = Pose { rotation: r, translation: t };
 }
 
 impl Robot {
@@ -102,7 +110,9 @@ impl Robot {
     /// programming error; user input goes through [`Robot::check_q`] first).
     pub fn frames(&self, q: &[f64]) -> Frames {
         assert_eq!(q.len(), self.dof(), "joint vector length does not match robot '{}'", self.name);
-        frames_along(q, self.joints.iter().map(link_of))
+        let mut f = Frames::empty(q.len());
+        frames_along(q, self.joints.iter().map(link_of), &mut f);
+        f
     }
 
     /// The chain with its twists evaluated once ([`Chain`]).
@@ -133,19 +143,35 @@ fn link_of(j: &super::Joint) -> Link {
 }
 
 impl Frames {
+    /// Frames with room for `dof` joints, at the identity pose.
+    fn empty(dof: usize) -> Self {
+        Frames {
+            pose: Pose { rotation: Matrix3::identity(), translation: Vector3::zeros() },
+            axes: Vec::with_capacity(dof),
+            origins: Vec::with_capacity(dof),
+        }
+    }
+
     /// Geometric Jacobian (6×Q): column `i` is `[z_i × (t − o_i); z_i]` for a revolute joint.
     pub fn jacobian(&self) -> DMatrix<f64> {
+        let mut j = DMatrix::zeros(6, self.axes.len());
+        self.jacobian_into(&mut j);
+        j
+    }
+
+    /// [`Frames::jacobian`] written over `j`, resized to 6×Q if it is not.
+    pub fn jacobian_into(&self, j: &mut DMatrix<f64>) {
         let n = self.axes.len();
+        if j.shape() != (6, n) {
+            *j = DMatrix::zeros(6, n);
+        }
         let t = self.pose.translation;
-        let mut j = DMatrix::zeros(6, n);
         for (i, (z, o)) in self.axes.iter().zip(&self.origins).enumerate() {
             let v = z.cross(&(t - o));
-            for k in 0..3 {
-                j[(k, i)] = v[k];
-                j[(k + 3, i)] = z[k];
-            }
+            let col = &mut j.as_mut_slice()[6 * i..6 * i + 6];
+            col[..3].copy_from_slice(v.as_slice());
+            col[3..].copy_from_slice(z.as_slice());
         }
-        j
     }
 
     /// Frame-axes Jacobian `[J_p; −[x_T]_× J_ω; −[y_T]_× J_ω]` (9×Q) from the geometric one `j`:
@@ -181,6 +207,21 @@ mod tests {
             let (a, b) = (robot.frames(&q), chain.frames(&q));
             assert_eq!(a.pose, b.pose);
             assert_eq!((a.axes, a.origins), (b.axes, b.origins));
+        }
+    }
+
+    #[test]
+    fn frames_and_jacobian_written_over_old_ones_equal_fresh_ones() {
+        let robot = Robot::lwr3();
+        let chain = robot.chain();
+        let mut f = chain.frames(&[0.9; 7]);
+        let mut j = DMatrix::zeros(2, 2);
+        for q in [[0.1, -0.4, 0.3, 1.2, -0.7, 0.5, 2.0], [0.0; 7]] {
+            chain.frames_into(&q, &mut f);
+            f.jacobian_into(&mut j);
+            let fresh = robot.frames(&q);
+            assert_eq!((f.pose, &f.axes, &f.origins), (fresh.pose, &fresh.axes, &fresh.origins));
+            assert_eq!(j, fresh.jacobian());
         }
     }
 

@@ -30,6 +30,10 @@ pub trait Constraint: Send + Sync {
     fn lambda(&self) -> DMatrix<f64>;
     /// Task-space policy `b(x)` (S entries).
     fn task(&self, kin: &Kinematics) -> DVector<f64>;
+    /// [`Constraint::task`] written over `out` (a rollout's substeps reuse it).
+    fn task_into(&self, kin: &Kinematics, out: &mut DVector<f64>) {
+        *out = self.task(kin);
+    }
     /// Constant state entries the constraint contributes after `q` (e.g. the wiping centre).
     fn context(&self) -> Vec<f64> {
         Vec::new()
@@ -37,6 +41,10 @@ pub trait Constraint: Send + Sync {
     /// The constraint matrix `A = Λ Φ_A(x)` (S×Q).
     fn matrix(&self, kin: &Kinematics) -> DMatrix<f64> {
         self.lambda() * self.phi_a(kin)
+    }
+    /// [`Constraint::matrix`] written over `out` (a rollout's substeps reuse it).
+    fn matrix_into(&self, kin: &Kinematics, out: &mut DMatrix<f64>) {
+        *out = self.matrix(kin);
     }
 }
 
@@ -156,13 +164,26 @@ impl Constraint for CoordinateConstraint {
     fn task(&self, _kin: &Kinematics) -> DVector<f64> {
         DVector::zeros(self.coordinates.len())
     }
+    fn task_into(&self, _kin: &Kinematics, out: &mut DVector<f64>) {
+        if out.len() != self.coordinates.len() {
+            *out = DVector::zeros(self.coordinates.len());
+        }
+        out.fill(0.0);
+    }
     fn matrix(&self, kin: &Kinematics) -> DMatrix<f64> {
-        // Row selection, without the dense product.
         let mut a = DMatrix::zeros(self.coordinates.len(), kin.jacobian.ncols());
+        self.matrix_into(kin, &mut a);
+        a
+    }
+    fn matrix_into(&self, kin: &Kinematics, a: &mut DMatrix<f64>) {
+        // Row selection, without the dense product.
+        let shape = (self.coordinates.len(), kin.jacobian.ncols());
+        if a.shape() != shape {
+            *a = DMatrix::zeros(shape.0, shape.1);
+        }
         for (k, c) in self.coordinates.iter().enumerate() {
             a.row_mut(k).copy_from(&kin.jacobian.row(c.row()));
         }
-        a
     }
 }
 
@@ -297,6 +318,11 @@ mod tests {
             let l = c.lambda();
             assert!((&l * l.transpose() - DMatrix::identity(l.nrows(), l.nrows())).norm() < 1e-12);
             assert!((c.matrix(&kin) - &l * c.phi_a(&kin)).norm() < 1e-12);
+            // written over buffers of another shape, the same matrix and task
+            let (mut a, mut b) = (DMatrix::zeros(1, 2), DVector::from_element(5, 9.0));
+            c.matrix_into(&kin, &mut a);
+            c.task_into(&kin, &mut b);
+            assert_eq!((a, b), (c.matrix(&kin), c.task(&kin)));
         }
     }
 

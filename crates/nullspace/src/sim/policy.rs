@@ -22,6 +22,11 @@ pub trait NullSpacePolicy: Send + Sync {
     }
     /// `π(x)` (Q entries) at state `x`, given the robot's kinematics at `q = x[..Q]`.
     fn action(&self, x: &[f64], kin: &Kinematics) -> DVector<f64>;
+    /// [`NullSpacePolicy::action`] written over `out` (a rollout's substeps reuse it); policies
+    /// that can, override it to allocate nothing.
+    fn action_into(&self, x: &[f64], kin: &Kinematics, out: &mut DVector<f64>) {
+        *out = self.action(x, kin);
+    }
     /// Which state columns of an arm with `dof` joints hold a task point, and where it is in the
     /// base frame (recorded in the data, docs/methods.md §2.4); `None` when the policy reads none.
     fn task_points(&self, _dof: usize) -> Option<TaskPoints> {
@@ -56,9 +61,20 @@ impl NullSpacePolicy for JointLimitAvoidance {
     }
 
     fn action(&self, x: &[f64], kin: &Kinematics) -> DVector<f64> {
+        let mut out = DVector::zeros(kin.dof());
+        self.action_into(x, kin, &mut out);
+        out
+    }
+
+    fn action_into(&self, x: &[f64], kin: &Kinematics, out: &mut DVector<f64>) {
         let q = &x[..kin.dof()];
         let p = self.exponent;
-        DVector::from_iterator(q.len(), q.iter().map(|&qi| -self.gain * p * qi.signum() * qi.abs().powf(p - 1.0)))
+        if out.len() != q.len() {
+            *out = DVector::zeros(q.len());
+        }
+        for (o, &qi) in out.iter_mut().zip(q) {
+            *o = -self.gain * p * qi.signum() * qi.abs().powf(p - 1.0);
+        }
     }
 }
 
@@ -223,6 +239,19 @@ mod tests {
         }
         let pi0 = LinearAttractor::default().action(&q, &kin);
         assert!((pi0 + DVector::from_column_slice(&q)).norm() < 1e-15);
+    }
+
+    #[test]
+    fn actions_written_over_a_buffer_equal_fresh_ones() {
+        let r = Robot::lwr3();
+        let q = [0.3, -1.1, 0.0, 2.0, -0.2, 0.7, -1.5];
+        let kin = Kinematics::at(&r, &q);
+        let policies: [&dyn NullSpacePolicy; 2] = [&JointLimitAvoidance::default(), &LinearAttractor::default()];
+        for p in policies {
+            let mut out = DVector::from_element(3, f64::NAN);
+            p.action_into(&q, &kin, &mut out);
+            assert_eq!(out, p.action(&q, &kin));
+        }
     }
 
     #[test]

@@ -38,6 +38,13 @@ impl Kinematics {
         Self::of_frames(chain.frames(q))
     }
 
+    /// [`Kinematics::along`] written over `self`, reusing its storage (a rollout's substeps).
+    pub fn update_along(&mut self, chain: &Chain, q: &[f64]) {
+        chain.frames_into(q, &mut self.frames);
+        self.frames.jacobian_into(&mut self.jacobian);
+        self.axes.take();
+    }
+
     /// The Jacobians of `frames`.
     fn of_frames(frames: Frames) -> Self {
         let jacobian = frames.jacobian();
@@ -66,15 +73,22 @@ pub fn pinv_and_projection(a: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
     svd_pinv_and_projection(a)
 }
 
-/// The constrained action `A⁺b + N v` (thesis eq. 2.3), without forming `A⁺` or `N` when `A` is
-/// well conditioned ([`RowBasis::constrained`]).
-pub fn constrained_action(a: &DMatrix<f64>, b: &DVector<f64>, v: &DVector<f64>) -> DVector<f64> {
-    match RowBasis::new(a) {
-        Some(r) => r.constrained(b, v),
-        None => {
-            let (pinv, n) = svd_pinv_and_projection(a);
-            pinv * b + n * v
-        }
+/// The constrained action `A⁺b + N v` (thesis eq. 2.3) written over `u`, without forming `A⁺` or
+/// `N` when `A` is well conditioned ([`RowBasis::constrained_into`]); `basis` and `c` are
+/// scratch reused between calls.
+fn constrained_action_into(
+    a: &DMatrix<f64>,
+    b: &DVector<f64>,
+    v: &DVector<f64>,
+    basis: &mut RowBasis,
+    c: &mut DVector<f64>,
+    u: &mut DVector<f64>,
+) {
+    if basis.factor(a) {
+        basis.constrained_into(b, v, u, c);
+    } else {
+        let (pinv, n) = svd_pinv_and_projection(a);
+        *u = pinv * b + n * v;
     }
 }
 
@@ -106,13 +120,36 @@ fn svd_pinv_and_projection(a: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
 /// the surface a single explicit step `dt · A⁺b` jumped joints by up to 100 rad.
 pub const SUBSTEPS: usize = 10;
 
-/// One state's matrices: the constraint's `A⁺`, true `N = I − A⁺A` and `Φ_A`, and the
-/// projection executed in place of `N` when the rollout has one.
-struct StepProjections {
-    a_pinv: DMatrix<f64>,
+/// The storage a substep reuses, so that a substep under a coordinate constraint and a joint-space
+/// policy allocates nothing: the kinematics, `π + ε`, `A`, `b`, the row basis and the action,
+/// and a recorded step's true `N` and `A⁺b`.
+struct Workspace {
+    kin: Kinematics,
+    v: DVector<f64>,
+    a: DMatrix<f64>,
+    b: DVector<f64>,
+    basis: RowBasis,
+    c: DVector<f64>,
+    u: DVector<f64>,
     n: DMatrix<f64>,
-    phi_a: DMatrix<f64>,
-    executed: Option<DMatrix<f64>>,
+    task: DVector<f64>,
+}
+
+impl Workspace {
+    /// A workspace whose kinematics are those of `q`.
+    fn new(chain: &Chain, q: &[f64]) -> Self {
+        Workspace {
+            kin: Kinematics::along(chain, q),
+            v: DVector::zeros(q.len()),
+            a: DMatrix::zeros(0, 0),
+            b: DVector::zeros(0),
+            basis: RowBasis::empty(),
+            c: DVector::zeros(0),
+            u: DVector::zeros(q.len()),
+            n: DMatrix::zeros(0, 0),
+            task: DVector::zeros(0),
+        }
+    }
 }
 
 /// The labels a rollout stamps on its samples (its step label counts from 0).
@@ -194,31 +231,42 @@ impl<'a> Rollout<'a> {
         self
     }
 
-    /// The constraint's `A⁺`, true `N` and `Φ_A`, and the executed projection at `state`.
-    fn projections(&self, state: &[f64], kin: &Kinematics) -> Result<StepProjections> {
-        let phi_a = self.constraint.phi_a(kin);
-        let a = self.constraint.matrix(kin);
-        let (a_pinv, n) = pinv_and_projection(&a);
-        let executed = self.projection.map(|p| p.projection(state, kin, &phi_a)).transpose()?;
-        Ok(StepProjections { a_pinv, n, phi_a, executed })
+    /// A recorded step's matrices at `w.kin`: the constraint's true `N = I − A⁺A` and `A⁺b`
+    /// (thesis eq. 2.3) written over `w.n` and `w.task`, and the projection executed in place of
+    /// `N` when the rollout has one (`None`: `N` itself).
+    fn step_projections(&self, state: &[f64], phi_a: &DMatrix<f64>, w: &mut Workspace) -> Result<Option<DMatrix<f64>>> {
+        self.constraint.matrix_into(&w.kin, &mut w.a);
+        self.constraint.task_into(&w.kin, &mut w.b);
+        if w.basis.factor(&w.a) {
+            w.basis.projection_into(&mut w.n);
+            w.basis.pinv_times_into(&w.b, &mut w.task, &mut w.c);
+        } else {
+            let (pinv, n) = svd_pinv_and_projection(&w.a);
+            w.task = pinv * &w.b;
+            w.n = n;
+        }
+        self.projection.map(|p| p.projection(state, &w.kin, phi_a)).transpose()
     }
 
     /// `u_full = A⁺b + N(π + ε)` at `state` with the noise `eps` held (docs/methods.md §2.4),
-    /// `N` replaced by [`Rollout::projection`]'s when given.
-    fn full_action(&self, chain: &Chain, state: &[f64], eps: &DVector<f64>) -> Result<DVector<f64>> {
-        let kin = Kinematics::along(chain, &state[..chain.dof()]);
-        let mut v = self.policy.action(state, &kin);
-        v += eps;
-        let a = self.constraint.matrix(&kin);
-        let b = self.constraint.task(&kin);
-        Ok(match self.projection {
-            None => constrained_action(&a, &b, &v),
+    /// `N` replaced by [`Rollout::projection`]'s when given, written over `w.u`.
+    fn full_action(&self, chain: &Chain, state: &[f64], eps: &DVector<f64>, w: &mut Workspace) -> Result<()> {
+        w.kin.update_along(chain, &state[..chain.dof()]);
+        self.policy.action_into(state, &w.kin, &mut w.v);
+        w.v += eps;
+        self.constraint.matrix_into(&w.kin, &mut w.a);
+        self.constraint.task_into(&w.kin, &mut w.b);
+        match self.projection {
+            None => constrained_action_into(&w.a, &w.b, &w.v, &mut w.basis, &mut w.c, &mut w.u),
             Some(p) => {
-                let learnt = p.projection(state, &kin, &self.constraint.phi_a(&kin))?;
+                let learnt = p.projection(state, &w.kin, &self.constraint.phi_a(&w.kin))?;
                 // A⁺b is the constrained action of v = 0
-                constrained_action(&a, &b, &DVector::zeros(v.len())) + learnt * v
+                let zero = DVector::zeros(w.v.len());
+                constrained_action_into(&w.a, &w.b, &zero, &mut w.basis, &mut w.c, &mut w.u);
+                w.u += learnt * &w.v;
             }
-        })
+        }
+        Ok(())
     }
 
     /// Runs from `q0`, drawing noise from `rng`, and records one sample per step: the state
@@ -261,12 +309,14 @@ impl<'a> Rollout<'a> {
         let sqrt_q = (qn as f64).sqrt();
         let mut state: Vec<f64> = q0.iter().copied().chain(context.iter().copied()).collect();
         let chain = self.robot.chain();
+        let mut work = Workspace::new(&chain, &state[..qn]);
         for step in 0..n_steps {
-            let kin = Kinematics::along(&chain, &state[..qn]);
-            let clean = self.policy.action(&state, &kin);
-            let StepProjections { a_pinv, n, phi_a, executed: learnt_n } = self.projections(&state, &kin)?;
-            let exec_n = learnt_n.as_ref().unwrap_or(&n);
-            let task = a_pinv * self.constraint.task(&kin);
+            work.kin.update_along(&chain, &state[..qn]);
+            let clean = self.policy.action(&state, &work.kin);
+            let phi_a = self.constraint.phi_a(&work.kin);
+            let learnt_n = self.step_projections(&state, &phi_a, &mut work)?;
+            let exec_n = learnt_n.as_ref().unwrap_or(&work.n);
+            let task = &work.task;
             let mut gauss = |scale: f64| -> DVector<f64> {
                 if self.noise.level == 0.0 || scale == 0.0 {
                     return DVector::zeros(qn);
@@ -280,13 +330,13 @@ impl<'a> Rollout<'a> {
                 NoiseKind::Policy => {
                     let eps = gauss(clean.norm());
                     let ns = exec_n * (&clean + &eps);
-                    let full = &task + &ns;
+                    let full = task + &ns;
                     (ns, full.clone(), full, eps)
                 }
                 NoiseKind::Observation => {
                     let ns = exec_n * &clean;
                     let eps = gauss(ns.norm());
-                    let full = &task + &ns;
+                    let full = task + &ns;
                     (&ns + &eps, full.clone(), full + eps, DVector::zeros(qn))
                 }
             };
@@ -294,15 +344,17 @@ impl<'a> Rollout<'a> {
             u.extend_from_slice(observed.as_slice());
             u_full.extend_from_slice(observed_full.as_slice());
             pi.extend_from_slice(clean.as_slice());
-            push_row_major(&mut nn, &n);
+            push_row_major(&mut nn, &work.n);
             push_row_major(&mut phi, &phi_a);
             let h = self.dt / self.substeps as f64;
-            let mut executed = executed;
             for sub in 0..self.substeps {
-                if sub > 0 {
-                    executed = self.full_action(&chain, &state, &held)?;
-                }
-                for (qi, v) in state[..qn].iter_mut().zip(executed.iter()) {
+                let u = if sub == 0 {
+                    &executed
+                } else {
+                    self.full_action(&chain, &state, &held, &mut work)?;
+                    &work.u
+                };
+                for (qi, v) in state[..qn].iter_mut().zip(u.iter()) {
                     *qi += h * v;
                 }
             }
