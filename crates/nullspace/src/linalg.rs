@@ -54,7 +54,7 @@ pub fn null_space_projection(a: &DMatrix<f64>) -> DMatrix<f64> {
 /// full-row-rank one, `Aᵀ(AAᵀ)⁻¹`.
 pub const ROW_BASIS_MAX_COND: f64 = 1e8;
 
-/// A full-row-rank `A` (S×Q) factored as `A = L E` by Gram–Schmidt applied twice: `E` has
+/// A full-row-rank `A` (S×Q) factored as `A = L E` by Gram–Schmidt (reorthogonalised by DGKS): `E` has
 /// orthonormal rows spanning `A`'s row space, `L` is lower triangular with a positive diagonal.
 /// Then `A⁺ = Aᵀ(AAᵀ)⁻¹ = Eᵀ L⁻¹` and `N = I − A⁺A = I − EᵀE` (thesis eq. 2.3): the projections
 /// of a step for `O(S²Q)` work and no SVD.
@@ -68,18 +68,26 @@ pub struct RowBasis {
     scratch: Vec<f64>,
 }
 
-/// Classical Gram–Schmidt applied twice to the `s` columns of length `q` in `cols` (in place,
-/// column `k` orthogonalised against the columns before it): `L` (row-major, `s × s`) gets the
-/// coefficients, `inv_diag` the reciprocals of its diagonal, `c` is scratch. `false` when a column
-/// lies in the span of those before it (or is not finite).
+/// Classical Gram–Schmidt with reorthogonalisation where it is needed, over the `s` columns of
+/// length `q` in `cols` (in place, column `k` orthogonalised against the columns before it): `L`
+/// (row-major, `s × s`) gets the coefficients, `inv_diag` the reciprocals of its diagonal, `c` is
+/// scratch. A second pass runs only when the first shrank the column below `1/√2` of its norm
+/// (the DGKS criterion, Daniel, Gragg, Kaufman & Stewart 1976): otherwise one pass is already
+/// orthogonal to rounding. `false` when a column lies in the span of those before it (or is not
+/// finite).
 fn gram_schmidt(cols: &mut [f64], l: &mut [f64], c: &mut [f64], inv_diag: &mut [f64], s: usize, q: usize) -> bool {
+    let norm2 = |w: &[f64]| w.iter().map(|v| v * v).sum::<f64>();
     for k in 0..s {
         let (done, rest) = cols.split_at_mut(k * q);
         let w = &mut rest[..q];
         let lk = &mut l[k * s..k * s + k];
         let c = &mut c[..k];
-        // a pass's k inner products are independent of each other
+        let mut w2 = norm2(w);
         for _ in 0..2 {
+            if k == 0 {
+                break;
+            }
+            // a pass's k inner products are independent of each other
             for (cj, e) in c.iter_mut().zip(done.chunks_exact(q)) {
                 *cj = e.iter().zip(w.iter()).map(|(x, y)| x * y).sum();
             }
@@ -87,8 +95,13 @@ fn gram_schmidt(cols: &mut [f64], l: &mut [f64], c: &mut [f64], inv_diag: &mut [
                 w.iter_mut().zip(e).for_each(|(wi, ei)| *wi -= cj * ei);
                 *lkj += cj;
             }
+            let before = w2;
+            w2 = norm2(w);
+            if w2 > 0.5 * before {
+                break;
+            }
         }
-        let r = w.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let r = w2.sqrt();
         if !(r.is_finite() && r > 0.0) {
             return false;
         }
@@ -122,7 +135,8 @@ impl RowBasis {
             return false;
         }
         // Column k of Eᵀ starts as row k of A and is orthogonalised in place against the columns
-        // before it, twice ("twice is enough" for orthogonality to rounding, Giraud et al. 2005).
+        // before it, a second time where the first pass cancelled much of it ("twice is enough"
+        // for orthogonality to rounding, Giraud et al. 2005).
         if self.et.shape() != (q, s) {
             self.et = DMatrix::zeros(q, s);
         }
