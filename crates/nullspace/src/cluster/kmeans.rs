@@ -50,43 +50,125 @@ impl Near {
     }
 }
 
-/// Centres stored by coordinate (`P×K`, column `j` is centre `j`), so that the distances from one
-/// point to all centres are computed coordinate by coordinate across centres: the inner loop runs
-/// over centres and vectorises, and every distance is summed in the same order as [`dist2`], so the
-/// results are bit for bit those of [`dist2`].
-struct CentreColumns {
+/// The centres in groups of nearby centres (Yinyang k-means): about one group per ten centres, at
+/// most [`MAX_GROUPS`], from five Lloyd iterations on the centres themselves started at the
+/// first of them (k-means++ draws them spread out). Empty groups are dropped.
+struct Groups {
+    /// Group of each centre.
+    of: Vec<usize>,
+    /// Centre indices by group (ascending within a group).
+    order: Vec<usize>,
+    /// Group `g` is `order[start[g]..start[g + 1]]`.
+    start: Vec<usize>,
+}
+
+/// Largest number of centre groups (each point keeps one bound per group).
+const MAX_GROUPS: usize = 128;
+
+impl Groups {
+    fn new(centres: &[f64], p: usize, k: usize) -> Self {
+        let t = k.div_ceil(10).clamp(1, MAX_GROUPS);
+        let centre = |j: usize| &centres[j * p..(j + 1) * p];
+        let mut means = centres[..t * p].to_vec();
+        let mut of: Vec<usize> = vec![0; k];
+        for round in 0..6 {
+            for (j, o) in of.iter_mut().enumerate() {
+                *o = nearest(&means, p, centre(j)).0;
+            }
+            if round == 5 {
+                break;
+            }
+            let mut sum = vec![0.0; t * p];
+            let mut count = vec![0usize; t];
+            for (j, &g) in of.iter().enumerate() {
+                count[g] += 1;
+                sum[g * p..(g + 1) * p].iter_mut().zip(centre(j)).for_each(|(s, v)| *s += v);
+            }
+            for g in (0..t).filter(|&g| count[g] > 0) {
+                for d in 0..p {
+                    means[g * p + d] = sum[g * p + d] / count[g] as f64;
+                }
+            }
+        }
+        // groups renumbered in order of their first centre, the empty ones dropped
+        let mut label = vec![usize::MAX; t];
+        let mut used = 0;
+        for o in of.iter_mut() {
+            if label[*o] == usize::MAX {
+                label[*o] = used;
+                used += 1;
+            }
+            *o = label[*o];
+        }
+        let mut order: Vec<usize> = (0..k).collect();
+        order.sort_by_key(|&j| of[j]);
+        let mut start = vec![0; used + 1];
+        for &g in &of {
+            start[g + 1] += 1;
+        }
+        for g in 0..used {
+            start[g + 1] += start[g];
+        }
+        Groups { of, order, start }
+    }
+
+    /// Number of groups.
+    fn len(&self) -> usize {
+        self.start.len() - 1
+    }
+
+    /// Group of centre `j`.
+    fn of(&self, j: usize) -> usize {
+        self.of[j]
+    }
+
+    /// Each group's centres.
+    fn members(&self) -> impl Iterator<Item = &[usize]> {
+        self.start.windows(2).map(|w| &self.order[w[0]..w[1]])
+    }
+
+    /// The centres stored by coordinate in group order.
+    fn columns<'g>(&'g self, centres: &[f64], p: usize) -> GroupColumns<'g> {
+        let k = self.order.len();
+        let mut by_coordinate = vec![0.0; k * p];
+        for (pos, &j) in self.order.iter().enumerate() {
+            for (d, v) in centres[j * p..(j + 1) * p].iter().enumerate() {
+                by_coordinate[d * k + pos] = *v;
+            }
+        }
+        GroupColumns { groups: self, k, by_coordinate }
+    }
+}
+
+/// Centres stored by coordinate (`P×K`, column `pos` is centre `order[pos]`, groups contiguous),
+/// so that the distances from one point to a group's centres are computed coordinate by coordinate
+/// across centres: the inner loop runs over centres and vectorises, and every distance is summed
+/// in the same order as [`dist2`], so the results are bit for bit those of [`dist2`].
+struct GroupColumns<'g> {
+    groups: &'g Groups,
     k: usize,
     by_coordinate: Vec<f64>,
 }
 
-impl CentreColumns {
-    fn new(centres: &[f64], p: usize) -> Self {
-        let k = centres.len() / p;
-        let mut by_coordinate = vec![0.0; k * p];
-        for (j, c) in centres.chunks_exact(p).enumerate() {
-            for (d, v) in c.iter().enumerate() {
-                by_coordinate[d * k + j] = *v;
-            }
-        }
-        CentreColumns { k, by_coordinate }
-    }
-
-    /// The nearest and second-nearest centre of `point` (ties keep the lower index); `buf` holds
-    /// `K` values of scratch.
-    fn nearest_two(&self, point: &[f64], buf: &mut [f64]) -> Near {
-        buf.fill(0.0);
+impl GroupColumns<'_> {
+    /// The squared distances from `point` to group `g`'s centres, into `buf[pos]` for each of the
+    /// group's positions (`buf` holds `K` values).
+    fn fill(&self, g: usize, point: &[f64], buf: &mut [f64]) {
+        let (s, e) = (self.groups.start[g], self.groups.start[g + 1]);
+        let out = &mut buf[s..e];
+        out.fill(0.0);
         for (d, &xd) in point.iter().enumerate() {
-            let col = &self.by_coordinate[d * self.k..(d + 1) * self.k];
-            for (b, c) in buf.iter_mut().zip(col) {
+            let col = &self.by_coordinate[d * self.k + s..d * self.k + e];
+            for (b, c) in out.iter_mut().zip(col) {
                 let t = xd - c;
                 *b += t * t;
             }
         }
-        let mut near = Near { a: 0, best: f64::INFINITY, second: f64::INFINITY };
-        for (j, &v) in buf.iter().enumerate() {
-            near.offer(j, v);
-        }
-        near
+    }
+
+    /// Group `g`'s (position, centre index) pairs, centres ascending.
+    fn group(&self, g: usize) -> impl Iterator<Item = (usize, usize)> + '_ {
+        (self.groups.start[g]..self.groups.start[g + 1]).map(|pos| (pos, self.groups.order[pos]))
     }
 }
 
@@ -128,7 +210,7 @@ impl KMeans {
         let mut rng = crate::rng::stream(self.seed, &[0x6b6d]);
         // k-means++ seeding: each new centre drawn with probability ∝ squared distance. Every
         // point's nearest and second-nearest centre are tracked on the way, which gives the
-        // first assignment and the bounds of Hamerly's algorithm for free.
+        // first assignment and every group's first lower bound for free.
         let mut centres: Vec<f64> = pt(rng.random_range(0..n)).to_vec();
         let mut near: Vec<Near> = (0..n)
             .into_par_iter()
@@ -154,13 +236,17 @@ impl KMeans {
             centres.extend_from_slice(&c);
         }
         let k = centres.len() / p;
-        // Lloyd iterations with Hamerly's bounds (the same assignments as plain Lloyd, without
-        // computing most distances): u ≥ distance to the assigned centre, l ≤ distance to any
-        // other; a point is re-examined only when u > max(l, half the distance from its centre
-        // to the nearest other centre).
+        // Lloyd iterations with Yinyang's group bounds (Ding et al. 2015; the same assignments as
+        // plain Lloyd without computing most distances): the centres fall into `t` groups of
+        // nearby centres; u ≥ distance to the assigned centre, lb[g] ≤ distance to every other
+        // centre of group g. A point is re-examined only when u > min_g lb[g], and then only the
+        // groups with lb[g] below its best distance so far. The seeding's second-nearest distance
+        // bounds every group at the start.
         let mut a: Vec<usize> = near.iter().map(|b| b.a).collect();
         let mut u: Vec<f64> = near.iter().map(|b| b.best.sqrt()).collect();
-        let mut l: Vec<f64> = near.iter().map(|b| b.second.sqrt()).collect();
+        let groups = Groups::new(&centres, p, k);
+        let t = groups.len();
+        let mut lb: Vec<f64> = near.iter().flat_map(|b| std::iter::repeat_n(b.second.sqrt(), t)).collect();
         drop(near);
         for it in 0..self.max_iterations.max(1) {
             let mut sum = vec![0.0; k * p];
@@ -182,50 +268,61 @@ impl KMeans {
             if it + 1 == self.max_iterations || moved.iter().all(|&m| m == 0.0) {
                 break;
             }
-            // the largest and second-largest moves bound how much closer another centre got
-            let (mut m1, mut m1j, mut m2) = (0.0, usize::MAX, 0.0);
-            for (j, &m) in moved.iter().enumerate() {
-                if m > m1 {
-                    m2 = m1;
-                    (m1, m1j) = (m, j);
-                } else if m > m2 {
-                    m2 = m;
-                }
-            }
-            let half: Vec<f64> = (0..k)
-                .into_par_iter()
-                .map(|j| {
-                    let cj = &centres[j * p..(j + 1) * p];
-                    let m = (0..k)
-                        .filter(|&o| o != j)
-                        .map(|o| dist2(cj, &centres[o * p..(o + 1) * p]))
-                        .fold(f64::INFINITY, f64::min);
-                    0.5 * m.sqrt()
-                })
-                .collect();
-            let columns = CentreColumns::new(&centres, p);
+            // the largest move in a group bounds how much closer any of its centres got
+            let drift: Vec<f64> = groups.members().map(|m| m.iter().map(|&j| moved[j]).fold(0.0, f64::max)).collect();
+            let columns = groups.columns(&centres, p);
             let changed: usize = a
                 .par_iter_mut()
                 .zip(u.par_iter_mut())
-                .zip(l.par_iter_mut())
+                .zip(lb.par_chunks_mut(t))
                 .enumerate()
                 .map_init(
-                    || vec![0.0; k],
-                    |buf, (i, ((ai, ui), li))| {
+                    || (vec![0.0; k], vec![false; t]),
+                    |(buf, seen), (i, ((ai, ui), lbi))| {
                         *ui += moved[*ai];
-                        *li -= if *ai == m1j { m2 } else { m1 };
-                        let bound = li.max(half[*ai]);
-                        if *ui <= bound {
+                        lbi.iter_mut().zip(&drift).for_each(|(l, d)| *l -= d);
+                        let global = lbi.iter().copied().fold(f64::INFINITY, f64::min);
+                        if *ui <= global {
                             return 0;
                         }
-                        *ui = dist2(pt(i), &centres[*ai * p..(*ai + 1) * p]).sqrt();
-                        if *ui <= bound {
+                        let mut best = (*ai, dist2(pt(i), &centres[*ai * p..(*ai + 1) * p]));
+                        *ui = best.1.sqrt();
+                        if *ui <= global {
                             return 0;
                         }
-                        let b = columns.nearest_two(pt(i), buf);
-                        let old = *ai;
-                        (*ai, *ui, *li) = (b.a, b.best.sqrt(), b.second.sqrt());
-                        usize::from(b.a != old)
+                        let old = (*ai, *ui);
+                        // the groups that may hold a nearer centre, in order (ties keep the
+                        // lower index)
+                        for g in 0..t {
+                            seen[g] = lbi[g] < best.1.sqrt();
+                            if seen[g] {
+                                columns.fill(g, pt(i), buf);
+                                for (pos, j) in columns.group(g) {
+                                    let d = buf[pos];
+                                    if d < best.1 || (d == best.1 && j < best.0) {
+                                        best = (j, d);
+                                    }
+                                }
+                            }
+                        }
+                        // tight bounds of the groups examined (every centre but the assigned
+                        // one); the old centre is now an other one of its group
+                        for g in (0..t).filter(|&g| seen[g]) {
+                            lbi[g] = columns
+                                .group(g)
+                                .filter(|&(_, j)| j != best.0)
+                                .map(|(pos, _)| buf[pos])
+                                .fold(f64::INFINITY, f64::min)
+                                .sqrt();
+                        }
+                        if best.0 != old.0 {
+                            let g = groups.of(old.0);
+                            if !seen[g] {
+                                lbi[g] = lbi[g].min(old.1);
+                            }
+                        }
+                        (*ai, *ui) = (best.0, best.1.sqrt());
+                        usize::from(best.0 != old.0)
                     },
                 )
                 .sum();
@@ -242,23 +339,27 @@ mod tests {
     use super::*;
 
     #[test]
-    fn centre_columns_match_dist2_bit_for_bit() {
+    fn groups_partition_the_centres_and_columns_match_dist2_bit_for_bit() {
         let p = 9;
-        let centres: Vec<f64> = (0..37 * p).map(|i| ((i * 7919) % 1000) as f64 / 97.0 - 5.0).collect();
-        let cols = CentreColumns::new(&centres, p);
-        let mut buf = vec![0.0; 37];
-        for t in 0..20 {
-            let x: Vec<f64> = (0..p).map(|d| ((t * 31 + d * 17) % 100) as f64 / 13.0 - 3.0).collect();
-            let near = cols.nearest_two(&x, &mut buf);
-            let mut want = Near { a: 0, best: f64::INFINITY, second: f64::INFINITY };
-            for (j, c) in centres.chunks_exact(p).enumerate() {
-                assert_eq!(buf[j].to_bits(), dist2(&x, c).to_bits());
-                want.offer(j, dist2(&x, c));
+        for k in [1, 7, 37, 400] {
+            let centres: Vec<f64> = (0..k * p).map(|i| ((i * 7919) % 1000) as f64 / 97.0 - 5.0).collect();
+            let groups = Groups::new(&centres, p, k);
+            assert!(groups.len() >= 1 && groups.len() <= k.div_ceil(10).min(MAX_GROUPS), "k = {k}");
+            let mut all: Vec<usize> = groups.members().flatten().copied().collect();
+            all.sort();
+            assert_eq!(all, (0..k).collect::<Vec<_>>(), "k = {k}: every centre in one group");
+            let cols = groups.columns(&centres, p);
+            let mut buf = vec![f64::NAN; k];
+            for t in 0..5 {
+                let x: Vec<f64> = (0..p).map(|d| ((t * 31 + d * 17) % 100) as f64 / 13.0 - 3.0).collect();
+                for g in 0..groups.len() {
+                    cols.fill(g, &x, &mut buf);
+                    for (pos, j) in cols.group(g) {
+                        assert_eq!(groups.of(j), g);
+                        assert_eq!(buf[pos].to_bits(), dist2(&x, &centres[j * p..(j + 1) * p]).to_bits());
+                    }
+                }
             }
-            assert_eq!(
-                (near.a, near.best.to_bits(), near.second.to_bits()),
-                (want.a, want.best.to_bits(), want.second.to_bits())
-            );
         }
     }
 
@@ -306,10 +407,10 @@ mod tests {
     }
 
     #[test]
-    fn hamerly_bounds_give_plain_lloyd_centres() {
+    fn group_bounds_give_plain_lloyd_centres() {
         let mut rng = crate::rng::stream(5, &[1]);
         let x: Vec<f64> = (0..3000).map(|_| rng.random::<f64>()).collect();
-        for (k, it) in [(7, 4), (40, 12), (100, 30)] {
+        for (k, it) in [(7, 4), (40, 12), (100, 30), (300, 20)] {
             let fast = KMeans::new(k).seed(9).max_iterations(it).fit(&x, 3).unwrap();
             let slow = lloyd(&x, 3, k, 9, it);
             for (a, b) in fast.iter().zip(&slow) {
