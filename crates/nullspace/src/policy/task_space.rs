@@ -329,7 +329,7 @@ impl TaskSpaceModel {
             let n = x.len() / p;
             let mut ys = Vec::with_capacity(n * dy);
             for xi in x.chunks_exact(p) {
-                ys.extend(model.features(xi, &model.robot.frames(&xi[..q])));
+                ys.extend(model.features(xi, model.frames_at(xi).as_ref()));
             }
             model.rbf = Some(Rbf::fit(&ys, dy, k, seed)?);
         }
@@ -367,17 +367,26 @@ impl TaskSpaceModel {
         }
     }
 
-    /// `y(x)` from the state and its kinematics.
-    fn features(&self, x: &[f64], frames: &crate::robot::Frames) -> Vec<f64> {
+    /// The kinematics at state `x`, or `None` when neither `J_F` nor `y` reads them (joint frame,
+    /// joint features).
+    fn frames_at(&self, x: &[f64]) -> Option<crate::robot::Frames> {
+        let needed = self.spec.frame != Frame::Joint || !matches!(self.spec.features, Features::Joints);
+        needed.then(|| self.robot.frames(&x[..self.robot.dof()]))
+    }
+
+    /// `y(x)` from the state and its kinematics ([`TaskSpaceModel::frames_at`]).
+    fn features(&self, x: &[f64], frames: Option<&crate::robot::Frames>) -> Vec<f64> {
         let q = self.robot.dof();
-        let pose = &frames.pose;
+        let pose = || &frames.expect("the kinematics of pose features are computed").pose;
         match self.spec.features {
             Features::Joints => x[..q].to_vec(),
             Features::ToolPose => {
+                let pose = pose();
                 let (t, ex, ey) = (pose.translation, pose.x_axis(), pose.y_axis());
                 vec![t.x, t.y, t.z, ex.x, ex.y, ex.z, ey.x, ey.y, ey.z]
             }
             Features::Point { frame, xy } => {
+                let pose = pose();
                 let tp = self.task_points.as_ref().expect("checked in new");
                 let d: Vector3<f64> = tp.world(x) - pose.translation;
                 let d = if frame == Frame::Tool { pose.rotation.transpose() * d } else { d };
@@ -398,14 +407,15 @@ impl TaskSpaceModel {
         }
     }
 
-    /// `J_F(q)⁺` (`Q×r`), damped.
-    fn inverse(&self, frames: &crate::robot::Frames) -> DMatrix<f64> {
+    /// `J_F(q)⁺` (`Q×r`), damped, from the kinematics ([`TaskSpaceModel::frames_at`]).
+    fn inverse(&self, frames: Option<&crate::robot::Frames>) -> DMatrix<f64> {
         let q = self.robot.dof();
-        let j = frames.jacobian();
-        let rt = frames.pose.rotation.transpose();
         match self.spec.frame {
             Frame::Joint => DMatrix::identity(q, q),
             frame => {
+                let frames = frames.expect("the kinematics of a task frame are computed");
+                let j = frames.jacobian();
+                let rt = frames.pose.rotation.transpose();
                 let mut jf = DMatrix::zeros(self.spec.rows.len(), q);
                 for (i, &r) in self.spec.rows.iter().enumerate() {
                     let block = if r < 3 { 0 } else { 3 };
@@ -447,9 +457,9 @@ impl LinearModel for TaskSpaceModel {
     /// `V_ik`), column `rK + a(Q+1) + j` is `q̄_j e_a` (parameter `L_aj`).
     fn design(&self, x: &[f64], g: &mut [f64]) {
         let (q, d) = (self.q(), self.dim());
-        let frames = self.robot.frames(&x[..q]);
-        let jinv = self.inverse(&frames);
-        let psi = self.basis(&self.features(x, &frames));
+        let frames = self.frames_at(x);
+        let jinv = self.inverse(frames.as_ref());
+        let psi = self.basis(&self.features(x, frames.as_ref()));
         let (r, k) = (jinv.ncols(), psi.len());
         g.iter_mut().for_each(|v| *v = 0.0);
         for a in 0..q {
@@ -470,16 +480,17 @@ impl LinearModel for TaskSpaceModel {
     fn kron_blocks(&self) -> Vec<KronBlock> {
         let q = self.q();
         vec![
-            KronBlock { rows: self.task_dim(), features: self.basis_dim(), identity: false },
+            // the joint frame's J_F⁺ is I_Q
+            KronBlock { rows: self.task_dim(), features: self.basis_dim(), identity: self.spec.frame == Frame::Joint },
             KronBlock { rows: q, features: q + 1, identity: true },
         ]
     }
 
     fn kron_design(&self, x: &[f64], b: &mut [f64], phi: &mut [f64]) {
         let q = self.q();
-        let frames = self.robot.frames(&x[..q]);
-        let jinv = self.inverse(&frames);
-        let psi = self.basis(&self.features(x, &frames));
+        let frames = self.frames_at(x);
+        let jinv = self.inverse(frames.as_ref());
+        let psi = self.basis(&self.features(x, frames.as_ref()));
         let (r, k) = (jinv.ncols(), psi.len());
         for a in 0..q {
             for i in 0..r {
