@@ -293,8 +293,9 @@ impl KMeans {
                         let old = (*ai, *ui);
                         // the groups that may hold a nearer centre, in order (ties keep the
                         // lower index)
+                        let mut best_dist = *ui;
                         for g in 0..t {
-                            seen[g] = lbi[g] < best.1.sqrt();
+                            seen[g] = lbi[g] < best_dist;
                             if seen[g] {
                                 columns.fill(g, pt(i), buf);
                                 for (pos, j) in columns.group(g) {
@@ -303,6 +304,7 @@ impl KMeans {
                                         best = (j, d);
                                     }
                                 }
+                                best_dist = best.1.sqrt();
                             }
                         }
                         // tight bounds of the groups examined (every centre but the assigned
@@ -321,7 +323,7 @@ impl KMeans {
                                 lbi[g] = lbi[g].min(old.1);
                             }
                         }
-                        (*ai, *ui) = (best.0, best.1.sqrt());
+                        (*ai, *ui) = (best.0, best_dist);
                         usize::from(best.0 != old.0)
                     },
                 )

@@ -73,25 +73,6 @@ pub fn pinv_and_projection(a: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
     svd_pinv_and_projection(a)
 }
 
-/// The constrained action `A⁺b + N v` (thesis eq. 2.3) written over `u`, without forming `A⁺` or
-/// `N` when `A` is well conditioned ([`RowBasis::constrained_into`]); `basis` and `c` are
-/// scratch reused between calls.
-fn constrained_action_into(
-    a: &DMatrix<f64>,
-    b: &DVector<f64>,
-    v: &DVector<f64>,
-    basis: &mut RowBasis,
-    c: &mut DVector<f64>,
-    u: &mut DVector<f64>,
-) {
-    if basis.factor(a) {
-        basis.constrained_into(b, v, u, c);
-    } else {
-        let (pinv, n) = svd_pinv_and_projection(a);
-        *u = pinv * b + n * v;
-    }
-}
-
 /// [`pinv_and_projection`] by one SVD of `A`, singular values below `PINV_RTOL·σ_max` dropped.
 fn svd_pinv_and_projection(a: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
     let (s, q) = a.shape();
@@ -135,7 +116,28 @@ struct Workspace {
     task: DVector<f64>,
 }
 
+/// The task part `A⁺b` (thesis eq. 2.3) written over `out`, from the row basis of `A` or, where
+/// [`Workspace::factor`] fell back to it, the SVD's `A⁺`; `c` is scratch.
+fn task_part(
+    basis: &RowBasis,
+    svd_pinv: Option<&DMatrix<f64>>,
+    b: &DVector<f64>,
+    c: &mut DVector<f64>,
+    out: &mut DVector<f64>,
+) {
+    match svd_pinv {
+        None => basis.pinv_times_into(b, out, c),
+        Some(pinv) => *out = pinv * b,
+    }
+}
+
 impl Workspace {
+    /// Factors `A` into the row basis; where `A` is too ill-conditioned for it, the SVD's `A⁺`
+    /// and `N` instead ([`pinv_and_projection`]'s rule).
+    fn factor(&mut self) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
+        (!self.basis.factor(&self.a)).then(|| svd_pinv_and_projection(&self.a))
+    }
+
     /// A workspace whose kinematics are those of `q`.
     fn new(chain: &Chain, q: &[f64]) -> Self {
         Workspace {
@@ -237,13 +239,11 @@ impl<'a> Rollout<'a> {
     fn step_projections(&self, state: &[f64], phi_a: &DMatrix<f64>, w: &mut Workspace) -> Result<Option<DMatrix<f64>>> {
         self.constraint.matrix_into(&w.kin, &mut w.a);
         self.constraint.task_into(&w.kin, &mut w.b);
-        if w.basis.factor(&w.a) {
-            w.basis.projection_into(&mut w.n);
-            w.basis.pinv_times_into(&w.b, &mut w.task, &mut w.c);
-        } else {
-            let (pinv, n) = svd_pinv_and_projection(&w.a);
-            w.task = pinv * &w.b;
-            w.n = n;
+        let svd = w.factor();
+        task_part(&w.basis, svd.as_ref().map(|(pinv, _)| pinv), &w.b, &mut w.c, &mut w.task);
+        match svd {
+            None => w.basis.projection_into(&mut w.n),
+            Some((_, n)) => w.n = n,
         }
         self.projection.map(|p| p.projection(state, &w.kin, phi_a)).transpose()
     }
@@ -256,13 +256,14 @@ impl<'a> Rollout<'a> {
         w.v += eps;
         self.constraint.matrix_into(&w.kin, &mut w.a);
         self.constraint.task_into(&w.kin, &mut w.b);
-        match self.projection {
-            None => constrained_action_into(&w.a, &w.b, &w.v, &mut w.basis, &mut w.c, &mut w.u),
-            Some(p) => {
+        let svd = w.factor();
+        match (self.projection, &svd) {
+            // A⁺b + N v without forming A⁺ or N
+            (None, None) => w.basis.constrained_into(&w.b, &w.v, &mut w.u, &mut w.c),
+            (None, Some((pinv, n))) => w.u = pinv * &w.b + n * &w.v,
+            (Some(p), svd) => {
                 let learnt = p.projection(state, &w.kin, &self.constraint.phi_a(&w.kin))?;
-                // A⁺b is the constrained action of v = 0
-                let zero = DVector::zeros(w.v.len());
-                constrained_action_into(&w.a, &w.b, &zero, &mut w.basis, &mut w.c, &mut w.u);
+                task_part(&w.basis, svd.as_ref().map(|(pinv, _)| pinv), &w.b, &mut w.c, &mut w.u);
                 w.u += learnt * &w.v;
             }
         }
