@@ -276,7 +276,8 @@ pub(crate) fn check_group_actions(
         )));
     }
     // in parallel, the first bad sample in `idx` order (the message a sequential scan gives)
-    let finite = |v: &[f64]| v.iter().all(|a| a.is_finite());
+    // without an early exit, so that the scan vectorises (the data are finite but for a mistake)
+    let finite = |v: &[f64]| v.iter().fold(true, |ok, a| ok & a.is_finite());
     let reads_state = phi.reads_state();
     let bad = idx
         .par_iter()

@@ -383,25 +383,37 @@ impl ConstraintGroup {
 }
 
 /// Turns the `s` rows of `a` (row-major, `s×q`) in place into an orthonormal basis of their span
-/// by classical Gram–Schmidt with one re-orthogonalisation ("twice is enough"); returns the
-/// basis size. A row whose remainder falls below `1e-10` of its norm adds nothing (rank
-/// deficiency, as [`null_space_projection`]'s cut-off).
+/// by Gram–Schmidt, each row orthogonalised against the basis so far and a second time where
+/// the first pass cancelled much of it (the DGKS criterion: its remainder below `1/√2` of its
+/// norm; "twice is enough"); returns the basis size. A row whose remainder falls below `1e-10`
+/// of its norm adds nothing (rank deficiency, as [`null_space_projection`]'s cut-off).
 fn orthonormalise_rows(a: &mut [f64], q: usize) -> usize {
+    let norm2 = |w: &[f64]| w.iter().map(|x| x * x).sum::<f64>();
     let s = a.len() / q;
     let mut r = 0;
     for k in 0..s {
         let (done, rest) = a.split_at_mut(k * q);
         let v = &mut rest[..q];
-        let norm0 = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let first = norm2(v);
+        let mut left = first;
         for _ in 0..2 {
+            if r == 0 {
+                break;
+            }
             for b in done[..r * q].chunks_exact(q) {
                 let d: f64 = b.iter().zip(v.iter()).map(|(x, y)| x * y).sum();
                 v.iter_mut().zip(b).for_each(|(x, y)| *x -= d * y);
             }
+            let before = left;
+            left = norm2(v);
+            if left > 0.5 * before {
+                break;
+            }
         }
-        let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
-        if norm > 1e-10 * norm0 && norm > 0.0 {
-            v.iter_mut().for_each(|x| *x /= norm);
+        // ‖v‖ > 1e-10 ‖v₀‖, compared squared
+        if left > 1e-20 * first && left > 0.0 {
+            let inv = 1.0 / left.sqrt();
+            v.iter_mut().for_each(|x| *x *= inv);
             if r < k {
                 a.copy_within(k * q..(k + 1) * q, r * q);
             }

@@ -202,14 +202,21 @@ impl Dataset {
                 )));
             }
         }
+        // each column's whole length reserved first: no reallocation while copying
         fn cat(parts: &[Dataset], f: impl Fn(&Dataset) -> Option<&Vec<f64>>) -> Option<Vec<f64>> {
-            let mut out = Vec::new();
+            let mut out = Vec::with_capacity(parts.iter().map(|d| f(d).map_or(0, Vec::len)).sum());
             for d in parts {
                 out.extend_from_slice(f(d)?);
             }
             Some(out)
         }
-        let mut labels = Labels::default();
+        let n: usize = parts.iter().map(Dataset::len).sum();
+        let mut labels = Labels {
+            constraint: Vec::with_capacity(n),
+            pose: Vec::with_capacity(n),
+            trajectory: Vec::with_capacity(n),
+            step: Vec::with_capacity(n),
+        };
         for d in parts {
             labels.constraint.extend_from_slice(&d.labels.constraint);
             labels.pose.extend_from_slice(&d.labels.pose);
@@ -219,8 +226,8 @@ impl Dataset {
         Ok(Dataset {
             p,
             q,
-            x: parts.iter().flat_map(|d| d.x.iter().copied()).collect(),
-            u: parts.iter().flat_map(|d| d.u.iter().copied()).collect(),
+            x: cat(parts, |d| Some(&d.x)).unwrap_or_default(),
+            u: cat(parts, |d| Some(&d.u)).unwrap_or_default(),
             u_full: cat(parts, |d| d.u_full.as_ref()),
             pi: cat(parts, |d| d.pi.as_ref()),
             n: cat(parts, |d| d.n.as_ref()),
