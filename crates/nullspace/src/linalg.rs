@@ -304,6 +304,90 @@ pub fn pairwise_dist2(a: &[f64], b: &[f64], p: usize) -> DMatrix<f64> {
 /// (and with its own loops otherwise); [`pairwise_dist2`] follows the same rule.
 const GEMM_MIN_DIM: usize = 5;
 
+/// Columns per panel of [`cholesky_solve`]: a panel is factored column by column, the rest of the
+/// matrix is updated by one matrix product per block column. (16 was the fastest of 8 to 96 for
+/// sizes 56 to 472 here: 1.3× nalgebra's unblocked factorisation and solve at 56, 2.6× at 203,
+/// 4.2× at 472.)
+const CHOLESKY_PANEL: usize = 16;
+
+/// The solution of `H θ = g` for a symmetric positive definite `H` (lower triangle read) by the
+/// Cholesky factorisation `H = L Lᵀ`, blocked: each panel of [`CHOLESKY_PANEL`] columns is
+/// factored column by column (`l_jj = √(h_jj − Σ_k l_jk²)`, `l_ij = (h_ij − Σ_k l_ik l_jk) / l_jj`),
+/// and the trailing lower triangle is updated by `H₂₂ ← H₂₂ − L₂₁ L₂₁ᵀ` as matrix products
+/// (matrixmultiply), then `L y = g`, `Lᵀ θ = y`. `None` where a pivot is not positive (not
+/// positive definite to rounding, or not finite), like nalgebra's `cholesky`.
+pub fn cholesky_solve(mut h: DMatrix<f64>, g: &DVector<f64>) -> Option<DVector<f64>> {
+    let n = h.nrows();
+    if h.ncols() != n || g.len() != n {
+        return None;
+    }
+    let a = h.as_mut_slice();
+    for k0 in (0..n).step_by(CHOLESKY_PANEL) {
+        let k1 = (k0 + CHOLESKY_PANEL).min(n);
+        // the panel's columns k0..k1, rows j..n, from the columns before it within the panel
+        for j in k0..k1 {
+            let (before, rest) = a.split_at_mut(j * n);
+            let col = &mut rest[j..n];
+            for k in k0..j {
+                let ck = &before[k * n + j..(k + 1) * n];
+                let f = ck[0];
+                col.iter_mut().zip(ck).for_each(|(x, &y)| *x -= f * y);
+            }
+            let d = col[0];
+            if !(d > 0.0 && d.is_finite()) {
+                return None;
+            }
+            let r = d.sqrt();
+            col[0] = r;
+            let inv = 1.0 / r;
+            col[1..].iter_mut().for_each(|x| *x *= inv);
+        }
+        // H[i, j] −= Σ_{k in panel} L[i, k] L[j, k] for j ≥ k1, i ≥ j, one product per block column
+        for j0 in (k1..n).step_by(CHOLESKY_PANEL) {
+            let j1 = (j0 + CHOLESKY_PANEL).min(n);
+            let (rows, cols, depth) = (n - j0, j1 - j0, k1 - k0);
+            let ptr = a.as_mut_ptr();
+            // SAFETY: column-major n×n storage of `a`; the left operand is L[j0..n, k0..k1]
+            // (strides 1, n), the right one L[j0..j1, k0..k1]ᵀ (strides n, 1), the destination
+            // H[j0..n, j0..j1] (strides 1, n): all in bounds, and the destination's columns
+            // j0..j1 ≥ k1 do not overlap the operands' columns k0..k1.
+            unsafe {
+                matrixmultiply::dgemm(
+                    rows,
+                    depth,
+                    cols,
+                    -1.0,
+                    ptr.add(k0 * n + j0),
+                    1,
+                    n as isize,
+                    ptr.add(k0 * n + j0),
+                    n as isize,
+                    1,
+                    1.0,
+                    ptr.add(j0 * n + j0),
+                    1,
+                    n as isize,
+                );
+            }
+        }
+    }
+    // L y = g, column by column; then Lᵀ θ = y, row by row of Lᵀ (columns of L)
+    let mut x = g.clone();
+    let v = x.as_mut_slice();
+    for j in 0..n {
+        let col = &a[j * n + j..(j + 1) * n];
+        v[j] /= col[0];
+        let yj = v[j];
+        v[j + 1..].iter_mut().zip(&col[1..]).for_each(|(x, &l)| *x -= yj * l);
+    }
+    for j in (0..n).rev() {
+        let col = &a[j * n + j..(j + 1) * n];
+        let s: f64 = col[1..].iter().zip(&v[j + 1..]).map(|(l, x)| l * x).sum();
+        v[j] = (v[j] - s) / col[0];
+    }
+    Some(x)
+}
+
 /// Copies a slice into a column vector.
 pub fn to_vector(s: &[f64]) -> DVector<f64> {
     DVector::from_column_slice(s)
@@ -312,6 +396,44 @@ pub fn to_vector(s: &[f64]) -> DVector<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A symmetric positive definite matrix `BᵀB + εI` of size `n` with entries from a fixed
+    /// sequence, and its condition spread by scaling rows of `B`.
+    fn spd(n: usize, eps: f64) -> DMatrix<f64> {
+        let b = DMatrix::from_fn(n + 3, n, |i, j| (((i * 7 + j * 13) % 17) as f64 - 8.0) * (1.0 + (i % 5) as f64));
+        b.transpose() * b + DMatrix::identity(n, n) * eps
+    }
+
+    /// The blocked factorisation solves what nalgebra's Cholesky solves, to rounding, across
+    /// panel boundaries; the upper triangle is not read; non-definite input is `None`.
+    #[test]
+    fn blocked_cholesky_solves_like_nalgebras() {
+        for n in [1, 2, 5, 15, 16, 17, 47, 48, 49, 130, 301] {
+            let h = spd(n, 1e-3 * n as f64);
+            let g = DVector::from_fn(n, |i, _| ((i * 31) % 11) as f64 - 5.0);
+            let want = h.clone().cholesky().expect("definite").solve(&g);
+            let mut upper_garbage = h.clone();
+            for j in 0..n {
+                for i in 0..j {
+                    upper_garbage[(i, j)] = f64::NAN;
+                }
+            }
+            let got = cholesky_solve(upper_garbage, &g).expect("definite");
+            let err = (&got - &want).norm() / want.norm();
+            assert!(err < 1e-9, "n = {n}: relative difference {err:e}");
+            // and it solves the system: residual at rounding of ‖H‖‖θ‖
+            let res = (&h * &got - &g).norm() / (h.norm() * got.norm());
+            assert!(res < 1e-13, "n = {n}: relative residual {res:e}");
+        }
+        let mut h = spd(60, 1.0);
+        h[(50, 50)] = -1e6;
+        assert!(cholesky_solve(h, &DVector::zeros(60)).is_none());
+        assert!(cholesky_solve(DMatrix::zeros(3, 3), &DVector::zeros(3)).is_none());
+        let mut h = spd(4, 1.0);
+        h[(2, 1)] = f64::NAN;
+        assert!(cholesky_solve(h, &DVector::zeros(4)).is_none());
+        assert!(cholesky_solve(spd(3, 1.0), &DVector::zeros(4)).is_none());
+    }
 
     /// The in-place product gives nalgebra's matrix product bit for bit, above and below
     /// nalgebra's own small-size rule.

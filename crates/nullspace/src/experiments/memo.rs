@@ -54,7 +54,14 @@ impl Digest {
     /// Adds the bits of every value of `v`, and its length.
     pub fn floats(mut self, v: &[f64]) -> Self {
         v.len().hash(&mut self.0);
-        v.iter().for_each(|x| x.to_bits().hash(&mut self.0));
+        // the bits as bytes, one `write` per chunk of values rather than one per value
+        let mut bytes = [0u8; 8 * 512];
+        for chunk in v.chunks(512) {
+            for (b, x) in bytes.chunks_exact_mut(8).zip(chunk) {
+                b.copy_from_slice(&x.to_bits().to_le_bytes());
+            }
+            self.0.write(&bytes[..8 * chunk.len()]);
+        }
         self
     }
 

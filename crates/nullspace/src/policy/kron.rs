@@ -99,12 +99,11 @@ pub(crate) fn scatter(
                     let b = &bm[n * bw + boff[i]..n * bw + boff[i] + q * ri];
                     let r = &sr[n * (q * q + q) + q * q..(n + 1) * (q * q + q)];
                     let f = &phi[n * fw + foff[i]..n * fw + foff[i] + ki];
-                    for a in 0..ri {
+                    let gi = &mut g.as_mut_slice()[off[i]..off[i] + ri * ki];
+                    for (a, ga) in gi.chunks_exact_mut(ki.max(1)).enumerate() {
                         let br: f64 =
                             if blocks[i].identity { r[a] } else { (0..q).map(|e| b[e * ri + a] * r[e]).sum() };
-                        for (k, &fk) in f.iter().enumerate() {
-                            g[off[i] + a * ki + k] += br * fk;
-                        }
+                        ga.iter_mut().zip(f).for_each(|(o, &fk)| *o += br * fk);
                     }
                 }
                 for j in i..nblk {

@@ -230,8 +230,8 @@ pub fn ridge_solve(h: &DMatrix<f64>, g: &DVector<f64>, lambda: f64) -> DVector<f
     for e in 0..d {
         hr[(e, e)] += (lambda + 1e-14) * mean;
     }
-    match hr.clone().cholesky() {
-        Some(c) => c.solve(g),
+    match crate::linalg::cholesky_solve(hr.clone(), g) {
+        Some(theta) => theta,
         None => super::objective::pinv_solve(hr, g, 1e-14),
     }
 }

@@ -162,12 +162,17 @@ pub(crate) fn sample_terms(
     let q = u.len();
     match (method, projection) {
         (Method::Lwcp, Some(nm)) => {
-            // S = ÑᵀÑ, r = Ñᵀu
+            // S = ÑᵀÑ, r = Ñᵀu as inner products of Ñ's columns (contiguous: column-major);
+            // entry (b, a) sums the same products in the same order as (a, b), so it is mirrored
+            let cols = nm.as_slice();
             for a in 0..q {
-                for b in 0..q {
-                    s[a * q + b] = (0..q).map(|k| nm[(k, a)] * nm[(k, b)]).sum();
+                let ca = &cols[a * q..(a + 1) * q];
+                for b in a..q {
+                    let v: f64 = ca.iter().zip(&cols[b * q..(b + 1) * q]).map(|(x, y)| x * y).sum();
+                    s[a * q + b] = v;
+                    s[b * q + a] = v;
                 }
-                r[a] = (0..q).map(|k| nm[(k, a)] * u[k]).sum();
+                r[a] = ca.iter().zip(u).map(|(x, y)| x * y).sum();
             }
             true
         }
@@ -239,8 +244,8 @@ impl Solver {
                 for e in 0..dim {
                     hr[(e, e)] += lambda * scale;
                 }
-                match hr.cholesky() {
-                    Some(c) => c.solve(g),
+                match crate::linalg::cholesky_solve(hr, g) {
+                    Some(b) => b,
                     None => pinv_solve(h, g, lambda.max(1e-12)),
                 }
             }
