@@ -153,9 +153,10 @@ impl PolicyLearner {
                     )));
                 }
                 // Fields given by hand can miss the data; every model would then be fitted on
-                // nothing and the policy be zero everywhere.
-                let reach = data.x.par_chunks(p).map(|x| f.max_weight(x)).reduce(|| 0.0, f64::max);
-                if reach < o.min_weight {
+                // nothing and the policy be zero everywhere. (One state within reach settles it;
+                // the largest weight is computed for the message only.)
+                if !data.x.par_chunks(p).any(|x| f.max_weight(x) >= o.min_weight) {
+                    let reach = data.x.par_chunks(p).map(|x| f.max_weight(x)).reduce(|| 0.0, f64::max);
                     return Err(Error::InsufficientData(format!(
                         "no training state weighs {} or more in any of the {} given receptive fields (largest \
                          weight {reach:.3e}): the centres and var miss the data",
