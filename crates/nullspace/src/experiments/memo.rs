@@ -51,17 +51,11 @@ impl Memo {
 pub struct Digest(std::collections::hash_map::DefaultHasher);
 
 impl Digest {
-    /// Adds the bits of every value of `v`, and its length.
+    /// Adds the bits of every value of `v`, and its length, through [`fold_words`] (several
+    /// times faster than feeding each value to the keyed hasher; a key digests tens of MB).
     pub fn floats(mut self, v: &[f64]) -> Self {
         v.len().hash(&mut self.0);
-        // the bits as bytes, one `write` per chunk of values rather than one per value
-        let mut bytes = [0u8; 8 * 512];
-        for chunk in v.chunks(512) {
-            for (b, x) in bytes.chunks_exact_mut(8).zip(chunk) {
-                b.copy_from_slice(&x.to_bits().to_le_bytes());
-            }
-            self.0.write(&bytes[..8 * chunk.len()]);
-        }
+        fold_words(v).hash(&mut self.0);
         self
     }
 
@@ -107,6 +101,39 @@ impl Digest {
     }
 }
 
+/// A 128-bit digest of the bits of `v`: four lanes, each taking two values at a time through the
+/// 128-bit "folded multiply" `m(a, b) = lo(a·b) ⊕ hi(a·b)` of wyhash (every input bit reaches
+/// every output bit) and then rotated and multiplied by an odd constant (invertible, so a lane
+/// never forgets what it held); the last values are padded with zeros, and the lanes are folded
+/// together with the count.
+fn fold_words(v: &[f64]) -> (u64, u64) {
+    const K: [u64; 4] = [0xa076_1d64_78bd_642f, 0xe703_7ed1_a0b4_28db, 0x8ebc_6af0_9c88_c6e3, 0x5899_65cc_7537_4cc3];
+    let fold = |a: u64, b: u64| {
+        let r = u128::from(a) * u128::from(b);
+        (r as u64) ^ ((r >> 64) as u64)
+    };
+    let mut lanes = K;
+    let mut take = |c: &[f64]| {
+        for (j, lane) in lanes.iter_mut().enumerate() {
+            let (a, b) = (c[2 * j].to_bits(), c[2 * j + 1].to_bits());
+            *lane = (*lane ^ fold(a ^ K[j], b ^ K[(j + 1) % 4])).rotate_left(29).wrapping_mul(K[(j + 2) % 4] | 1);
+        }
+    };
+    let mut chunks = v.chunks_exact(8);
+    for c in &mut chunks {
+        take(c);
+    }
+    let rest = chunks.remainder();
+    if !rest.is_empty() {
+        let mut padded = [0.0; 8];
+        padded[..rest.len()].copy_from_slice(rest);
+        take(&padded);
+    }
+    let lo = fold(lanes[0] ^ K[1], lanes[1] ^ (v.len() as u64));
+    let hi = fold(lanes[2] ^ K[3], lanes[3] ^ K[0]);
+    (fold(lo ^ K[2], hi ^ K[1]), fold(hi ^ K[0], lo ^ K[3]))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -137,5 +164,19 @@ mod tests {
         assert_ne!(a, Digest::default().floats(&[1.0, 2.0000000000000004]).hex());
         assert_ne!(a, Digest::default().floats(&[1.0]).floats(&[2.0]).hex());
         assert_ne!(Digest::default().floats(&[0.0]).hex(), Digest::default().floats(&[-0.0]).hex());
+        // a trailing zero, and any one flipped bit anywhere in a long vector, give another digest
+        assert_ne!(Digest::default().floats(&[3.0]).hex(), Digest::default().floats(&[3.0, 0.0]).hex());
+        let v: Vec<f64> = (0..37).map(|i| i as f64 * 0.37).collect();
+        let base = Digest::default().floats(&v).hex();
+        let mut seen = std::collections::HashSet::new();
+        for i in 0..v.len() {
+            for bit in [0, 17, 52, 63] {
+                let mut w = v.clone();
+                w[i] = f64::from_bits(w[i].to_bits() ^ (1 << bit));
+                let d = Digest::default().floats(&w).hex();
+                assert_ne!(d, base, "value {i}, bit {bit}");
+                assert!(seen.insert(d), "value {i}, bit {bit}: a digest seen before");
+            }
+        }
     }
 }
