@@ -314,7 +314,7 @@ const CHOLESKY_PANEL: usize = 16;
 /// Cholesky factorisation `H = L Lᵀ`, blocked: each panel of [`CHOLESKY_PANEL`] columns is
 /// factored column by column (`l_jj = √(h_jj − Σ_k l_jk²)`, `l_ij = (h_ij − Σ_k l_ik l_jk) / l_jj`),
 /// and the trailing lower triangle is updated by `H₂₂ ← H₂₂ − L₂₁ L₂₁ᵀ` as matrix products
-/// (matrixmultiply), then `L y = g`, `Lᵀ θ = y`. `None` where a pivot is not positive (not
+/// (matrixmultiply), then `L y = g`, `Lᵀ θ = y` by nalgebra's triangular solves. `None` where a pivot is not positive (not
 /// positive definite to rounding, or not finite), like nalgebra's `cholesky`.
 pub fn cholesky_solve(mut h: DMatrix<f64>, g: &DVector<f64>) -> Option<DVector<f64>> {
     let n = h.nrows();
@@ -371,20 +371,11 @@ pub fn cholesky_solve(mut h: DMatrix<f64>, g: &DVector<f64>) -> Option<DVector<f
             }
         }
     }
-    // L y = g, column by column; then Lᵀ θ = y, row by row of Lᵀ (columns of L)
+    // L y = g, then Lᵀ θ = y: nalgebra's triangular solves, which read the lower triangle only
+    // (the diagonal is positive, checked above)
     let mut x = g.clone();
-    let v = x.as_mut_slice();
-    for j in 0..n {
-        let col = &a[j * n + j..(j + 1) * n];
-        v[j] /= col[0];
-        let yj = v[j];
-        v[j + 1..].iter_mut().zip(&col[1..]).for_each(|(x, &l)| *x -= yj * l);
-    }
-    for j in (0..n).rev() {
-        let col = &a[j * n + j..(j + 1) * n];
-        let s: f64 = col[1..].iter().zip(&v[j + 1..]).map(|(l, x)| l * x).sum();
-        v[j] = (v[j] - s) / col[0];
-    }
+    h.solve_lower_triangular_unchecked_mut(&mut x);
+    h.tr_solve_lower_triangular_unchecked_mut(&mut x);
     Some(x)
 }
 

@@ -202,36 +202,30 @@ impl Dataset {
                 )));
             }
         }
-        // each column's whole length reserved first: no reallocation while copying
-        fn cat(parts: &[Dataset], f: impl Fn(&Dataset) -> Option<&Vec<f64>>) -> Option<Vec<f64>> {
-            let mut out = Vec::with_capacity(parts.iter().map(|d| f(d).map_or(0, Vec::len)).sum());
-            for d in parts {
-                out.extend_from_slice(f(d)?);
-            }
-            Some(out)
+        // every column joined by `concat`, which reserves the whole length first
+        fn joined<T: Copy>(parts: &[Dataset], f: impl Fn(&Dataset) -> &[T]) -> Vec<T> {
+            parts.iter().map(f).collect::<Vec<_>>().concat()
         }
-        let n: usize = parts.iter().map(Dataset::len).sum();
-        let mut labels = Labels {
-            constraint: Vec::with_capacity(n),
-            pose: Vec::with_capacity(n),
-            trajectory: Vec::with_capacity(n),
-            step: Vec::with_capacity(n),
+        fn joined_optional(parts: &[Dataset], f: impl Fn(&Dataset) -> Option<&Vec<f64>>) -> Option<Vec<f64>> {
+            parts.iter().map(|d| f(d).map(Vec::as_slice)).collect::<Option<Vec<_>>>().map(|c| c.concat())
+        }
+        let labels = Labels {
+            constraint: joined(parts, |d| &d.labels.constraint),
+            pose: joined(parts, |d| &d.labels.pose),
+            trajectory: joined(parts, |d| &d.labels.trajectory),
+            step: joined(parts, |d| &d.labels.step),
         };
-        for d in parts {
-            labels.constraint.extend_from_slice(&d.labels.constraint);
-            labels.pose.extend_from_slice(&d.labels.pose);
-            labels.trajectory.extend_from_slice(&d.labels.trajectory);
-            labels.step.extend_from_slice(&d.labels.step);
-        }
         Ok(Dataset {
             p,
             q,
-            x: cat(parts, |d| Some(&d.x)).unwrap_or_default(),
-            u: cat(parts, |d| Some(&d.u)).unwrap_or_default(),
-            u_full: cat(parts, |d| d.u_full.as_ref()),
-            pi: cat(parts, |d| d.pi.as_ref()),
-            n: cat(parts, |d| d.n.as_ref()),
-            phi_a: first.phi_rows().and_then(|t| cat(parts, |d| d.phi_a.as_ref().map(|(_, v)| v)).map(|v| (t, v))),
+            x: joined(parts, |d| &d.x),
+            u: joined(parts, |d| &d.u),
+            u_full: joined_optional(parts, |d| d.u_full.as_ref()),
+            pi: joined_optional(parts, |d| d.pi.as_ref()),
+            n: joined_optional(parts, |d| d.n.as_ref()),
+            phi_a: first
+                .phi_rows()
+                .and_then(|t| joined_optional(parts, |d| d.phi_a.as_ref().map(|(_, v)| v)).map(|v| (t, v))),
             labels,
             // kept only when every part maps its task points the same way
             task_points: first.task_points.clone().filter(|t| parts.iter().all(|d| d.task_points.as_ref() == Some(t))),

@@ -99,10 +99,10 @@ pub(crate) fn scatter(
                     let b = &bm[n * bw + boff[i]..n * bw + boff[i] + q * ri];
                     let r = &sr[n * (q * q + q) + q * q..(n + 1) * (q * q + q)];
                     let f = &phi[n * fw + foff[i]..n * fw + foff[i] + ki];
-                    let gi = &mut g.as_mut_slice()[off[i]..off[i] + ri * ki];
-                    for (a, ga) in gi.chunks_exact_mut(ki.max(1)).enumerate() {
+                    for a in 0..ri {
                         let br: f64 =
                             if blocks[i].identity { r[a] } else { (0..q).map(|e| b[e * ri + a] * r[e]).sum() };
+                        let ga = &mut g.as_mut_slice()[off[i] + a * ki..off[i] + (a + 1) * ki];
                         ga.iter_mut().zip(f).for_each(|(o, &fk)| *o += br * fk);
                     }
                 }
