@@ -5,9 +5,7 @@
 //! then the policy (LWCP on the learnt `Ñ`, or LWCC, §4), and reports the errors of [`crate::metrics`]
 //! on the training data: NPOE per group (eq. 3.25), the constrained error and NCCE (eq. 3.23).
 
-use crate::constraint::{
-    exact, ConstraintEstimator, ConstraintOptions, ForcedAction, PhiSpec, RbfFeatures, TaskFeatures,
-};
+use crate::constraint::{ConstraintSpec, Estimator, PhiSpec, RbfFeatures, TaskFeatures};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::metrics::policy::{consistency_sum, constrained_residual};
@@ -182,28 +180,25 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
             )));
         }
     }
-    let mut copts = ConstraintOptions::with_phi(phi).dim(opts.dim);
-    copts.rbf.seed = opts.seed;
-    copts.robot = robot;
     // The closed form refined on the projection error (constraint::refine): exact fits stay
     // as they are, the others only improve.
-    copts.refine = Some(crate::constraint::RefineOptions::default());
-    let t0 = std::time::Instant::now();
-    let (constraint, projections) = match &task {
-        None => {
-            let constraint = exact(copts).fit(data)?;
-            let projections = constraint.projections(data)?;
-            (constraint, projections)
-        }
-        Some((r, phi_b)) => {
-            // The recorded actions are full actions; N A⁺ = 0, so Ñ(x_n) u_full,n is the
-            // null-space action the policy is learnt from (exact when Ñ = N).
-            owned.u_full = Some(owned.u.clone());
-            let constraint = ForcedAction::new(copts, phi_b.clone(), *r).fit(&owned)?;
-            let projections = constraint.projections(&owned)?;
-            (constraint, projections)
-        }
+    let spec = ConstraintSpec {
+        estimator: if task.is_some() { Estimator::Forced } else { Estimator::ClosedForm },
+        phi: Some(phi),
+        dim: opts.dim,
+        task_features: opts.task_features,
+        robot,
+        seed: opts.seed,
+        ..Default::default()
     };
+    let t0 = std::time::Instant::now();
+    if task.is_some() {
+        // The recorded actions are full actions; N A⁺ = 0, so Ñ(x_n) u_full,n is the
+        // null-space action the policy is learnt from (exact when Ñ = N).
+        owned.u_full = Some(owned.u.clone());
+    }
+    let constraint = spec.fit(&owned, None, &|| {})?.model;
+    let projections = constraint.projections(&owned)?;
     let t_constraint = t0.elapsed().as_secs_f64();
     // The recorded actions, kept for the report; the policy learns from the null-space part.
     let recorded = owned.u.clone();

@@ -17,9 +17,6 @@
 //! floor). On noise-free or policy-noise data the constrained eigenvalues stay at rounding level
 //! either way.
 
-use super::features::FeatureMap;
-use super::scatter::noise_metric;
-use crate::data::Dataset;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
@@ -131,12 +128,6 @@ pub fn whitened_spectrum(d: &DMatrix<f64>, m: &DMatrix<f64>) -> Vec<f64> {
     let c = &li * d * li.transpose();
     let c = (&c + c.transpose()) * 0.5;
     super::scatter::ascending_eigen(&c).0
-}
-
-/// The noise-whitened spectrum ([`whitened_spectrum`]) of the samples `idx`, whose `D/N` is `d`,
-/// with the noise metric `M = mean_n Φ_A Φ_Aᵀ` of the same samples.
-pub fn group_whitened_spectrum(data: &Dataset, idx: &[usize], map: &FeatureMap<'_>, d: &DMatrix<f64>) -> Vec<f64> {
-    whitened_spectrum(d, &(noise_metric(data, idx, map) / idx.len() as f64))
 }
 
 #[cfg(test)]

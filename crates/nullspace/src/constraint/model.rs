@@ -7,7 +7,6 @@ use super::features::{FeatureMap, PhiSpec};
 use crate::cluster::Rbf;
 use crate::data::Dataset;
 use crate::error::{Error, Result};
-use crate::linalg::null_space_projection;
 use crate::metrics::projection::{self, ProjectionErrors};
 use crate::robot::Robot;
 use nalgebra::DMatrix;
@@ -116,6 +115,9 @@ pub struct ConstraintGroup {
     /// The candidates `rbf:auto` scored by cross-validated NPOE and its choice
     /// (`constraint::selection`).
     pub selection: Option<super::selection::Selection>,
+    /// The rank of `Φ_A`'s rows over the group's samples when it is below `T` (rows zero or
+    /// dependent there, left out of the estimate: `constraint::closed_form::FeatureSpan`).
+    pub feature_rank: Option<usize>,
 }
 
 /// The file layout of a [`ConstraintGroup`] (docs/constraint.md): the estimate's parts as
@@ -146,6 +148,8 @@ struct GroupFile {
     objectives: Option<super::refine::Objectives>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     selection: Option<super::selection::Selection>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    feature_rank: Option<usize>,
 }
 
 impl TryFrom<GroupFile> for ConstraintGroup {
@@ -174,6 +178,7 @@ impl TryFrom<GroupFile> for ConstraintGroup {
             estimate,
             objectives: f.objectives,
             selection: f.selection,
+            feature_rank: f.feature_rank,
         })
     }
 }
@@ -203,6 +208,7 @@ impl From<ConstraintGroup> for GroupFile {
             angle_rbf,
             objectives: g.objectives,
             selection: g.selection,
+            feature_rank: g.feature_rank,
         }
     }
 }
@@ -254,7 +260,22 @@ impl ConstraintGroup {
             estimate: GroupEstimate::Fixed,
             objectives: None,
             selection: None,
+            feature_rank: None,
         }
+    }
+
+    /// The note a report gives when rows of `Φ_A` were left out of the estimate, or `None`.
+    pub fn feature_note(&self) -> Option<String> {
+        self.feature_rank.map(|r| {
+            format!(
+                "group {}: {} of the T = {} rows of Phi_A ({}) are zero or dependent over the group's samples and are \
+                 left out: Λ̃ is learnt in their rank-{r} span",
+                self.constraint,
+                self.t.saturating_sub(r),
+                self.t,
+                self.phi
+            )
+        })
     }
 
     /// The feature map this group evaluates `Φ_A` with (`robot`: the model's, for Jacobians).
@@ -287,9 +308,9 @@ impl ConstraintGroup {
         }
     }
 
-    /// `Ñ` for `Φ_A(x)` already evaluated (`T×Q`): `I − (Λ̃Φ_A)⁺(Λ̃Φ_A)`.
+    /// `Ñ` for `Φ_A(x)` already evaluated (`T×Q`): `I − (Λ̃Φ_A)⁺(Λ̃Φ_A)` ([`null_space_of`]).
     fn projection_from(lambda: &DMatrix<f64>, phi: &DMatrix<f64>) -> DMatrix<f64> {
-        null_space_projection(&(lambda * phi))
+        null_space_of(&(lambda * phi))
     }
 
     fn validate(&self, p: usize, q: usize, robot: Option<&Robot>) -> Result<()> {
@@ -382,14 +403,36 @@ impl ConstraintGroup {
     }
 }
 
+/// `Ñ = I − EᵀE` of a constraint matrix `A = Λ̃Φ_A(x)` (`S×Q`), `E` the orthonormal basis of its
+/// rows by [`orthonormalise_rows`]: the one projection every use of a constraint model computes
+/// (fitting scores, `evaluate`, `predict`, `rollout`, bundles, Python), with its one rank rule.
+pub fn null_space_of(a: &DMatrix<f64>) -> DMatrix<f64> {
+    let q = a.ncols();
+    let mut rows: Vec<f64> = (0..a.nrows()).flat_map(|r| (0..q).map(move |c| a[(r, c)])).collect();
+    let rank = orthonormalise_rows(&mut rows, q);
+    let mut n = DMatrix::identity(q, q);
+    for b in rows[..rank * q].chunks_exact(q) {
+        for i in 0..q {
+            for j in 0..q {
+                n[(i, j)] -= b[i] * b[j];
+            }
+        }
+    }
+    n
+}
+
 /// Turns the `s` rows of `a` (row-major, `s×q`) in place into an orthonormal basis of their span
 /// by Gram–Schmidt, each row orthogonalised against the basis so far and a second time where
 /// the first pass cancelled much of it (the DGKS criterion: its remainder below `1/√2` of its
-/// norm; "twice is enough"); returns the basis size. A row whose remainder falls below `1e-10`
-/// of its norm adds nothing (rank deficiency, as [`null_space_projection`]'s cut-off).
+/// norm; "twice is enough"); returns the basis size. The rank rule: a row whose remainder falls
+/// to [`crate::linalg::PINV_RTOL`] of the largest row's norm or below adds nothing (as the
+/// pseudo-inverse's cut-off relative to the largest singular value), so rounding-level rows of
+/// `Λ̃Φ_A` (a `Λ̃` row along a zero row of `Φ_A`) never count as constraints.
 fn orthonormalise_rows(a: &mut [f64], q: usize) -> usize {
     let norm2 = |w: &[f64]| w.iter().map(|x| x * x).sum::<f64>();
     let s = a.len() / q;
+    let largest = a.chunks_exact(q.max(1)).map(norm2).fold(0.0, f64::max);
+    let cut = crate::linalg::PINV_RTOL * crate::linalg::PINV_RTOL * largest;
     let mut r = 0;
     for k in 0..s {
         let (done, rest) = a.split_at_mut(k * q);
@@ -410,8 +453,8 @@ fn orthonormalise_rows(a: &mut [f64], q: usize) -> usize {
                 break;
             }
         }
-        // ‖v‖ > 1e-10 ‖v₀‖, compared squared
-        if left > 1e-20 * first && left > 0.0 {
+        // ‖v‖ > 1e-10 max_k ‖a_k‖ (and of its own norm), compared squared
+        if left > cut && left > 1e-20 * first && left > 0.0 {
             let inv = 1.0 / left.sqrt();
             v.iter_mut().for_each(|x| *x *= inv);
             if r < k {

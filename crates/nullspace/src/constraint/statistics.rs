@@ -17,7 +17,7 @@
 use super::dimension::whitened_spectrum;
 use super::features::{FeatureMap, PhiSpec};
 use super::model::{ConstraintGroup, ConstraintModel, Method};
-use super::scatter::{check_finite, group_scatter, noise_metric, scatter, smallest_rows};
+use super::scatter::{check_finite, group_scatter, noise_metric, scatter};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use nalgebra::DMatrix;
@@ -43,14 +43,15 @@ pub struct GroupStatistics {
 }
 
 impl GroupStatistics {
-    /// The closed form's sums over the samples `idx` of group `label`; `metric`: also `M`.
-    pub fn closed_form(data: &Dataset, label: i64, idx: &[usize], map: &FeatureMap<'_>, metric: bool) -> Self {
+    /// The closed form's sums over the samples `idx` of group `label`, `M` among them (the span
+    /// of `Φ_A`'s rows, and the whitened spectrum when `S` is chosen, are read from it).
+    pub fn closed_form(data: &Dataset, label: i64, idx: &[usize], map: &FeatureMap<'_>) -> Self {
         GroupStatistics {
             label,
             n: idx.len(),
             nonzero: super::any_nonzero_action(&data.u, data.q, idx),
             d: group_scatter(data, idx, map),
-            m: metric.then(|| noise_metric(data, idx, map)),
+            m: Some(noise_metric(data, idx, map)),
             actions: None,
         }
     }
@@ -106,27 +107,38 @@ impl GroupStatistics {
         rule: &super::DimensionRule,
         phi: PhiSpec,
         t: usize,
+        q: usize,
     ) -> Result<ConstraintGroup> {
         let d = self.mean_scatter()?;
         let auto = dim.is_none();
+        // Λ̃ in the span of Φ_A's rows over the samples (zero or dependent rows left out)
+        let span = self.span()?;
+        span.check_dim(self.label, dim.unwrap_or(1), &phi.to_string())?;
         // S not given: read from the noise-whitened spectrum (see `dimension`), kept for the
-        // report. (Given, the metric is not computed: it would double the fit's time.)
-        let (dim, whitened) = match (dim, &self.m) {
-            (Some(s), _) => (s, None),
-            (None, Some(m)) => {
-                let w = whitened_spectrum(&d, &(m / self.n as f64));
-                (rule.choose(&w).dim, Some(w))
+        // report.
+        let (dim, whitened) = match dim {
+            Some(s) => (s, None),
+            None => {
+                let w = whitened_spectrum(&span.restrict(&d), &span.metric);
+                (super::closed_form::auto_dim(rule, &w, q), Some(w))
             }
-            (None, None) => return Err(Error::Invalid("statistics without the noise metric cannot choose S".into())),
         };
-        let (lambda, eigenvalues) = smallest_rows(&d, dim);
+        let (lambda, eigenvalues) = span.smallest_rows(&d, dim);
         Ok(ConstraintGroup {
             dim,
             lambda,
             eigenvalues,
             dim_spectrum: whitened,
+            feature_rank: span.basis.is_some().then_some(span.rank),
             ..ConstraintGroup::base(self.label, Method::ClosedForm, phi, t, self.n, auto)
         })
+    }
+
+    /// The span of `Φ_A`'s rows over the summed samples, from `M`
+    /// ([`super::closed_form::FeatureSpan`]).
+    pub fn span(&self) -> Result<super::closed_form::FeatureSpan> {
+        let m = self.m.as_ref().ok_or_else(|| Error::Invalid("statistics without the noise metric M".into()))?;
+        Ok(super::closed_form::FeatureSpan::of_metric(&(m / self.n.max(1) as f64)))
     }
 }
 

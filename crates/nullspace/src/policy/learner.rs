@@ -43,8 +43,8 @@ impl PolicyOptions {
             method,
             fields: FieldOptions::default(),
             given_fields: None,
-            min_weight: 1e-4,
-            solver: Solver::Pinv { rtol: 1e-3 },
+            min_weight: super::spec::DEFAULT_MIN_WEIGHT,
+            solver: Solver::Pinv { rtol: super::spec::DEFAULT_RTOL },
             zero_action: 1e-9,
             assembly: Assembly::Auto,
         }

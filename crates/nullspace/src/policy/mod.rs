@@ -22,6 +22,7 @@ pub mod objective;
 pub mod parametric;
 pub mod polynomial;
 pub mod select;
+pub mod spec;
 pub mod statistics;
 pub mod task_space;
 
@@ -33,5 +34,6 @@ pub use model::LocalLinearPolicy;
 pub use model_class::ModelClass;
 pub use objective::{Method, Solver};
 pub use parametric::{ParametricModel, ParametricPolicy, ParametricSpec};
+pub use spec::{ModelChoice, PolicyFit, PolicySpec, Stage};
 pub use statistics::{LocalStatistics, ParametricStatistics};
 pub use task_space::{TaskSpaceModel, TaskSpaceSpec};

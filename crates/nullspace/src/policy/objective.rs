@@ -26,13 +26,14 @@ use crate::error::{Error, Result};
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 use serde::{Deserialize, Serialize};
 
-/// The policy-learning objective.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+/// The policy-learning objective (default LWCP).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
     /// Constraint-consistent learning, minimising the inconsistency (thesis eq. 2.14).
     Lwcc,
     /// Constrained policy learning with the learnt (or true) projections (thesis eq. 3.11).
+    #[default]
     Lwcp,
     /// Direct policy learning, regressing the observed actions (thesis eq. 2.8).
     Dpl,

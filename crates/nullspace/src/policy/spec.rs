@@ -1,0 +1,281 @@
+//! What a policy fit is asked for, with the defaults every front end shares: the objective, the
+//! model class (local linear models, a named class of the registry, or `auto`), the regulariser
+//! and the receptive fields. The CLI's `learn-policy` and the Python `PolicyLearner` build a
+//! [`PolicySpec`] and call [`PolicySpec::fit`]; neither holds a default of its own.
+
+use super::fields::{FieldOptions, ReceptiveFields, Weighting};
+use super::file::Policy;
+use super::learner::PolicyLearner;
+use super::objective::{Method, Solver};
+use super::parametric::{ParametricPolicy, ParametricSpec};
+use super::select::{select_auto, Candidate};
+use crate::data::Dataset;
+use crate::error::{Error, Result};
+use crate::robot::Robot;
+use nalgebra::DMatrix;
+use std::fmt;
+use std::str::FromStr;
+use std::time::Instant;
+
+/// Ridge of a named parametric model when none is given.
+pub const DEFAULT_RIDGE: f64 = 1e-7;
+/// Relative eigenvalue cut-off of the local models' pseudo-inverse solve when none is given.
+pub const DEFAULT_RTOL: f64 = 1e-3;
+/// Weight below which a sample is left out of a local model's fit, when none is given.
+pub const DEFAULT_MIN_WEIGHT: f64 = 1e-4;
+/// Receptive-field scale factor `s` (thesis eq. 3.28) when none is given.
+pub const DEFAULT_SCALE: f64 = 1.0;
+
+/// The policy's model class: `auto`, `local`, or a class of the registry by its spec
+/// (`rbf:K`, `poly:D`, `task:…`).
+#[derive(Debug, Clone, PartialEq)]
+pub enum ModelChoice {
+    /// Every candidate of the family scored by leave-one-group-out cross-validation
+    /// ([`select_auto`]).
+    Auto,
+    /// Local linear models on receptive fields (the thesis').
+    Local,
+    /// One parametric model.
+    Named(ParametricSpec),
+}
+
+impl FromStr for ModelChoice {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s.trim() {
+            "auto" => Ok(ModelChoice::Auto),
+            "local" => Ok(ModelChoice::Local),
+            other => Ok(ModelChoice::Named(other.parse()?)),
+        }
+    }
+}
+
+impl fmt::Display for ModelChoice {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ModelChoice::Auto => f.write_str("auto"),
+            ModelChoice::Local => f.write_str("local"),
+            ModelChoice::Named(s) => write!(f, "{s}"),
+        }
+    }
+}
+
+/// Where a policy fit is ([`PolicySpec::fit`]'s progress callback).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    /// Placing the receptive fields (k-means, then the coverage rule).
+    Fields,
+    /// Fitting `n` local models; a [`Stage::Tick`] follows each.
+    Models(u64),
+    /// Scoring the candidates of `auto`.
+    Select,
+    /// Fitting one parametric model.
+    Fit,
+    /// One local model done.
+    Tick,
+}
+
+/// Hyper-parameters of a policy fit. `Default` is what `learn-policy --method lwcp` does with no
+/// other option: `model` auto, every other field at its documented default.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct PolicySpec {
+    /// The objective.
+    pub method: Method,
+    /// The model class; `None`: `local` when an option of local models is given (scale,
+    /// centres, initial centres, normalised weights, min weight, rtol, ridge), else `auto`
+    /// ([`PolicySpec::model_choice`]).
+    pub model: Option<ModelChoice>,
+    /// Field scale `s` (local models; default [`DEFAULT_SCALE`]).
+    pub scale: Option<f64>,
+    /// Given field centres (`M×P` row-major) and variance, instead of k-means.
+    pub fields: Option<(Vec<f64>, f64)>,
+    /// Normalise each sample's weights across models when fitting.
+    pub normalised_weights: bool,
+    /// Number of k-means centres to start from (default: from the data).
+    pub initial_centres: Option<usize>,
+    /// Weight below which a sample is left out of a model (default [`DEFAULT_MIN_WEIGHT`]).
+    pub min_weight: Option<f64>,
+    /// Cut-off of the local pseudo-inverse solve (default [`DEFAULT_RTOL`]).
+    pub rtol: Option<f64>,
+    /// A ridge instead: a Cholesky solve for local models, the regulariser of a named
+    /// parametric model (default [`DEFAULT_RIDGE`]); refused with `auto`, which chooses it.
+    pub ridge: Option<f64>,
+    /// Seed of the k-means draws and of the RBF centres.
+    pub seed: u64,
+    /// The arm whose kinematics task-space models use; `None`: the LWR-III.
+    pub robot: Option<Robot>,
+}
+
+/// A fitted policy and how it was reached.
+#[derive(Debug, Clone)]
+pub struct PolicyFit {
+    /// The policy.
+    pub policy: Policy,
+    /// The model class that was fitted (`auto` resolved to a candidate is still `Auto`).
+    pub model: ModelChoice,
+    /// `auto` was asked for (by default) but the data hold one constraint group, so local
+    /// models were fitted: nothing to leave out.
+    pub single_group: bool,
+    /// `auto`'s candidates, each scored, and the index of the choice.
+    pub selection: Option<(Vec<Candidate>, usize)>,
+    /// Seconds spent placing fields (local models).
+    pub fields_secs: f64,
+    /// Seconds spent fitting (and, for `auto`, selecting).
+    pub fit_secs: f64,
+}
+
+impl PolicySpec {
+    /// The defaults for `method`.
+    pub fn new(method: Method) -> Self {
+        PolicySpec { method, ..Default::default() }
+    }
+
+    /// Whether an option only local linear models have is set.
+    fn has_local_options(&self) -> bool {
+        self.scale.is_some()
+            || self.fields.is_some()
+            || self.initial_centres.is_some()
+            || self.normalised_weights
+            || self.min_weight.is_some()
+            || self.rtol.is_some()
+            || self.ridge.is_some()
+    }
+
+    /// The model class to fit on data with `groups` constraint groups, and whether `auto` fell
+    /// back to `local` for a single group.
+    pub fn model_choice(&self, groups: usize) -> (ModelChoice, bool) {
+        match &self.model {
+            Some(m) => (m.clone(), false),
+            None if self.has_local_options() => (ModelChoice::Local, false),
+            None if groups < 2 => (ModelChoice::Local, true),
+            None => (ModelChoice::Auto, false),
+        }
+    }
+
+    /// Checks the options alone (independent of the data; values are checked where they are used).
+    pub fn check(&self) -> Result<()> {
+        if self.model == Some(ModelChoice::Auto) && self.ridge.is_some() {
+            return Err(Error::Invalid(
+                "--ridge fixes the regulariser, which --model auto chooses by cross-validation; name a model with \
+                 --model"
+                    .into(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The field placement of local models (and of `auto`'s local candidates).
+    fn field_options(&self) -> FieldOptions {
+        FieldOptions {
+            scale: self.scale.unwrap_or(DEFAULT_SCALE),
+            initial_centres: self.initial_centres,
+            seed: self.seed,
+            weighting: if self.normalised_weights { Weighting::Normalised } else { Weighting::Gaussian },
+            ..Default::default()
+        }
+    }
+
+    /// Fits the policy on `data`; `projections` are `Ñ_n` for LWCP. `progress` hears the stages.
+    pub fn fit(
+        &self,
+        data: &Dataset,
+        projections: Option<&[DMatrix<f64>]>,
+        progress: &(dyn Fn(Stage) + Sync),
+    ) -> Result<PolicyFit> {
+        self.check()?;
+        let (model, single_group) = self.model_choice(data.groups().len());
+        let lwr3;
+        let robot = match &self.robot {
+            Some(r) => r,
+            None => {
+                lwr3 = Robot::lwr3();
+                &lwr3
+            }
+        };
+        let method = self.method;
+        let t0 = Instant::now();
+        match &model {
+            ModelChoice::Auto => {
+                progress(Stage::Select);
+                let fields = FieldOptions { seed: self.seed, ..Default::default() };
+                let s = select_auto(data, projections, method, robot, &fields, self.seed)?;
+                let fit_secs = t0.elapsed().as_secs_f64();
+                Ok(PolicyFit {
+                    policy: s.policy,
+                    model,
+                    single_group,
+                    selection: Some((s.candidates, s.chosen)),
+                    fields_secs: 0.0,
+                    fit_secs,
+                })
+            }
+            ModelChoice::Named(spec) => {
+                progress(Stage::Fit);
+                let ridge = self.ridge.unwrap_or(DEFAULT_RIDGE);
+                let built = spec.build(data, robot, self.seed)?;
+                let policy = ParametricPolicy::fit(built, method, ridge, data, projections)?;
+                let fit_secs = t0.elapsed().as_secs_f64();
+                Ok(PolicyFit {
+                    policy: Policy::Parametric(policy),
+                    model,
+                    single_group,
+                    selection: None,
+                    fields_secs: 0.0,
+                    fit_secs,
+                })
+            }
+            ModelChoice::Local => {
+                let solver = match self.ridge {
+                    Some(lambda) => Solver::Ridge { lambda },
+                    None => Solver::Pinv { rtol: self.rtol.unwrap_or(DEFAULT_RTOL) },
+                };
+                let learner =
+                    PolicyLearner::new(method).min_weight(self.min_weight.unwrap_or(DEFAULT_MIN_WEIGHT)).solver(solver);
+                let options = self.field_options();
+                let fields = match &self.fields {
+                    Some((centres, var)) => ReceptiveFields::new(data.p, centres.clone(), *var, options.weighting)?,
+                    None => {
+                        progress(Stage::Fields);
+                        options.fit(&data.x, data.p)?
+                    }
+                };
+                let fields_secs = t0.elapsed().as_secs_f64();
+                let t1 = Instant::now();
+                progress(Stage::Models(fields.len() as u64));
+                let policy = learner.fields(fields).fit_with_progress(data, projections, &|| progress(Stage::Tick))?;
+                Ok(PolicyFit {
+                    policy: Policy::LocalLinear(policy),
+                    model,
+                    single_group,
+                    selection: None,
+                    fields_secs,
+                    fit_secs: t1.elapsed().as_secs_f64(),
+                })
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn models_parse_once_and_print_back() {
+        for s in ["auto", "local", "rbf:10", "poly:2"] {
+            assert_eq!(s.parse::<ModelChoice>().unwrap().to_string(), s);
+        }
+        assert!("nonsense".parse::<ModelChoice>().is_err());
+    }
+
+    #[test]
+    fn the_model_is_auto_unless_a_local_option_or_one_group() {
+        let spec = PolicySpec::new(Method::Lwcp);
+        assert_eq!(spec.model_choice(3), (ModelChoice::Auto, false));
+        assert_eq!(spec.model_choice(1), (ModelChoice::Local, true));
+        let local = PolicySpec { scale: Some(9.0), ..spec.clone() };
+        assert_eq!(local.model_choice(3), (ModelChoice::Local, false));
+        let auto_ridge = PolicySpec { model: Some(ModelChoice::Auto), ridge: Some(1e-3), ..spec };
+        assert!(auto_ridge.check().unwrap_err().to_string().contains("ridge"));
+    }
+}
