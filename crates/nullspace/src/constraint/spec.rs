@@ -100,6 +100,9 @@ impl Default for ConstraintSpec {
     }
 }
 
+/// The forced action's task features and their count `R`.
+pub type TaskSet = (TaskFeatures, usize);
+
 /// A fitted constraint model and how it was reached.
 #[derive(Debug, Clone)]
 pub struct ConstraintFit {
@@ -108,7 +111,7 @@ pub struct ConstraintFit {
     /// The `Φ_A` it was fitted with.
     pub phi: PhiSpec,
     /// The forced action's task features and their count `R`.
-    pub task: Option<(TaskFeatures, usize)>,
+    pub task: Option<TaskSet>,
     /// Seconds per fitted group, in the model's group order.
     pub seconds: Vec<f64>,
 }
@@ -145,7 +148,7 @@ impl ConstraintSpec {
         &self,
         data: &Dataset,
         phi_b: Option<&(Vec<usize>, Vec<f64>)>,
-    ) -> Result<(Box<dyn ConstraintEstimator>, Option<(TaskFeatures, usize)>)> {
+    ) -> Result<(Box<dyn ConstraintEstimator>, Option<TaskSet>)> {
         let options = self.options(data);
         if self.task_features.is_some() && self.estimator != Estimator::Forced {
             return Err(Error::Invalid(format!(
