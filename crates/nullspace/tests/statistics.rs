@@ -66,7 +66,8 @@ fn closed_form_statistics_of_chunks_add_up_and_finish_as_fit() {
         for (a, b) in sum.groups.iter().zip(&all.groups) {
             assert_eq!((a.label, a.n, a.nonzero), (b.label, b.n, b.nonzero));
             assert!(rel(&a.d, &b.d) < 1e-13, "{phi}: D differs by {:e}", rel(&a.d, &b.d));
-            assert_eq!(a.m.is_some(), dim.is_none());
+            // M is always summed: the span of Φ_A's rows (and the automatic S) is read from it
+            assert!(a.m.is_some());
             if let (Some(x), Some(y)) = (&a.m, &b.m) {
                 assert!(rel(x, y) < 1e-13);
             }
