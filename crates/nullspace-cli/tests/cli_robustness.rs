@@ -702,3 +702,77 @@ fn fifos_are_refused_on_every_input_path() {
         &fifo,
     );
 }
+
+/// Runs a command that must end within `secs` seconds (killed and failed otherwise).
+fn within(args: &[&str], dir: &Path, secs: u64) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_nullspace"))
+        .args(args)
+        .current_dir(dir)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed().as_secs() >= secs {
+            child.kill().unwrap();
+            panic!("{args:?} still running after {secs} s");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.wait_with_output().unwrap()
+}
+
+/// A rollout that diverges (a start of 1e308 rad, a policy coefficient of 1e308, noise of 1e300 %,
+/// a surface centre of 1e308 m) stops with one line or a "diverged" row, never hangs in the SVD
+/// and never panics on "Singular value was NaN".
+#[test]
+fn diverging_rollouts_stop_and_never_hang() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    ok(&["demo", "--out", "dm", "--steps", "20", "--surfaces", "3", "--no-plots"], d);
+    let rollout = |policy: &str, more: &[&str]| {
+        let mut args = vec!["rollout", policy, "--steps", "20", "--no-plot", "--out", "r.npz", "--json", "r.json"];
+        args.extend_from_slice(more);
+        args.iter().map(|s| s.to_string()).collect::<Vec<_>>()
+    };
+    let run = |args: Vec<String>| within(&args.iter().map(String::as_str).collect::<Vec<_>>(), d, 60);
+    let one_line = |o: &Output, words: &[&str]| {
+        let err = String::from_utf8_lossy(&o.stderr).trim_end().to_string();
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.lines().count() == 1 && err.starts_with("error: "), "{err}");
+        assert!(words.iter().all(|w| err.contains(w)), "{words:?} not in {err}");
+        assert!(!d.join("r.npz").exists() && !d.join("r.json").exists());
+    };
+    let start = ["--surface", "10,-5,0.1,0.05", "--start", "1e308,0,0,1.5,0,-1.5,0"];
+    one_line(&run(rollout("dm/policy-lwcp.json", &start)), &["start joint 1 is 1e308 rad"]);
+    one_line(&run(rollout("dm/policy-lwcp.json", &["--surface", "10,-5,1e308,0.05"])), &["within 1000 m"]);
+    // A policy coefficient of 1e308: the rollout diverges within a few steps; the run says so
+    // and its paths are NaN, as documented.
+    let policy = std::fs::read_to_string(d.join("dm/policy-lwcp.json")).unwrap();
+    let at = policy.find("\"B\":[[[").expect("a local linear policy") + 7;
+    let end = at + policy[at..].find(',').unwrap();
+    std::fs::write(d.join("big.json"), format!("{}1e308{}", &policy[..at], &policy[end..])).unwrap();
+    let o = run(rollout("big.json", &["--surface", "10,-5,0.1,0.05"]));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&std::fs::read(d.join("r.json")).unwrap()).unwrap();
+    assert_eq!(summary["finished"], 0);
+    assert!(summary["runs"][0]["error"].as_str().unwrap().contains("diverged at step"), "{summary}");
+    let (_, q) = nullspace::data::npz::read_array(&d.join("r.npz"), "q").unwrap();
+    assert!(q.iter().skip(7).all(|v| v.is_nan()), "a diverged path is NaN after its start");
+    // Noise of 1e300 %: the rollouts of `simulate` stop at the first substep out of range.
+    for (recipe, kind) in [("fig-3.8", "policy"), ("table-3.2", "policy"), ("fig-3.8", "observation")] {
+        let args = ["simulate", recipe, "--noise", "1e300", "--noise-kind", kind, "--out", "s.npz"];
+        let o = within(&args, d, 60);
+        let err = String::from_utf8_lossy(&o.stderr).trim_end().to_string();
+        if kind == "observation" && o.status.success() {
+            // sensor noise is not executed: the arm moves as without it, the data are finite
+            let (_, u) = nullspace::data::npz::read_array(&d.join("s.npz"), "U").unwrap();
+            assert!(u.iter().all(|v| v.is_finite()));
+            continue;
+        }
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.lines().count() == 1 && err.contains("diverged at step 0"), "{args:?}: {err}");
+        assert!(!d.join("s.npz").exists());
+    }
+}

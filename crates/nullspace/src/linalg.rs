@@ -1,23 +1,63 @@
-//! Small dense linear-algebra helpers shared by every module: pseudo-inverses and projections.
+//! Small dense linear-algebra helpers shared by every module: pseudo-inverses and projections,
+//! and the guarded iterative decompositions ([`svd`], [`symmetric_eigen`]) every module calls
+//! instead of nalgebra's own.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::linalg::{SymmetricEigen, SVD};
+use nalgebra::{DMatrix, DVector, Dyn};
 
 /// Relative singular-value cut-off used by [`pinv`] and [`null_space_projection`].
 pub const PINV_RTOL: f64 = 1e-10;
 
-/// Moore–Penrose pseudo-inverse `A⁺` by SVD, singular values below `rtol·σ_max` treated as zero.
+/// QR sweeps per dimension after which [`svd`] and [`symmetric_eigen`] give up (both converge in
+/// a few sweeps per value; nalgebra's own loop never gives up, and spins forever on NaN).
+const MAX_SWEEPS_PER_DIM: usize = 1000;
+
+/// The SVD `A = U Σ Vᵀ`, singular values descending, that never hangs and never panics: `None`
+/// when `A` is empty or holds NaN or infinite entries (where nalgebra's iteration never ends or
+/// its sort panics on "Singular value was NaN"), when the iteration does not converge, or when
+/// `Σ` overflows. nalgebra scales `A` by its largest entry, so every finite `A` is safe inside.
+pub fn svd(a: &DMatrix<f64>, u: bool, v: bool) -> Option<SVD<f64, Dyn, Dyn>> {
+    if a.is_empty() || a.iter().any(|x| !x.is_finite()) {
+        return None;
+    }
+    let sweeps = MAX_SWEEPS_PER_DIM * a.nrows().max(a.ncols());
+    let mut svd = SVD::try_new_unordered(a.clone(), u, v, 5.0 * f64::EPSILON, sweeps)?;
+    if svd.singular_values.iter().any(|s| !s.is_finite()) {
+        return None;
+    }
+    svd.sort_by_singular_values();
+    Some(svd)
+}
+
+/// Singular values of `A`, descending; `None` as for [`svd`].
+pub fn singular_values(a: &DMatrix<f64>) -> Option<DVector<f64>> {
+    svd(a, false, false).map(|s| s.singular_values)
+}
+
+/// Eigen-decomposition of the symmetric `M` (its lower triangle read), in nalgebra's order, that
+/// never hangs: `None` when `M` is empty, not square or not finite, when the iteration does not
+/// converge, or when an eigenvalue overflows.
+pub fn symmetric_eigen(m: &DMatrix<f64>) -> Option<SymmetricEigen<f64, Dyn>> {
+    if m.is_empty() || !m.is_square() || m.iter().any(|x| !x.is_finite()) {
+        return None;
+    }
+    let e = SymmetricEigen::try_new(m.clone(), f64::EPSILON, MAX_SWEEPS_PER_DIM * m.nrows())?;
+    e.eigenvalues.iter().all(|v| v.is_finite()).then_some(e)
+}
+
+/// Moore–Penrose pseudo-inverse `A⁺` by SVD, singular values below `rtol·σ_max` treated as zero;
+/// all NaN when `A` is not finite (or its SVD fails, [`svd`]), for the caller's finite check.
 pub fn pinv(a: &DMatrix<f64>, rtol: f64) -> DMatrix<f64> {
     let (r, c) = a.shape();
     if r == 0 || c == 0 {
         return DMatrix::zeros(c, r);
     }
-    let svd = a.clone().svd(true, true);
-    let smax = svd.singular_values.max();
-    let tol = (rtol * smax).max(f64::MIN_POSITIVE);
-    let u = svd.u.as_ref().expect("svd u");
-    let vt = svd.v_t.as_ref().expect("svd v_t");
+    let Some(SVD { u: Some(u), v_t: Some(vt), singular_values }) = svd(a, true, true) else {
+        return DMatrix::from_element(c, r, f64::NAN);
+    };
+    let tol = (rtol * singular_values.max()).max(f64::MIN_POSITIVE);
     let mut out = DMatrix::zeros(c, r);
-    for (k, &s) in svd.singular_values.iter().enumerate() {
+    for (k, &s) in singular_values.iter().enumerate() {
         if s > tol {
             // out += v_k u_kᵀ / s
             out += (vt.row(k).transpose() * u.column(k).transpose()) / s;
@@ -27,18 +67,19 @@ pub fn pinv(a: &DMatrix<f64>, rtol: f64) -> DMatrix<f64> {
 }
 
 /// Null-space projection `N = I − A⁺A` (thesis eq. 2.3), computed from an orthonormal basis of
-/// the row space of `A` so that the result is exactly symmetric and idempotent to rounding.
+/// the row space of `A` so that the result is exactly symmetric and idempotent to rounding; all
+/// NaN when `A` is not finite ([`svd`]).
 pub fn null_space_projection(a: &DMatrix<f64>) -> DMatrix<f64> {
     let q = a.ncols();
     let mut n = DMatrix::identity(q, q);
-    if a.nrows() == 0 {
+    if a.nrows() == 0 || q == 0 {
         return n;
     }
-    let svd = a.clone().svd(false, true);
-    let smax = svd.singular_values.max();
-    let tol = (PINV_RTOL * smax).max(f64::MIN_POSITIVE);
-    let vt = svd.v_t.as_ref().expect("svd v_t");
-    for (k, &s) in svd.singular_values.iter().enumerate() {
+    let Some(SVD { v_t: Some(vt), singular_values, .. }) = svd(a, false, true) else {
+        return DMatrix::from_element(q, q, f64::NAN);
+    };
+    let tol = (PINV_RTOL * singular_values.max()).max(f64::MIN_POSITIVE);
+    for (k, &s) in singular_values.iter().enumerate() {
         if s > tol {
             let v = vt.row(k).transpose();
             n -= &v * v.transpose();
@@ -387,6 +428,31 @@ pub fn to_vector(s: &[f64]) -> DVector<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn guarded_decompositions_refuse_what_would_hang_or_panic() {
+        let mut a = DMatrix::from_row_slice(2, 3, &[1.0, 2.0, 0.5, -1.0, 0.25, 3.0]);
+        let plain = a.clone().svd(true, true);
+        let guarded = svd(&a, true, true).unwrap();
+        assert_eq!(guarded.singular_values, plain.singular_values, "the same numbers as nalgebra's");
+        assert_eq!(guarded.u, plain.u);
+        // entries near f64::MAX: nalgebra scales them, the values stay finite and exact to rounding
+        let big = &a * 1e300;
+        let s = singular_values(&big).unwrap();
+        assert!((s[0] / 1e300 - plain.singular_values[0]).abs() < 1e-12 * plain.singular_values[0]);
+        for bad in [f64::NAN, f64::INFINITY] {
+            a[(1, 2)] = bad;
+            assert!(svd(&a, true, true).is_none());
+            assert!(pinv(&a, PINV_RTOL).iter().all(|v| v.is_nan()));
+            assert!(null_space_projection(&a).iter().all(|v| v.is_nan()));
+            let m = DMatrix::from_row_slice(2, 2, &[1.0, bad, bad, 2.0]);
+            assert!(symmetric_eigen(&m).is_none());
+        }
+        assert!(svd(&DMatrix::zeros(0, 3), false, false).is_none());
+        assert!(symmetric_eigen(&DMatrix::zeros(2, 3)).is_none());
+        // overflowing values: the largest singular value of a matrix of 1.5e308 entries is inf
+        assert!(singular_values(&DMatrix::from_element(3, 3, 1.5e308)).is_none());
+    }
 
     /// A symmetric positive definite matrix `BᵀB + εI` of size `n` with entries from a fixed
     /// sequence, and its condition spread by scaling rows of `B`.

@@ -154,7 +154,7 @@ fn subspace_error(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
         &p * m
     };
     let d = proj(a) - proj(b);
-    d.singular_values().max()
+    nullspace::linalg::singular_values(&d).map_or(f64::NAN, |s| s.max())
 }
 
 /// One training group's learnt constraint, scored on its own samples.

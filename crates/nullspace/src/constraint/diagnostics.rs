@@ -172,7 +172,7 @@ fn common_directions(model: &ConstraintModel) -> Option<CommonDirections> {
         sum += p;
     }
     let n = model.groups.len() as f64;
-    let e = sum.symmetric_eigen();
+    let e = crate::linalg::symmetric_eigen(&sum)?;
     let directions = (0..t)
         .filter(|&k| e.eigenvalues[k] >= n * (1.0 - 1e-6))
         .map(|k| e.eigenvectors.column(k).iter().copied().collect())

@@ -199,7 +199,9 @@ fn finish_group(stats: &GroupStatistics, o: &ConstraintOptions, phi: PhiSpec, t:
     }
     // Keep the first T columns and re-orthonormalise them: Ñ depends only on their row space.
     let head = DMatrix::from_fn(dim, t, |a, c| rows[a][c]);
-    let svd = head.svd(false, true);
+    let svd = crate::linalg::svd(&head, false, true).ok_or_else(|| {
+        Error::NonFinite(format!("group {label}: the singular vectors of the forced actions are not finite"))
+    })?;
     let smax = svd.singular_values.max();
     if svd.singular_values.iter().any(|&s| s <= 1e-8 * smax.max(f64::MIN_POSITIVE)) || smax == 0.0 {
         return Err(Error::InsufficientData(format!(

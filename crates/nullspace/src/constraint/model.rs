@@ -358,8 +358,9 @@ impl ConstraintGroup {
         }
         if !self.lambda.is_empty() {
             // Ñ = I − (ΛΦ_A)⁺ΛΦ_A needs dim independent rows: a zero or dependent row is no constraint.
-            let sv = self.lambda_matrix().singular_values();
-            let (lo, hi) = (sv.min(), sv.max());
+            // NaN (no SVD: a lambda too large) fails the test below, as a rank deficiency
+            let sv = crate::linalg::singular_values(&self.lambda_matrix());
+            let (lo, hi) = sv.map_or((f64::NAN, f64::NAN), |sv| (sv.min(), sv.max()));
             if !(hi > 0.0 && lo > 1e-10 * hi) {
                 return Err(Error::Invalid(format!(
                     "group {g}: lambda is rank-deficient (singular values from {lo:.3e} to {hi:.3e}): its {} rows must \

@@ -343,12 +343,15 @@ impl Local {
     /// `linalg::PINV_RTOL · σ_max` dropped.
     fn svd_factor(&mut self, a: &[f64]) {
         let s = self.s;
-        let svd = DMatrix::from_column_slice(s, self.q, a).svd(true, false);
-        let u = svd.u.as_ref().expect("svd u");
-        let max = svd.singular_values.max();
-        let tol = (crate::linalg::PINV_RTOL * max).max(f64::MIN_POSITIVE);
+        let svd = crate::linalg::svd(&DMatrix::from_column_slice(s, self.q, a), true, false);
+        let Some(nalgebra::linalg::SVD { u: Some(u), singular_values, .. }) = svd else {
+            // `A` not finite: a NaN objective, which `refine` never accepts as a step
+            self.fac.iter_mut().for_each(|v| *v = f64::NAN);
+            return;
+        };
+        let tol = (crate::linalg::PINV_RTOL * singular_values.max()).max(f64::MIN_POSITIVE);
         self.fac.iter_mut().for_each(|v| *v = 0.0);
-        for (m, &sv) in svd.singular_values.iter().enumerate() {
+        for (m, &sv) in singular_values.iter().enumerate() {
             if sv > tol {
                 for r in 0..s {
                     self.fac[m * s + r] = u[(r, m)] / sv;
@@ -624,7 +627,7 @@ pub fn normalise_rows(lambda: &DMatrix<f64>, metric: Option<&DMatrix<f64>>) -> O
         Some(m) => lambda * m * lambda.transpose(),
         None => lambda * lambda.transpose(),
     };
-    let e = g.symmetric_eigen();
+    let e = crate::linalg::symmetric_eigen(&g)?;
     let max = e.eigenvalues.iter().copied().fold(0.0, f64::max);
     if !(max > 0.0) || e.eigenvalues.iter().any(|&v| !(v > 1e-14 * max)) {
         return None;

@@ -74,9 +74,13 @@ pub fn check_finite(d: &DMatrix<f64>, label: i64) -> Result<()> {
 }
 
 /// Eigen-decomposition of a symmetric matrix with eigenvalues in ascending order; the columns of
-/// the returned matrix are the matching unit eigenvectors.
+/// the returned matrix are the matching unit eigenvectors. All NaN where the decomposition fails
+/// (`d` not finite, [`crate::linalg::symmetric_eigen`]), for the caller's finite checks.
 pub fn ascending_eigen(d: &DMatrix<f64>) -> (Vec<f64>, DMatrix<f64>) {
-    let e = d.clone().symmetric_eigen();
+    let n = d.nrows();
+    let Some(e) = crate::linalg::symmetric_eigen(d) else {
+        return (vec![f64::NAN; n], DMatrix::from_element(n, n, f64::NAN));
+    };
     let mut order: Vec<usize> = (0..e.eigenvalues.len()).collect();
     order.sort_by(|&a, &b| e.eigenvalues[a].total_cmp(&e.eigenvalues[b]));
     let values = order.iter().map(|&k| e.eigenvalues[k]).collect();

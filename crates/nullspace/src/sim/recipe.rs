@@ -292,8 +292,9 @@ pub fn parse_surface_in(s: &str, scene: &Scene) -> Result<SurfaceConstraint> {
     if v.len() != 4 {
         return Err(bad(&format!("{} numbers given", v.len())));
     }
-    if v.iter().any(|x| !x.is_finite()) || v[0].abs() >= 90.0 || v[1].abs() >= 90.0 {
-        return Err(bad("the tilts must be finite and below 90°, the centre finite"));
+    // `!(|c| ≤ …)` also refuses NaN; a centre of 1e308 m would overflow every distance.
+    if v.iter().any(|x| !x.is_finite()) || v[0].abs() >= 90.0 || v[1].abs() >= 90.0 || !(v[2].hypot(v[3]) <= 1e3) {
+        return Err(bad("the tilts must be finite and below 90°, the centre finite and within 1000 m"));
     }
     Ok(scene.tilted(v[0].to_radians(), v[1].to_radians(), [v[2], v[3]]))
 }

@@ -9,6 +9,7 @@ use crate::data::{Dataset, Labels};
 use crate::error::{Error, Result};
 use crate::linalg::{RowBasis, PINV_RTOL};
 use crate::robot::{Chain, Frames, Robot};
+use nalgebra::linalg::SVD;
 use nalgebra::{DMatrix, DVector};
 use rand::Rng;
 use rand_distr::StandardNormal;
@@ -81,12 +82,12 @@ fn svd_pinv_and_projection(a: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
     if s == 0 {
         return (pinv, n);
     }
-    let svd = a.clone().svd(true, true);
-    let (Some(u), Some(vt)) = (svd.u.as_ref(), svd.v_t.as_ref()) else {
-        unreachable!("SVD computed with u and v_t");
+    // A diverging rollout's `A` holds NaN or inf: NaN out, for the state check of `run`.
+    let Some(SVD { u: Some(u), v_t: Some(vt), singular_values }) = crate::linalg::svd(a, true, true) else {
+        return (DMatrix::from_element(q, s, f64::NAN), DMatrix::from_element(q, q, f64::NAN));
     };
-    let tol = (PINV_RTOL * svd.singular_values.max()).max(f64::MIN_POSITIVE);
-    for (k, &sv) in svd.singular_values.iter().enumerate() {
+    let tol = (PINV_RTOL * singular_values.max()).max(f64::MIN_POSITIVE);
+    for (k, &sv) in singular_values.iter().enumerate() {
         if sv > tol {
             let v = vt.row(k).transpose();
             pinv += (&v * u.column(k).transpose()) / sv;
@@ -96,6 +97,11 @@ fn svd_pinv_and_projection(a: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
     let nt = n.transpose();
     (pinv, (n + nt) * 0.5)
 }
+
+/// Largest joint angle (rad) a rollout steps to before it stops as diverged: `sin` and `cos`
+/// have lost every digit of an angle long before `f64::MAX` (from 2⁵³ rad on they jump between
+/// representable values), and no arm turns a joint this far.
+pub const MAX_ANGLE: f64 = 1e9;
 
 /// Euler substeps per recorded step (docs/methods.md §2.4, v2): from near-singular random poses far from
 /// the surface a single explicit step `dt · A⁺b` jumped joints by up to 100 rad.
@@ -277,6 +283,13 @@ impl<'a> Rollout<'a> {
     /// as `U` for [`NoiseKind::Observation`].
     pub fn run(&self, q0: &[f64], labels: RolloutLabels, rng: &mut impl Rng) -> Result<Dataset> {
         self.robot.check_q(q0)?;
+        if let Some(i) = q0.iter().position(|v| !(v.abs() <= MAX_ANGLE)) {
+            return Err(Error::Invalid(format!(
+                "start joint {} is {:e} rad: a rollout starts within ±{MAX_ANGLE:e} rad",
+                i + 1,
+                q0[i]
+            )));
+        }
         self.noise.validate()?;
         if self.steps == 0 {
             return Err(Error::Invalid("a rollout needs at least one step".into()));
@@ -341,6 +354,13 @@ impl<'a> Rollout<'a> {
                     (&ns + &eps, full.clone(), full + eps, DVector::zeros(qn))
                 }
             };
+            let recorded = [&clean, &observed, &observed_full];
+            if recorded.iter().any(|v| v.iter().any(|a| !a.is_finite())) {
+                return Err(Error::NonFinite(format!(
+                    "rollout under '{}' diverged at step {step}: the actions overflow (a noise level or policy too large)",
+                    self.constraint.name()
+                )));
+            }
             x.extend_from_slice(&state);
             u.extend_from_slice(observed.as_slice());
             u_full.extend_from_slice(observed_full.as_slice());
@@ -358,14 +378,16 @@ impl<'a> Rollout<'a> {
                 for (qi, v) in state[..qn].iter_mut().zip(u.iter()) {
                     *qi += h * v;
                 }
-            }
-            if let Some(i) = state[..qn].iter().position(|v| !v.is_finite()) {
-                return Err(Error::NonFinite(format!(
-                    "rollout under '{}' diverged at step {step}: joint {} is {}",
-                    self.constraint.name(),
-                    i + 1,
-                    state[i]
-                )));
+                // Stop at the first substep that leaves the finite numbers (or the range where
+                // angles still mean anything), before the next substep computes from it.
+                if let Some(i) = state[..qn].iter().position(|v| !(v.abs() <= MAX_ANGLE)) {
+                    return Err(Error::NonFinite(format!(
+                        "rollout under '{}' diverged at step {step}: joint {} is {:e}",
+                        self.constraint.name(),
+                        i + 1,
+                        state[i]
+                    )));
+                }
             }
         }
         let n_steps = n_steps as i64;

@@ -201,7 +201,7 @@ fn reach_and_best(robot: &Robot) -> Result<(f64, Option<Vec<f64>>)> {
         let f = robot.frames(&q);
         let t = f.pose.translation;
         reach = reach.max(t.norm());
-        let sigma = f.jacobian().singular_values().min();
+        let sigma = crate::linalg::singular_values(&f.jacobian()).map_or(f64::NAN, |s| s.min());
         scored.push((q, t, f.pose.z_axis().z.abs(), sigma));
     }
     if !(reach.is_finite() && reach > 0.0) {
