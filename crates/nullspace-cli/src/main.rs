@@ -3,8 +3,24 @@
 // `!(x > 0.0)` is how a check says "positive, and not NaN": the negated comparisons are meant.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+// `println!`, `print!` and `eprintln!` of every command: a write that fails (stdout or stderr
+// on a full device, a closed descriptor) ends the command with one line and exit code 2 instead
+// of std's panic. Defined before the modules, so that their textual scope covers them.
+macro_rules! println {
+    () => { $crate::output::out(format_args!("\n")) };
+    ($($t:tt)*) => { $crate::output::out(format_args!("{}\n", format_args!($($t)*))) };
+}
+macro_rules! print {
+    ($($t:tt)*) => { $crate::output::out(format_args!($($t)*)) };
+}
+macro_rules! eprintln {
+    () => { $crate::output::err(format_args!("\n")) };
+    ($($t:tt)*) => { $crate::output::err(format_args!("{}\n", format_args!($($t)*))) };
+}
+
 mod cmd;
 mod common;
+mod output;
 mod plot;
 
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
@@ -24,7 +40,8 @@ use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 ///   nullspace rollout policy.json --surface 10,-5,0.1,0.05 --out rollout.npz
 ///   nullspace reproduce all
 ///
-/// Errors on user input print one line on stderr and exit with code 2; no partial output files.
+/// Errors on user input or output print one line on stderr and exit with code 2; no partial output
+/// files. An internal error (a bug) prints one line `error: internal: …` and exits with code 70.
 /// An existing output file is replaced, with a `note:` line on stderr; an existing directory only
 /// when it holds nothing but what nullspace wrote there (docs/robustness.md).
 #[derive(Parser)]
@@ -63,15 +80,18 @@ fn parse_args() -> Cli {
     match parsed {
         Ok(cli) => cli,
         Err(e) if !e.use_stderr() || e.kind() == clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
-            e.exit()
+            // `--help` into a full device is an error too, not a silent exit 0
+            if let Err(io) = e.print() {
+                output::fail(&format!("error: cannot write to standard output: {}", output::io_message(&io)));
+            }
+            std::process::exit(e.exit_code())
         }
         Err(e) => {
             let help = match sub {
                 Some(s) => format!("nullspace {s} --help"),
                 None => "nullspace --help".into(),
             };
-            eprintln!("error: {} (see '{help}')", one_line_usage_error(&e.render().to_string()));
-            std::process::exit(2);
+            output::fail(&format!("error: {} (see '{help}')", one_line_usage_error(&e.render().to_string())));
         }
     }
 }
@@ -94,6 +114,11 @@ fn main() {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    output::install_panic_hook();
+    // How tests/cli_robustness.rs reaches the hook: no user data makes nullspace panic.
+    if std::env::var_os("NULLSPACE_PANIC_FOR_TEST").is_some() {
+        std::thread::spawn(|| panic!("a panic on a worker thread,\nas asked by NULLSPACE_PANIC_FOR_TEST")).join().ok();
+    }
     let cli = parse_args();
     let result = match cli.command {
         Command::Simulate(a) => cmd::simulate::run(a),
@@ -107,8 +132,7 @@ fn main() {
         Command::Demo(a) => cmd::demo::run(a),
     };
     if let Err(e) = result {
-        eprintln!("error: {e}");
-        std::process::exit(2);
+        output::fail(&format!("error: {e}"));
     }
     common::note_replaced();
 }

@@ -776,3 +776,56 @@ fn diverging_rollouts_stop_and_never_hang() {
         assert!(!d.join("s.npz").exists());
     }
 }
+
+/// Standard output on a full device is one line and exit code 2 (std's `println!` panics);
+/// standard error on a full device does not change the outcome (it exited with 101); a panic on
+/// any thread is one line `error: internal: …` and exit code 70.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_full_terminal_and_a_panic_are_one_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let full = || std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap();
+    let run = |args: &[&str], stdout_full: bool, stderr_full: bool| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_nullspace"));
+        c.args(args).current_dir(d);
+        c.stdout(if stdout_full { full().into() } else { std::process::Stdio::piped() });
+        c.stderr(if stderr_full { full().into() } else { std::process::Stdio::piped() });
+        c.output().unwrap()
+    };
+    let sim = ["simulate", "fig-3.8", "--poses", "1", "--trajectories", "1", "--out", "s.npz"];
+    for args in [
+        &sim[..],
+        &["--help"],
+        &["simulate", "--help"],
+        &["learn-policy", "no.npz", "--method", "lwcc", "--out", "p.json"],
+    ] {
+        let o = run(args, true, false);
+        let err = String::from_utf8_lossy(&o.stderr).trim_end().to_string();
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.lines().count() == 1 && err.starts_with("error: "), "{args:?}: {err}");
+        let wanted =
+            if args[0] == "learn-policy" { "no.npz" } else { "cannot write to standard output: no space left" };
+        assert!(err.contains(wanted), "{args:?}: {err}");
+    }
+    // stderr full: the command's own outcome (a success with its note, an error) decides
+    assert_eq!(run(&sim, false, true).status.code(), Some(0));
+    assert_eq!(run(&sim, false, true).status.code(), Some(0), "the 'replaced' note cannot be shown");
+    assert_eq!(run(&sim, true, true).status.code(), Some(2));
+    assert_eq!(
+        run(&["learn-policy", "no.npz", "--method", "lwcc", "--out", "p.json"], false, true).status.code(),
+        Some(2)
+    );
+    assert_eq!(run(&["simulate", "--nope"], false, true).status.code(), Some(2));
+    let o = Command::new(env!("CARGO_BIN_EXE_nullspace"))
+        .arg("--version")
+        .env("NULLSPACE_PANIC_FOR_TEST", "1")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).trim_end().to_string();
+    assert_eq!(o.status.code(), Some(70), "{err}");
+    assert!(
+        err.lines().count() == 1 && err.starts_with("error: internal: a panic on a worker thread, as asked"),
+        "{err}"
+    );
+}
