@@ -22,6 +22,9 @@ TransformStamped = TS.types["geometry_msgs/msg/TransformStamped"]
 Transform = TS.types["geometry_msgs/msg/Transform"]
 Vector3 = TS.types["geometry_msgs/msg/Vector3"]
 Quaternion = TS.types["geometry_msgs/msg/Quaternion"]
+PoseStamped = TS.types["geometry_msgs/msg/PoseStamped"]
+Pose = TS.types["geometry_msgs/msg/Pose"]
+Point = TS.types["geometry_msgs/msg/Point"]
 
 JOINTS = [f"lwr_joint_{k + 1}" for k in range(7)]
 START = 1_700_000_000 * 10**9
@@ -45,17 +48,23 @@ def demonstrations(data):
     return out
 
 
-def write_bag(path, storage, stamps, q, rng, tf=None):
+SURFACE = [0.4, 0.0, 0.2]  # the origin of table 3.2's task-point frame in the base frame
+
+
+def write_bag(path, storage, stamps, q, rng, tf=None, pose=None):
     """A bag with /joint_states (joint order permuted per message, a gripper joint on some,
-    big-endian CDR on some) and an unrelated /chatter topic; `tf`: surface-frame task points."""
+    big-endian CDR on some) and an unrelated /chatter topic; `tf`: surface-frame task points on
+    /tf under a /tf_static surface frame; `pose`: base-frame task points on /target_pose."""
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
     with Writer(path, version=8, storage_plugin=plugin) as w:
         js = w.add_connection("/joint_states", JointState.__msgtype__, typestore=TS)
         chat = w.add_connection("/chatter", String.__msgtype__, typestore=TS)
+        if pose is not None:
+            target = w.add_connection("/target_pose", PoseStamped.__msgtype__, typestore=TS)
         if tf is not None:
             dyn = w.add_connection("/tf", TFMessage.__msgtype__, typestore=TS)
             static = w.add_connection("/tf_static", TFMessage.__msgtype__, typestore=TS)
-            origin = [0.4, 0.0, 0.2]
+            origin = SURFACE
             surf = TransformStamped(
                 header=Header(stamp=stamp(int(stamps[0])), frame_id="world"),
                 child_frame_id="surface",
@@ -94,11 +103,21 @@ def write_bag(path, storage, stamps, q, rng, tf=None):
                     ),
                 )
                 w.write(dyn, int(t), TS.serialize_cdr(TFMessage(transforms=[target]), TFMessage.__msgtype__))
+            if pose is not None:
+                c = pose[i]
+                msg = PoseStamped(
+                    header=Header(stamp=stamp(int(t)), frame_id="world"),
+                    pose=Pose(
+                        position=Point(x=float(c[0]), y=float(c[1]), z=float(c[2])),
+                        orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0),
+                    ),
+                )
+                w.write(target, int(t) + 500_000, TS.serialize_cdr(msg, PoseStamped.__msgtype__))
 
 
-def write_csv(path, stamps, q, extra=None):
-    """The same samples as a ROS-bag CSV, joint names as columns."""
-    cols = ["time", *JOINTS] + ([] if extra is None else ["target.x", "target.y"])
+def write_csv(path, stamps, q, extra=None, names=("target.x", "target.y")):
+    """The same samples as a ROS-bag CSV, joint names as columns (then `extra`, named `names`)."""
+    cols = ["time", *JOINTS] + ([] if extra is None else list(names))
     with open(path, "w") as f:
         f.write(",".join(cols) + "\n")
         for i, (t, row) in enumerate(zip(stamps, q)):
@@ -193,3 +212,98 @@ def test_bad_bags_are_one_line_errors(cli, tmp_path, recordings):
     assert not (tmp_path / "m").exists()
     with pytest.raises(ValueError, match="none names any of the joints"):
         ns.learn([bag], joints=["j1"])
+
+
+def same_bundles(a, b):
+    """The constraint and policy files of bundles `a` and `b` agree to 1e-12 relative."""
+    for part in ["constraint.json", "policy.json"]:
+        close(json.loads((a / part).read_text()), json.loads((b / part).read_text()), part)
+
+
+COMMON = ["--robot", "lwr3", "--jacobian", "axes", "--scale", 25, "--joints", ",".join(JOINTS)]
+
+
+def test_task_points_from_tf_are_the_states_a_csv_gives(cli, tmp_path, t32):
+    """The wiping target on /tf (child of a /tf_static surface frame) becomes two state columns,
+    the same as the target's surface coordinates written into a ROS-bag CSV beside the joints."""
+    rng = np.random.default_rng(3)
+    bags, csvs = [], []
+    for k, (stamps, q, target) in enumerate(demonstrations(t32)):
+        bags.append(tmp_path / f"tf_{k}")
+        write_bag(bags[-1], "mcap", stamps, q, rng, tf=target)
+        csvs.append(tmp_path / f"tf_{k}.csv")
+        write_csv(csvs[-1], stamps, q, extra=target)
+    cli("learn", *csvs, *COMMON[:-2], "--out", tmp_path / "csv")
+    out = cli("learn", *bags, *COMMON, "--task-frame", "target@surface:xy", "--out", tmp_path / "bag")
+    assert "P = 9, Q = 7" in out, out
+    same_bundles(tmp_path / "csv", tmp_path / "bag")
+    meta = json.loads((tmp_path / "bag" / "bundle.json").read_text())
+    assert meta["state_names"] == [*JOINTS, "target.x", "target.y"]
+    # in the base frame (the TF root) the point is the surface origin plus its coordinates
+    base = [np.column_stack([c[:, 0] + SURFACE[0], c[:, 1] + SURFACE[1]]) for _, _, c in demonstrations(t32)]
+    for k, (stamps, q, _) in enumerate(demonstrations(t32)):
+        write_csv(csvs[k], stamps, q, extra=base[k])
+    cli("learn", *csvs, *COMMON[:-2], "--out", tmp_path / "csv-base")
+    cli("learn", *bags, *COMMON, "--task-frame", "target:xy", "--out", tmp_path / "bag-base")
+    same_bundles(tmp_path / "csv-base", tmp_path / "bag-base")
+    # a frame that is not in the tree, or not above the target: one-line errors
+    r = cli("learn", bags[0], *COMMON, "--task-frame", "tool", "--out", tmp_path / "m", ok=False)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+    assert "no transform to frame 'tool'" in r.stderr and "surface" in r.stderr, r.stderr
+    r = cli("learn", bags[0], *COMMON, "--task-frame", "surface@target", "--out", tmp_path / "m", ok=False)
+    assert r.returncode == 2 and "is not above" in r.stderr, r.stderr
+
+
+def test_task_points_from_a_pose_topic_are_the_states_a_csv_gives(cli, tmp_path, t32):
+    """--task-topic: a geometry_msgs/msg/PoseStamped topic (base frame, header stamps those of
+    the joint states, received after them) gives the chosen coordinates as state columns, the
+    same as the CSV columns."""
+    rng = np.random.default_rng(4)
+    bags, csvs = [], []
+    for k, (stamps, q, c) in enumerate(demonstrations(t32)):
+        point = np.column_stack([SURFACE[0] + c[:, 0], c[:, 1], np.full(len(c), SURFACE[2])])
+        bags.append(tmp_path / f"pose_{k}")
+        write_bag(bags[-1], "sqlite3", stamps, q, rng, pose=point)
+        csvs.append(tmp_path / f"pose_{k}.csv")
+        write_csv(csvs[-1], stamps, q, extra=point[:, [0, 2]], names=("p.x", "p.z"))
+    cli("learn", *csvs, *COMMON[:-2], "--out", tmp_path / "csv")
+    out = cli("learn", *bags, *COMMON, "--task-topic", "/target_pose:xz", "--out", tmp_path / "bag")
+    assert "P = 9, Q = 7" in out, out
+    same_bundles(tmp_path / "csv", tmp_path / "bag")
+    meta = json.loads((tmp_path / "bag" / "bundle.json").read_text())
+    assert meta["state_names"] == [*JOINTS, "/target_pose.x", "/target_pose.z"]
+    r = cli("learn", bags[0], *COMMON, "--task-topic", "/nope", "--out", tmp_path / "m", ok=False)
+    assert r.returncode == 2 and "task topic /nope is not in the bag" in r.stderr, r.stderr
+    r = cli("learn", bags[0], *COMMON, "--task-topic", "/chatter", "--out", tmp_path / "m", ok=False)
+    assert r.returncode == 2 and "holds std_msgs/msg/String messages" in r.stderr, r.stderr
+
+
+def test_split_on_gap_gives_the_demonstrations_of_separate_files(cli, tmp_path, t32):
+    """Two bags each holding four surfaces' trajectories one after another, 2 s apart: with
+    --split-on-gap 1 they are the eight demonstrations of eight CSV files; without, two."""
+    rng = np.random.default_rng(5)
+    demos = demonstrations(t32)
+    bags, csvs = [], []
+    for b in range(2):
+        stamps, qs = [], []
+        for k in range(4 * b, 4 * b + 4):
+            s, q, _ = demos[k]
+            if stamps:
+                s = s - s[0] + stamps[-1][-1] + 2 * 10**9
+            stamps.append(s)
+            qs.append(q)
+            csvs.append(tmp_path / f"piece_{k}.csv")
+            write_csv(csvs[-1], s, q)
+        bags.append(tmp_path / f"bag_{b}")
+        write_bag(bags[-1], "mcap" if b == 0 else "sqlite3", np.concatenate(stamps), np.concatenate(qs), rng)
+    cli("learn", *csvs, *COMMON[:-2], "--out", tmp_path / "csv")
+    out = cli("learn", *bags, *COMMON, "--split-on-gap", 1, "--out", tmp_path / "bag")
+    assert "1200 samples in 8 groups (2 files)" in out, out
+    same_bundles(tmp_path / "csv", tmp_path / "bag")
+    meta = json.loads((tmp_path / "bag" / "bundle.json").read_text())
+    assert [g["file"] for g in meta["groups"]][:2] == [f"{bags[0]} [1/4]", f"{bags[0]} [2/4]"], meta["groups"]
+    # a gap longer than every pause: one demonstration per bag
+    out = cli("learn", *bags, *COMMON, "--split-on-gap", 3, "--out", tmp_path / "whole")
+    assert "1200 samples in 2 groups (2 files)" in out, out
+    r = cli("learn", bags[0], *COMMON, "--split-on-gap", 0, "--out", tmp_path / "m", ok=False)
+    assert r.returncode == 2 and "--split-on-gap must be a positive number" in r.stderr, r.stderr

@@ -3,8 +3,11 @@
 //! zstd-compressed MCAP chunks, beside a 10 Hz unrelated topic), read into joint positions, then
 //! into states and Savitzky–Golay velocities with glitch detection (`read_demonstrations`, what
 //! `nullspace learn` does before learning). Target: under 2 s (docs/recordings.md).
+//!
+//! `NULLSPACE_BENCH_BAG=FILE cargo bench -p nullspace --bench rosbag` only writes the bag to FILE
+//! (to time `nullspace learn FILE` on it) and measures nothing.
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, Criterion};
 use nullspace::recording::rosbag::{bag, read_bag, BagOptions};
 use nullspace::recording::{read_demonstrations, RecordingOptions};
 use std::collections::BTreeMap;
@@ -102,4 +105,12 @@ fn bench(c: &mut Criterion) {
 }
 
 criterion_group!(benches, bench);
-criterion_main!(benches);
+
+fn main() {
+    if let Some(path) = std::env::var_os("NULLSPACE_BENCH_BAG") {
+        write_bag(Path::new(&path));
+        return;
+    }
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}

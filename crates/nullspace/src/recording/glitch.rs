@@ -207,9 +207,19 @@ pub fn isolated_jumps(
                 for side in [&before, &after] {
                     steps.extend(side.windows(2).map(|w| (values[w[1] * p + c] - values[w[0] * p + c]).abs()));
                 }
+                let x = |j: usize| values[j * p + c];
+                if end.is_none() && !steps.is_empty() {
+                    // A row is far only if both its steps exceed `factor × local`: when at most
+                    // (m − 1)/2 of the m local steps are below `smaller step / factor`, the median
+                    // is not, and the row is not far (skips the median on smooth data; exact:
+                    // the bound is raised a little above rounding, so it only skips less often).
+                    let bound = (x(i) - x(a)).abs().min((x(b) - x(i)).abs()) / factor * (1.0 + 1e-9);
+                    if steps.iter().filter(|&&s| s < bound).count() <= (steps.len() - 1) / 2 {
+                        return 0.0;
+                    }
+                }
                 let local = median(&mut steps);
                 let thr = factor * local.max(0.1 * scales[c]);
-                let x = |j: usize| values[j * p + c];
                 let off_line = (x(i) - (x(a) + f * (x(b) - x(a)))).abs();
                 // A jump away and back: both steps touching row i are far, not just one (the
                 // rows next to a glitch have one far step only).

@@ -5,7 +5,6 @@
 //! spacing) would turn timing jitter into velocity error; fitting in the real times removes it.
 
 use crate::error::{Error, Result};
-use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 /// Where the velocity of a sample is taken.
@@ -100,6 +99,9 @@ impl SavitzkyGolay {
             return Err(Error::InsufficientData(format!("{n} samples but the Savitzky–Golay window needs {w}")));
         }
         let mut out = vec![0.0; n * p];
+        // Scaled times of the window and the slope weights of its samples, reused.
+        let mut tau = vec![0.0; w];
+        let mut weights = vec![0.0; w];
         for i in 0..n {
             let (s, te) = match at {
                 VelocityAt::Sample => (i.saturating_sub(w / 2).min(n - w), t[i]),
@@ -112,10 +114,11 @@ impl SavitzkyGolay {
             if !(h > 0.0) {
                 return Err(Error::Invalid(format!("time stamps {} to {} do not increase", s, s + w - 1)));
             }
-            // Scaled times in [-2, 2] keep the Vandermonde matrix well conditioned.
-            let v = DMatrix::from_fn(w, k + 1, |j, m| ((t[s + j] - te) / h).powi(m as i32));
-            let gram = v.transpose() * &v;
-            let chol = gram.cholesky().ok_or_else(|| {
+            // Scaled times in [-2, 2] keep the Vandermonde matrix V well conditioned.
+            for (j, x) in tau.iter_mut().enumerate() {
+                *x = (t[s + j] - te) / h;
+            }
+            let c = slope_coefficients(&tau, k).ok_or_else(|| {
                 // The scaled times cluster: some steps are tiny beside the window's span.
                 let steps = t[s..s + w].windows(2).map(|p| p[1] - p[0]);
                 let (lo, hi) = steps.fold((f64::INFINITY, 0.0f64), |(lo, hi), d| (lo.min(d), hi.max(d)));
@@ -125,20 +128,64 @@ impl SavitzkyGolay {
                     s + w - 1
                 ))
             })?;
-            // Row 1 of (VᵀV)⁻¹Vᵀ gives the slope coefficient as a weighted sum of the samples.
-            let mut e1 = DVector::zeros(k + 1);
-            e1[1] = 1.0;
-            let c = chol.solve(&e1);
-            let weights = &v * c;
-            for (j, wj) in weights.iter().enumerate() {
+            // The slope as a weighted sum of the samples: weights V c, divided by the time scale.
+            for (wj, &x) in weights.iter_mut().zip(&tau) {
+                *wj = c[..=k].iter().rev().fold(0.0, |acc, &cm| acc * x + cm) / h;
+            }
+            let o = &mut out[i * p..(i + 1) * p];
+            for (j, &wj) in weights.iter().enumerate() {
                 let row = &values[(s + j) * p..(s + j + 1) * p];
-                for (o, y) in out[i * p..(i + 1) * p].iter_mut().zip(row) {
-                    *o += wj * y / h;
+                for (o, y) in o.iter_mut().zip(row) {
+                    *o += wj * y;
                 }
             }
         }
         Ok(out)
     }
+}
+
+/// Row 1 of `(VᵀV)⁻¹` for the Vandermonde matrix `V[j][m] = tau[j]^m`, `m ≤ order`: the
+/// coefficients `c` with `V c` the weights of the least-squares slope at `tau = 0`. `VᵀV` is the
+/// Hankel matrix of the power sums `Σ_j tau_j^(a+b)`, solved by a Cholesky factorisation on the
+/// stack (no allocation per sample); `None` when it is not positive definite.
+fn slope_coefficients(tau: &[f64], order: usize) -> Option<[f64; MAX_ORDER + 1]> {
+    let m = order + 1;
+    let mut sums = [0.0; 2 * MAX_ORDER + 1];
+    for &x in tau {
+        let mut pw = 1.0;
+        for s in sums[..2 * order + 1].iter_mut() {
+            *s += pw;
+            pw *= x;
+        }
+    }
+    // Cholesky factor L (lower, row-major) of the Gram matrix G[a][b] = sums[a + b].
+    let mut l = [[0.0; MAX_ORDER + 1]; MAX_ORDER + 1];
+    for a in 0..m {
+        for b in 0..=a {
+            let dot: f64 = (0..b).map(|k| l[a][k] * l[b][k]).sum();
+            let v = sums[a + b] - dot;
+            if a == b {
+                if !(v > 0.0) {
+                    return None;
+                }
+                l[a][a] = v.sqrt();
+            } else {
+                l[a][b] = v / l[b][b];
+            }
+        }
+    }
+    // G c = e1: forward (L y = e1), then backward (Lᵀ c = y).
+    let mut c = [0.0; MAX_ORDER + 1];
+    for a in 0..m {
+        let e = if a == 1 { 1.0 } else { 0.0 };
+        let dot: f64 = (0..a).map(|k| l[a][k] * c[k]).sum();
+        c[a] = (e - dot) / l[a][a];
+    }
+    for a in (0..m).rev() {
+        let dot: f64 = (a + 1..m).map(|k| l[k][a] * c[k]).sum();
+        c[a] = (c[a] - dot) / l[a][a];
+    }
+    c.iter().all(|v| v.is_finite()).then_some(c)
 }
 
 #[cfg(test)]
@@ -158,6 +205,34 @@ mod tests {
             assert!((d[2 * i] - (-2.0 + s - 9.0 * s * s)).abs() < 1e-9, "row {i}: {}", d[2 * i]);
             assert!((d[2 * i + 1] - 4.0).abs() < 1e-9);
         }
+    }
+
+    #[test]
+    fn slope_weights_are_row_1_of_the_pseudo_inverse_of_the_vandermonde_matrix() {
+        // independent: nalgebra's SVD pseudo-inverse of V, against the power-sum Cholesky
+        let mut rng = crate::rng::stream(5, &[2]);
+        for order in 1..=MAX_ORDER {
+            for w in [order + 1, order + 2, 2 * order + 3, 41] {
+                let mut tau: Vec<f64> = (0..w).map(|j| -1.0 + 2.0 * j as f64 / (w - 1) as f64).collect();
+                for x in tau.iter_mut() {
+                    *x += rng.random_range(-0.2..0.2) / w as f64;
+                }
+                let v = nalgebra::DMatrix::from_fn(w, order + 1, |j, m| tau[j].powi(m as i32));
+                let pinv = v.clone().pseudo_inverse(1e-14).unwrap();
+                let c = slope_coefficients(&tau, order).unwrap();
+                for (j, &x) in tau.iter().enumerate() {
+                    let ours = c[..=order].iter().rev().fold(0.0, |acc, &cm| acc * x + cm);
+                    let want = pinv[(1, j)];
+                    let tol = if order <= 4 { 1e-9 } else { 1e-5 };
+                    assert!(
+                        (ours - want).abs() <= tol * (1.0 + want.abs()),
+                        "order {order}, w {w}, j {j}: {ours} vs {want}"
+                    );
+                }
+            }
+        }
+        // clustered times: not positive definite
+        assert!(slope_coefficients(&[0.0, 0.0, 0.0, 1.0], 3).is_none());
     }
 
     #[test]

@@ -31,13 +31,32 @@ pub struct JointAssembler {
     from_first: bool,
     stamp: StampSource,
     max_messages: usize,
-    /// The last message's names and, for every wanted joint, its index there.
-    last_names: Vec<Vec<u8>>,
-    perm: Option<Vec<usize>>,
+    /// The name lists seen most recently, each with the index in it of every wanted joint
+    /// (`None`: it names none of them): publishers alternate between a few layouts, and a
+    /// message of a known layout is matched without allocating.
+    layouts: Vec<Layout>,
+    /// The layout of the last message.
+    last: usize,
     names_buf: Vec<Range<usize>>,
     messages: usize,
     out: JointSamples,
 }
+
+/// One name list of a message and where the wanted joints are in it.
+#[derive(Debug)]
+struct Layout {
+    names: Vec<Vec<u8>>,
+    perm: Option<Vec<usize>>,
+}
+
+impl Layout {
+    fn matches(&self, js: &JointState<'_>) -> bool {
+        self.names.len() == js.names.len() && self.names.iter().enumerate().all(|(i, n)| n.as_slice() == js.name(i))
+    }
+}
+
+/// Most name lists remembered at once.
+const LAYOUTS: usize = 16;
 
 fn list(names: &[String]) -> String {
     let mut s: Vec<&str> = names.iter().take(12).map(String::as_str).collect();
@@ -62,8 +81,8 @@ impl JointAssembler {
             wanted,
             stamp,
             max_messages,
-            last_names: Vec::new(),
-            perm: None,
+            layouts: Vec::new(),
+            last: 0,
             names_buf: Vec::new(),
             messages: 0,
         }
@@ -114,13 +133,23 @@ impl JointAssembler {
     pub fn push(&mut self, log_time: u64, data: &[u8]) -> Result<(), String> {
         self.messages += 1;
         let js = JointState::decode(data, std::mem::take(&mut self.names_buf)).map_err(|e| e.0)?;
-        let same = js.names.len() == self.last_names.len()
-            && (0..js.names.len()).all(|i| js.name(i) == self.last_names[i].as_slice());
-        if !same {
-            self.perm = self.permutation(&js)?;
-            self.last_names = (0..js.names.len()).map(|i| js.name(i).to_vec()).collect();
+        if !self.layouts.get(self.last).is_some_and(|l| l.matches(&js)) {
+            self.last = match self.layouts.iter().position(|l| l.matches(&js)) {
+                Some(k) => k,
+                None => {
+                    let layout = Layout {
+                        perm: self.permutation(&js)?,
+                        names: (0..js.names.len()).map(|i| js.name(i).to_vec()).collect(),
+                    };
+                    if self.layouts.len() == LAYOUTS {
+                        self.layouts.remove(0);
+                    }
+                    self.layouts.push(layout);
+                    self.layouts.len() - 1
+                }
+            };
         }
-        let Some(perm) = &self.perm else {
+        let Some(perm) = &self.layouts[self.last].perm else {
             self.out.skipped += 1;
             self.names_buf = js.names;
             return Ok(());
@@ -201,6 +230,27 @@ mod tests {
         assert_eq!(s.values, vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
         assert_eq!(s.velocities.unwrap(), vec![0.1, 0.2, 0.3, 0.4, 0.5, 0.6]);
         assert_eq!((s.stamps, s.rows, s.skipped), (vec![10, 20, 30], vec![1, 2, 4], 1));
+    }
+
+    #[test]
+    fn more_layouts_than_remembered_are_matched_again() {
+        // 2 × (LAYOUTS + 4) messages cycling through LAYOUTS + 4 name lists (extra joints x0, x1, …)
+        let wanted = Some(vec!["j1".to_string(), "j2".to_string()]);
+        let mut a = JointAssembler::new(wanted, StampSource::Header, false, 1000);
+        let k = LAYOUTS + 4;
+        let extras: Vec<String> = (0..k).map(|e| format!("x{e}")).collect();
+        for i in 0..2 * k {
+            let e = extras[i % k].as_str();
+            let (names, pos) = if i % 2 == 0 {
+                ([e, "j2", "j1"], [0.0, -(i as f64), i as f64])
+            } else {
+                (["j1", e, "j2"], [i as f64, 0.0, -(i as f64)])
+            };
+            a.push(0, &joint_state(true, i as i64 + 1, &names, &pos, &[])).unwrap();
+        }
+        let s = a.finish();
+        let want: Vec<f64> = (0..2 * k).flat_map(|i| [i as f64, -(i as f64)]).collect();
+        assert_eq!(s.values, want);
     }
 
     #[test]
