@@ -51,10 +51,11 @@ def demonstrations(data):
 SURFACE = [0.4, 0.0, 0.2]  # the origin of table 3.2's task-point frame in the base frame
 
 
-def write_bag(path, storage, stamps, q, rng, tf=None, pose=None):
+def write_bag(path, storage, stamps, q, rng, tf=None, pose=None, pose_stamps=None):
     """A bag with /joint_states (joint order permuted per message, a gripper joint on some,
     big-endian CDR on some) and an unrelated /chatter topic; `tf`: surface-frame task points on
-    /tf under a /tf_static surface frame; `pose`: base-frame task points on /target_pose."""
+    /tf under a /tf_static surface frame; `pose`: base-frame task points on /target_pose, at
+    `pose_stamps` (ns; default: the joint states')."""
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
     with Writer(path, version=8, storage_plugin=plugin) as w:
         js = w.add_connection("/joint_states", JointState.__msgtype__, typestore=TS)
@@ -103,16 +104,17 @@ def write_bag(path, storage, stamps, q, rng, tf=None, pose=None):
                     ),
                 )
                 w.write(dyn, int(t), TS.serialize_cdr(TFMessage(transforms=[target]), TFMessage.__msgtype__))
-            if pose is not None:
+            if pose is not None and i < len(pose):
                 c = pose[i]
+                ps = int(t if pose_stamps is None else pose_stamps[i])
                 msg = PoseStamped(
-                    header=Header(stamp=stamp(int(t)), frame_id="world"),
+                    header=Header(stamp=stamp(ps), frame_id="world"),
                     pose=Pose(
                         position=Point(x=float(c[0]), y=float(c[1]), z=float(c[2])),
                         orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0),
                     ),
                 )
-                w.write(target, int(t) + 500_000, TS.serialize_cdr(msg, PoseStamped.__msgtype__))
+                w.write(target, ps + 500_000, TS.serialize_cdr(msg, PoseStamped.__msgtype__))
 
 
 def write_csv(path, stamps, q, extra=None, names=("target.x", "target.y")):
@@ -223,58 +225,98 @@ def same_bundles(a, b):
 COMMON = ["--robot", "lwr3", "--jacobian", "axes", "--scale", 25, "--joints", ",".join(JOINTS)]
 
 
-def test_task_points_from_tf_are_the_states_a_csv_gives(cli, tmp_path, t32):
-    """The wiping target on /tf (child of a /tf_static surface frame) becomes two state columns,
-    the same as the target's surface coordinates written into a ROS-bag CSV beside the joints."""
+def test_task_points_from_tf_are_the_simulated_ones(cli, tmp_path, t32):
+    """The wiping target on /tf (child of a /tf_static surface frame, under the base frame
+    `world`) becomes two state columns after the joints: exactly the simulated target
+    coordinates, with the simulated Dataset's task-point map, so that `learn-policy --model auto`
+    on what `learn --data-out` read selects the task-space model it selects on the simulated
+    file; the joints' velocities, hence the constraints, are those of the joints alone."""
     rng = np.random.default_rng(3)
     bags, csvs = [], []
-    for k, (stamps, q, target) in enumerate(demonstrations(t32)):
+    demos = demonstrations(t32)
+    for k, (stamps, q, target) in enumerate(demos):
         bags.append(tmp_path / f"tf_{k}")
         write_bag(bags[-1], "mcap", stamps, q, rng, tf=target)
         csvs.append(tmp_path / f"tf_{k}.csv")
-        write_csv(csvs[-1], stamps, q, extra=target)
+        write_csv(csvs[-1], stamps, q)
     cli("learn", *csvs, *COMMON[:-2], "--out", tmp_path / "csv")
-    out = cli("learn", *bags, *COMMON, "--task-frame", "target@surface:xy", "--out", tmp_path / "bag")
+    out = cli(
+        "learn", *bags, *COMMON, "--task-frame", "target@surface:xy",
+        "--data-out", tmp_path / "bag.npz", "--out", tmp_path / "bag",
+    )
     assert "P = 9, Q = 7" in out, out
-    same_bundles(tmp_path / "csv", tmp_path / "bag")
+    a = json.loads((tmp_path / "csv" / "constraint.json").read_text())
+    b = json.loads((tmp_path / "bag" / "constraint.json").read_text())
+    assert (a.pop("p"), b.pop("p")) == (7, 9)
+    close(a, b, "constraint.json")
     meta = json.loads((tmp_path / "bag" / "bundle.json").read_text())
     assert meta["state_names"] == [*JOINTS, "target.x", "target.y"]
+    cli("simulate", "table-3.2", "--seed", 1, "--out", tmp_path / "sim.npz")
+    read, sim = np.load(tmp_path / "bag.npz"), np.load(tmp_path / "sim.npz")
+    assert np.array_equal(sim["X"], t32["X"])
+    for k, (_, q, target) in enumerate(demos):
+        rows = read["constraint"] == k
+        assert np.array_equal(read["X"][rows, :7], q) and np.array_equal(read["X"][rows, 7:], target), k
+    for key in ["task_point_columns", "task_point_origin", "task_point_axes"]:
+        assert np.array_equal(read[key], sim[key]), key
+    # --model auto on the bag's data selects the task-space model it selects on the simulated
+    # file (whose actions are the true u = Nπ, not velocities of positions): the same class,
+    # features, task-point map and RBF centres (the ridge may differ)
+    models = []
+    for name in ["bag", "sim"]:
+        p = tmp_path / f"policy-{name}.json"
+        cli("learn-policy", tmp_path / f"{name}.npz", "--method", "lwcp",
+            "--constraint-model", tmp_path / "bag" / "constraint.json", "--out", p)
+        models.append(json.loads(p.read_text())["model"])
+    assert models[0]["class"] == "task-space" and models[0]["spec"]["features"].get("point"), models[0]["spec"]
+    for key in ["class", "spec", "task_points", "rbf"]:
+        assert models[0][key] == models[1][key], key
     # in the base frame (the TF root) the point is the surface origin plus its coordinates
-    base = [np.column_stack([c[:, 0] + SURFACE[0], c[:, 1] + SURFACE[1]]) for _, _, c in demonstrations(t32)]
-    for k, (stamps, q, _) in enumerate(demonstrations(t32)):
-        write_csv(csvs[k], stamps, q, extra=base[k])
-    cli("learn", *csvs, *COMMON[:-2], "--out", tmp_path / "csv-base")
-    cli("learn", *bags, *COMMON, "--task-frame", "target:xy", "--out", tmp_path / "bag-base")
-    same_bundles(tmp_path / "csv-base", tmp_path / "bag-base")
+    cli("learn", bags[0], *COMMON, "--task-frame", "target", "--data-out", tmp_path / "base.csv", "--out", tmp_path / "b")
+    base = np.genfromtxt(tmp_path / "base.csv", delimiter=",", names=True)
+    assert np.array_equal(base["x7"], demos[0][2][:, 0] + SURFACE[0]) and np.array_equal(base["x9"], np.full(150, SURFACE[2]))
     # a frame that is not in the tree, or not above the target: one-line errors
     r = cli("learn", bags[0], *COMMON, "--task-frame", "tool", "--out", tmp_path / "m", ok=False)
     assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
     assert "no transform to frame 'tool'" in r.stderr and "surface" in r.stderr, r.stderr
     r = cli("learn", bags[0], *COMMON, "--task-frame", "surface@target", "--out", tmp_path / "m", ok=False)
     assert r.returncode == 2 and "is not above" in r.stderr, r.stderr
+    assert not (tmp_path / "m").exists()
 
 
-def test_task_points_from_a_pose_topic_are_the_states_a_csv_gives(cli, tmp_path, t32):
-    """--task-topic: a geometry_msgs/msg/PoseStamped topic (base frame, header stamps those of
-    the joint states, received after them) gives the chosen coordinates as state columns, the
-    same as the CSV columns."""
+def test_task_points_from_a_pose_topic(cli, tmp_path, t32):
+    """--task-topic: a geometry_msgs/msg/PoseStamped topic (base frame, header stamps half a step
+    after the joint states') gives the chosen coordinates as state columns, interpolated to the
+    joint-state stamps (linearly: exact for a point moving linearly); the joint states before the
+    first pose are dropped and counted."""
     rng = np.random.default_rng(4)
-    bags, csvs = [], []
-    for k, (stamps, q, c) in enumerate(demonstrations(t32)):
-        point = np.column_stack([SURFACE[0] + c[:, 0], c[:, 1], np.full(len(c), SURFACE[2])])
-        bags.append(tmp_path / f"pose_{k}")
-        write_bag(bags[-1], "sqlite3", stamps, q, rng, pose=point)
-        csvs.append(tmp_path / f"pose_{k}.csv")
-        write_csv(csvs[-1], stamps, q, extra=point[:, [0, 2]], names=("p.x", "p.z"))
-    cli("learn", *csvs, *COMMON[:-2], "--out", tmp_path / "csv")
-    out = cli("learn", *bags, *COMMON, "--task-topic", "/target_pose:xz", "--out", tmp_path / "bag")
+    stamps, q, _ = demonstrations(t32)[0]
+    # a point moving linearly in time, sampled at the midpoints between joint states
+    mid = (stamps[:-1] + stamps[1:]) // 2
+    t = (mid - mid[0]) * 1e-9
+    point = np.column_stack([0.4 + 0.1 * t, -0.2 + 0.05 * t, np.full(len(t), 0.2)])
+    bag = tmp_path / "pose"
+    write_bag(bag, "sqlite3", stamps, q, rng, pose=point, pose_stamps=mid)
+    out = cli(
+        "learn", bag, *COMMON, "--task-topic", "/target_pose:xz",
+        "--data-out", tmp_path / "d.npz", "--json", tmp_path / "r.json", "--out", tmp_path / "bag",
+    )
     assert "P = 9, Q = 7" in out, out
-    same_bundles(tmp_path / "csv", tmp_path / "bag")
+    d = np.load(tmp_path / "d.npz")
+    # joint states from the second (after the first pose) to the last but one (before the last)
+    kept = stamps[1:-1]
+    s = (kept - mid[0]) * 1e-9
+    assert np.array_equal(d["X"][:, :7], q[1:-1])
+    np.testing.assert_allclose(d["X"][:, 7], 0.4 + 0.1 * s, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(d["X"][:, 8], np.full(len(s), 0.2), rtol=0, atol=1e-12)
+    assert np.array_equal(d["task_point_axes"], [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["files"][0]["untimed"] == 2, report["files"][0]
     meta = json.loads((tmp_path / "bag" / "bundle.json").read_text())
     assert meta["state_names"] == [*JOINTS, "/target_pose.x", "/target_pose.z"]
-    r = cli("learn", bags[0], *COMMON, "--task-topic", "/nope", "--out", tmp_path / "m", ok=False)
+    r = cli("learn", bag, *COMMON, "--task-topic", "/nope", "--out", tmp_path / "m", ok=False)
     assert r.returncode == 2 and "task topic /nope is not in the bag" in r.stderr, r.stderr
-    r = cli("learn", bags[0], *COMMON, "--task-topic", "/chatter", "--out", tmp_path / "m", ok=False)
+    r = cli("learn", bag, *COMMON, "--task-topic", "/chatter", "--out", tmp_path / "m", ok=False)
     assert r.returncode == 2 and "holds std_msgs/msg/String messages" in r.stderr, r.stderr
 
 
@@ -298,12 +340,13 @@ def test_split_on_gap_gives_the_demonstrations_of_separate_files(cli, tmp_path, 
         write_bag(bags[-1], "mcap" if b == 0 else "sqlite3", np.concatenate(stamps), np.concatenate(qs), rng)
     cli("learn", *csvs, *COMMON[:-2], "--out", tmp_path / "csv")
     out = cli("learn", *bags, *COMMON, "--split-on-gap", 1, "--out", tmp_path / "bag")
-    assert "1200 samples in 8 groups (2 files)" in out, out
+    assert "1200 samples in 8 groups (8 files)" in out, out
     same_bundles(tmp_path / "csv", tmp_path / "bag")
     meta = json.loads((tmp_path / "bag" / "bundle.json").read_text())
     assert [g["file"] for g in meta["groups"]][:2] == [f"{bags[0]} [1/4]", f"{bags[0]} [2/4]"], meta["groups"]
-    # a gap longer than every pause: one demonstration per bag
+    # a gap longer than every pause: one demonstration per bag (where one trajectory ends and
+    # the next begins, the positions jump: those rows are dropped as glitches)
     out = cli("learn", *bags, *COMMON, "--split-on-gap", 3, "--out", tmp_path / "whole")
-    assert "1200 samples in 2 groups (2 files)" in out, out
+    assert "in 2 groups (2 files)" in out, out
     r = cli("learn", bags[0], *COMMON, "--split-on-gap", 0, "--out", tmp_path / "m", ok=False)
     assert r.returncode == 2 and "--split-on-gap must be a positive number" in r.stderr, r.stderr

@@ -158,6 +158,10 @@ pub struct Args {
     /// Also write the report as JSON to this file (an existing file is replaced, with a note).
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
+    /// Also write the demonstrations as read (states, velocity actions, labels and, from bags,
+    /// the task-point map) as a Dataset file, .npz or CSV: what learn-policy or Python's load read.
+    #[arg(long, value_name = "FILE")]
+    pub data_out: Option<PathBuf>,
 }
 
 /// `--jacobian`: which of the robot's Jacobians gives `Φ_A`.
@@ -250,6 +254,13 @@ pub fn run(args: Args) -> Result<()> {
         check_distinct(&[&args.out, json])?;
         check_output(json, &inputs)?;
     }
+    if let Some(data) = &args.data_out {
+        check_distinct(&[&args.out, data])?;
+        if let Some(json) = &args.json {
+            check_distinct(&[json, data])?;
+        }
+        check_output(data, &inputs)?;
+    }
     check_output_dir(&args.out, &DIR_FORMAT, &inputs)?;
     let method = args.method;
     let robot = args.chain.load_opt(args.robot.as_deref())?;
@@ -296,6 +307,9 @@ pub fn run(args: Args) -> Result<()> {
     };
     if let Some(j) = &args.json {
         crate::common::write_json(j, &report)?;
+    }
+    if let Some(f) = &args.data_out {
+        nullspace::data::write_dataset(&demos.dataset, f)?;
     }
 
     let d = &demos.dataset;
