@@ -11,10 +11,12 @@
 //! have those values, `[i]` the i-th, a trailing `#` counts the elements matched, and a trailing
 //! `*F` multiplies by F (e.g. `*100` for a per cent).
 //!
+//! `cargo test` checks the markers of the `demo` runs (seconds); the full check of every source
+//! (minutes) is `cargo test --release --workspace --locked --test docs_numbers -- --ignored`.
 //! When the code changes a number, rewrite the docs from a run instead of by hand:
-//! `NULLSPACE_DOCS_WRITE=1 cargo test --release --workspace --locked --test docs_numbers` replaces every
-//! marked value by the command's, at the precision the docs give, and fails only on what it cannot
-//! rewrite (an output block is rewritten whole).
+//! `NULLSPACE_DOCS_WRITE=1 cargo test --release --workspace --locked --test docs_numbers -- --ignored`
+//! replaces every marked value by the command's, at the precision the docs give, and fails only on
+//! what it cannot rewrite (an output block is rewritten whole).
 
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -61,12 +63,14 @@ fn run(args: &[String]) -> Run {
         }
         other => panic!("a num-source runs `demo` or `reproduce`, not {other:?}"),
     };
+    let started = std::time::Instant::now();
     let out = Command::new(env!("CARGO_BIN_EXE_nullspace"))
         .args(&full)
         .current_dir(dir.path())
         .output()
         .expect("run nullspace");
     assert!(out.status.success(), "nullspace {}: {}", full.join(" "), String::from_utf8_lossy(&out.stderr));
+    eprintln!("nullspace {}: {:.1} s", full.join(" "), started.elapsed().as_secs_f64());
     let text = std::fs::read_to_string(&json_path).unwrap_or_else(|e| panic!("{}: {e}", json_path.display()));
     Run { json: serde_json::from_str(&text).unwrap(), stdout: String::from_utf8(out.stdout).unwrap() }
 }
@@ -256,10 +260,27 @@ fn markers(text: &str) -> Vec<(usize, usize, String, String)> {
     found
 }
 
+/// Whether `cargo test` always checks a source: the `demo` runs (1.7 s, 1.8 s and 4.7 s on two
+/// loaded cores). `reproduce` with five trials (10 s for table-3.2, 147 s for table-3.3 there)
+/// runs with `-- --ignored`.
+fn fast(args: &[String]) -> bool {
+    args.first().is_some_and(|a| a == "demo")
+}
+
 #[test]
-#[ignore = "the docs' numbers predate the additive model class in --model auto's family (eed85a6): \
-            rewrite them with NULLSPACE_DOCS_WRITE=1 … --test docs_numbers -- --ignored, then remove this"]
+fn the_numbers_of_the_demo_runs_are_what_they_print() {
+    check_docs(fast);
+}
+
+#[test]
+#[ignore = "minutes: runs every source, reproduce table-3.3 with 5 trials among them"]
 fn the_numbers_quoted_in_the_docs_are_what_the_commands_print() {
+    check_docs(|_| true);
+}
+
+/// Checks (or, with `NULLSPACE_DOCS_WRITE`, rewrites) every marker whose source's command line
+/// `wanted` accepts.
+fn check_docs(wanted: impl Fn(&[String]) -> bool) {
     let write = std::env::var_os("NULLSPACE_DOCS_WRITE").is_some();
     let mut runs: BTreeMap<Vec<String>, Run> = BTreeMap::new();
     let mut errors = Vec::new();
@@ -297,6 +318,9 @@ fn the_numbers_quoted_in_the_docs_are_what_the_commands_print() {
                 ));
                 continue;
             };
+            if !wanted(args) {
+                continue;
+            }
             let r = runs.entry(args.clone()).or_insert_with(|| run(args));
             let cmd = format!("nullspace {}", args.join(" "));
             checked += 1;
