@@ -829,3 +829,60 @@ fn a_full_terminal_and_a_panic_are_one_line() {
         "{err}"
     );
 }
+
+/// Files that would give a wrong answer with exit code 0: unknown keys in a model file, version
+/// 0, `state_names` of the wrong length, and actions whose scatter vanishes (subnormal actions,
+/// an all-zero `Phi_A`).
+#[test]
+fn model_files_and_data_that_mean_nothing_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    ok(&["simulate", "fig-3.8", "--poses", "2", "--trajectories", "2", "--out", "f.npz"], d);
+    ok(&["learn", "f.npz", "--out", "b"], d);
+    let read = |p: &str| -> serde_json::Value { serde_json::from_slice(&std::fs::read(d.join(p)).unwrap()).unwrap() };
+    let write = |p: &str, v: &serde_json::Value| std::fs::write(d.join(p), v.to_string()).unwrap();
+    type Edit = fn(&mut serde_json::Value);
+    let edits: [(&str, Edit, &str); 6] = [
+        ("bundle.json", |v| v["extra"] = 1.into(), "unknown field `extra`"),
+        ("bundle.json", |v| v["groups"][0]["extra"] = 1.into(), "unknown field `extra`"),
+        ("bundle.json", |v| v["state_names"] = serde_json::json!(["a", "b"]), "names 2 state columns but P = 7"),
+        ("constraint.json", |v| v["extra"] = 1.into(), "unknown field `extra`"),
+        ("constraint.json", |v| v["groups"][0]["extra"] = 1.into(), "unknown field `extra`"),
+        ("policy.json", |v| v["version"] = 0.into(), "version 0"),
+    ];
+    for (file, edit, message) in edits {
+        let _ = std::fs::remove_dir_all(d.join("e"));
+        std::fs::create_dir(d.join("e")).unwrap();
+        for f in ["bundle.json", "constraint.json", "policy.json", "report.json"] {
+            std::fs::copy(d.join("b").join(f), d.join("e").join(f)).unwrap();
+        }
+        let mut v = read(&format!("b/{file}"));
+        edit(&mut v);
+        write(&format!("e/{file}"), &v);
+        fails(&["predict", "e", "f.npz", "--out", "p.csv"], d, &[message]);
+        assert!(!d.join("p.csv").exists());
+    }
+    // a parametric policy of version 0
+    ok(&["learn-policy", "f.npz", "--method", "lwcc", "--model", "rbf:5", "--out", "rbf.json"], d);
+    let mut v = read("rbf.json");
+    v["version"] = 0.into();
+    write("rbf0.json", &v);
+    fails(&["evaluate", "rbf0.json", "f.npz"], d, &["version 0"]);
+    // actions of 1e-320 (their squares are 0) and an all-zero Phi_A: a zero scatter, no model
+    let (shape, u) = nullspace::data::npz::read_array(&d.join("f.npz"), "U").unwrap();
+    let mut data = nullspace::data::npz::read_npz(&d.join("f.npz")).unwrap();
+    assert_eq!(shape[0] * shape[1], u.len());
+    data.u.iter_mut().for_each(|v| *v *= 1e-320);
+    data.u_full.as_mut().unwrap().iter_mut().for_each(|v| *v *= 1e-320);
+    assert!(data.u.iter().any(|&v| v != 0.0), "subnormal, not zero");
+    nullspace::data::npz::write_npz(&data, &d.join("sub.npz")).unwrap();
+    for phi in ["data", "identity"] {
+        fails(&["learn-constraint", "sub.npz", "--phi", phi, "--out", "c.json"], d, &["scatter D", "is zero"]);
+    }
+    let mut data = nullspace::data::npz::read_npz(&d.join("f.npz")).unwrap();
+    data.phi_a.as_mut().unwrap().1.iter_mut().for_each(|v| *v = 0.0);
+    nullspace::data::npz::write_npz(&data, &d.join("zphi.npz")).unwrap();
+    let line = fails(&["learn-constraint", "zphi.npz", "--phi", "data", "--dim", "1", "--out", "c.json"], d, &[]);
+    assert!(line.contains("is zero") || line.contains("rank 0"), "{line}");
+    assert!(!d.join("c.json").exists());
+}

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 /// RBF feature map on fixed centres with one shared width.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Rbf {
     /// State dimension `P`.
     pub p: usize,

@@ -137,6 +137,7 @@ impl BaselineOptions {
 
 /// How well one constraint row fits its training data (module docs).
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub struct RowResidual {
     /// Normalised residual `e_k = Σ r_n² / Σ ‖v_n‖²`.
     pub residual: f64,
@@ -146,6 +147,7 @@ pub struct RowResidual {
 
 /// A fitted baseline constraint: the angle parameters of each row, in the order found.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub struct BaselineGroup {
     /// Task dimension `T` (columns of `Λ`).
     pub t: usize,

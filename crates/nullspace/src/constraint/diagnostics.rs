@@ -31,6 +31,7 @@ pub const CLEAR_GAP: f64 = 10.0;
 
 /// Diagnostics of one group.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct GroupDiagnostics {
     /// The group's label.
     pub constraint: i64,
@@ -54,6 +55,7 @@ pub struct GroupDiagnostics {
 
 /// Diagnostics of a model on the data it was fitted on.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Diagnostics {
     /// Per group, in label order.
     pub groups: Vec<GroupDiagnostics>,
@@ -65,6 +67,7 @@ pub struct Diagnostics {
 
 /// Directions constrained in every group.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct CommonDirections {
     /// The `Φ_A` the directions live in (`identity`: directions of the actions themselves).
     pub phi: PhiSpec,

@@ -123,6 +123,7 @@ pub struct ConstraintGroup {
 /// The file layout of a [`ConstraintGroup`] (docs/constraint.md): the estimate's parts as
 /// optional fields, as version 1 has always written them.
 #[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct GroupFile {
     constraint: i64,
     dim: usize,
@@ -469,6 +470,7 @@ fn orthonormalise_rows(a: &mut [f64], q: usize) -> usize {
 
 /// A fitted constraint model: state and action dimensions and one estimate per group.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ConstraintModel {
     /// Always [`FORMAT`].
     pub format: String,

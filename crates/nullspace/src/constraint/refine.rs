@@ -71,6 +71,7 @@ impl Default for RefineOptions {
 
 /// Both objectives of a refinement, as reported with a fitted group.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Objectives {
     /// `f/N = mean_n ‖A_n⁺A_n u_n‖²` of the closed form.
     pub closed_form: f64,

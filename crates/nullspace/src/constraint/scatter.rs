@@ -56,10 +56,17 @@ pub const UNDERFLOW: f64 = 1e-250;
 
 /// An error when the scatter `d` of group `label` overflowed (finite data of magnitude ~1e154 or
 /// more give an infinite `D`, whose eigenvectors would be NaN) or nearly underflows (data of
-/// magnitude ~1e-125 or less: the largest `|D_ij|` below [`UNDERFLOW`]).
+/// magnitude ~1e-125 or less: the largest `|D_ij|` below [`UNDERFLOW`]) or is exactly zero
+/// (subnormal actions, an all-zero `Φ_A`: every eigenvalue 0 would make any `Λ` a fit).
 pub fn check_finite(d: &DMatrix<f64>, label: i64) -> Result<()> {
     if d.iter().all(|v| v.is_finite()) {
         let big = d.amax();
+        if big == 0.0 {
+            return Err(Error::InsufficientData(format!(
+                "group {label}: the scatter D of the constraint objective is zero: Φ_A u vanishes at every sample \
+                 (all-zero actions or features, or values too small for floating point); nothing constrains Λ"
+            )));
+        }
         if big > 0.0 && big < UNDERFLOW {
             return Err(Error::NonFinite(format!(
                 "group {label}: the scatter D of the constraint objective underflows (largest entry {big:.1e}): the \

@@ -48,6 +48,7 @@ const RIDGE_RANGE: (f64, f64) = (1e-16, 1e4);
 
 /// One candidate model and its cross-validated NPOE.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Candidate {
     /// RBF features `K`; 0 for the constant model.
     pub features: usize,
@@ -87,6 +88,7 @@ impl Candidate {
 
 /// The candidates of one group and the choice.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Selection {
     /// Contiguous blocks used.
     pub folds: usize,

@@ -47,6 +47,19 @@ struct Tag {
     version: Option<u32>,
 }
 
+/// Checks a policy file's `version` (absent: version 1): from 1 to [`VERSION`].
+pub(super) fn check_version(version: Option<u32>, source: &str) -> Result<()> {
+    match version {
+        Some(v) if v > VERSION => Err(Error::parse(
+            source,
+            None,
+            format!("policy file version {v} is newer than this program reads ({VERSION})"),
+        )),
+        Some(0) => Err(Error::parse(source, None, format!("policy file version 0 was never written (1 to {VERSION})"))),
+        _ => Ok(()),
+    }
+}
+
 impl Policy {
     /// State dimension `P`.
     pub fn p(&self) -> usize {
@@ -142,18 +155,12 @@ impl Policy {
     pub fn from_json(text: &str, source: &str) -> Result<Self> {
         let tag: Tag =
             serde_json::from_str(text).map_err(|e| Error::parse(source, None, format!("not a policy file: {e}")))?;
-        if let Some(v) = tag.version.filter(|&v| v > VERSION) {
-            return Err(Error::parse(
-                source,
-                None,
-                format!("policy file version {v} is newer than this program reads ({VERSION})"),
-            ));
-        }
+        check_version(tag.version, source)?;
         match tag.format.as_deref() {
             None | Some(LOCAL_LINEAR) => Ok(Policy::LocalLinear(LocalLinearPolicy::from_json(text, source)?)),
             Some(tagged) if super::classes::by_name(tagged).is_some() => {
                 let f: ParametricFile = serde_json::from_str(text)
-                    .map_err(|e| Error::parse(source, None, format!("not a {tagged} policy file: {e}")))?;
+                    .map_err(|e| Error::parse(source, None, format!("not a '{tagged}' policy file: {e}")))?;
                 if f.model.class() != tagged {
                     return Err(Error::parse(
                         source,

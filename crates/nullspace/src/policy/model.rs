@@ -182,6 +182,7 @@ impl LocalLinearPolicy {
     pub fn from_json(text: &str, source: &str) -> Result<Self> {
         let f: PolicyFile =
             serde_json::from_str(text).map_err(|e| Error::parse(source, None, format!("not a policy file: {e}")))?;
+        super::file::check_version(f.version, source)?;
         let m = f.centres.len();
         if m == 0 || f.b.len() != m {
             return Err(Error::parse(source, None, format!("{m} centres but {} models in 'B'", f.b.len())));

@@ -31,6 +31,7 @@ pub const VERSION: u32 = 1;
 
 /// What `bundle.json` holds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct BundleMeta {
     /// Always [`FORMAT`].
     pub format: String,
@@ -50,6 +51,7 @@ pub struct BundleMeta {
 
 /// One constraint group in the report.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct GroupReport {
     /// Label of the group.
     pub label: i64,
@@ -71,6 +73,7 @@ pub struct GroupReport {
 
 /// The policy in the report.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct PolicyReport {
     /// Objective (`lwcp` or `lwcc`).
     pub method: String,
@@ -95,6 +98,7 @@ fn default_rtol() -> f64 {
 
 /// What `learn` found, as written to `report.json` and `report.txt`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct BundleReport {
     /// What normalises the errors: `"pi"` (`σ²_π` of the true policy, when the data hold it) or
     /// `"u"` (`σ²_u = Σ_d Var_d(u)` of the observed actions, for recordings).
@@ -296,6 +300,9 @@ impl Bundle {
             )));
         }
         self.policy.check_dimensions(p, q)?;
+        if let Some(names) = self.meta.state_names.as_ref().filter(|n| n.len() != p) {
+            return Err(Error::Shape(format!("{META} names {} state columns but P = {p}", names.len())));
+        }
         let mut listed: Vec<i64> = self.meta.groups.iter().map(|g| g.label).collect();
         let mut held = self.group_labels();
         listed.sort_unstable();

@@ -376,6 +376,7 @@ fn format_of_csv(bytes: &[u8]) -> FileFormat {
 
 /// Where a constraint group of the combined demonstrations came from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct GroupSource {
     /// The group's label in the combined dataset.
     pub label: i64,
