@@ -6,8 +6,7 @@ pub mod figure;
 use nullspace::{Error, Result};
 use plotters::prelude::*;
 use plotters_backend::{BackendColor, BackendCoord, BackendStyle, BackendTextStyle, DrawingErrorKind, FontTransform};
-use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::path::Path;
 use std::sync::OnceLock;
 
 /// DejaVu Sans 2.37 (Bitstream Vera licence, assets/DejaVuSans-LICENSE.txt), registered as
@@ -214,9 +213,9 @@ impl DrawingBackend for Png<'_> {
 /// A drawing error of plotters, boxed.
 pub type DrawResult = std::result::Result<(), Box<dyn std::error::Error>>;
 
-/// Draws a `width`×`height` PNG with `draw` and puts it at `path` atomically: the picture is
-/// rendered into a temporary `.png` beside `path` (plotters chooses the encoder by extension) and
-/// renamed into place only when drawing succeeded, so `path` is complete or untouched.
+/// Draws a `width`×`height` PNG with `draw` and writes it to `path` through the one atomic
+/// writer (`nullspace::data::atomic`): the picture is rendered in memory and encoded into the
+/// writer's temporary, so `path` is complete or untouched and nothing else is left behind.
 pub fn write_png(
     path: &Path,
     width: u32,
@@ -224,43 +223,21 @@ pub fn write_png(
     draw: impl FnOnce(DrawingArea<Png<'_>, plotters::coord::Shift>) -> DrawResult,
 ) -> Result<()> {
     init_font()?;
-    let tmp = temporary_sibling(path);
-    let result = (|| -> DrawResult {
-        let root = Png(BitMapBackend::new(&tmp, (width, height))).into_drawing_area();
+    let mut pixels = vec![0u8; width as usize * height as usize * 3];
+    (|| -> DrawResult {
+        let root = Png(BitMapBackend::with_buffer(&mut pixels, (width, height))).into_drawing_area();
         root.fill(&WHITE)?;
         draw(root.clone())?;
         root.present()?;
         Ok(())
-    })();
-    let done = result.map_err(|e| Error::io(path, format!("cannot draw the plot: {e}"))).and_then(|()| {
-        set_readable(&tmp);
-        std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
-    });
-    if done.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    done
-}
-
-/// A fresh hidden name in `path`'s directory ending in `.png`.
-fn temporary_sibling(path: &Path) -> PathBuf {
-    static COUNTER: AtomicUsize = AtomicUsize::new(0);
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "plot".into());
-    let k = COUNTER.fetch_add(1, Ordering::Relaxed);
-    dir.join(format!(".nullspace-{stem}-{}-{k}.tmp.png", std::process::id()))
-}
-
-/// Output files are ordinary 0644 files, as `data::atomic` makes them.
-fn set_readable(_path: &Path) {
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        let _ = std::fs::set_permissions(_path, std::fs::Permissions::from_mode(0o644));
-    }
+    })()
+    .map_err(|e| Error::io(path, format!("cannot draw the plot: {e}")))?;
+    nullspace::data::atomic::write_atomic(path, |out| {
+        use image::ImageEncoder;
+        image::codecs::png::PngEncoder::new(out)
+            .write_image(&pixels, width, height, image::ColorType::Rgb8)
+            .map_err(|e| Error::io(path, format!("cannot write the plot: {e}")))
+    })
 }
 
 #[cfg(test)]

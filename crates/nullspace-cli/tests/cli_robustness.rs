@@ -448,9 +448,14 @@ fn special_files_are_refused_as_outputs_and_inputs() {
         &not_file,
     );
     fails(&["simulate", "fig-3.8", "--robot", "/dev/zero", "--out", "s.npz"], d, &not_file);
-    // An overwritten output keeps its mode; stale temporaries of dead runs are removed.
+    // An overwritten output keeps its mode; stale temporaries of dead runs are removed (those
+    // the tool made: their names record their inodes; an empty one was never tagged).
+    use std::os::unix::fs::MetadataExt;
     std::fs::set_permissions(d.join("policy.json"), std::fs::Permissions::from_mode(0o640)).unwrap();
-    std::fs::write(d.join(".nullspace-2000000000-x.tmp"), "stale").unwrap();
+    std::fs::write(d.join("x"), "stale").unwrap();
+    let tagged = format!(".nullspace-2000000000-x-i{}.tmp", std::fs::metadata(d.join("x")).unwrap().ino());
+    std::fs::rename(d.join("x"), d.join(tagged)).unwrap();
+    std::fs::write(d.join(".nullspace-2000000000-z.tmp"), "").unwrap();
     std::fs::create_dir(d.join(".nullspace-2000000000-y.tmpdir")).unwrap();
     let o = nullspace(&["learn-policy", "data.npz", "--method", "lwcc", "--model", "local", "--out", "policy.json"], d);
     assert!(o.status.success());
@@ -885,4 +890,42 @@ fn model_files_and_data_that_mean_nothing_are_refused() {
     let line = fails(&["learn-constraint", "zphi.npz", "--phi", "data", "--dim", "1", "--out", "c.json"], d, &[]);
     assert!(line.contains("is zero") || line.contains("rank 0"), "{line}");
     assert!(!d.join("c.json").exists());
+}
+
+/// The clean-up of killed runs' temporaries removes only what the tool made: a user's file
+/// named like a temporary (with the pid of no running process), even the command's own input,
+/// is kept; a figure goes through the atomic writer too (a FIFO at its path is refused, left as
+/// it is, and no other output is written).
+#[cfg(unix)]
+#[test]
+fn only_the_tools_own_temporaries_are_removed() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    ok(&["simulate", "fig-3.8", "--poses", "2", "--trajectories", "2", "--out", "f.npz"], d);
+    let input = ".nullspace-2000000000-abc.tmp";
+    std::fs::copy(d.join("f.npz"), d.join(input)).unwrap();
+    std::fs::write(d.join(".nullspace-2000000001-xyz.tmp"), "notes").unwrap();
+    std::fs::create_dir(d.join(".nullspace-2000000002-xyz.tmpdir")).unwrap();
+    std::fs::write(d.join(".nullspace-2000000002-xyz.tmpdir/notes"), "notes").unwrap();
+    let users = [input, ".nullspace-2000000001-xyz.tmp", ".nullspace-2000000002-xyz.tmpdir/notes"];
+    let before: Vec<Vec<u8>> = users.iter().map(|f| std::fs::read(d.join(f)).unwrap()).collect();
+    ok(&["learn", input, "--out", "b"], d);
+    ok(&["learn-policy", input, "--method", "lwcc", "--out", "p.json"], d);
+    for (name, bytes) in users.iter().zip(&before) {
+        assert_eq!(std::fs::read(d.join(name)).ok().as_ref(), Some(bytes), "{name} changed or removed");
+    }
+    ok(&["demo", "--out", "dm", "--steps", "20", "--surfaces", "3", "--no-plots"], d);
+    let c = std::ffi::CString::new(d.join("fig.png").to_str().unwrap()).unwrap();
+    // SAFETY: a valid NUL-terminated path.
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o644) }, 0);
+    let args = ["rollout", "dm/policy-lwcp.json", "--surface", "0,0,0,0", "--steps", "5", "--out", "r.npz"];
+    let with_plot = [&args[..], &["--plot", "fig.png"]].concat();
+    fails(&with_plot, d, &["fig.png", "FIFO"]);
+    use std::os::unix::fs::FileTypeExt;
+    assert!(std::fs::symlink_metadata(d.join("fig.png")).unwrap().file_type().is_fifo());
+    assert!(!d.join("r.npz").exists());
+    ok(&[&args[..], &["--plot", "r.png"]].concat(), d);
+    assert_eq!(&std::fs::read(d.join("r.png")).unwrap()[..8], b"\x89PNG\r\n\x1a\n");
+    let left: Vec<String> = temporaries(d).into_iter().filter(|n| !n.starts_with(".nullspace-200000000")).collect();
+    assert!(left.is_empty(), "{left:?}");
 }

@@ -1,15 +1,20 @@
 //! The one output mechanism of every command: files and directories appear complete or not at
 //! all, and only paths the tool owns are ever replaced or deleted (docs/robustness.md).
 //!
-//! - A file is written to a temporary `.nullspace-<pid>-<random>.tmp` in its target directory,
-//!   fsynced, given the mode of the file it replaces, renamed into place, and the directory is
-//!   fsynced. An existing path that is not a regular file (a directory, FIFO or device) is refused.
+//! - A file is written to a temporary `.nullspace-<pid>-<random>-i<inode>.tmp` in its target
+//!   directory, fsynced, given the mode of the file it replaces, renamed into place, and the
+//!   directory is fsynced. An existing path that is not a regular file (a directory, FIFO or
+//!   device) is refused.
 //! - A directory (a model bundle, the `demo` output) is built aside as
-//!   `.nullspace-<pid>-<random>.tmpdir` and swapped into place (`renameat2(RENAME_EXCHANGE)`
-//!   where the kernel has it). An existing directory is replaced only when it is recognised by
-//!   the format tag of its marker file and holds nothing but the files of that format.
-//! - Temporaries left by a killed run (their pid is dead) are removed by the next write into
-//!   the same directory.
+//!   `.nullspace-<pid>-<random>-i<inode>[-i<old inode>].tmpdir` and swapped into place
+//!   (`renameat2(RENAME_EXCHANGE)` where the kernel has it). An existing directory is replaced
+//!   only when it is recognised by the format tag of its marker file and holds nothing but the
+//!   files of that format.
+//! - Temporaries left by a killed run are removed by the next write into the same directory,
+//!   and only those this tool made: the pid in the name is dead *and* the entry's inode is one
+//!   the name records (a user's file of a matching name, copied or created, has another; the
+//!   instant between creating a temporary and naming it leaves it empty, and only an empty one
+//!   is removed then); never one of the command's inputs ([`check_not_input`] records them).
 //! - [`check_output`] refuses an output that is, is inside or contains one of the inputs.
 //! - Replacing an existing output is allowed; [`take_replaced`] lists the paths replaced so far,
 //!   which the CLI prints as a `note:` line.
@@ -24,6 +29,23 @@ const PREFIX: &str = ".nullspace-";
 
 /// Outputs that replaced an existing file or directory, in order (for the CLI's notes).
 static REPLACED: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// Every input the outputs were checked against: never removed as stale.
+static INPUTS: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// `(device, inode)` of `meta` (unix; elsewhere none, and nothing is ever removed as stale).
+fn file_id(meta: &std::fs::Metadata) -> Option<(u64, u64)> {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        Some((meta.dev(), meta.ino()))
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = meta;
+        None
+    }
+}
 
 /// The outputs replaced since the last call (each had existed before it was written).
 pub fn take_replaced() -> Vec<PathBuf> {
@@ -194,6 +216,9 @@ fn check_parent(out: &Path) -> Result<()> {
 /// An error when the output `out` is, is inside or contains one of the `inputs` (the same file
 /// by another name too): writing it would replace or delete the user's data.
 pub fn check_not_input(out: &Path, inputs: &[&Path]) -> Result<()> {
+    if let Ok(mut known) = INPUTS.lock() {
+        known.extend(inputs.iter().map(|i| i.to_path_buf()));
+    }
     let Some(o) = resolved(out) else {
         return Ok(());
     };
@@ -249,30 +274,157 @@ fn pid_is_dead(pid: u32) -> bool {
     }
 }
 
-/// The pid in a temporary's name `.nullspace-<pid>-<random>.tmp` / `.tmpdir` / `.old`.
-fn temp_pid(name: &str) -> Option<u32> {
+/// Suffixes of the temporaries: a file, a directory being built, an old directory moved aside.
+const SUFFIXES: [&str; 3] = [".tmp", ".tmpdir", ".old"];
+
+/// The pid and the inodes recorded in a temporary's name
+/// `.nullspace-<pid>-<random>[-i<inode>…](.tmp|.tmpdir|.old)`.
+fn temp_name(name: &str) -> Option<(u32, Vec<u64>)> {
     let rest = name.strip_prefix(PREFIX)?;
-    if !(rest.ends_with(".tmp") || rest.ends_with(".tmpdir") || rest.ends_with(".old")) {
-        return None;
-    }
-    rest.split_once('-')?.0.parse().ok()
+    let stem = SUFFIXES.iter().find_map(|s| rest.strip_suffix(s))?;
+    let mut parts = stem.split('-');
+    let pid = parts.next()?.parse().ok()?;
+    parts.next().filter(|r| !r.is_empty())?;
+    let inodes = parts.map(|t| t.strip_prefix('i')?.parse().ok()).collect::<Option<Vec<u64>>>()?;
+    Some((pid, inodes))
 }
 
-/// Removes the temporaries in `dir` that a process no longer running left behind.
+/// Removes the temporaries in `dir` that a process no longer running left behind, and only
+/// those this tool made: the entry's inode is one its name records, or it is an empty file or
+/// directory named as a temporary before it was tagged ([`tag_temporary`]). Symbolic links,
+/// other files and the command's inputs are never touched.
 pub fn clean_stale(dir: &Path) {
     let Ok(entries) = std::fs::read_dir(dir) else { return };
     let me = std::process::id();
+    // the inputs as they are now (an inode of a deleted one may be reused)
+    let inputs: Vec<(u64, u64)> = INPUTS
+        .lock()
+        .map(|v| v.iter().filter_map(|i| std::fs::metadata(i).ok().as_ref().and_then(file_id)).collect())
+        .unwrap_or_default();
     for e in entries.flatten() {
         let name = e.file_name();
-        let Some(pid) = temp_pid(&name.to_string_lossy()) else { continue };
+        let Some((pid, inodes)) = temp_name(&name.to_string_lossy()) else { continue };
         if pid == me || !pid_is_dead(pid) {
             continue;
         }
         let path = e.path();
-        let _ = match e.file_type() {
-            Ok(t) if t.is_dir() => std::fs::remove_dir_all(&path),
-            _ => std::fs::remove_file(&path),
+        let Ok(meta) = std::fs::symlink_metadata(&path) else { continue };
+        let Some(id) = file_id(&meta) else { continue };
+        if inputs.contains(&id) {
+            continue;
+        }
+        let owned = inodes.contains(&id.1);
+        let _ = if meta.is_dir() && owned {
+            std::fs::remove_dir_all(&path)
+        } else if meta.is_dir() && inodes.is_empty() {
+            std::fs::remove_dir(&path) // fails unless empty
+        } else if meta.is_file() && (owned || (inodes.is_empty() && meta.len() == 0)) {
+            std::fs::remove_file(&path)
+        } else {
+            Ok(())
         };
+    }
+}
+
+/// Renames the fresh temporary `path` (`….<suffix>`, named by `tempfile`) to record the inodes
+/// `inodes` in its name, so that [`clean_stale`] can tell it from a user's file; never replaces
+/// an existing path. Returns the new path.
+fn tag_temporary(path: &Path, inodes: &[u64]) -> std::io::Result<PathBuf> {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let (stem, suffix) = SUFFIXES
+        .iter()
+        .find_map(|s| name.strip_suffix(s).map(|stem| (stem.to_string(), *s)))
+        .ok_or_else(|| std::io::Error::other("not a temporary's name"))?;
+    let tags: String = inodes.iter().map(|i| format!("-i{i}")).collect();
+    let new = path.with_file_name(format!("{stem}{tags}{suffix}"));
+    rename_no_replace(path, &new)?;
+    Ok(new)
+}
+
+/// `rename(from, to)` that fails when `to` exists (`renameat2(RENAME_NOREPLACE)` on Linux).
+fn rename_no_replace(from: &Path, to: &Path) -> std::io::Result<()> {
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::unix::ffi::OsStrExt;
+        let (Ok(a), Ok(b)) =
+            (std::ffi::CString::new(from.as_os_str().as_bytes()), std::ffi::CString::new(to.as_os_str().as_bytes()))
+        else {
+            return Err(std::io::Error::other("a path with a NUL byte"));
+        };
+        // SAFETY: two valid NUL-terminated paths; renameat2 does not keep them.
+        let r = unsafe {
+            libc::syscall(
+                libc::SYS_renameat2,
+                libc::AT_FDCWD,
+                a.as_ptr(),
+                libc::AT_FDCWD,
+                b.as_ptr(),
+                libc::RENAME_NOREPLACE,
+            )
+        };
+        if r == 0 {
+            return Ok(());
+        }
+        let e = std::io::Error::last_os_error();
+        // file systems without renameat2 flags: the check below
+        if !matches!(e.raw_os_error(), Some(libc::EINVAL) | Some(libc::ENOSYS)) {
+            return Err(e);
+        }
+    }
+    if std::fs::symlink_metadata(to).is_ok() {
+        return Err(std::io::Error::from(std::io::ErrorKind::AlreadyExists));
+    }
+    std::fs::rename(from, to)
+}
+
+/// A temporary file of [`write_atomic`] in `dir`, its name tagged with its inode.
+fn tagged_tempfile(dir: &Path) -> std::io::Result<tempfile::NamedTempFile> {
+    let tmp = tempfile::Builder::new().prefix(&temp_prefix()).suffix(".tmp").tempfile_in(dir)?;
+    let (file, path) = tmp.into_parts();
+    let inode = file.metadata().ok().as_ref().and_then(file_id).map(|(_, i)| i);
+    let tagged = tag_temporary(&path, &inode.into_iter().collect::<Vec<_>>())?;
+    // the untagged name is gone: only the tagged one is to be deleted on drop
+    let _ = path.keep();
+    Ok(tempfile::NamedTempFile::from_parts(file, tempfile::TempPath::try_from_path(tagged)?))
+}
+
+/// A temporary directory (`suffix` `.tmpdir` or `.old`) in `parent`, its name tagged with its
+/// inode and `also` (the directory it will be exchanged with); deleted on drop unless kept.
+struct TempDir {
+    path: PathBuf,
+    keep: bool,
+}
+
+impl TempDir {
+    fn new_in(parent: &Path, suffix: &str, also: Option<u64>) -> std::io::Result<TempDir> {
+        let made = tempfile::Builder::new().prefix(&temp_prefix()).suffix(suffix).tempdir_in(parent)?.keep();
+        let mut inodes: Vec<u64> =
+            std::fs::symlink_metadata(&made).ok().as_ref().and_then(file_id).map(|(_, i)| i).into_iter().collect();
+        inodes.extend(also);
+        match tag_temporary(&made, &inodes) {
+            Ok(path) => Ok(TempDir { path, keep: false }),
+            Err(e) => {
+                let _ = std::fs::remove_dir(&made);
+                Err(e)
+            }
+        }
+    }
+
+    fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Leaves the directory in place (it was renamed away).
+    fn keep(mut self) {
+        self.keep = true;
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        if !self.keep {
+            let _ = std::fs::remove_dir_all(&self.path);
+        }
     }
 }
 
@@ -340,11 +492,7 @@ pub fn write_atomic(path: &Path, fill: impl FnOnce(&mut OutputWriter<'_>) -> Res
         if existing.is_some() { std::fs::canonicalize(path).unwrap_or_else(|_| path.into()) } else { path.into() };
     let dir = if existing.is_some() { parent_of(&target) } else { dir };
     clean_stale(&dir);
-    let mut tmp = tempfile::Builder::new()
-        .prefix(&temp_prefix())
-        .suffix(".tmp")
-        .tempfile_in(&dir)
-        .map_err(|e| Error::io(path, format!("cannot create output file: {e}")))?;
+    let mut tmp = tagged_tempfile(&dir).map_err(|e| Error::io(path, format!("cannot create output file: {e}")))?;
     {
         let file = tmp.as_file_mut();
         let mut w = std::io::BufWriter::new(Sticky { inner: file, failed: false });
@@ -412,7 +560,7 @@ fn exchange(_: &Path, _: &Path) -> bool {
 pub struct DirBuild {
     dir: PathBuf,
     format: DirFormat,
-    tmp: tempfile::TempDir,
+    tmp: TempDir,
     exists: bool,
 }
 
@@ -421,16 +569,16 @@ impl DirBuild {
     /// files (it is replaced on commit); stale temporaries of dead runs beside it are removed.
     pub fn begin(dir: &Path, format: &DirFormat) -> Result<DirBuild> {
         check_parent(dir)?;
-        let exists = std::fs::symlink_metadata(dir).is_ok();
+        let old = std::fs::symlink_metadata(dir).ok();
+        let exists = old.is_some();
         if exists {
             format.check_replaceable(dir)?;
         }
         let parent = parent_of(dir);
         clean_stale(&parent);
-        let tmp = tempfile::Builder::new()
-            .prefix(&temp_prefix())
-            .suffix(".tmpdir")
-            .tempdir_in(&parent)
+        // tagged with the old directory's inode too: after the exchange it holds that one
+        let old_inode = old.as_ref().and_then(file_id).map(|(_, i)| i);
+        let tmp = TempDir::new_in(&parent, ".tmpdir", old_inode)
             .map_err(|e| Error::io(dir, format!("cannot create the output directory: {e}")))?;
         #[cfg(unix)]
         {
@@ -457,24 +605,20 @@ impl DirBuild {
         let parent = parent_of(dir);
         if !exists {
             std::fs::rename(tmp.path(), dir).map_err(|e| Error::io(dir, e))?;
-            let _ = tmp.keep();
+            tmp.keep();
         } else if exchange(tmp.path(), dir) {
             // `tmp` now holds the old directory; dropping it deletes it.
             drop(tmp);
         } else {
             // No atomic exchange: move the old directory aside, the new one in, delete the old.
-            let aside = tempfile::Builder::new()
-                .prefix(&temp_prefix())
-                .suffix(".old")
-                .tempdir_in(&parent)
-                .map_err(|e| Error::io(dir, e))?;
+            let aside = TempDir::new_in(&parent, ".old", None).map_err(|e| Error::io(dir, e))?;
             let old = aside.path().join("old");
             std::fs::rename(dir, &old).map_err(|e| Error::io(dir, e))?;
             if let Err(e) = std::fs::rename(tmp.path(), dir) {
                 let _ = std::fs::rename(&old, dir);
                 return Err(Error::io(dir, e));
             }
-            let _ = tmp.keep();
+            tmp.keep();
             drop(aside);
         }
         sync_dir(&parent);
@@ -563,22 +707,51 @@ mod tests {
     }
 
     #[test]
-    fn stale_temporaries_of_dead_processes_are_removed() {
+    fn stale_temporaries_of_dead_processes_are_removed_and_only_those() {
         let dir = tempfile::tempdir().unwrap();
-        // A pid far above any pid_max is dead; our own pid is alive.
-        let dead = dir.path().join(".nullspace-2000000000-abc.tmp");
-        let dead_dir = dir.path().join(".nullspace-2000000000-abc.tmpdir");
-        let alive = dir.path().join(format!(".nullspace-{}-abc.tmp", std::process::id()));
-        let user = dir.path().join(".nullspace-notes.tmp");
-        std::fs::write(&dead, "x").unwrap();
-        std::fs::create_dir(&dead_dir).unwrap();
-        std::fs::write(dead_dir.join("f"), "x").unwrap();
-        std::fs::write(&alive, "x").unwrap();
-        std::fs::write(&user, "x").unwrap();
-        write_string_atomic(&dir.path().join("out.txt"), "ok").unwrap();
-        let left = names(dir.path());
-        assert_eq!(left.len(), 3, "{left:?}");
-        assert!(alive.exists() && user.exists() && !dead.exists() && !dead_dir.exists());
+        let at = |name: &str| dir.path().join(name);
+        let ino = |p: &Path| file_id(&std::fs::symlink_metadata(p).unwrap()).unwrap().1;
+        // A pid far above any pid_max is dead; our own pid is alive. A temporary of a dead run
+        // is recognised by the inode its name records.
+        let dead_pid = 2_000_000_000u32;
+        let rename_tagged = |from: &Path, suffix: &str| {
+            let tagged = at(&format!(".nullspace-{dead_pid}-abc-i{}{suffix}", ino(from)));
+            std::fs::rename(from, &tagged).unwrap();
+            tagged
+        };
+        std::fs::write(at("f"), "x").unwrap();
+        let dead = rename_tagged(&at("f"), ".tmp");
+        std::fs::create_dir(at("d")).unwrap();
+        std::fs::write(at("d").join("f"), "x").unwrap();
+        let dead_dir = rename_tagged(&at("d"), ".tmpdir");
+        // killed between creating and tagging: empty, removed
+        let untagged_empty = at(&format!(".nullspace-{dead_pid}-abd.tmp"));
+        std::fs::write(&untagged_empty, "").unwrap();
+        let untagged_dir = at(&format!(".nullspace-{dead_pid}-abe.tmpdir"));
+        std::fs::create_dir(&untagged_dir).unwrap();
+        // the user's files: named like temporaries but holding data, or with another inode
+        let alive = at(&format!(".nullspace-{}-abc.tmp", std::process::id()));
+        let user = at(".nullspace-notes.tmp");
+        let named_alike = at(&format!(".nullspace-{dead_pid}-xyz.tmp"));
+        let wrong_inode = at(&format!(".nullspace-{dead_pid}-xyz-i1.tmp"));
+        let user_dir = at(&format!(".nullspace-{dead_pid}-xyz.tmpdir"));
+        for f in [&alive, &user, &named_alike, &wrong_inode] {
+            std::fs::write(f, "x").unwrap();
+        }
+        std::fs::create_dir(&user_dir).unwrap();
+        std::fs::write(user_dir.join("notes"), "x").unwrap();
+        // an input renamed as a tagged temporary is still never removed
+        std::fs::write(at("in"), "x").unwrap();
+        let input = rename_tagged(&at("in"), ".old");
+        check_output(&at("out.txt"), &[&input]).unwrap();
+        write_string_atomic(&at("out.txt"), "ok").unwrap();
+        for gone in [&dead, &dead_dir, &untagged_empty, &untagged_dir] {
+            assert!(!gone.exists(), "{gone:?} left");
+        }
+        for kept in [&alive, &user, &named_alike, &wrong_inode, &user_dir.join("notes"), &input] {
+            assert!(kept.exists(), "{kept:?} removed");
+        }
+        assert_eq!(names(dir.path()).len(), 7, "{:?}", names(dir.path()));
     }
 
     #[test]
