@@ -22,16 +22,28 @@ pub enum Error {
 /// Result with the library's [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;
 
+/// `text` on one line: the line breaks a quoted piece of a user's file (or path) brings in
+/// written as `\n` and `\r`, so that every error stays one line (docs/robustness.md).
+fn one_line(text: &str) -> std::borrow::Cow<'_, str> {
+    if text.contains(['\n', '\r']) {
+        text.replace('\n', "\\n").replace('\r', "\\r").into()
+    } else {
+        text.into()
+    }
+}
+
 impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Error::Shape(m) => write!(f, "shape mismatch: {m}"),
-            Error::NonFinite(m) => write!(f, "non-finite value: {m}"),
-            Error::Invalid(m) => write!(f, "invalid input: {m}"),
-            Error::InsufficientData(m) => write!(f, "not enough data: {m}"),
-            Error::Io { path, message } => write!(f, "{path}: {message}"),
-            Error::Parse { path, row: Some(r), message } => write!(f, "{path}: row {r}: {message}"),
-            Error::Parse { path, row: None, message } => write!(f, "{path}: {message}"),
+            Error::Shape(m) => write!(f, "shape mismatch: {}", one_line(m)),
+            Error::NonFinite(m) => write!(f, "non-finite value: {}", one_line(m)),
+            Error::Invalid(m) => write!(f, "invalid input: {}", one_line(m)),
+            Error::InsufficientData(m) => write!(f, "not enough data: {}", one_line(m)),
+            Error::Io { path, message } => write!(f, "{}: {}", one_line(path), one_line(message)),
+            Error::Parse { path, row: Some(r), message } => {
+                write!(f, "{}: row {r}: {}", one_line(path), one_line(message))
+            }
+            Error::Parse { path, row: None, message } => write!(f, "{}: {}", one_line(path), one_line(message)),
         }
     }
 }
