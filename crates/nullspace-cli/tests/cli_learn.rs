@@ -75,7 +75,7 @@ fn learn_from_ros_csv_writes_a_bundle_and_warns_about_glitches() {
     assert_eq!(report["policy"]["method"], "lwcc");
     let txt = std::fs::read_to_string(d.join("model/report.txt")).unwrap();
     assert!(txt.contains("state columns: j1, j2, j3") && txt.contains("policy (lwcc"), "{txt}");
-    assert!(out.contains("3 groups") && out.contains("local models"), "{out}");
+    assert!(out.contains("3 groups") && out.contains("chosen by cross-validation"), "{out}");
     // Nothing but the bundle and the report appeared.
     let mut names: Vec<String> =
         std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();

@@ -233,7 +233,9 @@ fn states_too_large_to_evaluate_are_an_error_not_nan() {
     let far = nullspace::Dataset::from_states_actions(3, 3, vec![1e300, 0.0, 0.0], vec![0.0; 3]).unwrap();
     nullspace::data::npz::write_npz(&far, &d.join("far.npz")).unwrap();
     fails(&["predict", "policy.json", "far.npz", "--out", "pred.npz"], d, &["π̃ at state 0", "too large"]);
-    ok(&["learn", "data.npz", "--out", "model"], d);
+    // local models (--scale): an RBF-based model evaluates far states (to its bias), local
+    // linear models cannot
+    ok(&["learn", "data.npz", "--scale", "1", "--out", "model"], d);
     std::fs::write(d.join("far.csv"), "x0,x1,x2\n0,1,2\n1e300,-1e300,1e300\n").unwrap();
     fails(&["predict", "model", "far.csv", "--out", "pred.csv"], d, &["state 1", "too large"]);
     assert!(!d.join("pred.npz").exists() && !d.join("pred.csv").exists());

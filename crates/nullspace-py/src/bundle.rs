@@ -124,13 +124,13 @@ impl Bundle {
     fn __repr__(&self) -> String {
         let m = &self.inner.meta;
         format!(
-            "Bundle(P={}, Q={}, Phi_A={}, groups={:?}, policy={} with {} local models)",
+            "Bundle(P={}, Q={}, Phi_A={}, groups={:?}, policy={} {})",
             m.p,
             m.q,
             m.phi,
             self.inner.group_labels(),
-            self.inner.policy.method.name(),
-            self.inner.policy.models()
+            self.inner.policy.method().name(),
+            self.inner.policy.describe()
         )
     }
 }
@@ -162,8 +162,12 @@ impl Bundle {
 ///     Constraint dimension S of every group (default: from each group's spectrum).
 /// method : str
 ///     Policy objective: "lwcp" (default) or "lwcc".
-/// scale : float
-///     Receptive-field scale factor s (var = σ(X)/s). Default 1.
+/// model : str, optional
+///     The policy's model class, as ``PolicyLearner``'s: "auto" (default: chosen by
+///     cross-validation), "local", "rbf:K", "poly:D", "additive:K" or a "task:…" member.
+/// scale : float, optional
+///     Receptive-field scale factor s of local models (var = σ(X)/s); giving it without
+///     ``model`` fits local models.
 /// seed : int
 ///     Seed of k-means (receptive fields and RBF centres). Default 0.
 /// window, order, velocity_at, jump_factor, max_flip_rows, columns, time_column
@@ -178,7 +182,7 @@ impl Bundle {
 /// -------
 /// Bundle
 #[pyfunction]
-#[pyo3(signature = (recordings, *, out=None, robot=None, jacobian="geometric", state_dependent=None, task_features=None, dim=None, method="lwcp", scale=1.0, seed=0, window=9, order=3, velocity_at="sample", jump_factor=8.0, max_flip_rows=3, columns=None, time_column=None, topic=None, joints=None, stamp="header", velocity="positions", split_on_gap=None, task_frame=None, task_topic=None))]
+#[pyo3(signature = (recordings, *, out=None, robot=None, jacobian="geometric", state_dependent=None, task_features=None, dim=None, method="lwcp", model=None, scale=None, seed=0, window=9, order=3, velocity_at="sample", jump_factor=8.0, max_flip_rows=3, columns=None, time_column=None, topic=None, joints=None, stamp="header", velocity="positions", split_on_gap=None, task_frame=None, task_topic=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn learn(
     py: Python<'_>,
@@ -190,7 +194,8 @@ pub fn learn(
     task_features: Option<&str>,
     dim: Option<usize>,
     method: &str,
-    scale: f64,
+    model: Option<&str>,
+    scale: Option<f64>,
     seed: u64,
     window: usize,
     order: usize,
@@ -262,7 +267,8 @@ pub fn learn(
         .columns(ColumnSelection { time: time_column, states: columns })
         .bag(bag);
     let task_features = task_features.map(str::parse).transpose().or_py()?;
-    let opts = LearnOptions { phi, robot, dim, method, scale, seed, task_features };
+    let model = model.map(str::parse).transpose().or_py()?;
+    let opts = LearnOptions { phi, robot, dim, method, model, scale, seed, task_features };
     let bundle = crate::interrupt::run(py, move |_| -> nullspace::Result<LibBundle> {
         let demos = read_demonstrations(&recordings, &ropts)?;
         let b = learn_bundle(&demos, &opts)?;

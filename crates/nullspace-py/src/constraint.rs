@@ -2,10 +2,7 @@
 //! `nullspace learn-constraint`.
 
 use crate::convert::{array, dataset, labels, matrix, stack, to_py, value_error, OrPy};
-use nullspace::constraint::{
-    exact, Baseline, BaselineOptions, ClosedForm, ConstraintEstimator, ConstraintModel, ConstraintOptions,
-    ConstraintStatistics, ForcedAction, PhiSpec, TaskFeatures,
-};
+use nullspace::constraint::{ConstraintModel, ConstraintSpec, Estimator};
 use nullspace::robot::Robot;
 use nullspace::Dataset;
 use pyo3::prelude::*;
@@ -28,18 +25,22 @@ use std::path::PathBuf;
 ///     Where Φ_A comes from: "data" (the ``Phi_A`` given to ``fit``), "jacobian" (the robot's 6×Q
 ///     geometric Jacobian at q = the first Q state coordinates), "axes" (its 9×Q frame-axes
 ///     Jacobian), "identity" (a constraint in joint space), "rbf:K" (K normalised RBF features
-///     φ(x) ⊗ I_Q for a state-dependent constraint) or "rbf:auto". Default: "data" when ``fit``
-///     gets ``Phi_A``, else "identity" (as the CLI's --phi).
+///     φ(x) ⊗ I_Q for a state-dependent constraint) or "rbf:auto" (the constant model or RBF
+///     models, chosen by cross-validation). Default: "data" when ``fit`` gets ``Phi_A``, else
+///     "rbf:auto" (as the CLI's --phi).
 /// dim : int, optional
 ///     Constraint dimension S of every group (default: chosen from the noise-whitened spectrum by
 ///     its largest relative gap among the small values).
 /// method : str
 ///     "closed-form" (default), "baseline" or "forced" (needs ``task_features`` and ``U_full``).
-/// robot : str
-///     Robot for "jacobian"/"axes" features and "fk" task features: a preset (lwr3, ur5) or a robot
-///     TOML file. Default "lwr3".
+/// robot : str, optional
+///     Robot for "jacobian"/"axes" features and "fk" task features: a preset (lwr3, ur5, panda), a
+///     robot TOML file or a URDF. Default: the LWR-III.
 /// task_features : str, optional
 ///     Task features Φ_b of method "forced": "constant", "state", "fk" or "data" (``Phi_b``).
+/// refine : bool
+///     Refine the closed form on the projection error Σ‖A⁺Au‖² (kept only where blocked
+///     cross-validation says it helps; exact fits stay as they are). Default True.
 /// seed : int
 ///     Seed of k-means (RBF features) and of the held-out split / baseline restarts.
 ///
@@ -49,15 +50,13 @@ use std::path::PathBuf;
 /// dims_ : dict — S per group label.
 /// spectrum_ : dict — per group, the ascending spectrum S was read from (eigenvalues of D/N, or
 ///     the noise-whitened spectrum when S was chosen).
-#[pyclass(module = "nullspace")]
+#[pyclass(module = "nullspace._core")]
 #[derive(Clone)]
 pub struct ConstraintLearner {
-    features: Option<String>,
-    dim: Option<usize>,
-    method: String,
-    robot: String,
-    task_features: Option<String>,
-    seed: u64,
+    /// The hyper-parameters, with the library's defaults.
+    spec: ConstraintSpec,
+    /// The robot as given (a preset name or a file), for `repr`.
+    robot: Option<String>,
     /// The fitted model.
     pub model: Option<ConstraintModel>,
 }
@@ -65,134 +64,13 @@ pub struct ConstraintLearner {
 impl ConstraintLearner {
     /// A learner holding an already fitted `model` (from a file or a bundle).
     pub fn fitted(model: ConstraintModel) -> Self {
-        let robot = model.robot.as_ref().map_or("lwr3".to_string(), |r| r.name.clone());
-        ConstraintLearner {
-            features: None,
-            dim: None,
-            method: "closed-form".into(),
-            robot,
-            task_features: None,
-            seed: 0,
-            model: Some(model),
-        }
+        let robot = model.robot.as_ref().map(|r| r.name.clone());
+        ConstraintLearner { spec: ConstraintSpec::default(), robot, model: Some(model) }
     }
 
     /// The fitted model, or a `ValueError` naming what to call first.
     pub fn model(&self) -> PyResult<&ConstraintModel> {
         self.model.as_ref().ok_or_else(|| value_error("this ConstraintLearner is not fitted yet: call fit(X, U) first"))
-    }
-
-    /// The estimator's options for data that do (not) hold `Phi_A`.
-    fn options(&self, has_phi: bool) -> nullspace::Result<ConstraintOptions> {
-        let phi: PhiSpec = match &self.features {
-            Some(s) => s.parse()?,
-            None if has_phi => PhiSpec::Data,
-            None => PhiSpec::Identity,
-        };
-        let robot = Robot::from_name_or_file(&self.robot)?;
-        let mut o = ConstraintOptions { phi, dim: self.dim, robot: Some(robot), ..Default::default() };
-        o.rbf.seed = self.seed;
-        // as `learn-constraint`: the closed form refined on the projection error, kept only where
-        // blocked cross-validation says it helps (exact fits stay as they are)
-        o.refine = (self.method == "closed-form").then(nullspace::constraint::RefineOptions::default);
-        Ok(o)
-    }
-
-    /// Fits with the configured estimator; `phi_b` is the file's task features for "data".
-    fn fit_data(&self, data: &Dataset, phi_b: Option<(Vec<usize>, Vec<f64>)>) -> nullspace::Result<ConstraintModel> {
-        let options = self.options(data.phi_a.is_some())?;
-        let rule = options.rule;
-        let mut model = self.fit_with(data, phi_b, options)?;
-        // the per-group diagnostics `learn-constraint` records (rank, how clear S was, common directions)
-        model.diagnostics = Some(nullspace::constraint::diagnostics::diagnose(&model, data, &rule)?);
-        Ok(model)
-    }
-
-    /// Fits with the configured estimator and `options`.
-    fn fit_with(
-        &self,
-        data: &Dataset,
-        phi_b: Option<(Vec<usize>, Vec<f64>)>,
-        options: nullspace::constraint::ConstraintOptions,
-    ) -> nullspace::Result<ConstraintModel> {
-        if self.task_features.is_some() && self.method != "forced" {
-            return Err(nullspace::Error::Invalid(format!(
-                "task_features is an option of method 'forced', not of method '{}'",
-                self.method
-            )));
-        }
-        match self.method.as_str() {
-            "closed-form" => exact(options).fit(data),
-            "baseline" => Baseline::new(options, BaselineOptions { seed: self.seed, ..Default::default() }).fit(data),
-            "forced" => self.forced(data, phi_b, options)?.fit(data),
-            other => Err(nullspace::Error::Invalid(format!(
-                "unknown method '{other}' (expected closed-form, baseline or forced)"
-            ))),
-        }
-    }
-}
-
-/// Sufficient statistics (docs/distributed.md): a fit split over chunks of the samples.
-impl ConstraintLearner {
-    /// The forced-action estimator for `data`, its task features evaluated on `data`.
-    fn forced(
-        &self,
-        data: &Dataset,
-        phi_b: Option<(Vec<usize>, Vec<f64>)>,
-        options: ConstraintOptions,
-    ) -> nullspace::Result<ForcedAction> {
-        let features: TaskFeatures = self
-            .task_features
-            .as_deref()
-            .ok_or_else(|| {
-                nullspace::Error::Invalid("method 'forced' needs task_features (constant, state, fk or data)".into())
-            })?
-            .parse()?;
-        if data.u_full.is_none() {
-            return Err(nullspace::Error::Invalid("method 'forced' learns from the full actions: give U_full".into()));
-        }
-        let robot = options.robot_or_default();
-        let (r, phi_b) = features.evaluate(&data.x, data.p, data.q, Some(&robot), phi_b.as_ref())?;
-        Ok(ForcedAction::new(options, phi_b, r))
-    }
-
-    /// The statistics of this learner's fit on the samples of `data` (one chunk).
-    pub(crate) fn statistics(
-        &self,
-        data: &Dataset,
-        phi_b: Option<(Vec<usize>, Vec<f64>)>,
-    ) -> nullspace::Result<ConstraintStatistics> {
-        let options = self.options(data.phi_a.is_some())?;
-        match self.method.as_str() {
-            "closed-form" if !matches!(options.phi, PhiSpec::Rbf(_)) => ClosedForm::new(options).statistics(data),
-            "forced" => self.forced(data, phi_b, options)?.statistics(data),
-            _ => Err(nullspace::Error::Invalid(format!(
-                "method '{}' with features {} is not a sum over the samples: statistics are for the closed form \
-                 and the forced action on data, jacobian, axes or identity features",
-                self.method, options.phi
-            ))),
-        }
-    }
-
-    /// The model fitted from `stats` (the closed form: its refinement iterates over the samples,
-    /// so it is not applied), with the diagnostics `fit` records.
-    pub(crate) fn finish(&self, stats: &ConstraintStatistics) -> nullspace::Result<ConstraintModel> {
-        use nullspace::constraint::statistics::StatisticsKind;
-        let options = ConstraintOptions { refine: None, ..self.options(stats.phi == PhiSpec::Data)? };
-        let rule = options.rule;
-        let mut model = match (self.method.as_str(), stats.kind) {
-            ("closed-form", StatisticsKind::ClosedForm) => ClosedForm::new(options).finish(stats)?,
-            ("forced", StatisticsKind::ForcedAction { r }) => {
-                ForcedAction::new(options, Vec::new(), r).finish(stats)?
-            }
-            (m, k) => {
-                return Err(nullspace::Error::Invalid(format!(
-                    "statistics of the {k:?} estimator cannot finish a fit with method '{m}'"
-                )))
-            }
-        };
-        model.diagnostics = Some(stats.diagnostics(&model, &rule)?);
-        Ok(model)
     }
 }
 
@@ -224,33 +102,37 @@ pub fn constraint_data<'py>(
 #[pymethods]
 impl ConstraintLearner {
     #[new]
-    #[pyo3(signature = (features=None, *, dim=None, method="closed-form", robot="lwr3", task_features=None, seed=0))]
+    #[pyo3(signature = (features=None, *, dim=None, method="closed-form", robot=None, task_features=None, refine=true, seed=0))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
-        features: Option<String>,
+        features: Option<&str>,
         dim: Option<usize>,
         method: &str,
-        robot: &str,
-        task_features: Option<String>,
+        robot: Option<String>,
+        task_features: Option<&str>,
+        refine: bool,
         seed: u64,
     ) -> PyResult<Self> {
-        if let Some(f) = &features {
-            f.parse::<PhiSpec>().or_py()?;
-        }
-        if let Some(t) = &task_features {
-            t.parse::<TaskFeatures>().or_py()?;
-        }
-        if !["closed-form", "baseline", "forced"].contains(&method) {
-            return Err(value_error(format!("unknown method '{method}' (expected closed-form, baseline or forced)")));
-        }
-        Ok(ConstraintLearner {
-            features,
+        let spec = ConstraintSpec {
+            estimator: method.parse().or_py()?,
+            phi: features.map(str::parse).transpose().or_py()?,
             dim,
-            method: method.into(),
-            robot: robot.into(),
-            task_features,
+            refine,
+            task_features: task_features.map(str::parse).transpose().or_py()?,
+            robot: robot.as_deref().map(|r| Robot::from_name_or_file(r)).transpose().or_py()?,
+            groups: None,
             seed,
-            model: None,
-        })
+        };
+        if spec.task_features.is_some() && spec.estimator != Estimator::Forced {
+            return Err(value_error(format!(
+                "task_features is an option of method 'forced', not of method '{}'",
+                spec.estimator
+            )));
+        }
+        if dim == Some(0) {
+            return Err(value_error("dim must be at least 1 (a constraint of dimension 0 constrains nothing)"));
+        }
+        Ok(ConstraintLearner { spec, robot, model: None })
     }
 
     /// fit(X, U, groups=None, Phi_A=None, U_full=None, Phi_b=None)
@@ -272,9 +154,9 @@ impl ConstraintLearner {
     ) -> PyResult<PyRefMut<'py, Self>> {
         let data = constraint_data(X, U, groups, Phi_A, U_full, None, None)?;
         let phi_b = task_features_arg(Phi_b)?;
-        let learner = slf.clone();
-        let model = crate::interrupt::run(slf.py(), move |_| learner.fit_data(&data, phi_b))?.or_py()?;
-        slf.model = Some(model);
+        let spec = slf.spec.clone();
+        let fit = crate::interrupt::run(slf.py(), move |c| spec.fit(&data, phi_b.as_ref(), &|| c.tick()))?.or_py()?;
+        slf.model = Some(fit.model);
         Ok(slf)
     }
 
@@ -307,8 +189,8 @@ impl ConstraintLearner {
         let [groups, phi_a, u_full, phi_b] = [get(NAMES[0])?, get(NAMES[1])?, get(NAMES[2])?, get(NAMES[3])?];
         let data = constraint_data(X, U, groups.as_ref(), phi_a.as_ref(), u_full.as_ref(), None, None)?;
         let phi_b = task_features_arg(phi_b.as_ref())?;
-        let learner = slf.borrow().clone();
-        let stats = slf.py().detach(move || learner.statistics(&data, phi_b)).or_py()?;
+        let spec = slf.borrow().spec.clone();
+        let stats = slf.py().detach(move || spec.statistics(&data, phi_b.as_ref())).or_py()?;
         Ok(crate::statistics::PyConstraintStatistics(stats))
     }
 
@@ -321,7 +203,7 @@ impl ConstraintLearner {
         mut slf: PyRefMut<'py, Self>,
         stats: PyRef<'py, crate::statistics::PyConstraintStatistics>,
     ) -> PyResult<PyRefMut<'py, Self>> {
-        let model = slf.finish(&stats.0).or_py()?;
+        let model = slf.spec.finish(&stats.0).or_py()?;
         slf.model = Some(model);
         Ok(slf)
     }
@@ -373,13 +255,13 @@ impl ConstraintLearner {
         array(py, out, &[n, q, q])
     }
 
-    /// score(X, U, groups=None, Phi_A=None, Pi=None) -> float
+    /// error(X, U, groups=None, Phi_A=None, Pi=None) -> float
     ///
     /// NPOE = Σ‖u − Ñu‖² / (N σ²) (thesis eq. 3.25) of the learnt Ñ on these samples: an error,
     /// lower is better. σ² is the variance of the true policy Pi when given, else that of U.
     #[pyo3(signature = (X, U, groups=None, Phi_A=None, Pi=None))]
     #[allow(non_snake_case)]
-    fn score<'py>(
+    fn error<'py>(
         &self,
         py: Python<'py>,
         X: &Bound<'py, PyAny>,
@@ -433,17 +315,27 @@ impl ConstraintLearner {
         Ok(ConstraintLearner::fitted(ConstraintModel::load(&path).map_err(to_py)?))
     }
 
-    /// The hyper-parameters, as scikit-learn's ``get_params``.
-    #[pyo3(signature = (deep=true))]
-    fn get_params<'py>(&self, py: Python<'py>, deep: bool) -> PyResult<Bound<'py, PyDict>> {
-        let _ = deep;
+    /// to_json() -> str: the model file's text (what ``save`` writes).
+    fn to_json(&self) -> PyResult<String> {
+        self.model()?.to_json().or_py()
+    }
+
+    /// ConstraintLearner.from_json(text): a fitted learner from a model file's text.
+    #[staticmethod]
+    fn from_json(text: &str) -> PyResult<Self> {
+        Ok(ConstraintLearner::fitted(ConstraintModel::from_json(text, "the constraint model").or_py()?))
+    }
+
+    /// The hyper-parameters as given, keyword by keyword.
+    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
-        d.set_item("features", &self.features)?;
-        d.set_item("dim", self.dim)?;
-        d.set_item("method", &self.method)?;
+        d.set_item("features", self.spec.phi.map(|p| p.to_string()))?;
+        d.set_item("dim", self.spec.dim)?;
+        d.set_item("method", self.spec.estimator.to_string())?;
         d.set_item("robot", &self.robot)?;
-        d.set_item("task_features", &self.task_features)?;
-        d.set_item("seed", self.seed)?;
+        d.set_item("task_features", self.spec.task_features.map(|t| t.to_string()))?;
+        d.set_item("refine", self.spec.refine)?;
+        d.set_item("seed", self.spec.seed)?;
         Ok(d)
     }
 
@@ -453,13 +345,13 @@ impl ConstraintLearner {
             None => String::new(),
         };
         format!(
-            "ConstraintLearner({}, dim={}, method='{}', robot='{}', task_features={}, seed={}{fitted})",
-            py_str(&self.features),
-            self.dim.map_or("None".into(), |d| d.to_string()),
-            self.method,
-            self.robot,
-            py_str(&self.task_features),
-            self.seed
+            "ConstraintLearner({}, dim={}, method='{}', robot={}, task_features={}, seed={}{fitted})",
+            py_str(&self.spec.phi.map(|p| p.to_string())),
+            self.spec.dim.map_or("None".into(), |d| d.to_string()),
+            self.spec.estimator,
+            py_str(&self.robot),
+            py_str(&self.spec.task_features.map(|t| t.to_string())),
+            self.spec.seed
         )
     }
 }

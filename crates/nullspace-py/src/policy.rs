@@ -6,9 +6,8 @@ use crate::convert::{array, dataset, matrix, stack, to_py, value_error, OrPy};
 use nalgebra::DMatrix;
 use nullspace::constraint::ConstraintModel;
 use nullspace::metrics::policy::PolicyErrors;
-use nullspace::policy::{
-    FieldOptions, LocalLinearPolicy, Method, PolicyLearner as Learner, ReceptiveFields, Solver, Weighting,
-};
+use nullspace::policy::{LocalLinearPolicy, Method, ModelChoice, Policy, PolicySpec, Selected};
+use nullspace::robot::Robot;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::path::PathBuf;
@@ -52,87 +51,44 @@ use std::path::PathBuf;
 /// Attributes (after ``fit`` or ``load``)
 /// --------------------------------------
 /// n_models_ : int — number of local models.  centres_ : ndarray M×P.  var_ : float.
-#[pyclass(module = "nullspace")]
+#[pyclass(module = "nullspace._core")]
 #[derive(Clone)]
 pub struct PolicyLearner {
-    objective: String,
-    model: String,
-    scale: f64,
-    centres: Option<Vec<f64>>,
-    var: Option<f64>,
-    normalised_weights: bool,
-    initial_centres: Option<usize>,
-    min_weight: f64,
-    rtol: f64,
-    ridge: Option<f64>,
-    seed: u64,
+    /// The hyper-parameters, with the library's defaults.
+    spec: PolicySpec,
+    /// The robot as given (a preset name or a file), for `params`.
+    robot: Option<String>,
     /// The fitted policy.
-    pub policy: Option<LocalLinearPolicy>,
+    pub policy: Option<Policy>,
+    /// `auto`'s scored candidates and its choice, after a fit with `model="auto"`.
+    selection: Option<Selected>,
 }
 
 impl PolicyLearner {
     /// A learner holding an already fitted `policy` (from a file or a bundle).
-    pub fn fitted(policy: LocalLinearPolicy) -> Self {
-        PolicyLearner {
-            objective: policy.method.name().into(),
-            normalised_weights: policy.fields.weighting == Weighting::Normalised,
-            policy: Some(policy),
-            ..PolicyLearner::with_defaults()
-        }
-    }
-
-    fn with_defaults() -> Self {
-        PolicyLearner {
-            objective: "lwcp".into(),
-            model: "local".into(),
-            scale: 1.0,
-            centres: None,
-            var: None,
-            normalised_weights: false,
-            initial_centres: None,
-            min_weight: 1e-4,
-            rtol: 1e-3,
-            ridge: None,
-            seed: 0,
-            policy: None,
-        }
+    pub fn fitted(policy: Policy) -> Self {
+        let spec = PolicySpec::new(policy.method());
+        PolicyLearner { spec, robot: None, policy: Some(policy), selection: None }
     }
 
     /// The fitted policy, or a `ValueError` naming what to call first.
-    pub fn policy(&self) -> PyResult<&LocalLinearPolicy> {
+    pub fn policy(&self) -> PyResult<&Policy> {
         self.policy
             .as_ref()
             .ok_or_else(|| value_error("this PolicyLearner is not fitted yet: call fit(X, U, ...) first"))
     }
 
-    /// The library's learner for these hyper-parameters and states of dimension `p`.
-    fn learner(&self, p: usize) -> nullspace::Result<Learner> {
-        let method = Method::parse(&self.objective)?;
-        let weighting = if self.normalised_weights { Weighting::Normalised } else { Weighting::Gaussian };
-        let solver = match self.ridge {
-            Some(lambda) => Solver::Ridge { lambda },
-            None => Solver::Pinv { rtol: self.rtol },
-        };
-        let learner = Learner::new(method).min_weight(self.min_weight).solver(solver);
-        Ok(match (&self.centres, self.var) {
-            (Some(c), Some(v)) => learner.fields(ReceptiveFields::new(p, c.clone(), v, weighting)?),
-            _ => learner.field_options(FieldOptions {
-                scale: self.scale,
-                initial_centres: self.initial_centres,
-                seed: self.seed,
-                weighting,
-                ..Default::default()
-            }),
-        })
+    /// The fitted local linear models, or a `ValueError` for another class.
+    fn local(&self) -> PyResult<&LocalLinearPolicy> {
+        match self.policy()? {
+            Policy::LocalLinear(p) => Ok(p),
+            p => Err(value_error(format!("the policy is a {}, not local linear models", p.describe()))),
+        }
     }
 }
 
 /// `π̃` at the states `x` (`N×P`, or one state of `P` values) as numpy.
-pub fn predict_states<'py>(
-    py: Python<'py>,
-    policy: &LocalLinearPolicy,
-    x: &Bound<'py, PyAny>,
-) -> PyResult<Bound<'py, PyAny>> {
+pub fn predict_states<'py>(py: Python<'py>, policy: &Policy, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
     let (shape, v) = crate::convert::floats(x, "X")?;
     let p = policy.p();
     let n = match *shape.as_slice() {
@@ -150,9 +106,9 @@ pub fn predict_states<'py>(
         // reads the centres in place; equal to the batch path to rounding. Non-finite input or
         // output goes through the checked batch path for its error.
         None if x.iter().all(|v| v.is_finite()) => {
-            let pi = policy.predict(x);
-            match pi.iter().all(|v| v.is_finite()) {
-                true => Ok(pi.as_slice().to_vec()),
+            let mut pi = vec![0.0; policy.q()];
+            match policy.predict_into(x, &mut pi).is_ok() && pi.iter().all(|v| v.is_finite()) {
+                true => Ok(pi),
                 false => policy.predict_all(x),
             }
         }
@@ -162,51 +118,49 @@ pub fn predict_states<'py>(
     }
     .or_py()?;
     match n {
-        None => array(py, pi, &[policy.q]),
-        Some(n) => array(py, pi, &[n, policy.q]),
+        None => array(py, pi, &[policy.q()]),
+        Some(n) => array(py, pi, &[n, policy.q()]),
     }
 }
 
 #[pymethods]
 impl PolicyLearner {
     #[new]
-    #[pyo3(signature = (objective="lwcp", *, model="local", scale=1.0, centres=None, var=None, normalised_weights=false, initial_centres=None, min_weight=1e-4, rtol=1e-3, ridge=None, seed=0))]
+    #[pyo3(signature = (objective="lwcp", *, model=None, scale=None, centres=None, var=None, normalised_weights=false, initial_centres=None, min_weight=None, rtol=None, ridge=None, robot=None, seed=0))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         objective: &str,
-        model: &str,
-        scale: f64,
+        model: Option<&str>,
+        scale: Option<f64>,
         centres: Option<&Bound<'_, PyAny>>,
         var: Option<f64>,
         normalised_weights: bool,
         initial_centres: Option<usize>,
-        min_weight: f64,
-        rtol: f64,
+        min_weight: Option<f64>,
+        rtol: Option<f64>,
         ridge: Option<f64>,
+        robot: Option<String>,
         seed: u64,
     ) -> PyResult<Self> {
-        Method::parse(objective).or_py()?;
-        if model != "local" {
-            return Err(value_error(format!("unknown policy model '{model}' (expected local)")));
-        }
         if centres.is_some() != var.is_some() {
             return Err(value_error("centres and var go together: give both or neither"));
         }
         let centres = centres.map(|c| matrix(c, "centres", None).map(|(_, _, v)| v.into_vec())).transpose()?;
-        Ok(PolicyLearner {
-            objective: objective.to_ascii_lowercase(),
-            model: model.into(),
+        let spec = PolicySpec {
+            method: Method::parse(objective).or_py()?,
+            model: model.map(str::parse::<ModelChoice>).transpose().or_py()?,
             scale,
-            centres,
-            var,
+            fields: centres.zip(var),
             normalised_weights,
             initial_centres,
             min_weight,
             rtol,
             ridge,
             seed,
-            policy: None,
-        })
+            robot: robot.as_deref().map(|r| Robot::from_name_or_file(r)).transpose().or_py()?,
+        };
+        spec.check().or_py()?;
+        Ok(PolicyLearner { spec, robot, policy: None, selection: None })
     }
 
     /// fit(X, U, projections=None, constraint_model=None, groups=None, Phi_A=None)
@@ -229,7 +183,7 @@ impl PolicyLearner {
     ) -> PyResult<PyRefMut<'py, Self>> {
         let py = slf.py();
         let data = constraint_data(X, U, groups, Phi_A, None, None, None)?;
-        let method = Method::parse(&slf.objective).or_py()?;
+        let method = slf.spec.method;
         if method != Method::Lwcp && (projections.is_some() || constraint_model.is_some()) {
             return Err(value_error(format!("projections and constraint_model are for lwcp, not {}", method.name())));
         }
@@ -259,11 +213,15 @@ impl PolicyLearner {
             )),
             (None, None) => None,
         };
-        let learner = slf.learner(data.p).or_py()?;
-        let policy =
-            crate::interrupt::run(py, move |c| learner.fit_with_progress(&data, proj.as_deref(), &|| c.tick()))?
-                .or_py()?;
-        slf.policy = Some(policy);
+        if let Some((c, _)) = &slf.spec.fields {
+            if c.len() % data.p.max(1) != 0 || c.is_empty() {
+                return Err(value_error(format!("centres must be an M×{} array (one centre per row)", data.p)));
+            }
+        }
+        let spec = slf.spec.clone();
+        let fit = crate::interrupt::run(py, move |c| spec.fit(&data, proj.as_deref(), &|_| c.tick()))?.or_py()?;
+        slf.policy = Some(fit.policy);
+        slf.selection = fit.selection;
         Ok(slf)
     }
 
@@ -277,7 +235,7 @@ impl PolicyLearner {
         predict_states(py, self.policy()?, X)
     }
 
-    /// score(X, U, Pi=None, N=None) -> float
+    /// error(X, U, Pi=None, N=None) -> float
     ///
     /// An error of the prediction on held-out samples (lower is better), normalised by the
     /// variance σ²_π of the true policy Pi: NCPE = Σ‖Nπ − Nπ̃‖²/(N σ²_π) (eq. 3.22) when the true
@@ -285,7 +243,7 @@ impl PolicyLearner {
     /// unnormalised CCE = Σ‖u − ûûᵀπ̃‖²/N.
     #[pyo3(signature = (X, U, Pi=None, N=None))]
     #[allow(non_snake_case)]
-    fn score<'py>(
+    fn error<'py>(
         &self,
         py: Python<'py>,
         X: &Bound<'py, PyAny>,
@@ -308,23 +266,48 @@ impl PolicyLearner {
         Ok(e.ncpe.or(e.ncce).unwrap_or(e.cce))
     }
 
-    /// Number of local models.
+    /// Number of local models (local linear policies).
     #[getter]
     fn n_models_(&self) -> PyResult<usize> {
-        Ok(self.policy()?.models())
+        Ok(self.local()?.models())
     }
 
-    /// The receptive fields' centres, M×P.
+    /// The receptive fields' centres, M×P (local linear policies).
     #[getter]
     fn centres_<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let f = &self.policy()?.fields;
+        let f = &self.local()?.fields;
         array(py, f.centres.clone(), &[f.len(), f.p])
     }
 
-    /// The receptive fields' variance var.
+    /// The receptive fields' variance var (local linear policies).
     #[getter]
     fn var_(&self) -> PyResult<f64> {
-        Ok(self.policy()?.fields.var)
+        Ok(self.local()?.fields.var)
+    }
+
+    /// The fitted model class, as the CLI prints it (e.g. "local linear, 42 models" or a
+    /// parametric spec such as "task:J=tool.xy,y=point.tool.xy,v=linear").
+    #[getter]
+    fn model_(&self) -> PyResult<String> {
+        Ok(self.policy()?.describe())
+    }
+
+    /// After ``model="auto"``: every candidate scored, as a list of dicts (model, regulariser,
+    /// parameters, score, chosen); ``None`` after another fit or a load.
+    #[getter]
+    fn selection_<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, pyo3::types::PyList>>> {
+        let Some(s) = &self.selection else { return Ok(None) };
+        let list = pyo3::types::PyList::empty(py);
+        for (i, c) in s.candidates.iter().enumerate() {
+            let d = PyDict::new(py);
+            d.set_item("model", &c.model)?;
+            d.set_item("regulariser", &c.regulariser)?;
+            d.set_item("parameters", c.parameters)?;
+            d.set_item("score", c.score)?;
+            d.set_item("chosen", i == s.chosen)?;
+            list.append(d)?;
+        }
+        Ok(Some(list))
     }
 
     /// save(path): write the policy as the JSON file ``nullspace learn-policy`` writes.
@@ -332,36 +315,59 @@ impl PolicyLearner {
         self.policy()?.save(&path).or_py()
     }
 
-    /// PolicyLearner.load(path): a fitted learner from a policy JSON file.
+    /// PolicyLearner.load(path): a fitted learner from a policy JSON file of any model class.
     #[staticmethod]
     fn load(path: PathBuf) -> PyResult<Self> {
-        Ok(PolicyLearner::fitted(LocalLinearPolicy::load(&path).map_err(to_py)?))
+        Ok(PolicyLearner::fitted(Policy::load(&path).map_err(to_py)?))
     }
 
-    /// The hyper-parameters, as scikit-learn's ``get_params``.
-    #[pyo3(signature = (deep=true))]
-    fn get_params<'py>(&self, py: Python<'py>, deep: bool) -> PyResult<Bound<'py, PyDict>> {
-        let _ = deep;
+    /// to_json() -> str: the policy file's text (what ``save`` writes).
+    fn to_json(&self) -> PyResult<String> {
+        Ok(self.policy()?.to_json())
+    }
+
+    /// PolicyLearner.from_json(text): a fitted learner from a policy file's text.
+    #[staticmethod]
+    fn from_json(text: &str) -> PyResult<Self> {
+        Ok(PolicyLearner::fitted(Policy::from_json(text, "the policy").or_py()?))
+    }
+
+    /// The hyper-parameters as given, keyword by keyword (centres as an M×P array).
+    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let s = &self.spec;
         let d = PyDict::new(py);
-        d.set_item("objective", &self.objective)?;
-        d.set_item("model", &self.model)?;
-        d.set_item("scale", self.scale)?;
-        d.set_item("centres", self.centres.as_ref().map(|_| "given"))?;
-        d.set_item("var", self.var)?;
-        d.set_item("normalised_weights", self.normalised_weights)?;
-        d.set_item("initial_centres", self.initial_centres)?;
-        d.set_item("min_weight", self.min_weight)?;
-        d.set_item("rtol", self.rtol)?;
-        d.set_item("ridge", self.ridge)?;
-        d.set_item("seed", self.seed)?;
+        d.set_item("objective", s.method.name())?;
+        d.set_item("model", s.model.as_ref().map(|m| m.to_string()))?;
+        d.set_item("scale", s.scale)?;
+        match &s.fields {
+            Some((c, v)) => {
+                let p = self.policy.as_ref().map_or(0, |p| p.p());
+                let m = if p > 0 { c.len() / p } else { 1 };
+                d.set_item("centres", array(py, c.clone(), &[m, c.len() / m.max(1)])?)?;
+                d.set_item("var", *v)?;
+            }
+            None => {
+                d.set_item("centres", py.None())?;
+                d.set_item("var", py.None())?;
+            }
+        }
+        d.set_item("normalised_weights", s.normalised_weights)?;
+        d.set_item("initial_centres", s.initial_centres)?;
+        d.set_item("min_weight", s.min_weight)?;
+        d.set_item("rtol", s.rtol)?;
+        d.set_item("ridge", s.ridge)?;
+        d.set_item("robot", &self.robot)?;
+        d.set_item("seed", s.seed)?;
         Ok(d)
     }
 
     fn __repr__(&self) -> String {
-        let fitted = self.policy.as_ref().map_or(String::new(), |p| format!(", fitted: {} local models", p.models()));
+        let fitted = self.policy.as_ref().map_or(String::new(), |p| format!(", fitted: {}", p.describe()));
         format!(
-            "PolicyLearner('{}', model='{}', scale={}, seed={}{fitted})",
-            self.objective, self.model, self.scale, self.seed
+            "PolicyLearner('{}', model={}, seed={}{fitted})",
+            self.spec.method.name(),
+            self.spec.model.as_ref().map_or("None".to_string(), |m| format!("'{m}'")),
+            self.spec.seed
         )
     }
 }

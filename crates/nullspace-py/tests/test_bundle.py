@@ -20,7 +20,7 @@ def test_learn_equals_the_cli_and_bundles_cross_over(cli, tmp_path, t32):
     for part in ["bundle.json", "constraint.json", "policy.json"]:
         assert (tmp_path / "py" / part).read_text() == (tmp_path / "cli" / part).read_text(), part
     assert b.groups == list(range(8))
-    assert b.report["policy"]["models"] == b.policy.n_models_
+    assert b.report["policy"]["models"] == b.policy.n_models_ and b.policy.model_ == b.report["policy"]["model"]
     # the CLI predicts with the bundle Python wrote; Python loads the CLI's
     states = tmp_path / "states.npz"
     np.savez(states, X=t32["X"][:40])

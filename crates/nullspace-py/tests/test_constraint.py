@@ -42,7 +42,7 @@ def test_projection_is_exact_on_noise_free_data(t32):
     np.testing.assert_allclose(n_hat @ n_hat, n_hat, atol=1e-10)
     # the exact estimator recovers the true N from u = Nπ alone
     np.testing.assert_allclose(n_hat, t32["N"], atol=1e-6)
-    assert c.score(X, U, groups=g, Pi=t32["Pi"]) < 1e-20
+    assert c.error(X, U, groups=g, Pi=t32["Pi"]) < 1e-20 and c.score(X, U, groups=g, Pi=t32["Pi"]) > -1e-20
     # one label for all states
     np.testing.assert_array_equal(c.projection(X[g == 2], group=2), n_hat[g == 2])
 

@@ -36,9 +36,9 @@ def test_lwcp_equals_learn_policy_predict_evaluate(cli, tmp_path, t32, t32_file,
     cli("evaluate", tmp_path / "cli.json", t32_file, "--json", tmp_path / "e.json")
     e = json.loads((tmp_path / "e.json").read_text())
     d = t32
-    assert p.score(d["X"], d["U"], Pi=d["Pi"], N=d["N"]) == e["ncpe"]
-    assert p.score(d["X"], d["U"], Pi=d["Pi"]) == e["ncce"]
-    assert p.score(d["X"], d["U"]) == e["cce"]
+    assert p.error(d["X"], d["U"], Pi=d["Pi"], N=d["N"]) == e["ncpe"] == -p.score(d["X"], d["U"], Pi=d["Pi"], N=d["N"])
+    assert p.error(d["X"], d["U"], Pi=d["Pi"]) == e["ncce"]
+    assert p.error(d["X"], d["U"]) == e["cce"]
     assert p.n_models_ == len(p.centres_) and p.var_ > 0
 
 
@@ -81,7 +81,7 @@ def test_known_answer_recovered():
     u = np.einsum("nij,nj->ni", n, pi)
     p = ns.PolicyLearner("lwcp", scale=1).fit(x, u, projections=n)
     np.testing.assert_allclose(p.predict(x), pi, atol=1e-6)
-    assert p.score(x, u, Pi=pi, N=n) < 1e-10
+    assert p.error(x, u, Pi=pi, N=n) < 1e-10
 
 
 def test_saved_policy_loads_back_and_one_state_predicts(tmp_path, t32):

@@ -8,6 +8,10 @@
 //! Data flow: robot → sim → [`data::Dataset`] → constraint → policy → [`metrics`] → report; for
 //! recordings, [`recording`] → [`pipeline`] → a model bundle.
 //!
+//! The front ends (the CLI, the Python package, [`pipeline::learn`]) set a fit up one way: a
+//! [`constraint::ConstraintSpec`] or a [`policy::PolicySpec`], whose `Default` is what the CLI
+//! does with no option, and its `fit`. [`prelude`] holds the names a user needs.
+//!
 //! # Example
 //!
 //! A three-joint arm whose third joint is held fixed (`A = [0 0 1]`, so `N = diag(1, 1, 0)`)
@@ -15,9 +19,7 @@
 //! constraint exactly, and DPL fitted on the data reproduces the observed actions:
 //!
 //! ```
-//! use nullspace::constraint::{self, ConstraintOptions, PhiSpec};
-//! use nullspace::policy::{Method, PolicyLearner};
-//! use nullspace::Dataset;
+//! use nullspace::prelude::*;
 //!
 //! // States on a grid, actions u = N π(x) with π(x) = −x and N = diag(1, 1, 0).
 //! let (mut x, mut u) = (Vec::new(), Vec::new());
@@ -29,13 +31,15 @@
 //! let data = Dataset::from_states_actions(3, 3, x, u)?;
 //!
 //! // The constraint in joint space (Φ_A = I): Λ̃ = ±[0 0 1], exactly.
-//! let model = constraint::exact(ConstraintOptions::with_phi(PhiSpec::Identity)).fit(&data)?;
+//! let spec = ConstraintSpec { phi: Some(PhiSpec::Identity), ..Default::default() };
+//! let model = spec.fit(&data, None, &|| {})?.model;
 //! let n = model.projection(0, data.x(0), None)?;
 //! let want = nalgebra::DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![1.0, 1.0, 0.0]));
 //! assert!((n - want).amax() < 1e-12);
 //!
-//! // A policy by direct regression of u (DPL), from the same data.
-//! let policy = PolicyLearner::new(Method::Dpl).fit(&data, None)?;
+//! // A policy by direct regression of u (DPL) with local linear models, from the same data.
+//! let spec = PolicySpec { model: Some(ModelChoice::Local), ..PolicySpec::new(Method::Dpl) };
+//! let policy = spec.fit(&data, None, &|_| {})?.policy;
 //! let u_hat = policy.predict_all(&data.x)?;
 //! let err = u_hat.iter().zip(&data.u).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
 //! assert!(err < 1e-6, "largest error {err}");
@@ -44,6 +48,15 @@
 
 // `!(x > 0.0)` is how a check says "positive, and not NaN": the negated comparisons are meant.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+/// The names a user of the library needs: the data, the two specs and what they fit, the robot.
+pub mod prelude {
+    pub use crate::constraint::{ConstraintFit, ConstraintModel, ConstraintSpec, Estimator, PhiSpec, TaskFeatures};
+    pub use crate::data::Dataset;
+    pub use crate::error::{Error, Result};
+    pub use crate::policy::{Method, ModelChoice, Policy, PolicyFit, PolicySpec};
+    pub use crate::robot::Robot;
+}
 
 pub mod cluster;
 pub mod constraint;

@@ -11,7 +11,7 @@ use crate::error::{Error, Result};
 use crate::metrics::policy::{consistency_sum, constrained_residual};
 use crate::metrics::policy_variance;
 use crate::metrics::projection::observation_residual;
-use crate::policy::{Method, PolicyLearner};
+use crate::policy::{Method, ModelChoice, Policy, PolicySpec};
 use crate::recording::bundle::{
     check_robot, Bundle, BundleMeta, BundleReport, GroupReport, PolicyReport, FORMAT, VERSION,
 };
@@ -32,8 +32,12 @@ pub struct LearnOptions {
     pub dim: Option<usize>,
     /// Policy objective: LWCP (with the learnt `Ñ`) or LWCC.
     pub method: Method,
-    /// Receptive-field scale factor `s` (thesis eq. 3.28).
-    pub scale: f64,
+    /// The policy's model class; `None`: as [`PolicySpec::model_choice`] (`auto` unless `scale`
+    /// asks for local models).
+    pub model: Option<ModelChoice>,
+    /// Receptive-field scale factor `s` of local models (thesis eq. 3.28); giving it fits local
+    /// models when `model` is `None`.
+    pub scale: Option<f64>,
     /// Seed of k-means (receptive fields and RBF centres).
     pub seed: u64,
     /// Task features `Φ_b`: when given, the recorded actions are taken as full actions
@@ -49,7 +53,8 @@ impl Default for LearnOptions {
             robot: None,
             dim: None,
             method: Method::Lwcp,
-            scale: 1.0,
+            model: None,
+            scale: None,
             seed: 0,
             task_features: None,
         }
@@ -79,7 +84,8 @@ fn check_magnitude(what: &str, v: &[f64]) -> Result<()> {
 /// Learns constraints per group and then the policy from `demos` (docs/methods.md §3.1, §4).
 ///
 /// The constraint of every group is the closed-form estimate; the policy is LWCP with the learnt
-/// `Ñ` of each sample's group, or LWCC. With a robot, `Φ_A` is its Jacobian at the first `Q`
+/// `Ñ` of each sample's group, or LWCC, of the model class `learn-policy` would fit
+/// ([`PolicySpec`]). With a robot, `Φ_A` is its Jacobian at the first `Q`
 /// state entries, which must be the joint angles, and `Q` must equal its joint count.
 pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
     let mut owned: Dataset = demos.dataset.clone();
@@ -96,8 +102,8 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
         }
     }
     let (p, q) = (owned.p, owned.q);
-    if !(opts.scale > 0.0 && opts.scale.is_finite()) {
-        return Err(Error::Invalid(format!("the receptive-field scale must be a positive number, got {}", opts.scale)));
+    if let Some(scale) = opts.scale.filter(|s| !(*s > 0.0 && s.is_finite())) {
+        return Err(Error::Invalid(format!("the receptive-field scale must be a positive number, got {scale}")));
     }
     if !matches!(opts.method, Method::Lwcp | Method::Lwcc) {
         return Err(Error::Invalid(format!(
@@ -211,20 +217,23 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
     }
     let data = &owned;
     let t1 = std::time::Instant::now();
-    let mut learner = PolicyLearner::new(opts.method).scale(opts.scale);
-    learner.options.fields.seed = opts.seed;
     let proj = (opts.method == Method::Lwcp).then_some(projections.as_slice());
-    // The models' cut-off by leave-one-group-out cross-validation (docs/methods.md §4.4), when
-    // there are groups to leave out: exact where the demonstrations determine the policy.
-    let rtol = if constraint.groups.len() >= 2 {
-        let placed = learner.clone().fields(learner.options.fields.fit(&data.x, data.p)?);
-        let scores = crate::policy::select::score_local(data, proj, &placed, &crate::policy::select::LOCAL_RTOLS)?;
-        learner = placed;
-        crate::policy::select::choose_local(&scores)
-    } else {
-        1e-3
+    // The policy as `learn-policy` fits it: by default every candidate of the family scored by
+    // cross-validation (docs/methods.md §4.4), the task-space members when the robot and the
+    // data's task points allow them.
+    let spec = PolicySpec {
+        model: opts.model.clone(),
+        scale: opts.scale,
+        seed: opts.seed,
+        robot: opts.robot.clone(),
+        ..PolicySpec::new(opts.method)
     };
-    let policy = learner.solver(crate::policy::Solver::Pinv { rtol }).fit(data, proj)?;
+    let fit = spec.fit(data, proj, &|_| {})?;
+    let policy = fit.policy;
+    let choice = match &fit.selection {
+        Some(s) => format!("{}; chosen by cross-validation, {}", s.candidates[s.chosen].regulariser, s.folds),
+        None => "given".to_string(),
+    };
     let t_policy = t1.elapsed().as_secs_f64();
     let pi_hat = policy.predict_all(&data.x)?;
     // σ²_π when the data hold a policy that varies, else σ²_u (Pi all zero normalises nothing).
@@ -264,9 +273,13 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
         groups,
         policy: PolicyReport {
             method: opts.method.name().into(),
-            models: policy.models(),
+            model: policy.describe(),
+            choice,
+            models: match &policy {
+                Policy::LocalLinear(p) => p.models(),
+                Policy::Parametric(_) => 0,
+            },
             scale: opts.scale,
-            rtol,
             training_constrained_error: constrained / norm,
             training_ncce: ncce / norm,
         },

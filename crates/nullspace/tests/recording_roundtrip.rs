@@ -163,7 +163,10 @@ fn ros_csv_round_trip_recovers_constraint_and_policy() {
     };
     let (ncpe_csv, ncpe_npz) = (ncpe(&from_csv), ncpe(&from_npz));
     println!("held-out NCPE: from ROS CSV {ncpe_csv:.4e}, from .npz {ncpe_npz:.4e} (ratio {:.3})", ncpe_csv / ncpe_npz);
-    assert!(ncpe_csv <= 2.0 * ncpe_npz, "NCPE {ncpe_csv} from CSV vs {ncpe_npz} from npz");
+    // Within 2× or 5e-3: the selected model is near exact on the simulator's actions (NCPE
+    // 1.3e-3), so what is left from CSV is the velocities' differentiation error (O(dt), the
+    // constraint's NPOE of 2e-3 above), which a ratio alone would magnify.
+    assert!(ncpe_csv <= 2.0 * ncpe_npz + 5e-3, "NCPE {ncpe_csv} from CSV vs {ncpe_npz} from npz");
     assert!(ncpe_npz < 0.5, "the direct policy must have learnt something: NCPE {ncpe_npz}");
 
     // The bundle survives its directory.

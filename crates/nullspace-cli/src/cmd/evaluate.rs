@@ -43,11 +43,7 @@ pub fn run(args: Args) -> Result<()> {
     if super::constraint_model::is_constraint_model(&args.model) {
         return super::constraint_model::evaluate(&args.model, &args.data, args.json.as_deref());
     }
-    let policy = if args.model.is_dir() {
-        Policy::LocalLinear(Bundle::load(&args.model)?.policy)
-    } else {
-        Policy::load(&args.model)?
-    };
+    let policy = if args.model.is_dir() { Bundle::load(&args.model)?.policy } else { Policy::load(&args.model)? };
     let data = read_dataset(&args.data)?;
     policy.check_dimensions(data.p, data.q)?;
     let pi_hat = policy.predict_all(&data.x)?;

@@ -92,10 +92,16 @@ pub struct Args {
     /// or lwcc (constraint-consistent learning, eq. 2.14).
     #[arg(long, default_value = "lwcp", value_name = "lwcp|lwcc", value_parser = parse_method)]
     pub method: Method,
-    /// Receptive-field scale factor s: var = σ(X)/s (thesis eq. 3.28); larger s, thinner fields
-    /// and more local models.
-    #[arg(long, default_value_t = 1.0, value_name = "S")]
-    pub scale: f64,
+    /// The policy's model class, as `learn-policy --model`: `auto` (the default: every candidate
+    /// of docs/policy.md's family scored by leave-one-group-out cross-validation, the task-space
+    /// members when --robot and the data's task points allow them), `local`, `rbf:K`, `poly:D`,
+    /// `additive:K` or a `task:…` member.
+    #[arg(long, value_name = "auto|local|CLASS")]
+    pub model: Option<String>,
+    /// Receptive-field scale factor s of local models: var = σ(X)/s (thesis eq. 3.28); larger s,
+    /// thinner fields and more local models. Giving it (without --model) fits local models.
+    #[arg(long, value_name = "S")]
+    pub scale: Option<f64>,
     /// Seed of the k-means placement of receptive fields and RBF centres.
     #[arg(long, default_value_t = 0, value_name = "N")]
     pub seed: u64,
@@ -293,8 +299,17 @@ pub fn run(args: Args) -> Result<()> {
         }
     }
     let task_features = args.task_features;
-    let opts =
-        LearnOptions { phi, robot, dim: args.dim.given(), method, scale: args.scale, seed: args.seed, task_features };
+    let model = args.model.as_deref().map(str::parse).transpose()?;
+    let opts = LearnOptions {
+        phi,
+        robot,
+        dim: args.dim.given(),
+        method,
+        model,
+        scale: args.scale,
+        seed: args.seed,
+        task_features,
+    };
     let bar = spinner("learn");
     bar.set_message("constraints, then policy");
     let (bundle, learn_secs) = timed(|| learn(&demos, &opts));
@@ -353,11 +368,10 @@ pub fn run(args: Args) -> Result<()> {
     }
     let p = &report.policy;
     println!(
-        "  policy {}: {} local models (s = {}, cut-off {:e} by cross-validation), training error {} (‖u − Ñπ̃‖²), NCCE {}; errors / σ²_{}",
+        "  policy {}: {} ({}), training error {} (‖u − Ñπ̃‖²), NCCE {}; errors / σ²_{}",
         p.method,
-        p.models,
-        p.scale,
-        p.rtol,
+        p.model,
+        p.choice,
         fmt_num(p.training_constrained_error),
         fmt_num(p.training_ncce),
         report.normalised_by

@@ -2,10 +2,7 @@
 //! and write the constraint model (JSON, docs/constraint.md).
 
 use crate::common::{fmt_num, progress, timed};
-use nullspace::constraint::{
-    exact, Baseline, BaselineOptions, ConstraintEstimator, ConstraintModel, ConstraintOptions, ForcedAction,
-    GroupEstimate, PhiSpec, RbfFeatures, RefineOptions, TaskFeatures,
-};
+use nullspace::constraint::{ConstraintSpec, Estimator, GroupEstimate, PhiSpec, TaskFeatures};
 use nullspace::data::npz::read_array;
 use nullspace::data::read_dataset;
 use nullspace::metrics::projection::Normaliser;
@@ -46,8 +43,9 @@ pub struct Args {
     pub dim: crate::common::Dim,
     /// Estimator: `closed-form` (with `--phi rbf:K` the state-dependent estimator), `baseline` or
     /// `forced` (forced action: reads U_full and needs --task-features).
-    #[arg(long, value_enum, default_value_t = EstimatorArg::ClosedForm, value_name = "METHOD")]
-    pub method: EstimatorArg,
+    #[arg(long, default_value = "closed-form", value_name = "METHOD",
+          value_parser = crate::common::one_of::<Estimator>(&Estimator::NAMES))]
+    pub method: Estimator,
     /// Task features Φ_b(x) of `--method forced`, in which the task is linear, b = W_b Φ_b:
     /// `constant` (1), `state` ((x, 1)), `fk` ((t, x_T, y_T, 1) of the robot's end effector at
     /// q = the first Q state entries; the wiping task of table 3.3 is exactly linear in it) or
@@ -72,100 +70,53 @@ pub struct Args {
     pub no_refine: bool,
 }
 
-/// The estimators `--method` names.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum EstimatorArg {
-    /// The exact closed form (RBF features: the state-dependent estimator).
-    ClosedForm,
-    /// The literature's hyperspherical angles, by Levenberg–Marquardt.
-    Baseline,
-    /// The closed form on forced actions U_full with task features.
-    Forced,
-}
-
 /// Runs the subcommand.
 pub fn run(args: Args) -> Result<()> {
     crate::common::check_output(&args.out, &[&args.data, Path::new(args.robot.as_deref().unwrap_or(""))])?;
     let (data, read_s) = timed(|| read_dataset(&args.data));
     let data = data?;
-    let phi = match args.phi {
-        Some(phi) => phi,
-        None if data.phi_a.is_some() => PhiSpec::Data,
-        None => PhiSpec::Rbf(RbfFeatures::Auto),
-    };
     let robot = args.chain.load_opt(args.robot.as_deref())?;
-    let mut options = ConstraintOptions {
-        phi,
+    let task_features = args.task_features;
+    let spec = ConstraintSpec {
+        estimator: args.method,
+        phi: args.phi,
         dim: args.dim.given(),
+        refine: !args.no_refine,
+        task_features,
+        robot,
         groups: args.groups.clone(),
-        robot: robot.clone(),
-        refine: (!args.no_refine && args.method == EstimatorArg::ClosedForm).then(RefineOptions::default),
-        ..Default::default()
+        seed: args.seed,
     };
-    options.rbf.seed = args.seed;
-    let method = crate::common::value_name(&args.method);
-    if args.task_features.is_some() && args.method != EstimatorArg::Forced {
-        return Err(Error::Invalid(format!(
-            "--task-features is an option of --method forced, not of --method {method}"
-        )));
-    }
-    let mut task = String::new();
-    let estimator: Box<dyn ConstraintEstimator> = match args.method {
-        EstimatorArg::ClosedForm => exact(options),
-        EstimatorArg::Baseline => {
-            Box::new(Baseline::new(options, BaselineOptions { seed: args.seed, ..Default::default() }))
-        }
-        EstimatorArg::Forced => {
-            let features = args
-                .task_features
-                .ok_or_else(|| Error::Invalid("--method forced needs --task-features constant|state|fk|data".into()))?;
-            if data.u_full.is_none() {
-                return Err(Error::Invalid(format!(
-                    "{}: --method forced learns from the full actions, but the file has no array 'U_full'",
-                    args.data.display()
-                )));
-            }
-            let given = match features {
-                TaskFeatures::Data => Some(read_array(&args.data, "Phi_b").map_err(|e| {
-                    Error::Invalid(format!(
-                        "--task-features data reads the task features from an array 'Phi_b' (N×R): {e}"
-                    ))
-                })?),
-                _ => None,
-            };
-            let robot = options.robot_or_default();
-            let (r, phi_b) = features.evaluate(&data.x, data.p, data.q, Some(&robot), given.as_ref())?;
-            task = format!(" on U_full with task features {features} (R = {r})");
-            Box::new(ForcedAction::new(options, phi_b, r))
-        }
+    let phi_b = match (args.method, task_features) {
+        (Estimator::Forced, Some(TaskFeatures::Data)) => Some(read_array(&args.data, "Phi_b").map_err(|e| {
+            Error::Invalid(format!("--task-features data reads the task features from an array 'Phi_b' (N×R): {e}"))
+        })?),
+        _ => None,
     };
-    estimator.check_options()?;
     let groups = nullspace::constraint::select_groups(&data, args.groups.as_deref())?;
-    for (label, idx) in &groups {
-        estimator.check_group(&data, *label, idx)?;
-    }
+    let pb = progress(groups.len() as u64, "groups");
+    let fit = spec.fit(&data, phi_b.as_ref(), &|| pb.inc(1)).map_err(|e| match e {
+        Error::Invalid(m) if m.contains("'U_full'") => Error::Invalid(format!("{}: {m}", args.data.display())),
+        e => e,
+    });
+    pb.finish_and_clear();
+    let fit = fit?;
+    let (model, times) = (&fit.model, &fit.seconds);
+    let task = match &fit.task {
+        Some((f, r)) => format!(" on U_full with task features {f} (R = {r})"),
+        None => String::new(),
+    };
     println!(
-        "{}: {} samples, {} group(s), P = {}, Q = {}, Phi_A = {phi}, method {method}{task} (read in {:.2} s)",
+        "{}: {} samples, {} group(s), P = {}, Q = {}, Phi_A = {}, method {}{task} (read in {:.2} s)",
         args.data.display(),
         data.len(),
         groups.len(),
         data.p,
         data.q,
+        fit.phi,
+        args.method,
         read_s
     );
-    let pb = progress(groups.len() as u64, "groups");
-    let mut fitted = Vec::new();
-    let mut times = Vec::new();
-    for (label, idx) in &groups {
-        let (g, secs) = timed(|| estimator.fit_checked(&data, *label, idx));
-        fitted.push(g?);
-        times.push(secs);
-        pb.inc(1);
-    }
-    pb.finish_and_clear();
-    let mut model = ConstraintModel::new(data.p, data.q, estimator.model_robot(), fitted)?;
-    let diagnostics = nullspace::constraint::diagnostics::diagnose(&model, &data, &estimator.options().rule)?;
-    model.diagnostics = Some(diagnostics.clone());
     // Saved before the report is printed, so a closed stdout cannot lose the model.
     model.save(&args.out)?;
     // Metrics per group, each normalised over its own samples.
@@ -176,8 +127,8 @@ pub fn run(args: Args) -> Result<()> {
         "T",
         "S",
         match (args.method, args.dim.given()) {
-            (EstimatorArg::Forced, _) => "spectrum S is read from (whitened, of h hᵀ)",
-            (EstimatorArg::ClosedForm, None) => "spectrum S is read from (whitened; RBF: local)",
+            (Estimator::Forced, _) => "spectrum S is read from (whitened, of h hᵀ)",
+            (Estimator::ClosedForm, None) => "spectrum S is read from (whitened; RBF: local)",
             _ => "smallest eigenvalues (of D/N; RBF: local)",
         },
         "NPOE",
@@ -186,7 +137,7 @@ pub fn run(args: Args) -> Result<()> {
     );
     println!("{header}");
     let mut normaliser = None;
-    for (g, secs) in model.groups.iter().zip(&times) {
+    for (g, secs) in model.groups.iter().zip(times) {
         let idx = &groups.iter().find(|(l, _)| *l == g.constraint).map(|(_, i)| i.clone()).unwrap_or_default();
         let sub = data.subset(idx);
         let e = model.errors(&sub)?;
@@ -237,7 +188,9 @@ pub fn run(args: Args) -> Result<()> {
     if normaliser == Some(Normaliser::Actions) {
         println!("(no Pi in the data: NPOE is normalised by the variance of U instead of that of the true policy)");
     }
-    print_diagnostics(&diagnostics);
+    if let Some(d) = &model.diagnostics {
+        print_diagnostics(d);
+    }
     println!("wrote {}", args.out.display());
     Ok(())
 }

@@ -5,10 +5,7 @@ use nalgebra::DMatrix;
 use nullspace::constraint::ConstraintModel;
 use nullspace::data::{read_dataset, TaskPoints};
 use nullspace::policy::fields::read_centres_csv;
-use nullspace::policy::select::select_auto;
-use nullspace::policy::{
-    FieldOptions, Method, ParametricPolicy, ParametricSpec, Policy, PolicyLearner, ReceptiveFields, Solver, Weighting,
-};
+use nullspace::policy::{Method, Policy, PolicySpec, Stage};
 use nullspace::{Dataset, Error, Result};
 use std::path::PathBuf;
 
@@ -119,86 +116,6 @@ fn task_points(args: &Args, p: usize) -> Result<Option<TaskPoints>> {
     args.scene.as_deref().map(|s| TaskPoints::from_scene(s, p)).transpose()
 }
 
-/// The model class to fit: `--model`, or `local` when an option of local models is given, or `auto`.
-fn model_name(args: &Args) -> String {
-    match &args.model {
-        Some(m) => m.trim().to_string(),
-        None => {
-            let local = args.scale.is_some()
-                || args.centres.is_some()
-                || args.initial_centres.is_some()
-                || args.normalised_weights
-                || args.min_weight.is_some()
-                || args.rtol.is_some()
-                || args.ridge.is_some();
-            if local { "local" } else { "auto" }.to_string()
-        }
-    }
-}
-
-/// `--model auto`: scores the family, prints every candidate and the choice, writes the file.
-fn run_auto(args: &Args, method: Method, data: &Dataset, proj: Option<&[DMatrix<f64>]>) -> Result<()> {
-    if args.ridge.is_some() {
-        return Err(Error::Invalid(
-            "--ridge fixes the regulariser, which --model auto chooses by cross-validation; name a model with --model"
-                .into(),
-        ));
-    }
-    let robot = args.chain.load(&args.robot)?;
-    let fields = FieldOptions { seed: args.seed, ..Default::default() };
-    let sp = spinner("select");
-    let (s, t_fit) = timed(|| select_auto(data, proj, method, &robot, &fields, args.seed));
-    sp.finish_and_clear();
-    let s = s?;
-    println!("folds           {}", s.folds);
-    println!("candidates (score: held-out residual / Σ‖u‖²; * the choice)");
-    for (i, c) in s.candidates.iter().enumerate() {
-        let mark = if i == s.chosen { "*" } else { " " };
-        println!(
-            "{mark} {:44} {:<14} parameters {:6} score {}",
-            c.model,
-            c.regulariser,
-            c.parameters,
-            fmt_num(c.score)
-        );
-    }
-    let c = &s.candidates[s.chosen];
-    let (model, regulariser) = (s.policy.describe(), c.regulariser.clone());
-    s.policy.save(&args.out)?;
-    println!("method          {}", method.name());
-    println!("samples         {} (P = {}, Q = {})", data.len(), data.p, data.q);
-    println!("model           {model} ({regulariser}), chosen by cross-validation");
-    println!("time            select {t_fit:.2} s");
-    println!("wrote           {}", args.out.display());
-    Ok(())
-}
-
-/// Fits one parametric model (`rbf:K`, `task:…`), writes the file.
-fn run_parametric(args: &Args, method: Method, data: &Dataset, proj: Option<&[DMatrix<f64>]>) -> Result<()> {
-    let robot = args.chain.load(&args.robot)?;
-    let spec: ParametricSpec = model_name(args).parse()?;
-    let sp = spinner("fit");
-    let (fitted, t_fit) = timed(|| -> Result<ParametricPolicy> {
-        let ridge = args.ridge.unwrap_or(DEFAULT_RIDGE);
-        let model = spec.build(data, &robot, args.seed)?;
-        ParametricPolicy::fit(model, method, ridge, data, proj)
-    });
-    sp.finish_and_clear();
-    let policy = fitted?;
-    let spec = policy.model.spec();
-    let ridge = policy.ridge;
-    Policy::Parametric(policy).save(&args.out)?;
-    println!("method          {}", method.name());
-    println!("samples         {} (P = {}, Q = {})", data.len(), data.p, data.q);
-    println!("model           {spec} (ridge {})", fmt_num(ridge));
-    println!("time            fit {t_fit:.2} s");
-    println!("wrote           {}", args.out.display());
-    Ok(())
-}
-
-/// Ridge of a named parametric model when `--ridge` is not given.
-const DEFAULT_RIDGE: f64 = 1e-7;
-
 /// The projections LWCP needs, from the flags (None for the other methods).
 fn projections(args: &Args, method: Method, data: &Dataset) -> Result<Option<Vec<DMatrix<f64>>>> {
     if method != Method::Lwcp {
@@ -239,50 +156,84 @@ pub fn run(args: Args) -> Result<()> {
         data.task_points = Some(t);
     }
     let proj = projections(&args, method, &data)?;
-    let model = model_name(&args);
-    match model.as_str() {
-        "local" => {}
-        "auto" => return run_auto(&args, method, &data, proj.as_deref()),
-        _ => return run_parametric(&args, method, &data, proj.as_deref()),
+    let fields = match (&args.centres, args.var) {
+        (Some(c), Some(v)) => Some((read_centres_csv(c, data.p)?, v)),
+        _ => None,
+    };
+    let spec = PolicySpec {
+        method,
+        model: args.model.as_deref().map(str::parse).transpose()?,
+        scale: args.scale,
+        fields,
+        normalised_weights: args.normalised_weights,
+        initial_centres: args.initial_centres,
+        min_weight: args.min_weight,
+        rtol: args.rtol,
+        ridge: args.ridge,
+        seed: args.seed,
+        robot: Some(args.chain.load(&args.robot)?),
+    };
+    let bar = std::sync::Mutex::new(None::<indicatif::ProgressBar>);
+    let show = |stage: Stage| {
+        let mut b = bar.lock().unwrap_or_else(|e| e.into_inner());
+        let next = match stage {
+            Stage::Tick => {
+                if let Some(b) = b.as_ref() {
+                    b.inc(1)
+                }
+                return;
+            }
+            Stage::Models(n) => progress(n, "fit"),
+            Stage::Fields => spinner("centres"),
+            Stage::Select => spinner("select"),
+            Stage::Fit => spinner("fit"),
+        };
+        if let Some(old) = b.replace(next) {
+            old.finish_and_clear()
+        }
+    };
+    let fitted = spec.fit(&data, proj.as_deref(), &show);
+    if let Some(b) = bar.lock().unwrap_or_else(|e| e.into_inner()).take() {
+        b.finish_and_clear()
     }
-    let weighting = if args.normalised_weights { Weighting::Normalised } else { Weighting::Gaussian };
-    let solver = match args.ridge {
-        Some(lambda) => Solver::Ridge { lambda },
-        None => Solver::Pinv { rtol: args.rtol.unwrap_or(1e-3) },
-    };
-    let mut learner = PolicyLearner::new(method).min_weight(args.min_weight.unwrap_or(1e-4)).solver(solver);
-    let (fields, t_fields) = match (&args.centres, args.var) {
-        (Some(c), Some(v)) => {
-            let centres = read_centres_csv(c, data.p)?;
-            (ReceptiveFields::new(data.p, centres, v, weighting)?, 0.0)
+    let fit = fitted?;
+    fit.policy.save(&args.out)?;
+    if let Some(s) = &fit.selection {
+        println!("folds           {}", s.folds);
+        println!("candidates (score: held-out residual / Σ‖u‖²; * the choice)");
+        for (i, c) in s.candidates.iter().enumerate() {
+            let mark = if i == s.chosen { "*" } else { " " };
+            println!(
+                "{mark} {:44} {:<14} parameters {:6} score {}",
+                c.model,
+                c.regulariser,
+                c.parameters,
+                fmt_num(c.score)
+            );
         }
-        _ => {
-            let opts = FieldOptions {
-                scale: args.scale.unwrap_or(1.0),
-                initial_centres: args.initial_centres,
-                seed: args.seed,
-                weighting,
-                ..Default::default()
-            };
-            let sp = spinner("centres");
-            let (f, t) = timed(|| opts.fit(&data.x, data.p));
-            sp.finish_and_clear();
-            (f?, t)
-        }
-    };
-    let models = fields.len();
-    learner = learner.fields(fields);
-    let pb = progress(models as u64, "fit");
-    let (policy, t_fit) = timed(|| learner.fit_with_progress(&data, proj.as_deref(), &|| pb.inc(1)));
-    pb.finish_and_clear();
-    let policy = policy?;
-    policy.save(&args.out)?;
+    }
     println!("method          {}", method.name());
     println!("samples         {} (P = {}, Q = {})", data.len(), data.p, data.q);
-    println!("local models    {models}");
-    println!("var             {}", fmt_num(policy.fields.var));
-    println!("weights         {}", policy.fields.weighting.name());
-    println!("time            read {t_read:.2} s, centres {t_fields:.2} s, fit {t_fit:.2} s");
+    match (&fit.policy, &fit.selection) {
+        (policy, Some(s)) => {
+            println!(
+                "model           {} ({}), chosen by cross-validation",
+                policy.describe(),
+                s.candidates[s.chosen].regulariser
+            );
+            println!("time            read {t_read:.2} s, select {:.2} s", fit.fit_secs);
+        }
+        (Policy::Parametric(p), None) => {
+            println!("model           {} (ridge {})", p.model.spec(), fmt_num(p.ridge));
+            println!("time            read {t_read:.2} s, fit {:.2} s", fit.fit_secs);
+        }
+        (Policy::LocalLinear(p), None) => {
+            println!("local models    {}", p.models());
+            println!("var             {}", fmt_num(p.fields.var));
+            println!("weights         {}", p.fields.weighting.name());
+            println!("time            read {t_read:.2} s, centres {:.2} s, fit {:.2} s", fit.fields_secs, fit.fit_secs);
+        }
+    }
     println!("wrote           {}", args.out.display());
     Ok(())
 }

@@ -15,23 +15,15 @@ Typical session::
     pi_hat = p.predict(d["X"])
 
 Functions: simulate, load, save, learn, reproduce. Classes: ConstraintLearner,
-PolicyLearner, Bundle, Robot (an arm's kinematics from a preset, a DH table or a URDF). Bad input raises ValueError with a one-line message; files that cannot
-be read or written raise OSError.
+PolicyLearner, Bundle, Robot (an arm's kinematics from a preset, a DH table or a URDF). The two
+learners are scikit-learn estimators (``clone``, ``get_params``/``set_params``, pickling,
+``GridSearchCV``; ``score`` is greater-is-better, ``error`` the error itself) when scikit-learn is
+installed, and work the same without it. Bad input raises ValueError with a one-line message;
+files that cannot be read or written raise OSError.
 """
 
-from ._core import (
-    Bundle,
-    ConstraintLearner,
-    ConstraintStatistics,
-    PolicyLearner,
-    Robot,
-    __version__,
-    learn,
-    load,
-    reproduce,
-    save,
-    simulate,
-)
+from ._core import ConstraintStatistics, Robot, __version__, load, reproduce, save, simulate
+from ._learners import Bundle, ConstraintLearner, PolicyLearner, learn
 
 __all__ = [
     "simulate",

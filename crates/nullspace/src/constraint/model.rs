@@ -537,19 +537,28 @@ impl ConstraintModel {
         })
     }
 
+    /// The model file's JSON text (checked first).
+    pub fn to_json(&self) -> Result<String> {
+        self.validate()?;
+        serde_json::to_string_pretty(self).map_err(|e| Error::Invalid(format!("the constraint model: {e}")))
+    }
+
+    /// Parses and checks a model file's JSON text; `source` names it in errors.
+    pub fn from_json(text: &str, source: &str) -> Result<ConstraintModel> {
+        let m: ConstraintModel = serde_json::from_str(text).map_err(|e| Error::parse(source, Some(e.line()), e))?;
+        m.validate().map_err(|e| Error::parse(source, None, e))?;
+        Ok(m)
+    }
+
     /// Writes the model as JSON, atomically.
     pub fn save(&self, path: &Path) -> Result<()> {
-        self.validate()?;
-        let s = serde_json::to_string_pretty(self).map_err(|e| Error::io(path, e))?;
-        crate::data::atomic::write_string_atomic(path, &(s + "\n"))
+        crate::data::atomic::write_string_atomic(path, &(self.to_json()? + "\n"))
     }
 
     /// Reads and checks a model written by [`ConstraintModel::save`].
     pub fn load(path: &Path) -> Result<ConstraintModel> {
         let text = crate::data::read_text(path, "a JSON constraint model")?;
-        let m: ConstraintModel = serde_json::from_str(&text).map_err(|e| Error::parse(path, Some(e.line()), e))?;
-        m.validate().map_err(|e| Error::parse(path, None, e))?;
-        Ok(m)
+        Self::from_json(&text, &path.display().to_string())
     }
 
     /// `Ñ(x)` (`Q×Q`) for one state `x` (length `P`) of group `group`; `phi_a` is required (`T×Q`)

@@ -162,25 +162,91 @@ impl ConstraintSpec {
                 (Box::new(Baseline::new(options, BaselineOptions { seed: self.seed, ..Default::default() })), None)
             }
             Estimator::Forced => {
-                let features = self.task_features.ok_or_else(|| {
-                    Error::Invalid("--method forced needs --task-features constant|state|fk|data".into())
-                })?;
-                if data.u_full.is_none() {
-                    return Err(Error::Invalid(
-                        "--method forced learns from the full actions, but the data hold no array 'U_full'".into(),
-                    ));
-                }
-                if features == TaskFeatures::Data && phi_b.is_none() {
-                    return Err(Error::Invalid(
-                        "--task-features data reads the task features from an array 'Phi_b' (N×R), which is missing"
-                            .into(),
-                    ));
-                }
-                let robot = options.robot_or_default();
-                let (r, values) = features.evaluate(&data.x, data.p, data.q, Some(&robot), phi_b)?;
-                (Box::new(ForcedAction::new(options, values, r)), Some((features, r)))
+                let (forced, task) = self.forced(data, phi_b, options)?;
+                (Box::new(forced), Some(task))
             }
         })
+    }
+
+    /// The forced-action estimator for `data` with `options`, its task features evaluated on
+    /// `data` (`phi_b`: the data's `Phi_b` for `task_features` `data`).
+    fn forced(
+        &self,
+        data: &Dataset,
+        phi_b: Option<&(Vec<usize>, Vec<f64>)>,
+        options: ConstraintOptions,
+    ) -> Result<(ForcedAction, TaskSet)> {
+        let features = self
+            .task_features
+            .ok_or_else(|| Error::Invalid("--method forced needs --task-features constant|state|fk|data".into()))?;
+        if data.u_full.is_none() {
+            return Err(Error::Invalid(
+                "--method forced learns from the full actions, but the data hold no array 'U_full'".into(),
+            ));
+        }
+        if features == TaskFeatures::Data && phi_b.is_none() {
+            return Err(Error::Invalid(
+                "--task-features data reads the task features from an array 'Phi_b' (N×R), which is missing".into(),
+            ));
+        }
+        let robot = options.robot_or_default();
+        let (r, values) = features.evaluate(&data.x, data.p, data.q, Some(&robot), phi_b)?;
+        Ok((ForcedAction::new(options, values, r), (features, r)))
+    }
+
+    /// The sufficient statistics of this fit on the samples of `data`, one chunk of a larger
+    /// data set (docs/distributed.md): chunks' statistics add, and [`ConstraintSpec::finish`]
+    /// turns the sum into the model. For the closed form and the forced action on features that
+    /// are not RBF (whose centres depend on all the samples).
+    pub fn statistics(
+        &self,
+        data: &Dataset,
+        phi_b: Option<&(Vec<usize>, Vec<f64>)>,
+    ) -> Result<super::ConstraintStatistics> {
+        let options = self.options(data);
+        match self.estimator {
+            Estimator::ClosedForm if !matches!(options.phi, PhiSpec::Rbf(_)) => {
+                super::ClosedForm::new(options).statistics(data)
+            }
+            Estimator::Forced if !matches!(options.phi, PhiSpec::Rbf(_)) => {
+                self.forced(data, phi_b, options)?.0.statistics(data)
+            }
+            e => Err(Error::Invalid(format!(
+                "method '{e}' with features {} is not a sum over the samples: statistics are for the closed form \
+                 and the forced action on data, jacobian, axes or identity features",
+                options.phi
+            ))),
+        }
+    }
+
+    /// The model from summed [`ConstraintSpec::statistics`], with the diagnostics `fit` records;
+    /// not refined (the refinement iterates over the samples).
+    pub fn finish(&self, stats: &super::ConstraintStatistics) -> Result<ConstraintModel> {
+        use super::statistics::StatisticsKind;
+        if let Some(phi) = self.phi.filter(|&p| p != stats.phi) {
+            return Err(Error::Invalid(format!("the statistics were summed with Phi_A = {}, not {phi}", stats.phi)));
+        }
+        let options = ConstraintOptions {
+            phi: stats.phi,
+            dim: self.dim,
+            robot: self.robot.clone(),
+            refine: None,
+            ..Default::default()
+        };
+        let rule = options.rule;
+        let mut model = match (self.estimator, stats.kind) {
+            (Estimator::ClosedForm, StatisticsKind::ClosedForm) => super::ClosedForm::new(options).finish(stats)?,
+            (Estimator::Forced, StatisticsKind::ForcedAction { r }) => {
+                ForcedAction::new(options, Vec::new(), r).finish(stats)?
+            }
+            (m, k) => {
+                return Err(Error::Invalid(format!(
+                    "statistics of the {k:?} estimator cannot finish a fit with method '{m}'"
+                )))
+            }
+        };
+        model.diagnostics = Some(stats.diagnostics(&model, &rule)?);
+        Ok(model)
     }
 
     /// Checks the options and every selected group of `data`, then fits the groups (in parallel;

@@ -8,7 +8,7 @@ use super::file::Policy;
 use super::learner::PolicyLearner;
 use super::objective::{Method, Solver};
 use super::parametric::{ParametricPolicy, ParametricSpec};
-use super::select::{select_auto, Candidate};
+use super::select::{select_auto, Candidate, Folds};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::robot::Robot;
@@ -106,6 +106,17 @@ pub struct PolicySpec {
     pub robot: Option<Robot>,
 }
 
+/// What `auto` scored and chose.
+#[derive(Debug, Clone)]
+pub struct Selected {
+    /// Every candidate, scored.
+    pub candidates: Vec<Candidate>,
+    /// Index of the choice in `candidates`.
+    pub chosen: usize,
+    /// How the folds were formed.
+    pub folds: Folds,
+}
+
 /// A fitted policy and how it was reached.
 #[derive(Debug, Clone)]
 pub struct PolicyFit {
@@ -113,11 +124,8 @@ pub struct PolicyFit {
     pub policy: Policy,
     /// The model class that was fitted (`auto` resolved to a candidate is still `Auto`).
     pub model: ModelChoice,
-    /// `auto` was asked for (by default) but the data hold one constraint group, so local
-    /// models were fitted: nothing to leave out.
-    pub single_group: bool,
-    /// `auto`'s candidates, each scored, and the index of the choice.
-    pub selection: Option<(Vec<Candidate>, usize)>,
+    /// `auto`'s candidates, each scored, the choice and the folds (the policy is the choice).
+    pub selection: Option<Selected>,
     /// Seconds spent placing fields (local models).
     pub fields_secs: f64,
     /// Seconds spent fitting (and, for `auto`, selecting).
@@ -141,14 +149,13 @@ impl PolicySpec {
             || self.ridge.is_some()
     }
 
-    /// The model class to fit on data with `groups` constraint groups, and whether `auto` fell
-    /// back to `local` for a single group.
-    pub fn model_choice(&self, groups: usize) -> (ModelChoice, bool) {
+    /// The model class to fit: the given one, else `local` when an option only local models
+    /// have is set, else `auto`.
+    pub fn model_choice(&self) -> ModelChoice {
         match &self.model {
-            Some(m) => (m.clone(), false),
-            None if self.has_local_options() => (ModelChoice::Local, false),
-            None if groups < 2 => (ModelChoice::Local, true),
-            None => (ModelChoice::Auto, false),
+            Some(m) => m.clone(),
+            None if self.has_local_options() => ModelChoice::Local,
+            None => ModelChoice::Auto,
         }
     }
 
@@ -183,7 +190,7 @@ impl PolicySpec {
         progress: &(dyn Fn(Stage) + Sync),
     ) -> Result<PolicyFit> {
         self.check()?;
-        let (model, single_group) = self.model_choice(data.groups().len());
+        let model = self.model_choice();
         let lwr3;
         let robot = match &self.robot {
             Some(r) => r,
@@ -203,8 +210,7 @@ impl PolicySpec {
                 Ok(PolicyFit {
                     policy: s.policy,
                     model,
-                    single_group,
-                    selection: Some((s.candidates, s.chosen)),
+                    selection: Some(Selected { candidates: s.candidates, chosen: s.chosen, folds: s.folds }),
                     fields_secs: 0.0,
                     fit_secs,
                 })
@@ -215,14 +221,7 @@ impl PolicySpec {
                 let built = spec.build(data, robot, self.seed)?;
                 let policy = ParametricPolicy::fit(built, method, ridge, data, projections)?;
                 let fit_secs = t0.elapsed().as_secs_f64();
-                Ok(PolicyFit {
-                    policy: Policy::Parametric(policy),
-                    model,
-                    single_group,
-                    selection: None,
-                    fields_secs: 0.0,
-                    fit_secs,
-                })
+                Ok(PolicyFit { policy: Policy::Parametric(policy), model, selection: None, fields_secs: 0.0, fit_secs })
             }
             ModelChoice::Local => {
                 let solver = match self.ridge {
@@ -246,7 +245,6 @@ impl PolicySpec {
                 Ok(PolicyFit {
                     policy: Policy::LocalLinear(policy),
                     model,
-                    single_group,
                     selection: None,
                     fields_secs,
                     fit_secs: t1.elapsed().as_secs_f64(),
@@ -269,12 +267,11 @@ mod tests {
     }
 
     #[test]
-    fn the_model_is_auto_unless_a_local_option_or_one_group() {
+    fn the_model_is_auto_unless_a_local_option() {
         let spec = PolicySpec::new(Method::Lwcp);
-        assert_eq!(spec.model_choice(3), (ModelChoice::Auto, false));
-        assert_eq!(spec.model_choice(1), (ModelChoice::Local, true));
+        assert_eq!(spec.model_choice(), ModelChoice::Auto);
         let local = PolicySpec { scale: Some(9.0), ..spec.clone() };
-        assert_eq!(local.model_choice(3), (ModelChoice::Local, false));
+        assert_eq!(local.model_choice(), ModelChoice::Local);
         let auto_ridge = PolicySpec { model: Some(ModelChoice::Auto), ridge: Some(1e-3), ..spec };
         assert!(auto_ridge.check().unwrap_err().to_string().contains("ridge"));
     }

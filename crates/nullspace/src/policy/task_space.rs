@@ -257,8 +257,14 @@ impl fmt::Display for TaskSpaceSpec {
 
 impl ClassSpec for TaskSpaceSpec {
     /// Checks that `robot` moves the actions and sets the member up on the data's states and
-    /// task points ([`TaskSpaceModel::new`]).
+    /// task points ([`TaskSpaceModel::new`]); a joint-space member (`J=joint,y=q`) reads no
+    /// kinematics and is set up for any arm ([`Robot::joint_space`]).
     fn build(&self, data: &Dataset, robot: &Robot, seed: u64) -> Result<Box<dyn SetUp>> {
+        if self.frame == Frame::Joint && self.features == Features::Joints {
+            // The joint angles mapped by the identity: no kinematics, so any arm of Q joints.
+            let model = TaskSpaceModel::new(self.clone(), Robot::joint_space(data.q), data.p, None, &data.x, seed)?;
+            return Ok(Box::new(model));
+        }
         if robot.dof() != data.q {
             return Err(Error::Shape(format!(
                 "robot '{}' has {} joints but the actions have Q = {}",

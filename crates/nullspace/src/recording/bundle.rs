@@ -6,7 +6,7 @@
 //!   the source of every constraint group;
 //! - `constraint.json`: the [`ConstraintModel`] (one `Λ̃` per group, and the arm's DH table
 //!   when its Jacobian gives `Φ_A`);
-//! - `policy.json`: the [`LocalLinearPolicy`] `π̃`;
+//! - `policy.json`: the [`Policy`] `π̃` (the model class `learn` selected);
 //! - `report.json`, `report.txt`: per group samples, `S`, spectrum and NPOE; the policy's models
 //!   and training errors; the glitches dropped from each file.
 //!
@@ -18,7 +18,7 @@ use crate::constraint::{ConstraintModel, PhiSpec, TaskFeatures};
 use crate::data::atomic::{write_dir_atomic, write_string_atomic, DirFormat};
 use crate::error::{Error, Result};
 use crate::format::fmt_num;
-use crate::policy::LocalLinearPolicy;
+use crate::policy::Policy;
 use crate::robot::Robot;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
@@ -26,8 +26,9 @@ use std::path::Path;
 
 /// Tag written as `"format"` in `bundle.json`.
 pub const FORMAT: &str = "nullspace-model-bundle";
-/// Version of the bundle layout.
-pub const VERSION: u32 = 1;
+/// Version of the bundle layout: 2 holds a policy of any model class (1: local linear models
+/// only; still read).
+pub const VERSION: u32 = 2;
 
 /// What `bundle.json` holds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -77,23 +78,23 @@ pub struct GroupReport {
 pub struct PolicyReport {
     /// Objective (`lwcp` or `lwcc`).
     pub method: String,
-    /// Number of local models.
+    /// The model, as the policy describes itself (e.g. `local linear (42 models)` or a class's
+    /// spec such as `task:J=tool.xy,y=point.tool.xy,v=linear`).
+    #[serde(default)]
+    pub model: String,
+    /// Its regulariser (`rtol 1e-3`, `ridge 1e-7`) and how the model was reached (`chosen by
+    /// cross-validation` or `given`).
+    #[serde(default)]
+    pub choice: String,
+    /// Number of local models (0 for a parametric model).
     pub models: usize,
-    /// Receptive-field scale factor `s`.
-    pub scale: f64,
-    /// Relative eigenvalue cut-off of every model's solve, chosen by leave-one-group-out
-    /// cross-validation among `policy::select::LOCAL_RTOLS` (1e-3 with a single group).
-    #[serde(default = "default_rtol")]
-    pub rtol: f64,
+    /// Receptive-field scale factor `s` of local models, when one was given.
+    #[serde(default)]
+    pub scale: Option<f64>,
     /// `Σ‖u − Ñπ̃‖² / (N σ²)` on the training samples, with the learnt `Ñ`.
     pub training_constrained_error: f64,
     /// `Σ‖u − ûûᵀπ̃‖² / (N σ²)` on the training samples (thesis eq. 3.23's NCCE).
     pub training_ncce: f64,
-}
-
-/// The cut-off of bundles written before it was chosen by cross-validation.
-fn default_rtol() -> f64 {
-    1e-3
 }
 
 /// What `learn` found, as written to `report.json` and `report.txt`.
@@ -126,8 +127,8 @@ pub struct Bundle {
     pub meta: BundleMeta,
     /// One `Λ̃` per group.
     pub constraint: ConstraintModel,
-    /// `π̃`.
-    pub policy: LocalLinearPolicy,
+    /// `π̃`: the model `learn` selected (any class of the registry, or local linear models).
+    pub policy: Policy,
     /// The report (only for a bundle just learnt; `load` reads it back when present).
     pub report: Option<BundleReport>,
 }
@@ -214,9 +215,9 @@ impl BundleReport {
         }
         s.push_str("  (* S chosen from the spectrum)\n\n");
         let p = &self.policy;
-        s.push_str(&format!("policy ({}, scale s = {})\n", p.method, p.scale));
-        s.push_str(&format!("  local models                      {}\n", p.models));
-        s.push_str(&format!("  cut-off (by cross-validation)     {:e}\n", p.rtol));
+        s.push_str(&format!("policy ({})\n", p.method));
+        s.push_str(&format!("  model                             {}\n", p.model));
+        s.push_str(&format!("  regulariser                       {}\n", p.choice));
         s.push_str(&format!("  training error ‖u − Ñπ̃‖²/(Nσ²)    {}\n", fmt_num(p.training_constrained_error)));
         s.push_str(&format!("  training NCCE ‖u − ûûᵀπ̃‖²/(Nσ²)  {}\n", fmt_num(p.training_ncce)));
         s.push_str(&format!("\ntime: constraints {:.3} s, policy {:.3} s\n", self.seconds[0], self.seconds[1]));
@@ -269,15 +270,18 @@ impl Bundle {
         let meta_path = dir.join(META);
         let text = crate::data::read_text(&meta_path, "the JSON bundle description")?;
         let meta: BundleMeta = serde_json::from_str(&text).map_err(|e| Error::parse(&meta_path, Some(e.line()), e))?;
-        if meta.format != FORMAT || meta.version != VERSION {
+        if meta.format != FORMAT || !(1..=VERSION).contains(&meta.version) {
             return Err(Error::parse(
                 &meta_path,
                 None,
-                format!("not a version-{VERSION} model bundle (format '{}', version {})", meta.format, meta.version),
+                format!(
+                    "not a model bundle of version 1 to {VERSION} (format '{}', version {})",
+                    meta.format, meta.version
+                ),
             ));
         }
         let constraint = ConstraintModel::load(&dir.join(CONSTRAINT))?;
-        let policy = LocalLinearPolicy::load(&dir.join(POLICY))?;
+        let policy = Policy::load(&dir.join(POLICY))?;
         let report_path = dir.join(REPORT_JSON);
         let report = if report_path.exists() {
             let t = crate::data::read_text(&report_path, "a JSON report")?;

@@ -150,6 +150,14 @@ pub struct Robot {
 pub const PRESETS: &[&str] = &["lwr3", "ur5", "panda"];
 
 impl Robot {
+    /// `q` joints whose kinematics nothing reads: what a joint-space policy model
+    /// (`task:J=joint,y=q`, a function of the joint angles mapped by the identity) records as its
+    /// arm, so that it needs no robot. Every joint turns about the base's z axis.
+    pub fn joint_space(q: usize) -> Robot {
+        let joints = (0..q).map(|i| Joint::dh(&format!("q{i}"), 0.0, 0.0, 0.0, std::f64::consts::PI)).collect();
+        Robot { name: "joint-space".into(), joints, tool: Transform::identity() }
+    }
+
     /// The 7-DOF DLR LWR-III / KUKA LWR of the thesis (docs/methods.md §2.1 DH table), joints
     /// named after KUKA's A1, A2, E1, A3, A4, A5, A6.
     pub fn lwr3() -> Robot {
