@@ -119,7 +119,7 @@ impl ConstraintLearner {
             dim,
             refine,
             task_features: task_features.map(str::parse).transpose().or_py()?,
-            robot: robot.as_deref().map(|r| Robot::from_name_or_file(r)).transpose().or_py()?,
+            robot: robot.as_deref().map(Robot::from_name_or_file).transpose().or_py()?,
             groups: None,
             seed,
         };

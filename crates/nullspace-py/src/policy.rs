@@ -58,6 +58,8 @@ pub struct PolicyLearner {
     spec: PolicySpec,
     /// The robot as given (a preset name or a file), for `params`.
     robot: Option<String>,
+    /// The shape `[M, P]` of the given centres, for `params`.
+    centres_shape: Option<[usize; 2]>,
     /// The fitted policy.
     pub policy: Option<Policy>,
     /// `auto`'s scored candidates and its choice, after a fit with `model="auto"`.
@@ -68,7 +70,7 @@ impl PolicyLearner {
     /// A learner holding an already fitted `policy` (from a file or a bundle).
     pub fn fitted(policy: Policy) -> Self {
         let spec = PolicySpec::new(policy.method());
-        PolicyLearner { spec, robot: None, policy: Some(policy), selection: None }
+        PolicyLearner { spec, robot: None, centres_shape: None, policy: Some(policy), selection: None }
     }
 
     /// The fitted policy, or a `ValueError` naming what to call first.
@@ -145,7 +147,9 @@ impl PolicyLearner {
         if centres.is_some() != var.is_some() {
             return Err(value_error("centres and var go together: give both or neither"));
         }
-        let centres = centres.map(|c| matrix(c, "centres", None).map(|(_, _, v)| v.into_vec())).transpose()?;
+        let centres = centres.map(|c| matrix(c, "centres", None)).transpose()?;
+        let centres_shape = centres.as_ref().map(|(m, p, _)| [*m, *p]);
+        let centres = centres.map(|(_, _, v)| v.into_vec());
         let spec = PolicySpec {
             method: Method::parse(objective).or_py()?,
             model: model.map(str::parse::<ModelChoice>).transpose().or_py()?,
@@ -157,10 +161,10 @@ impl PolicyLearner {
             rtol,
             ridge,
             seed,
-            robot: robot.as_deref().map(|r| Robot::from_name_or_file(r)).transpose().or_py()?,
+            robot: robot.as_deref().map(Robot::from_name_or_file).transpose().or_py()?,
         };
         spec.check().or_py()?;
-        Ok(PolicyLearner { spec, robot, policy: None, selection: None })
+        Ok(PolicyLearner { spec, robot, centres_shape, policy: None, selection: None })
     }
 
     /// fit(X, U, projections=None, constraint_model=None, groups=None, Phi_A=None)
@@ -339,14 +343,12 @@ impl PolicyLearner {
         d.set_item("objective", s.method.name())?;
         d.set_item("model", s.model.as_ref().map(|m| m.to_string()))?;
         d.set_item("scale", s.scale)?;
-        match &s.fields {
-            Some((c, v)) => {
-                let p = self.policy.as_ref().map_or(0, |p| p.p());
-                let m = if p > 0 { c.len() / p } else { 1 };
-                d.set_item("centres", array(py, c.clone(), &[m, c.len() / m.max(1)])?)?;
+        match (&s.fields, self.centres_shape) {
+            (Some((c, v)), Some(shape)) => {
+                d.set_item("centres", array(py, c.clone(), &shape)?)?;
                 d.set_item("var", *v)?;
             }
-            None => {
+            _ => {
                 d.set_item("centres", py.None())?;
                 d.set_item("var", py.None())?;
             }

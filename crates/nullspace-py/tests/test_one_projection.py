@@ -59,7 +59,7 @@ def test_planar_dim_1_gives_the_true_n_and_one_npoe_everywhere(cli, tmp_path):
     data = tmp_path / "train.npz"
     ns.save(data, d)
     out = cli("learn-constraint", data, "--phi", "jacobian", "--robot", toml, "--dim", 1, "--out", tmp_path / "c.json")
-    assert "note:" in out or "rows" in out
+    assert out.count("note: group") == 4 and "3 of the T = 6 rows of Phi_A" in out, out
     cli("predict", tmp_path / "c.json", data, "--out", tmp_path / "n.npz")
     with np.load(tmp_path / "n.npz") as z:
         n_hat = z["N"]

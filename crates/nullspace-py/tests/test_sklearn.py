@@ -129,3 +129,35 @@ def test_defaults_equal_the_cli(cli, tmp_path, t32, t32_file):
     assert np.abs(a - b).max() <= 1e-9 * np.abs(b).max()
     # every class loads, and the file text round-trips
     assert json.loads(p.to_json()) == json.loads((tmp_path / "p.json").read_text())
+
+
+@pytest.mark.parametrize("model", ["rbf:10", "poly:2", "additive:4", "task:J=joint,y=q,v=linear"])
+def test_every_model_class_fits_saves_and_predicts_as_the_cli(cli, tmp_path, t32, t32_file, model):
+    p = ns.PolicyLearner("lwcc", model=model, ridge=1e-5).fit(t32["X"], t32["U"])
+    p.save(tmp_path / "py.json")
+    cli("learn-policy", t32_file, "--method", "lwcc", "--model", model, "--ridge", 1e-5, "--out", tmp_path / "cli.json")
+    ours, theirs = (json.loads((tmp_path / f).read_text()) for f in ("py.json", "cli.json"))
+    # the parameters to the rounding of the sums' order (parallel), the rest exactly
+    theta = np.array(ours.pop("theta")), np.array(theirs.pop("theta"))
+    assert ours == theirs
+    assert np.abs(theta[0] - theta[1]).max() <= 1e-8 * np.abs(theta[1]).max()
+    back = ns.PolicyLearner.load(tmp_path / "cli.json")
+    cli("predict", tmp_path / "cli.json", t32_file, "--out", tmp_path / "pred.npz")
+    np.testing.assert_array_equal(back.predict(t32["X"]), read_npz(tmp_path / "pred.npz")["Pi_hat"])
+    a, b = p.predict(t32["X"]), back.predict(t32["X"])
+    assert np.abs(a - b).max() <= 1e-9 * np.abs(b).max()
+    assert back.model_ == p.model_
+
+
+def test_a_joint_space_model_needs_no_robot():
+    """A three-joint arm's data (Q = 3, not the LWR-III's 7): task:J=joint,y=q fits without one."""
+    rng = np.random.default_rng(2)
+    x = rng.uniform(-1, 1, (300, 3))
+    pi = -x
+    a = np.array([0.0, 0.0, 1.0])
+    n = np.eye(3) - np.outer(a, a)
+    u = pi @ n.T
+    p = ns.PolicyLearner("lwcp", model="task:J=joint,y=q,v=linear", ridge=1e-9).fit(
+        x, u, projections=np.repeat(n[None], len(x), axis=0))
+    # the unconstrained directions are learnt exactly; π = −x is linear in q
+    assert np.abs(p.predict(x)[:, :2] - pi[:, :2]).max() < 1e-6

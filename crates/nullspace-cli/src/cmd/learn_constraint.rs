@@ -156,6 +156,9 @@ pub fn run(args: Args) -> Result<()> {
             e.nppe.map_or("-".to_string(), fmt_num),
             format!("{secs:.4}")
         );
+        if let Some(note) = g.feature_note() {
+            println!("note: {note}");
+        }
         if let GroupEstimate::Rbf { rbf: r, ridge: k } = &g.estimate {
             println!(
                 "{:>8} RBF: K = {} features, ridge {k:.0e}; S read from the local action spectrum above",

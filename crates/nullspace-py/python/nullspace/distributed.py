@@ -38,6 +38,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from . import _core
+from ._learners import PolicyLearner
 
 try:
     from dask.distributed import Client, Future
@@ -55,7 +56,7 @@ _ARRAYS = {"X": "X", "U": "U", "constraint": "groups", "Phi_A": "Phi_A", "U_full
 def _arrays(learner: Any, data: dict) -> dict:
     """The keyword arguments of ``learner.partial_statistics`` held by a loaded Dataset file."""
     kwargs = {name: data[key] for key, name in _ARRAYS.items() if key in data}
-    if isinstance(learner, _core.PolicyLearner):
+    if isinstance(learner, (PolicyLearner, _core.PolicyLearner)):
         kwargs.pop("U_full", None)
     return kwargs
 
