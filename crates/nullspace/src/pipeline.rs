@@ -280,6 +280,7 @@ pub fn learn(demos: &Demonstrations, opts: &LearnOptions) -> Result<Bundle> {
                 Policy::Parametric(_) => 0,
             },
             scale: opts.scale,
+            rtol: None,
             training_constrained_error: constrained / norm,
             training_ncce: ncce / norm,
         },

@@ -91,6 +91,9 @@ pub struct PolicyReport {
     /// Receptive-field scale factor `s` of local models, when one was given.
     #[serde(default)]
     pub scale: Option<f64>,
+    /// The local models' cut-off, as version-1 bundles recorded it (now in `choice`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rtol: Option<f64>,
     /// `Σ‖u − Ñπ̃‖² / (N σ²)` on the training samples, with the learnt `Ñ`.
     pub training_constrained_error: f64,
     /// `Σ‖u − ûûᵀπ̃‖² / (N σ²)` on the training samples (thesis eq. 3.23's NCCE).
