@@ -11,13 +11,15 @@ LWCP (the thesis' local linear models). On the held-out surface, whose constrain
 learnt, the prediction N π̃ under that surface's true N is compared with the demonstrated action
 u = N π by the thesis' NCPE (eq. 3.22: Σ‖Nπ − Nπ̃‖² / (n σ²_π)), computed here from the arrays.
 
-This runs twice: with the thesis' 8 surfaces (7 for training) and with 24. Local linear models
-predict only near the states they were fitted on; with 7 demonstrations no held-out state lies in
-any receptive field, and the held-out NCPE is above 1 (docs/demo.md, "Reading the numbers"). With
-24 surfaces it drops several-fold. The model that does generalise from 7 surfaces is the
-task-space model `nullspace learn-policy` selects by cross-validation (`--model auto`; `nullspace
-demo` prints its held-out NCPE); this version of the Python package fits local models only. The figure shows
-three joints of the 24-surface prediction on its held-out surface.
+This runs three times. Local LWCP with the thesis' 8 surfaces (7 for training) and with 24:
+local linear models predict only near the states they were fitted on; with 7 demonstrations no
+held-out state lies in any receptive field, and the held-out NCPE is above 1 (docs/demo.md,
+"Reading the numbers"); with 24 surfaces it drops several-fold. Then, from the 7, the model that
+PolicyLearner selects by default (leave-one-surface-out cross-validation over the model family,
+given the robot), a global model that generalises better. The CLI's selection does better still
+(`nullspace demo`): simulated data files carry the wiping target's task-point map, which lets it
+choose a model reading the target in the tool frame; a Python fit has no such map. The figure
+shows three joints of the 24-surface local prediction on its held-out surface.
 """
 
 import sys
@@ -33,8 +35,8 @@ import nullspace as ns
 out = sys.argv[1] if len(sys.argv) > 1 else "wiping.png"
 
 
-def held_out_prediction(surfaces, scale):
-    """Learns from all surfaces but the last; returns its states, u = Nπ, N π̃ and the NCPE."""
+def held_out_prediction(surfaces, **policy_options):
+    """Learns from all surfaces but the last; returns its u = Nπ, N π̃ and the NCPE."""
     d = ns.simulate("table-3.2", seed=1, constraints=surfaces)
     held_out = d["constraint"].max()
     train, test = d["constraint"] != held_out, d["constraint"] == held_out
@@ -45,21 +47,28 @@ def held_out_prediction(surfaces, scale):
     # where one trajectory does not excite every unconstrained direction.
     constraints = ns.ConstraintLearner("axes", dim=3).fit(X, U, groups=groups)
     err = np.abs(constraints.projection(X, group=groups) - d["N"][train]).max()
-    policy = ns.PolicyLearner("lwcp", scale=scale).fit(X, U, constraint_model=constraints, groups=groups)
+    policy = ns.PolicyLearner("lwcp", **policy_options).fit(X, U, constraint_model=constraints, groups=groups)
 
     Xt, Ut, Pit, Nt = d["X"][test], d["U"][test], d["Pi"][test], d["N"][test]
     constrained = np.einsum("nij,nj->ni", Nt, policy.predict(Xt))  # N π̃ under the new surface
     ncpe = np.sum((Ut - constrained) ** 2) / (len(Xt) * Pit.var(axis=0).sum())
     print(
         f"{surfaces} surfaces: S = 3 on {len(constraints.groups_)} training surfaces, largest |Ñ − N| "
-        f"{err:.1e}; LWCP {policy.n_models_} local models (s = {scale}); held-out surface {held_out}: "
-        f"NCPE {ncpe:.3f}"
+        f"{err:.1e}; LWCP, {describe(policy)}; held-out surface {held_out}: NCPE {ncpe:.3f}"
     )
     return Ut, constrained, ncpe
 
 
-held_out_prediction(8, 25)  # the thesis' setting and field scale (Table 3.2)
-Ut, constrained, ncpe = held_out_prediction(24, 1)
+def describe(policy):
+    """The policy's model: local models and their scale, or the selected class."""
+    if policy.scale is not None:
+        return f"{policy.n_models_} local models (s = {policy.scale})"
+    return f"model selected by cross-validation: {policy.model_}"
+
+
+held_out_prediction(8, scale=25)  # local models, the thesis' setting and field scale (Table 3.2)
+Ut, constrained, ncpe = held_out_prediction(24, scale=1)
+held_out_prediction(8, robot="lwr3")  # the default: the model class chosen by cross-validation
 
 t = np.arange(len(Ut)) * 0.05
 fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)

@@ -271,6 +271,12 @@ def test_task_points_from_tf_are_the_simulated_ones(cli, tmp_path, t32):
     assert models[0]["class"] == "task-space" and models[0]["spec"]["features"].get("point"), models[0]["spec"]
     for key in ["class", "spec", "task_points", "rbf"]:
         assert models[0][key] == models[1][key], key
+    # and `learn` itself, not told to fit local models (no --scale), puts that selection into
+    # the bundle: the policy learn-policy fits on the data learn read, with learn's constraints
+    cli("learn", *bags, *COMMON[:4], *COMMON[6:], "--task-frame", "target@surface:xy", "--out", tmp_path / "auto")
+    bundled = json.loads((tmp_path / "auto" / "policy.json").read_text())
+    assert bundled["model"]["class"] == "task-space", bundled["model"]
+    close(bundled, json.loads((tmp_path / "policy-bag.json").read_text()), "policy.json")
     # in the base frame (the TF root) the point is the surface origin plus its coordinates
     cli("learn", bags[0], *COMMON, "--task-frame", "target", "--data-out", tmp_path / "base.csv", "--out", tmp_path / "b")
     base = np.genfromtxt(tmp_path / "base.csv", delimiter=",", names=True)
