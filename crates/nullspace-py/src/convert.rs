@@ -70,6 +70,10 @@ pub fn floats<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<(Vec<usize>,
         let ty = obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into());
         value_error(format!("{name} must be a numpy array of float64 or float32, got a {ty}"))
     })?;
+    if !arr.is_aligned() {
+        // a misaligned view (`np.frombuffer` at an odd offset) cannot be read in place: copied
+        return floats(&obj.call_method0("copy")?, name);
+    }
     let shape = arr.shape().to_vec();
     let (c, f) = (arr.is_c_contiguous(), arr.is_fortran_contiguous());
     if !c && !f {
@@ -132,6 +136,9 @@ pub fn labels(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<Vec<i64>
     let arr = obj
         .cast::<PyUntypedArray>()
         .map_err(|_| value_error(format!("{name} must be a numpy array of integer labels")))?;
+    if !arr.is_aligned() || !arr.is_contiguous() {
+        return labels(&obj.call_method0("copy")?, name, n);
+    }
     let shape = arr.shape().to_vec();
     if shape != [n] {
         return Err(value_error(format!("{name} has shape {shape:?} but the data have {n} samples (shape [{n}])")));
@@ -139,10 +146,12 @@ pub fn labels(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<Vec<i64>
     let py = obj.py();
     let dtype = arr.dtype();
     if dtype.is_equiv_to(&numpy::dtype::<i64>(py)) {
-        return Ok(obj.cast::<PyArrayDyn<i64>>()?.readonly().as_array().iter().copied().collect());
+        let a = obj.cast::<PyArrayDyn<i64>>()?.try_readonly().map_err(|e| value_error(format!("{name}: {e}")))?;
+        return Ok(a.as_array().iter().copied().collect());
     }
     if dtype.is_equiv_to(&numpy::dtype::<i32>(py)) {
-        return Ok(obj.cast::<PyArrayDyn<i32>>()?.readonly().as_array().iter().map(|&v| v as i64).collect());
+        let a = obj.cast::<PyArrayDyn<i32>>()?.try_readonly().map_err(|e| value_error(format!("{name}: {e}")))?;
+        return Ok(a.as_array().iter().map(|&v| v as i64).collect());
     }
     if dtype.is_equiv_to(&numpy::dtype::<f64>(py)) || dtype.is_equiv_to(&numpy::dtype::<f32>(py)) {
         let (_, v) = floats(obj, name)?;
