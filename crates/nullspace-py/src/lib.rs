@@ -95,6 +95,7 @@ fn nullspace_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<bundle::Bundle>()?;
     m.add_class::<robot::Robot>()?;
     m.add_class::<statistics::PyConstraintStatistics>()?;
+    m.add_class::<statistics::PyPolicyStatistics>()?;
     m.add_function(wrap_pyfunction!(statistics::_reproduce_trial, m)?)?;
     m.add_function(wrap_pyfunction!(statistics::_reproduce_combine, m)?)?;
     m.add_function(wrap_pyfunction!(statistics::_default_trials, m)?)?;

@@ -125,6 +125,46 @@ pub fn predict_states<'py>(py: Python<'py>, policy: &Policy, x: &Bound<'py, PyAn
     }
 }
 
+/// The `Ñ_n` LWCP learns with, from ``projections`` (N×Q×Q) or ``constraint_model`` (a fitted
+/// core ConstraintLearner or its file) for each sample's group; `None` for the other objectives.
+fn lwcp_projections(
+    py: Python<'_>,
+    method: Method,
+    data: &nullspace::Dataset,
+    projections: Option<&Bound<'_, PyAny>>,
+    constraint_model: Option<&Bound<'_, PyAny>>,
+) -> PyResult<Option<Vec<DMatrix<f64>>>> {
+    if method != Method::Lwcp && (projections.is_some() || constraint_model.is_some()) {
+        return Err(value_error(format!("projections and constraint_model are for lwcp, not {}", method.name())));
+    }
+    Ok(match (projections, constraint_model) {
+        (Some(_), Some(_)) => return Err(value_error("give projections or constraint_model, not both")),
+        (Some(a), None) => {
+            let q = data.q;
+            let (_, _, v) = stack(a, "projections", data.len(), Some(q), Some(q))?;
+            Some(v.chunks_exact(q * q).map(|m| DMatrix::from_row_slice(q, q, m)).collect())
+        }
+        (None, Some(c)) => {
+            let model: ConstraintModel = match c.extract::<PyRef<'_, ConstraintLearner>>() {
+                Ok(l) => l.model()?.clone(),
+                Err(_) => {
+                    let path: PathBuf = c.extract().map_err(|_| {
+                        value_error("constraint_model must be a fitted ConstraintLearner or the path of its JSON file")
+                    })?;
+                    ConstraintModel::load(&path).map_err(to_py)?
+                }
+            };
+            Some(py.detach(|| model.projections(data)).or_py()?)
+        }
+        (None, None) if method == Method::Lwcp => {
+            return Err(value_error(
+                "lwcp needs the projections: give constraint_model=ConstraintLearner(...).fit(...) or projections=N",
+            ))
+        }
+        (None, None) => None,
+    })
+}
+
 #[pymethods]
 impl PolicyLearner {
     #[new]
@@ -188,35 +228,7 @@ impl PolicyLearner {
         let py = slf.py();
         let data = constraint_data(X, U, groups, Phi_A, None, None, None)?;
         let method = slf.spec.method;
-        if method != Method::Lwcp && (projections.is_some() || constraint_model.is_some()) {
-            return Err(value_error(format!("projections and constraint_model are for lwcp, not {}", method.name())));
-        }
-        let proj: Option<Vec<DMatrix<f64>>> = match (projections, constraint_model) {
-            (Some(_), Some(_)) => return Err(value_error("give projections or constraint_model, not both")),
-            (Some(a), None) => {
-                let q = data.q;
-                let (_, _, v) = stack(a, "projections", data.len(), Some(q), Some(q))?;
-                Some(v.chunks_exact(q * q).map(|m| DMatrix::from_row_slice(q, q, m)).collect())
-            }
-            (None, Some(c)) => {
-                let model: ConstraintModel = match c.extract::<PyRef<'_, ConstraintLearner>>() {
-                    Ok(l) => l.model()?.clone(),
-                    Err(_) => {
-                        let path: PathBuf = c.extract().map_err(|_| {
-                            value_error(
-                                "constraint_model must be a fitted ConstraintLearner or the path of its JSON file",
-                            )
-                        })?;
-                        ConstraintModel::load(&path).map_err(to_py)?
-                    }
-                };
-                Some(py.detach(|| model.projections(&data)).or_py()?)
-            }
-            (None, None) if method == Method::Lwcp => return Err(value_error(
-                "lwcp needs the projections: give constraint_model=ConstraintLearner(...).fit(...) or projections=N",
-            )),
-            (None, None) => None,
-        };
+        let proj = lwcp_projections(py, method, &data, projections, constraint_model)?;
         if let Some((c, _)) = &slf.spec.fields {
             if c.len() % data.p.max(1) != 0 || c.is_empty() {
                 return Err(value_error(format!("centres must be an M×{} array (one centre per row)", data.p)));
@@ -226,6 +238,51 @@ impl PolicyLearner {
         let fit = crate::interrupt::run(py, move |c| spec.fit(&data, proj.as_deref(), &|_| c.tick()))?.or_py()?;
         slf.policy = Some(fit.policy);
         slf.selection = fit.selection;
+        Ok(slf)
+    }
+
+    /// partial_statistics(X, U, projections=None, constraint_model=None, groups=None, Phi_A=None, max_action_norm=None, set_up=None) -> PolicyStatistics
+    ///
+    /// The sufficient statistics of ``fit`` on these samples (one chunk; the arguments as
+    /// ``fit``'s), with the bases of ``set_up`` (a PolicyLearner fitted on a sample of all the
+    /// chunks: its model class, placed bases and ridge) or, without it, local models on the given
+    /// ``centres``. ``max_action_norm``: the largest ‖u‖ over all chunks, for LWCC's zero-action
+    /// tolerance. Add the chunks' statistics and give the sum to ``fit_statistics``.
+    #[pyo3(signature = (X, U, projections=None, constraint_model=None, groups=None, Phi_A=None, max_action_norm=None, set_up=None))]
+    #[allow(non_snake_case, clippy::too_many_arguments)]
+    fn partial_statistics<'py>(
+        &self,
+        py: Python<'py>,
+        X: &Bound<'py, PyAny>,
+        U: &Bound<'py, PyAny>,
+        projections: Option<&Bound<'py, PyAny>>,
+        constraint_model: Option<&Bound<'py, PyAny>>,
+        groups: Option<&Bound<'py, PyAny>>,
+        Phi_A: Option<&Bound<'py, PyAny>>,
+        max_action_norm: Option<f64>,
+        set_up: Option<PyRef<'py, PolicyLearner>>,
+    ) -> PyResult<crate::statistics::PyPolicyStatistics> {
+        let data = constraint_data(X, U, groups, Phi_A, None, None, None)?;
+        let proj = lwcp_projections(py, self.spec.method, &data, projections, constraint_model)?;
+        let zero_tol = max_action_norm.map(nullspace::policy::statistics::zero_tolerance);
+        let set_up = set_up.map(|l| l.policy.clone()).flatten();
+        let spec = self.spec.clone();
+        let stats = py.detach(move || spec.statistics(set_up.as_ref(), &data, proj.as_deref(), zero_tol)).or_py()?;
+        Ok(crate::statistics::PyPolicyStatistics(stats))
+    }
+
+    /// fit_statistics(stats) -> self
+    ///
+    /// Fit from summed statistics (``partial_statistics`` of every chunk, added): the policy
+    /// ``fit`` gives on all the chunks' samples with the same set-up model, to the rounding of the
+    /// sums. Returns self.
+    fn fit_statistics<'py>(
+        mut slf: PyRefMut<'py, Self>,
+        stats: PyRef<'py, crate::statistics::PyPolicyStatistics>,
+    ) -> PyResult<PyRefMut<'py, Self>> {
+        let policy = slf.spec.finish(&stats.0).or_py()?;
+        slf.policy = Some(policy);
+        slf.selection = None;
         Ok(slf)
     }
 

@@ -5,6 +5,7 @@ use crate::convert::{value_error, OrPy};
 use nullspace::constraint::ConstraintStatistics;
 use nullspace::experiments::registry::{self, RunOptions};
 use nullspace::experiments::tables::Quiet;
+use nullspace::policy::PolicyStatistics;
 use pyo3::prelude::*;
 use pyo3::types::PyType;
 
@@ -78,6 +79,59 @@ impl PyConstraintStatistics {
             self.0.samples(),
             self.groups()
         )
+    }
+}
+
+/// The sufficient statistics of a policy fit over a chunk of samples
+/// (``PolicyLearner.partial_statistics``): the normal equations of a set-up parametric model or
+/// of local linear models on given fields. ``a + b`` (or ``a.add(b)``) sums two chunks';
+/// ``PolicyLearner.fit_statistics(total)`` fits from the sum. Picklable (as JSON).
+#[pyclass(module = "nullspace", name = "PolicyStatistics")]
+#[derive(Clone)]
+pub struct PyPolicyStatistics(pub PolicyStatistics);
+
+#[pymethods]
+impl PyPolicyStatistics {
+    /// add(other): add the sums of another chunk in place; returns self.
+    fn add<'py>(mut slf: PyRefMut<'py, Self>, other: PyRef<'py, Self>) -> PyResult<PyRefMut<'py, Self>> {
+        slf.0.add(&other.0).or_py()?;
+        Ok(slf)
+    }
+
+    fn __add__(&self, other: PyRef<'_, Self>) -> PyResult<Self> {
+        let mut sum = self.0.clone();
+        sum.add(&other.0).or_py()?;
+        Ok(PyPolicyStatistics(sum))
+    }
+
+    /// Samples summed.
+    #[getter]
+    fn samples(&self) -> usize {
+        self.0.samples()
+    }
+
+    /// to_json() -> str: the statistics as JSON text (what pickling stores).
+    fn to_json(&self) -> String {
+        to_json(&self.0)
+    }
+
+    /// PolicyStatistics.from_json(text): statistics from ``to_json``'s text.
+    #[staticmethod]
+    fn from_json(text: &str) -> PyResult<Self> {
+        Ok(PyPolicyStatistics(from_json(text, "policy statistics")?))
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let cls: Bound<'py, PyType> = slf.get_type();
+        Ok((cls.getattr("from_json")?, (to_json(&slf.borrow().0),)))
+    }
+
+    fn __eq__(&self, other: PyRef<'_, Self>) -> bool {
+        self.0 == other.0
+    }
+
+    fn __repr__(&self) -> String {
+        format!("PolicyStatistics({}, {} samples)", self.0.describe(), self.0.samples())
     }
 }
 

@@ -91,3 +91,35 @@ def test_reproduce_table_3_2_equals_the_in_process_run(client):
     assert set(there) == set(here)
     with pytest.raises(ValueError, match="trial by trial"):
         distributed.reproduce(client, "fig-3.6", trials=1)
+
+
+@pytest.mark.parametrize("objective", ["lwcp", "lwcc"])
+def test_a_task_space_policy_over_partitions_equals_the_fit_on_all(client, t33, parts, objective):
+    """A task-space model (the joint angles mapped linearly) over the four partitions: the same
+    predictions as the fit on all samples, to 1e-10 relative; LWCP with the learnt constraint
+    model sent to the workers."""
+    d = t33
+    c = ns.ConstraintLearner("data", dim=3).fit(d["X"], d["U"], groups=d["constraint"], Phi_A=d["Phi_A"])
+    extra = {"constraint_model": c} if objective == "lwcp" else {}
+    model = "task:J=joint,y=q,v=linear"
+    split = distributed.fit(client, ns.PolicyLearner(objective, model=model, ridge=1e-7), parts, **extra)
+    whole = ns.PolicyLearner(objective, model=model, ridge=1e-7).fit(
+        d["X"], d["U"], groups=d["constraint"], Phi_A=d["Phi_A"], **extra
+    )
+    a, b = split.predict(d["X"]), whole.predict(d["X"])
+    assert np.abs(a - b).max() <= 1e-10 * np.abs(b).max()
+    assert split.model_ == whole.model_
+
+
+def test_local_models_on_given_fields_over_partitions_equal_the_fit_on_all(client, t33, parts):
+    d = t33
+    centres, var = np.ascontiguousarray(d["X"][::40]), 0.5
+    split = distributed.fit(client, ns.PolicyLearner("lwcc", centres=centres, var=var), parts)
+    whole = ns.PolicyLearner("lwcc", centres=centres, var=var).fit(d["X"], d["U"])
+    a, b = split.predict(d["X"]), whole.predict(d["X"])
+    assert np.abs(a - b).max() <= 1e-10 * np.abs(b).max()
+    # the statistics pickle, and add as the whole
+    s = [ns.PolicyLearner("lwcc", centres=centres, var=var).partial_statistics(d["X"][r], d["U"][r],
+         max_action_norm=float(np.sqrt((d["U"] ** 2).sum(axis=1)).max())) for r in (slice(0, 900), slice(900, None))]
+    total = pickle.loads(pickle.dumps(s[0])) + s[1]
+    assert total.samples == len(d["X"])

@@ -101,3 +101,19 @@ def test_files(tmp_path):
     raises(lambda: ns.save(tmp_path / "x.npz", {"X": np.zeros((2, 2))}), "'U'")
     raises(lambda: ns.save(tmp_path / "x.npz", {"X": np.zeros((2, 2)), "U": np.zeros((2, 2)), "V": 1}), "'V'")
     assert not (tmp_path / "x.npz").exists()
+
+
+def test_integers_out_of_range_are_value_errors():
+    """A negative seed or a count past 2⁶⁴ is a ValueError, as every other bad argument (not the
+    OverflowError of the argument conversion)."""
+    import pytest
+
+    for call in [
+        lambda: ns.simulate("table-3.2", seed=-1),
+        lambda: ns.simulate("table-3.3", poses=2**70),
+        lambda: ns.ConstraintLearner(dim=-1),
+        lambda: ns.PolicyLearner(seed=-5),
+        lambda: ns.reproduce("table-3.2", trials=-1),
+    ]:
+        with pytest.raises(ValueError, match="out of range"):
+            call()

@@ -22,8 +22,8 @@ installed, and work the same without it. Bad input raises ValueError with a one-
 files that cannot be read or written raise OSError.
 """
 
-from ._core import ConstraintStatistics, Robot, __version__, load, reproduce, save, simulate
-from ._learners import Bundle, ConstraintLearner, PolicyLearner, learn
+from ._core import ConstraintStatistics, PolicyStatistics, Robot, __version__, load, save
+from ._learners import Bundle, ConstraintLearner, PolicyLearner, learn, reproduce, simulate
 
 __all__ = [
     "simulate",
@@ -34,6 +34,7 @@ __all__ = [
     "ConstraintLearner",
     "Robot",
     "ConstraintStatistics",
+    "PolicyStatistics",
     "PolicyLearner",
     "Bundle",
     "__version__",

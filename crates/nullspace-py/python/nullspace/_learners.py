@@ -10,6 +10,7 @@ optional: without it the classes have the same methods, from a small base of the
 
 from __future__ import annotations
 
+import functools
 import inspect
 from typing import Any
 
@@ -45,6 +46,20 @@ except ImportError:  # pragma: no cover - exercised where sklearn is missing
             return f"{type(self).__name__}({args})"
 
 
+def _value_errors(f):
+    """``f`` with the OverflowError of an integer argument out of its range (a negative seed, a
+    count past 2⁶⁴) raised as the ValueError every other bad argument raises."""
+
+    @functools.wraps(f)
+    def checked(*args, **kwargs):
+        try:
+            return f(*args, **kwargs)
+        except OverflowError as e:
+            raise ValueError(f"an integer argument is out of range: {e}") from None
+
+    return checked
+
+
 class _Learner(_Base):
     """What both learners share: the core built from the parameters, the fitted core, pickling."""
 
@@ -53,6 +68,7 @@ class _Learner(_Base):
     #: Attributes of the fitted core read through this class (scikit-learn's trailing ``_``).
     _fitted_attributes: tuple = ()
 
+    @_value_errors
     def _core(self):
         """A new, unfitted core learner of these hyper-parameters (raises ValueError on bad ones)."""
         return self._core_class(**self.get_params(deep=False))
@@ -241,6 +257,32 @@ class PolicyLearner(_Learner):
         )
         return self
 
+    def partial_statistics(self, X, U, projections=None, constraint_model=None, groups=None, Phi_A=None,
+                           max_action_norm=None):
+        """The sufficient statistics of ``fit`` on these samples (one chunk; the arguments as
+        ``fit``'s), with the bases of this learner's fit (on a sample of all the chunks: its model
+        class, placed bases and ridge) or, unfitted, local models on the given ``centres``.
+        ``max_action_norm``: the largest ‖u‖ over all chunks (LWCC's zero-action tolerance). Add
+        the chunks' statistics (``a + b``) and give the sum to ``fit_statistics``; see
+        docs/distributed.md."""
+        if isinstance(constraint_model, ConstraintLearner):
+            constraint_model = constraint_model._fitted()
+        return self._core().partial_statistics(
+            X, U, projections=projections, constraint_model=constraint_model, groups=groups, Phi_A=Phi_A,
+            max_action_norm=max_action_norm, set_up=self.__dict__.get("fitted_"),
+        )
+
+    def fit_statistics(self, stats):
+        """Fit from summed statistics (``partial_statistics`` of every chunk, added): the policy
+        ``fit`` gives on all the chunks' samples with the same set-up model, to the rounding of
+        the sums. Returns self."""
+        self.fitted_ = self._core().fit_statistics(stats)
+        return self
+
+    def _needs_set_up(self) -> bool:
+        """Whether statistics need a fit on a sample first (bases placed on data)."""
+        return self.__dict__.get("fitted_") is None and self.centres is None
+
     def predict(self, X):
         """π̃(x) at every state of X (N×P → N×Q), or at one state (P values → Q values)."""
         return self._fitted().predict(X)
@@ -312,8 +354,11 @@ class Bundle:
         return repr(self._core)
 
 
+@_value_errors
 def learn(recordings, **options) -> Bundle:
     return Bundle(_core.learn(recordings, **options))
 
 
 learn.__doc__ = _core.learn.__doc__
+simulate = _value_errors(_core.simulate)
+reproduce = _value_errors(_core.reproduce)

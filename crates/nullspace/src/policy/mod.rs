@@ -34,6 +34,6 @@ pub use model::LocalLinearPolicy;
 pub use model_class::ModelClass;
 pub use objective::{Method, Solver};
 pub use parametric::{ParametricModel, ParametricPolicy, ParametricSpec};
-pub use spec::{ModelChoice, PolicyFit, PolicySpec, Selected, Stage};
+pub use spec::{ModelChoice, PolicyFit, PolicySpec, PolicyStatistics, Selected, Stage};
 pub use statistics::{LocalStatistics, ParametricStatistics};
 pub use task_space::{TaskSpaceModel, TaskSpaceSpec};

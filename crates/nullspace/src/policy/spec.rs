@@ -9,10 +9,12 @@ use super::learner::PolicyLearner;
 use super::objective::{Method, Solver};
 use super::parametric::{ParametricPolicy, ParametricSpec};
 use super::select::{select_auto, Candidate, Folds};
+use super::statistics::{LocalStatistics, ParametricStatistics};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::robot::Robot;
 use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
 use std::time::Instant;
@@ -224,12 +226,7 @@ impl PolicySpec {
                 Ok(PolicyFit { policy: Policy::Parametric(policy), model, selection: None, fields_secs: 0.0, fit_secs })
             }
             ModelChoice::Local => {
-                let solver = match self.ridge {
-                    Some(lambda) => Solver::Ridge { lambda },
-                    None => Solver::Pinv { rtol: self.rtol.unwrap_or(DEFAULT_RTOL) },
-                };
-                let learner =
-                    PolicyLearner::new(method).min_weight(self.min_weight.unwrap_or(DEFAULT_MIN_WEIGHT)).solver(solver);
+                let learner = self.local_learner();
                 let options = self.field_options();
                 let fields = match &self.fields {
                     Some((centres, var)) => ReceptiveFields::new(data.p, centres.clone(), *var, options.weighting)?,
@@ -249,6 +246,121 @@ impl PolicySpec {
                     fields_secs,
                     fit_secs: t1.elapsed().as_secs_f64(),
                 })
+            }
+        }
+    }
+}
+
+/// The sufficient statistics of a policy fit over one chunk of samples (docs/distributed.md), of
+/// a model set up beforehand: a parametric class with its bases placed, or local linear models on
+/// given fields. Chunks' statistics add ([`PolicyStatistics::add`]); [`PolicySpec::finish`]
+/// solves the sum. JSON (`serde_json`) round-trips it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum PolicyStatistics {
+    /// A parametric model's normal equations, with the ridge its fit solves them with.
+    Parametric {
+        /// The sums.
+        sums: ParametricStatistics,
+        /// The relative ridge of the solve.
+        ridge: f64,
+    },
+    /// Local linear models' normal equations on given fields.
+    Local {
+        /// The sums.
+        sums: LocalStatistics,
+    },
+}
+
+impl PolicyStatistics {
+    /// Adds the sums of `other` (another chunk of the same set-up model).
+    pub fn add(&mut self, other: &PolicyStatistics) -> Result<()> {
+        match (self, other) {
+            (
+                PolicyStatistics::Parametric { sums: a, ridge: ra },
+                PolicyStatistics::Parametric { sums: b, ridge: rb },
+            ) => {
+                if ra != rb {
+                    return Err(Error::Invalid(format!("cannot add policy statistics of ridges {ra:e} and {rb:e}")));
+                }
+                a.add(b)
+            }
+            (PolicyStatistics::Local { sums: a }, PolicyStatistics::Local { sums: b }) => a.add(b),
+            _ => Err(Error::Invalid("cannot add statistics of a parametric model to those of local models".into())),
+        }
+    }
+
+    /// Samples summed.
+    pub fn samples(&self) -> usize {
+        match self {
+            PolicyStatistics::Parametric { sums, .. } => sums.samples,
+            PolicyStatistics::Local { sums } => sums.samples,
+        }
+    }
+
+    /// The model the sums are of, as [`Policy::describe`] names it.
+    pub fn describe(&self) -> String {
+        match self {
+            PolicyStatistics::Parametric { sums, .. } => sums.model.spec().to_string(),
+            PolicyStatistics::Local { sums } => format!("local linear ({} models)", sums.fields.len()),
+        }
+    }
+}
+
+impl PolicySpec {
+    /// The local linear learner of this spec's solver and minimum weight.
+    fn local_learner(&self) -> PolicyLearner {
+        let solver = match self.ridge {
+            Some(lambda) => Solver::Ridge { lambda },
+            None => Solver::Pinv { rtol: self.rtol.unwrap_or(DEFAULT_RTOL) },
+        };
+        PolicyLearner::new(self.method).min_weight(self.min_weight.unwrap_or(DEFAULT_MIN_WEIGHT)).solver(solver)
+    }
+
+    /// The statistics of this fit on the samples of `data` (one chunk), with the bases of
+    /// `set_up` (a policy fitted on a sample of all the chunks: its class, its placed bases and,
+    /// for a parametric model, its ridge), or, without one, local models on this spec's given
+    /// fields. `projections` are `Ñ_n` (LWCP); `zero_tol` LWCC's absolute zero-action tolerance
+    /// (the same for every chunk, [`super::statistics::zero_tolerance`]).
+    pub fn statistics(
+        &self,
+        set_up: Option<&Policy>,
+        data: &Dataset,
+        projections: Option<&[DMatrix<f64>]>,
+        zero_tol: Option<f64>,
+    ) -> Result<PolicyStatistics> {
+        self.check()?;
+        match set_up {
+            Some(Policy::Parametric(p)) => Ok(PolicyStatistics::Parametric {
+                sums: ParametricStatistics::of(p.model.clone(), self.method, data, projections, zero_tol)?,
+                ridge: p.ridge,
+            }),
+            Some(Policy::LocalLinear(p)) => Ok(PolicyStatistics::Local {
+                sums: self.local_learner().fields(p.fields.clone()).statistics(data, projections, zero_tol)?,
+            }),
+            None => match (&self.fields, self.model_choice()) {
+                (Some((centres, var)), ModelChoice::Local) => {
+                    let weighting = self.field_options().weighting;
+                    let fields = ReceptiveFields::new(data.p, centres.clone(), *var, weighting)?;
+                    Ok(PolicyStatistics::Local {
+                        sums: self.local_learner().fields(fields).statistics(data, projections, zero_tol)?,
+                    })
+                }
+                (_, model) => Err(Error::Invalid(format!(
+                    "statistics of a policy of model '{model}' need its bases placed first (k-means centres or fields are \
+                     not a sum over the samples): fit it on a sample, then take the chunks' statistics with it"
+                ))),
+            },
+        }
+    }
+
+    /// The policy from summed [`PolicySpec::statistics`]: what `fit` gives on the samples summed
+    /// with the same set-up model.
+    pub fn finish(&self, stats: &PolicyStatistics) -> Result<Policy> {
+        match stats {
+            PolicyStatistics::Parametric { sums, ridge } => Ok(Policy::Parametric(sums.clone().finish(*ridge)?)),
+            PolicyStatistics::Local { sums } => {
+                Ok(Policy::LocalLinear(self.local_learner().fields(sums.fields.clone()).finish(sums)?))
             }
         }
     }
