@@ -265,7 +265,7 @@ impl PolicyLearner {
         let data = constraint_data(X, U, groups, Phi_A, None, None, None)?;
         let proj = lwcp_projections(py, self.spec.method, &data, projections, constraint_model)?;
         let zero_tol = max_action_norm.map(nullspace::policy::statistics::zero_tolerance);
-        let set_up = set_up.map(|l| l.policy.clone()).flatten();
+        let set_up = set_up.and_then(|l| l.policy.clone());
         let spec = self.spec.clone();
         let stats = py.detach(move || spec.statistics(set_up.as_ref(), &data, proj.as_deref(), zero_tol)).or_py()?;
         Ok(crate::statistics::PyPolicyStatistics(stats))

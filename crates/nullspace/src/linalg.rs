@@ -352,7 +352,7 @@ const GEMM_MIN_DIM: usize = 5;
 const CHOLESKY_PANEL: usize = 16;
 
 /// The solution of `H θ = g` for a symmetric positive definite `H` (lower triangle read) by the
-/// Cholesky factorisation `H = L Lᵀ`, blocked: each panel of [`CHOLESKY_PANEL`] columns is
+/// Cholesky factorisation `H = L Lᵀ`, blocked: each panel of `CHOLESKY_PANEL` columns is
 /// factored column by column (`l_jj = √(h_jj − Σ_k l_jk²)`, `l_ij = (h_ij − Σ_k l_ik l_jk) / l_jj`),
 /// and the trailing lower triangle is updated by `H₂₂ ← H₂₂ − L₂₁ L₂₁ᵀ` as matrix products
 /// (matrixmultiply), then `L y = g`, `Lᵀ θ = y` by nalgebra's triangular solves. `None` where a pivot is not positive (not

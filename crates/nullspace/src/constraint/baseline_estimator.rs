@@ -1,6 +1,6 @@
 //! The baseline estimator ([`super::baseline`], docs/methods.md §3.2) behind the same interface as the
 //! closed form: `Baseline::new(options, baseline_options).fit(&data)` returns a
-//! [`ConstraintModel`] whose groups carry the fitted angles.
+//! `ConstraintModel` whose groups carry the fitted angles.
 //!
 //! `Φ_A` from the data, a robot Jacobian or the identity gives constant (state-independent)
 //! angles. `--phi rbf:K` (no Jacobian known) gives the literature's state-dependent variant:

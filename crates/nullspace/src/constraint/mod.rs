@@ -139,7 +139,7 @@ impl ConstraintOptions {
 }
 
 /// Checks the shapes of the arrays an estimator reads (`X`, `U`, `Phi_A`, the constraint labels).
-/// Values are checked per group ([`check_group`]); arrays only used for evaluation (`Pi`, `N`,
+/// Values are checked per group (`check_group`); arrays only used for evaluation (`Pi`, `N`,
 /// `U_full`) are not read, so not checked, by a fit.
 pub fn check_inputs(data: &Dataset) -> Result<()> {
     let n = data.len();

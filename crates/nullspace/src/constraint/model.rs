@@ -406,7 +406,7 @@ impl ConstraintGroup {
 }
 
 /// `Ñ = I − EᵀE` of a constraint matrix `A = Λ̃Φ_A(x)` (`S×Q`), `E` the orthonormal basis of its
-/// rows by [`orthonormalise_rows`]: the one projection every use of a constraint model computes
+/// rows by `orthonormalise_rows`: the one projection every use of a constraint model computes
 /// (fitting scores, `evaluate`, `predict`, `rollout`, bundles, Python), with its one rank rule.
 pub fn null_space_of(a: &DMatrix<f64>) -> DMatrix<f64> {
     let q = a.ncols();

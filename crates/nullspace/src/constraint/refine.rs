@@ -13,7 +13,7 @@
 //!
 //! (two terms in orthogonal subspaces), so `½ df = wᵀ dA z` (the gradient `w zᵀ`) and the
 //! Gauss–Newton matrix is `wwᵀ ⊗ (I − P) + C ⊗ zzᵀ` in `dA`; `dA = dΛ Φ_A(x)` carries both to
-//! `Λ` ([`residual_jacobian`], [`gauss_newton`]). `f` depends on `Λ` only through the row spaces of
+//! `Λ` ([`residual_jacobian`], `gauss_newton`). `f` depends on `Λ` only through the row spaces of
 //! the `A_n`, so `Λ → RΛ` (`R` invertible) changes nothing: after every step the rows are
 //! normalised again (`ΛΛᵀ = I`, or `Λ M Λᵀ = I` for the data normalisation of RBF features),
 //! which leaves `f` unchanged. A step is kept only when it lowers `f`, so the refined objective is
@@ -22,7 +22,7 @@
 //!
 //! RBF features (`Φ_A = φ(x) ⊗ I_Q`) use the Kronecker structure: the Gauss–Newton matrix is
 //! `Σ_n φ_n φ_nᵀ ⊗ G_n` (`G_n` the `SQ×SQ` matrix above), whose blocks are weighted Gram
-//! matrices of the features ([`gauss_newton`]).
+//! matrices of the features (`gauss_newton`).
 //!
 //! **Cost.** Per sample: one Cholesky factor of the `S×S` matrix `AAᵀ` (closed form for `S = 1`),
 //! in buffers reused from sample to sample; the `A_n` of a slab of samples and the Gauss–Newton
@@ -80,7 +80,7 @@ pub struct Objectives {
     /// Levenberg–Marquardt iterations that lowered `f` (0 when the refinement was not kept).
     pub iterations: usize,
     /// Held-out NPOE (blocked cross-validation) of the closed form and of the refinement, when
-    /// they decided whether to keep it ([`refine_by_cv`]): the refinement is kept only when it
+    /// they decided whether to keep it (`refine_by_cv`): the refinement is kept only when it
     /// lowers the held-out error.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cv: Option<(f64, f64)>,

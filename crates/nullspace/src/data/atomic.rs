@@ -291,7 +291,7 @@ fn temp_name(name: &str) -> Option<(u32, Vec<u64>)> {
 
 /// Removes the temporaries in `dir` that a process no longer running left behind, and only
 /// those this tool made: the entry's inode is one its name records, or it is an empty file or
-/// directory named as a temporary before it was tagged ([`tag_temporary`]). Symbolic links,
+/// directory named as a temporary before it was tagged (`tag_temporary`). Symbolic links,
 /// other files and the command's inputs are never touched.
 pub fn clean_stale(dir: &Path) {
     let Ok(entries) = std::fs::read_dir(dir) else { return };

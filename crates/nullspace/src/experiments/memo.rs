@@ -51,7 +51,7 @@ impl Memo {
 pub struct Digest(std::collections::hash_map::DefaultHasher);
 
 impl Digest {
-    /// Adds the bits of every value of `v`, and its length, through [`fold_words`] (several
+    /// Adds the bits of every value of `v`, and its length, through `fold_words` (several
     /// times faster than feeding each value to the keyed hasher; a key digests tens of MB).
     pub fn floats(mut self, v: &[f64]) -> Self {
         v.len().hash(&mut self.0);

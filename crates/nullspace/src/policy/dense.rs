@@ -14,12 +14,12 @@
 //! (`matrixmultiply`), `2 M N F` flops, taken over slabs of samples and blocks of models in
 //! parallel. Each model's block is then moved exactly to coordinates centred at its own centre,
 //! `x̃ = C x̄` with `C = [[I, −(c − o)], [0, 1]]`: `Hs ↦ C Hs Cᵀ` per `(a, b)`, `G ↦ G Cᵀ`
-//! ([`recentre`]).
+//! (`recentre`).
 //!
 //! `F` is the least number of distinct products: a per-sample `S_n` (LWCC `ûûᵀ`, LWCP `Ñ = I − VVᵀ`)
 //! is a general symmetric matrix, with `tri(Q)` distinct entries whatever its rank (the rank-`S`
 //! outer products `(v ⊗ x̄)(v ⊗ x̄)ᵀ` would need `S·tri(Q(P+1))` per sample); DPL's `S_n = I` needs
-//! only the `tri(P+1)` products of `x̄ x̄ᵀ`, so its `K` is that narrow ([`Layout`]).
+//! only the `tri(P+1)` products of `x̄ x̄ᵀ`, so its `K` is that narrow (`Layout`).
 
 use super::fields::ReceptiveFields;
 use super::objective::{solve_centred, tri, upper_outer, SampleTerms, Solver};

@@ -277,7 +277,7 @@ pub(crate) fn fit_local_model(
 }
 
 /// One local model's normal equations in coordinates centred at its centre `c`, as Kronecker
-/// blocks (see [`fit_local_model`]): sums over its samples, so the sums of two chunks of the data
+/// blocks (see `fit_local_model`): sums over its samples, so the sums of two chunks of the data
 /// add up to those of both.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LocalSums {

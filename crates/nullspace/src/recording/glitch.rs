@@ -137,7 +137,7 @@ pub fn step_scales(values: &[f64], p: usize, alive: &[bool]) -> Vec<f64> {
 /// time (an end row is compared with the extrapolation of its two kept neighbours).
 ///
 /// "Far" is `factor ×` the local step: the median absolute step between consecutive kept rows
-/// among the [`LOCAL_ROWS`] on each side, leaving out the two steps into and out of the row
+/// among the `LOCAL_ROWS` on each side, leaving out the two steps into and out of the row
 /// itself, and at least a tenth of the column's global step `scales[c]` (so a column at rest,
 /// or starting to move from exact rest, is not held to a zero scale). A row is a jump in column
 /// `c` when it is far from the line through its neighbours and far from both neighbours, so the
