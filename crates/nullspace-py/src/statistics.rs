@@ -27,48 +27,60 @@ fn to_json<T: serde::Serialize>(v: &T) -> String {
 #[derive(Clone)]
 pub struct PyConstraintStatistics(pub ConstraintStatistics);
 
-#[pymethods]
-impl PyConstraintStatistics {
-    /// add(other): add the sums of another chunk in place; returns self.
-    fn add<'py>(mut slf: PyRefMut<'py, Self>, other: PyRef<'py, Self>) -> PyResult<PyRefMut<'py, Self>> {
-        slf.0.add(&other.0).or_py()?;
-        Ok(slf)
-    }
+/// The methods every statistics class has (add, `+`, samples, JSON, pickling, equality), and
+/// the class's own (`$extra`).
+macro_rules! statistics_methods {
+    ($class:ident, $what:literal, { $($extra:tt)* }) => {
+        #[pymethods]
+        impl $class {
+            /// add(other): add the sums of another chunk in place; returns self.
+            fn add<'py>(mut slf: PyRefMut<'py, Self>, other: PyRef<'py, Self>) -> PyResult<PyRefMut<'py, Self>> {
+                slf.0.add(&other.0).or_py()?;
+                Ok(slf)
+            }
 
-    fn __add__(&self, other: PyRef<'_, Self>) -> PyResult<Self> {
-        Ok(PyConstraintStatistics(self.0.clone().sum(&other.0).or_py()?))
-    }
+            fn __add__(&self, other: PyRef<'_, Self>) -> PyResult<Self> {
+                let mut sum = self.0.clone();
+                sum.add(&other.0).or_py()?;
+                Ok($class(sum))
+            }
 
-    /// Samples summed, over every group.
-    #[getter]
-    fn samples(&self) -> usize {
-        self.0.samples()
-    }
+            /// Samples summed.
+            #[getter]
+            fn samples(&self) -> usize {
+                self.0.samples()
+            }
 
+            /// to_json() -> str: the statistics as JSON text (what pickling stores).
+            fn to_json(&self) -> String {
+                to_json(&self.0)
+            }
+
+            /// from_json(text): statistics from ``to_json``'s text.
+            #[staticmethod]
+            fn from_json(text: &str) -> PyResult<Self> {
+                Ok($class(from_json(text, $what)?))
+            }
+
+            fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+                let cls: Bound<'py, PyType> = slf.get_type();
+                Ok((cls.getattr("from_json")?, (to_json(&slf.borrow().0),)))
+            }
+
+            fn __eq__(&self, other: PyRef<'_, Self>) -> bool {
+                self.0 == other.0
+            }
+
+            $($extra)*
+        }
+    };
+}
+
+statistics_methods!(PyConstraintStatistics, "constraint statistics", {
     /// The group labels summed, ascending.
     #[getter]
     fn groups(&self) -> Vec<i64> {
         self.0.groups.iter().map(|g| g.label).collect()
-    }
-
-    /// to_json() -> str: the statistics as JSON text (what pickling stores).
-    fn to_json(&self) -> String {
-        to_json(&self.0)
-    }
-
-    /// ConstraintStatistics.from_json(text): statistics from ``to_json``'s text.
-    #[staticmethod]
-    fn from_json(text: &str) -> PyResult<Self> {
-        Ok(PyConstraintStatistics(from_json(text, "constraint statistics")?))
-    }
-
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
-        let cls: Bound<'py, PyType> = slf.get_type();
-        Ok((cls.getattr("from_json")?, (to_json(&slf.borrow().0),)))
-    }
-
-    fn __eq__(&self, other: PyRef<'_, Self>) -> bool {
-        self.0 == other.0
     }
 
     fn __repr__(&self) -> String {
@@ -80,7 +92,7 @@ impl PyConstraintStatistics {
             self.groups()
         )
     }
-}
+});
 
 /// The sufficient statistics of a policy fit over a chunk of samples
 /// (``PolicyLearner.partial_statistics``): the normal equations of a set-up parametric model or
@@ -90,50 +102,11 @@ impl PyConstraintStatistics {
 #[derive(Clone)]
 pub struct PyPolicyStatistics(pub PolicyStatistics);
 
-#[pymethods]
-impl PyPolicyStatistics {
-    /// add(other): add the sums of another chunk in place; returns self.
-    fn add<'py>(mut slf: PyRefMut<'py, Self>, other: PyRef<'py, Self>) -> PyResult<PyRefMut<'py, Self>> {
-        slf.0.add(&other.0).or_py()?;
-        Ok(slf)
-    }
-
-    fn __add__(&self, other: PyRef<'_, Self>) -> PyResult<Self> {
-        let mut sum = self.0.clone();
-        sum.add(&other.0).or_py()?;
-        Ok(PyPolicyStatistics(sum))
-    }
-
-    /// Samples summed.
-    #[getter]
-    fn samples(&self) -> usize {
-        self.0.samples()
-    }
-
-    /// to_json() -> str: the statistics as JSON text (what pickling stores).
-    fn to_json(&self) -> String {
-        to_json(&self.0)
-    }
-
-    /// PolicyStatistics.from_json(text): statistics from ``to_json``'s text.
-    #[staticmethod]
-    fn from_json(text: &str) -> PyResult<Self> {
-        Ok(PyPolicyStatistics(from_json(text, "policy statistics")?))
-    }
-
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
-        let cls: Bound<'py, PyType> = slf.get_type();
-        Ok((cls.getattr("from_json")?, (to_json(&slf.borrow().0),)))
-    }
-
-    fn __eq__(&self, other: PyRef<'_, Self>) -> bool {
-        self.0 == other.0
-    }
-
+statistics_methods!(PyPolicyStatistics, "policy statistics", {
     fn __repr__(&self) -> String {
         format!("PolicyStatistics({}, {} samples)", self.0.describe(), self.0.samples())
     }
-}
+});
 
 /// _reproduce_trial(name, trial, seed=1) -> str: trial ``trial`` (from 0) of experiment ``name``
 /// under master ``seed``, its outcome as JSON text; for ``nullspace.distributed.reproduce``.
