@@ -1,6 +1,7 @@
 //! A deterministic mutation fuzzer over every reader of user files, run by `cargo test`: the seed
 //! corpus in `tests/fuzz_corpus/` (a Dataset as `.npz` and CSV, a ROS CSV, constraint and policy
-//! models, a model bundle, a DH robot, a URDF, a scene, `.npy` headers) is mutated (bit flips,
+//! models, a model bundle, a DH robot, a URDF, a scene, `.npy` headers, ROS 2 bags as MCAP and
+//! SQLite 3 files written by the `rosbags` package, `make_bags.py`) is mutated (bit flips,
 //! interesting bytes and numbers, cut, repeated and spliced ranges, re-zipped `.npz` members) and
 //! each mutant read. Every read must end in `Ok` or an error of one line, without a panic,
 //! within [`CASE_SECONDS`], under an address-space limit of [`MEMORY_LIMIT`] bytes.
@@ -198,6 +199,22 @@ fn read_ros_csv(p: &Path, b: &[u8]) -> Option<String> {
     ros.or_else(|| message(nullspace::recording::read_states(p)))
 }
 
+/// A bag file as `learn` reads it: joint states by name, with task points from `/tf`.
+fn read_bag(p: &Path, b: &[u8]) -> Option<String> {
+    use nullspace::recording::rosbag::{bag, read_bag, tf::TaskSource};
+    write(p, b);
+    let joints = (1..=7).map(|k| format!("joint{k}")).collect();
+    let task = TaskSource::Frame { target: "target".into(), reference: Some("surface".into()), axes: vec![0, 1] };
+    let opts = nullspace::recording::BagOptions { joints: Some(joints), task: Some(task), ..Default::default() };
+    let read = bag::locate(p).and_then(|files| match files {
+        Some(files) => read_bag(p, &files, &opts).map(|_| ()),
+        None => Err(nullspace::Error::Invalid(format!("{}: not a bag", p.display()))),
+    });
+    message(read).or_else(|| {
+        message(nullspace::recording::read_demonstrations(&[p.to_path_buf()], &RecordingOptions::default().bag(opts)))
+    })
+}
+
 fn read_constraint(p: &Path, b: &[u8]) -> Option<String> {
     write(p, b);
     message(ConstraintModel::load(p))
@@ -300,6 +317,8 @@ fn every_reader_survives_mutated_files() {
         ("robot toml", "ur5.toml", read_robot_toml),
         ("urdf", "panda.urdf", read_urdf),
         ("scene", "lwr3.scene.toml", read_scene),
+        ("rosbag2 mcap", "joints.mcap", read_bag),
+        ("rosbag2 sqlite3", "joints.db3", read_bag),
     ];
     let corpus: Vec<Vec<u8>> = files.iter().map(|(_, f, _)| seed_of(f)).chain(npy_headers.iter().cloned()).collect();
     let mut rng = Rng(seed);
