@@ -238,3 +238,39 @@ fn bad_output_directories_are_one_line_errors() {
     assert_eq!(o.status.code(), Some(2));
     assert!(err.contains("table-3.3") && err.contains("all") && err.trim_end().lines().count() == 1, "{err}");
 }
+
+#[test]
+fn a_run_stopped_part_way_writes_no_report_file() {
+    // `reproduce all` stopped once its first experiment (fig-3.6) has run and printed: before
+    // every experiment has run no JSON, figure or report file is written, so the directory the
+    // user named holds only what it held before.
+    use std::io::{BufRead, BufReader};
+    let dir = tempfile::tempdir().unwrap();
+    let rep = dir.path().join("rep");
+    std::fs::create_dir(&rep).unwrap();
+    std::fs::write(rep.join("notes.txt"), "mine").unwrap();
+    let json = dir.path().join("all.json");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_nullspace"))
+        .args(["reproduce", "all", "--trials", "1", "--report", rep.to_str().unwrap()])
+        .args(["--json", json.to_str().unwrap()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut second_started = false;
+    for line in BufReader::new(child.stdout.take().unwrap()).lines() {
+        if line.unwrap().starts_with("fig-3.8") {
+            second_started = true;
+            break;
+        }
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(second_started, "reproduce all did not reach its second experiment");
+    let left: Vec<String> =
+        std::fs::read_dir(&rep).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    assert_eq!(left, vec!["notes.txt".to_string()], "files written before every experiment ran");
+    let beside: Vec<String> =
+        std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    assert!(beside.iter().all(|n| !n.ends_with(".json")), "{beside:?}");
+}

@@ -170,7 +170,7 @@ pub fn run(args: Args) -> Result<()> {
         check_dir(d, "--report")?;
     }
     let command = crate::common::Provenance::here().command;
-    let mut done = Vec::new();
+    let mut ran: Vec<(&dyn Experiment, Report)> = Vec::new();
     // `generalise` reuses `table-3.3`'s fields, fits and selections (same data and seeds).
     let memo = nullspace::experiments::memo::Memo::default();
     for (i, e) in experiments.iter().enumerate() {
@@ -192,6 +192,11 @@ pub fn run(args: Args) -> Result<()> {
         let mut rep = e.run(&opts)?;
         rep.command = command.clone();
         print(&rep, &args);
+        ran.push((*e, rep));
+    }
+    // Files only once every experiment has run: a failure (or Ctrl-C) part-way writes nothing.
+    let mut done = Vec::new();
+    for (e, rep) in ran {
         let json = args.json.as_ref().map(|p| if all { json_for(p, e.name()) } else { p.clone() });
         if let Some(path) = &json {
             write_json(path, &rep)?;
