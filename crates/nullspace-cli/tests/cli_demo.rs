@@ -328,3 +328,39 @@ fn bad_options_are_refused_before_any_work() {
     assert_eq!(r.status.code(), Some(2));
     assert!(text(&r.stderr).contains("not a directory"));
 }
+
+#[test]
+fn the_demo_runs_on_another_arm_in_its_scene() {
+    // the Franka Panda preset (a URDF, 7 joints) in its own scene: the demonstrations start from
+    // the scene's ready pose, the constraints are learnt as on the LWR-III, and the true policy
+    // wipes the held-out surface
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path().join("panda");
+    let o = nullspace(&["demo", "--robot", "panda", "--out", d.to_str().unwrap(), "--surfaces", "4", "--no-plots"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(text(&o.stdout).contains("the Franka Panda wipes from q0"), "{}", text(&o.stdout));
+    let r = report(&d);
+    assert_finite(&r, "report");
+    assert_eq!(r["setting"]["robot"], "panda");
+    let scene = nullspace::sim::Scene::for_robot(&nullspace::robot::Robot::preset("panda").unwrap()).unwrap();
+    let start: Vec<f64> = r["setting"]["start_pose"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    assert_eq!(start, scene.start);
+    let data = read_npz(&d.join("data.npz")).unwrap();
+    assert_eq!((data.q, data.p), (7, 9));
+    assert_eq!(data.x(0)[..7], scene.start[..], "the first state is the ready pose");
+    for c in r["constraints"].as_array().unwrap() {
+        assert!(c["subspace_error"].as_f64().unwrap() < 1e-5, "{c}");
+    }
+    let truth = &r["reproduction"]["rollouts"][0];
+    assert_eq!(truth["policy"], "true");
+    assert_eq!(truth["metrics"]["wipes"], true, "{truth}");
+    assert!((r["reproduction"]["wiping_radius_mm"].as_f64().unwrap() - scene.radius * 1e3).abs() < 1e-9);
+    // a URDF file and a scene file in place of the preset: the same run
+    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../nullspace/presets/panda.urdf");
+    let scene_file = concat!(env!("CARGO_MANIFEST_DIR"), "/../nullspace/presets/panda.scene.toml");
+    let e = tmp.path().join("file");
+    let args = ["--tip", "panda_hand", "--scene", scene_file, "--surfaces", "4", "--no-plots"];
+    let o = nullspace(&[&["demo", "--robot", urdf, "--out", e.to_str().unwrap()][..], &args[..]].concat());
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(std::fs::read(d.join("data.npz")).unwrap(), std::fs::read(e.join("data.npz")).unwrap());
+}

@@ -18,9 +18,10 @@ use nullspace::metrics::policy::PolicyErrors;
 use nullspace::metrics::projection::projection_errors;
 use nullspace::policy::select::{family, select};
 use nullspace::policy::{FieldOptions, Method, Policy, PolicyLearner, ReceptiveFields};
+use nullspace::robot::Robot;
 use nullspace::sim::closed_loop::{path_metrics, ClosedLoop, PathMetrics, ToolPath};
-use nullspace::sim::recipe::{random_surface, Plan, Q0};
-use nullspace::sim::{LearntPolicy, Noise, NoiseKind, Recipe, RecipeOptions, SurfaceConstraint, Wiping, DT};
+use nullspace::sim::recipe::Plan;
+use nullspace::sim::{LearntPolicy, Noise, NoiseKind, Recipe, RecipeOptions, Scene, SurfaceConstraint, DT};
 use nullspace::{Dataset, Error, Result};
 use report::{
     CandidateRow, ConstraintRow, ControlRow, CoveredRow, FieldsRow, PolicyRow, Report, Reproduction, RolloutRow,
@@ -32,7 +33,8 @@ use std::time::Instant;
 /// A full demo on built-in data: simulate, learn constraints and policies, reproduce on a new surface.
 ///
 /// The thesis' Table 3.2 setting end to end in a few seconds:
-///   1. simulate the LWR-III wiping from q0 under N random surfaces (150 steps each);
+///   1. simulate the arm (--robot, default the LWR-III) wiping from its scene's ready pose q0
+///      under N random surfaces (150 steps each);
 ///   2. hold one surface out; learn each training surface's constraint Λ̃ with the closed form
 ///      (Φ_A = J_axes from the data, S = 3 or from the spectrum) and score it (NPPE, NPOE);
 ///   3. learn the unconstrained policy with the thesis' local linear LWCP (using the learnt Ñ),
@@ -83,6 +85,16 @@ pub struct Args {
     /// Scale factor s of the receptive fields, var = σ(X)/s (thesis eq. 3.28; Table 3.2: 25).
     #[arg(long, default_value_t = 25.0, value_name = "S")]
     pub scale: f64,
+    /// The arm: a preset (lwr3, ur5, panda), a DH table (FILE.toml) or a URDF (FILE.urdf, with
+    /// --tip/--base) of six or more joints (docs/robots.md). Default: the LWR-III of the thesis.
+    #[arg(long, value_name = "PRESET|FILE.toml|FILE.urdf")]
+    pub robot: Option<String>,
+    #[command(flatten)]
+    pub chain: crate::common::ChainArgs,
+    /// The wiping scene (TOML, docs/robots.md): ready pose, surface origin, draws, radius.
+    /// Default: the arm's (the LWR-III's and the Panda's presets, else derived from the arm).
+    #[arg(long, value_name = "SCENE.toml")]
+    pub scene: Option<PathBuf>,
 }
 
 /// The local linear methods, in the order they are learnt and reported (the selected model follows).
@@ -187,9 +199,9 @@ fn constraint_row(
     })
 }
 
-/// The closed loop under `surface` from `q0`, beside the plan's true policy, without noise.
-fn closed_loop<'a>(plan: &'a Plan, surface: &'a SurfaceConstraint, steps: usize) -> ClosedLoop<'a> {
-    ClosedLoop { robot: &plan.robot, surface, truth: plan.policy(), radius: Wiping::default().radius, steps, dt: DT }
+/// The closed loop under `surface`, beside the plan's true policy, without noise.
+fn closed_loop<'a>(plan: &'a Plan, scene: &Scene, surface: &'a SurfaceConstraint, steps: usize) -> ClosedLoop<'a> {
+    ClosedLoop { robot: &plan.robot, surface, truth: plan.policy(), radius: scene.radius, steps, dt: DT }
 }
 
 /// Errors of `policy` on `test` (NaN where a metric needs what the data lack).
@@ -213,7 +225,15 @@ pub fn run(args: Args) -> Result<()> {
     nullspace::data::atomic::check_output_dir(&args.out, &report::DIR_FORMAT, &[])?;
 
     // 1. Demonstrations.
+    let robot = args.chain.load_opt(args.robot.as_deref())?.unwrap_or_else(Robot::lwr3);
+    let scene = match &args.scene {
+        Some(p) => Scene::from_toml_file(p, &robot)?,
+        None => Scene::for_robot(&robot)?,
+    };
+    let q0 = scene.start.clone();
     let opts = RecipeOptions {
+        robot: Some(robot),
+        scene: Some(scene.clone()),
         seed: args.seed,
         noise: Noise::new(args.noise.noise / 100.0, kind),
         steps: Some(args.steps),
@@ -306,16 +326,16 @@ pub fn run(args: Args) -> Result<()> {
     })?;
 
     // 4. Reproduction on the held-out surface.
-    let surface = random_surface(plan.seed, held as usize);
+    let surface = scene.random_surface(plan.seed, held as usize);
     match plan.constraint(held) {
         Some(c) if c.name() == nullspace::sim::Constraint::name(&surface) => {}
         _ => return Err(Error::Invalid(format!("surface {held} of the plan could not be rebuilt"))),
     }
-    let wiping = Wiping::default();
+    let wiping = scene.wiping();
     let (truth, learnt) = st.run("rollouts", || -> Result<(ToolPath, Vec<Result<ToolPath>>)> {
-        let cl = closed_loop(&plan, &surface, args.steps);
-        let truth = cl.drive(plan.policy(), &Q0)?;
-        let learnt = policies.iter().map(|p| cl.drive(&LearntPolicy::new(&p.policy)?, &Q0)).collect();
+        let cl = closed_loop(&plan, &scene, &surface, args.steps);
+        let truth = cl.drive(plan.policy(), &q0)?;
+        let learnt = policies.iter().map(|p| cl.drive(&LearntPolicy::new(&p.policy)?, &q0)).collect();
         Ok((truth, learnt))
     })?;
     // The control: the same rollouts under the demonstrated surfaces, where the learnt policies
@@ -327,12 +347,12 @@ pub fn run(args: Args) -> Result<()> {
             let mut true_wiping = 0;
             let mut drawn: Vec<Option<ToolPath>> = Vec::new();
             for (k, &l) in train_labels.iter().enumerate() {
-                let shown = random_surface(plan.seed, l as usize);
-                let cl = closed_loop(&plan, &shown, args.steps);
-                let t = cl.drive(plan.policy(), &Q0)?;
+                let shown = scene.random_surface(plan.seed, l as usize);
+                let cl = closed_loop(&plan, &scene, &shown, args.steps);
+                let t = cl.drive(plan.policy(), &q0)?;
                 true_wiping += usize::from(path_metrics(&t, &t, wiping.radius).wipes);
                 for (j, p) in policies.iter().enumerate() {
-                    let c = cl.compare_with(&LearntPolicy::new(&p.policy)?, &Q0, t.clone());
+                    let c = cl.compare_with(&LearntPolicy::new(&p.policy)?, &q0, t.clone());
                     per[j].push(c.metrics);
                     if k == 0 {
                         drawn.push(c.path.ok());
@@ -475,7 +495,7 @@ pub fn run(args: Args) -> Result<()> {
         .constraints
         .iter()
         .map(|(label, _)| {
-            let s = random_surface(plan.seed, *label as usize);
+            let s = scene.random_surface(plan.seed, *label as usize);
             SurfaceRow {
                 label: *label,
                 normal: s.normal,
@@ -498,7 +518,8 @@ pub fn run(args: Args) -> Result<()> {
             noise_kind: kind,
             steps: args.steps,
             dt: DT,
-            start_pose: Q0.to_vec(),
+            robot: plan.robot.name.clone(),
+            start_pose: q0.clone(),
             dim_given: dim.is_some(),
             held_out: held,
             scale: args.scale,

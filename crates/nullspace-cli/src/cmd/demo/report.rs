@@ -83,7 +83,9 @@ pub struct Setting {
     pub steps: usize,
     /// Time step (s).
     pub dt: f64,
-    /// The fixed start pose `q0` (rad).
+    /// The arm's name (`--robot`).
+    pub robot: String,
+    /// The fixed start pose `q0` (rad): the scene's ready pose.
     pub start_pose: Vec<f64>,
     /// True when `S` was given (`--dim`), false when chosen from the spectrum.
     pub dim_given: bool,
@@ -267,6 +269,16 @@ pub fn method_title(method: &str) -> &'static str {
     }
 }
 
+/// The display name of an arm: the presets' full names, else the robot's own.
+fn robot_title(name: &str) -> &str {
+    match name {
+        "lwr3" => "LWR-III",
+        "ur5" => "UR5",
+        "panda" => "Franka Panda",
+        other => other,
+    }
+}
+
 /// The story in a few lines, each with its number: the constraint, the thesis' method where its
 /// fields cover the states and where they do not, the selected model on the new surface, the control.
 fn headline(r: &Report) {
@@ -360,7 +372,8 @@ pub fn print(r: &Report, out_dir: &str) {
     println!();
     let total: usize = r.surfaces.iter().map(|x| x.samples).sum();
     println!(
-        "1. Demonstrations: the LWR-III wipes from q0 under {} random surfaces ({total} samples, x = (q, c_x, c_y))",
+        "1. Demonstrations: the {} wipes from q0 under {} random surfaces ({total} samples, x = (q, c_x, c_y))",
+        robot_title(&r.setting.robot),
         r.surfaces.len()
     );
     println!("   {:>7}  {:>7}  {:<24}  {:<16}  role", "surface", "samples", "normal n", "centre (m)");
