@@ -185,6 +185,34 @@ impl NoiseArgs {
     }
 }
 
+/// `--robot`, `--tip`, `--base` and `--scene`: the arm a wiping run drives and its scene (flatten
+/// into the Args of a command that simulates wiping on an arm it is given).
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct ArmArgs {
+    /// The arm: a preset (lwr3, ur5, panda), a DH table (FILE.toml) or a URDF (FILE.urdf, with
+    /// --tip/--base) of six or more joints (docs/robots.md). Default: the LWR-III of the thesis.
+    #[arg(long, value_name = "PRESET|FILE.toml|FILE.urdf")]
+    pub robot: Option<String>,
+    #[command(flatten)]
+    pub chain: ChainArgs,
+    /// The wiping scene (TOML, docs/robots.md): ready pose, surface origin, draws, radius.
+    /// Default: the arm's (the LWR-III's and the Panda's presets, else derived from the arm).
+    #[arg(long, value_name = "SCENE.toml")]
+    pub scene: Option<std::path::PathBuf>,
+}
+
+impl ArmArgs {
+    /// The arm and its scene.
+    pub fn load(&self) -> Result<(nullspace::robot::Robot, nullspace::sim::Scene)> {
+        let robot = self.chain.load_opt(self.robot.as_deref())?.unwrap_or_else(nullspace::robot::Robot::lwr3);
+        let scene = match &self.scene {
+            Some(p) => nullspace::sim::Scene::from_toml_file(p, &robot)?,
+            None => nullspace::sim::Scene::for_robot(&robot)?,
+        };
+        Ok((robot, scene))
+    }
+}
+
 /// `--tip LINK` and `--base LINK`: the chain of a URDF `--robot` (flatten into a command's Args
 /// beside its `--robot`).
 #[derive(clap::Args, Debug, Clone, Default)]

@@ -18,7 +18,6 @@ use nullspace::metrics::policy::PolicyErrors;
 use nullspace::metrics::projection::projection_errors;
 use nullspace::policy::select::{family, select};
 use nullspace::policy::{FieldOptions, Method, Policy, PolicyLearner, ReceptiveFields};
-use nullspace::robot::Robot;
 use nullspace::sim::closed_loop::{path_metrics, ClosedLoop, PathMetrics, ToolPath};
 use nullspace::sim::recipe::Plan;
 use nullspace::sim::{LearntPolicy, Noise, NoiseKind, Recipe, RecipeOptions, Scene, SurfaceConstraint, DT};
@@ -85,16 +84,8 @@ pub struct Args {
     /// Scale factor s of the receptive fields, var = σ(X)/s (thesis eq. 3.28; Table 3.2: 25).
     #[arg(long, default_value_t = 25.0, value_name = "S")]
     pub scale: f64,
-    /// The arm: a preset (lwr3, ur5, panda), a DH table (FILE.toml) or a URDF (FILE.urdf, with
-    /// --tip/--base) of six or more joints (docs/robots.md). Default: the LWR-III of the thesis.
-    #[arg(long, value_name = "PRESET|FILE.toml|FILE.urdf")]
-    pub robot: Option<String>,
     #[command(flatten)]
-    pub chain: crate::common::ChainArgs,
-    /// The wiping scene (TOML, docs/robots.md): ready pose, surface origin, draws, radius.
-    /// Default: the arm's (the LWR-III's and the Panda's presets, else derived from the arm).
-    #[arg(long, value_name = "SCENE.toml")]
-    pub scene: Option<PathBuf>,
+    pub arm: crate::common::ArmArgs,
 }
 
 /// The local linear methods, in the order they are learnt and reported (the selected model follows).
@@ -225,11 +216,7 @@ pub fn run(args: Args) -> Result<()> {
     nullspace::data::atomic::check_output_dir(&args.out, &report::DIR_FORMAT, &[])?;
 
     // 1. Demonstrations.
-    let robot = args.chain.load_opt(args.robot.as_deref())?.unwrap_or_else(Robot::lwr3);
-    let scene = match &args.scene {
-        Some(p) => Scene::from_toml_file(p, &robot)?,
-        None => Scene::for_robot(&robot)?,
-    };
+    let (robot, scene) = args.arm.load()?;
     let q0 = scene.start.clone();
     let opts = RecipeOptions {
         robot: Some(robot),

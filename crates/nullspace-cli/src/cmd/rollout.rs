@@ -96,16 +96,9 @@ pub struct Args {
     /// Do not draw the PNG.
     #[arg(long, conflicts_with = "plot")]
     pub no_plot: bool,
-    /// The arm: a preset (lwr3, ur5, panda), a DH table (FILE.toml) or a URDF (FILE.urdf, with
-    /// --tip/--base); the one the policy's data were simulated on. Default: the LWR-III.
-    #[arg(long, value_name = "PRESET|FILE.toml|FILE.urdf")]
-    pub robot: Option<String>,
+    /// The arm (the one the policy's data were simulated on) and its wiping scene.
     #[command(flatten)]
-    pub chain: crate::common::ChainArgs,
-    /// The wiping scene (TOML, docs/robots.md): ready pose, surface origin, draws, radius.
-    /// Default: the arm's (the LWR-III's and the Panda's presets, else derived from the arm).
-    #[arg(long, value_name = "SCENE.toml")]
-    pub scene: Option<PathBuf>,
+    pub arm: crate::common::ArmArgs,
 }
 
 /// The summary file (`--json`).
@@ -261,11 +254,7 @@ fn check(args: &Args) -> Result<Inputs> {
     if args.group.is_some() && args.constraint.is_none() {
         return Err(Error::Invalid("--group needs --constraint C.json".into()));
     }
-    let robot = args.chain.load_opt(args.robot.as_deref())?.unwrap_or_else(Robot::lwr3);
-    let scene = match &args.scene {
-        Some(p) => Scene::from_toml_file(p, &robot)?,
-        None => Scene::for_robot(&robot)?,
-    };
+    let (robot, scene) = args.arm.load()?;
     let surface = parse_surface_in(&args.surface, &scene)?;
     let starts = starts(args, &robot, &scene)?;
     if starts.len().checked_mul(args.steps + 1).is_none_or(|n| n > MAX_TOTAL_STEPS) {
