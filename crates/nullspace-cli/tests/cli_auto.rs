@@ -1,7 +1,8 @@
 //! `learn-policy` without `--model` is `--model auto`: on data a linear policy determines exactly
 //! (one state direction a thousand times narrower than the other), it prints every candidate,
 //! chooses local linear models with the exact solve, and reproduces the actions to rounding;
-//! `--model local` keeps the thesis' cut-off 1e-3, which does not.
+//! `--model local` chooses its width and cut-off by the same cross-validation and reproduces them
+//! too, while `--model local --rtol 1e-3` (the thesis' cut-off, given) does not.
 
 use nullspace::data::{Dataset, Labels};
 use nullspace::policy::Policy;
@@ -50,8 +51,13 @@ fn auto_is_the_default_and_reproduces_an_exact_policy() {
     assert!(chosen.len() == 1 && chosen[0].contains("local") && chosen[0].contains("rtol 1e-12"), "{out}");
     assert!(out.contains("rbf:20") && out.contains("chosen by cross-validation"), "{out}");
     assert!(auto < 1e-9, "{auto}");
-    let (_, local) = err_of(&["learn-policy", dp, "--method", "dpl", "--model", "local", "--out", p]);
-    assert!(local > 5e-4, "{local}");
+    let (out, local) = err_of(&["learn-policy", dp, "--method", "dpl", "--model", "local", "--out", p]);
+    assert!(local < 1e-9, "{local}: {out}");
+    let chosen: Vec<&str> = out.lines().filter(|l| l.starts_with('*')).collect();
+    assert!(chosen.len() == 1 && chosen[0].contains("rtol 1e-12") && out.contains("local s=4"), "{out}");
+    let (_, thesis) =
+        err_of(&["learn-policy", dp, "--method", "dpl", "--model", "local", "--rtol", "1e-3", "--out", p]);
+    assert!(thesis > 5e-4, "{thesis}");
     // --ridge with --model auto: the regulariser is auto's to choose
     let o = nullspace(&["learn-policy", dp, "--method", "dpl", "--model", "auto", "--ridge", "1e-3", "--out", p]);
     assert_eq!(o.status.code(), Some(2));

@@ -26,15 +26,19 @@ use std::path::PathBuf;
 ///     "lwcp" (constrained policy learning with the projections Ñ, eq. 3.11; default), "lwcc"
 ///     (constraint-consistent learning, eq. 2.14) or "dpl" (direct regression of U, eq. 2.8).
 /// model : str
-///     Policy model class: "local" (local linear models on receptive fields, the thesis'; the
-///     only class in this version; the CLI's --model).
+///     Policy model class, as the CLI's --model: "auto" (default unless an option of local
+///     models is given: every candidate scored by cross-validation), "local" (local linear
+///     models on receptive fields, the thesis'), "rbf:K" or "rbf:K,w=W" (global RBF model, W
+///     times the nearest-centre variance), "additive:K", "poly:D" or a "task:…" member.
 /// scale : float
 ///     Scale factor s of the field width var = σ(X)/s (eq. 3.28); larger s, thinner fields and
-///     more models. Thesis: 1 (Table 3.1), 25 (Table 3.2), 9 (Table 3.3). Default 1.
+///     more models. Thesis: 1 (Table 3.1), 25 (Table 3.2), 9 (Table 3.3). Default: chosen by
+///     cross-validation among s = 1, 4, 16, 64, 256 (narrowing while the held-out score improves).
 /// centres : ndarray M×P, optional
-///     Field centres instead of k-means; needs ``var``.
+///     Field centres instead of k-means; needs ``var``. With ``model="rbf:K"``, the K centres of
+///     the global RBF model (K = M).
 /// var : float, optional
-///     Field variance with ``centres``.
+///     Field (or RBF) variance with ``centres``.
 /// normalised_weights : bool
 ///     Normalise each sample's weights across models when fitting (as the MATLAB CCL toolbox).
 /// initial_centres : int, optional
@@ -42,7 +46,8 @@ use std::path::PathBuf;
 /// min_weight : float
 ///     Samples weighing less than this in a model are left out of its fit. Default 1e-4.
 /// rtol : float
-///     Relative eigenvalue cut-off of each model's pseudo-inverse solve. Default 1e-3.
+///     Relative eigenvalue cut-off of each model's pseudo-inverse solve. Default: chosen by
+///     cross-validation between 1e-12 (exact on exact data) and 1e-3 (the thesis').
 /// ridge : float, optional
 ///     Instead of the pseudo-inverse, a Cholesky solve of (H + ridge·tr(H)/dim·I) b = g.
 /// seed : int
@@ -353,7 +358,8 @@ impl PolicyLearner {
         Ok(self.policy()?.describe())
     }
 
-    /// After ``model="auto"``: every candidate scored, as a list of dicts (model, regulariser,
+    /// After ``model="auto"``, or local models whose width or cut-off was chosen by
+    /// cross-validation: every candidate scored, as a list of dicts (model, regulariser,
     /// parameters, score, chosen); ``None`` after another fit or a load.
     #[getter]
     fn selection_<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, pyo3::types::PyList>>> {

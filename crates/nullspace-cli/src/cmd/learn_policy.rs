@@ -17,20 +17,25 @@ use std::path::PathBuf;
 ///                       on the objective's own residual (no true π or N), leaving out one
 ///                       constraint group at a time (one trajectory when the data hold one group,
 ///                       one of 5 contiguous blocks of samples without trajectories; printed):
-///                       local linear models at three field widths (s, 4s, 16s) with the exact
-///                       solve and with the thesis' cut-off rtol 1e-3, the global RBF and additive
-///                       models and the task-space members the data and --robot allow, each with
-///                       ridges 1e-9 … 1e-1; the lowest score wins, within 2 % the fewest
-///                       parameters. Prints every score and the choice.
+///                       local linear models at field widths s, 4s, 16s, 64s, 256s (narrowing
+///                       while the score improves) with the exact solve and with the thesis'
+///                       cut-off rtol 1e-3, the global RBF models rbf:K,w=W (K = 20, 50, 100;
+///                       W = 1, 4, 16), the additive models and the task-space members the data
+///                       and --robot allow, each with ridges 1e-9 … 1e-1; the lowest score wins,
+///                       within 2 % the fewest parameters. Prints every score and the choice.
 ///   local               local linear models π_m(x) = B_m (x, 1) on Gaussian receptive fields
 ///                       (thesis eq. 2.18; JSON: method, centres M×P, var, weights, B M×Q×(P+1)).
 ///                       Fields are placed by k-means followed by the coverage rule (every training
 ///                       state has a weight ≥ 0.7 in some field), with var = σ(X)/s; or given with
-///                       --centres and --var. Chosen when --model is not given but an option of
-///                       local models is (--scale, --centres, --initial-centres,
-///                       --normalised-weights, --min-weight, --rtol, --ridge).
-///   rbf:K, task:…,      one parametric model (a class of docs/policy.md's registry), with
-///   poly:D              --ridge (default 1e-7).
+///                       --centres and --var. The width (without --scale or --centres) and the
+///                       cut-off (without --rtol or --ridge) are chosen by auto's
+///                       cross-validation among the same candidates, printed. Chosen when
+///                       --model is not given but an option of local models is (--scale,
+///                       --centres, --initial-centres, --normalised-weights, --min-weight,
+///                       --rtol, --ridge).
+///   rbf:K[,w=W],        one parametric model (a class of docs/policy.md's registry), with
+///   task:…, poly:D      --ridge (default 1e-7); rbf:K takes its K centres and variance from
+///                       --centres and --var when given.
 #[derive(clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct Args {
@@ -45,13 +50,15 @@ pub struct Args {
     #[arg(long)]
     pub out: PathBuf,
     /// Scale factor s of the field width var = σ(X)/s (thesis eq. 3.28); larger s, thinner fields
-    /// and more models (default 1). Thesis: 1 (Table 3.1), 25 (Table 3.2), 9 (Table 3.3).
+    /// and more models (default: chosen by cross-validation among 1, 4, 16, 64, 256). Thesis: 1
+    /// (Table 3.1), 25 (Table 3.2), 9 (Table 3.3).
     #[arg(long)]
     pub scale: Option<f64>,
     /// Centres file instead of k-means: CSV, one centre per row, P numbers, no header. Needs --var.
+    /// The fields of local models, or with --model rbf:K the K centres of the global RBF model.
     #[arg(long, requires = "var")]
     pub centres: Option<PathBuf>,
-    /// Field variance var of w = exp(−‖x − c‖²/(2 var)), with --centres.
+    /// Field (or RBF) variance var of w = exp(−‖x − c‖²/(2 var)), with --centres.
     #[arg(long, requires = "centres")]
     pub var: Option<f64>,
     /// Normalise each sample's weights across models when fitting (as the MATLAB CCL toolbox does).
@@ -71,7 +78,7 @@ pub struct Args {
     pub min_weight: Option<f64>,
     /// Relative eigenvalue cut-off of each model's minimum-norm (pseudo-inverse) solve:
     /// directions of the Hessian with eigenvalues below rtol·λ_max are left out.
-    /// Default 1e-3 (auto scores 1e-12 and 1e-3).
+    /// Default: chosen by cross-validation between 1e-12 (exact) and 1e-3 (the thesis').
     #[arg(long)]
     pub rtol: Option<f64>,
     /// Instead of the pseudo-inverse, a Cholesky solve of (H + ridge·tr(H)/dim·I) b = g
@@ -82,7 +89,8 @@ pub struct Args {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Model class (docs/policy.md, "Model classes"): `auto` (default; see above), `local`
-    /// (local linear models, the thesis'), `rbf:K` (global RBF model), `poly:D` (monomials of the
+    /// (local linear models, the thesis'), `rbf:K[,w=W]` (global RBF model, W times the
+    /// nearest-centre variance), `additive:K[,diag]`, `poly:D` (monomials of the
     /// state up to degree D) or a task-space member
     /// `task:J=<joint|base.ROWS|tool.ROWS>,y=<q|tool-pose|point.tool[.xy]|point.base[.xy]>,
     /// v=<linear|rbf:K>`, e.g. task:J=tool.xy,y=point.tool.xy,v=rbf:200.
@@ -216,6 +224,10 @@ pub fn run(args: Args) -> Result<()> {
     println!("samples         {} (P = {}, Q = {})", data.len(), data.p, data.q);
     match (&fit.policy, &fit.selection) {
         (policy, Some(s)) => {
+            if let Policy::LocalLinear(p) = policy {
+                println!("local models    {}", p.models());
+                println!("var             {}", fmt_num(p.fields.var));
+            }
             println!(
                 "model           {} ({}), chosen by cross-validation",
                 policy.describe(),

@@ -28,6 +28,9 @@ impl Rbf {
                 centres.len()
             )));
         }
+        if centres.iter().any(|v| !v.is_finite()) {
+            return Err(Error::NonFinite("RBF centres hold NaN or infinite values".into()));
+        }
         if !(var > 0.0 && var.is_finite()) {
             return Err(Error::Invalid(format!("RBF variance must be positive and finite, got {var}")));
         }

@@ -59,6 +59,7 @@ impl ConstraintEstimator for Baseline {
         let robot = self.options.robot_or_default();
         let map = self.map(data, &robot);
         map.check_dims(data.p, data.q).map_err(|e| e.within(format!("group {label}")))?;
+        super::check_dim_leaves_null_space(label, self.options.dim, data.q)?;
         check_group(data, label, idx, &self.options.phi, map.rows(data.q), self.options.dim)
     }
 

@@ -254,6 +254,17 @@ pub(crate) fn check_group(
     check_group_actions(data, ("U", &data.u), label, idx, phi, t, dim)
 }
 
+/// A given `S` below the action dimension `Q`: a constraint of `Q` or more rows leaves no null
+/// space (`Ñ = 0`) for the null-space actions `U` to come from.
+pub(crate) fn check_dim_leaves_null_space(label: i64, dim: Option<usize>, q: usize) -> Result<()> {
+    match dim {
+        Some(s) if s >= q => Err(Error::Invalid(format!(
+            "group {label}: S = {s} leaves no null space for actions of Q = {q} dimensions (Ñ = 0): S must be below {q}"
+        ))),
+        _ => Ok(()),
+    }
+}
+
 /// [`check_group`] with the actions the estimator reads given as `(name, N×Q values)`: `U`, or
 /// `U_full` for the forced-action estimator.
 pub(crate) fn check_group_actions(

@@ -264,7 +264,6 @@ impl ConstraintEstimator for StateDependent {
         let (o, features) = (&self.options, self.features()?);
         let q = data.q;
         let t_max = candidates(idx.len(), q, &features, &o.rbf).into_iter().max().unwrap_or(1) * q;
-        check_group(data, label, idx, &o.phi, t_max, o.dim.map(|s| s.min(q)))?;
         if let Some(s) = o.dim {
             if s >= q {
                 return Err(Error::Invalid(format!(
@@ -272,7 +271,7 @@ impl ConstraintEstimator for StateDependent {
                 )));
             }
         }
-        Ok(())
+        check_group(data, label, idx, &o.phi, t_max, o.dim)
     }
 
     /// Fits one group with RBF features (fixed `K`, or the model `selection` chooses).

@@ -114,6 +114,7 @@ impl GroupStatistics {
         // Λ̃ in the span of Φ_A's rows over the samples (zero or dependent rows left out)
         let span = self.span()?;
         span.check_dim(self.label, dim.unwrap_or(1), &phi.to_string())?;
+        super::check_dim_leaves_null_space(self.label, dim, q)?;
         // S not given: read from the noise-whitened spectrum (see `dimension`), kept for the
         // report.
         let (dim, whitened) = match dim {

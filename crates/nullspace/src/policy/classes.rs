@@ -19,7 +19,7 @@ const CLASSES: &[ModelClass] = &[global_rbf::CLASS, task_space::CLASS, additive:
 /// let spec: ParametricSpec = " poly:2".parse().unwrap();
 /// assert_eq!(spec.to_string(), "poly:2");
 /// let e = "spline:3".parse::<ParametricSpec>().unwrap_err().to_string();
-/// assert!(e.contains("expected local, rbf:K, task:J=...,y=...,v=..., additive:K[,diag], poly:D or auto"), "{e}");
+/// assert!(e.contains("expected local, rbf:K[,w=W], task:J=...,y=...,v=..., additive:K[,diag], poly:D or auto"), "{e}");
 /// ```
 pub fn classes() -> &'static [ModelClass] {
     CLASSES

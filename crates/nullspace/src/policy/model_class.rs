@@ -25,6 +25,13 @@ pub trait ClassSpec: fmt::Display + fmt::Debug + Send + Sync {
     /// The model of this spec set up on `data` (bases placed on its states with seed `seed`);
     /// classes that need kinematics take `robot`.
     fn build(&self, data: &Dataset, robot: &Robot, seed: u64) -> Result<Box<dyn SetUp>>;
+
+    /// The model of this spec on given centres (`K×P` row-major, `P` the data's) of variance
+    /// `var` instead of the ones [`ClassSpec::build`] places; `None` for a class whose bases are
+    /// not centres with one variance.
+    fn build_on_centres(&self, _data: &Dataset, _centres: &[f64], _var: f64) -> Option<Result<Box<dyn SetUp>>> {
+        None
+    }
 }
 
 /// A class's set-up model type: its design `G(x)` ([`LinearModel`]), its file layout (serde;

@@ -153,6 +153,18 @@ impl ParametricSpec {
     pub fn build(&self, data: &Dataset, robot: &Robot, seed: u64) -> Result<ParametricModel> {
         self.0.build(data, robot, seed).map(ParametricModel)
     }
+
+    /// Sets the model up on given centres (`K×P` row-major) of variance `var` (`--centres`,
+    /// `--var`): a global RBF model's RBFs; an error for a class that places no such centres.
+    pub fn build_on_centres(&self, data: &Dataset, centres: &[f64], var: f64) -> Result<ParametricModel> {
+        match self.0.build_on_centres(data, centres, var) {
+            Some(m) => m.map(ParametricModel),
+            None => Err(Error::Invalid(format!(
+                "--centres and --var give the fields of local models or the centres of rbf:K; model '{self}' places \
+                 its own bases"
+            ))),
+        }
+    }
 }
 
 /// A fitted parametric policy.

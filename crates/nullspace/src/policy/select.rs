@@ -293,6 +293,18 @@ pub fn score_local(
     learner: &PolicyLearner,
     rtols: &[f64],
 ) -> Result<Vec<LocalScored>> {
+    let solvers: Vec<Solver> = rtols.iter().map(|&rtol| Solver::Pinv { rtol }).collect();
+    let (parameters, scores) = score_solvers(data, projections, learner, &solvers)?;
+    Ok(rtols.iter().zip(scores).map(|(&rtol, score)| LocalScored { rtol, parameters, score }).collect())
+}
+
+/// [`score_local`] with any solvers: the parameter count and the score of each solver.
+fn score_solvers(
+    data: &Dataset,
+    projections: Option<&[DMatrix<f64>]>,
+    learner: &PolicyLearner,
+    solvers: &[Solver],
+) -> Result<(usize, Vec<f64>)> {
     let fields = learner
         .options
         .given_fields
@@ -303,15 +315,15 @@ pub fn score_local(
     let data = data.as_ref();
     let groups = data.groups();
     let parameters = fields.len() * data.q * (data.p + 1);
-    let mut res = vec![0.0; rtols.len()];
+    let mut res = vec![0.0; solvers.len()];
     let mut base = 0.0;
     for idx in groups.values() {
         let rest: Vec<usize> = (0..data.len()).filter(|i| !idx.contains(i)).collect();
         let train = data.subset(&rest);
         let proj: Option<Vec<DMatrix<f64>>> = projections.map(|p| rest.iter().map(|&i| p[i].clone()).collect());
         let test_x: Vec<f64> = idx.iter().flat_map(|&i| data.x(i).iter().copied()).collect();
-        for (k, &rtol) in rtols.iter().enumerate() {
-            let fold = learner.clone().solver(Solver::Pinv { rtol }).fit(&train, proj.as_deref())?;
+        for (k, &solver) in solvers.iter().enumerate() {
+            let fold = learner.clone().solver(solver).fit(&train, proj.as_deref())?;
             let (r, b) = residual(method, data, idx, projections, &fold.predict_all(&test_x)?);
             res[k] += r;
             if k == 0 {
@@ -319,41 +331,105 @@ pub fn score_local(
             }
         }
     }
-    Ok(rtols
-        .iter()
-        .zip(res)
-        .map(|(&rtol, r)| LocalScored { rtol, parameters, score: if base > 0.0 { r / base } else { f64::NAN } })
-        .collect())
-}
-
-/// The cut-off of the best-scoring local candidate; within [`TIE`] of it, the largest (the
-/// simpler model); the largest of [`LOCAL_RTOLS`] when none could be scored.
-pub fn choose_local(scores: &[LocalScored]) -> f64 {
-    let best = scores.iter().map(|s| s.score).filter(|s| s.is_finite()).fold(f64::INFINITY, f64::min);
-    let r = scores.iter().filter(|s| s.score <= best * (1.0 + TIE)).map(|s| s.rtol).fold(f64::NAN, f64::max);
-    if r.is_nan() {
-        LOCAL_RTOLS[LOCAL_RTOLS.len() - 1]
-    } else {
-        r
-    }
+    Ok((parameters, res.into_iter().map(|r| if base > 0.0 { r / base } else { f64::NAN }).collect()))
 }
 
 /// Multipliers of the given scale factor `s` (thesis eq. 3.28: `var = σ(X)/s`) of the local
-/// linear candidates of [`select_auto`]: the given width and two narrower ones, so that the
-/// cross-validation chooses the fields' width as it chooses the class.
-pub const LOCAL_SCALES: [f64; 3] = [1.0, 4.0, 16.0];
+/// linear candidates, widest first, so that the cross-validation chooses the fields' width as it
+/// chooses the class. The widths are scored in this order and narrowing stops at the first width
+/// that does not lower the best score by more than [`TIE`], or that would place more fields than
+/// half the samples ([`select_local`]).
+pub const LOCAL_SCALES: [f64; 5] = [1.0, 4.0, 16.0, 64.0, 256.0];
 
 /// One candidate of [`select_auto`]: a local linear cut-off or a parametric (model, ridge).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Candidate {
-    /// `local s=<scale>` or the parametric spec.
+    /// `local s=<scale>`, `local (given fields)` or the parametric spec.
     pub model: String,
-    /// `rtol 1e-12` (local) or `ridge 1e-5` (parametric).
+    /// `rtol 1e-12` (local) or `ridge 1e-5` (parametric, or local with a ridge).
     pub regulariser: String,
     /// Number of parameters.
     pub parameters: usize,
     /// Cross-validated relative residual.
     pub score: f64,
+}
+
+/// The local linear candidates scored: each with the learner of its fields and solver, and the
+/// strength of its regulariser (the cut-off or ridge: larger is simpler).
+#[derive(Debug, Clone)]
+pub struct LocalCandidates {
+    /// Every candidate scored, by width (widest first), then solver.
+    pub candidates: Vec<Candidate>,
+    /// The learner (fields placed, solver set) of each candidate.
+    pub learners: Vec<PolicyLearner>,
+    /// The regulariser's strength of each candidate.
+    pub strength: Vec<f64>,
+}
+
+/// Local linear models scored by the cross-validation of [`select`] ([`folds`]): `learner`'s
+/// options (minimum weight, weighting) with each solver of `solvers`, on the fields of `fields`
+/// at each factor of `scales` of its scale (widest first; narrowing stops at the first width
+/// that does not lower the best score by more than [`TIE`], or that would place more fields than
+/// half the samples), or on `learner`'s given fields when it has them (`scales` unused).
+pub fn select_local(
+    data: &Dataset,
+    projections: Option<&[DMatrix<f64>]>,
+    learner: &PolicyLearner,
+    fields: &FieldOptions,
+    scales: &[f64],
+    solvers: &[Solver],
+) -> Result<LocalCandidates> {
+    learner.check_options()?;
+    let mut out = LocalCandidates { candidates: Vec::new(), learners: Vec::new(), strength: Vec::new() };
+    let given = learner.options.given_fields.clone();
+    let placements: Vec<Option<f64>> = match given {
+        Some(_) => vec![None],
+        None => scales.iter().map(|&m| Some(fields.scale * m)).collect(),
+    };
+    let mut best = f64::INFINITY;
+    for (i, scale) in placements.into_iter().enumerate() {
+        let (l, name) = match scale {
+            None => (learner.clone(), "local (given fields)".to_string()),
+            Some(scale) => {
+                let placed = FieldOptions { scale, ..fields.clone() }.fit(&data.x, data.p)?;
+                if i > 0 && 2 * placed.len() > data.len() {
+                    break;
+                }
+                (learner.clone().fields(placed), format!("local s={}", crate::format::fmt_sig(scale, 3)))
+            }
+        };
+        let (parameters, scores) = score_solvers(data, projections, &l, solvers)?;
+        let width_best = scores.iter().copied().filter(|s| s.is_finite()).fold(f64::INFINITY, f64::min);
+        for (&solver, score) in solvers.iter().zip(scores) {
+            let (regulariser, strength) = match solver {
+                Solver::Pinv { rtol } => (format!("rtol {rtol:e}"), rtol),
+                Solver::Ridge { lambda } => (format!("ridge {lambda:e}"), lambda),
+            };
+            out.candidates.push(Candidate { model: name.clone(), regulariser, parameters, score });
+            out.learners.push(l.clone().solver(solver));
+            out.strength.push(strength);
+        }
+        if i > 0 && !(width_best < best * (1.0 - TIE)) {
+            break;
+        }
+        best = best.min(width_best);
+    }
+    Ok(out)
+}
+
+/// The index of the choice among `candidates`: the lowest score wins; within [`TIE`] of it the
+/// fewest parameters, then the strongest regulariser (`strength`, larger is simpler).
+pub fn choose(candidates: &[Candidate], strength: impl Fn(usize) -> f64) -> Result<usize> {
+    let best = candidates.iter().map(|c| c.score).filter(|s| s.is_finite()).fold(f64::INFINITY, f64::min);
+    if !best.is_finite() {
+        return Err(Error::InsufficientData("no candidate model could be scored on these data".into()));
+    }
+    (0..candidates.len())
+        .filter(|&i| candidates[i].score <= best * (1.0 + TIE))
+        .min_by(|&a, &b| {
+            candidates[a].parameters.cmp(&candidates[b].parameters).then(strength(b).total_cmp(&strength(a)))
+        })
+        .ok_or_else(|| Error::InsufficientData("no candidate model could be scored on these data".into()))
 }
 
 /// The outcome of [`select_auto`].
@@ -371,10 +447,11 @@ pub struct AutoSelection {
 }
 
 /// `--model auto` (docs/methods.md §4.4): local linear models on receptive fields placed by
-/// `fields` at each width of [`LOCAL_SCALES`] with each cut-off of [`LOCAL_RTOLS`], and every
-/// member of [`family`] with each ridge, all scored by the same cross-validation ([`folds`]:
-/// leave one constraint group out, else one trajectory, else one block of samples); the lowest
-/// score wins, within [`TIE`] the fewest parameters (then the stronger regulariser).
+/// `fields` at the widths of [`LOCAL_SCALES`] with each cut-off of [`LOCAL_RTOLS`]
+/// ([`select_local`]), and every member of [`family`] with each ridge, all scored by the same
+/// cross-validation ([`folds`]: leave one constraint group out, else one trajectory, else one
+/// block of samples); the lowest score wins, within [`TIE`] the fewest parameters (then the
+/// stronger regulariser).
 pub fn select_auto(
     data: &Dataset,
     projections: Option<&[DMatrix<f64>]>,
@@ -384,48 +461,23 @@ pub fn select_auto(
     seed: u64,
 ) -> Result<AutoSelection> {
     let par = select(data, projections, method, robot, &family(data, robot), seed)?;
-    let mut candidates = Vec::new();
-    // (learner, cut-off) of every local candidate, and its regulariser's strength
-    let mut local = Vec::new();
-    for &m in &LOCAL_SCALES {
-        let opts = FieldOptions { scale: fields.scale * m, ..fields.clone() };
-        let placed = opts.fit(&data.x, data.p)?;
-        let learner = PolicyLearner::new(method).fields(placed);
-        for l in score_local(data, projections, &learner, &LOCAL_RTOLS)? {
-            candidates.push(Candidate {
-                model: format!("local s={}", crate::format::fmt_sig(opts.scale, 3)),
-                regulariser: format!("rtol {:e}", l.rtol),
-                parameters: l.parameters,
-                score: l.score,
-            });
-            local.push((learner.clone(), l.rtol));
-        }
-    }
+    let solvers: Vec<Solver> = LOCAL_RTOLS.iter().map(|&rtol| Solver::Pinv { rtol }).collect();
+    let local = select_local(data, projections, &PolicyLearner::new(method), fields, &LOCAL_SCALES, &solvers)?;
+    let n_local = local.candidates.len();
+    let mut candidates = local.candidates;
     candidates.extend(par.table.iter().map(|c| Candidate {
         model: c.spec.to_string(),
         regulariser: format!("ridge {:e}", c.ridge),
         parameters: c.parameters,
         score: c.score,
     }));
-    let best = candidates.iter().map(|c| c.score).filter(|s| s.is_finite()).fold(f64::INFINITY, f64::min);
-    if !best.is_finite() {
-        return Err(Error::InsufficientData("no candidate model could be scored on these data".into()));
-    }
-    // strength of a candidate's regulariser, for the tie rule: larger is simpler
-    let strength = |i: usize| if i < local.len() { local[i].1 } else { par.table[i - local.len()].ridge };
-    let chosen = (0..candidates.len())
-        .filter(|&i| candidates[i].score <= best * (1.0 + TIE))
-        .min_by(|&a, &b| {
-            candidates[a].parameters.cmp(&candidates[b].parameters).then(strength(b).total_cmp(&strength(a)))
-        })
-        .ok_or_else(|| Error::InsufficientData("no candidate model could be scored on these data".into()))?;
-    let policy = if chosen < local.len() {
-        let (learner, rtol) = local.swap_remove(chosen);
-        Policy::LocalLinear(learner.solver(Solver::Pinv { rtol }).fit(data, projections)?)
-    } else if chosen - local.len() == par.chosen {
+    let chosen = choose(&candidates, |i| if i < n_local { local.strength[i] } else { par.table[i - n_local].ridge })?;
+    let policy = if chosen < n_local {
+        Policy::LocalLinear(local.learners[chosen].fit(data, projections)?)
+    } else if chosen - n_local == par.chosen {
         Policy::Parametric(par.policy)
     } else {
-        let c = &par.table[chosen - local.len()];
+        let c = &par.table[chosen - n_local];
         Policy::Parametric(ParametricPolicy::fit(c.spec.build(data, robot, seed)?, method, c.ridge, data, projections)?)
     };
     Ok(AutoSelection { candidates, chosen, policy, folds: par.folds })

@@ -8,7 +8,7 @@ use super::file::Policy;
 use super::learner::PolicyLearner;
 use super::objective::{Method, Solver};
 use super::parametric::{ParametricPolicy, ParametricSpec};
-use super::select::{select_auto, Candidate, Folds};
+use super::select::{choose, folds, select_auto, select_local, Candidate, Folds, LOCAL_RTOLS, LOCAL_SCALES};
 use super::statistics::{LocalStatistics, ParametricStatistics};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
@@ -21,11 +21,16 @@ use std::time::Instant;
 
 /// Ridge of a named parametric model when none is given.
 pub const DEFAULT_RIDGE: f64 = 1e-7;
-/// Relative eigenvalue cut-off of the local models' pseudo-inverse solve when none is given.
+/// Relative eigenvalue cut-off of [`PolicyLearner`]'s pseudo-inverse solve when none is given
+/// (the thesis'). A [`PolicySpec`] without `rtol` or `ridge` chooses the cut-off by
+/// cross-validation among [`LOCAL_RTOLS`] instead (exact on exact data), falling back to this
+/// one only where no candidate can be scored (fewer than two samples).
 pub const DEFAULT_RTOL: f64 = 1e-3;
 /// Weight below which a sample is left out of a local model's fit, when none is given.
 pub const DEFAULT_MIN_WEIGHT: f64 = 1e-4;
-/// Receptive-field scale factor `s` (thesis eq. 3.28) when none is given.
+/// Receptive-field scale factor `s` (thesis eq. 3.28) the widths start from: a [`PolicySpec`]
+/// without `scale` or given fields scores `s` times each factor of [`LOCAL_SCALES`] by
+/// cross-validation and keeps the best.
 pub const DEFAULT_SCALE: f64 = 1.0;
 
 /// The policy's model class: `auto`, `local`, or a class of the registry by its spec
@@ -87,9 +92,11 @@ pub struct PolicySpec {
     /// centres, initial centres, normalised weights, min weight, rtol, ridge), else `auto`
     /// ([`PolicySpec::model_choice`]).
     pub model: Option<ModelChoice>,
-    /// Field scale `s` (local models; default [`DEFAULT_SCALE`]).
+    /// Field scale `s` (local models; default: chosen by cross-validation among [`DEFAULT_SCALE`]
+    /// times [`LOCAL_SCALES`]).
     pub scale: Option<f64>,
-    /// Given field centres (`M×P` row-major) and variance, instead of k-means.
+    /// Given field centres (`M×P` row-major) and variance, instead of k-means; with a named
+    /// `rbf:K` model, its `K` RBF centres and variance.
     pub fields: Option<(Vec<f64>, f64)>,
     /// Normalise each sample's weights across models when fitting.
     pub normalised_weights: bool,
@@ -97,7 +104,8 @@ pub struct PolicySpec {
     pub initial_centres: Option<usize>,
     /// Weight below which a sample is left out of a model (default [`DEFAULT_MIN_WEIGHT`]).
     pub min_weight: Option<f64>,
-    /// Cut-off of the local pseudo-inverse solve (default [`DEFAULT_RTOL`]).
+    /// Cut-off of the local pseudo-inverse solve (default: chosen by cross-validation among
+    /// [`LOCAL_RTOLS`]).
     pub rtol: Option<f64>,
     /// A ridge instead: a Cholesky solve for local models, the regulariser of a named
     /// parametric model (default [`DEFAULT_RIDGE`]); refused with `auto`, which chooses it.
@@ -220,7 +228,10 @@ impl PolicySpec {
             ModelChoice::Named(spec) => {
                 progress(Stage::Fit);
                 let ridge = self.ridge.unwrap_or(DEFAULT_RIDGE);
-                let built = spec.build(data, robot, self.seed)?;
+                let built = match &self.fields {
+                    Some((centres, var)) => spec.build_on_centres(data, centres, *var)?,
+                    None => spec.build(data, robot, self.seed)?,
+                };
                 let policy = ParametricPolicy::fit(built, method, ridge, data, projections)?;
                 let fit_secs = t0.elapsed().as_secs_f64();
                 Ok(PolicyFit { policy: Policy::Parametric(policy), model, selection: None, fields_secs: 0.0, fit_secs })
@@ -228,8 +239,17 @@ impl PolicySpec {
             ModelChoice::Local => {
                 let learner = self.local_learner();
                 let options = self.field_options();
-                let fields = match &self.fields {
-                    Some((centres, var)) => ReceptiveFields::new(data.p, centres.clone(), *var, options.weighting)?,
+                let given = match &self.fields {
+                    Some((centres, var)) => {
+                        Some(ReceptiveFields::new(data.p, centres.clone(), *var, options.weighting)?)
+                    }
+                    None => None,
+                };
+                if let Some(fit) = self.select_local(data, projections, &learner, given.clone(), progress)? {
+                    return Ok(fit);
+                }
+                let fields = match given {
+                    Some(f) => f,
                     None => {
                         progress(Stage::Fields);
                         options.fit(&data.x, data.p)?
@@ -308,6 +328,55 @@ impl PolicyStatistics {
 }
 
 impl PolicySpec {
+    /// Local linear models whose width (no `scale` and no given fields) or solver (no `rtol`
+    /// and no `ridge`) is not given: both chosen by the cross-validation of `--model auto`
+    /// ([`select_local`]: the widths of [`LOCAL_SCALES`], the cut-offs of [`LOCAL_RTOLS`]),
+    /// and the choice fitted on all the data. `None` when both are given, or when the
+    /// cross-validation cannot score any candidate on these data (the plain fit at the defaults
+    /// [`DEFAULT_SCALE`] and [`DEFAULT_RTOL`] follows and reports what is wrong).
+    fn select_local(
+        &self,
+        data: &Dataset,
+        projections: Option<&[DMatrix<f64>]>,
+        learner: &PolicyLearner,
+        given: Option<ReceptiveFields>,
+        progress: &(dyn Fn(Stage) + Sync),
+    ) -> Result<Option<PolicyFit>> {
+        let choose_width = given.is_none() && self.scale.is_none();
+        let choose_solver = self.rtol.is_none() && self.ridge.is_none();
+        if !choose_width && !choose_solver {
+            return Ok(None);
+        }
+        learner.check_options()?;
+        let t0 = Instant::now();
+        progress(Stage::Select);
+        let learner = match given {
+            Some(f) => learner.clone().fields(f),
+            None => learner.clone(),
+        };
+        let scales: &[f64] = if choose_width { &LOCAL_SCALES } else { &[1.0] };
+        let solvers: Vec<Solver> = if choose_solver {
+            LOCAL_RTOLS.iter().map(|&rtol| Solver::Pinv { rtol }).collect()
+        } else {
+            vec![learner.options.solver]
+        };
+        let Ok((_, how)) = folds(data) else { return Ok(None) };
+        let scored = select_local(data, projections, &learner, &self.field_options(), scales, &solvers);
+        let Some((local, chosen)) =
+            scored.ok().and_then(|l| choose(&l.candidates, |i| l.strength[i]).ok().map(|c| (l, c)))
+        else {
+            return Ok(None);
+        };
+        let policy = local.learners[chosen].fit_with_progress(data, projections, &|| progress(Stage::Tick))?;
+        Ok(Some(PolicyFit {
+            policy: Policy::LocalLinear(policy),
+            model: ModelChoice::Local,
+            selection: Some(Selected { candidates: local.candidates, chosen, folds: how }),
+            fields_secs: 0.0,
+            fit_secs: t0.elapsed().as_secs_f64(),
+        }))
+    }
+
     /// The local linear learner of this spec's solver and minimum weight.
     fn local_learner(&self) -> PolicyLearner {
         let solver = match self.ridge {
@@ -346,6 +415,16 @@ impl PolicySpec {
                         sums: self.local_learner().fields(fields).statistics(data, projections, zero_tol)?,
                     })
                 }
+                (Some((centres, var)), ModelChoice::Named(spec)) => Ok(PolicyStatistics::Parametric {
+                    sums: ParametricStatistics::of(
+                        spec.build_on_centres(data, centres, *var)?,
+                        self.method,
+                        data,
+                        projections,
+                        zero_tol,
+                    )?,
+                    ridge: self.ridge.unwrap_or(DEFAULT_RIDGE),
+                }),
                 (_, model) => Err(Error::Invalid(format!(
                     "statistics of a policy of model '{model}' need its bases placed first (k-means centres or fields are \
                      not a sum over the samples): fit it on a sample, then take the chunks' statistics with it"
