@@ -2,6 +2,7 @@
 errors on bad files."""
 
 import importlib.metadata
+import json
 
 import numpy as np
 import pinocchio as pin
@@ -105,3 +106,25 @@ def test_bad_input_raises_value_error(tmp_path):
         robot.forward(np.zeros(5))
     with pytest.raises(ValueError):
         robot.jacobian(np.full(6, np.nan))
+
+
+def test_an_arm_nullspace_does_not_ship_wipes_in_its_derived_scene(cli, tmp_path):
+    """The UFactory xArm 7 from example-robot-data (a URDF with no preset scene): `demo` derives
+    a scene, simulates wiping from its ready pose under random surfaces, learns each constraint
+    and reproduces the behaviour; the true policy wipes the held-out surface and most of the
+    demonstrated ones, and the constraints are learnt to rounding (principal angle to the true
+    Λ, whose row space Pinocchio-checked kinematics define)."""
+    urdf = shipped("xarm_description/urdf/xarm7.urdf")
+    out = tmp_path / "xarm"
+    text = cli("demo", "--robot", urdf, "--out", out, "--no-plots", "--seed", "2")
+    report = json.loads((out / "report.json").read_text())
+    arm = ns.Robot.load(urdf)
+    assert report["setting"]["robot"] == arm.name
+    start = np.array(report["setting"]["start_pose"])
+    limits = arm.limits
+    assert start.shape == (7,) and np.all(start >= limits[:, 0]) and np.all(start <= limits[:, 1])
+    assert all(c["subspace_error"] < 1e-5 for c in report["constraints"]), report["constraints"]
+    rep = report["reproduction"]
+    assert rep["rollouts"][0]["policy"] == "true" and rep["rollouts"][0]["metrics"]["wipes"], text
+    shown = len(report["constraints"])
+    assert rep["control_true_wiping"] >= (shown + 1) // 2, rep["control_true_wiping"]

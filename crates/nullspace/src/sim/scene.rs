@@ -7,8 +7,10 @@
 //! Panda has one of its own; any other arm of six or more joints gets a derived one
 //! ([`Scene::derived`]).
 
+use super::closed_loop::{path_metrics, ClosedLoop};
 use super::constraint::SurfaceConstraint;
 use super::policy::Wiping;
+use super::DT;
 use crate::error::{Error, Result};
 use crate::rng::stream;
 use crate::robot::Robot;
@@ -18,8 +20,17 @@ use serde::{Deserialize, Serialize};
 
 /// Stream tag of a derived scene's candidate ready poses: `stream(0, [SCENE, k])`.
 const TAG_SCENE: u64 = 4;
-/// Candidate ready poses a derived scene tries.
+/// Candidate ready poses a derived scene draws.
 const CANDIDATES: usize = 512;
+/// The best-conditioned candidates a derived scene tries in closed loop.
+pub const TRIED: usize = 8;
+/// Heights of a derived scene's nominal surface below the tool at the ready pose, m, for an arm
+/// of the LWR-III's reach (scaled by the ratio of the reaches).
+pub const DROPS: [f64; 3] = [0.05, 0.15, 0.25];
+/// Random surfaces each derived-scene candidate is tried under.
+pub const TRIAL_SURFACES: usize = 6;
+/// Seed of those surfaces.
+const TRIAL_SEED: u64 = 0x5CE4E;
 
 /// A wiping scene (see the module documentation).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -60,14 +71,20 @@ impl Scene {
         Scene::derived(robot)
     }
 
-    /// A reachable scene for any arm of six or more joints, the thesis' scene carried over: the
-    /// ready pose is the best-conditioned of the mid-range pose and 512 fixed draws within half
-    /// each joint's range around it (largest smallest singular value of the 6×Q Jacobian) whose
-    /// tool `z` axis is within 25° of vertical and whose tool is in front of the base (at least
-    /// a quarter of the reach from its vertical axis). The surface origin lies from the tool as
-    /// the LWR-III's does from its tool at `q0`, scaled by the ratio of the reaches (the largest
-    /// tool distance from the base over the candidates); so are the centre range and the radius.
+    /// A reachable scene for any arm of six or more joints, the thesis' scene carried over and
+    /// checked in closed loop. Ready-pose candidates are the mid-range pose and 512 fixed draws
+    /// within half each joint's range around it whose tool `z` axis is within 25° of vertical
+    /// and whose tool is in front of the base (at least a quarter of the reach from its vertical
+    /// axis); the [`TRIED`] best-conditioned of them (largest smallest singular value of the 6×Q
+    /// Jacobian) are each tried with the surfaces' nominal plane [`DROPS`] below the tool (scaled
+    /// by the ratio of the arm's reach to the LWR-III's, as are the centre range and the radius):
+    /// the true wiping policy is driven from the candidate under [`TRIAL_SURFACES`] random
+    /// surfaces of the scene, and the candidate under which it wipes most of them (on the
+    /// surface, circling at the radius, at least a quarter turn in the wiping phase) is chosen,
+    /// the one closest to the radius on ties. (The wiping policy's joint terms are the thesis'
+    /// for a 7-joint arm; on 6-joint arms it wipes fewer surfaces: docs/robots.md.)
     pub fn derived(robot: &Robot) -> Result<Scene> {
+        use rayon::prelude::*;
         if robot.dof() < 6 {
             return Err(Error::Invalid(format!(
                 "a wiping scene needs an arm of at least 6 joints to hold the tool on a tilted surface; robot '{}' has {}",
@@ -76,26 +93,56 @@ impl Scene {
             )));
         }
         let lwr = Scene::lwr3();
-        let (lwr_reach, _) = reach_and_best(&Robot::lwr3())?;
-        let (reach, best) = reach_and_best(robot)?;
-        let Some(start) = best else {
+        let (lwr_reach, _) = reach_and_ranked(&Robot::lwr3())?;
+        let (reach, ranked) = reach_and_ranked(robot)?;
+        if ranked.is_empty() {
             return Err(Error::Invalid(format!(
                 "no pose of robot '{}' among {CANDIDATES} tried holds its tool vertical in front of the base; \
                  give a scene file (--scene)",
                 robot.name
             )));
-        };
+        }
         let scale = reach / lwr_reach;
-        let lwr_tool = Robot::lwr3().fk(&lwr.start).translation;
-        let offset = (Vector3::from(lwr.origin) - lwr_tool) * scale;
-        let origin = robot.fk(&start).translation + offset;
-        Ok(Scene {
-            start,
-            origin: origin.into(),
-            max_tilt_deg: lwr.max_tilt_deg,
-            centre_range: lwr.centre_range * scale,
-            radius: lwr.radius * scale,
-        })
+        let mut scenes: Vec<Scene> = ranked
+            .into_iter()
+            .take(TRIED)
+            .flat_map(|start| {
+                let tool = robot.fk(&start).translation;
+                DROPS.iter().map(move |&d| Scene {
+                    start: start.clone(),
+                    origin: [tool.x, tool.y, tool.z - d * scale],
+                    max_tilt_deg: lwr.max_tilt_deg,
+                    centre_range: lwr.centre_range * scale,
+                    radius: lwr.radius * scale,
+                })
+            })
+            .collect();
+        let scores: Vec<(usize, f64)> = scenes.par_iter().map(|s| s.trial(robot)).collect();
+        let best = (0..scenes.len())
+            .max_by(|&a, &b| scores[a].0.cmp(&scores[b].0).then(scores[b].1.total_cmp(&scores[a].1)).then(b.cmp(&a)))
+            .expect("at least one candidate");
+        Ok(scenes.swap_remove(best))
+    }
+
+    /// How the true wiping policy does in this scene: under how many of [`TRIAL_SURFACES`] random
+    /// surfaces it wipes from the ready pose, and its mean relative radius error over them.
+    fn trial(&self, robot: &Robot) -> (usize, f64) {
+        let policy = self.wiping();
+        let (mut wipes, mut err) = (0, 0.0);
+        for k in 0..TRIAL_SURFACES {
+            let surface = self.random_surface(TRIAL_SEED, k);
+            let cl = ClosedLoop { robot, surface: &surface, truth: &policy, radius: self.radius, steps: 150, dt: DT };
+            match cl.drive(&policy, &self.start) {
+                Ok(path) => {
+                    let m = path_metrics(&path, &path, self.radius);
+                    let e = (m.radius_mm - self.radius * 1e3).abs() / (self.radius * 1e3);
+                    wipes += usize::from(m.wipes && m.turns.abs() >= 0.25);
+                    err += if e.is_finite() { e } else { 1.0 };
+                }
+                Err(_) => err += 1.0,
+            }
+        }
+        (wipes, err / TRIAL_SURFACES as f64)
     }
 
     /// Reads a scene file (TOML, docs/robots.md) for `robot`; `src` names it in errors.
@@ -187,9 +234,9 @@ impl Scene {
     }
 }
 
-/// The largest tool distance from the base over the candidate poses, and the best-conditioned
-/// candidate whose tool is vertical and in front of the base, if any.
-fn reach_and_best(robot: &Robot) -> Result<(f64, Option<Vec<f64>>)> {
+/// The largest tool distance from the base over the candidate poses, and the candidates whose
+/// tool is vertical and in front of the base, best-conditioned first.
+fn reach_and_ranked(robot: &Robot) -> Result<(f64, Vec<Vec<f64>>)> {
     let mid: Vec<f64> = robot.joints.iter().map(|j| j.centre()).collect();
     let mut rng = stream(0, &[TAG_SCENE]);
     let candidates = std::iter::once(mid.clone())
@@ -208,12 +255,13 @@ fn reach_and_best(robot: &Robot) -> Result<(f64, Option<Vec<f64>>)> {
         return Err(Error::Invalid(format!("robot '{}' does not move its tool away from the base", robot.name)));
     }
     let vertical = 25f64.to_radians().cos();
-    let best = scored
+    let mut kept: Vec<(Vec<f64>, f64)> = scored
         .into_iter()
         .filter(|(_, t, z, s)| *z >= vertical && t.xy().norm() >= reach / 4.0 && s.is_finite())
-        .max_by(|a, b| a.3.total_cmp(&b.3))
-        .map(|(q, ..)| q);
-    Ok((reach, best))
+        .map(|(q, _, _, s)| (q, s))
+        .collect();
+    kept.sort_by(|a, b| b.1.total_cmp(&a.1));
+    Ok((reach, kept.into_iter().map(|(q, _)| q).collect()))
 }
 
 fn one_line(s: &str) -> String {
@@ -233,6 +281,40 @@ mod tests {
         assert_eq!(s.wiping(), Wiping::default());
         assert_eq!(s.random_surface(7, 3), crate::sim::recipe::random_surface(7, 3));
         assert_eq!(Scene::for_robot(&Robot::preset("lwr3").unwrap()).unwrap(), s);
+    }
+
+    #[test]
+    fn a_derived_scene_is_one_the_true_policy_wipes_in() {
+        // the LWR-III's kinematics given no scene of its own: the derived scene's ready pose and
+        // surfaces are ones the true policy wipes under, on surfaces other than those it was
+        // chosen on (another seed)
+        let lwr = Robot::lwr3();
+        let fresh = 10;
+        let wiped = |scene: &Scene| {
+            let policy = scene.wiping();
+            (0..fresh)
+                .filter(|&k| {
+                    let surface = scene.random_surface(1, k);
+                    let cl = ClosedLoop {
+                        robot: &lwr,
+                        surface: &surface,
+                        truth: &policy,
+                        radius: scene.radius,
+                        steps: 150,
+                        dt: DT,
+                    };
+                    let path = cl.drive(&policy, &scene.start).unwrap();
+                    let m = path_metrics(&path, &path, scene.radius);
+                    m.wipes && m.turns.abs() >= 0.25
+                })
+                .count()
+        };
+        let scene = Scene::derived(&lwr).unwrap();
+        lwr.check_q(&scene.start).unwrap();
+        let (derived, thesis) = (wiped(&scene), wiped(&Scene::lwr3()));
+        eprintln!("the true policy wipes {derived} of {fresh} fresh surfaces in the derived LWR-III scene, {thesis} in the thesis'");
+        assert!(derived >= 6 && derived + 2 >= thesis, "{derived}, {thesis}");
+        assert!(2 * scene.trial(&lwr).0 >= TRIAL_SURFACES);
     }
 
     #[test]
