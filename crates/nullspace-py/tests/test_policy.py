@@ -102,3 +102,47 @@ def test_float32_and_fortran_order_are_accepted(t32):
     np.testing.assert_array_equal(p.predict(x.astype(np.float32)), p.predict(x.astype(np.float32).astype(np.float64)))
     f = ns.PolicyLearner("lwcc", scale=9).fit(np.asfortranarray(t32["X"]), np.asfortranarray(t32["U"]))
     np.testing.assert_array_equal(f.predict(x), ref)
+
+
+def test_global_rbf_on_given_centres_is_the_least_squares_fit(cli, tmp_path):
+    """model="rbf:K" with centres and var: the RBFs on those centres, the policy numpy's least
+    squares of U on the normalised features gives (DPL), and the CLI's file byte for byte."""
+    rng = np.random.default_rng(3)
+    X = rng.uniform(-1, 1, (300, 2))
+    U = np.stack([np.sin(2 * X[:, 0]) + X[:, 1], np.cos(X[:, 0] * X[:, 1])], 1)
+    g = np.linspace(-1, 1, 4)
+    C = np.array([[a, b] for a in g for b in g])
+    var = 0.3
+    p = ns.PolicyLearner("dpl", model="rbf:16", centres=C, var=var, ridge=1e-12).fit(X, U)
+
+    def design(x):
+        d2 = ((x[:, None, :] - C[None]) ** 2).sum(-1)
+        phi = np.exp(-(d2 - d2.min(1, keepdims=True)) / (2 * var))
+        return np.hstack([phi / phi.sum(1, keepdims=True), np.ones((len(x), 1))])
+
+    W, *_ = np.linalg.lstsq(design(X), U, rcond=None)
+    Xt = rng.uniform(-1, 1, (50, 2))
+    np.testing.assert_allclose(p.predict(Xt), design(Xt) @ W, rtol=0, atol=1e-6)
+    p.save(tmp_path / "py.json")
+    np.savez(tmp_path / "d.npz", X=X, U=U)
+    np.savetxt(tmp_path / "c.csv", C, delimiter=",")
+    cli("learn-policy", tmp_path / "d.npz", "--method", "dpl", "--model", "rbf:16", "--centres", tmp_path / "c.csv",
+        "--var", var, "--ridge", 1e-12, "--out", tmp_path / "cli.json")
+    assert (tmp_path / "py.json").read_text() == (tmp_path / "cli.json").read_text()
+    with pytest.raises(ValueError, match="rbf:16"):
+        ns.PolicyLearner("dpl", model="rbf:9", centres=C, var=var).fit(X, U)
+
+
+def test_local_models_by_default_reproduce_an_exact_policy():
+    """model="local" with neither scale nor rtol: the width and the cut-off chosen by
+    cross-validation reproduce a linear policy the data determine exactly (one state direction a
+    thousand times narrower than the other), where the thesis' cut-off 1e-3 given does not."""
+    t = np.arange(200.0)
+    X = np.stack([np.sin(0.37 * t), 1e-3 * np.cos(1.3 * t + 0.4)], 1)
+    U = np.stack([X[:, 0] + X[:, 1] + 0.5, -2 * X[:, 0] + X[:, 1] + 0.25], 1)
+    p = ns.PolicyLearner("dpl", model="local").fit(X, U)
+    assert np.abs(p.predict(X) - U).max() < 1e-9
+    chosen = [s for s in p.selection_ if s["chosen"]]
+    assert len(chosen) == 1 and chosen[0]["regulariser"] == "rtol 1e-12", p.selection_
+    thesis = ns.PolicyLearner("dpl", model="local", rtol=1e-3).fit(X, U)
+    assert np.abs(thesis.predict(X) - U).max() > 5e-4

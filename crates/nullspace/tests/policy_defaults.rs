@@ -213,9 +213,18 @@ fn the_toolbox_limit_cycle_is_learnt_as_well_as_the_best_hand_chosen_model() {
     }
     let (local, local_which, _) = by_default(local_default(method), &train, &proj, &test);
     let (local_hand, local_how) = best_local_by_hand(&train, &proj, &test, method);
+    // `--model rbf`: the class alone, its number of centres and width chosen
+    let class: ModelChoice = "rbf".parse().unwrap();
+    assert_eq!(class.to_string(), "rbf");
+    let (rbf, rbf_which, _) =
+        by_default(PolicySpec { model: Some(class.clone()), ..PolicySpec::new(method) }, &train, &proj, &test);
+    assert!(rbf_which.starts_with("rbf:") && rbf <= 4.0 * hand, "{rbf:.3e} {rbf_which}");
+    let e = PolicySpec { model: Some(class), ridge: Some(1e-3), ..PolicySpec::new(method) }.check().unwrap_err();
+    assert!(e.to_string().contains("--ridge"), "{e}");
     println!("toolbox limit cycle, NUPE on 500 fresh samples:");
     println!("  defaults (auto)        {ours:.3e}  {which}");
     println!("  best by hand           {hand:.3e}  {how}");
+    println!("  --model rbf            {rbf:.3e}  {rbf_which}");
     println!("  --model local          {local:.3e}  {local_which}");
     println!("  best local by hand     {local_hand:.3e}  {local_how}");
     // measured: auto 3.1e-6 (rbf:100,w=16), by hand 9.2e-7 (rbf:200,w=16, not in auto's family:

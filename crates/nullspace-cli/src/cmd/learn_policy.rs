@@ -33,6 +33,8 @@ use std::path::PathBuf;
 ///                       --model is not given but an option of local models is (--scale,
 ///                       --centres, --initial-centres, --normalised-weights, --min-weight,
 ///                       --rtol, --ridge).
+///   rbf, additive, task the members of that class in auto's family, scored as auto scores
+///                       them (rbf: the number of centres K and the width W chosen).
 ///   rbf:K[,w=W],        one parametric model (a class of docs/policy.md's registry), with
 ///   task:…, poly:D      --ridge (default 1e-7); rbf:K takes its K centres and variance from
 ///                       --centres and --var when given.

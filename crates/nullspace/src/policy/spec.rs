@@ -8,7 +8,7 @@ use super::file::Policy;
 use super::learner::PolicyLearner;
 use super::objective::{Method, Solver};
 use super::parametric::{ParametricPolicy, ParametricSpec};
-use super::select::{choose, folds, select_auto, select_local, Candidate, Folds, LOCAL_RTOLS, LOCAL_SCALES};
+use super::select::{choose, folds, select, select_auto, select_local, Candidate, Folds, LOCAL_RTOLS, LOCAL_SCALES};
 use super::statistics::{LocalStatistics, ParametricStatistics};
 use crate::data::Dataset;
 use crate::error::{Error, Result};
@@ -33,8 +33,9 @@ pub const DEFAULT_MIN_WEIGHT: f64 = 1e-4;
 /// cross-validation and keeps the best.
 pub const DEFAULT_SCALE: f64 = 1.0;
 
-/// The policy's model class: `auto`, `local`, or a class of the registry by its spec
-/// (`rbf:K`, `poly:D`, `task:…`).
+/// The policy's model class: `auto`, `local`, a class of the registry by its spec (`rbf:K`,
+/// `poly:D`, `task:…`), or a class by its name alone (`rbf`, `additive`, `task`: its members of
+/// `auto`'s family, chosen by the same cross-validation).
 #[derive(Debug, Clone, PartialEq)]
 pub enum ModelChoice {
     /// Every candidate of the family scored by leave-one-group-out cross-validation
@@ -44,6 +45,9 @@ pub enum ModelChoice {
     Local,
     /// One parametric model.
     Named(ParametricSpec),
+    /// The members of one class (its tag) in `--model auto`'s family ([`super::ModelClass::family`]),
+    /// scored by [`select`]: `rbf` chooses the number of centres and their width.
+    Class(&'static str),
 }
 
 impl FromStr for ModelChoice {
@@ -52,7 +56,10 @@ impl FromStr for ModelChoice {
         match s.trim() {
             "auto" => Ok(ModelChoice::Auto),
             "local" => Ok(ModelChoice::Local),
-            other => Ok(ModelChoice::Named(other.parse()?)),
+            other => match super::classes::classes().iter().find(|c| c.prefix.strip_suffix(':') == Some(other)) {
+                Some(class) => Ok(ModelChoice::Class(class.name)),
+                None => Ok(ModelChoice::Named(other.parse()?)),
+            },
         }
     }
 }
@@ -63,6 +70,10 @@ impl fmt::Display for ModelChoice {
             ModelChoice::Auto => f.write_str("auto"),
             ModelChoice::Local => f.write_str("local"),
             ModelChoice::Named(s) => write!(f, "{s}"),
+            ModelChoice::Class(name) => {
+                let prefix = super::classes::by_name(name).map_or(*name, |c| c.prefix);
+                f.write_str(prefix.trim_end_matches(':'))
+            }
         }
     }
 }
@@ -171,7 +182,7 @@ impl PolicySpec {
 
     /// Checks the options alone (independent of the data; values are checked where they are used).
     pub fn check(&self) -> Result<()> {
-        if self.model == Some(ModelChoice::Auto) && self.ridge.is_some() {
+        if matches!(self.model, Some(ModelChoice::Auto | ModelChoice::Class(_))) && self.ridge.is_some() {
             return Err(Error::Invalid(
                 "--ridge fixes the regulariser, which --model auto chooses by cross-validation; name a model with \
                  --model"
@@ -223,6 +234,37 @@ impl PolicySpec {
                     selection: Some(Selected { candidates: s.candidates, chosen: s.chosen, folds: s.folds }),
                     fields_secs: 0.0,
                     fit_secs,
+                })
+            }
+            ModelChoice::Class(name) => {
+                progress(Stage::Select);
+                let class = super::classes::by_name(name)
+                    .ok_or_else(|| Error::Invalid(format!("unknown policy model class '{name}'")))?;
+                let family: Vec<ParametricSpec> =
+                    (class.family)(data, robot).iter().map(|s| s.parse()).collect::<Result<_>>()?;
+                if family.is_empty() {
+                    return Err(Error::Invalid(format!(
+                        "model class '{model}' has no members to choose from on these data: name one, {}",
+                        class.syntax
+                    )));
+                }
+                let s = select(data, projections, method, robot, &family, self.seed)?;
+                let candidates = s
+                    .table
+                    .iter()
+                    .map(|c| Candidate {
+                        model: c.spec.to_string(),
+                        regulariser: format!("ridge {:e}", c.ridge),
+                        parameters: c.parameters,
+                        score: c.score,
+                    })
+                    .collect();
+                Ok(PolicyFit {
+                    policy: Policy::Parametric(s.policy),
+                    model,
+                    selection: Some(Selected { candidates, chosen: s.chosen, folds: s.folds }),
+                    fields_secs: 0.0,
+                    fit_secs: t0.elapsed().as_secs_f64(),
                 })
             }
             ModelChoice::Named(spec) => {
