@@ -21,6 +21,8 @@ const INVARIANTS: &[&str] = &[
     "on the chain",
     "the LWR-III scene parses",
     "a policy always serialises",
+    // Scene::derived: its candidates are the ranked poses (checked non-empty) × the drops
+    "at least one candidate",
 ];
 
 fn rust_files(p: &Path, out: &mut Vec<PathBuf>) {
