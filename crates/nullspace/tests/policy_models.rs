@@ -127,3 +127,46 @@ fn selection_picks_the_joint_space_for_joint_limits_and_the_tool_frame_for_wipin
     let err = select_built(&jl, Some(&proj), Method::Lwcp, &fam, &models[1..]).unwrap_err();
     assert!(err.to_string().contains("built models"), "{err}");
 }
+
+/// `rbf+linear:K` keeps a linear trend in the task features where the data end: a policy
+/// `J_xy⁺ (A y + b) + L q̄` (the `linear` member's form) fitted by DPL on start poses around the
+/// ready pose is reproduced to rounding on start poses drawn uniformly within half the joint
+/// limits (far outside the training `y`), while `rbf:K` alone, constant beyond its centres, is
+/// not.
+#[test]
+fn rbf_plus_linear_carries_the_trend_beyond_the_data() {
+    use nullspace::sim::recipe::StartPoses;
+    let robot = Robot::lwr3();
+    let near = wiping(4, 30, 2);
+    let o = RecipeOptions {
+        seed: 9,
+        poses: Some(4),
+        steps: Some(30),
+        constraints: Some(2),
+        start_poses: Some(StartPoses::Uniform),
+        ..Default::default()
+    };
+    let far = Recipe::Table33.plan(&o).unwrap().run(&|_| {}).unwrap();
+    let linear: ParametricSpec = "task:J=tool.xy,y=point.tool.xy,v=linear".parse().unwrap();
+    let model = linear.build(&near, &robot, 0).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let theta: Vec<f64> = (0..model.dim()).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let truth = Policy::Parametric(ParametricPolicy { method: Method::Dpl, ridge: 0.0, model, theta });
+    let mut free = relabel(&near, &truth);
+    free.u = free.pi.clone().unwrap();
+    let far = relabel(&far, &truth);
+    let far_nupe = |spec: &str| {
+        let spec: ParametricSpec = spec.parse().unwrap();
+        let fitted =
+            ParametricPolicy::fit(spec.build(&free, &robot, 0).unwrap(), Method::Dpl, 0.0, &free, None).unwrap();
+        let e = PolicyErrors::evaluate(&far, &Policy::Parametric(fitted).predict_all(&far.x).unwrap()).unwrap();
+        e.nupe.unwrap()
+    };
+    let with = far_nupe("task:J=tool.xy,y=point.tool.xy,v=rbf+linear:6");
+    let without = far_nupe("task:J=tool.xy,y=point.tool.xy,v=rbf:6");
+    assert!(with < 1e-10, "rbf+linear: NUPE {with:e} beyond the data");
+    assert!(without > 1e-3, "rbf alone: NUPE {without:e} beyond the data (the check needs teeth)");
+    let s: ParametricSpec = "task:J=tool.xy,y=point.tool.xy,v=rbf+linear:6".parse().unwrap();
+    assert_eq!(s.to_string(), "task:J=tool.xy,y=point.tool.xy,v=rbf+linear:6");
+    assert!("task:J=tool.xy,y=point.tool.xy,v=rbf+linear:0".parse::<ParametricSpec>().is_err());
+}

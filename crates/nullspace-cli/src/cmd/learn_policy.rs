@@ -22,7 +22,7 @@ use std::path::PathBuf;
 ///                       cut-off rtol 1e-3, the global RBF models rbf:K,w=W (K = 20, 50, 100;
 ///                       W = 1, 4, 16), the additive models and the task-space members the data
 ///                       and --robot allow, each with ridges 1e-9 … 1e-1; the lowest score wins,
-///                       within 2 % the fewest parameters. Prints every score and the choice.
+///                       within 0.1 % the fewest parameters. Prints every score and the choice.
 ///   local               local linear models π_m(x) = B_m (x, 1) on Gaussian receptive fields
 ///                       (thesis eq. 2.18; JSON: method, centres M×P, var, weights, B M×Q×(P+1)).
 ///                       Fields are placed by k-means followed by the coverage rule (every training
@@ -95,7 +95,7 @@ pub struct Args {
     /// nearest-centre variance), `additive:K[,diag]`, `poly:D` (monomials of the
     /// state up to degree D) or a task-space member
     /// `task:J=<joint|base.ROWS|tool.ROWS>,y=<q|tool-pose|point.tool[.xy]|point.base[.xy]>,
-    /// v=<linear|rbf:K>`, e.g. task:J=tool.xy,y=point.tool.xy,v=rbf:200.
+    /// v=<linear|rbf:K|rbf+linear:K>`, e.g. task:J=tool.xy,y=point.tool.xy,v=rbf:200.
     #[arg(long)]
     pub model: Option<String>,
     /// The arm whose kinematics task-space models use (preset name or TOML file).

@@ -1,8 +1,9 @@
 //! The additive model `π̃_a(x) = b_a + Σ_{j ∈ J_a} f_aj(x_j)` (docs/policy.md "Model classes",
 //! `additive:K` and `additive:K,diag`): each output a sum of one-dimensional functions of single
-//! state columns, `f_aj(v) = w_aj v + Σ_k W_ajk g_jk(v)`, with `K` Gaussians `g_jk` on an even
-//! grid over the training range of column `j` (width the grid spacing). Linear in its
-//! parameters.
+//! state columns, `f_aj(v) = w_aj v + Σ_k W_ajk g_jk(v̄)`, with `K` Gaussians `g_jk` on an even
+//! grid over the training range of column `j` (width the grid spacing), read at `v̄`, `v` clamped
+//! to that range (outside it `f_aj` is a straight line of slope `w_aj`, continuous at the ends).
+//! Linear in its parameters.
 //!
 //! - `additive:K`: every output reads every state column, `J_a = {1 … P}`;
 //!   `G(x) = I_Q ⊗ (ψ_1(x_1), …, ψ_P(x_P), 1)ᵀ`, `ψ_j(v) = (v, g_j1(v), …, g_jK(v))`.
@@ -187,9 +188,11 @@ impl AdditiveModel {
         Ok(())
     }
 
-    /// `ψ_j(v) = (v, g_j1(v), …, g_jK(v))` of column `j` into `out` (`K + 1` values): Gaussians of
+    /// `ψ_j(v) = (v, g_j1(v̄), …, g_jK(v̄))` of column `j` into `out` (`K + 1` values): Gaussians of
     /// width `h` centred at `lo + i·h`, `h` the spacing of `K` points over `[lo, hi]` (the middle
-    /// and the range's width for `K = 1`; width 1 for a constant column).
+    /// and the range's width for `K = 1`; width 1 for a constant column), read at `v̄ = v` clamped
+    /// to `[lo, hi]`: beyond the training range each `f_aj` continues as a straight line of slope
+    /// `w_aj` from its value at the nearer end, instead of bending back as the Gaussians decay.
     fn column_basis(&self, j: usize, v: f64, out: &mut [f64]) {
         let (lo, hi, k) = (self.lo[j], self.hi[j], self.k);
         let span = hi - lo;
@@ -197,8 +200,10 @@ impl AdditiveModel {
         let (first, width) = if k > 1 { (lo, h) } else { (0.5 * (lo + hi), h) };
         let width = if width > 0.0 { width } else { 1.0 };
         out[0] = v;
+        // outside the training range the Gaussians keep their value at the nearer end
+        let inside = v.clamp(lo, hi);
         for (i, o) in out[1..=k].iter_mut().enumerate() {
-            let z = (v - (first + i as f64 * h)) / width;
+            let z = (inside - (first + i as f64 * h)) / width;
             *o = (-0.5 * z * z).exp();
         }
     }
@@ -260,6 +265,15 @@ impl LinearModel for AdditiveModel {
                 tail[..f].copy_from_slice(&head[..f]);
             }
         }
+    }
+
+    /// The linear terms `w_aj` and the offsets `b_a`: the ridge shrinks only the Gaussians'
+    /// weights, so a strong ridge flattens the bends of each `f_aj` but not its trend (which
+    /// carries it beyond the training range) nor its level.
+    fn unpenalised(&self) -> Vec<usize> {
+        let (f, w) = (self.block_features(), self.k + 1);
+        let cols = if self.diag { 1 } else { self.p };
+        (0..self.q).flat_map(|a| (0..cols).map(move |j| a * f + j * w).chain(std::iter::once(a * f + f - 1))).collect()
     }
 
     /// `Q` blocks `e_a ⊗ (ψ_a(x_a), 1)ᵀ` (diagonal) or one block `I_Q ⊗ (ψ(x), 1)ᵀ`.
@@ -341,6 +355,63 @@ mod tests {
                 assert!((got - want).abs() < 1e-12, "diag {diag}, output {a}: {got} vs {want}");
             }
         }
+    }
+
+    /// Beyond the training range each one-dimensional function continues as a straight line of
+    /// its linear slope from its value at the nearer end: a function in the span of the basis,
+    /// fitted exactly on `[-1, 1]`, is predicted at `±1.6`, `-3` as `b + w v + c g(±1)` written
+    /// out (the Gaussian held at the end), not as the decayed `g(v)`.
+    #[test]
+    fn beyond_the_training_range_the_nonlinear_part_is_held() {
+        let g = |v: f64| (-0.5 * ((v - 0.5) / 0.5f64).powi(2)).exp();
+        let f = |v: f64, held: f64| 0.3 - 1.2 * v + 2.0 * g(held);
+        let x: Vec<f64> = (0..=40).map(|i| -1.0 + i as f64 * 0.05).collect();
+        let u: Vec<f64> = x.iter().map(|&v| f(v, v)).collect();
+        let data = Dataset::from_states_actions(1, 1, x, u).unwrap();
+        let spec: ParametricSpec = "additive:5,diag".parse().unwrap();
+        let model = spec.build(&data, &Robot::lwr3(), 0).unwrap();
+        let fitted = Policy::Parametric(ParametricPolicy::fit(model, Method::Dpl, 0.0, &data, None).unwrap());
+        let at = [1.6, -1.6, -3.0, 0.25];
+        let got = fitted.predict_all(&at).unwrap();
+        for (&v, &p) in at.iter().zip(&got) {
+            let want = f(v, v.clamp(-1.0, 1.0));
+            assert!((p - want).abs() < 1e-8, "at {v}: {p} vs {want} (decayed Gaussian: {})", f(v, v));
+        }
+        // the held value differs from the decayed one, so the check has teeth
+        assert!((f(1.6, 1.0) - f(1.6, 1.6)).abs() > 0.1);
+    }
+
+    /// The ridge shrinks only the Gaussians' weights: a straight line fitted with a ridge of 10
+    /// (ten times the normal equations' mean eigenvalue) is reproduced to rounding, while the
+    /// same solve with every parameter penalised flattens it.
+    #[test]
+    fn the_ridge_leaves_the_trend_and_the_offset_alone() {
+        use crate::policy::linear::{ridge_solve, ridge_solve_free, scatter, total, LinearModel, ZERO_ACTION};
+        let x: Vec<f64> = (0..=40).map(|i| -1.0 + i as f64 * 0.05).collect();
+        let u: Vec<f64> = x.iter().map(|&v| 0.3 - 1.2 * v).collect();
+        let data = Dataset::from_states_actions(1, 1, x.clone(), u.clone()).unwrap();
+        let model = AdditiveModel::new(AdditiveSpec { k: 5, diag: true }, 1, 1, &x).unwrap();
+        assert_eq!(model.unpenalised(), vec![0, 6]);
+        let fitted = ParametricPolicy::fit(
+            "additive:5,diag".parse::<ParametricSpec>().unwrap().build(&data, &Robot::lwr3(), 0).unwrap(),
+            Method::Dpl,
+            10.0,
+            &data,
+            None,
+        )
+        .unwrap();
+        let got = Policy::Parametric(fitted).predict_all(&x).unwrap();
+        for (g, w) in got.iter().zip(&u) {
+            assert!((g - w).abs() < 1e-9, "{g} vs {w}");
+        }
+        let t = total(&scatter(&model, Method::Dpl, &data, None, ZERO_ACTION).unwrap(), None);
+        let free = ridge_solve_free(&t.h, &t.g, 10.0, &model.unpenalised());
+        let all = ridge_solve(&t.h, &t.g, 10.0);
+        assert!((free[0] + 1.2).abs() < 1e-9 && (free[6] - 0.3).abs() < 1e-9, "{free}");
+        assert!((all[0] + 1.2).abs() > 0.1, "every parameter penalised keeps the slope? {all}");
+        // the full form frees every column's linear term and each output's offset
+        let full = AdditiveModel::new(AdditiveSpec { k: 2, diag: false }, 2, 2, &[0.0, 1.0, 1.0, 0.0]).unwrap();
+        assert_eq!(full.unpenalised(), vec![0, 3, 6, 7, 10, 13]);
     }
 
     /// Fitted through the registry like every class: a separable policy (each action a function of

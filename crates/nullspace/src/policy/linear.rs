@@ -42,6 +42,12 @@ pub trait LinearModel: Send + Sync {
     /// Writes every `B_j(x)` (`Q×r_j` row-major, one after the other) into `b` and every `φ_j(x)`
     /// into `phi` (only called when [`LinearModel::kron_blocks`] is not empty).
     fn kron_design(&self, _x: &[f64], _b: &mut [f64], _phi: &mut [f64]) {}
+    /// Indices of the parameters the ridge leaves alone ([`ridge_solve_free`]): parts of the
+    /// model a smoothness penalty should not shrink, as an additive model's linear terms and
+    /// offsets. Default: none (every parameter penalised).
+    fn unpenalised(&self) -> Vec<usize> {
+        Vec::new()
+    }
 }
 
 /// Samples per block of the scatter: big enough for an efficient matrix product, small enough to
@@ -238,6 +244,12 @@ pub fn total(groups: &[GroupScatter], skip: Option<usize>) -> GroupScatter {
 /// the data's scale that pulls every parameter the data barely determine to zero (a parameter
 /// only a left-out group excites must not be set by rounding), `λ ≥ 0`.
 pub fn ridge_solve(h: &DMatrix<f64>, g: &DVector<f64>, lambda: f64) -> DVector<f64> {
+    ridge_solve_free(h, g, lambda, &[])
+}
+
+/// [`ridge_solve`] with the parameters `free` ([`LinearModel::unpenalised`]) out of the ridge:
+/// their diagonal gets only the `1e-14 m` that keeps the solve defined.
+pub fn ridge_solve_free(h: &DMatrix<f64>, g: &DVector<f64>, lambda: f64, free: &[usize]) -> DVector<f64> {
     let d = g.len();
     let mean = h.trace() / d.max(1) as f64;
     if !(mean > 0.0) {
@@ -246,6 +258,9 @@ pub fn ridge_solve(h: &DMatrix<f64>, g: &DVector<f64>, lambda: f64) -> DVector<f
     let mut hr = h.clone();
     for e in 0..d {
         hr[(e, e)] += (lambda + 1e-14) * mean;
+    }
+    for &e in free.iter().filter(|&&e| e < d) {
+        hr[(e, e)] -= lambda * mean;
     }
     match crate::linalg::cholesky_solve(hr.clone(), g) {
         Some(theta) => theta,

@@ -72,6 +72,9 @@ impl LinearModel for ParametricModel {
     fn kron_design(&self, x: &[f64], b: &mut [f64], phi: &mut [f64]) {
         self.0.kron_design(x, b, phi)
     }
+    fn unpenalised(&self) -> Vec<usize> {
+        self.0.unpenalised()
+    }
 }
 
 /// JSON only: the class's own layout, written as is.

@@ -15,7 +15,7 @@
 use super::fields::FieldOptions;
 use super::file::Policy;
 use super::learner::PolicyLearner;
-use super::linear::{ridge_solve, scatter, total, LinearModel};
+use super::linear::{ridge_solve_free, scatter, total, LinearModel};
 use super::objective::{Method, Solver};
 use super::parametric::{ParametricModel, ParametricPolicy, ParametricSpec};
 use crate::data::Dataset;
@@ -94,8 +94,11 @@ pub fn folds(data: &Dataset) -> Result<(Cow<'_, Dataset>, Folds)> {
 /// Relative ridges every candidate is scored with.
 pub const RIDGES: [f64; 5] = [1e-9, 1e-7, 1e-5, 1e-3, 1e-1];
 
-/// Candidates scoring within this fraction of the best are ties, decided for the simplest.
-pub const TIE: f64 = 0.02;
+/// Candidates scoring within this fraction of the best are ties, decided for the simplest. Small:
+/// on noisy data the score has a floor (the noise's share of `Σ ‖t‖²`, 0.13–0.18 on fig-3.8 at
+/// 20 % policy noise) and the candidates differ by 1–3 % above it, so a tie of 2 % (the value
+/// before) spanned models whose held-out errors differed tenfold (docs/policy.md).
+pub const TIE: f64 = 1e-3;
 
 /// Relative eigenvalue cut-offs of the local linear candidates' solves (docs/methods.md §4.2),
 /// scored by the same cross-validation: exact where the data determine the models (a policy of
@@ -211,14 +214,16 @@ fn score_built(
         let all = total(&sc, None);
         let rests: Vec<_> = (0..sc.len()).into_par_iter().map(|k| total(&sc, Some(k))).collect();
         let folds = sc.len();
+        let free = model.unpenalised();
         let residuals: Vec<f64> = (0..RIDGES.len() * folds)
             .into_par_iter()
             .map(|i| {
                 let (ridge, k) = (RIDGES[i / folds], i % folds);
-                sc[k].residual(&ridge_solve(&rests[k].h, &rests[k].g, ridge))
+                sc[k].residual(&ridge_solve_free(&rests[k].h, &rests[k].g, ridge, &free))
             })
             .collect();
-        let thetas: Vec<DVector<f64>> = RIDGES.par_iter().map(|&r| ridge_solve(&all.h, &all.g, r)).collect();
+        let thetas: Vec<DVector<f64>> =
+            RIDGES.par_iter().map(|&r| ridge_solve_free(&all.h, &all.g, r, &free)).collect();
         let base: f64 = sc.iter().map(|g| g.c).sum();
         for ((&ridge, theta), res) in RIDGES.iter().zip(thetas).zip(residuals.chunks_exact(folds)) {
             let res: f64 = res.iter().sum();

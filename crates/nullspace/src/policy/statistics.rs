@@ -19,7 +19,9 @@
 
 use super::fields::ReceptiveFields;
 use super::learner::{model_lists, weight_sums, PolicyLearner};
-use super::linear::{max_action_norm, ridge_solve, scatter_with_tolerance, total, GroupScatter, ZERO_ACTION};
+use super::linear::{
+    max_action_norm, ridge_solve_free, scatter_with_tolerance, total, GroupScatter, LinearModel, ZERO_ACTION,
+};
 use super::model::LocalLinearPolicy;
 use super::objective::{check_projections, LocalSums, Method, SampleTerms};
 use super::parametric::{ParametricModel, ParametricPolicy};
@@ -131,7 +133,7 @@ impl ParametricStatistics {
             return Err(Error::InsufficientData("every action is zero: the data say nothing about the policy".into()));
         }
         let t = total(&self.groups, None);
-        let theta = ridge_solve(&t.h, &t.g, ridge);
+        let theta = ridge_solve_free(&t.h, &t.g, ridge, &self.model.unpenalised());
         Ok(ParametricPolicy { method: self.method, ridge, model: self.model, theta: theta.as_slice().to_vec() })
     }
 }

@@ -9,8 +9,9 @@
 //! - `y(x)`: the joint angles `q`; the tool pose `(t, x_T, y_T)`; or the task point
 //!   `c_w` ([`TaskPoints`], from the data file) relative to the tool, `c_w − t` in base axes
 //!   (`point.base`) or `Rᵀ(c_w − t)` in tool axes (`point.tool`).
-//! - `ψ(y)`: `(y, 1)` (`linear`) or `K` normalised Gaussian RBFs on k-means centres of the
-//!   training `y` (`rbf:K`).
+//! - `ψ(y)`: `(y, 1)` (`linear`), `K` normalised Gaussian RBFs on k-means centres of the
+//!   training `y` (`rbf:K`), or both, `(φ(y), y)` (`rbf+linear:K`: beyond the centres, where
+//!   the normalised RBFs are constant, `v` keeps a linear trend in `y`).
 //!
 //! A member is named by a spec string, `task:J=tool.xy,y=point.tool,v=rbf:20` (see
 //! [`TaskSpaceSpec`]); joint space is `task:J=joint,y=q,v=…`.
@@ -51,11 +52,13 @@ pub fn family(data: &Dataset, robot: &Robot) -> Vec<String> {
             "task:J=tool.xyz,y=tool-pose,v=rbf:20",
         ]);
         if data.task_points.is_some() {
+            // a task point's RBFs with the linear trend: where the data end (start poses far from
+            // the point) the normalised RBFs are constant, the trend carries on
             specs.extend([
-                "task:J=tool.xy,y=point.tool.xy,v=rbf:50",
-                "task:J=tool.xy,y=point.tool.xy,v=rbf:200",
-                "task:J=tool.xyz,y=point.tool,v=rbf:100",
-                "task:J=base.xy,y=point.base.xy,v=rbf:100",
+                "task:J=tool.xy,y=point.tool.xy,v=rbf+linear:50",
+                "task:J=tool.xy,y=point.tool.xy,v=rbf+linear:200",
+                "task:J=tool.xyz,y=point.tool,v=rbf+linear:100",
+                "task:J=base.xy,y=point.base.xy,v=rbf+linear:100",
             ]);
         }
     }
@@ -107,11 +110,15 @@ pub enum Basis {
     Linear,
     /// `K` normalised Gaussian RBFs on k-means centres of `y`.
     Rbf(usize),
+    /// Those `K` RBFs and `y` itself, `ψ(y) = (φ(y), y)`: far from every centre, where the
+    /// normalised RBFs are constant, `v` still follows a linear trend in `y` (`rbf+linear:K`).
+    #[serde(rename = "rbf+linear")]
+    RbfLinear(usize),
 }
 
 /// One member of the task-space family, written `task:J=<frame>[.<rows>],y=<features>,v=<basis>`:
 /// frame `joint|base|tool`, rows a run of `x y z rx ry rz` (e.g. `tool.xy`, `base.xyzrxryrz`;
-/// none for `joint`), features `q|tool-pose|point.tool|point.base`, basis `linear|rbf:K`.
+/// none for `joint`), features `q|tool-pose|point.tool|point.base`, basis `linear|rbf:K|rbf+linear:K`.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct TaskSpaceSpec {
     /// Frame of `J_F`.
@@ -155,9 +162,16 @@ impl FromStr for Basis {
         if s == "linear" {
             return Ok(Basis::Linear);
         }
+        let bad = || Error::Invalid(format!("unknown basis '{s}' (expected linear, rbf:K or rbf+linear:K with K ≥ 1)"));
+        if let Some(k) = s.strip_prefix("rbf+linear:") {
+            return match k.parse::<usize>() {
+                Ok(k) if k >= 1 => Ok(Basis::RbfLinear(k)),
+                _ => Err(bad()),
+            };
+        }
         match crate::cluster::parse_rbf_count(s) {
             Some(Ok(k)) => Ok(Basis::Rbf(k)),
-            _ => Err(Error::Invalid(format!("unknown basis '{s}' (expected linear or rbf:K with K ≥ 1)"))),
+            _ => Err(bad()),
         }
     }
 }
@@ -167,6 +181,7 @@ impl fmt::Display for Basis {
         match self {
             Basis::Linear => f.write_str("linear"),
             Basis::Rbf(k) => write!(f, "rbf:{k}"),
+            Basis::RbfLinear(k) => write!(f, "rbf+linear:{k}"),
         }
     }
 }
@@ -330,7 +345,7 @@ impl TaskSpaceModel {
             _ => None,
         };
         let mut model = TaskSpaceModel { spec, robot, p, task_points, rbf: None };
-        if let Basis::Rbf(k) = model.spec.basis {
+        if let Basis::Rbf(k) | Basis::RbfLinear(k) = model.spec.basis {
             let dy = model.feature_dim();
             let n = x.len() / p;
             let mut ys = Vec::with_capacity(n * dy);
@@ -369,6 +384,7 @@ impl TaskSpaceModel {
     pub fn basis_dim(&self) -> usize {
         match (&self.spec.basis, &self.rbf) {
             (Basis::Rbf(_), Some(r)) => r.len(),
+            (Basis::RbfLinear(_), Some(r)) => r.len() + self.feature_dim(),
             _ => self.feature_dim() + 1,
         }
     }
@@ -408,7 +424,13 @@ impl TaskSpaceModel {
     /// `ψ(y)`.
     fn basis(&self, y: &[f64]) -> Vec<f64> {
         match &self.rbf {
-            Some(r) => r.features(y).as_slice().to_vec(),
+            Some(r) => {
+                let mut v = r.features(y).as_slice().to_vec();
+                if matches!(self.spec.basis, Basis::RbfLinear(_)) {
+                    v.extend_from_slice(y);
+                }
+                v
+            }
             None => y.iter().copied().chain(std::iter::once(1.0)).collect(),
         }
     }

@@ -460,11 +460,12 @@ pub fn print(r: &Report, out_dir: &str) {
             .map(|c| format!("{} ridge {} {}", c.model, fmt_num(c.ridge), fmt_num(c.score)))
             .collect();
         println!(
-            "   selected model: {} ridge {} ({} parameters), CV score {} (ties within 2 % go to the simpler); best scores: {}",
+            "   selected model: {} ridge {} ({} parameters), CV score {} (ties within {} % go to the simpler); best scores: {}",
             sel.model,
             fmt_num(sel.ridge),
             sel.parameters,
             fmt_num(sel.score),
+            100.0 * nullspace::policy::select::TIE,
             top.join("; ")
         );
     }
