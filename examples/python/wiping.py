@@ -16,9 +16,9 @@ local linear models predict only near the states they were fitted on; with 7 dem
 held-out state lies in any receptive field, and the held-out NCPE is above 1 (docs/demo.md,
 "Reading the numbers"); with 24 surfaces it drops several-fold. Then, from the 7, the model that
 PolicyLearner selects by default (leave-one-surface-out cross-validation over the model family,
-given the robot), a global model that generalises better. The CLI's selection does better still
-(`nullspace demo`): simulated data files carry the wiping target's task-point map, which lets it
-choose a model reading the target in the tool frame; a Python fit has no such map. The figure
+given the robot and the data's task-point map (``task_points=d``: where the wiping target's
+coordinates in the state lie, as the CLI reads it from the file), a global model that reads the
+target in the tool frame and generalises far better. The figure
 shows three joints of the 24-surface local prediction on its held-out surface.
 """
 
@@ -35,8 +35,9 @@ import nullspace as ns
 out = sys.argv[1] if len(sys.argv) > 1 else "wiping.png"
 
 
-def held_out_prediction(surfaces, **policy_options):
-    """Learns from all surfaces but the last; returns its u = Nπ, N π̃ and the NCPE."""
+def held_out_prediction(surfaces, task_points=False, **policy_options):
+    """Learns from all surfaces but the last (with the data's task-point map when
+    ``task_points``); returns its u = Nπ, N π̃ and the NCPE."""
     d = ns.simulate("table-3.2", seed=1, constraints=surfaces)
     held_out = d["constraint"].max()
     train, test = d["constraint"] != held_out, d["constraint"] == held_out
@@ -47,7 +48,9 @@ def held_out_prediction(surfaces, **policy_options):
     # where one trajectory does not excite every unconstrained direction.
     constraints = ns.ConstraintLearner("axes", dim=3).fit(X, U, groups=groups)
     err = np.abs(constraints.projection(X, group=groups) - d["N"][train]).max()
-    policy = ns.PolicyLearner("lwcp", **policy_options).fit(X, U, constraint_model=constraints, groups=groups)
+    policy = ns.PolicyLearner("lwcp", **policy_options).fit(
+        X, U, constraint_model=constraints, groups=groups, task_points=d if task_points else None
+    )
 
     Xt, Ut, Pit, Nt = d["X"][test], d["U"][test], d["Pi"][test], d["N"][test]
     constrained = np.einsum("nij,nj->ni", Nt, policy.predict(Xt))  # N π̃ under the new surface
@@ -68,7 +71,8 @@ def describe(policy):
 
 held_out_prediction(8, scale=25)  # local models, the thesis' setting and field scale (Table 3.2)
 Ut, constrained, ncpe = held_out_prediction(24, scale=1)
-held_out_prediction(8, robot="lwr3")  # the default: the model class chosen by cross-validation
+# the default: the model class chosen by cross-validation
+held_out_prediction(8, task_points=True, robot="lwr3")
 
 t = np.arange(len(Ut)) * 0.05
 fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)

@@ -181,14 +181,56 @@ pub fn int_array<'py>(py: Python<'py>, v: Vec<i64>) -> Bound<'py, PyAny> {
     numpy::PyArray1::from_vec(py, v).into_any()
 }
 
+/// The names of a Dataset file's task-point map (all three or none): the state columns holding
+/// the point's coordinates (K), the origin (3) and one axis per coordinate (K×3), base frame.
+pub const TASK_POINT_KEYS: [&str; 3] = [
+    nullspace::data::npz::DATASET_ARRAYS[11],
+    nullspace::data::npz::DATASET_ARRAYS[12],
+    nullspace::data::npz::DATASET_ARRAYS[13],
+];
+
+/// The task-point map held by `d` under [`TASK_POINT_KEYS`] (a dict or any mapping, e.g. a
+/// loaded Dataset), checked against states of `p` columns; `None` when it holds none of them.
+pub fn task_points(d: &Bound<'_, PyAny>, p: usize) -> PyResult<Option<nullspace::data::TaskPoints>> {
+    let mut got = Vec::new();
+    for k in TASK_POINT_KEYS {
+        got.push(match d.get_item(k) {
+            Ok(v) if !v.is_none() => Some(v),
+            _ => None,
+        });
+    }
+    let [Some(c), Some(o), Some(a)] = [&got[0], &got[1], &got[2]] else {
+        if got.iter().any(Option::is_some) {
+            return Err(value_error(format!("{} come together: some are missing", TASK_POINT_KEYS.join(", "))));
+        }
+        return Ok(None);
+    };
+    // as the file holds them (float64), or any numbers numpy takes (a list, integer columns)
+    let np = d.py().import("numpy")?;
+    let as_floats = |a: &Bound<'_, PyAny>, name: &str| -> PyResult<(Vec<usize>, Vec<f64>)> {
+        let a = np.call_method1("asarray", (a, "float64")).map_err(|e| value_error(format!("{name}: {e}")))?;
+        floats(&a, name).map(|(shape, v)| (shape, v.into_vec()))
+    };
+    let (cs, cols) = as_floats(c, "task_point_columns")?;
+    let (os, origin) = as_floats(o, "task_point_origin")?;
+    let (axs, axes) = as_floats(a, "task_point_axes")?;
+    let t =
+        nullspace::data::TaskPoints::from_arrays((&cs, &cols), (&os, &origin), (&axs, &axes)).map_err(value_error)?;
+    t.check(p).or_py()?;
+    Ok(Some(t))
+}
+
 /// A `Dataset` from a dict of arrays with the Dataset file's names (`X`, `U` required; `U_full`,
-/// `Pi`, `N`, `Phi_A`, `constraint`, `pose`, `trajectory`, `step` optional).
+/// `Pi`, `N`, `Phi_A`, `constraint`, `pose`, `trajectory`, `step` and the task-point map's
+/// [`TASK_POINT_KEYS`] optional).
 pub fn dataset_from_dict(d: &Bound<'_, PyDict>) -> PyResult<nullspace::Dataset> {
-    const KNOWN: [&str; 10] = ["X", "U", "U_full", "Pi", "N", "Phi_A", "constraint", "pose", "trajectory", "step"];
+    // every array of a Dataset file but the forced-action estimator's task features
+    let known = || nullspace::data::npz::DATASET_ARRAYS.into_iter().filter(|&k| k != "Phi_b");
     for k in d.keys() {
         let k: String = k.extract().map_err(|_| value_error("dataset keys must be strings"))?;
-        if !KNOWN.contains(&k.as_str()) {
-            return Err(value_error(format!("unknown dataset array '{k}' (expected some of {})", KNOWN.join(", "))));
+        if !known().any(|n| n == k) {
+            let names: Vec<&str> = known().collect();
+            return Err(value_error(format!("unknown dataset array '{k}' (expected some of {})", names.join(", "))));
         }
     }
     let get = |k: &str| d.get_item(k);
@@ -196,7 +238,9 @@ pub fn dataset_from_dict(d: &Bound<'_, PyDict>) -> PyResult<nullspace::Dataset> 
     let u = get("U")?.ok_or_else(|| value_error("the dataset has no 'U' (actions, N×Q)"))?;
     let opt = |k: &str| -> PyResult<Option<Bound<'_, PyAny>>> { Ok(get(k)?.filter(|v| !v.is_none())) };
     let (u_full, pi, n, phi_a) = (opt("U_full")?, opt("Pi")?, opt("N")?, opt("Phi_A")?);
-    dataset(&x, &u, u_full.as_ref(), pi.as_ref(), n.as_ref(), phi_a.as_ref(), "constraint", opt)
+    let mut data = dataset(&x, &u, u_full.as_ref(), pi.as_ref(), n.as_ref(), phi_a.as_ref(), "constraint", opt)?;
+    data.task_points = task_points(d.as_any(), data.p)?;
+    Ok(data)
 }
 
 /// A `Dataset` from its arrays; `label(name)` gives the label array `name` when there is one, and
@@ -276,6 +320,12 @@ pub fn dataset_to_dict<'py>(py: Python<'py>, d: nullspace::Dataset) -> PyResult<
     }
     if let Some((t, v)) = d.phi_a {
         out.set_item("Phi_A", array(py, v, &[n, t, q])?)?;
+    }
+    if let Some(t) = d.task_points {
+        let cols: Vec<f64> = t.columns.iter().map(|&c| c as f64).collect();
+        out.set_item(TASK_POINT_KEYS[0], array(py, cols, &[t.columns.len()])?)?;
+        out.set_item(TASK_POINT_KEYS[1], array(py, t.origin.to_vec(), &[3])?)?;
+        out.set_item(TASK_POINT_KEYS[2], array(py, t.axes.concat(), &[t.axes.len(), 3])?)?;
     }
     let l = d.labels;
     out.set_item("constraint", int_array(py, l.constraint))?;

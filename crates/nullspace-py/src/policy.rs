@@ -212,15 +212,18 @@ impl PolicyLearner {
         Ok(PolicyLearner { spec, robot, centres_shape, policy: None, selection: None })
     }
 
-    /// fit(X, U, projections=None, constraint_model=None, groups=None, Phi_A=None)
+    /// fit(X, U, projections=None, constraint_model=None, groups=None, Phi_A=None, task_points=None)
     ///
-    /// Fit the local models. X: states N×P; U: observed actions N×Q. LWCP needs Ñ of every
+    /// Fit the policy. X: states N×P; U: observed actions N×Q. LWCP needs Ñ of every
     /// sample: ``projections`` (N×Q×Q, e.g. the true N as an oracle) or ``constraint_model`` (a
     /// fitted ConstraintLearner or the path of its JSON file), whose Ñ is taken for each sample's
     /// group (``groups``, a label per sample; ``Phi_A`` when its features come from the data).
+    /// ``task_points``: a mapping with the Dataset file's ``task_point_columns``,
+    /// ``task_point_origin`` and ``task_point_axes`` (e.g. the loaded Dataset itself), for the
+    /// task-space models that use task points, as the CLI takes them from the file.
     /// Returns self. Releases the GIL; Ctrl-C interrupts it.
-    #[pyo3(signature = (X, U, projections=None, constraint_model=None, groups=None, Phi_A=None))]
-    #[allow(non_snake_case)]
+    #[pyo3(signature = (X, U, projections=None, constraint_model=None, groups=None, Phi_A=None, task_points=None))]
+    #[allow(non_snake_case, clippy::too_many_arguments)]
     fn fit<'py>(
         mut slf: PyRefMut<'py, Self>,
         X: &Bound<'py, PyAny>,
@@ -229,9 +232,13 @@ impl PolicyLearner {
         constraint_model: Option<&Bound<'py, PyAny>>,
         groups: Option<&Bound<'py, PyAny>>,
         Phi_A: Option<&Bound<'py, PyAny>>,
+        task_points: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<PyRefMut<'py, Self>> {
         let py = slf.py();
-        let data = constraint_data(X, U, groups, Phi_A, None, None, None)?;
+        let mut data = constraint_data(X, U, groups, Phi_A, None, None, None)?;
+        if let Some(t) = task_points {
+            data.task_points = crate::convert::task_points(t, data.p)?;
+        }
         let method = slf.spec.method;
         let proj = lwcp_projections(py, method, &data, projections, constraint_model)?;
         if let Some((c, _)) = &slf.spec.fields {

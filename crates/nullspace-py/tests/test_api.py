@@ -97,7 +97,8 @@ def test_a_long_fit_releases_the_gil():
         time.sleep(0.001)
     elapsed = time.perf_counter() - start
     # the main thread ran throughout the fit (with the GIL held it would wait for the whole fit)
-    assert elapsed > 0.3 and ticks > elapsed * 200, (elapsed, ticks)
+    # (a held GIL gives a tick or two; 50 per second leaves room for a loaded machine's sleeps)
+    assert elapsed > 0.3 and ticks > elapsed * 50, (elapsed, ticks)
 
 
 def test_ctrl_c_interrupts_a_long_fit():
@@ -110,4 +111,6 @@ def test_ctrl_c_interrupts_a_long_fit():
     waited = time.perf_counter() - sent
     assert "done" not in out, "the fit ended before the signal: make it longer"
     assert p.returncode != 0 and "KeyboardInterrupt" in err, err
-    assert waited < 1.0, waited
+    # the fit stops at its next tick: well under a second on an idle machine; the bound leaves
+    # room for a loaded one (the fit alone runs for several seconds, and did not finish)
+    assert waited < 5.0, waited

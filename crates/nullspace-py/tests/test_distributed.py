@@ -38,7 +38,7 @@ def parts(tmp_path_factory, t33):
     for k in range(4):
         rows = slice(cuts[k], cuts[k + 1])
         path = folder / f"part{k}.npz"
-        ns.save(path, {key: v[rows] for key, v in t33.items()})
+        ns.save(path, ns.subset(t33, rows))
         paths.append(str(path))
     return paths
 

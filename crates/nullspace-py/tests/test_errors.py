@@ -9,7 +9,7 @@ import nullspace as ns
 @pytest.fixture(scope="module")
 def small(t32):
     keep = t32["constraint"] < 3
-    return {k: v[keep] for k, v in t32.items()}
+    return ns.subset(t32, keep)
 
 
 @pytest.fixture(scope="module")

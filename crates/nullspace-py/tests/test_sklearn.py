@@ -117,12 +117,13 @@ def test_defaults_equal_the_cli(cli, tmp_path, t32, t32_file):
     g, phi = d["constraint"], d["Phi_A"]
     np.testing.assert_allclose(c.projection(d["X"], group=g, Phi_A=phi), theirs.projection(d["X"], group=g, Phi_A=phi),
                                rtol=0, atol=1e-9)
-    p = ns.PolicyLearner("lwcp").fit(d["X"], d["U"], constraint_model=c, groups=g, Phi_A=phi)
+    # the file's task-point map, as the CLI reads it (ns.simulate's dict holds it too)
+    p = ns.PolicyLearner("lwcp").fit(d["X"], d["U"], constraint_model=c, groups=g, Phi_A=phi, task_points=d)
     out = cli("learn-policy", t32_file, "--method", "lwcp", "--constraint-model", tmp_path / "c.json",
               "--out", tmp_path / "p.json")
     assert "chosen by cross-validation" in out
     q = ns.PolicyLearner.load(tmp_path / "p.json")
-    assert p.model_ == q.model_
+    assert p.model_ == q.model_ and "point" in q.model_, (p.model_, q.model_)
     chosen = [s for s in p.selection_ if s["chosen"]]
     assert len(chosen) == 1 and chosen[0]["model"].split()[0] in p.model_ + " local"
     a, b = p.predict(d["X"]), q.predict(d["X"])

@@ -14,7 +14,7 @@ Typical session::
     p = ns.PolicyLearner("lwcp", scale=25).fit(d["X"], d["U"], constraint_model=c, groups=d["constraint"])
     pi_hat = p.predict(d["X"])
 
-Functions: simulate, load, save, learn, reproduce. Classes: ConstraintLearner,
+Functions: simulate, load, save, subset, learn, reproduce. Classes: ConstraintLearner,
 PolicyLearner, Bundle, Robot (an arm's kinematics from a preset, a DH table or a URDF). The two
 learners are scikit-learn estimators (``clone``, ``get_params``/``set_params``, pickling,
 ``GridSearchCV``; ``score`` is greater-is-better, ``error`` the error itself) when scikit-learn is
@@ -23,12 +23,15 @@ files that cannot be read or written raise OSError.
 """
 
 from ._core import ConstraintStatistics, PolicyStatistics, Robot, __version__, load, save
+from ._data import TASK_POINT_KEYS, subset
 from ._learners import Bundle, ConstraintLearner, PolicyLearner, learn, reproduce, simulate
 
 __all__ = [
     "simulate",
     "load",
     "save",
+    "subset",
+    "TASK_POINT_KEYS",
     "learn",
     "reproduce",
     "ConstraintLearner",

@@ -28,6 +28,8 @@ def simulate(
 ) -> Dataset: ...
 def load(path: Path) -> Dataset: ...
 def save(path: Path, data: Dataset) -> None: ...
+TASK_POINT_KEYS: Tuple[str, str, str]
+def subset(data: Dataset, rows: Any) -> Dataset: ...
 def learn(
     recordings: Sequence[Path],
     *,
@@ -158,6 +160,7 @@ class PolicyLearner:
         constraint_model: Union[ConstraintLearner, Path, None] = None,
         groups: Optional[Labels] = None,
         Phi_A: Optional[Floats] = None,
+        task_points: Optional[Dataset] = None,
     ) -> PolicyLearner: ...
     def partial_statistics(
         self,

@@ -244,16 +244,25 @@ class PolicyLearner(_Learner):
         self.seed = seed
         self._check()
 
-    def fit(self, X, U, projections=None, constraint_model=None, groups=None, Phi_A=None):
+    def fit(self, X, U, projections=None, constraint_model=None, groups=None, Phi_A=None, task_points=None):
         """Fit the policy. X: states N×P; U: observed actions N×Q. LWCP needs Ñ of every sample:
         ``projections`` (N×Q×Q, e.g. the true N as an oracle) or ``constraint_model`` (a fitted
         ConstraintLearner or the path of its JSON file), whose Ñ is taken for each sample's group
         (``groups``, a label per sample; ``Phi_A`` when its features come from the data).
-        Returns self. Releases the GIL; Ctrl-C interrupts it."""
+        ``task_points``: a mapping holding the Dataset's ``task_point_columns``,
+        ``task_point_origin`` and ``task_point_axes`` (e.g. the dict ``nullspace.load`` returns):
+        the task-point map of the task-space models that use task points, as the CLI reads it
+        from the file. Returns self. Releases the GIL; Ctrl-C interrupts it."""
         if isinstance(constraint_model, ConstraintLearner):
             constraint_model = constraint_model._fitted()
         self.fitted_ = self._core().fit(
-            X, U, projections=projections, constraint_model=constraint_model, groups=groups, Phi_A=Phi_A
+            X,
+            U,
+            projections=projections,
+            constraint_model=constraint_model,
+            groups=groups,
+            Phi_A=Phi_A,
+            task_points=task_points,
         )
         return self
 

@@ -38,6 +38,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from . import _core
+from ._data import TASK_POINT_KEYS
 from ._learners import PolicyLearner
 
 try:
@@ -103,16 +104,23 @@ def _sample(path: str, k: int, seed: int, keys: Sequence[str]) -> dict:
     data = _core.load(path)
     n = len(data["X"])
     rows = np.sort(np.random.default_rng(seed).choice(n, size=min(k, n), replace=False))
-    return {key: data[key][rows] for key in keys if key in data}
+    drawn = {key: data[key][rows] for key in keys if key in data}
+    drawn.update({key: data[key] for key in TASK_POINT_KEYS if key in data})
+    return drawn
 
 
 def _concat(*parts: dict) -> dict:
-    """The samples of every part, in order."""
-    return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+    """The samples of every part, in order (the task-point map of the first)."""
+    return {
+        key: parts[0][key] if key in TASK_POINT_KEYS else np.concatenate([p[key] for p in parts]) for key in parts[0]
+    }
 
 
 def _set_up(learner: Any, sample: dict, fit_params: dict):
-    """On a worker: ``learner`` fitted on the drawn sample, to fix its bases (fields, centres)."""
+    """On a worker: ``learner`` fitted on the drawn sample, to fix its bases (fields, centres) and,
+    for a policy, its model class (chosen with the files' task-point map, as ``fit`` does)."""
+    if isinstance(learner, (PolicyLearner, _core.PolicyLearner)) and TASK_POINT_KEYS[0] in sample:
+        fit_params = {"task_points": sample, **fit_params}
     return learner.fit(**_arrays(learner, sample), **fit_params)
 
 

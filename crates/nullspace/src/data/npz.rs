@@ -274,45 +274,40 @@ fn read_task_points(z: &mut Archive, path: &Path) -> Result<Option<crate::data::
     match (cols, origin, axes) {
         (None, None, None) => Ok(None),
         (Some((cs, c)), Some((os, o)), Some((as_, a))) => {
-            if cs.len() != 1 || os != [3] || as_ != [c.len(), 3] {
-                return bad(format!(
-                    "task point arrays have shapes {cs:?}, {os:?}, {as_:?}; expected [K], [3], [K, 3]"
-                ));
+            match crate::data::TaskPoints::from_arrays((&cs, &c), (&os, &o), (&as_, &a)) {
+                Ok(t) => Ok(Some(t)),
+                Err(m) => bad(m),
             }
-            if let Some(v) = c.iter().find(|v| !(v.fract() == 0.0 && **v >= 0.0 && **v < 1e9)) {
-                return bad(format!("task_point_columns holds {v}, not a column index"));
-            }
-            Ok(Some(crate::data::TaskPoints {
-                columns: c.iter().map(|&v| v as usize).collect(),
-                origin: [o[0], o[1], o[2]],
-                axes: a.chunks_exact(3).map(|r| [r[0], r[1], r[2]]).collect(),
-            }))
         }
         _ => bad("task_point_columns, task_point_origin and task_point_axes come together: some are missing".into()),
     }
 }
 
+/// The arrays a Dataset file may hold (`X` and `U` required): per sample, then the task-point
+/// map ([`TaskPoints::from_arrays`](crate::data::TaskPoints::from_arrays)). `Phi_b` (task
+/// features, N×R) is read on its own by the forced-action estimator.
+pub const DATASET_ARRAYS: [&str; 14] = [
+    "X",
+    "U",
+    "U_full",
+    "Pi",
+    "N",
+    "Phi_A",
+    "Phi_b",
+    "constraint",
+    "pose",
+    "trajectory",
+    "step",
+    "task_point_columns",
+    "task_point_origin",
+    "task_point_axes",
+];
+
 /// Reads a Dataset `.npz`; only `X` and `U` are required.
 pub fn read_npz(path: &Path) -> Result<Dataset> {
     let mut z = open_npz(path)?;
     let names = z.names().to_vec();
-    // `Phi_b` (task features, N×R) is read on its own by the forced-action estimator.
-    let known = [
-        "X",
-        "U",
-        "U_full",
-        "Pi",
-        "N",
-        "Phi_A",
-        "Phi_b",
-        "constraint",
-        "pose",
-        "trajectory",
-        "step",
-        "task_point_columns",
-        "task_point_origin",
-        "task_point_axes",
-    ];
+    let known = DATASET_ARRAYS;
     if let Some(u) = names.iter().find(|n| !known.contains(&n.as_str())) {
         return Err(Error::parse(path, None, format!("unknown array '{u}' (expected some of {})", known.join(", "))));
     }

@@ -44,6 +44,27 @@ impl TaskPoints {
         }
     }
 
+    /// The map from a Dataset file's three arrays, `task_point_columns` (shape `[K]`, whole
+    /// numbers), `task_point_origin` (`[3]`) and `task_point_axes` (`[K, 3]`), each as its shape
+    /// and row-major values; an error names what is wrong.
+    pub fn from_arrays(
+        (cs, c): (&[usize], &[f64]),
+        (os, o): (&[usize], &[f64]),
+        (axs, a): (&[usize], &[f64]),
+    ) -> std::result::Result<Self, String> {
+        if cs.len() != 1 || os != [3] || axs != [c.len(), 3] || o.len() != 3 || a.len() != 3 * c.len() {
+            return Err(format!("task point arrays have shapes {cs:?}, {os:?}, {axs:?}; expected [K], [3], [K, 3]"));
+        }
+        if let Some(v) = c.iter().find(|v| !(v.fract() == 0.0 && **v >= 0.0 && **v < 1e9)) {
+            return Err(format!("task_point_columns holds {v}, not a column index"));
+        }
+        Ok(TaskPoints {
+            columns: c.iter().map(|&v| v as usize).collect(),
+            origin: [o[0], o[1], o[2]],
+            axes: a.chunks_exact(3).map(|r| [r[0], r[1], r[2]]).collect(),
+        })
+    }
+
     /// Checks the mapping against states of dimension `p`: at least one column, every column
     /// inside the state, one axis per column, all values finite.
     pub fn check(&self, p: usize) -> Result<()> {
