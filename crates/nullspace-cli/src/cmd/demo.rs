@@ -405,7 +405,8 @@ pub fn run(args: Args) -> Result<()> {
         write_rollouts(&out("rollouts.npz"), &truth, &policies, &learnt)?;
         files.push("rollouts.npz".into());
         Ok(())
-    })?;
+    })
+    .map_err(|e| build.in_output(e))?;
     if !args.no_plots {
         st.run("plots", || -> Result<()> {
             let series = |truth, paths| path_series(&policies, truth, paths);
@@ -473,7 +474,8 @@ pub fn run(args: Args) -> Result<()> {
             )?;
             files.push("spectrum.png".into());
             Ok(())
-        })?;
+        })
+        .map_err(|e| build.in_output(e))?;
     }
     files.push("report.json".into());
 
@@ -538,7 +540,7 @@ pub fn run(args: Args) -> Result<()> {
         report.total_seconds = start.elapsed().as_secs_f64();
         write_json(&out("report.json"), &report)
     });
-    written?;
+    written.map_err(|e| build.in_output(e))?;
     build.commit()?;
     report.timings = st.times;
     report.timings.add("report", t);

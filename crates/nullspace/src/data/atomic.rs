@@ -593,6 +593,23 @@ impl DirBuild {
         self.tmp.path()
     }
 
+    /// `e` as the user should read it: a file error inside the temporary directory names the
+    /// output's path instead (`out/policy.json: No space left on device`), the temporary being
+    /// gone once the build is dropped.
+    pub fn in_output(&self, e: Error) -> Error {
+        match e {
+            Error::Io { path, message } => {
+                let tmp = self.tmp.path().display().to_string();
+                let path = match path.strip_prefix(&tmp) {
+                    Some(rest) => format!("{}{rest}", self.dir.display()),
+                    None => path,
+                };
+                Error::Io { path, message }
+            }
+            e => e,
+        }
+    }
+
     /// Puts the built directory in the place of the target, atomically where the kernel can
     /// swap two directories (`renameat2(RENAME_EXCHANGE)`), and deletes the old one.
     pub fn commit(self) -> Result<()> {
@@ -634,13 +651,23 @@ impl DirBuild {
 /// behind and an existing `dir` is unchanged.
 pub fn write_dir_atomic(dir: &Path, format: &DirFormat, fill: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     let build = DirBuild::begin(dir, format)?;
-    fill(build.path())?;
+    fill(build.path()).map_err(|e| build.in_output(e))?;
     build.commit()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn errors_inside_a_build_name_the_output() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("bundle");
+        let e =
+            write_dir_atomic(&out, &FMT, |t| Err(Error::io(t.join("a.txt"), "No space left on device"))).unwrap_err();
+        assert_eq!(e.to_string(), format!("{}/a.txt: No space left on device", out.display()));
+        assert!(!out.exists() && names(dir.path()).is_empty());
+    }
 
     const FMT: DirFormat = DirFormat { name: "test bundle", marker: "m.json", tag: "t", files: &["m.json", "a.txt"] };
 
