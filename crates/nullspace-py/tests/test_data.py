@@ -37,7 +37,9 @@ def test_simulate_options_reach_the_library():
 def test_save_load_round_trip_and_the_cli_reads_it(cli, tmp_path, t32, ext):
     f = tmp_path / f"d.{ext}"
     ns.save(f, t32)
-    assert_same(ns.load(f), t32)
+    # a CSV file has no place for the task-point map (an .npz keeps it)
+    want = t32 if ext == "npz" else {k: v for k, v in t32.items() if k not in ns.TASK_POINT_KEYS}
+    assert_same(ns.load(f), want)
     out = cli("learn-constraint", f, "--phi", "axes", "--out", tmp_path / "c.json")
     assert "1200 samples, 8 group(s)" in out
 

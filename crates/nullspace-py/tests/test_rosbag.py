@@ -261,7 +261,8 @@ def test_task_points_from_tf_are_the_simulated_ones(cli, tmp_path, t32):
         assert np.array_equal(read[key], sim[key]), key
     # --model auto on the bag's data selects the task-space model it selects on the simulated
     # file (whose actions are the true u = Nπ, not velocities of positions): the same class,
-    # features, task-point map and RBF centres (the ridge may differ)
+    # features and task-point map (the number of centres and the ridge, chosen by the
+    # cross-validation on each data set, may differ)
     models = []
     for name in ["bag", "sim"]:
         p = tmp_path / f"policy-{name}.json"
@@ -269,8 +270,10 @@ def test_task_points_from_tf_are_the_simulated_ones(cli, tmp_path, t32):
             "--constraint-model", tmp_path / "bag" / "constraint.json", "--out", p)
         models.append(json.loads(p.read_text())["model"])
     assert models[0]["class"] == "task-space" and models[0]["spec"]["features"].get("point"), models[0]["spec"]
-    for key in ["class", "spec", "task_points", "rbf"]:
+    for key in ["class", "task_points"]:
         assert models[0][key] == models[1][key], key
+    same = ["features", "frame"]
+    assert [models[0]["spec"].get(k) for k in same] == [models[1]["spec"].get(k) for k in same], models
     # and `learn` itself, not told to fit local models (no --scale), puts that selection into
     # the bundle: the policy learn-policy fits on the data learn read, with learn's constraints
     cli("learn", *bags, *COMMON[:4], *COMMON[6:], "--task-frame", "target@surface:xy", "--out", tmp_path / "auto")

@@ -138,15 +138,16 @@ def test_every_model_class_fits_saves_and_predicts_as_the_cli(cli, tmp_path, t32
     p.save(tmp_path / "py.json")
     cli("learn-policy", t32_file, "--method", "lwcc", "--model", model, "--ridge", 1e-5, "--out", tmp_path / "cli.json")
     ours, theirs = (json.loads((tmp_path / f).read_text()) for f in ("py.json", "cli.json"))
-    # the parameters to the rounding of the sums' order (parallel), the rest exactly
+    # the parameters to the rounding of the sums' order (parallel), amplified by the
+    # conditioning of the unpenalised linear terms (additive), the rest exactly
     theta = np.array(ours.pop("theta")), np.array(theirs.pop("theta"))
     assert ours == theirs
-    assert np.abs(theta[0] - theta[1]).max() <= 1e-8 * np.abs(theta[1]).max()
+    assert np.abs(theta[0] - theta[1]).max() <= 1e-7 * np.abs(theta[1]).max()
     back = ns.PolicyLearner.load(tmp_path / "cli.json")
     cli("predict", tmp_path / "cli.json", t32_file, "--out", tmp_path / "pred.npz")
     np.testing.assert_array_equal(back.predict(t32["X"]), read_npz(tmp_path / "pred.npz")["Pi_hat"])
     a, b = p.predict(t32["X"]), back.predict(t32["X"])
-    assert np.abs(a - b).max() <= 1e-9 * np.abs(b).max()
+    assert np.abs(a - b).max() <= 1e-7 * np.abs(b).max()
     assert back.model_ == p.model_
 
 

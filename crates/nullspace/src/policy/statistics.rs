@@ -125,7 +125,7 @@ impl ParametricStatistics {
         Ok(())
     }
 
-    /// The policy fitted with relative ridge `ridge` ([`ridge_solve`]): what
+    /// The policy fitted with relative ridge `ridge` ([`ridge_solve`](super::linear::ridge_solve)): what
     /// [`ParametricPolicy::fit`] gives on the samples summed.
     pub fn finish(self, ridge: f64) -> Result<ParametricPolicy> {
         super::linear::check_ridge(ridge)?;
